@@ -1,0 +1,1 @@
+"""Scenario files, the sweep runner and the validation study."""
