@@ -12,6 +12,7 @@ import json
 SECTIONS = {
     "simulate": "rodload_cli.simulate",
     "estimate": "rodload_cli.estimate",
+    "render": "rodload_cli.render",
     "vision": "rodload_cli.vision",
     "study": "rodload_cli.study",
 }

@@ -17,6 +17,7 @@ from rodload_cli._common import CliError
 COMMAND_MODULES = (
     "rodload_cli.simulate",
     "rodload_cli.estimate",
+    "rodload_cli.render",
     "rodload_cli.vision",
     "rodload_cli.study",
     "rodload_cli.bench",
