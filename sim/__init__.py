@@ -1,1 +1,12 @@
 """Ground truth for rodload: rod simulators, the virtual stereo rig and its renderer."""
+
+from sim._equilibrium import RodEquilibrium, RodSamples, solve_rod
+from sim._exudyn_rod import DEFAULT_ELEMENTS, SolverDidNotConverge
+
+__all__ = [
+    "DEFAULT_ELEMENTS",
+    "RodEquilibrium",
+    "RodSamples",
+    "SolverDidNotConverge",
+    "solve_rod",
+]

@@ -1,0 +1,336 @@
+"""Result of a rod solve: the equilibrium shape and its fields at any arc length.
+
+A solver hands over knots (material arc length, position, material frame). Between two knots
+the shape is the constant-strain arc through both: the frame turns at the constant material
+curvature ``kappa = log(R_a^T R_b) / h`` and the centreline follows it with the constant
+stretch vector that lands exactly on the next knot. This is the field of Exudyn's
+geometrically exact element (constant strain per element, a circular arc represented
+exactly); for the Kirchhoff solver the knots are dense, so the arcs are an interpolant of
+error far below the solver tolerance.
+
+The internal moment is the balance of paper Eq. (4) on this shape, with the distributed
+self-weight integrated by Gauss-Legendre quadrature over the arcs; the curvature vector is
+the shape's own (the element curvatures, linear between element midpoints).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload import Rod
+
+# Gauss-Legendre nodes and weights on [0, 1] for the self-weight integrals (exact for
+# polynomials of degree 7; an arc of angle theta is integrated with error ~ theta^8).
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+def hat(v: np.ndarray) -> np.ndarray:
+    """Skew matrices of vectors, shape (..., 3) -> (..., 3, 3), hat(a) @ b = a x b."""
+    v = np.asarray(v, dtype=float)
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _arc_coefficients(k: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Coefficients of exp(x K) = I + a K + b K^2 and its integral c I + d K + e K^2.
+
+    k : shape (..., 3) curvature [1/m]; x : shape (...) arc length [m]. Series near zero.
+    """
+    kn = np.linalg.norm(k, axis=-1)
+    th = kn * x
+    small = th < 0.05
+    kk = np.where(small, 1.0, kn)
+    t2 = th * th
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(small, x * (1 - t2 / 6 + t2 * t2 / 120), np.sin(th) / kk)
+        b = np.where(small, x * x * (0.5 - t2 / 24 + t2 * t2 / 720), (1 - np.cos(th)) / kk**2)
+        d = np.where(small, x * x * (0.5 - t2 / 24 + t2 * t2 / 720), (1 - np.cos(th)) / kk**2)
+        e = np.where(small, x**3 * (1 / 6 - t2 / 120 + t2 * t2 / 5040),
+                     (x - np.sin(th) / kk) / kk**2)
+    return a, b, x, d, e
+
+
+def _exp_and_integral(k: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """exp(x hat(k)) and its integral over [0, x], both shape (..., 3, 3)."""
+    a, b, c, d, e = _arc_coefficients(k, x)
+    kh = hat(k)
+    k2 = kh @ kh
+    eye = np.eye(3)
+    ex = eye + a[..., None, None] * kh + b[..., None, None] * k2
+    integral = c[..., None, None] * eye + d[..., None, None] * kh + e[..., None, None] * k2
+    return ex, integral
+
+
+def rotation_log(r: np.ndarray) -> np.ndarray:
+    """Rotation vectors of rotation matrices, shape (..., 3, 3) -> (..., 3); angle < pi."""
+    r = np.asarray(r, dtype=float)
+    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1) / 2, -1.0, 1.0)
+    th = np.arccos(cos)
+    axial = 0.5 * np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
+                            r[..., 1, 0] - r[..., 0, 1]], axis=-1)
+    sin = np.sin(th)
+    small = th < 1e-4
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(small, 1 + th * th / 6, th / np.where(small, 1.0, sin))
+    return axial * scale[..., None]
+
+
+@dataclass(frozen=True)
+class RodSamples:
+    """Fields of an equilibrium at given arc lengths (world frame, SI units).
+
+    Attributes
+    ----------
+    s : ndarray, shape (m,)
+        Material arc length from the clamp [m].
+    positions : ndarray, shape (m, 3)
+        Centreline points p(s) [m].
+    frames : ndarray, shape (m, 3, 3)
+        Material frames, columns (d1, d2, d3), d1 the tangent.
+    curvature : ndarray, shape (m, 3)
+        Darboux vector u(s), d_i' = u x d_i [1/m].
+    moments : ndarray, shape (m, 3)
+        Internal moment m(s) of paper Eq. (4) about p(s) [N m]; m(L) is the tip moment.
+    """
+
+    s: np.ndarray
+    positions: np.ndarray
+    frames: np.ndarray
+    curvature: np.ndarray
+    moments: np.ndarray
+
+
+@dataclass(frozen=True)
+class RodEquilibrium:
+    """A solved static equilibrium of a clamped rod under dead tip loads and self-weight.
+
+    Attributes
+    ----------
+    rod : Rod
+    force, moment : ndarray, shape (3,)
+        Tip force [N] and tip moment about the tip point [N m], world frame.
+    gravity : ndarray, shape (3,)
+        Gravitational acceleration [m/s^2], world frame.
+    solver : str
+        "exudyn" or "kirchhoff".
+    knot_s : ndarray, shape (k,)
+        Material arc length of the knots (element nodes or integration points) [m].
+    knot_positions : ndarray, shape (k, 3)
+        Positions of the knots [m].
+    knot_frames : ndarray, shape (k, 3, 3)
+        Material frames at the knots (columns d1, d2, d3).
+    settings : dict
+        The solver's settings (elements, tolerances, ...), as used for the cache key.
+    info : dict
+        Diagnostics (e.g. Newton iterations, load steps, seconds); not part of the result.
+    """
+
+    rod: Rod
+    force: np.ndarray
+    moment: np.ndarray
+    gravity: np.ndarray
+    solver: str
+    knot_s: np.ndarray
+    knot_positions: np.ndarray
+    knot_frames: np.ndarray
+    settings: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        r_a = self.knot_frames[:-1]
+        r_b = self.knot_frames[1:]
+        h = np.diff(self.knot_s)
+        kappa = rotation_log(np.swapaxes(r_a, -1, -2) @ r_b) / h[:, None]  # material, per arc
+        _, integral = _exp_and_integral(kappa, h)
+        chord = self.knot_positions[1:] - self.knot_positions[:-1]
+        stretch = np.linalg.solve(r_a @ integral, chord[..., None])[..., 0]
+        object.__setattr__(self, "_kappa", kappa)
+        object.__setattr__(self, "_stretch", stretch)
+        # Integral of p over each arc, for the self-weight moment w(s) of Eq. (4).
+        object.__setattr__(self, "_arc_p_integral", self._p_integral(
+            np.arange(len(h)), np.zeros(len(h)), h))
+        tail = np.concatenate([np.cumsum(self._arc_p_integral[::-1], axis=0)[::-1],
+                               np.zeros((1, 3))])
+        object.__setattr__(self, "_tail_p_integral", tail)  # int_{s_j}^{L} p du at knot j
+
+    @property
+    def length(self) -> float:
+        """Rod length L [m] (material)."""
+        return float(self.knot_s[-1])
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """p(L) [m], shape (3,)."""
+        return self.knot_positions[-1].copy()
+
+    def _locate(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        j = np.clip(np.searchsorted(self.knot_s, s, side="right") - 1, 0, len(self.knot_s) - 2)
+        return j, s - self.knot_s[j]
+
+    def _pose(self, j: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ex, integral = _exp_and_integral(self._kappa[j], x)
+        r_a = self.knot_frames[j]
+        p = self.knot_positions[j] + (r_a @ integral @ self._stretch[j][..., None])[..., 0]
+        return p, r_a @ ex
+
+    def _p_integral(self, j: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
+        """Integral of p over [s_j + x0, s_j + x1] within arc j, shape (m, 3)."""
+        width = x1 - x0
+        total = np.zeros((len(j), 3))
+        for xg, wg in zip(_GL_X, _GL_W, strict=True):
+            p, _ = self._pose(j, x0 + xg * width)
+            total += (wg * width)[:, None] * p
+        return total
+
+    def _curvature(self, s: np.ndarray) -> np.ndarray:
+        """World Darboux vector, linear between arc midpoints (extrapolated at the ends)."""
+        u_mid = (self.knot_frames[:-1] @ self._kappa[..., None])[..., 0]
+        if len(u_mid) == 1:
+            return np.repeat(u_mid, len(s), axis=0)
+        s_mid = 0.5 * (self.knot_s[:-1] + self.knot_s[1:])
+        i = np.clip(np.searchsorted(s_mid, s) - 1, 0, len(s_mid) - 2)
+        t = (s - s_mid[i]) / (s_mid[i + 1] - s_mid[i])
+        return (1 - t)[:, None] * u_mid[i] + t[:, None] * u_mid[i + 1]
+
+    def at(self, s: npt.ArrayLike) -> RodSamples:
+        """The fields at material arc lengths `s`.
+
+        Parameters
+        ----------
+        s : array_like, shape (m,)
+            Arc lengths in [0, L] [m].
+
+        Returns
+        -------
+        RodSamples
+        """
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if s.ndim != 1 or not np.all(np.isfinite(s)):
+            raise ValueError(f"s: expected a 1-D array of finite arc lengths, got shape {s.shape}")
+        length = self.length
+        tol = 1e-12 * length
+        if np.any(s < -tol) or np.any(s > length + tol):
+            raise ValueError(f"s: expected values in [0, {length}] m, got [{s.min()}, {s.max()}]")
+        s = np.clip(s, 0.0, length)
+        j, x = self._locate(s)
+        p, frames = self._pose(j, x)
+        # paper Eq. (4): m(s) = m(L) + d(s, L) x f(L) + w(s),
+        # w(s) = rho A (int_s^L p du - (L - s) p(s)) x g
+        part = self._p_integral(j, x, self.knot_s[j + 1] - self.knot_s[j])
+        tail = self._tail_p_integral[j + 1] + part
+        w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p, self.gravity)
+        moments = self.moment + np.cross(self.tip_position - p, self.force) + w
+        return RodSamples(s=s, positions=p, frames=frames, curvature=self._curvature(s),
+                          moments=moments)
+
+    def sample(self, n_points: int = 50) -> RodSamples:
+        """The fields at `n_points` equally spaced arc lengths from 0 to L."""
+        if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) \
+                or n_points < 2:
+            raise ValueError(f"n_points: expected a whole number >= 2, got {n_points!r}")
+        return self.at(np.linspace(0.0, self.length, int(n_points)))
+
+
+SOLVERS = ("exudyn", "kirchhoff")
+
+
+def _vector3(value: npt.ArrayLike, name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
+    return v
+
+
+def _rotation(value: npt.ArrayLike | None) -> np.ndarray:
+    if value is None:
+        return np.eye(3)
+    r = np.asarray(value, dtype=float)
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"clamp_rotation: expected a (3, 3) rotation matrix, got shape {r.shape}")
+    if not np.allclose(r.T @ r, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
+        raise ValueError("clamp_rotation: expected a proper rotation matrix (R^T R = I, det = 1)")
+    return r
+
+
+def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike = (0, 0, 0),
+              gravity: npt.ArrayLike = (0, 0, -9.81), *, solver: str = "exudyn",
+              elements: int | None = None, clamp_position: npt.ArrayLike = (0, 0, 0),
+              clamp_rotation: npt.ArrayLike | None = None, cache=None) -> RodEquilibrium:
+    """Static equilibrium of a clamped rod under a dead tip wrench and self-weight.
+
+    Parameters
+    ----------
+    rod : Rod
+        Geometry and material [SI].
+    force : array_like, shape (3,)
+        Tip force f(L), world frame [N] (dead load).
+    moment : array_like, shape (3,)
+        Tip moment m(L) about the tip point, world frame [N m] (dead load).
+    gravity : array_like, shape (3,)
+        Gravitational acceleration, world frame [m/s^2]; self-weight is rho A g per length.
+    solver : {"exudyn", "kirchhoff"}
+        "exudyn": geometrically exact (extensible, shearable) beam elements;
+        "kirchhoff": inextensible, unshearable Kirchhoff rod by shooting (SciPy).
+    elements : int, optional
+        Exudyn element count (default `DEFAULT_ELEMENTS`), or the Kirchhoff solver's number
+        of output knots minus one (default 128).
+    clamp_position : array_like, shape (3,)
+        Clamp point p(0), world frame [m].
+    clamp_rotation : array_like, shape (3, 3), optional
+        Clamp frame (columns d1, d2, d3 at s = 0) in the world; default identity (rod along +x).
+    cache : ShapeCache, optional
+        Look the solve up there first and store it after.
+
+    Returns
+    -------
+    RodEquilibrium
+
+    Raises
+    ------
+    ValueError
+        On bad input (the message says what was expected).
+    SolverDidNotConverge
+        If the solve fails; `.load_fraction` is the fraction of the loads reached.
+    """
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    force = _vector3(force, "force")
+    moment = _vector3(moment, "moment")
+    gravity = _vector3(gravity, "gravity")
+    clamp_position = _vector3(clamp_position, "clamp_position")
+    clamp_rotation = _rotation(clamp_rotation)
+    if solver not in SOLVERS:
+        raise ValueError(f"solver: expected one of {list(SOLVERS)}, got {solver!r}")
+    if elements is not None and (isinstance(elements, bool)
+                                 or not isinstance(elements, int | np.integer) or elements < 1):
+        raise ValueError(f"elements: expected a whole number >= 1, got {elements!r}")
+    if solver == "exudyn":
+        from sim._exudyn_rod import DEFAULT_ELEMENTS, exudyn_settings, solve_exudyn
+
+        n = DEFAULT_ELEMENTS if elements is None else int(elements)
+        settings = exudyn_settings(n)
+
+        def compute() -> RodEquilibrium:
+            return solve_exudyn(rod, force, moment, gravity, n, clamp_position, clamp_rotation)
+    else:
+        from sim._kirchhoff import DEFAULT_KNOTS, kirchhoff_settings, solve_kirchhoff
+
+        n = DEFAULT_KNOTS if elements is None else int(elements)
+        settings = kirchhoff_settings(n)
+
+        def compute() -> RodEquilibrium:
+            return solve_kirchhoff(rod, force, moment, gravity, n, clamp_position,
+                                   clamp_rotation)
+    if cache is None:
+        return compute()
+    return cache.get_or_solve(rod=rod, force=force, moment=moment, gravity=gravity,
+                              solver=solver, settings=settings, clamp_position=clamp_position,
+                              clamp_rotation=clamp_rotation, compute=compute)
