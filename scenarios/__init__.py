@@ -1,1 +1,38 @@
-"""Scenario files, the sweep runner and the validation study."""
+"""Scenario files, the sweep runner and the validation study.
+
+`load_scenario` reads and validates a study's TOML file and expands it into cases;
+`run_cases` computes the cases not yet in a `ResultStore` (on Dask, or in this process);
+`measure_case` is the measurement of one case (truth, measurement, estimators, scores);
+`write_report` turns the stored results into reports/.
+"""
+
+from scenarios._runner import SweepSummary, code_fingerprint, run_cases, run_one
+from scenarios._scenario import (
+    CASE_SCHEMA,
+    METHODS,
+    SCENARIO_DIR,
+    Scenario,
+    ScenarioError,
+    case_hash,
+    expand_cases,
+    load_scenario,
+    scenario_paths,
+)
+from scenarios._store import ResultStore
+
+__all__ = [
+    "CASE_SCHEMA",
+    "METHODS",
+    "SCENARIO_DIR",
+    "ResultStore",
+    "Scenario",
+    "ScenarioError",
+    "SweepSummary",
+    "case_hash",
+    "code_fingerprint",
+    "expand_cases",
+    "load_scenario",
+    "run_cases",
+    "run_one",
+    "scenario_paths",
+]

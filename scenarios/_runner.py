@@ -1,0 +1,190 @@
+"""Run cases on Dask (or in this process) and write each result to the store as it finishes.
+
+The client submits every case not yet stored, then writes each future's result to the
+`ResultStore` as it completes (``distributed.as_completed``), so a killed sweep loses only
+the cases that were running. A measurement function takes a case dict and returns
+``{"status": "ok" | "failed", "reason": str | None, "result": dict}``; an exception it
+raises is stored as status "error" (recomputed on the next run) and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from scenarios._scenario import case_hash
+from scenarios._store import ResultStore
+
+_ROOT = Path(__file__).resolve().parent.parent
+# The code whose change makes stored results stale: estimator, simulator, measurement.
+_FINGERPRINTED = ("rodload", "sim", "scenarios/_measure.py")
+
+
+def code_fingerprint(paths: Iterable[str] = _FINGERPRINTED) -> str:
+    """SHA-256 (16 hex digits) of the Python sources of the estimator, simulator and scoring.
+
+    A stored row computed by other code is stale: `rodload study` recomputes it.
+    """
+    digest = hashlib.sha256()
+    for rel in paths:
+        base = _ROOT / rel
+        files = [base] if base.is_file() else sorted(base.rglob("*.py"))
+        for f in files:
+            digest.update(str(f.relative_to(_ROOT)).encode())
+            digest.update(f.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    total : int
+        Cases asked for.
+    skipped : int
+        Cases already stored (not recomputed).
+    ok, failed, errors : int
+        Cases computed in this sweep, by status.
+    seconds : float
+        Wall time of the sweep [s].
+    """
+
+    total: int
+    skipped: int
+    ok: int
+    failed: int
+    errors: int
+    seconds: float
+
+
+def run_one(measure: Callable[[dict], dict], case: dict) -> tuple[dict, float]:
+    """Run one case, turning an unexpected exception into an "error" outcome.
+
+    Returns the outcome ``{"status", "reason", "result"}`` and the run time [s].
+    """
+    start = time.perf_counter()
+    try:
+        outcome = measure(case)
+    except Exception as exc:  # noqa: BLE001 - stored with its reason, the sweep goes on
+        outcome = {"status": "error", "reason": f"{type(exc).__name__}: {exc}", "result": None}
+    return outcome, time.perf_counter() - start
+
+
+def _progress(total: int, label: str, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=label, unit="case", disable=not enabled, dynamic_ncols=True,
+                smoothing=0.05)
+
+
+def _local_cluster(workers: int):
+    from distributed import Client, LocalCluster
+
+    # One BLAS thread per worker process: the processes already fill the cores.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return cluster, Client(cluster)
+
+
+def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], dict], *,
+              workers: int | None = None, scheduler: str | None = None,
+              prepare: Callable | None = None, prepare_items: list | None = None,
+              code: str | None = None, progress: bool = True,
+              label: str = "sweep") -> SweepSummary:
+    """Compute every case not yet in `store` and write each result as it finishes.
+
+    Parameters
+    ----------
+    cases : list of dict
+        Cases from `load_scenario(...).cases`; keyed by `case_hash`.
+    store : ResultStore
+    measure : callable
+        ``measure(case) -> {"status", "reason", "result"}``; must be importable or picklable
+        (it runs on the Dask workers).
+    workers : int, optional
+        Worker processes of the local cluster (default: this machine's cores). 1 without a
+        scheduler runs everything in this process, without Dask (for debugging).
+    scheduler : str, optional
+        Address of an existing Dask scheduler ("tcp://host:8786"); `workers` is then ignored.
+    prepare, prepare_items : optional
+        ``prepare(item)`` is run for every item before the cases (e.g. solving each ground
+        truth shape once into the shared cache); its failures are left to the cases.
+    code : str, optional
+        Code fingerprint stored with each row; rows of another fingerprint are recomputed.
+    progress : bool
+        Show a progress bar (cases done, failed, time left).
+    label : str
+        The progress bar's label.
+
+    Returns
+    -------
+    SweepSummary
+    """
+    start = time.perf_counter()
+    keyed = {}
+    for case in cases:
+        keyed.setdefault(case_hash(case), case)
+    done = store.done_keys(code)
+    todo = {k: c for k, c in keyed.items() if k not in done}
+    counts = {"ok": 0, "failed": 0, "error": 0}
+    if not todo:
+        return SweepSummary(len(keyed), len(keyed), 0, 0, 0, time.perf_counter() - start)
+
+    def record(key: str, outcome: dict, seconds: float, bar) -> None:
+        status = outcome.get("status", "error")
+        if status not in counts:
+            outcome = {"status": "error", "reason": f"measure returned status {status!r}"}
+            status = "error"
+        store.put(key, todo[key], status, outcome.get("result"), outcome.get("reason"),
+                  seconds, code)
+        counts[status] += 1
+        bar.update(1)
+        bar.set_postfix(failed=counts["failed"], errors=counts["error"], refresh=False)
+
+    items = prepare_items or []
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if scheduler is None and workers == 1:
+        for item in items:
+            run_one(prepare, item)
+        with _progress(len(todo), label, progress) as bar:
+            for key, case in todo.items():
+                outcome, seconds = run_one(measure, case)
+                record(key, outcome, seconds, bar)
+    else:
+        from distributed import Client, as_completed, wait
+
+        if scheduler is None:
+            cluster, client = _local_cluster(workers)
+        else:
+            cluster, client = None, Client(scheduler)
+        try:
+            if items:
+                wait(client.map(run_one, [prepare] * len(items), items, pure=False))
+            futures = {}
+            for key, case in todo.items():
+                futures[client.submit(run_one, measure, case, key=f"case-{key}",
+                                      pure=False)] = key
+            with _progress(len(todo), label, progress) as bar:
+                for future in as_completed(futures):
+                    try:
+                        outcome, seconds = future.result()
+                    except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
+                        outcome = {"status": "error", "reason": f"{type(exc).__name__}: {exc}"}
+                        seconds = None
+                    record(futures.pop(future), outcome, seconds, bar)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return SweepSummary(len(keyed), len(keyed) - len(todo), counts["ok"], counts["failed"],
+                        counts["error"], time.perf_counter() - start)

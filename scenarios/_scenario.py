@@ -1,0 +1,401 @@
+"""Scenario files: read, validate and expand a study's TOML description into cases.
+
+A scenario file describes one study: the rod, the tip loads, how the shape is measured
+(exact points, noisy points or the full stereo pipeline), the estimators and the sweep
+axes. A list value in a ``[[measurement]]`` table is a sweep axis; the cases are the
+product of loads, measurement settings and seeds. Every case is a plain dict (JSON-able)
+carrying its own explicit seed, and is identified by `case_hash`.
+
+The format (every key checked; an error names the file, the key and what was expected)::
+
+    title = "..."                     # required
+    reproduces = "Fig. 5 and Fig. 6"  # the paper's figure
+    rod = "rods/paper_sim.toml"       # rod file, relative to this file's folder
+    gravity = [0.0, 0.0, -9.81]       # [m/s^2]
+    methods = ["paper", "bspline", "kirchhoff"]
+    windows = ["default"]             # window half-widths k (ints) or "default"
+    seeds = 1                         # a count (seeds 0..n-1) or a list of ints
+    record = []                       # extra per-case output: "moments", "points"
+
+    [[load]]                          # one table per ground-truth shape
+    name = "planar-1"; shape = "planar"
+    force = [0.0, 0.5, 0.0]           # tip force [N], world frame
+    moment = [0.0, 0.0, 0.01]         # tip moment about the tip [N m]
+    mass = 0.0128                     # optional hanging mass [kg]: adds mass * gravity
+
+    [[measurement]]
+    kind = "exact" | "noisy" | "stereo"
+    n_points = 50                     # or a list (an axis)
+    noise = [0.0, 1e-5]               # noisy: Gaussian sigma per coordinate [m]
+    # stereo: rig, pixel_noise [grey levels], blur [px], resolution (scale),
+    #         stereo_angle [deg], calibration_error [px]
+    seeds = 2                         # optional: this table's own seeds (not an axis)
+
+    [smoke]                           # a small version for the test suite
+    loads = ["planar-1"]; seeds = 2; windows = [3]
+    [[smoke.measurement]]             # replaces the measurement tables when given
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rodload import load_rod, rod_from_dict
+
+SCENARIO_DIR = Path(__file__).resolve().parent
+METHODS = ("paper", "bspline", "kirchhoff")
+KINDS = ("exact", "noisy", "stereo")
+RECORDS = ("moments", "points")
+# The bump of this number invalidates every stored result (a change of the case layout).
+CASE_SCHEMA = 1
+
+_TOP_KEYS = {"title", "reproduces", "description", "rod", "gravity", "methods", "windows",
+             "seeds", "record", "load", "measurement", "smoke", "elements"}
+_LOAD_KEYS = {"name", "shape", "force", "moment", "mass"}
+_SMOKE_KEYS = {"loads", "seeds", "windows", "methods", "measurement"}
+# Per kind: key -> (default, checker name). A list value of a scalar key is a sweep axis.
+_MEASUREMENT_KEYS = {
+    "exact": {"n_points": 50},
+    "noisy": {"n_points": 50, "noise": 0.0},
+    "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
+               "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0},
+}
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario file; the message names the file, the key and what was expected."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario (one study).
+
+    Attributes
+    ----------
+    name : str
+        The file's stem, e.g. "fig11_cantilevers".
+    path : Path
+    title, reproduces, description : str
+    rod : dict
+        The rod's five values (SI).
+    gravity : tuple of 3 floats [m/s^2]
+    methods : tuple of str
+    windows : tuple of (int or None)
+        None is the estimator's default window.
+    seeds : tuple of int
+    record : tuple of str
+    loads : tuple of dict
+        Each with name, shape, force (3,), moment (3,) and mass (kg or 0).
+    measurements : tuple of (dict, tuple or None)
+        Concrete measurement settings (axes expanded), each with its own seeds (None: the
+        scenario's).
+    elements : int or None
+        Simulator elements (None: the simulator's default).
+    smoke : bool
+        Whether the `[smoke]` reduction was applied.
+    """
+
+    name: str
+    path: Path
+    title: str
+    reproduces: str
+    description: str
+    rod: dict
+    gravity: tuple
+    methods: tuple
+    windows: tuple
+    seeds: tuple
+    record: tuple
+    loads: tuple
+    measurements: tuple
+    elements: int | None = None
+    smoke: bool = False
+    cases: list = field(default_factory=list, compare=False, repr=False)
+
+
+def _fail(path, key: str, expected: str, got) -> ScenarioError:
+    return ScenarioError(f"{path}: {key}: expected {expected}, got {got!r}")
+
+
+def _number(path, key, value, *, minimum=None, positive=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise _fail(path, key, "a finite number", value)
+    if positive and value <= 0:
+        raise _fail(path, key, "a number > 0", value)
+    if minimum is not None and value < minimum:
+        raise _fail(path, key, f"a number >= {minimum}", value)
+    return float(value)
+
+
+def _integer(path, key, value, minimum=1) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise _fail(path, key, f"a whole number >= {minimum}", value)
+    return int(value)
+
+
+def _vector(path, key, value) -> tuple:
+    if not isinstance(value, list) or len(value) != 3:
+        raise _fail(path, key, "a list of 3 numbers", value)
+    return tuple(_number(path, f"{key}[{i}]", v) for i, v in enumerate(value))
+
+
+def _string(path, key, value) -> str:
+    if not isinstance(value, str) or not value:
+        raise _fail(path, key, "a non-empty string", value)
+    return value
+
+
+def _unknown(path, where: str, table: dict, allowed) -> None:
+    extra = sorted(set(table) - set(allowed))
+    if extra:
+        raise ScenarioError(f"{path}: {where}: unknown key(s) {extra}; expected some of "
+                            f"{sorted(allowed)}")
+
+
+def _methods(path, key, value) -> tuple:
+    if not isinstance(value, list) or not value:
+        raise _fail(path, key, f"a non-empty list of methods from {list(METHODS)}", value)
+    for i, m in enumerate(value):
+        if m not in METHODS:
+            raise _fail(path, f"{key}[{i}]", f"one of {list(METHODS)}", m)
+    return tuple(value)
+
+
+def _windows(path, key, value) -> tuple:
+    if not isinstance(value, list) or not value:
+        raise _fail(path, key, 'a non-empty list of window half-widths (ints >= 1) or "default"',
+                    value)
+    out = []
+    for i, w in enumerate(value):
+        if w == "default":
+            out.append(None)
+        else:
+            out.append(_integer(path, f"{key}[{i}]", w, minimum=1))
+    return tuple(out)
+
+
+def _seeds(path, key, value) -> tuple:
+    if isinstance(value, list):
+        if not value:
+            raise _fail(path, key, "a count >= 1 or a non-empty list of ints", value)
+        return tuple(_integer(path, f"{key}[{i}]", s, minimum=0) for i, s in enumerate(value))
+    return tuple(range(_integer(path, key, value, minimum=1)))
+
+
+def _load(path, i: int, table, gravity) -> dict:
+    where = f"load[{i}]"
+    if not isinstance(table, dict):
+        raise _fail(path, where, "a table", table)
+    _unknown(path, where, table, _LOAD_KEYS)
+    if "name" not in table:
+        raise ScenarioError(f"{path}: {where}.name: missing; expected a name for the load")
+    name = _string(path, f"{where}.name", table["name"])
+    shape = _string(path, f"{where}.shape", table.get("shape", "unspecified"))
+    force = _vector(path, f"{where}.force", table.get("force", [0.0, 0.0, 0.0]))
+    moment = _vector(path, f"{where}.moment", table.get("moment", [0.0, 0.0, 0.0]))
+    mass = _number(path, f"{where}.mass", table.get("mass", 0.0), minimum=0.0)
+    if mass:
+        force = tuple(f + mass * g for f, g in zip(force, gravity, strict=True))
+    return {"name": name, "shape": shape, "force": list(force), "moment": list(moment),
+            "mass": mass}
+
+
+def _measurement_value(path, key, name, value):
+    if name == "n_points":
+        return _integer(path, key, value, minimum=5)
+    if name == "rig":
+        return _string(path, key, value)
+    if value is None:
+        return None
+    if name == "resolution":
+        return _number(path, key, value, positive=True)
+    return _number(path, key, value, minimum=0.0)
+
+
+def _measurements(path, where: str, tables) -> tuple:
+    if not isinstance(tables, list) or not tables:
+        raise _fail(path, where, "one or more [[measurement]] tables", tables)
+    out = []
+    for i, table in enumerate(tables):
+        w = f"{where}[{i}]"
+        if not isinstance(table, dict):
+            raise _fail(path, w, "a table", table)
+        kind = table.get("kind")
+        if kind not in KINDS:
+            raise _fail(path, f"{w}.kind", f"one of {list(KINDS)}", kind)
+        defaults = _MEASUREMENT_KEYS[kind]
+        _unknown(path, w, table, {"kind", "seeds", *defaults})
+        seeds = _seeds(path, f"{w}.seeds", table["seeds"]) if "seeds" in table else None
+        axes = {}
+        for name, default in defaults.items():
+            value = table.get(name, default)
+            values = value if isinstance(value, list) else [value]
+            if not values:
+                raise _fail(path, f"{w}.{name}", "a value or a non-empty list", value)
+            axes[name] = [_measurement_value(path, f"{w}.{name}", name, v) for v in values]
+        for combo in itertools.product(*axes.values()):
+            setting = {"kind": kind, **dict(zip(axes, combo, strict=True))}
+            out.append((setting, seeds))
+    return tuple(out)
+
+
+def _read_toml(path: Path) -> dict:
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+
+
+def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
+    """Read and validate a scenario file, expanding its sweep axes into cases.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    smoke : bool
+        Apply the file's `[smoke]` table (fewer loads, seeds, windows, measurements).
+
+    Returns
+    -------
+    Scenario
+        With `.cases`, a list of case dicts (see `expand_cases`).
+
+    Raises
+    ------
+    ScenarioError
+        A ValueError whose message names the file, the key and what was expected.
+    """
+    path = Path(path)
+    data = _read_toml(path)
+    _unknown(path, "top level", data, _TOP_KEYS)
+    if "title" not in data:
+        raise ScenarioError(f"{path}: title: missing; expected a one-line title of the study")
+    title = _string(path, "title", data["title"])
+    reproduces = _string(path, "reproduces", data.get("reproduces", "(none)"))
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise _fail(path, "description", "a string", description)
+    rod_value = data.get("rod")
+    if isinstance(rod_value, str):
+        rod_path = (path.parent / rod_value).resolve()
+        if not rod_path.exists():
+            rod_path = (SCENARIO_DIR / rod_value).resolve()
+        try:
+            rod = load_rod(rod_path).as_dict()
+        except ValueError as exc:
+            raise ScenarioError(f"{path}: rod: {exc}") from None
+    elif isinstance(rod_value, dict):
+        try:
+            rod = rod_from_dict(rod_value, source=f"{path}: rod").as_dict()
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+    else:
+        raise _fail(path, "rod", "a rod file path or an inline table of the rod's values",
+                    rod_value)
+    gravity = _vector(path, "gravity", data.get("gravity", [0.0, 0.0, -9.81]))
+    methods = _methods(path, "methods", data.get("methods", list(METHODS)))
+    windows = _windows(path, "windows", data.get("windows", ["default"]))
+    seeds = _seeds(path, "seeds", data.get("seeds", 1))
+    record = data.get("record", [])
+    if not isinstance(record, list) or any(r not in RECORDS for r in record):
+        raise _fail(path, "record", f"a list of some of {list(RECORDS)}", record)
+    elements = data.get("elements")
+    if elements is not None:
+        elements = _integer(path, "elements", elements, minimum=2)
+    loads_raw = data.get("load")
+    if not isinstance(loads_raw, list) or not loads_raw:
+        raise _fail(path, "load", "one or more [[load]] tables", loads_raw)
+    loads = tuple(_load(path, i, t, gravity) for i, t in enumerate(loads_raw))
+    names = [ld["name"] for ld in loads]
+    for i, n in enumerate(names):
+        if names.index(n) != i:
+            raise _fail(path, f"load[{i}].name", "a name not used by another load", n)
+    measurements = _measurements(path, "measurement", data.get("measurement"))
+
+    smoke_table = data.get("smoke", {})
+    if not isinstance(smoke_table, dict):
+        raise _fail(path, "smoke", "a table", smoke_table)
+    _unknown(path, "smoke", smoke_table, _SMOKE_KEYS)
+    if smoke:
+        if "loads" in smoke_table:
+            keep = smoke_table["loads"]
+            if not isinstance(keep, list) or not keep:
+                raise _fail(path, "smoke.loads", "a non-empty list of load names", keep)
+            for i, n in enumerate(keep):
+                if n not in names:
+                    raise _fail(path, f"smoke.loads[{i}]", f"one of the load names {names}", n)
+            loads = tuple(ld for ld in loads if ld["name"] in keep)
+        if "seeds" in smoke_table:
+            seeds = _seeds(path, "smoke.seeds", smoke_table["seeds"])
+        if "windows" in smoke_table:
+            windows = _windows(path, "smoke.windows", smoke_table["windows"])
+        if "methods" in smoke_table:
+            methods = _methods(path, "smoke.methods", smoke_table["methods"])
+        if "measurement" in smoke_table:
+            measurements = _measurements(path, "smoke.measurement", smoke_table["measurement"])
+
+    scenario = Scenario(name=path.stem, path=path, title=title, reproduces=reproduces,
+                        description=description.strip(), rod=rod, gravity=gravity,
+                        methods=methods, windows=windows, seeds=seeds, record=tuple(record),
+                        loads=loads, measurements=measurements, elements=elements,
+                        smoke=smoke)
+    scenario.cases.extend(expand_cases(scenario))
+    return scenario
+
+
+def _deterministic(measurement: dict) -> bool:
+    """Whether a measurement has no randomness (its seed does not matter)."""
+    if measurement["kind"] == "exact":
+        return True
+    return measurement["kind"] == "noisy" and measurement["noise"] == 0.0
+
+
+def expand_cases(scenario: Scenario) -> list[dict]:
+    """The cases of a scenario: loads x measurements x seeds, each a JSON-able dict.
+
+    A deterministic measurement (exact points, or zero noise) gets only the first seed.
+    Each case carries: study, rod, gravity, elements, load, measurement, seed, estimators
+    (a list of [method, window]; window None is the estimator's default), record, schema.
+    """
+    estimators = [[m, w] for m in scenario.methods for w in scenario.windows]
+    cases = []
+    for load in scenario.loads:
+        for measurement, own_seeds in scenario.measurements:
+            seeds = scenario.seeds if own_seeds is None else own_seeds
+            seeds = seeds[:1] if _deterministic(measurement) else seeds
+            for seed in seeds:
+                cases.append({
+                    "schema": CASE_SCHEMA,
+                    "study": scenario.name,
+                    "rod": dict(scenario.rod),
+                    "gravity": list(scenario.gravity),
+                    "elements": scenario.elements,
+                    "load": dict(load),
+                    "measurement": dict(measurement),
+                    "seed": int(seed),
+                    "estimators": [list(e) for e in estimators],
+                    "record": list(scenario.record),
+                })
+    return cases
+
+
+def case_hash(case: dict) -> str:
+    """A stable 20-hex-digit key of a case: SHA-256 of its canonical JSON."""
+    text = json.dumps(case, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def scenario_paths(directory: str | Path = SCENARIO_DIR) -> list[Path]:
+    """The study scenario files of a folder (``*.toml`` not starting with "_"), sorted."""
+    return sorted(p for p in Path(directory).glob("*.toml") if not p.name.startswith("_"))

@@ -1,0 +1,111 @@
+"""The result store: one SQLite row per case, written as the case finishes.
+
+Rows are keyed by the case hash (`scenarios.case_hash`). The database runs in WAL mode with
+``synchronous=NORMAL`` and each row is its own transaction, so a killed sweep loses at most
+the cases still running; a resumed sweep skips every stored case. A row also records the
+fingerprint of the code that computed it, so that a study can tell stale rows from current
+ones. Results are JSON, never pickles.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from pathlib import Path
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS results (
+    hash TEXT PRIMARY KEY,
+    study TEXT NOT NULL,
+    status TEXT NOT NULL,          -- "ok", "failed" (a known failure, with its reason), "error"
+    reason TEXT,
+    seconds REAL,
+    code TEXT,                     -- fingerprint of the code that computed the row
+    written REAL NOT NULL,         -- UNIX time
+    case_json TEXT NOT NULL,
+    result_json TEXT
+);
+CREATE INDEX IF NOT EXISTS results_study ON results (study);
+"""
+
+STATUSES = ("ok", "failed", "error")
+
+
+class ResultStore:
+    """An SQLite store of case results.
+
+    Parameters
+    ----------
+    path : str or Path
+        The database file (created with its folder if missing).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.executescript(_SCHEMA)
+
+    def close(self) -> None:
+        """Close the connection."""
+        self._db.close()
+
+    def __enter__(self) -> ResultStore:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def put(self, key: str, case: dict, status: str, result: dict | None = None,
+            reason: str | None = None, seconds: float | None = None,
+            code: str | None = None) -> None:
+        """Write (or replace) the row of one case in its own transaction."""
+        if status not in STATUSES:
+            raise ValueError(f"status: expected one of {list(STATUSES)}, got {status!r}")
+        self._db.execute(
+            "INSERT OR REPLACE INTO results (hash, study, status, reason, seconds, code, "
+            "written, case_json, result_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (key, case["study"], status, reason, seconds, code, time.time(),
+             json.dumps(case, sort_keys=True), None if result is None else json.dumps(result)))
+
+    def done_keys(self, code: str | None = None) -> set[str]:
+        """Hashes of the rows that need no recomputation.
+
+        Rows with status "ok" or "failed"; an "error" row (an unexpected exception) is
+        recomputed. With `code`, only rows computed by that code fingerprint count.
+        """
+        if code is None:
+            rows = self._db.execute("SELECT hash FROM results WHERE status != 'error'")
+        else:
+            rows = self._db.execute(
+                "SELECT hash FROM results WHERE status != 'error' AND code = ?", (code,))
+        return {r[0] for r in rows}
+
+    def get(self, keys) -> dict[str, dict]:
+        """Rows by hash: ``{hash: {status, reason, seconds, code, written, case, result}}``."""
+        out = {}
+        keys = list(keys)
+        for start in range(0, len(keys), 500):
+            chunk = keys[start:start + 500]
+            marks = ",".join("?" * len(chunk))
+            for row in self._db.execute(
+                    "SELECT hash, status, reason, seconds, code, written, case_json, result_json"
+                    f" FROM results WHERE hash IN ({marks})", chunk):
+                out[row[0]] = {"status": row[1], "reason": row[2], "seconds": row[3],
+                               "code": row[4], "written": row[5], "case": json.loads(row[6]),
+                               "result": None if row[7] is None else json.loads(row[7])}
+        return out
+
+    def count(self, study: str | None = None) -> int:
+        """Number of rows (of one study)."""
+        if study is None:
+            return self._db.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+        return self._db.execute("SELECT COUNT(*) FROM results WHERE study = ?",
+                                (study,)).fetchone()[0]
+
+    def keys(self) -> list[str]:
+        """Every stored hash."""
+        return [r[0] for r in self._db.execute("SELECT hash FROM results")]
