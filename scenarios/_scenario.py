@@ -327,23 +327,31 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
     if not isinstance(smoke_table, dict):
         raise _fail(path, "smoke", "a table", smoke_table)
     _unknown(path, "smoke", smoke_table, _SMOKE_KEYS)
+    # The smoke reduction is validated always, applied only when asked for.
+    reduced = {}
+    if "loads" in smoke_table:
+        keep = smoke_table["loads"]
+        if not isinstance(keep, list) or not keep:
+            raise _fail(path, "smoke.loads", "a non-empty list of load names", keep)
+        for i, n in enumerate(keep):
+            if n not in names:
+                raise _fail(path, f"smoke.loads[{i}]", f"one of the load names {names}", n)
+        reduced["loads"] = tuple(ld for ld in loads if ld["name"] in keep)
+    if "seeds" in smoke_table:
+        reduced["seeds"] = _seeds(path, "smoke.seeds", smoke_table["seeds"])
+    if "windows" in smoke_table:
+        reduced["windows"] = _windows(path, "smoke.windows", smoke_table["windows"])
+    if "methods" in smoke_table:
+        reduced["methods"] = _methods(path, "smoke.methods", smoke_table["methods"])
+    if "measurement" in smoke_table:
+        reduced["measurements"] = _measurements(path, "smoke.measurement",
+                                                smoke_table["measurement"])
     if smoke:
-        if "loads" in smoke_table:
-            keep = smoke_table["loads"]
-            if not isinstance(keep, list) or not keep:
-                raise _fail(path, "smoke.loads", "a non-empty list of load names", keep)
-            for i, n in enumerate(keep):
-                if n not in names:
-                    raise _fail(path, f"smoke.loads[{i}]", f"one of the load names {names}", n)
-            loads = tuple(ld for ld in loads if ld["name"] in keep)
-        if "seeds" in smoke_table:
-            seeds = _seeds(path, "smoke.seeds", smoke_table["seeds"])
-        if "windows" in smoke_table:
-            windows = _windows(path, "smoke.windows", smoke_table["windows"])
-        if "methods" in smoke_table:
-            methods = _methods(path, "smoke.methods", smoke_table["methods"])
-        if "measurement" in smoke_table:
-            measurements = _measurements(path, "smoke.measurement", smoke_table["measurement"])
+        loads = reduced.get("loads", loads)
+        seeds = reduced.get("seeds", seeds)
+        windows = reduced.get("windows", windows)
+        methods = reduced.get("methods", methods)
+        measurements = reduced.get("measurements", measurements)
 
     scenario = Scenario(name=path.stem, path=path, title=title, reproduces=reproduces,
                         description=description.strip(), rod=rod, gravity=gravity,

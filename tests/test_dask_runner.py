@@ -1,0 +1,42 @@
+import os
+import sys
+
+import cloudpickle
+import numpy as np
+
+from scenarios import ResultStore, case_hash, run_cases
+
+# The workers are separate processes that cannot import this test module: ship it by value.
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+
+def measure(case):
+    # A known answer: the least-squares slope of seeded points on a line of slope `a`.
+    rng = np.random.default_rng(case["seed"])
+    x = np.linspace(0, 1, 50)
+    y = case["a"] * x + rng.normal(0, 1e-3, x.size)
+    slope = np.polyfit(x, y, 1)[0]
+    if case["a"] < 0:
+        return {"status": "failed", "reason": "negative slope", "result": None}
+    return {"status": "ok", "reason": None, "result": {"slope": slope, "pid": os.getpid()}}
+
+
+def test_sweep_on_a_local_dask_cluster_with_two_worker_processes(tmp_path):
+    cases = [{"study": "toy", "a": float(a), "seed": s} for a in range(-2, 20) for s in range(4)]
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        summary = run_cases(cases, store, measure, workers=2, progress=False, code="t")
+        rows = store.get(store.keys())
+        assert store.count() == len(cases)
+        again = run_cases(cases, store, measure, workers=2, progress=False, code="t")
+    assert (summary.total, summary.ok, summary.failed, summary.errors) == (88, 80, 8, 0)
+    assert again.skipped == 88 and again.ok == 0
+    pids = set()
+    for case in cases:
+        row = rows[case_hash(case)]
+        if case["a"] < 0:
+            assert (row["status"], row["reason"]) == ("failed", "negative slope")
+            continue
+        assert abs(row["result"]["slope"] - case["a"]) < 5e-3
+        pids.add(row["result"]["pid"])
+    assert os.getpid() not in pids
+    assert len(pids) == 2

@@ -1,0 +1,145 @@
+import json
+import re
+
+import pytest
+
+from scenarios import (
+    METHODS,
+    ScenarioError,
+    case_hash,
+    load_scenario,
+    scenario_paths,
+)
+
+BASE = """
+title = "t"
+rod = "rods/paper_sim.toml"
+methods = ["paper", "kirchhoff"]
+windows = [2, "default"]
+seeds = 3
+
+[[load]]
+name = "a"
+force = [0.0, 0.1, 0.0]
+
+[[load]]
+name = "b"
+mass = 0.01
+
+[[measurement]]
+kind = "exact"
+
+[[measurement]]
+kind = "noisy"
+n_points = [25, 50]
+noise = [0.0, 1e-5]
+
+[smoke]
+loads = ["b"]
+seeds = 1
+"""
+
+STUDIES = {"fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_cantilevers",
+           "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
+           "singular_configurations"}
+
+
+def write(tmp_path, text, name="s.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_expansion_is_the_product_of_loads_axes_and_seeds(tmp_path):
+    s = load_scenario(write(tmp_path, BASE))
+    # per load: exact (1 seed) + noisy n=25,50 x noise 0 (1 seed) + noise 1e-5 (3 seeds)
+    assert len(s.cases) == 2 * (1 + 2 * (1 + 3))
+    assert {c["seed"] for c in s.cases} == {0, 1, 2}
+    noisy = [c for c in s.cases if c["measurement"]["kind"] == "noisy"
+             and c["measurement"]["noise"] > 0]
+    assert sorted({c["seed"] for c in noisy}) == [0, 1, 2]
+    assert all(c["estimators"] == [["paper", 2], ["paper", None], ["kirchhoff", 2],
+                                   ["kirchhoff", None]] for c in s.cases)
+    assert len({case_hash(c) for c in s.cases}) == len(s.cases)
+
+
+def test_hanging_mass_adds_its_weight_and_rod_comes_from_the_file(tmp_path):
+    s = load_scenario(write(tmp_path, BASE))
+    b = next(ld for ld in s.loads if ld["name"] == "b")
+    assert b["force"] == pytest.approx([0.0, 0.0, -0.0981])
+    assert s.rod == {"length": 0.26, "radius": 0.0005, "young_modulus": 81e9,
+                     "shear_modulus": 32e9, "density": 2000.0}
+
+
+def test_smoke_reduces_loads_and_seeds(tmp_path):
+    s = load_scenario(write(tmp_path, BASE), smoke=True)
+    assert {c["load"]["name"] for c in s.cases} == {"b"}
+    assert len(s.cases) == 1 + 2 * 2
+
+
+def test_case_hash_is_stable_and_content_addressed(tmp_path):
+    a = load_scenario(write(tmp_path, BASE)).cases
+    b = load_scenario(write(tmp_path, BASE, "other.toml")).cases
+    # the study name (file stem) is part of a case
+    assert case_hash(a[0]) != case_hash(b[0])
+    again = load_scenario(write(tmp_path, BASE)).cases
+    assert [case_hash(c) for c in a] == [case_hash(c) for c in again]
+    changed = json.loads(json.dumps(a[0]))
+    changed["seed"] += 1
+    assert case_hash(changed) != case_hash(a[0])
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (('title = "t"', ""), r"title: missing"),
+    (('seeds = 3', 'seeds = 3\ncolour = "red"'), r"top level: unknown key\(s\) \['colour'\]"),
+    (('methods = ["paper", "kirchhoff"]', 'methods = ["paper", "magic"]'),
+     r"methods\[1\]: expected one of \['paper', 'bspline', 'kirchhoff'\], got 'magic'"),
+    (("force = [0.0, 0.1, 0.0]", "force = [0.0, 0.1]"),
+     r"load\[0\]\.force: expected a list of 3 numbers, got \[0\.0, 0\.1\]"),
+    (('kind = "exact"', 'kind = "lidar"'),
+     r"measurement\[0\]\.kind: expected one of \['exact', 'noisy', 'stereo'\], got 'lidar'"),
+    (("noise = [0.0, 1e-5]", "noise = [0.0, -1e-5]"),
+     r"measurement\[1\]\.noise: expected a number >= 0.0, got -1e-05"),
+    (("windows = [2, \"default\"]", "windows = [0]"),
+     r"windows\[0\]: expected a whole number >= 1, got 0"),
+    (('loads = ["b"]', 'loads = ["zz"]'),
+     r"smoke\.loads\[0\]: expected one of the load names \['a', 'b'\], got 'zz'"),
+    (('name = "b"', 'name = "a"'), r"load\[1\]\.name: expected a name not used"),
+    (('rod = "rods/paper_sim.toml"', 'rod = "rods/nope.toml"'), r"rod: .*cannot read rod file"),
+    (('kind = "exact"', 'kind = "exact"\nnoise = 1e-5'),
+     r"measurement\[0\]: unknown key\(s\) \['noise'\]"),
+])
+def test_invalid_files_name_the_file_the_key_and_what_was_expected(tmp_path, edit, message):
+    old, new = edit
+    assert old in BASE
+    path = write(tmp_path, BASE.replace(old, new, 1))
+    with pytest.raises(ScenarioError, match=re.escape(str(path)) + ": " + message):
+        load_scenario(path)
+
+
+def test_not_toml_is_reported(tmp_path):
+    path = write(tmp_path, "title = ")
+    with pytest.raises(ValueError, match=re.escape(str(path)) + r": not valid TOML"):
+        load_scenario(path)
+
+
+def test_every_study_file_loads_full_and_smoke():
+    paths = scenario_paths()
+    assert {p.stem for p in paths} == STUDIES
+    for path in paths:
+        full = load_scenario(path)
+        smoke = load_scenario(path, smoke=True)
+        assert set(full.methods) == set(METHODS), path.name
+        assert 0 < len(smoke.cases) < len(full.cases), path.name
+
+
+def test_sensitivity_study_has_the_asked_cells():
+    s = load_scenario(next(p for p in scenario_paths() if p.stem == "sensitivity_noise_window"))
+    noises = sorted({c["measurement"]["noise"] for c in s.cases})
+    assert noises == [0.0, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4]
+    assert sorted({c["measurement"]["n_points"] for c in s.cases}) == [25, 50, 100, 200]
+    assert sorted({e[1] for e in s.cases[0]["estimators"]}) == list(range(1, 11))
+    for noise in noises[1:]:
+        cell = [c for c in s.cases if c["measurement"]["noise"] == noise
+                and c["measurement"]["n_points"] == 50 and c["load"]["name"] == "3d-2"]
+        assert len(cell) >= 20
