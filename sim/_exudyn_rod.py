@@ -95,12 +95,12 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     for i in range(elements):
         elems.append(mbs.AddObject(eii.ObjectBeamGeometricallyExact(
             nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section)))
-    ground = mbs.AddObject(eii.ObjectGround(referencePosition=list(clamp_position)))
-    m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localPosition=[0, 0, 0]))
+    ground = mbs.AddObject(eii.ObjectGround())
+    # the clamp frame as marker 0's local frame on the ground; node 0 starts in that frame
+    m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localHT=exu.HT(
+        rotation=clamp_rotation, translation=clamp_position)))
     m_clamp = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[0]))
-    mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp], constrainedAxes=[1] * 6,
-                                   rotationMarker0=clamp_rotation.tolist(),
-                                   rotationMarker1=np.eye(3).tolist()))
+    mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp], constrainedAxes=[1] * 6))
     m_tip = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[-1]))
     if np.any(force):
         mbs.AddLoad(eii.LoadForceVector(markerNumber=m_tip, loadVector=list(force)))
@@ -118,6 +118,7 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     settings.solution.file.write = False
     settings.solution.sensors.active = False
     settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    settings.linearSolver.reuseAnalyzedPattern = True
     st = settings.staticSolver
     st.verboseMode = 0
     st.numberOfLoadSteps = steps
@@ -152,7 +153,7 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
 def exudyn_settings(elements: int) -> dict:
     """The settings that define an Exudyn solve (part of the cache key)."""
     return {"elements": int(elements), "newton_tolerance": _NEWTON_TOLERANCE,
-            "minimum_step": _MIN_STEP, "node": "NodeRigidBodyEP",
+            "minimum_step": _MIN_STEP, "node": "NodeRigidBodyEP", "linear_solver": "EigenSparse",
             "element": "ObjectBeamGeometricallyExact"}
 
 
