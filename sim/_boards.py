@@ -1,0 +1,331 @@
+"""Calibration targets: a planar checkerboard rendered exactly by each camera of the rig."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from sim._camera import Camera
+
+
+@dataclass(frozen=True)
+class BoardSpec:
+    """A planar checkerboard.
+
+    Parameters
+    ----------
+    columns, rows : int
+        Inner corners along the board's x and y axes (OpenCV's ``patternSize`` is
+        ``(columns, rows)``).
+    square : float
+        Side of a square [m].
+
+    Notes
+    -----
+    Board frame: the first inner corner at the origin, inner corner (i, j) at
+    ``(i square, j square, 0)``; the square touching the origin at negative x and y is black;
+    a white margin of one square surrounds the pattern.
+    """
+
+    columns: int = 11
+    rows: int = 8
+    square: float = 0.02
+
+    def __post_init__(self) -> None:
+        for name in ("columns", "rows"):
+            v = getattr(self, name)
+            if not isinstance(v, int | np.integer) or isinstance(v, bool) or v < 2:
+                raise ValueError(f"BoardSpec.{name}: expected a whole number >= 2, got {v!r}")
+        if not float(self.square) > 0:
+            raise ValueError(f"BoardSpec.square: expected a side > 0 [m], got {self.square!r}")
+
+    @property
+    def pattern_size(self) -> tuple[int, int]:
+        """OpenCV's ``patternSize``: (columns, rows)."""
+        return (int(self.columns), int(self.rows))
+
+    def object_points(self) -> np.ndarray:
+        """Inner corners in the board frame, row by row, shape (columns * rows, 3) [m]."""
+        j, i = np.mgrid[0:self.rows, 0:self.columns]
+        return np.stack([i.ravel(), j.ravel(), np.zeros(i.size)], axis=1) * self.square
+
+    def outline(self) -> np.ndarray:
+        """The board's outer corners (white margin included), board frame, shape (4, 3) [m]."""
+        sq = self.square
+        x0, x1 = -2 * sq, (self.columns + 1) * sq
+        y0, y1 = -2 * sq, (self.rows + 1) * sq
+        return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
+
+
+@dataclass(frozen=True, eq=False)
+class CalibrationViews:
+    """Rendered board views of a stereo rig.
+
+    Attributes
+    ----------
+    left, right : list of np.ndarray, shape (height, width), uint8
+        View k of the board by each camera (the same board pose in both).
+    world_left, world_right : np.ndarray, shape (height, width), uint8
+        The board lying in the world frame.
+    board : BoardSpec
+    poses : list of (R (3, 3), t (3,))
+        Truth: board2world of each view, ``p_world = R p_board + t`` [m] (not for calibration).
+    world_pose : (R (3, 3), t (3,))
+        board2world of the world board: R = `WORLD_BOARD_ROTATION` (x along world x, y along
+        world -y), t = its first inner corner [m].
+    """
+
+    left: list
+    right: list
+    world_left: np.ndarray
+    world_right: np.ndarray
+    board: BoardSpec
+    poses: list = field(default_factory=list)
+    world_pose: tuple = ()
+
+    def board_dict(self) -> dict:
+        """What a lab knows: the board and where the world board lies (for board.json)."""
+        return {
+            "columns": int(self.board.columns),
+            "rows": int(self.board.rows),
+            "square": float(self.board.square),
+            "pattern_size": list(self.board.pattern_size),
+            "world_origin": [float(v) for v in self.world_pose[1]],
+            "world_x_axis": [float(v) for v in self.world_pose[0][:, 0]],
+            "world_y_axis": [float(v) for v in self.world_pose[0][:, 1]],
+            "views": len(self.left),
+            "note": "inner corner (i, j) of the world board is at world_origin"
+                    " + i square world_x_axis + j square world_y_axis [m];"
+                    " views are left_KK.png / right_KK.png",
+        }
+
+
+# The world board lies printed side up, seen from above: its x axis along world x, its y axis
+# along world -y, its normal (z) along world -z, away from the cameras as in every view, so that
+# cv2.findChessboardCorners returns the corners in the order of `BoardSpec.object_points`.
+WORLD_BOARD_ROTATION = np.diag([1.0, -1.0, -1.0])
+
+_RAY_CACHE: dict = {}
+
+
+def _normalized_map(camera: Camera) -> np.ndarray:
+    """Undistorted normalised coordinates of every pixel centre, (height, width, 2), cached."""
+    key = camera.key()
+    if key not in _RAY_CACHE:
+        w, h = camera.image_size
+        out = np.empty((h, w, 2), dtype=np.float32)  # float32: 1e-4 px, enough for boards
+        step = max(1, 500_000 // w)
+        for y0 in range(0, h, step):
+            yy, xx = np.mgrid[y0:min(y0 + step, h), 0:w]
+            pix = np.stack([xx.ravel(), yy.ravel()], axis=1).astype(float)
+            out[y0:y0 + step] = camera.normalized_from_pixels(pix, iterations=0).reshape(-1, w, 2)
+        if len(_RAY_CACHE) >= 4:
+            _RAY_CACHE.pop(next(iter(_RAY_CACHE)))
+        _RAY_CACHE[key] = out
+    return _RAY_CACHE[key]
+
+
+def board_corners_world(board: BoardSpec, pose) -> np.ndarray:
+    """Inner corners of a board at `pose` (board2world R, t), world frame, (n, 3) [m]."""
+    R, t = pose
+    return board.object_points() @ np.asarray(R).T + np.asarray(t)
+
+
+def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) -> np.ndarray:
+    """Noise-free, unblurred image of the board (float32, fractions of full scale).
+
+    Each pixel's ray meets the board plane exactly; pixels on a square's edge are
+    supersampled (s x s subsamples through the local affine map from pixel to board
+    coordinates, the map being smooth), the others take the value at their centre.
+
+    Parameters
+    ----------
+    camera : Camera
+    board : BoardSpec
+    pose : (R (3, 3), t (3,))
+        board2world, ``p_world = R p_board + t`` [m].
+    options : RenderOptions or None
+        Background, supersampling and `ambient` (white squares have albedo `rod_albedo`).
+    """
+    from sim._render import RenderOptions, _background
+
+    options = options or RenderOptions()
+    R, t = np.asarray(pose[0], dtype=float), np.asarray(pose[1], dtype=float)
+    img = _background(camera, options)
+    w, h = camera.image_size
+    # bounding box of the board in the image (outline sampled densely for the distortion)
+    outline = board.outline()
+    edge = np.concatenate([outline[k] + np.linspace(0, 1, 50)[:, None]
+                           * (outline[(k + 1) % 4] - outline[k]) for k in range(4)])
+    uv = camera.project(edge @ R.T + t)
+    if not np.all(np.isfinite(uv)):
+        raise ValueError("board pose: expected the board in front of the camera")
+    x0, y0 = np.clip(np.floor(uv.min(axis=0)).astype(int) - 2, 0, [w - 1, h - 1])
+    x1, y1 = np.clip(np.ceil(uv.max(axis=0)).astype(int) + 2, 0, [w - 1, h - 1])
+    if x1 <= x0 or y1 <= y0:
+        return img
+    norm = _normalized_map(camera)[y0:y1 + 1, x0:x1 + 1]
+    d = np.concatenate([norm.astype(float), np.ones(norm.shape[:2] + (1,))], axis=2) @ camera.R
+    d /= np.linalg.norm(d, axis=2, keepdims=True)
+    o = camera.center
+    n = R[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = ((t - o) @ n) / (d @ n)
+    local = (o + lam[..., None] * d - t) @ R  # board coordinates (u, v, ~0)
+    u, v = local[..., 0], local[..., 1]
+    cos = np.abs(d @ n)
+    front = np.isfinite(lam) & (lam > 0)
+    # local affine map pixel -> board coordinates (central differences)
+    du_dy, du_dx = np.gradient(u)
+    dv_dy, dv_dx = np.gradient(v)
+    sq = board.square
+    half_u = 0.5 * (np.abs(du_dx) + np.abs(du_dy)) * 1.05
+    half_v = 0.5 * (np.abs(dv_dx) + np.abs(dv_dy)) * 1.05
+    fu = np.abs(u / sq - np.rint(u / sq)) * sq
+    fv = np.abs(v / sq - np.rint(v / sq)) * sq
+    on_edge = front & ((fu <= half_u) | (fv <= half_v))
+    bg = img[y0:y1 + 1, x0:x1 + 1]
+    white = options.rod_albedo
+    black = 0.06 * options.rod_albedo
+
+    def value(uu, vv, cc, background):
+        iu, iv = np.floor(uu / sq), np.floor(vv / sq)
+        inside = ((uu >= -2 * sq) & (uu <= (board.columns + 1) * sq)
+                  & (vv >= -2 * sq) & (vv <= (board.rows + 1) * sq))
+        pattern = (iu >= -1) & (iu <= board.columns - 1) & (iv >= -1) & (iv <= board.rows - 1)
+        dark = pattern & ((iu + iv) % 2 == 0)
+        albedo = np.where(dark, black, white)
+        shade = albedo * (options.ambient + (1 - options.ambient) * cc)
+        return np.where(inside, shade, background)
+
+    out = np.where(front, value(u, v, cos, bg), bg)
+    s = options.supersampling
+    if s > 1 and np.any(on_edge):
+        off = (np.arange(s) + 0.5) / s - 0.5
+        ox, oy = (a.ravel() for a in np.meshgrid(off, off))
+        e = on_edge
+        uu = u[e][:, None] + du_dx[e][:, None] * ox + du_dy[e][:, None] * oy
+        vv = v[e][:, None] + dv_dx[e][:, None] * ox + dv_dy[e][:, None] * oy
+        out[e] = value(uu, vv, cos[e][:, None], bg[e][:, None]).mean(axis=1)
+    img[y0:y1 + 1, x0:x1 + 1] = out
+    return img
+
+
+def _rotation(rotvec: npt.ArrayLike) -> np.ndarray:
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(rotvec, dtype=float).reshape(3, 1))[0]
+
+
+def _fits(rig, board: BoardSpec, pose, margin: float) -> bool:
+    R, t = pose
+    outline = board.outline() @ R.T + t
+    for cam in (rig.left, rig.right):
+        uv = cam.project(outline)
+        w, h = cam.image_size
+        if not (np.all(np.isfinite(uv)) and np.all(uv >= margin)
+                and np.all(uv <= [w - 1 - margin, h - 1 - margin])):
+            return False
+        view = cam.center - outline.mean(axis=0)
+        if abs(view @ R[:, 2]) / np.linalg.norm(view) < 0.3:  # seen at more than ~72 deg
+            return False
+    return True
+
+
+def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
+                      max_tilt: float = np.radians(30)) -> list:
+    """Board poses spread over the shared field of view, tilted up to `max_tilt`.
+
+    Poses are board2world (R, t). The board faces the cameras (its axes near the left
+    camera's x and y), its centre on a jittered grid across the view at 0.8 to 1.2 times
+    the working distance, tilted about a direction that turns from view to view.
+    """
+    if not isinstance(n_views, int) or n_views < 1:
+        raise ValueError(f"n_views: expected a whole number >= 1, got {n_views!r}")
+    rng = np.random.default_rng(seed)
+    c = rig.fixation
+    base = rig.left.R.T  # columns: left camera axes in the world
+    zm = rig.left.R[2] + rig.right.R[2]
+    zm /= np.linalg.norm(zm)
+    xm = base[:, 0] - (base[:, 0] @ zm) * zm
+    xm /= np.linalg.norm(xm)
+    ym = np.cross(zm, xm)
+    frame = np.stack([xm, ym, zm], axis=1)
+    dist = np.linalg.norm(c - 0.5 * (rig.left.center + rig.right.center))
+    centre_b = np.array([(board.columns - 1) / 2, (board.rows - 1) / 2, 0]) * board.square
+    poses = []
+    for k in range(n_views):
+        gx, gy = (k % 4) / 3 - 0.5, ((k // 4) % 4) / 3 - 0.5
+        for _ in range(2000):
+            phase = 2 * np.pi * k / n_views
+            tilt = max_tilt * rng.uniform(0.5, 1.0)
+            axis = np.array([np.cos(phase), np.sin(phase), 0.0])
+            spin = rng.uniform(-np.radians(10), np.radians(10))
+            Rb = frame @ _rotation(axis * tilt) @ _rotation([0, 0, spin])
+            offset = (gx * 0.5 * dist * xm + gy * 0.35 * dist * ym
+                      + rng.uniform(-0.2, 0.2) * dist * zm
+                      + rng.normal(0, 0.03 * dist, 3))
+            p = c + offset
+            pose = (Rb, p - Rb @ centre_b)
+            if _fits(rig, board, pose, margin=30):
+                poses.append(pose)
+                break
+            gx, gy = 0.95 * gx, 0.95 * gy  # shrink towards the centre and retry
+        else:
+            raise ValueError(f"board {board}: no pose found for view {k} that fits both images;"
+                             " expected a board smaller than the field of view")
+    return poses
+
+
+def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int = 16,
+                             seed: int = 0, options=None,
+                             world_origin: npt.ArrayLike | None = None) -> CalibrationViews:
+    """Board views for calibrating the rig, and the board lying in the world frame.
+
+    Parameters
+    ----------
+    rig : StereoRig
+    board : BoardSpec or None
+        None: the rig's board.
+    n_views : int
+        Number of board poses, each seen by both cameras.
+    seed : int
+        Seed of the poses and of the sensor noise.
+    options : RenderOptions or None
+        Blur, noise, supersampling, background as for the rod.
+    world_origin : array_like, shape (3,), or None
+        World position of the world board's first inner corner [m] (its axes along world x
+        and y); None: the rig's `world_board_origin`, or the board centred under the
+        cameras' fixation point in the plane z = fixation z.
+
+    Returns
+    -------
+    CalibrationViews
+    """
+    from sim._render import RenderOptions, finish_image
+
+    options = options or RenderOptions()
+    board = board or rig.board
+    rng = np.random.default_rng(seed)
+    poses = calibration_poses(rig, board, n_views, seed)
+    left, right = [], []
+    for pose in poses:
+        left.append(finish_image(render_board_radiance(rig.left, board, pose, options),
+                                 options, rng))
+        right.append(finish_image(render_board_radiance(rig.right, board, pose, options),
+                                  options, rng))
+    if world_origin is None:
+        world_origin = rig.world_board_origin
+    if world_origin is None:
+        f = rig.fixation
+        half = np.array([(board.columns - 1) / 2, -(board.rows - 1) / 2, 0]) * board.square
+        world_origin = np.round(f - half, 3)
+    world_pose = (WORLD_BOARD_ROTATION, np.asarray(world_origin, dtype=float))
+    if not _fits(rig, board, world_pose, margin=5):
+        raise ValueError(f"world board at {np.asarray(world_origin).tolist()}: expected it in"
+                         " view of both cameras")
+    wl = finish_image(render_board_radiance(rig.left, board, world_pose, options), options, rng)
+    wr = finish_image(render_board_radiance(rig.right, board, world_pose, options), options, rng)
+    return CalibrationViews(left, right, wl, wr, board, poses, world_pose)
