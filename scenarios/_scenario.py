@@ -374,9 +374,13 @@ def expand_cases(scenario: Scenario) -> list[dict]:
 
     A deterministic measurement (exact points, or zero noise) gets only the first seed.
     Each case carries: study, rod, gravity, elements, load, measurement, seed, estimators
-    (a list of [method, window]; window None is the estimator's default), record, schema.
+    (a list of [method, window]; window None is the estimator's default, and the only one of
+    "bspline"), record, schema.
     """
-    estimators = [[m, w] for m in scenario.methods for w in scenario.windows]
+    # The B-spline baseline has no window: it is run once, with None.
+    estimators = [[m, None] if m == "bspline" else [m, w]
+                  for m in scenario.methods for w in scenario.windows]
+    estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]
     cases = []
     for load in scenario.loads:
         for measurement, own_seeds in scenario.measurements:

@@ -63,6 +63,12 @@ def test_expansion_is_the_product_of_loads_axes_and_seeds(tmp_path):
     assert len({case_hash(c) for c in s.cases}) == len(s.cases)
 
 
+def test_bspline_has_no_window_and_runs_once(tmp_path):
+    s = load_scenario(write(tmp_path, BASE.replace('["paper", "kirchhoff"]',
+                                                   '["paper", "bspline"]')))
+    assert s.cases[0]["estimators"] == [["paper", 2], ["paper", None], ["bspline", None]]
+
+
 def test_hanging_mass_adds_its_weight_and_rod_comes_from_the_file(tmp_path):
     s = load_scenario(write(tmp_path, BASE))
     b = next(ld for ld in s.loads if ld["name"] == "b")
@@ -138,7 +144,8 @@ def test_sensitivity_study_has_the_asked_cells():
     noises = sorted({c["measurement"]["noise"] for c in s.cases})
     assert noises == [0.0, 5e-6, 1e-5, 2e-5, 5e-5, 1e-4]
     assert sorted({c["measurement"]["n_points"] for c in s.cases}) == [25, 50, 100, 200]
-    assert sorted({e[1] for e in s.cases[0]["estimators"]}) == list(range(1, 11))
+    windows = [e[1] for e in s.cases[0]["estimators"]]
+    assert windows == [*range(1, 11), None, *range(1, 11)]  # paper, bspline, kirchhoff
     for noise in noises[1:]:
         cell = [c for c in s.cases if c["measurement"]["noise"] == noise
                 and c["measurement"]["n_points"] == 50 and c["load"]["name"] == "3d-2"]

@@ -1,0 +1,166 @@
+"""`rodload study`, `rodload report`, `rodload sweep`: the validation study and its report."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rodload_cli._common import CliError, positive_int
+
+DEFAULT_STORE = Path(".rodload") / "results.sqlite"
+DEFAULT_OUT = Path("reports")
+
+
+def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
+    p.add_argument("--store", type=Path, default=DEFAULT_STORE,
+                   help=f"SQLite result store (default {DEFAULT_STORE})")
+    p.add_argument("--smoke", action="store_true",
+                   help="the reduced versions of the studies (each file's [smoke] table)")
+    if run:
+        p.add_argument("--workers", type=positive_int, default=None,
+                       help="worker processes of the local Dask cluster (default: the "
+                            "machine's cores); 1 runs in this process without Dask")
+        p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                       help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
+        p.add_argument("--cache", type=Path, default=None,
+                       help="shape and calibration cache (default: .rodload/cache beside "
+                            "the store)")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("study", help="run every study (reusing stored results), write reports/")
+    _common(p)
+    p.add_argument("--only", action="append", metavar="NAME",
+                   help="only this study (a scenario file's stem; repeatable)")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
+    p.set_defaults(func=run_study)
+
+    p = sub.add_parser("report", help="rebuild reports/ from the result store (no computing)")
+    _common(p, run=False)
+    p.add_argument("--only", action="append", metavar="NAME", help="only this study")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
+    p.set_defaults(func=run_report)
+
+    p = sub.add_parser("sweep", help="run one scenario file into the result store")
+    p.add_argument("scenario", type=Path, help="scenario TOML file")
+    _common(p)
+    p.set_defaults(func=run_sweep)
+
+
+def _check_only(only) -> list[str] | None:
+    from scenarios import scenario_paths
+
+    if not only:
+        return None
+    names = [p.stem for p in scenario_paths()]
+    for name in only:
+        if name not in names:
+            raise CliError(f"--only: expected one of {names}, got {name!r}")
+    return list(only)
+
+
+def _sweep(cases, args, label: str):
+    import functools
+
+    from scenarios import ResultStore, code_fingerprint, run_cases
+    from scenarios._measure import measure_case, prepare, prepare_items
+
+    cache = args.cache or args.store.parent / "cache"
+    # The slow (stereo) cases first, so that the workers finish together.
+    cases = sorted(cases, key=lambda c: c["measurement"]["kind"] != "stereo")
+    code = code_fingerprint()
+    with ResultStore(args.store) as store:
+        summary = run_cases(
+            cases, store, functools.partial(measure_case, cache_dir=cache),
+            workers=args.workers, scheduler=args.scheduler,
+            prepare=functools.partial(prepare, cache_dir=cache),
+            prepare_items=prepare_items(_not_stored(cases, store, code)), code=code,
+            progress=not args.no_progress, label=label)
+    print(f"rodload {label}: {summary.total} cases: {summary.skipped} reused, {summary.ok} ok, "
+          f"{summary.failed} failed, {summary.errors} errors, {summary.seconds:.1f} s")
+    return summary, code
+
+
+def _not_stored(cases, store, code):
+    from scenarios import case_hash
+
+    done = store.done_keys(code)
+    return [c for c in cases if case_hash(c) not in done]
+
+
+def run_study(args) -> int:
+    import os
+    import time
+
+    from scenarios import ResultStore, load_scenario, scenario_paths
+    from scenarios._report import write_report
+
+    only = _check_only(args.only)
+    start = time.perf_counter()
+    cases = []
+    for path in scenario_paths():
+        if only is None or path.stem in only:
+            cases += load_scenario(path, smoke=args.smoke).cases
+    summary, code = _sweep(cases, args, "study")
+    timing = {"seconds": round(time.perf_counter() - start, 1),
+              "computed": summary.ok + summary.failed + summary.errors,
+              "reused": summary.skipped, "errors": summary.errors, "code": code,
+              "workers": args.workers or (None if args.scheduler else os.cpu_count())}
+    with ResultStore(args.store) as store:
+        write_report(store, args.out, smoke=args.smoke, only=only, timing=timing)
+    total = time.perf_counter() - start
+    print(f"rodload study: report written to {args.out}/study.md ({total:.1f} s in all)")
+    return 1 if summary.errors else 0
+
+
+def run_report(args) -> int:
+    from scenarios import ResultStore
+    from scenarios._report import write_report
+
+    only = _check_only(args.only)
+    if not args.store.exists():
+        raise CliError(f"--store: no result store at {args.store}; run `rodload study` first")
+    with ResultStore(args.store) as store:
+        write_report(store, args.out, smoke=args.smoke, only=only)
+    print(f"rodload report: written to {args.out}/study.md")
+    return 0
+
+
+def run_sweep(args) -> int:
+    from scenarios import load_scenario
+
+    scenario = load_scenario(args.scenario, smoke=args.smoke)
+    summary, _ = _sweep(scenario.cases, args, f"sweep {scenario.name}")
+    return 1 if summary.errors else 0
+
+
+def bench(quick: bool) -> list[dict]:
+    """Cases per second of a small sweep in one process (shapes already cached)."""
+    import functools
+    import tempfile
+    import time
+
+    from scenarios import ResultStore, load_scenario, run_cases, scenario_paths
+    from scenarios._measure import measure_case
+
+    path = next(p for p in scenario_paths() if p.stem == "sensitivity_noise_window")
+    cases = load_scenario(path, smoke=True).cases
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        measure = functools.partial(measure_case, cache_dir=Path(tmp) / "cache")
+        with ResultStore(Path(tmp) / "warm.sqlite") as store:   # solve the shapes once
+            run_cases(cases[:1], store, measure, workers=1, progress=False)
+        repeats = 1 if quick else 3
+        best = float("inf")
+        for i in range(repeats):
+            with ResultStore(Path(tmp) / f"b{i}.sqlite") as store:
+                start = time.perf_counter()
+                run_cases(cases, store, measure, workers=1, progress=False)
+                best = min(best, time.perf_counter() - start)
+        estimates = sum(len(c["estimators"]) for c in cases)
+    rows.append({"name": f"sweep: noisy-point cases per second ({len(cases)} cases, 1 process)",
+                 "value": len(cases) / best, "unit": "cases/s", "goal": ">= 5"})
+    rows.append({"name": "sweep: estimates per second incl. noise, scoring and store",
+                 "value": estimates / best, "unit": "1/s", "goal": ">= 50"})
+    return rows
