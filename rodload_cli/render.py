@@ -1,0 +1,165 @@
+"""`rodload render` and `rodload render-calibration`: images from the virtual stereo rig.
+
+`render` draws the stereo pair of a shape written by `rodload simulate` (columns s, x, y, z,
+...; x, y, z are used) as DIR/left.png and DIR/right.png. `render-calibration` writes the
+checkerboard views DIR/left_KK.png, DIR/right_KK.png, the world board DIR/world_left.png,
+DIR/world_right.png and the board geometry DIR/board.json. RIG is the word `paper` (the
+preset of sim/data/paper_rig.toml) or the path of a rig file.
+"""
+
+from __future__ import annotations
+
+from rodload_cli._common import CliError, positive_int
+
+
+def _add_image_options(p) -> None:
+    p.add_argument("--rig", required=True, metavar="RIG",
+                   help="'paper' (the paper's rig) or the path of a rig file (TOML)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--no-noise", action="store_true", help="no sensor noise (8-bit only)")
+    p.add_argument("--blur", type=float, default=None, metavar="SIGMA",
+                   help="defocus blur, Gaussian sigma [px] (default the renderer's)")
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="render the stereo pair of a shape (left.png, right.png)",
+                       description=__doc__.splitlines()[0])
+    _add_image_options(p)
+    p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (its radius)")
+    p.add_argument("--shape", required=True, metavar="SHAPE.csv",
+                   help="shape from `rodload simulate` (columns s, x, y, z, ...)")
+    p.add_argument("--clamp", action="store_true", help="draw the clamp as a block")
+    p.set_defaults(func=run_render)
+    q = sub.add_parser("render-calibration", help="render checkerboard views for calibration",
+                       description=__doc__.splitlines()[0])
+    _add_image_options(q)
+    q.add_argument("--views", type=positive_int, default=16, metavar="N",
+                   help="board poses seen by both cameras (default 16)")
+    q.set_defaults(func=run_calibration)
+
+
+def _options(args, **extra):
+    import dataclasses
+
+    import sim
+
+    changes = dict(extra)
+    if args.no_noise:
+        changes["noise"] = False
+    if args.blur is not None:
+        if not args.blur >= 0:
+            raise CliError(f"--blur: expected a sigma >= 0 [px], got {args.blur}")
+        changes["blur_sigma"] = args.blur
+    return dataclasses.replace(sim.RenderOptions(), **changes)
+
+
+def _rig(text: str):
+    import sim
+
+    try:
+        return sim.load_rig(text)
+    except ValueError as exc:
+        raise CliError(f"--rig: {exc}") from None
+
+
+def _output_dir(path: str):
+    from pathlib import Path
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"-o: cannot create directory {out}: {exc.strerror}") from None
+    return out
+
+
+def _write(path, image) -> None:
+    import cv2
+
+    if not cv2.imwrite(str(path), image):
+        raise CliError(f"cannot write {path}")
+
+
+def read_shape(path: str):
+    """The x, y, z columns of a shape CSV (header row with names), shape (n, 3) [m]."""
+    import numpy as np
+
+    try:
+        with open(path) as f:
+            header = f.readline().strip().split(",")
+    except OSError as exc:
+        raise CliError(f"--shape: cannot read {path} ({exc.strerror})") from None
+    names = [h.strip() for h in header]
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise CliError(f"--shape: {path}: expected columns x, y, z in the header, got {names}")
+    try:
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise CliError(f"--shape: {path}: expected numbers in every row ({exc})") from None
+    if table.shape[0] < 2 or table.shape[1] != len(names):
+        raise CliError(f"--shape: {path}: expected at least 2 rows of {len(names)} numbers,"
+                       f" got shape {table.shape}")
+    points = table[:, [names.index(c) for c in ("x", "y", "z")]]
+    if not np.all(np.isfinite(points)):
+        raise CliError(f"--shape: {path}: expected finite x, y, z")
+    return points
+
+
+def run_render(args) -> int:
+    import sim
+    from rodload import load_rod
+
+    rig = _rig(args.rig)
+    try:
+        rod = load_rod(args.rod)
+    except ValueError as exc:
+        raise CliError(f"--rod: {exc}") from None
+    points = read_shape(args.shape)
+    options = _options(args, clamp=args.clamp)
+    left, right = sim.render_stereo(rig, points, rod.radius, options, seed=args.seed)
+    out = _output_dir(args.output)
+    _write(out / "left.png", left)
+    _write(out / "right.png", right)
+    return 0
+
+
+def run_calibration(args) -> int:
+    import json
+
+    import sim
+
+    rig = _rig(args.rig)
+    views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
+                                         options=_options(args))
+    out = _output_dir(args.output)
+    for k, (left, right) in enumerate(zip(views.left, views.right, strict=True)):
+        _write(out / f"left_{k:02d}.png", left)
+        _write(out / f"right_{k:02d}.png", right)
+    _write(out / "world_left.png", views.world_left)
+    _write(out / "world_right.png", views.world_right)
+    (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
+    return 0
+
+
+def bench(quick: bool) -> list[dict]:
+    """Time to render a stereo pair of the paper's size (2560 x 1920) on the paper's rig."""
+    import time
+
+    import numpy as np
+
+    import sim
+
+    rig = sim.load_rig("paper")
+    s = np.linspace(0, 0.26, 50)
+    # a cantilever curling in 3D (deflections of ~0.1 m in y and z)
+    centerline = np.stack([0.26 * np.sin(s / 0.26) * 0.95, 0.4 * s**2, -0.8 * s**2], axis=1)
+    sim.render_stereo(rig, centerline, 0.0005)  # warm-up (imports)
+    times = []
+    for k in range(2 if quick else 5):
+        t0 = time.perf_counter()
+        sim.render_stereo(rig, centerline, 0.0005, seed=k)
+        times.append(time.perf_counter() - t0)
+    return [{"name": "render a stereo pair 2560x1920 (paper rig, default noise)",
+             "value": float(np.median(times)), "unit": "s", "goal": "< 2 s"}]
