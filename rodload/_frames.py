@@ -1,0 +1,382 @@
+"""Robust Frenet frames of a sampled centreline on a sliding window (paper Section III-D).
+
+For every point with a full centred window of 2k+1 neighbours (paper Eq. (12)) the principal
+axes of the centred window (paper Eq. (13)) give the tangent t, normal n and binormal b; the
+curvature is the inverse radius of Taubin's circle fitted in the osculating plane (t, n); the
+torsion is the rotation rate of the osculating plane between neighbours (paper Eq. (14)).
+
+Implementation notes
+--------------------
+- Eq. (13) is the SVD of the centred window P (shape (2k+1, 3)); its right singular vectors are
+  the eigenvectors of the 3x3 scatter matrix P^T P. Here that symmetric 3x3 eigenproblem is
+  solved in closed form, vectorised over all windows of all shapes (LAPACK's SVD costs several
+  microseconds per small matrix, the closed form a fraction of one).
+- Taubin's fit (Taubin 1991, the constraint |grad F|^2 averaged over the points) is, for
+  centred data, a 3x3 symmetric eigenproblem; its smallest eigenvector gives the circle
+  A (x^2 + y^2) + B x + C y + D = 0 and the curvature 2A / sqrt(B^2 + C^2 - 4AD), which stays
+  finite (zero) on a straight window.
+- Ends: points closer than k samples to an end have no full window; they are NOT estimated
+  (NaN) and left out of the wrench system (as the MATLAB ``frenet_robust`` routine does).
+  A one-sided window would put the frame of the window's middle at the end point and bias the
+  curvature where it is largest (at the clamp for a tip force).
+- Torsion: Eq. (14) reads tau = arcsin(b_{i-1} . n_i) / ds; the MATLAB routine uses
+  2 sin(psi/2) / ds with psi = 2 atan(b_{i-1} . n_i / 2). Both are first-order approximations of
+  the rotation of the frame between neighbours and both are biased on a helix (about 1 % at 50
+  points on the test helix). Here the relative rotation F_i^T F_{i+1} of the frames
+  (t, n, b) is inverted exactly: its rotation vector is ds times the Darboux vector
+  tau t + kappa b, so tau = (angle / sin(angle)) (b_i . n_{i+1} - n_i . b_{i+1}) / (2 ds), exact
+  when the Darboux vector is constant over the step (a helix, an arc) and second-order accurate
+  otherwise; for small steps it is Eq. (14) to first order and never leaves arcsin's domain.
+  That rate belongs to the mid-point i + 1/2 (Eq. (14) as written assigns it to i, a half-step
+  shift); the torsion at point i is the mean of its two half-steps (one-sided at the first and
+  last frame).
+- Continuity: n is flipped wherever n_i . n_{i-1} < 0, so the frame never jumps by pi and the
+  curvature changes sign instead (paper III-D); the overall sign is chosen so that the mean
+  curvature is >= 0. kappa b and the torsion do not depend on that choice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+DEFAULT_WINDOW = 3
+"""Default half-width k of the sliding window (2k+1 = 7 points; see docs/estimator.md)."""
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Frenet frames, curvature and torsion along a sampled centreline.
+
+    Attributes
+    ----------
+    s : ndarray, shape (..., n)
+        Arc length of every point from the first one, by summed chords [m].
+    tangent, normal, binormal : ndarray, shape (..., n, 3)
+        Unit vectors in the points' frame; NaN where no estimate was made.
+    curvature : ndarray, shape (..., n)
+        Signed curvature along `normal` [1/m]; NaN where no estimate was made.
+    torsion : ndarray, shape (..., n)
+        Torsion [1/m] (b' = -torsion n); NaN where no estimate was made.
+    used : ndarray of int, shape (m,)
+        Indices of the points that carry an estimate (the same for every shape of a batch).
+    """
+
+    s: np.ndarray
+    tangent: np.ndarray
+    normal: np.ndarray
+    binormal: np.ndarray
+    curvature: np.ndarray
+    torsion: np.ndarray
+    used: np.ndarray
+
+
+def arc_length(points: npt.ArrayLike) -> np.ndarray:
+    """Arc length at every point by summed chord lengths.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., n, 3)
+        Centreline samples ordered along the rod [m].
+
+    Returns
+    -------
+    ndarray, shape (..., n)
+        Arc length from the first point [m]; the first entry is 0.
+    """
+    p = np.asarray(points, dtype=float)
+    ds = np.linalg.norm(np.diff(p, axis=-2), axis=-1)
+    s = np.zeros(p.shape[:-1])
+    np.cumsum(ds, axis=-1, out=s[..., 1:])
+    return s
+
+
+def sym3_eigenvalues(S: np.ndarray) -> np.ndarray:
+    """Eigenvalues of symmetric 3x3 matrices in closed form, descending.
+
+    Parameters
+    ----------
+    S : ndarray, shape (..., 3, 3)
+        Symmetric matrices.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Eigenvalues, largest first (Smith's trigonometric formula).
+    """
+    a00, a11, a22 = S[..., 0, 0], S[..., 1, 1], S[..., 2, 2]
+    a01, a02, a12 = S[..., 0, 1], S[..., 0, 2], S[..., 1, 2]
+    q = (a00 + a11 + a22) / 3
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = (b00**2 + b11**2 + b22**2 + 2 * (a01**2 + a02**2 + a12**2)) / 6
+    p = np.sqrt(p2)
+    safe = np.where(p > 0, p, 1.0)
+    det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
+           + a02 * (a01 * a12 - b11 * a02))
+    r = np.clip(det / (2 * safe**3), -1.0, 1.0)
+    phi = np.arccos(r) / 3
+    lam1 = q + 2 * p * np.cos(phi)
+    lam3 = q + 2 * p * np.cos(phi + 2 * np.pi / 3)
+    return np.stack([lam1, 3 * q - lam1 - lam3, lam3], axis=-1)
+
+
+def sym3_eigenvector(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Unit eigenvector of symmetric 3x3 matrices for a simple, well separated eigenvalue.
+
+    The largest of the three cross products of rows of S - lam I.
+
+    Parameters
+    ----------
+    S : ndarray, shape (..., 3, 3)
+    lam : ndarray, shape (...)
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        Unit vector (sign arbitrary).
+    """
+    M = S - lam[..., None, None] * np.eye(3)
+    r0, r1, r2 = M[..., 0, :], M[..., 1, :], M[..., 2, :]
+    c = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=-2)
+    norms = np.einsum("...ij,...ij->...i", c, c)
+    best = np.argmax(norms, axis=-1)
+    v = np.take_along_axis(c, best[..., None, None], axis=-2)[..., 0, :]
+    return v / np.sqrt(np.take_along_axis(norms, best[..., None], axis=-1))
+
+
+def _windows(p: np.ndarray, k: int) -> np.ndarray:
+    """Centred windows, shape (..., n - 2k, 2k+1, 3) (paper Eq. (12)), centroid removed."""
+    n = p.shape[-2]
+    idx = np.arange(n - 2 * k)[:, None] + np.arange(2 * k + 1)
+    win = p[..., idx, :]
+    return win - win.mean(axis=-2, keepdims=True)
+
+
+def _taubin_curvature(x: np.ndarray, y: np.ndarray, x0: np.ndarray, y0: np.ndarray) -> np.ndarray:
+    """Signed curvature of Taubin's circle through centred planar points.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (..., m)
+        Centred coordinates (zero mean) along the tangent and the normal [m].
+    x0, y0 : ndarray, shape (...)
+        Point at which the sign is read (the window's middle point).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Curvature [1/m], positive when the circle's centre lies towards +y.
+    """
+    z = x * x + y * y
+    zbar = z.mean(axis=-1)
+    scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
+    u = np.stack([(z - zbar[..., None]) / scale[..., None], x, y], axis=-1)
+    M = np.einsum("...mi,...mj->...ij", u, u) / x.shape[-1]
+    lam = sym3_eigenvalues(M)[..., 2]
+    v = sym3_eigenvector(M, lam)
+    A = v[..., 0] / scale
+    B, C = v[..., 1], v[..., 2]
+    D = -A * zbar
+    gx, gy = 2 * A * x0 + B, 2 * A * y0 + C  # grad F at the middle point
+    root = np.sqrt(B * B + C * C - 4 * A * D)
+    return -2 * A * gy / (root * np.hypot(gx, gy))
+
+
+def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
+                           bias_correction: bool = True) -> Frames:
+    """Robust Frenet frames, curvature and torsion on a sliding window.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., n, 3)
+        Centreline samples ordered along the rod, in any frame [m]; n >= 2k+2.
+    window : int
+        Half-width k of the centred window (2k+1 points, paper Eq. (12)).
+    bias_correction : bool
+        Remove the window's leading smoothing bias from the curvature (see `_window_bias`).
+
+    Returns
+    -------
+    Frames
+        Frames in the points' frame; the k points at each end are NaN (no full window).
+        A batch gives the same as a loop of single calls.
+
+    References
+    ----------
+    Paper Eqs. (12)-(14); Taubin, IEEE PAMI 13 (1991) for the circle fit; the MATLAB
+    ``frenet_robust`` routine (B. M. Friedrich) for the torsion from the plane's rotation.
+    """
+    p = np.asarray(points, dtype=float)
+    k = int(window)
+    n = p.shape[-2]
+    if k < 1 or n < 2 * k + 2:
+        raise ValueError(f"frames_from_centerline: expected window >= 1 and at least 2k+2 = "
+                         f"{2 * k + 2} points, got window {k} and {n} points")
+    s = arc_length(p)
+    W = _windows(p, k)  # (..., m, 2k+1, 3)
+    S = np.einsum("...ki,...kj->...ij", W, W)  # scatter matrix, Eq. (13) as P^T P
+    lam = sym3_eigenvalues(S)
+    t = sym3_eigenvector(S, lam[..., 0])
+    chord = p[..., 2 * k:, :] - p[..., : n - 2 * k, :]
+    t = t * np.where(np.einsum("...i,...i->...", t, chord) < 0, -1.0, 1.0)[..., None]
+    # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form).
+    helper = np.where((np.abs(t[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = np.cross(t, helper)
+    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
+    e2 = np.cross(t, e1)
+    s11 = np.einsum("...i,...ij,...j->...", e1, S, e1)
+    s22 = np.einsum("...i,...ij,...j->...", e2, S, e2)
+    s12 = np.einsum("...i,...ij,...j->...", e1, S, e2)
+    theta = 0.5 * np.arctan2(2 * s12, s11 - s22)
+    nrm = np.cos(theta)[..., None] * e1 + np.sin(theta)[..., None] * e2
+    # Continuity: no flips between neighbours (paper III-D).
+    flips = np.einsum("...i,...i->...", nrm[..., 1:, :], nrm[..., :-1, :]) < 0
+    sign = np.ones(nrm.shape[:-1])
+    sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
+    nrm = nrm * sign[..., None]
+    # Taubin's circle in the osculating plane (t, n).
+    x = np.einsum("...ki,...i->...k", W, t)
+    y = np.einsum("...ki,...i->...k", W, nrm)
+    kappa = _taubin_curvature(x, y, x[..., k], y[..., k])
+    overall = np.where(kappa.mean(axis=-1) < 0, -1.0, 1.0)[..., None]
+    kappa = kappa * overall
+    nrm = nrm * overall[..., None]
+    b = np.cross(t, nrm)
+    sig = x - x[..., k : k + 1]  # abscissa along t from the middle point [m]
+    used = np.arange(k, n - k)
+    su = s[..., used]
+    tau = _torsion(t, nrm, b, su)
+    if bias_correction:
+        kappa = kappa - _window_bias(kappa, tau, sig, su, k)
+        t, nrm, b = _untilt(t, nrm, b, kappa, tau, sig, su, k)
+        tau = _torsion(t, nrm, b, su)
+    return Frames(s=s, tangent=_pad(t, k, True), normal=_pad(nrm, k, True),
+                  binormal=_pad(b, k, True), curvature=_pad(kappa, k, False),
+                  torsion=_pad(tau, k, False), used=used)
+
+
+def _torsion(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Torsion from the rotation of consecutive frames (paper Eq. (14), see module notes).
+
+    Parameters
+    ----------
+    t, nrm, b : ndarray, shape (..., m, 3)
+        Frames at consecutive points.
+    s : ndarray, shape (..., m)
+        Their arc length [m].
+
+    Returns
+    -------
+    ndarray, shape (..., m)
+        Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
+    """
+    def dot(u, v):
+        return np.einsum("...i,...i->...", u[..., :-1, :], v[..., 1:, :])
+
+    # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part.
+    trace = dot(t, t) + dot(nrm, nrm) + dot(b, b)
+    skew_t = 0.5 * (dot(b, nrm) - dot(nrm, b))
+    skew_n = 0.5 * (dot(t, b) - dot(b, t))
+    skew_b = 0.5 * (dot(nrm, t) - dot(t, nrm))
+    sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
+    angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
+    tiny = sin_angle < 1e-12
+    factor = np.where(tiny, 1.0, angle / np.where(tiny, 1.0, sin_angle))
+    rate = factor * skew_t / np.diff(s, axis=-1)
+    tau = np.empty(s.shape)
+    tau[..., 0], tau[..., -1] = rate[..., 0], rate[..., -1]
+    tau[..., 1:-1] = 0.5 * (rate[..., 1:] + rate[..., :-1])
+    return tau
+
+
+def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
+    """First or second divided difference of f over +-k points, shape (..., m).
+
+    Beyond the first and last points where the stencil fits, the nearest value is repeated.
+    """
+    m = f.shape[-1]
+    out = np.zeros(f.shape)
+    if m <= 2 * k:
+        return out
+    fl, fm, fr = f[..., : m - 2 * k], f[..., k : m - k], f[..., 2 * k :]
+    sl, sm, sr = s[..., : m - 2 * k], s[..., k : m - k], s[..., 2 * k :]
+    if order == 1:
+        inner = (fr - fl) / (sr - sl)
+    else:
+        inner = 2 * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
+    out[..., k : m - k] = inner
+    out[..., :k] = inner[..., :1]
+    out[..., m - k :] = inner[..., -1:]
+    return out
+
+
+MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kappa -> 0)
+
+
+def _untilt(t, nrm, b, kappa, tau, sig, s, k):
+    """Remove the leading tilt of the window's principal axis from the frames.
+
+    On a window around the middle point, the curve is
+    r = sigma t + (kappa sigma^2 / 2 + kappa' sigma^3 / 6) n + kappa tau sigma^3 / 6 b + ...;
+    the odd cubic terms tilt the principal axis (Eq. (13)) away from the tangent, by
+    kappa' <sigma^4> / (6 <sigma^2>) towards n and kappa tau <sigma^4> / (6 <sigma^2>) towards
+    b (0.2 degrees on a loaded 3D rod at k = 3, which leaks 0.4 % of a strong twisting moment
+    into the projected balance). The tilt is taken off with the estimated kappa, kappa', tau.
+    """
+    s2, s4 = (sig**2).mean(-1), (sig**4).mean(-1)
+    c = s4 / (6 * s2)
+    dkappa = _derivative(kappa, s, k, 1)
+    dtau = _derivative(tau, s, k, 1)
+    eps_n = c * dkappa
+    eps_b = c * kappa * tau
+    # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
+    cov24 = (sig**2 * sig**4).mean(-1) - s2 * s4
+    var2 = (sig**4).mean(-1) - s2**2
+    v3 = ((sig**3 - (s4 / s2)[..., None] * sig) ** 2).mean(-1)
+    safe = np.where(np.abs(kappa) > 0, kappa, 1.0)
+    theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
+    theta = theta / (safe * var2)
+    theta = np.clip(np.where(np.abs(kappa) > 0, theta, 0.0), -MAX_TURN, MAX_TURN)
+    t_new = t - eps_n[..., None] * nrm - eps_b[..., None] * b
+    t_new /= np.linalg.norm(t_new, axis=-1, keepdims=True)
+    nrm = nrm - theta[..., None] * b
+    nrm = nrm - np.einsum("...i,...i->...", nrm, t_new)[..., None] * t_new
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    return t_new, nrm, np.cross(t_new, nrm)
+
+
+def _window_bias(kappa: np.ndarray, tau: np.ndarray, sig: np.ndarray, s: np.ndarray,
+                 k: int) -> np.ndarray:
+    """Leading-order bias of the windowed circle fit's curvature, shape (..., m).
+
+    In the osculating plane a curve with curvature kappa(sigma) and torsion tau projects to
+    y = kappa sigma^2 / 2 + (kappa'' - kappa tau^2) sigma^4 / 24 + (the circle's own terms and
+    odd terms). A circle (and, to leading order, Taubin's fit) absorbs its own terms exactly and
+    the odd ones by a tilt, so the even excess biases the fitted curvature by
+    (kappa'' - kappa tau^2) c with c = cov(sigma^2, sigma^4) / (12 var(sigma^2)) over the
+    window: c = 0.80 h^2 for 7 equally spaced points (a helix at 50 points: -0.07 %; the
+    curvature's variation on a loaded rod: up to 0.2 % at k = 3, 0.4 % at k = 4).
+    kappa'' is taken from the fitted curvatures by a second divided difference over +-k
+    points (constant beyond the first and last points where that fits), tau from the frames.
+    """
+    s2, s4 = sig**2, sig**4
+    cov = (s2 * s4).mean(-1) - s2.mean(-1) * s4.mean(-1)
+    var = (s2 * s2).mean(-1) - s2.mean(-1) ** 2
+    c = cov / (12 * var)
+    d2 = _derivative(kappa, s, k, 2)
+    return c * (d2 - kappa * tau**2)
+
+
+def _pad(a: np.ndarray, k: int, vector: bool) -> np.ndarray:
+    """Put the estimates of the interior points back at their indices, NaN at the ends."""
+    axis = -2 if vector else -1
+    shape = list(a.shape)
+    shape[axis] += 2 * k
+    out = np.full(shape, np.nan)
+    if vector:
+        out[..., k:shape[-2] - k, :] = a
+    else:
+        out[..., k:shape[-1] - k] = a
+    return out
