@@ -263,7 +263,8 @@ def _rotation(value: npt.ArrayLike | None) -> np.ndarray:
 def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike = (0, 0, 0),
               gravity: npt.ArrayLike = (0, 0, -9.81), *, solver: str = "exudyn",
               elements: int | None = None, clamp_position: npt.ArrayLike = (0, 0, 0),
-              clamp_rotation: npt.ArrayLike | None = None, cache=None) -> RodEquilibrium:
+              clamp_rotation: npt.ArrayLike | None = None, cache=None,
+              richardson: bool = True) -> RodEquilibrium:
     """Static equilibrium of a clamped rod under a dead tip wrench and self-weight.
 
     Parameters
@@ -288,6 +289,10 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
         Clamp frame (columns d1, d2, d3 at s = 0) in the world; default identity (rod along +x).
     cache : ShapeCache, optional
         Look the solve up there first and store it after.
+    richardson : bool
+        Exudyn only: Richardson-extrapolate the `elements` and `elements` / 2 meshes (both
+        solved anyway, the coarse one as the fine one's start), removing the 1/N^2 error
+        term; False gives the plain element solution (used for the convergence study).
 
     Returns
     -------
@@ -316,10 +321,11 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
         from sim._exudyn_rod import DEFAULT_ELEMENTS, exudyn_settings, solve_exudyn
 
         n = DEFAULT_ELEMENTS if elements is None else int(elements)
-        settings = exudyn_settings(n)
+        settings = exudyn_settings(n, richardson)
 
         def compute() -> RodEquilibrium:
-            return solve_exudyn(rod, force, moment, gravity, n, clamp_position, clamp_rotation)
+            return solve_exudyn(rod, force, moment, gravity, n, clamp_position, clamp_rotation,
+                                richardson)
     else:
         from sim._kirchhoff import DEFAULT_KNOTS, kirchhoff_settings, solve_kirchhoff
 

@@ -5,7 +5,9 @@ axial strain under these loads (alpha * r^2 / (4 L^2) < 1e-5) is far below the t
 Loads are set from the dimensionless alpha = P L^2 / EI and beta = q L^3 / EI.
 Tolerances (fractions of L unless stated):
   kirchhoff: 2e-5 (the tables' 5 decimals), tip angle 0.005 deg;
-  exudyn at the default discretisation: 1e-3 (the 0.1 % of L target), tip angle 0.1 deg.
+  exudyn at the default discretisation (32 elements, Richardson-extrapolated with 16): 1e-4,
+  tip angle 0.01 deg (the target is 0.1 % of L; plain elements are checked in the
+  convergence test).
 """
 
 import numpy as np
@@ -19,8 +21,8 @@ L = ROD.length
 EI = ROD.bending_stiffness
 Q_PER_G = ROD.mass_per_length  # weight per length = Q_PER_G * |g|
 
-POS_TOL = {"kirchhoff": 2e-5, "exudyn": 1e-3}
-ANGLE_TOL = {"kirchhoff": 0.005, "exudyn": 0.1}
+POS_TOL = {"kirchhoff": 2e-5, "exudyn": 1e-4}
+ANGLE_TOL = {"kirchhoff": 0.005, "exudyn": 0.01}
 SOLVERS = ["exudyn", "kirchhoff"]
 
 # alpha: (tip drop / L, (L - x_tip) / L, tip angle deg)   (Bisshopp & Drucker 1945)
@@ -137,7 +139,7 @@ def test_kirchhoff_helix(solver):
     s = np.linspace(0, rod.length, 41)
     p, frames = helix(s)
     smp = eq.at(s)
-    tol = {"kirchhoff": 2e-5, "exudyn": 1e-3}[solver]
+    tol = {"kirchhoff": 2e-5, "exudyn": 1e-4}[solver]
     assert np.abs(smp.positions - p).max() < tol * rod.length
     assert np.abs(smp.frames - frames).max() < 10 * tol
     twist = np.einsum("ij,ij->i", smp.curvature, smp.frames[:, :, 0])
@@ -145,16 +147,25 @@ def test_kirchhoff_helix(solver):
 
 
 def test_exudyn_converges_at_second_order():
-    """Tip error against the Kirchhoff solution, alpha = 2 (Bisshopp-Drucker case)."""
+    """Plain elements: tip error against the Kirchhoff solution, alpha = 2, slope of log-log fit.
+
+    Also: at the default count the plain error meets 0.1 % of L, and the default Richardson
+    extrapolation is at least 10 times smaller still.
+    """
     force = (0, 0, -2 * EI / L**2)
     ref = sim.solve_rod(ROD, force=force, gravity=(0, 0, 0), solver="kirchhoff").tip_position
+
+    def error(n, richardson=False):
+        eq = sim.solve_rod(ROD, force=force, gravity=(0, 0, 0), elements=n,
+                           richardson=richardson)
+        return np.linalg.norm(eq.tip_position - ref) / L
+
     counts = np.array([4, 8, 16, 32])
-    errors = np.array([np.linalg.norm(sim.solve_rod(ROD, force=force, gravity=(0, 0, 0),
-                                                    elements=int(n)).tip_position - ref)
-                       for n in counts])
+    errors = np.array([error(int(n)) for n in counts])
     slope = np.polyfit(np.log(counts), np.log(errors), 1)[0]
-    assert -2.3 < slope < -1.8, (slope, errors / L)
-    assert errors[counts == sim.DEFAULT_ELEMENTS][0] < 1e-3 * L
+    assert -2.2 < slope < -1.8, (slope, errors)
+    assert errors[-1] < 1e-3 and sim.DEFAULT_ELEMENTS == 32
+    assert error(32, richardson=True) < errors[-1] / 10
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
