@@ -1,0 +1,157 @@
+"""The tip wrench from the moment balance, paper Eqs. (4)-(5), solved by QR.
+
+Paper Eq. (4): m(l) + d(s, l) x f(l) + w(s) - m(s) = 0, with d(s, l) = p(l) - p(s), for every
+measured point. Stacked, it is the linear system (5), A x = y with x = (f(l), m(l)).
+Two forms are built here:
+
+- `paper_system`: all three components per point, m(s) the full internal moment (Eq. (11)).
+- `kirchhoff_system`: the balance projected onto the plane normal to the tangent at each point
+  (two equations a point, along n and b), so that only the bending moment EI kappa b is needed;
+  the twisting moment (constant along an isotropic rod) is left to the unknown m(l).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+MAX_CONDITION = 1e8
+"""Above this condition number of the (scaled) system the estimate is rank-deficient."""
+
+
+@dataclass(frozen=True)
+class WrenchSolution:
+    """Least-squares solution of the system (5).
+
+    Attributes
+    ----------
+    wrench : ndarray, shape (..., 6)
+        (f(l), m(l)) [N, N m], in the points' frame; the moment is about the tip point.
+    residual : ndarray, shape (...)
+        Root mean square of the equation residuals y - A x [N m].
+    condition : ndarray, shape (...)
+        2-norm condition number of A with its force columns multiplied by the rod length
+        (so that all columns are in metres-free units, N m per N m).
+    covariance : ndarray, shape (..., 6, 6)
+        sigma^2 (A^T A)^-1 with sigma^2 = |y - A x|^2 / (rows - 6) [N^2, N^2 m, N^2 m^2].
+    """
+
+    wrench: np.ndarray
+    residual: np.ndarray
+    condition: np.ndarray
+    covariance: np.ndarray
+
+
+def _cross_matrix(d: np.ndarray) -> np.ndarray:
+    """[d]x, shape (..., 3, 3), so that [d]x f = d x f."""
+    z = np.zeros(d.shape[:-1])
+    x, y, w = d[..., 0], d[..., 1], d[..., 2]
+    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1),
+                     np.stack([-y, x, z], -1)], -2)
+
+
+def paper_system(points: npt.ArrayLike, tip: npt.ArrayLike, moments: npt.ArrayLike,
+                 selfweight: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The system (5) with all three components of the balance at every point.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., m, 3)
+        The points p(s_i) used [m].
+    tip : array_like, shape (..., 3)
+        The tip point p(l) [m].
+    moments : array_like, shape (..., m, 3)
+        Internal moments m(s_i) [N m] (paper Eq. (11)).
+    selfweight : array_like, shape (..., m, 3)
+        w(s_i) of Eq. (4) [N m].
+
+    Returns
+    -------
+    A : ndarray, shape (..., 3m, 6)
+    y : ndarray, shape (..., 3m)
+        A x = y for x = (f(l), m(l)).
+    """
+    p = np.asarray(points, dtype=float)
+    d = np.asarray(tip, dtype=float)[..., None, :] - p  # d(s_i, l)
+    eye = np.broadcast_to(np.eye(3), d.shape + (3,))
+    A = np.concatenate([_cross_matrix(d), eye], axis=-1)  # paper Eq. (5)
+    y = np.asarray(moments, dtype=float) - np.asarray(selfweight, dtype=float)
+    return A.reshape(*A.shape[:-3], -1, 6), y.reshape(*y.shape[:-2], -1)
+
+
+def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.ArrayLike,
+                     binormal: npt.ArrayLike, bending: npt.ArrayLike,
+                     selfweight: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The system (5) projected onto the plane normal to the tangent at every point.
+
+    For point i, with E_i = [n_i; b_i] (an orthonormal basis of the plane normal to t_i):
+    E_i ([d(s_i, l)]x f + m(l)) = E_i (EI kappa_i b_i - w(s_i)), two equations a point.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., m, 3)
+        The points p(s_i) used [m].
+    tip : array_like, shape (..., 3)
+        The tip point p(l) [m].
+    normal, binormal : array_like, shape (..., m, 3)
+        Unit normal and binormal at the points (both normal to the tangent).
+    bending : array_like, shape (..., m)
+        Bending moment along the binormal, EI kappa_i [N m] (kappa signed along `normal`).
+    selfweight : array_like, shape (..., m, 3)
+        w(s_i) of Eq. (4) [N m].
+
+    Returns
+    -------
+    A : ndarray, shape (..., 2m, 6)
+    y : ndarray, shape (..., 2m)
+    """
+    p = np.asarray(points, dtype=float)
+    d = np.asarray(tip, dtype=float)[..., None, :] - p
+    E = np.stack([np.asarray(normal, dtype=float), np.asarray(binormal, dtype=float)], -2)
+    # e . (d x f) = f . (e x d): the force row of e is e x d.
+    force_rows = np.cross(E, d[..., None, :])
+    A = np.concatenate([force_rows, E], axis=-1)  # (..., m, 2, 6)
+    w = np.asarray(selfweight, dtype=float)
+    y = np.stack([-np.einsum("...i,...i->...", E[..., 0, :], w),
+                  np.asarray(bending, dtype=float) - np.einsum("...i,...i->...", E[..., 1, :], w)],
+                 axis=-1)
+    return A.reshape(*A.shape[:-3], -1, 6), y.reshape(*y.shape[:-2], -1)
+
+
+def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSolution:
+    """Least-squares solution of A x = y by QR (paper III-B), batched over leading axes.
+
+    Parameters
+    ----------
+    A : array_like, shape (..., rows, 6)
+    y : array_like, shape (..., rows)
+    length : float
+        Rod length [m], to scale the force columns for the condition number.
+
+    Returns
+    -------
+    WrenchSolution
+    """
+    A = np.asarray(A, dtype=float)
+    y = np.asarray(y, dtype=float)
+    scale = np.array([length] * 3 + [1.0] * 3)
+    Q, R = np.linalg.qr(A / scale)  # A x = (A / scale) (scale x)
+    qty = np.einsum("...ri,...r->...i", Q, y)
+    sv = np.linalg.svd(R, compute_uv=False)
+    condition = np.where(sv[..., -1] > 0, sv[..., 0] / np.where(sv[..., -1] > 0, sv[..., -1], 1),
+                         np.inf)
+    # Rank-deficient systems (condition above MAX_CONDITION) get NaN, the others their solution.
+    bad = ~(condition < MAX_CONDITION)
+    R = np.where(bad[..., None, None], np.eye(6), R)
+    xs = np.linalg.solve(R, qty[..., None])[..., 0]  # R upper triangular, 6x6
+    r = y - np.einsum("...ri,...i->...r", A / scale, xs)
+    rows = A.shape[-2]
+    sse = np.einsum("...r,...r->...", r, r)
+    Rinv = np.linalg.inv(R)
+    cov_s = np.einsum("...ik,...jk->...ij", Rinv, Rinv) * (sse / max(rows - 6, 1))[..., None, None]
+    covariance = cov_s / np.outer(scale, scale)
+    nan = np.where(bad, np.nan, 1.0)
+    return WrenchSolution(wrench=xs / scale * nan[..., None], residual=np.sqrt(sse / rows) * nan,
+                          condition=condition, covariance=covariance * nan[..., None, None])
