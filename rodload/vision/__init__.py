@@ -5,23 +5,43 @@ What a lab runs on real images: calibration from checkerboard views, rectificati
 stacked projection equations (Section II-B), and the rod's ordered, resampled centreline.
 """
 
+from rodload.vision._calibration import (
+    Checkerboard,
+    StereoCalibration,
+    calibrate_stereo,
+    find_board_corners,
+    world_pose_from_board,
+)
 from rodload.vision._matching import (
     Crossings,
     find_crossings,
+    link_crossings,
     match_rows,
     rod_polarity_and_threshold,
     subpixel_peak,
     zncc_scores,
 )
+from rodload.vision._reconstruct import Reconstruction, reconstruct_rod, rectifier_for
+from rodload.vision._rectify import Rectifier
 from rodload.vision._triangulation import projection_matrix, triangulate_points
 
 __all__ = [
+    "Checkerboard",
     "Crossings",
+    "Reconstruction",
+    "Rectifier",
+    "StereoCalibration",
+    "calibrate_stereo",
+    "find_board_corners",
     "find_crossings",
+    "link_crossings",
     "match_rows",
     "projection_matrix",
+    "reconstruct_rod",
+    "rectifier_for",
     "rod_polarity_and_threshold",
     "subpixel_peak",
     "triangulate_points",
+    "world_pose_from_board",
     "zncc_scores",
 ]

@@ -20,46 +20,88 @@ class Crossings:
     ----------
     row : ndarray of int, shape (m,)
         Image row of each crossing [px], in the coordinates of the full image.
+    start, end : ndarray of int, shape (m,)
+        The run of rod pixels is the columns ``start <= col < end`` [px].
     x : ndarray, shape (m,)
         Sub-pixel column of the crossing's centre [px] (centroid above the threshold).
-    width : ndarray of int, shape (m,)
-        Width of the run of rod pixels in the row [px].
     track : ndarray of int, shape (m,)
-        Label of the track (a stretch of the curve met once per row) of each crossing.
+        Label of the track (a stretch of the curve met once per row) of each crossing;
+        -1 before :func:`link_crossings`.
     """
 
     row: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
     x: np.ndarray
-    width: np.ndarray
     track: np.ndarray
 
+    @property
+    def width(self) -> np.ndarray:
+        """Width of each run [px], shape (m,)."""
+        return self.end - self.start
 
-def rod_polarity_and_threshold(image: npt.ArrayLike) -> tuple[float, float, float, float]:
+    def __len__(self) -> int:
+        return len(self.row)
+
+    def take(self, index: npt.ArrayLike) -> Crossings:
+        """The crossings selected by an index or a boolean mask."""
+        return Crossings(*(getattr(self, k)[index] for k in ("row", "start", "end", "x",
+                                                              "track")))
+
+    @staticmethod
+    def concatenate(parts: list[Crossings]) -> Crossings:
+        """Crossings of several regions, ordered by row then column, tracks unset."""
+        if not parts:
+            empty = np.zeros(0, dtype=int)
+            return Crossings(empty, empty, empty, np.zeros(0), empty)
+        fields = [np.concatenate([getattr(p, k) for p in parts])
+                  for k in ("row", "start", "end", "x")]
+        order = np.lexsort((fields[1], fields[0]))
+        return Crossings(*(f[order] for f in fields), np.full(len(order), -1))
+
+
+def rod_polarity_and_threshold(
+    image: npt.ArrayLike, min_pixels: int = 20
+) -> tuple[float, float, float, float]:
     """Background level, sign of the rod's contrast, threshold and noise of an image.
 
-    The background is the median (the rod covers a small part of the view); the rod is
-    whichever tail of the histogram reaches farther from it (bright on dark, or dark on
-    bright); the threshold is halfway between the background and the rod's level.
+    The background is the median grey level (the rod covers a small part of the view); the
+    rod's level is the brightest (or darkest) level reached by at least `min_pixels` pixels;
+    the rod is whichever of the two reaches farther from the background (bright on dark, or
+    dark on bright); the threshold is half the contrast.
 
     Parameters
     ----------
     image : array_like, shape (height, width)
-        Grey-level image.
+        Grey-level image (8-bit, or values in [0, 255]).
+    min_pixels : int
+        Fewest pixels that make the rod's level.
 
     Returns
     -------
     background, sign, threshold, noise : float
         ``sign * (image - background) > threshold`` marks the rod; ``noise`` is the
-        standard deviation of the pixel noise [grey levels], from the row differences.
+        standard deviation of the pixel noise [grey levels], from differences along rows.
     """
     image = np.asarray(image)
-    sample = image[::4, ::4].astype(np.float32)
-    low, background, high = np.percentile(sample, [0.05, 50.0, 99.95])
+    if image.ndim != 2:
+        raise ValueError(
+            f"expected a grey-level image of shape (height, width), got {image.shape}"
+        )
+    if image.dtype == np.uint8:
+        levels = image.ravel()
+    else:
+        levels = np.clip(np.rint(image), 0, 255).astype(np.intp).ravel()
+    counts = np.cumsum(np.bincount(levels, minlength=256))
+    total = counts[-1]
+    background = float(np.searchsorted(counts, 0.5 * total))
+    low = float(np.searchsorted(counts, min_pixels))
+    high = float(np.searchsorted(counts, total - min_pixels))
     sign = 1.0 if high - background >= background - low else -1.0
     contrast = (high - background) if sign > 0 else (background - low)
-    step = np.diff(image[::8, ::2].astype(np.float32), axis=1)
+    step = np.diff(image[::4].astype(np.float32), axis=1).ravel()
     noise = float(np.median(np.abs(step - np.median(step))) * 1.4826 / np.sqrt(2.0))
-    return float(background), sign, 0.5 * float(contrast), noise
+    return background, sign, 0.5 * float(contrast), noise
 
 
 def find_crossings(
@@ -70,14 +112,14 @@ def find_crossings(
     row0: int = 0,
     col0: int = 0,
     max_width: float | None = None,
+    link: bool = True,
 ) -> tuple[Crossings, int]:
-    """Runs of rod pixels in every row, their sub-pixel centres, linked into tracks.
+    """Runs of rod pixels in every row and their sub-pixel centres.
 
     A run is a stretch of a row where ``sign * (image - background) > threshold``; its centre
     is the centroid of the part above the threshold (unbiased for a symmetric profile). Runs
-    in consecutive rows that overlap each other one-to-one belong to the same track; where a
-    run meets two runs of the next row (the curve turns back, or two stretches touch) the
-    tracks end. Runs wider than `max_width` (the rod nearly along the row) are dropped first.
+    wider than `max_width` (the rod nearly along the row) are dropped. With ``link=True`` the
+    runs are linked into tracks by :func:`link_crossings`.
 
     Parameters
     ----------
@@ -89,11 +131,13 @@ def find_crossings(
         Position of the region's top-left pixel in the full image [px].
     max_width : float, optional
         Widest run kept [px]; no limit if None.
+    link : bool
+        Whether to label the tracks.
 
     Returns
     -------
     crossings : Crossings
-        The runs, ordered by row then column.
+        The runs, ordered by row then column (tracks -1 if not linked).
     n_wide : int
         Number of runs dropped as wider than `max_width`.
     """
@@ -124,18 +168,34 @@ def find_crossings(
     np.cumsum(weight * np.arange(width), axis=1, out=cxw[:, 1:])
     total = cw[rows_s, ends] - cw[rows_s, starts]
     centre = (cxw[rows_s, ends] - cxw[rows_s, starts]) / np.maximum(total, 1e-12)
-    track = _link_runs(rows_s, starts, ends, width)
-    return (
-        Crossings(row=rows_s + row0, x=centre + col0, width=widths, track=track),
-        n_wide,
-    )
+    crossings = Crossings(rows_s + row0, starts + col0, ends + col0, centre + col0,
+                          np.full(len(rows_s), -1))
+    return (link_crossings(crossings) if link else crossings), n_wide
 
 
-def _link_runs(rows: np.ndarray, starts: np.ndarray, ends: np.ndarray, width: int) -> np.ndarray:
-    """Track labels: runs linked when they overlap one-to-one in consecutive rows."""
+def link_crossings(crossings: Crossings) -> Crossings:
+    """The crossings with their tracks: runs linked where they overlap one-to-one.
+
+    Runs in consecutive rows that overlap each other, and no other run, belong to the same
+    track; where a run meets two runs of the next row (the curve turns back along the rows,
+    or two stretches touch) the tracks end.
+
+    Parameters
+    ----------
+    crossings : Crossings
+        Runs ordered by row then column.
+
+    Returns
+    -------
+    Crossings
+        The same runs with ``track`` labels 0, 1, ...
+    """
+    rows, starts, ends = crossings.row, crossings.start, crossings.end
     n = len(rows)
     if n == 0:
-        return np.zeros(0, dtype=int)
+        return crossings
+    width = int(ends.max()) + 1
+    rows = rows - rows.min()
     key_start = rows * (width + 1) + starts
     key_end = rows * (width + 1) + ends
     # runs of row r+1 overlapping [start, end): end' > start and start' < end
@@ -155,7 +215,7 @@ def _link_runs(rows: np.ndarray, starts: np.ndarray, ends: np.ndarray, width: in
     source, target = source[one_to_one], target[one_to_one]
     graph = coo_matrix((np.ones(len(source)), (source, target)), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
-    return labels
+    return Crossings(crossings.row, crossings.start, crossings.end, crossings.x, labels)
 
 
 def zncc_scores(template: npt.ArrayLike, search: npt.ArrayLike) -> np.ndarray:
@@ -269,16 +329,18 @@ def match_rows(
 
     Returns
     -------
-    x_right_matched : ndarray, shape (n,)
-        Column in the right image that matches the rounded left centre ``round(x_left)``
-        (NaN if the peak is at the border of the search) [px]; the disparity is
-        ``round(x_left) - x_right_matched``.
+    disparity : ndarray, shape (n,)
+        Shift of the rod's profile from the left row to the right one [px]: the left point
+        ``x_left`` matches the right point ``x_left - disparity``; NaN if the peak is at the
+        border of the search.
     score : ndarray, shape (n,)
         ZNCC at the peak.
     """
     left = np.asarray(left)
     right = np.asarray(right)
     rows = np.asarray(rows, dtype=int)
+    if rows.size == 0:
+        return np.zeros(0), np.zeros(0)
     xl = np.rint(np.asarray(x_left, dtype=float)).astype(int)
     xr = np.rint(np.asarray(x_right, dtype=float)).astype(int)
     h, m = int(half_width), int(search)
@@ -288,4 +350,4 @@ def match_rows(
     template = left[rows[:, None], cols_t]
     profile = right[rows[:, None], cols_s]
     offset, score = subpixel_peak(zncc_scores(template, profile), method)
-    return xr + offset, score
+    return xl - (xr + offset), score

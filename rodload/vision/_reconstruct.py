@@ -1,0 +1,503 @@
+"""The rod's centreline from a stereo pair: rectify, detect, match, triangulate, resample."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+from scipy.interpolate import make_lsq_spline
+
+from rodload.vision._calibration import StereoCalibration
+from rodload.vision._matching import (
+    Crossings,
+    find_crossings,
+    link_crossings,
+    match_rows,
+    rod_polarity_and_threshold,
+)
+from rodload.vision._rectify import Rectifier
+from rodload.vision._triangulation import triangulate_points
+
+COARSE = 4  # down-sampling of the coarse search for the rod
+CHUNK_ROWS = 32  # rectified rows per region of interest
+MARGIN = 16  # [px] around the coarse rod in the regions of interest
+DROP_REASONS = (
+    "wide", "parallel", "short_track", "unmatched", "no_peak", "low_score", "inconsistent",
+)
+
+
+@dataclass(frozen=True)
+class Reconstruction:
+    """The rod's centreline measured by stereo vision.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n_points, 3)
+        Centreline in the world frame [m], ordered from the clamp to the tip, equally spaced
+        in arc length along the smoothed curve.
+    s : ndarray, shape (n_points,)
+        Arc length of the points [m]; ``s[0]`` is the distance of the first point from the
+        clamp (the world origin), the rod being straight at the clamp.
+    dense_points : ndarray, shape (m, 3)
+        Every triangulated point (one per matched rectified row), same order and frame [m].
+    dropped : dict of str to int
+        Rod crossings (or rows) left out, by reason: "wide" (runs much wider than the rod),
+        "parallel" (rod within `min_angle` of the epipolar lines), "short_track" (stretches
+        of too few rows), "unmatched" (no partner in the other image), "no_peak",
+        "low_score" and "inconsistent" (correlation failed).
+    complete : bool
+        False if the rod touches the border of either image (then only the part seen by both
+        cameras is reconstructed).
+    gaps : list of (float, float)
+        Arc-length intervals [m] with no measured point (rows dropped where the rod runs
+        along the epipolar lines), bridged by cubic Hermite curves.
+    radius : float
+        The rod's apparent radius [m] (from the width of its image at half contrast).
+    """
+
+    points: np.ndarray
+    s: np.ndarray
+    dense_points: np.ndarray
+    dropped: dict = field(default_factory=dict)
+    complete: bool = True
+    gaps: list = field(default_factory=list)
+    radius: float = float("nan")
+
+    @property
+    def length(self) -> float:
+        """Length of the reconstructed curve [m]."""
+        return float(self.s[-1] - self.s[0])
+
+
+_CACHE: list = []  # the last (calibration, rectifier): maps are built once per calibration
+
+
+def rectifier_for(calibration: StereoCalibration | Rectifier) -> Rectifier:
+    """The rectifier of a calibration, built once and kept for the next frames."""
+    if isinstance(calibration, Rectifier):
+        return calibration
+    if not isinstance(calibration, StereoCalibration):
+        raise ValueError(
+            f"expected a StereoCalibration or a Rectifier, got {type(calibration).__name__}"
+        )
+    if _CACHE and _CACHE[0][0] is calibration:
+        return _CACHE[0][1]
+    rectifier = Rectifier(calibration)
+    _CACHE[:] = [(calibration, rectifier)]
+    return rectifier
+
+
+def reconstruct_rod(
+    left: npt.ArrayLike,
+    right: npt.ArrayLike,
+    calibration: StereoCalibration | Rectifier,
+    n_points: int = 50,
+    *,
+    min_angle: float = np.radians(20.0),
+    min_score: float = 0.8,
+    min_track_rows: int = 8,
+    method: str = "parabola",
+    knot_spacing: float = 0.008,
+    max_gap: float = 0.002,
+) -> Reconstruction:
+    """The rod's centreline in the world frame from one stereo pair of images.
+
+    1. Rectification (paper Section II-A3), only in regions of interest around the rod
+       found on a coarse copy of each image.
+    2. Crossings of the rod with every rectified row (the centroid of the profile above half
+       the contrast), linked into tracks: stretches of the curve met once per row. Rows where
+       the rod runs within `min_angle` of the rows (depth ill-conditioned) are dropped.
+    3. Tracks chained along the curve from the clamp (the world origin, projected), and the
+       chains of both images aligned by their rows: a world point lies on the same rectified
+       row in both images, so C and S shapes that meet a row several times are matched by
+       continuity along the curve.
+    4. Sub-pixel disparity by ZNCC of the row profiles (paper Eq. (3)), triangulation by SVD
+       (paper Section II-B), into the world frame.
+    5. Ordered from the clamp (the end nearest the world origin) to the tip, the rounded
+       ends trimmed by the rod's apparent radius, fitted by least-squares cubic splines of
+       arc length (knots `knot_spacing` apart), gaps longer than `max_gap` bridged by cubic
+       Hermite curves, resampled at `n_points` points equally spaced in arc length.
+
+    Parameters
+    ----------
+    left, right : array_like, shape (height, width)
+        Raw images (8-bit grey levels) of the left and right cameras.
+    calibration : StereoCalibration or Rectifier
+        The calibrated rig (with its world pose).
+    n_points : int
+        Number of points of the result (>= 4).
+    min_angle : float
+        Smallest angle between the rod's image and the rows that is kept [rad].
+    min_score : float
+        Lowest ZNCC score of a match that is kept.
+    min_track_rows : int
+        Shortest stretch kept [rows].
+    method : {"parabola", "gaussian"}
+        Sub-pixel fit of the correlation peak.
+    knot_spacing : float
+        Arc length between the knots of the fitted spline [m].
+    max_gap : float
+        Distance between consecutive points beyond which the curve is split and the gap
+        bridged by a cubic (Hermite) curve [m].
+
+    Returns
+    -------
+    Reconstruction
+
+    Raises
+    ------
+    ValueError
+        For images of the wrong size, no rod visible (no contrast) or too few matched rows.
+    """
+    rect = rectifier_for(calibration)
+    if not isinstance(n_points, int | np.integer) or n_points < 4:
+        raise ValueError(f"expected n_points a whole number >= 4, got {n_points!r}")
+    size = rect.calibration.image_size
+    images = {"left": _gray(left, size, "left"), "right": _gray(right, size, "right")}
+    dropped = dict.fromkeys(DROP_REASONS, 0)
+
+    # 1. coarse search, then rectified regions of interest around the rod
+    coarse = {cam: _coarse_rod(images[cam], cam, rect) for cam in images}
+    complete = not (coarse["left"]["touches"] or coarse["right"]["touches"])
+    y_all = np.concatenate([coarse[c]["rect"][:, 1] for c in coarse])
+    height = rect.size_left[1]
+    y_lo = int(max(np.floor(y_all.min()) - MARGIN, 0))
+    y_hi = int(min(np.ceil(y_all.max()) + MARGIN + 1, height))
+    bands, crossings = {}, {}
+    for cam in images:
+        bands[cam], crossings[cam], n_wide = _rectify_and_find(
+            images[cam], cam, rect, coarse[cam], y_lo, y_hi
+        )
+        dropped["wide"] += n_wide
+
+    # 2. tracks, without the rows where the rod is nearly along them
+    tracks = {}
+    for cam in images:
+        tracks[cam] = _tracks(crossings[cam], min_angle, min_track_rows, dropped)
+
+    # 3. chains from the clamp, aligned between the images
+    clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in images}
+    chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
+    pairs = _align(chains["left"], chains["right"])
+    matched_l = matched_r = 0
+    rows, xl, xr, wl, wr, sl = [], [], [], [], [], []
+    for i, j in pairs:
+        a, b = chains["left"][i], chains["right"][j]
+        common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
+        order = np.argsort(ia)  # along the left track's direction
+        ia, ib = ia[order], ib[order]
+        rows.append(a["row"][ia])
+        xl.append(a["x"][ia])
+        xr.append(b["x"][ib])
+        wl.append(a["width"][ia])
+        wr.append(b["width"][ib])
+        sl.append(a["slope"][ia])
+        matched_l += len(common)
+        matched_r += len(common)
+    n_left = sum(len(t["row"]) for t in tracks["left"])
+    n_right = sum(len(t["row"]) for t in tracks["right"])
+    dropped["unmatched"] += (n_left - matched_l) + (n_right - matched_r)
+    if not rows:
+        raise ValueError(
+            "no rod matched between the images: found "
+            f"{len(tracks['left'])} stretches in the left and {len(tracks['right'])} in the "
+            "right rectified image, none on common rows"
+        )
+    rows, xl, xr = np.concatenate(rows), np.concatenate(xl), np.concatenate(xr)
+    width = np.maximum(np.concatenate(wl), np.concatenate(wr))
+    slope = np.concatenate(sl)
+
+    # 4. ZNCC sub-pixel disparity (paper Eq. (3)), window sized by the run's width
+    disparity = np.full(len(rows), np.nan)
+    score = np.zeros(len(rows))
+    half = np.ceil(0.5 * width).astype(int) + 4
+    band_l, band_r = bands["left"], bands["right"]
+    for h in np.unique(half):
+        k = half == h
+        disparity[k], score[k] = match_rows(
+            band_l, band_r, rows[k] - y_lo, xl[k], xr[k], int(h), search=3, method=method
+        )
+    no_peak = np.isnan(disparity)
+    low = ~no_peak & (score < min_score)
+    inconsistent = ~no_peak & ~low & (np.abs(disparity - (xl - xr)) > 1.5)
+    dropped["no_peak"] += int(no_peak.sum())
+    dropped["low_score"] += int(low.sum())
+    dropped["inconsistent"] += int(inconsistent.sum())
+    good = ~(no_peak | low | inconsistent)
+    if np.count_nonzero(good) < 8:
+        raise ValueError(
+            f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
+            f"(dropped: {dropped})"
+        )
+    rows, xl, disparity = rows[good], xl[good], disparity[good]
+
+    # paper Section II-B: triangulation in the left rectified frame, then into the world
+    y = rows.astype(float)
+    rect_points = triangulate_points(
+        rect.P_left, rect.P_right, np.column_stack([xl, y]), np.column_stack([xl - disparity, y])
+    )
+    dense = rect.rectified_to_world(rect_points)
+
+    # 5. clamp to tip; without the rounded ends (a radius); smooth, resample by arc length
+    if np.linalg.norm(dense[-1]) < np.linalg.norm(dense[0]):
+        dense = dense[::-1]
+    radius = _apparent_radius(rect, rect_points, width[good], slope[good])
+    dense = _trim_ends(dense, radius)
+    points, s, gaps = _curve(dense, int(n_points), knot_spacing, max_gap)
+    offset = float(np.linalg.norm(points[0]))
+    return Reconstruction(points=points, s=s + offset, dense_points=dense, dropped=dropped,
+                          complete=complete, gaps=[(a + offset, b + offset) for a, b in gaps],
+                          radius=radius)
+
+
+def _apparent_radius(rect, rect_points, width, slope) -> float:
+    """Radius of the rod from the widths of its runs [m].
+
+    Half the width across the rod at half contrast, in metres at the point's depth (about
+    0.87 of the radius for a shaded tube; used only to trim the rounded ends).
+    """
+    across = width / np.sqrt(1.0 + slope**2)
+    return float(np.median(0.5 * across * rect_points[:, 2] / rect.P_left[0, 0]))
+
+
+def _gray(image: npt.ArrayLike, size: tuple[int, int], camera: str) -> np.ndarray:
+    image = np.asarray(image)
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_BGR2GRAY)
+    if image.ndim != 2:
+        raise ValueError(
+            f"expected the {camera} image grey-level (height, width), got shape {image.shape}"
+        )
+    if (image.shape[1], image.shape[0]) != tuple(size):
+        raise ValueError(
+            f"images of the wrong size: expected the {camera} image {size[0]} x {size[1]} px "
+            f"(the calibration's), got {image.shape[1]} x {image.shape[0]} px"
+        )
+    if image.dtype != np.uint8:
+        image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return image
+
+
+def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
+    """The rod on a copy reduced COARSE times: levels, rectified positions, border contact."""
+    h, w = image.shape
+    small = cv2.resize(image, (w // COARSE, h // COARSE), interpolation=cv2.INTER_AREA)
+    background, sign, half_contrast, _ = rod_polarity_and_threshold(small, min_pixels=20)
+    _, _, _, noise = rod_polarity_and_threshold(image[::16, ::2], min_pixels=20)
+    small_noise = noise / COARSE
+    if 2 * half_contrast < max(8.0 * small_noise, 6.0):
+        raise ValueError(
+            f"no rod visible in the {camera} image (no contrast): the brightest and darkest "
+            f"parts differ from the background ({background:.0f}) by "
+            f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f}"
+        )
+    level = sign * (small.astype(np.float32) - background)
+    ys, xs = np.nonzero(level > 0.6 * half_contrast)
+    touches = bool(
+        np.any((ys <= 1) | (xs <= 1) | (ys >= small.shape[0] - 2) | (xs >= small.shape[1] - 2))
+    )
+    # the rod's level on the full image: the brightest pixel of the coarse rod's blocks
+    blocks = image[: small.shape[0] * COARSE, : small.shape[1] * COARSE].reshape(
+        small.shape[0], COARSE, small.shape[1], COARSE
+    )
+    strong = level[ys, xs] > 1.2 * half_contrast
+    if np.count_nonzero(strong) < 5:
+        strong = np.ones(len(ys), dtype=bool)
+    peak = sign * (blocks[ys[strong], :, xs[strong], :].astype(np.float32) - background)
+    contrast = float(np.median(peak.reshape(len(peak), -1).max(axis=1)))
+    raw = np.column_stack([xs, ys]) * COARSE + 0.5 * (COARSE - 1)
+    return {
+        "background": background,
+        "sign": sign,
+        "threshold": 0.5 * contrast,
+        "rect": rect.rectify_pixels(raw, camera),
+        "touches": touches,
+    }
+
+
+def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
+    """Rectify row chunks around the rod into a band, and find the rod's crossings in it."""
+    width = (rect.size_left if camera == "left" else rect.size_right)[0]
+    background = coarse["background"]
+    band = np.full((y_hi - y_lo, width), int(round(background)), dtype=np.uint8)
+    pts = coarse["rect"]
+    order = np.argsort(pts[:, 1])
+    py, px = pts[order, 1], pts[order, 0]
+    parts, n_wide = [], 0
+    max_width = None
+    for r0 in range(y_lo, y_hi, CHUNK_ROWS):
+        r1 = min(r0 + CHUNK_ROWS, y_hi)
+        i0, i1 = np.searchsorted(py, [r0 - MARGIN, r1 + MARGIN])
+        if i1 <= i0:
+            continue
+        c0 = int(max(np.floor(px[i0:i1].min()) - MARGIN, 0))
+        c1 = int(min(np.ceil(px[i0:i1].max()) + MARGIN + 1, width))
+        region = rect.rectify(image, camera, slice(r0, r1), slice(c0, c1),
+                              border_value=background)
+        band[r0 - y_lo : r1 - y_lo, c0:c1] = region
+        local = float(np.median(region))
+        found, wide = find_crossings(region, local, coarse["sign"], coarse["threshold"],
+                                     row0=r0, col0=c0, max_width=max_width, link=False)
+        parts.append(found)
+        n_wide += wide
+    crossings = Crossings.concatenate(parts)
+    # runs much wider than the rod: it lies along the row there (or touches itself)
+    if len(crossings):
+        typical = float(np.median(crossings.width))
+        wide = crossings.width > 4.0 * typical + 2
+        n_wide += int(np.count_nonzero(wide))
+        crossings = crossings.take(~wide)
+    return band, link_crossings(crossings), n_wide
+
+
+def _tracks(crossings: Crossings, min_angle: float, min_rows: int, dropped: dict) -> list:
+    """Tracks (dicts of row, x, width arrays, by row) without the nearly-parallel rows."""
+    out = []
+    if not len(crossings):
+        return out
+    max_slope = 1.0 / np.tan(min_angle)
+    order = np.lexsort((crossings.row, crossings.track))
+    labels = crossings.track[order]
+    splits = np.nonzero(np.diff(labels))[0] + 1
+    for index in np.split(order, splits):
+        row, x, width = crossings.row[index], crossings.x[index], crossings.width[index]
+        if len(row) < min_rows:
+            dropped["short_track"] += len(row)
+            continue
+        # the rod's slope in the rectified image, dx/dy, over +-3 rows
+        k = min(3, len(row) // 2)
+        slope = np.zeros(len(row))
+        slope[k:-k] = (x[2 * k :] - x[: -2 * k]) / (row[2 * k :] - row[: -2 * k])
+        slope[:k], slope[-k:] = slope[k], slope[-k - 1]
+        steep = np.abs(slope) <= max_slope
+        dropped["parallel"] += int(np.count_nonzero(~steep))
+        if np.count_nonzero(steep) < min_rows:
+            dropped["short_track"] += int(np.count_nonzero(steep))
+            continue
+        out.append({"row": row[steep], "x": x[steep], "width": width[steep],
+                    "slope": slope[steep]})
+    return out
+
+
+def _chain(tracks: list, clamp: np.ndarray) -> list:
+    """Tracks in their order along the curve, starting from the one nearest the clamp.
+
+    Each track is oriented from the clamp's side and carries its direction along the rows.
+    """
+    ends = [np.array([[t["x"][0], t["row"][0]], [t["x"][-1], t["row"][-1]]]) for t in tracks]
+    remaining = list(range(len(tracks)))
+    chain = []
+    point = np.asarray(clamp, dtype=float)
+    while remaining:
+        dist = [np.linalg.norm(ends[i] - point, axis=1) for i in remaining]
+        k = int(np.argmin([d.min() for d in dist]))
+        i = remaining.pop(k)
+        flip = bool(np.argmin(dist[k]) == 1)
+        t = tracks[i]
+        if flip:
+            t = {key: value[::-1] for key, value in t.items()}
+        t["direction"] = 1 if t["row"][-1] >= t["row"][0] else -1
+        chain.append(t)
+        point = ends[i][0 if flip else 1]
+    return chain
+
+
+def _align(a: list, b: list) -> list[tuple[int, int]]:
+    """Pairs of tracks of two chains in order, maximising the rows they share (DP)."""
+    n, m = len(a), len(b)
+    gain = np.zeros((n, m))
+    for i, ta in enumerate(a):
+        for j, tb in enumerate(b):
+            if ta["direction"] == tb["direction"]:
+                gain[i, j] = len(np.intersect1d(ta["row"], tb["row"]))
+    best = np.zeros((n + 1, m + 1))
+    for i in range(n):
+        for j in range(m):
+            best[i + 1, j + 1] = max(best[i, j + 1], best[i + 1, j], best[i, j] + gain[i, j])
+    pairs, i, j = [], n, m
+    while i > 0 and j > 0:
+        if gain[i - 1, j - 1] > 0 and best[i, j] == best[i - 1, j - 1] + gain[i - 1, j - 1]:
+            pairs.append((i - 1, j - 1))
+            i, j = i - 1, j - 1
+        elif best[i, j] == best[i - 1, j]:
+            i -= 1
+        else:
+            j -= 1
+    return pairs[::-1]
+
+
+def _curve(
+    dense: np.ndarray, n_points: int, knot_spacing: float, max_gap: float
+) -> tuple[np.ndarray, np.ndarray, list]:
+    """Smooth curve through the dense points, resampled equally in arc length.
+
+    The points are split where consecutive ones lie more than `max_gap` apart (rows dropped
+    where the rod runs along the epipolar lines). Each stretch is fitted by a least-squares
+    cubic spline of its chord length, with knots at quantiles of the parameter about
+    `knot_spacing` apart: the noise is averaged over the points of each knot interval, while
+    the bias of a cubic piece, of order spacing^4 times the fourth derivative of the curve,
+    stays far below the noise for the rod's curvatures. Gaps are bridged by cubic Hermite
+    curves with the stretches' end tangents, their lengths those of a circular arc (which a
+    cubic follows to far below a micrometre over the gaps met here).
+
+    Returns
+    -------
+    points : ndarray, shape (n_points, 3)
+    s : ndarray, shape (n_points,)
+        Arc length from the first point [m].
+    gaps : list of (float, float)
+        Arc-length intervals bridged without data [m].
+    """
+    steps = np.linalg.norm(np.diff(dense, axis=0), axis=1)
+    cuts = np.nonzero(steps > max_gap)[0] + 1
+    stretches = [p for p in np.split(dense, cuts) if len(p) >= 4]
+    pieces = []  # densely sampled polylines, alternating stretch, bridge, stretch...
+    ends = []  # (start point, start tangent, end point, end tangent) of each stretch
+    for stretch in stretches:
+        u = np.concatenate([[0.0], np.cumsum(np.maximum(
+            np.linalg.norm(np.diff(stretch, axis=0), axis=1), 1e-9))])
+        n_intervals = int(np.clip(round(u[-1] / knot_spacing), 1, max(len(u) // 8, 1)))
+        inner = np.unique(np.quantile(u, np.linspace(0.0, 1.0, n_intervals + 1)[1:-1],
+                                      method="lower"))
+        inner = inner[(inner > u[0]) & (inner < u[-1])]
+        knots = np.concatenate([[u[0]] * 4, inner, [u[-1]] * 4])
+        spline = make_lsq_spline(u, stretch, knots, k=3)
+        fine_u = np.linspace(0.0, u[-1], max(int(u[-1] / 1e-4), 2) + 1)
+        pieces.append(spline(fine_u))
+        d = spline.derivative()
+        t0, t1 = d(u[0]), d(u[-1])
+        ends.append((pieces[-1][0], t0 / np.linalg.norm(t0), pieces[-1][-1],
+                     t1 / np.linalg.norm(t1)))
+    curve = [pieces[0]]
+    gap_marks = []
+    for k in range(1, len(pieces)):
+        p0, t0 = ends[k - 1][2], ends[k - 1][3]
+        p1, t1 = ends[k][0], ends[k][1]
+        chord = float(np.linalg.norm(p1 - p0))
+        phi = float(np.arccos(np.clip(t0 @ t1, -1.0, 1.0)))
+        # Bezier handle of a circular arc of this chord and turn: (4/3) tan(phi/4) R
+        handle = chord / 3.0 if phi < 1e-6 else (
+            4.0 / 3.0 * np.tan(phi / 4.0) * chord / (2.0 * np.sin(phi / 2.0)))
+        h = np.linspace(0.0, 1.0, max(int(chord / 1e-4), 2) + 1)[:, None]
+        bridge = ((1 - h) ** 3 * p0 + 3 * (1 - h) ** 2 * h * (p0 + handle * t0)
+                  + 3 * (1 - h) * h**2 * (p1 - handle * t1) + h**3 * p1)
+        gap_marks.append(sum(len(c) for c in curve))
+        curve.append(bridge)
+        gap_marks.append(sum(len(c) for c in curve) - 1)
+        curve.append(pieces[k])
+    fine = np.concatenate(curve)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(fine, axis=0), axis=1))])
+    target = np.linspace(0.0, arc[-1], n_points)
+    points = np.column_stack([np.interp(target, arc, fine[:, c]) for c in range(3)])
+    gaps = [(float(arc[a]), float(arc[b])) for a, b in zip(gap_marks[::2], gap_marks[1::2],
+                                                            strict=True)]
+    return points, target, gaps
+
+
+def _trim_ends(dense: np.ndarray, length: float) -> np.ndarray:
+    """The dense points without those within `length` (arc length) of either end."""
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    keep = (arc >= length) & (arc <= arc[-1] - length)
+    return dense[keep] if np.count_nonzero(keep) >= 8 else dense
