@@ -129,9 +129,10 @@ def camera_from_dict(table: dict, source: str = "camera") -> Camera:
     if has_look:
         down = (_vector(table, "image_down", source, (3,)) if "image_down" in table
                 else np.array([1.0, 0.0, 0.0]))
+        position = _vector(table, "position", source, (3,))
+        target = _vector(table, "look_at", source, (3,))
         try:
-            R, t = look_at(_vector(table, "position", source, (3,)),
-                           _vector(table, "look_at", source, (3,)), down)
+            R, t = look_at(position, target, down)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
     else:
