@@ -4,9 +4,38 @@ The estimator a robot would run (numpy, SciPy, OpenCV only). Ground truth lives 
 studies in `scenarios`, the command line in `rodload_cli`.
 """
 
+from rodload._bspline import frames_from_bspline, noise_level
+from rodload._estimate import (
+    METHODS,
+    MIN_DEFLECTION,
+    SingularEstimate,
+    TipWrench,
+    estimate_tip_wrench,
+    estimate_tip_wrenches,
+)
+from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
 from rodload._rod import STANDARD_GRAVITY, Rod, load_rod, rod_from_dict, rod_to_toml
+from rodload._selfweight import selfweight_moments
+from rodload._wrench import WrenchSolution, kirchhoff_system, paper_system, solve_wrench
 
 __all__ = [
+    "DEFAULT_WINDOW",
+    "METHODS",
+    "MIN_DEFLECTION",
+    "Frames",
+    "SingularEstimate",
+    "TipWrench",
+    "WrenchSolution",
+    "arc_length",
+    "estimate_tip_wrench",
+    "estimate_tip_wrenches",
+    "frames_from_bspline",
+    "frames_from_centerline",
+    "kirchhoff_system",
+    "noise_level",
+    "paper_system",
+    "selfweight_moments",
+    "solve_wrench",
     "STANDARD_GRAVITY",
     "Rod",
     "load_rod",

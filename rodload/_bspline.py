@@ -15,6 +15,8 @@ frame flips at inflections; kappa b, hence Eq. (11), does not depend on that.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_splprep
@@ -73,7 +75,11 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     out = np.empty((len(flat), 5, n, 3))
     for j, (shape, uj, sj) in enumerate(zip(flat, s, sig, strict=True)):
         u = uj / uj[-1]
-        spl, _ = make_splprep(shape.T, u=u, k=SPLINE_DEGREE, s=3 * n * sj**2)
+        with warnings.catch_warnings():
+            # FITPACK warns when it cannot meet sum = s exactly and returns its closest spline;
+            # that spline is what the baseline uses.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            spl, _ = make_splprep(shape.T, u=u, k=SPLINE_DEGREE, s=3 * n * sj**2)
         for order in range(1, 4):
             out[j, order - 1] = spl(u, nu=order).T / uj[-1] ** order  # d/ds, not d/du
     d1, d2, d3 = out[:, 0], out[:, 1], out[:, 2]

@@ -42,8 +42,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-DEFAULT_WINDOW = 3
-"""Default half-width k of the sliding window (2k+1 = 7 points; see docs/estimator.md)."""
+DEFAULT_WINDOW = 4
+"""Default half-width k of the sliding window (2k+1 = 9 points; see docs/estimator.md)."""
 
 
 @dataclass(frozen=True)

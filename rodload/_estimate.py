@@ -1,0 +1,278 @@
+"""Tip force and moment of a rod from its sampled shape: the estimator a robot would run.
+
+Methods (paper Section III and docs/estimator.md):
+
+- ``"kirchhoff"`` (default): robust frames (`frames_from_centerline`) and the moment balance
+  (4) projected onto the plane normal to the tangent, with the bending moment EI kappa b only.
+  Exact for an isotropic rod, whose twisting moment is constant; that constant comes out as the
+  axial part of the tip moment.
+- ``"paper"``: robust frames and the full balance (5) with Eq. (11), m = EI kappa b + GJ tau t.
+- ``"bspline"``: smoothing B-spline frames (`frames_from_bspline`) and Eq. (11).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
+from rodload._frames import DEFAULT_WINDOW, frames_from_centerline
+from rodload._rod import Rod
+from rodload._selfweight import selfweight_moments
+from rodload._wrench import MAX_CONDITION, kirchhoff_system, paper_system, solve_wrench
+
+METHODS = ("kirchhoff", "paper", "bspline")
+MIN_DEFLECTION = 0.002
+"""Largest deflection from the base-tip chord, relative to the length, below which a rod is
+straight (singular, paper VI: 0.2 %)."""
+
+
+@dataclass(frozen=True)
+class TipWrench:
+    """An estimate of the tip force and moment (truthy).
+
+    Attributes
+    ----------
+    force : ndarray, shape (3,)
+        Tip force f(l) in the points' frame [N].
+    moment : ndarray, shape (3,)
+        Tip moment m(l) about the tip point p(l), in the points' frame [N m].
+    residual : float
+        Root mean square residual of the moment balance equations [N m].
+    condition : float
+        Condition number of the system (force columns scaled by the rod length).
+    covariance : ndarray, shape (6, 6)
+        Covariance of (force, moment) from the residual [SI units squared].
+    curvature, torsion : ndarray, shape (m,)
+        Curvature and torsion at the points used [1/m].
+    moments : ndarray, shape (m, 3)
+        Internal moments at the points used, as the method models them [N m]: EI kappa b for
+        "kirchhoff", EI kappa b + GJ tau t for "paper" and "bspline".
+    used : ndarray of int, shape (m,)
+        Indices of the points that entered the system (the others were trimmed).
+    method : str
+    window : int or None
+        Half-width k of the sliding window (None for "bspline").
+    """
+
+    force: np.ndarray
+    moment: np.ndarray
+    residual: float
+    condition: float
+    covariance: np.ndarray
+    curvature: np.ndarray
+    torsion: np.ndarray
+    moments: np.ndarray
+    used: np.ndarray
+    method: str
+    window: int | None
+
+    def __bool__(self) -> bool:
+        return True
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(fx, fy, fz, mx, my, mz), shape (6,)."""
+        return np.concatenate([self.force, self.moment])
+
+
+@dataclass(frozen=True)
+class SingularEstimate:
+    """No estimate: the configuration is singular (falsy).
+
+    Attributes
+    ----------
+    reason : str
+        Why, in words.
+    deflection_ratio : float
+        Largest distance of a point from the base-tip chord divided by the rod length.
+    method : str
+    window : int or None
+    """
+
+    reason: str
+    deflection_ratio: float
+    method: str = "kirchhoff"
+    window: int | None = None
+
+    def __bool__(self) -> bool:
+        return False
+
+
+def _check_inputs(points, rod, gravity, method, window, min_deflection):
+    """Validate and normalise the inputs; returns (p, g, k)."""
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    p = np.asarray(points, dtype=float)
+    if p.ndim < 2 or p.shape[-1] != 3:
+        raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
+    if not np.all(np.isfinite(p)):
+        bad = np.argwhere(~np.isfinite(p))[0]
+        raise ValueError(f"points: expected finite values, got non-finite values "
+                         f"(first at index {tuple(int(i) for i in bad[:-1])})")
+    g = np.asarray(gravity, dtype=float)
+    if g.shape != (3,) or not np.all(np.isfinite(g)):
+        raise ValueError(f"gravity: expected 3 finite numbers, got {np.asarray(gravity)!r}")
+    if not (np.isfinite(min_deflection) and 0 <= min_deflection < 1):
+        raise ValueError(f"min_deflection: expected a number in [0, 1), got {min_deflection!r}")
+    n = p.shape[-2]
+    if method == "bspline":
+        if window is not None:
+            raise ValueError(f"window: the bspline method has no window, got {window!r}")
+        k = None
+        need = SPLINE_DEGREE + 2
+        if n < need:
+            raise ValueError(f"points: too few points for the bspline method: expected at least "
+                             f"{need}, got {n}")
+    else:
+        k = DEFAULT_WINDOW if window is None else window
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
+            raise ValueError(f"window: expected a whole number >= 1, got {window!r}")
+        k = int(k)
+        if 2 * k + 1 > n:
+            raise ValueError(f"window: a window of 2k+1 = {2 * k + 1} points is wider than the "
+                             f"rod's {n} points")
+        if n < 2 * k + 3:
+            raise ValueError(f"points: too few points for the window: k = {k} needs at least "
+                             f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
+    seg = np.diff(p, axis=-2)
+    length = np.linalg.norm(seg, axis=-1)
+    scale = np.max(np.linalg.norm(p - p[..., :1, :], axis=-1))
+    if np.any(length <= 1e-9 * max(scale, 1e-300)):
+        i = np.argwhere(length <= 1e-9 * max(scale, 1e-300))[0][-1]
+        raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
+                         f"indices {i} and {i + 1}")
+    turn = np.einsum("...i,...i->...", seg[..., 1:, :], seg[..., :-1, :])
+    if np.any(turn <= 0):
+        i = np.argwhere(turn <= 0)[0][-1]
+        raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
+                         f"points out of order: the path turns back by more than 90 degrees at "
+                         f"index {i + 1}")
+    return p, g, k
+
+
+def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
+    """Largest distance from the base-tip chord over the length, shape (...)."""
+    chord = p[..., -1, :] - p[..., 0, :]
+    unit = chord / np.linalg.norm(chord, axis=-1, keepdims=True)
+    rel = p - p[..., :1, :]
+    along = np.einsum("...ni,...i->...n", rel, unit)
+    dist = np.linalg.norm(rel - along[..., None] * unit[..., None, :], axis=-1)
+    return dist.max(axis=-1) / length
+
+
+def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
+                          method: str = "kirchhoff", window: int | None = None, *,
+                          min_deflection: float = MIN_DEFLECTION
+                          ) -> list[TipWrench | SingularEstimate]:
+    """Tip force and moment of a batch of rod shapes (vectorised).
+
+    Parameters
+    ----------
+    points : array_like, shape (n_shapes, n_points, 3)
+        Centrelines ordered from the clamp to the tip, in one frame [m].
+    rod, gravity, method, window, min_deflection
+        As in `estimate_tip_wrench`.
+
+    Returns
+    -------
+    list of TipWrench or SingularEstimate
+        One per shape; equal to a loop of `estimate_tip_wrench` calls.
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 3:
+        raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
+    p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    return _estimate(p, rod, g, method, k, min_deflection)
+
+
+def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
+                        method: str = "kirchhoff", window: int | None = None, *,
+                        min_deflection: float = MIN_DEFLECTION) -> TipWrench | SingularEstimate:
+    """Tip force and moment of a rod from its sampled shape.
+
+    Parameters
+    ----------
+    points : array_like, shape (n_points, 3)
+        Centreline ordered from the clamp to the tip, in any right-handed frame [m].
+    rod : Rod
+        Rod geometry and material (EI, GJ, rho a).
+    gravity : array_like, shape (3,)
+        Acceleration of gravity in the points' frame [m/s^2].
+    method : {"kirchhoff", "paper", "bspline"}
+        See the module docstring and docs/estimator.md.
+    window : int, optional
+        Half-width k of the sliding window (2k+1 points); `DEFAULT_WINDOW` if None. Not used by
+        "bspline" (must be None).
+    min_deflection : float
+        Deflection ratio (largest distance from the base-tip chord over the rod length) below
+        which the rod counts as straight and no estimate is made.
+
+    Returns
+    -------
+    TipWrench or SingularEstimate
+        The tip wrench (force, moment about p(l), in the points' frame) with its quality, or a
+        falsy `SingularEstimate` for a straight rod or a rank-deficient system.
+
+    Raises
+    ------
+    ValueError
+        On bad input: the message says what was expected and what came (non-finite values, too
+        few points for the window, repeated points, points out of order, window wider than the
+        rod, unknown method).
+
+    References
+    ----------
+    Paper Eqs. (4), (5), (11)-(14); REFERENCES.md, "A known limit of the paper's moment model".
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2:
+        raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
+    p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    return _estimate(p[None], rod, g, method, k, min_deflection)[0]
+
+
+def _estimate(p, rod, g, method, k, min_deflection):
+    """The batched computation on checked input, p of shape (B, n, 3)."""
+    ratio = _deflection_ratio(p, rod.length)
+    if method == "bspline":
+        frames = frames_from_bspline(p)
+    else:
+        frames = frames_from_centerline(p, k)
+    used = frames.used
+    pu = p[:, used]
+    t, nrm, b = (a[:, used] for a in (frames.tangent, frames.normal, frames.binormal))
+    kappa, tau = frames.curvature[:, used], frames.torsion[:, used]
+    w = selfweight_moments(p, frames.s, rod.mass_per_length * g)[:, used]
+    tip = p[:, -1]
+    bend = rod.bending_stiffness * kappa
+    if method == "kirchhoff":
+        moments = bend[..., None] * b
+        A, y = kirchhoff_system(pu, tip, nrm, b, bend, w)
+    else:
+        moments = bend[..., None] * b + (rod.torsional_stiffness * tau)[..., None] * t  # Eq. (11)
+        A, y = paper_system(pu, tip, moments, w)
+    sol = solve_wrench(A, y, rod.length)
+    out = []
+    for j in range(len(p)):
+        if ratio[j] < min_deflection:
+            out.append(SingularEstimate(
+                reason=f"straight rod: largest deflection from the base-tip chord is "
+                       f"{100 * ratio[j]:.3g} % of the length, below {100 * min_deflection:.3g} %",
+                deflection_ratio=float(ratio[j]), method=method, window=k))
+        elif not sol.condition[j] < MAX_CONDITION:
+            out.append(SingularEstimate(
+                reason=f"rank-deficient system: condition number {sol.condition[j]:.3g} above "
+                       f"{MAX_CONDITION:.0e}", deflection_ratio=float(ratio[j]), method=method,
+                window=k))
+        else:
+            out.append(TipWrench(
+                force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=float(sol.residual[j]),
+                condition=float(sol.condition[j]), covariance=sol.covariance[j],
+                curvature=kappa[j], torsion=tau[j], moments=moments[j], used=used, method=method,
+                window=k))
+    return out
