@@ -83,6 +83,52 @@ def rotation_log(r: np.ndarray) -> np.ndarray:
     return axial * scale[..., None]
 
 
+def arc_strains(s: np.ndarray, positions: np.ndarray,
+                frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Constant strains of the arcs between knots.
+
+    Parameters
+    ----------
+    s : ndarray, shape (k,)
+        Knot arc lengths [m].
+    positions : ndarray, shape (k, 3)
+        Knot positions [m].
+    frames : ndarray, shape (k, 3, 3)
+        Knot material frames.
+
+    Returns
+    -------
+    kappa : ndarray, shape (k - 1, 3)
+        Material curvature of each arc, log(R_a^T R_b) / h [1/m].
+    stretch : ndarray, shape (k - 1, 3)
+        Material stretch vector of each arc (e1 for an inextensible, unshearable rod), the
+        one that lands exactly on the next knot.
+    """
+    h = np.diff(s)
+    r_a = frames[:-1]
+    kappa = rotation_log(np.swapaxes(r_a, -1, -2) @ frames[1:]) / h[:, None]
+    _, integral = _exp_and_integral(kappa, h)
+    chord = positions[1:] - positions[:-1]
+    stretch = np.linalg.solve(r_a @ integral, chord[..., None])[..., 0]
+    return kappa, stretch
+
+
+def knots_from_strains(s: np.ndarray, position0: np.ndarray, frame0: np.ndarray,
+                       kappa: np.ndarray, stretch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Knot positions (k, 3) and frames (k, 3, 3) of arcs with the given strains.
+
+    The inverse of `arc_strains`, starting from the clamp pose (position0, frame0).
+    """
+    ex, integral = _exp_and_integral(kappa, np.diff(s))
+    step = (integral @ stretch[..., None])[..., 0]
+    positions = [np.asarray(position0, dtype=float)]
+    frames = [np.asarray(frame0, dtype=float)]
+    for j in range(len(kappa)):
+        positions.append(positions[-1] + frames[-1] @ step[j])
+        frames.append(frames[-1] @ ex[j])
+    return np.array(positions), np.array(frames)
+
+
 @dataclass(frozen=True)
 class RodSamples:
     """Fields of an equilibrium at given arc lengths (world frame, SI units).
@@ -145,13 +191,8 @@ class RodEquilibrium:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        r_a = self.knot_frames[:-1]
-        r_b = self.knot_frames[1:]
         h = np.diff(self.knot_s)
-        kappa = rotation_log(np.swapaxes(r_a, -1, -2) @ r_b) / h[:, None]  # material, per arc
-        _, integral = _exp_and_integral(kappa, h)
-        chord = self.knot_positions[1:] - self.knot_positions[:-1]
-        stretch = np.linalg.solve(r_a @ integral, chord[..., None])[..., 0]
+        kappa, stretch = arc_strains(self.knot_s, self.knot_positions, self.knot_frames)
         object.__setattr__(self, "_kappa", kappa)
         object.__setattr__(self, "_stretch", stretch)
         # Integral of p over each arc, for the self-weight moment w(s) of Eq. (4).

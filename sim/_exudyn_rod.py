@@ -3,8 +3,18 @@
 ObjectBeamGeometricallyExact elements (constant strain per element) between NodeRigidBodyEP
 nodes; the first node clamped to the ground by a generic joint fixing all six axes; dead tip
 force and tip moment (global frame) on the last node; self-weight by LoadMassProportional on
-every element. Solved by Exudyn's static solver with adaptive load steps and the sparse
-linear solver; console output silenced.
+every element; axial, shear, torsional and bending stiffness diag(EA, GA, GA, GJ, EI, EI).
+Each static solve is Exudyn's Newton method with the sparse linear solver (console output
+silenced) under the full load of its step, started from a predicted shape:
+
+* load path: adaptive continuation in the load fraction on the coarsest mesh of a halving
+  sequence; the start of each step is the linear extrapolation of the last two equilibria in
+  strain space (element curvatures and stretches, rebuilt into node poses), which is much
+  closer to the path than Exudyn's own load steps (they restart Newton from the previous
+  shape and need tiny steps on a slender rod);
+* refinement: each finer mesh starts from the coarser equilibrium (its arc field at the new
+  nodes) under the full load, falling back on its own continuation if that fails;
+* optionally the two finest meshes are Richardson-extrapolated.
 """
 
 from __future__ import annotations
@@ -14,7 +24,13 @@ import time
 import numpy as np
 
 from rodload import Rod
-from sim._equilibrium import RodEquilibrium, _exp_and_integral, rotation_log
+from sim._equilibrium import (
+    RodEquilibrium,
+    _exp_and_integral,
+    arc_strains,
+    knots_from_strains,
+    rotation_log,
+)
 
 DEFAULT_ELEMENTS = 32
 """Default element count, from the convergence study in docs/simulator.md: plain elements meet
@@ -22,8 +38,11 @@ DEFAULT_ELEMENTS = 32
 (32 and 16 elements) the error is below 5e-5 L there."""
 
 _NEWTON_TOLERANCE = 1e-8
+_MAX_NEWTON = 10
 _MIN_STEP = 1e-4
-_COARSEST = 4  # elements of the mesh that takes the load steps
+_FIRST_STEP = 0.5  # [rad] of dimensionless load in the first continuation step
+_COARSEST = 4  # elements of the mesh that follows the load path
+_FAST = 6  # Newton iterations of a step below which the next step doubles
 
 
 class SolverDidNotConverge(RuntimeError):
@@ -34,16 +53,14 @@ class SolverDidNotConverge(RuntimeError):
         self.load_fraction = float(load_fraction)
 
 
-def load_steps(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray) -> int:
-    """Initial number of load steps from the load's size in the rod's own units.
+def load_size(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray) -> float:
+    """The dimensionless load ``(|f| L^2 + |m| L + rho A |g| L^3) / EI``.
 
-    The dimensionless load ``|f| L^2 / EI + |m| L / EI + rho A |g| L^3 / EI`` is about the
-    tip rotation of a small-deflection solve [rad]; one step for each 0.5 rad, 2 to 20.
+    About the tip rotation [rad] a small-deflection solve would give.
     """
-    ei = rod.bending_stiffness
-    size = (np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
-            + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3) / ei
-    return int(np.clip(np.ceil(size / 0.5), 2, 20))
+    return float((np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
+                  + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3)
+                 / rod.bending_stiffness)
 
 
 def _section(rod: Rod):
@@ -60,10 +77,151 @@ def _section(rod: Rod):
     return section
 
 
-def _euler_parameters(r: np.ndarray) -> list[float]:
-    from exudyn.rigidBodyUtilities import RotationMatrix2EulerParameters
+def _ep_from_matrix(r: np.ndarray) -> np.ndarray:
+    """Euler parameters (e0 scalar first), shape (n, 4), of rotation matrices (n, 3, 3)."""
+    tr = np.trace(r, axis1=1, axis2=2)
+    cand = np.stack([1 + tr, 1 + 2 * r[:, 0, 0] - tr, 1 + 2 * r[:, 1, 1] - tr,
+                     1 + 2 * r[:, 2, 2] - tr], axis=1)
+    q = np.empty((len(r), 4))
+    for k, (m, i) in enumerate(zip(r, np.argmax(cand, axis=1), strict=True)):
+        c = 0.5 * np.sqrt(cand[k, i])  # Shepperd's method: divide by the largest component
+        d = 4 * c
+        if i == 0:
+            q[k] = [c, (m[2, 1] - m[1, 2]) / d, (m[0, 2] - m[2, 0]) / d, (m[1, 0] - m[0, 1]) / d]
+        elif i == 1:
+            q[k] = [(m[2, 1] - m[1, 2]) / d, c, (m[0, 1] + m[1, 0]) / d, (m[0, 2] + m[2, 0]) / d]
+        elif i == 2:
+            q[k] = [(m[0, 2] - m[2, 0]) / d, (m[0, 1] + m[1, 0]) / d, c, (m[1, 2] + m[2, 1]) / d]
+        else:
+            q[k] = [(m[1, 0] - m[0, 1]) / d, (m[0, 2] + m[2, 0]) / d, (m[1, 2] + m[2, 1]) / d, c]
+    return q
 
-    return list(RotationMatrix2EulerParameters(r))
+
+def _matrix_from_ep(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of Euler parameters (n, 4), normalised first."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], axis=1)
+
+
+class _Model:
+    """An Exudyn rod model whose loads and Newton start are set before each static solve."""
+
+    def __init__(self, rod: Rod, elements: int, clamp_position: np.ndarray,
+                 clamp_rotation: np.ndarray, weight: bool) -> None:
+        import exudyn as exu
+        import exudyn.itemInterface as eii
+
+        exu.config.printToConsole = False
+        self.exu = exu
+        self.sc = exu.SystemContainer()
+        mbs = self.mbs = self.sc.AddSystem()
+        self.s = np.linspace(0.0, rod.length, elements + 1)
+        self.ref_pos = clamp_position + self.s[:, None] * clamp_rotation[:, 0]
+        self.ep_ref = _ep_from_matrix(clamp_rotation[None])[0]
+        section = _section(rod)
+        le = rod.length / elements
+        nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(self.ep_ref)))
+                 for p in self.ref_pos]
+        elems = [mbs.AddObject(eii.ObjectBeamGeometricallyExact(
+            nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section))
+            for i in range(elements)]
+        ground = mbs.AddObject(eii.ObjectGround())
+        # the clamp frame as marker 0's local frame on the ground; node 0 starts in that frame
+        m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localHT=exu.HT(
+            rotation=clamp_rotation, translation=clamp_position)))
+        m_clamp = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[0]))
+        mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp],
+                                       constrainedAxes=[1] * 6))
+        m_tip = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[-1]))
+        # dead loads in the global frame; their vectors are set per solve
+        self.force = mbs.AddLoad(eii.LoadForceVector(markerNumber=m_tip, loadVector=[0, 0, 0]))
+        self.torque = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=m_tip,
+                                                       loadVector=[0, 0, 0]))
+        self.weights = []
+        if weight:
+            for e in elems:
+                m_mass = mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=e))
+                self.weights.append(mbs.AddLoad(eii.LoadMassProportional(
+                    markerNumber=m_mass, loadVector=[0, 0, 0])))
+        mbs.Assemble()
+        settings = self.settings = exu.SimulationSettings()
+        settings.solution.file.write = False
+        settings.solution.sensors.active = False
+        settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+        settings.linearSolver.reuseAnalyzedPattern = True
+        st = settings.staticSolver
+        st.verboseMode = 0
+        st.useLoadFactor = False  # the full load of the step, from the start we give
+        st.numberOfLoadSteps = 1
+        st.adaptiveStep = False
+        st.newton.maxIterations = _MAX_NEWTON
+        st.newton.relativeTolerance = _NEWTON_TOLERANCE
+        st.newton.absoluteTolerance = _NEWTON_TOLERANCE
+        self.iterations = 0
+        self.solves = 0
+
+    def solve(self, force, moment, gravity, positions, frames) -> bool:
+        """Static solve under these loads from the node poses (k, 3), (k, 3, 3)."""
+        mbs, exu = self.mbs, self.exu
+        mbs.SetLoadParameter(self.force, "loadVector", list(force))
+        mbs.SetLoadParameter(self.torque, "loadVector", list(moment))
+        for load in self.weights:
+            mbs.SetLoadParameter(load, "loadVector", list(gravity))
+        ep = _ep_from_matrix(frames)
+        ep[ep @ self.ep_ref < 0] *= -1  # either sign is the same rotation
+        q = np.hstack([positions - self.ref_pos, ep - self.ep_ref]).ravel()
+        mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
+        self.solves += 1
+        try:
+            ok = bool(mbs.SolveStatic(self.settings, storeSolver=True))
+        except exu.SolverError:
+            ok = False
+        solver = mbs.sys.get("staticSolver")
+        if solver is not None:
+            self.iterations += int(solver.it.newtonStepsCount)
+        return ok
+
+    def state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Node positions (k, 3) and frames (k, 3, 3) of the last solve."""
+        q = np.asarray(self.mbs.systemData.GetODE2Coordinates()).reshape(-1, 7)
+        return self.ref_pos + q[:, :3], _matrix_from_ep(self.ep_ref + q[:, 3:])
+
+
+def _continuation(model: _Model, size: float, force, moment, gravity):
+    """Follow the load path from the straight rod; returns the final node poses."""
+    s = model.s
+    straight = (np.zeros((len(s) - 1, 3)), np.tile([1.0, 0.0, 0.0], (len(s) - 1, 1)))
+    history = [(0.0, *straight)]
+    position0, frame0 = model.ref_pos[0], _matrix_from_ep(model.ep_ref[None])[0]
+    lam, step = 0.0, min(1.0, _FIRST_STEP / max(size, 1e-300))
+    while lam < 1.0:
+        target = min(1.0, lam + step)
+        if len(history) >= 2:  # linear extrapolation in strain space
+            (la, ka, ga), (lb, kb, gb) = history[-2], history[-1]
+            t = (target - lb) / (lb - la)
+            kappa, stretch = kb + t * (kb - ka), gb + t * (gb - ga)
+        else:
+            kappa, stretch = straight
+        start = knots_from_strains(s, position0, frame0, kappa, stretch)
+        before = model.iterations
+        if model.solve(target * force, target * moment, target * gravity, *start):
+            p, r = model.state()
+            history = [history[-1], (target, *arc_strains(s, p, r))]
+            lam = target
+            used = model.iterations - before
+            step *= 2.0 if used <= _FAST else (1.0 if used <= 7 else 0.5)
+        else:
+            step /= 4
+            if step < _MIN_STEP:
+                raise SolverDidNotConverge(
+                    f"Exudyn static solve did not converge: reached load fraction {lam:.4g} "
+                    f"of 1 ({len(s) - 1} elements, step below {_MIN_STEP})", lam)
+    return model.state()
 
 
 def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray,
@@ -71,11 +229,9 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
                  richardson: bool = False) -> RodEquilibrium:
     """Solve the static equilibrium with `elements` Exudyn beam elements.
 
-    The loads are reached by adaptive load steps on the coarsest mesh of a halving sequence
-    (`elements`, `elements` / 2, ... down to `_COARSEST` elements); each finer mesh starts
-    from the coarser equilibrium, interpolated by its arc field, under the full load (a warm
-    start that does not converge falls back on load stepping from the straight rod).
-    With `richardson` (and an even `elements` >= 2 `_COARSEST`), the knots are the Richardson
+    The load path is followed on the coarsest mesh of the halving sequence `elements`,
+    `elements` / 2, ... (>= `_COARSEST`); each finer mesh starts from the coarser equilibrium.
+    With `richardson` (and an even `elements` >= 2 `_COARSEST`) the knots are the Richardson
     extrapolation of the last two meshes, which removes the 1/N^2 error term.
 
     Parameters are as for `sim.solve_rod` (validated there): world frame, SI units;
@@ -91,18 +247,28 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     while levels[-1] % 2 == 0 and levels[-1] // 2 >= _COARSEST:
         levels.append(levels[-1] // 2)
     levels = levels[::-1]
+    size = load_size(rod, force, moment, gravity)
+    weight = bool(np.any(gravity))
     coarse = eq = None
-    iterations = 0
+    iterations = solves = 0
     for n in levels:
-        coarse = eq
-        eq = _solve_mesh(rod, force, moment, gravity, n, clamp_position, clamp_rotation, eq)
-        iterations += eq.info["newton_iterations"]
-    info = {"seconds": 0.0, "levels": levels, "newton_iterations": iterations}
+        model = _Model(rod, n, clamp_position, clamp_rotation, weight)
+        if eq is not None:
+            start = eq.at(model.s)
+            warm = model.solve(force, moment, gravity, start.positions, start.frames)
+        if eq is None or not warm:
+            _continuation(model, size, force, moment, gravity)
+        p, r = model.state()
+        iterations += model.iterations
+        solves += model.solves
+        coarse, eq = eq, RodEquilibrium(rod=rod, force=force, moment=moment, gravity=gravity,
+                                        solver="exudyn", knot_s=model.s, knot_positions=p,
+                                        knot_frames=r)
     knots_p, knots_r = eq.knot_positions, eq.knot_frames
-    extrapolated = richardson and coarse is not None
-    if extrapolated:
+    if richardson and coarse is not None:
         knots_p, knots_r = _richardson(eq, coarse)
-    info["seconds"] = time.perf_counter() - t0
+    info = {"seconds": time.perf_counter() - t0, "levels": levels,
+            "newton_iterations": iterations, "static_solves": solves}
     return RodEquilibrium(
         rod=rod, force=force, moment=moment, gravity=gravity, solver="exudyn",
         knot_s=eq.knot_s, knot_positions=knots_p, knot_frames=knots_r,
@@ -127,123 +293,11 @@ def _richardson(fine: RodEquilibrium, coarse: RodEquilibrium) -> tuple[np.ndarra
     return fine.knot_positions + corr_p, fine.knot_frames @ step
 
 
-def _start_coordinates(start: RodEquilibrium, s: np.ndarray, ref_pos: np.ndarray,
-                       ep_ref: np.ndarray) -> list[list[float]]:
-    """Initial node coordinates (displacement, Euler-parameter increment) from `start`."""
-    smp = start.at(s)
-    out = []
-    previous = ep_ref
-    for p, r, p0 in zip(smp.positions, smp.frames, ref_pos, strict=True):
-        ep = np.asarray(_euler_parameters(r))
-        if ep @ previous < 0:  # keep the sign continuous along the rod
-            ep = -ep
-        previous = ep
-        out.append(list(p - p0) + list(ep - ep_ref))
-    return out
-
-
-def _solve_mesh(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray,
-                elements: int, clamp_position: np.ndarray, clamp_rotation: np.ndarray,
-                start: RodEquilibrium | None) -> RodEquilibrium:
-    import exudyn as exu
-    import exudyn.itemInterface as eii
-
-    exu.config.printToConsole = False
-    sc = exu.SystemContainer()
-    mbs = sc.AddSystem()
-    section = _section(rod)
-    le = rod.length / elements
-    ep0 = np.asarray(_euler_parameters(clamp_rotation))
-    s_nodes = np.linspace(0.0, rod.length, elements + 1)
-    ref_pos = clamp_position + s_nodes[:, None] * clamp_rotation[:, 0]
-    initial = (_start_coordinates(start, s_nodes, ref_pos, ep0) if start is not None
-               else [[0.0] * 7] * (elements + 1))
-    nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(ep0),
-                                             initialCoordinates=q))
-             for p, q in zip(ref_pos, initial, strict=True)]
-    elems = [mbs.AddObject(eii.ObjectBeamGeometricallyExact(
-        nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section))
-        for i in range(elements)]
-    ground = mbs.AddObject(eii.ObjectGround())
-    # the clamp frame as marker 0's local frame on the ground; node 0 starts in that frame
-    m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localHT=exu.HT(
-        rotation=clamp_rotation, translation=clamp_position)))
-    m_clamp = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[0]))
-    mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp], constrainedAxes=[1] * 6))
-    m_tip = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[-1]))
-    # dead loads in the global frame
-    if np.any(force):
-        mbs.AddLoad(eii.LoadForceVector(markerNumber=m_tip, loadVector=list(force)))
-    if np.any(moment):
-        mbs.AddLoad(eii.LoadTorqueVector(markerNumber=m_tip, loadVector=list(moment)))
-    if np.any(gravity):
-        for e in elems:
-            m_mass = mbs.AddMarker(eii.MarkerBodyMass(bodyNumber=e))
-            mbs.AddLoad(eii.LoadMassProportional(markerNumber=m_mass, loadVector=list(gravity)))
-    mbs.Assemble()
-
-    steps = load_steps(rod, force, moment, gravity)
-    settings = exu.SimulationSettings()
-    settings.solution.file.write = False
-    settings.solution.sensors.active = False
-    settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
-    settings.linearSolver.reuseAnalyzedPattern = True
-    st = settings.staticSolver
-    st.verboseMode = 0
-    st.adaptiveStep = True
-    st.minimumStepSize = _MIN_STEP
-    st.newton.relativeTolerance = _NEWTON_TOLERANCE
-    st.newton.absoluteTolerance = _NEWTON_TOLERANCE
-    if start is not None:  # full load at once from the coarse equilibrium
-        st.useLoadFactor = False
-        st.numberOfLoadSteps = 1
-        st.newton.maxIterations = 12
-        if _solve(mbs, settings):
-            return _result(mbs, nodes, rod, force, moment, gravity, elements, "warm start")
-        return _solve_mesh(rod, force, moment, gravity, elements, clamp_position,
-                           clamp_rotation, None)
-    st.numberOfLoadSteps = steps
-    if not _solve(mbs, settings):
-        solver = mbs.sys.get("staticSolver")
-        # the solver's time is the load factor; it holds the last accepted one
-        fraction = float(solver.it.currentTime) if solver is not None else 0.0
-        raise SolverDidNotConverge(
-            f"Exudyn static solve did not converge: reached load fraction {fraction:.4g} of 1 "
-            f"({elements} elements, {steps} initial load steps)", fraction)
-    return _result(mbs, nodes, rod, force, moment, gravity, elements, f"{steps} load steps")
-
-
-def _solve(mbs, settings) -> bool:
-    import exudyn as exu
-
-    try:
-        return bool(mbs.SolveStatic(settings, storeSolver=True))
-    except exu.SolverError:
-        return False
-
-
-def _result(mbs, nodes, rod, force, moment, gravity, elements, how) -> RodEquilibrium:
-    import exudyn as exu
-
-    out = exu.OutputVariableType
-    pos = np.array([mbs.GetNodeOutput(n, out.Position) for n in nodes])
-    rot = np.array([np.asarray(mbs.GetNodeOutput(n, out.RotationMatrix)).reshape(3, 3)
-                    for n in nodes])
-    solver = mbs.sys.get("staticSolver")
-    info = {"newton_iterations": int(solver.it.newtonStepsCount), "start": how}
-    return RodEquilibrium(
-        rod=rod, force=force, moment=moment, gravity=gravity, solver="exudyn",
-        knot_s=np.linspace(0.0, rod.length, elements + 1), knot_positions=pos,
-        knot_frames=rot, settings=exudyn_settings(elements), info=info)
-
-
 def exudyn_settings(elements: int, richardson: bool = False) -> dict:
     """The settings that define an Exudyn solve (part of the cache key)."""
     extrapolate = richardson and elements % 2 == 0 and elements // 2 >= _COARSEST
     return {"elements": int(elements), "richardson": bool(extrapolate),
-            "newton_tolerance": _NEWTON_TOLERANCE,
-            "minimum_step": _MIN_STEP, "node": "NodeRigidBodyEP", "linear_solver": "EigenSparse",
-            "element": "ObjectBeamGeometricallyExact", "coarsest": _COARSEST,
-            "load_steps": "adaptive on the coarsest mesh, then warm starts"}
-
-
+            "newton_tolerance": _NEWTON_TOLERANCE, "max_newton": _MAX_NEWTON,
+            "minimum_step": _MIN_STEP, "first_step": _FIRST_STEP, "coarsest": _COARSEST,
+            "node": "NodeRigidBodyEP", "element": "ObjectBeamGeometricallyExact",
+            "linear_solver": "EigenSparse", "load_path": "strain-space continuation"}
