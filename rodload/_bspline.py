@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_splprep
 
-from rodload._frames import Frames, arc_length
+from rodload._frames import Frames, arc_length, cross, dot
 
 SPLINE_DEGREE = 5
 
@@ -83,14 +83,14 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
         for order in range(1, 4):
             out[j, order - 1] = spl(u, nu=order).T / uj[-1] ** order  # d/ds, not d/du
     d1, d2, d3 = out[:, 0], out[:, 1], out[:, 2]
-    c = np.cross(d1, d2)
-    c2 = np.einsum("...i,...i->...", c, c)
+    c = cross(d1, d2)
+    c2 = dot(c, c)
     speed = np.linalg.norm(d1, axis=-1)
     t = d1 / speed[..., None]  # paper Eq. (6)
     b = c / np.sqrt(c2)[..., None]  # Eqs. (7)-(8)
-    nrm = np.cross(b, t)
+    nrm = cross(b, t)
     kappa = np.sqrt(c2) / speed**3  # Eq. (9)
-    tau = np.einsum("...i,...i->...", c, d3) / c2  # Eq. (10)
+    tau = dot(c, d3) / c2  # Eq. (10)
     shape = p.shape
     return Frames(s=s.reshape(shape[:-1]), tangent=t.reshape(shape), normal=nrm.reshape(shape),
                   binormal=b.reshape(shape), curvature=kappa.reshape(shape[:-1]),

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
-from rodload._frames import DEFAULT_WINDOW, frames_from_centerline
+from rodload._frames import DEFAULT_WINDOW, dot, frames_from_centerline
 from rodload._rod import Rod
 from rodload._selfweight import selfweight_moments
 from rodload._wrench import MAX_CONDITION, kirchhoff_system, paper_system, solve_wrench
@@ -146,7 +146,7 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         i = np.argwhere(length <= 1e-9 * max(scale, 1e-300))[0][-1]
         raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
                          f"indices {i} and {i + 1}")
-    turn = np.einsum("...i,...i->...", seg[..., 1:, :], seg[..., :-1, :])
+    turn = dot(seg[..., 1:, :], seg[..., :-1, :])
     if np.any(turn <= 0):
         i = np.argwhere(turn <= 0)[0][-1]
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "

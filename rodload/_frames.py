@@ -73,6 +73,18 @@ class Frames:
     used: np.ndarray
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (size 3), broadcasting; np.cross without its overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product over the last axis (size 3), broadcasting."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
 def arc_length(points: npt.ArrayLike) -> np.ndarray:
     """Arc length at every point by summed chord lengths.
 
@@ -139,11 +151,20 @@ def sym3_eigenvector(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """
     M = S - lam[..., None, None] * np.eye(3)
     r0, r1, r2 = M[..., 0, :], M[..., 1, :], M[..., 2, :]
-    c = np.stack([np.cross(r0, r1), np.cross(r0, r2), np.cross(r1, r2)], axis=-2)
-    norms = np.einsum("...ij,...ij->...i", c, c)
+    c = np.stack([cross(r0, r1), cross(r0, r2), cross(r1, r2)], axis=-2)
+    norms = dot(c, c)
     best = np.argmax(norms, axis=-1)
     v = np.take_along_axis(c, best[..., None, None], axis=-2)[..., 0, :]
     return v / np.sqrt(np.take_along_axis(norms, best[..., None], axis=-1))
+
+
+def _gram(W: np.ndarray) -> np.ndarray:
+    """W^T W over the second-last axis for (..., m, 3) stacks, shape (..., 3, 3)."""
+    w0, w1, w2 = W[..., 0], W[..., 1], W[..., 2]
+    g00, g11, g22 = (w0 * w0).sum(-1), (w1 * w1).sum(-1), (w2 * w2).sum(-1)
+    g01, g02, g12 = (w0 * w1).sum(-1), (w0 * w2).sum(-1), (w1 * w2).sum(-1)
+    return np.stack([np.stack([g00, g01, g02], -1), np.stack([g01, g11, g12], -1),
+                     np.stack([g02, g12, g22], -1)], -2)
 
 
 def _windows(p: np.ndarray, k: int) -> np.ndarray:
@@ -173,7 +194,7 @@ def _taubin_curvature(x: np.ndarray, y: np.ndarray, x0: np.ndarray, y0: np.ndarr
     zbar = z.mean(axis=-1)
     scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
     u = np.stack([(z - zbar[..., None]) / scale[..., None], x, y], axis=-1)
-    M = np.einsum("...mi,...mj->...ij", u, u) / x.shape[-1]
+    M = _gram(u) / x.shape[-1]
     lam = sym3_eigenvalues(M)[..., 2]
     v = sym3_eigenvector(M, lam)
     A = v[..., 0] / scale
@@ -216,34 +237,34 @@ def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
                          f"{2 * k + 2} points, got window {k} and {n} points")
     s = arc_length(p)
     W = _windows(p, k)  # (..., m, 2k+1, 3)
-    S = np.einsum("...ki,...kj->...ij", W, W)  # scatter matrix, Eq. (13) as P^T P
+    S = _gram(W)  # scatter matrix, Eq. (13) as P^T P
     lam = sym3_eigenvalues(S)
     t = sym3_eigenvector(S, lam[..., 0])
     chord = p[..., 2 * k:, :] - p[..., : n - 2 * k, :]
-    t = t * np.where(np.einsum("...i,...i->...", t, chord) < 0, -1.0, 1.0)[..., None]
+    t = t * np.where(dot(t, chord) < 0, -1.0, 1.0)[..., None]
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form).
     helper = np.where((np.abs(t[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    e1 = np.cross(t, helper)
+    e1 = cross(t, helper)
     e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
-    e2 = np.cross(t, e1)
-    s11 = np.einsum("...i,...ij,...j->...", e1, S, e1)
-    s22 = np.einsum("...i,...ij,...j->...", e2, S, e2)
-    s12 = np.einsum("...i,...ij,...j->...", e1, S, e2)
+    e2 = cross(t, e1)
+    Se1 = (S @ e1[..., None])[..., 0]
+    Se2 = (S @ e2[..., None])[..., 0]
+    s11, s22, s12 = dot(e1, Se1), dot(e2, Se2), dot(e1, Se2)
     theta = 0.5 * np.arctan2(2 * s12, s11 - s22)
     nrm = np.cos(theta)[..., None] * e1 + np.sin(theta)[..., None] * e2
     # Continuity: no flips between neighbours (paper III-D).
-    flips = np.einsum("...i,...i->...", nrm[..., 1:, :], nrm[..., :-1, :]) < 0
+    flips = dot(nrm[..., 1:, :], nrm[..., :-1, :]) < 0
     sign = np.ones(nrm.shape[:-1])
     sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
     nrm = nrm * sign[..., None]
     # Taubin's circle in the osculating plane (t, n).
-    x = np.einsum("...ki,...i->...k", W, t)
-    y = np.einsum("...ki,...i->...k", W, nrm)
+    x = (W @ t[..., None])[..., 0]
+    y = (W @ nrm[..., None])[..., 0]
     kappa = _taubin_curvature(x, y, x[..., k], y[..., k])
     overall = np.where(kappa.mean(axis=-1) < 0, -1.0, 1.0)[..., None]
     kappa = kappa * overall
     nrm = nrm * overall[..., None]
-    b = np.cross(t, nrm)
+    b = cross(t, nrm)
     sig = x - x[..., k : k + 1]  # abscissa along t from the middle point [m]
     used = np.arange(k, n - k)
     su = s[..., used]
@@ -272,14 +293,14 @@ def _torsion(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np
     ndarray, shape (..., m)
         Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
     """
-    def dot(u, v):
-        return np.einsum("...i,...i->...", u[..., :-1, :], v[..., 1:, :])
+    def step(u, v):
+        return dot(u[..., :-1, :], v[..., 1:, :])
 
     # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part.
-    trace = dot(t, t) + dot(nrm, nrm) + dot(b, b)
-    skew_t = 0.5 * (dot(b, nrm) - dot(nrm, b))
-    skew_n = 0.5 * (dot(t, b) - dot(b, t))
-    skew_b = 0.5 * (dot(nrm, t) - dot(t, nrm))
+    trace = step(t, t) + step(nrm, nrm) + step(b, b)
+    skew_t = 0.5 * (step(b, nrm) - step(nrm, b))
+    skew_n = 0.5 * (step(t, b) - step(b, t))
+    skew_b = 0.5 * (step(nrm, t) - step(t, nrm))
     sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
     angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
     tiny = sin_angle < 1e-12
@@ -325,16 +346,19 @@ def _untilt(t, nrm, b, kappa, tau, sig, s, k):
     b (0.2 degrees on a loaded 3D rod at k = 3, which leaks 0.4 % of a strong twisting moment
     into the projected balance). The tilt is taken off with the estimated kappa, kappa', tau.
     """
-    s2, s4 = (sig**2).mean(-1), (sig**4).mean(-1)
+    sq = sig * sig
+    qu = sq * sq
+    s2, s4 = sq.mean(-1), qu.mean(-1)
     c = s4 / (6 * s2)
     dkappa = _derivative(kappa, s, k, 1)
     dtau = _derivative(tau, s, k, 1)
     eps_n = c * dkappa
     eps_b = c * kappa * tau
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
-    cov24 = (sig**2 * sig**4).mean(-1) - s2 * s4
-    var2 = (sig**4).mean(-1) - s2**2
-    v3 = ((sig**3 - (s4 / s2)[..., None] * sig) ** 2).mean(-1)
+    cov24 = (sq * qu).mean(-1) - s2 * s4
+    var2 = s4 - s2 * s2
+    cubic = sig * (sq - (s4 / s2)[..., None])
+    v3 = (cubic * cubic).mean(-1)
     safe = np.where(np.abs(kappa) > 0, kappa, 1.0)
     theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
     theta = theta / (safe * var2)
@@ -342,9 +366,9 @@ def _untilt(t, nrm, b, kappa, tau, sig, s, k):
     t_new = t - eps_n[..., None] * nrm - eps_b[..., None] * b
     t_new /= np.linalg.norm(t_new, axis=-1, keepdims=True)
     nrm = nrm - theta[..., None] * b
-    nrm = nrm - np.einsum("...i,...i->...", nrm, t_new)[..., None] * t_new
+    nrm = nrm - dot(nrm, t_new)[..., None] * t_new
     nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
-    return t_new, nrm, np.cross(t_new, nrm)
+    return t_new, nrm, cross(t_new, nrm)
 
 
 def _window_bias(kappa: np.ndarray, tau: np.ndarray, sig: np.ndarray, s: np.ndarray,
@@ -361,9 +385,10 @@ def _window_bias(kappa: np.ndarray, tau: np.ndarray, sig: np.ndarray, s: np.ndar
     kappa'' is taken from the fitted curvatures by a second divided difference over +-k
     points (constant beyond the first and last points where that fits), tau from the frames.
     """
-    s2, s4 = sig**2, sig**4
+    s2 = sig * sig
+    s4 = s2 * s2
     cov = (s2 * s4).mean(-1) - s2.mean(-1) * s4.mean(-1)
-    var = (s2 * s2).mean(-1) - s2.mean(-1) ** 2
+    var = s4.mean(-1) - s2.mean(-1) ** 2
     c = cov / (12 * var)
     d2 = _derivative(kappa, s, k, 2)
     return c * (d2 - kappa * tau**2)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from rodload._frames import cross
+
 
 def selfweight_moments(points: npt.ArrayLike, s: npt.ArrayLike,
                        weight_per_length: npt.ArrayLike) -> np.ndarray:
@@ -36,4 +38,4 @@ def selfweight_moments(points: npt.ArrayLike, s: npt.ArrayLike,
     P1 = np.zeros(p.shape)
     P1[..., :-1, :] = np.cumsum(segment[..., ::-1, :], axis=-2)[..., ::-1, :]
     Q0 = (s[..., -1:] - s)[..., None]
-    return np.cross(P1 - p * Q0, q[..., None, :])
+    return cross(P1 - p * Q0, q[..., None, :])

@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from rodload._frames import cross, dot
+
 MAX_CONDITION = 1e8
 """Above this condition number of the (scaled) system the estimate is rank-deficient."""
 
@@ -111,11 +113,11 @@ def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.Arra
     d = np.asarray(tip, dtype=float)[..., None, :] - p
     E = np.stack([np.asarray(normal, dtype=float), np.asarray(binormal, dtype=float)], -2)
     # e . (d x f) = f . (e x d): the force row of e is e x d.
-    force_rows = np.cross(E, d[..., None, :])
+    force_rows = cross(E, d[..., None, :])
     A = np.concatenate([force_rows, E], axis=-1)  # (..., m, 2, 6)
     w = np.asarray(selfweight, dtype=float)
-    y = np.stack([-np.einsum("...i,...i->...", E[..., 0, :], w),
-                  np.asarray(bending, dtype=float) - np.einsum("...i,...i->...", E[..., 1, :], w)],
+    y = np.stack([-dot(E[..., 0, :], w),
+                  np.asarray(bending, dtype=float) - dot(E[..., 1, :], w)],
                  axis=-1)
     return A.reshape(*A.shape[:-3], -1, 6), y.reshape(*y.shape[:-2], -1)
 
