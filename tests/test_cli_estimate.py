@@ -1,0 +1,132 @@
+"""`rodload estimate`: CSV in, one JSON object out, exit statuses 0 / 2 / 3."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rodload import estimate_tip_wrench, load_rod
+from rodload_cli.main import main
+
+ROD_FILE = Path(__file__).parents[1] / "scenarios" / "rods" / "paper_sim.toml"
+
+
+def bent_points(n=50):
+    s = np.linspace(0, 0.26, n)
+    th = 6 * s
+    return np.stack([np.sin(th) / 6, (1 - np.cos(th)) / 6, 0.3 * s**2], -1)
+
+
+def write_csv(path, points, header="s,x,y,z,extra"):
+    cols = header.split(",")
+    with open(path, "w") as fh:
+        fh.write(header + "\n")
+        for i, p in enumerate(points):
+            values = {"x": p[0], "y": p[1], "z": p[2], "s": i * 0.01, "extra": 7}
+            fh.write(",".join(repr(float(values.get(c, 0))) for c in cols) + "\n")
+    return str(path)
+
+
+def run(capsys, *argv):
+    status = main(["estimate", *argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_json_matches_library(tmp_path, capsys):
+    points = bent_points()
+    csv = write_csv(tmp_path / "p.csv", points)
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json",
+                         "--method", "paper", "--window", "3", "--gravity", "0", "-9.81", "0")
+    assert status == 0
+    data = json.loads(out)
+    ref = estimate_tip_wrench(points, load_rod(ROD_FILE), (0, -9.81, 0), method="paper", window=3)
+    np.testing.assert_allclose(data["force"], ref.force, rtol=1e-12)
+    np.testing.assert_allclose(data["moment"], ref.moment, rtol=1e-12)
+    assert data["method"] == "paper" and data["window"] == 3 and data["singular"] is False
+    assert data["residual"] == pytest.approx(ref.residual)
+    assert len(data["force_std"]) == 3
+
+
+def test_default_method_and_columns_in_any_order(tmp_path, capsys):
+    csv = write_csv(tmp_path / "p.csv", bent_points(), header="z,extra,y,x")
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json")
+    data = json.loads(out)
+    ref = estimate_tip_wrench(bent_points(), load_rod(ROD_FILE))
+    assert status == 0 and data["method"] == "kirchhoff"
+    np.testing.assert_allclose(data["force"], ref.force, rtol=1e-12)
+
+
+def test_reads_simulate_output(tmp_path, capsys):
+    pytest.importorskip("sim")
+    shape = tmp_path / "shape.csv"
+    assert main(["simulate", "--rod", str(ROD_FILE), "--force", "0.2", "0.4", "-0.3",
+                 "--moment", "0.03", "0.04", "0.05", "--solver", "kirchhoff",
+                 "-o", str(shape)]) == 0
+    capsys.readouterr()
+    status, out, _ = run(capsys, "--points", str(shape), "--rod", str(ROD_FILE), "--json")
+    data = json.loads(out)
+    assert status == 0
+    np.testing.assert_allclose(data["force"], [0.2, 0.4, -0.3], atol=0.005 * 0.583)
+    np.testing.assert_allclose(data["moment"], [0.03, 0.04, 0.05], atol=0.005 * 0.0707)
+
+
+def test_singular_exits_3(tmp_path, capsys):
+    x = np.linspace(0, 0.26, 50)
+    csv = write_csv(tmp_path / "p.csv", np.stack([x, 1e-5 * x**2, 0 * x], -1))
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json")
+    data = json.loads(out)
+    assert status == 3 and data["singular"] is True
+    assert "straight rod" in data["reason"] and data["deflection_ratio"] < 0.002
+
+
+def edit_nan(p):
+    p = p.copy()
+    p[4, 1] = np.nan
+    return p
+
+
+BAD = [
+    (edit_nan, [], "non-finite values"),
+    (lambda p: p[:10], ["--window", "4"], "too few points for the window"),
+    (lambda p: np.insert(p, 3, p[3], axis=0), [], "repeated points at indices 3 and 4"),
+    (lambda p: p[::-1][[0, 2, 1, *range(3, 50)]], [], "points out of order"),
+    (lambda p: p[:7], ["--window", "4"], "wider than the rod's 7 points"),
+]
+
+
+@pytest.mark.parametrize(("edit", "extra", "message"), BAD)
+def test_bad_input_exits_2(tmp_path, capsys, edit, extra, message):
+    csv = write_csv(tmp_path / "p.csv", edit(bent_points()))
+    status, out, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json", *extra)
+    assert status == 2 and out == ""
+    assert message in err
+
+
+def test_missing_column_exits_2(tmp_path, capsys):
+    csv = write_csv(tmp_path / "p.csv", bent_points(), header="x,y,w")
+    status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE))
+    assert status == 2 and "expected columns x, y, z" in err and "missing ['z']" in err
+
+
+def test_bad_number_exits_2(tmp_path, capsys):
+    path = tmp_path / "p.csv"
+    path.write_text("x,y,z\n0,0,0\n1,abc,0\n")
+    status, _, err = run(capsys, "--points", str(path), "--rod", str(ROD_FILE))
+    assert status == 2 and "line 3: expected numbers in columns x, y, z" in err
+
+
+def test_missing_file_exits_2(tmp_path, capsys):
+    status, _, err = run(capsys, "--points", str(tmp_path / "none.csv"), "--rod", str(ROD_FILE))
+    assert status == 2 and "cannot read points" in err
+
+
+def test_bench_rows():
+    from rodload_cli.estimate import bench
+
+    rows = bench(quick=True)
+    names = [r["name"] for r in rows]
+    assert len(rows) == 6 and all(r["value"] > 0 for r in rows)
+    assert "estimate kirchhoff: single shape, n = 50" in names
+    assert {r["unit"] for r in rows} == {"us", "shapes/s"}
