@@ -79,18 +79,75 @@ def _rig_key(measurement: dict) -> str:
     return _key([measurement["rig"], measurement["resolution"], measurement["stereo_angle"]])
 
 
+def _rig_values(rig: str) -> dict:
+    """The tables of a rig file ("paper": the simulator's preset)."""
+    import tomllib
+    from importlib import resources
+
+    if rig == "paper":
+        return tomllib.loads(resources.files("sim").joinpath("data", "paper_rig.toml")
+                             .read_text())
+    return tomllib.loads(Path(rig).read_text())
+
+
+def modified_rig_values(values: dict, resolution: float = 1.0,
+                        stereo_angle: float | None = None) -> dict:
+    """A rig's tables with its sensors scaled and its cameras turned to another angle.
+
+    Parameters
+    ----------
+    values : dict
+        Rig tables with poses given as `position` and `look_at` (as the paper's preset).
+    resolution : float
+        Scale of the image size and of the intrinsics (fx, fy and the principal point, whose
+        pixel-centre convention is kept) [-].
+    stereo_angle : float, optional
+        Angle between the two viewing directions [rad]: both cameras move on the circle of
+        their working distance about the common `look_at` point, symmetric about their
+        present mid-direction, in the plane of the present baseline (so the baseline changes
+        as 2 d sin(angle / 2)).
+    """
+    out = {k: dict(v) for k, v in values.items()}
+    if resolution != 1.0:
+        for name in ("left", "right"):
+            cam = out[name]
+            w, h = cam["image_size"]
+            cam["image_size"] = [max(1, round(w * resolution)), max(1, round(h * resolution))]
+            cam["fx"] *= resolution
+            cam["fy"] *= resolution
+            cam["cx"] = (cam["cx"] + 0.5) * resolution - 0.5
+            cam["cy"] = (cam["cy"] + 0.5) * resolution - 0.5
+    if stereo_angle is not None:
+        left, right = out["left"], out["right"]
+        if "position" not in left or left.get("look_at") != right.get("look_at"):
+            raise ValueError("stereo_angle: expected a rig whose cameras are given by "
+                             "position and a common look_at point")
+        f = np.asarray(left["look_at"], float)
+        a, b = np.asarray(left["position"], float) - f, np.asarray(right["position"], float) - f
+        d = 0.5 * (np.linalg.norm(a) + np.linalg.norm(b))
+        mid = (a + b) / np.linalg.norm(a + b)
+        u = (b - a) - ((b - a) @ mid) * mid
+        u /= np.linalg.norm(u)
+        half = 0.5 * stereo_angle
+        left["position"] = (f + d * (np.cos(half) * mid - np.sin(half) * u)).tolist()
+        right["position"] = (f + d * (np.cos(half) * mid + np.sin(half) * u)).tolist()
+    return out
+
+
 def stereo_rig(measurement: dict):
     """The rig of a stereo measurement: `sim.load_rig`, scaled and re-angled as asked."""
     import sim
 
     key = _rig_key(measurement)
     if key not in _RIGS:
-        rig = sim.load_rig(measurement["rig"])
-        if measurement["resolution"] != 1.0 or measurement["stereo_angle"] is not None:
-            rig = sim.modified_rig(rig, resolution=measurement["resolution"],
-                                   stereo_angle=None if measurement["stereo_angle"] is None
-                                   else math.radians(measurement["stereo_angle"]))
-        _RIGS[key] = rig
+        if measurement["resolution"] == 1.0 and measurement["stereo_angle"] is None:
+            _RIGS[key] = sim.load_rig(measurement["rig"])
+        else:
+            angle = measurement["stereo_angle"]
+            values = modified_rig_values(_rig_values(measurement["rig"]),
+                                         measurement["resolution"],
+                                         None if angle is None else math.radians(angle))
+            _RIGS[key] = sim.rig_from_dict(values, f"rig {key}")
     return _RIGS[key]
 
 
@@ -116,7 +173,9 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     import sim
 
     views = sim.render_calibration_views(stereo_rig(measurement), seed=0)
-    calib = vision.calibrate_stereo(views.left, views.right, views.board)
+    board = vision.Checkerboard(views.board.columns, views.board.rows, views.board.square)
+    calib = vision.calibrate_stereo(views.left, views.right, board, views.world_left,
+                                    views.world_right, world_board_pose=views.world_pose)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
@@ -134,21 +193,30 @@ def _perturbed(calib, error_px: float, seed: int):
     rng = np.random.default_rng([seed, 7])
     direction = rng.normal(size=2)
     direction /= np.linalg.norm(direction)
-    k = np.array(d["right"]["K"], dtype=float)
+    k = np.array(d["K_right"], dtype=float)
     k[0, 2] += error_px * direction[0]
     k[1, 2] += error_px * direction[1]
-    d["right"]["K"] = k.tolist()
+    d["K_right"] = k.tolist()
     return type(calib).from_dict(d)
 
 
 def _render_options(measurement: dict):
+    """Renderer options of a stereo measurement.
+
+    `pixel_noise` is the read noise in grey levels (0: no sensor noise, quantisation only),
+    `blur` the defocus blur sigma [px]; None keeps the renderer's default.
+    """
     import sim
 
     kwargs = {}
     if measurement["pixel_noise"] is not None:
-        kwargs["noise"] = measurement["pixel_noise"]
+        if measurement["pixel_noise"] == 0:
+            kwargs["noise"] = False
+        else:
+            full_well = sim.RenderOptions().full_well
+            kwargs["read_noise"] = measurement["pixel_noise"] * full_well / 255.0
     if measurement["blur"] is not None:
-        kwargs["blur"] = measurement["blur"]
+        kwargs["blur_sigma"] = measurement["blur"]
     return sim.RenderOptions(**kwargs)
 
 
@@ -182,11 +250,25 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
                                     seed=case["seed"])
     rec = vision.reconstruct_rod(left, right, calib, n_points=n)
     s = np.clip(np.asarray(rec.s, dtype=float), 0.0, equilibrium.length)
-    distance = np.linalg.norm(rec.points - equilibrium.at(s).positions, axis=1)
-    info = {"point_rms": float(np.sqrt(np.mean(distance**2))),
-            "point_max": float(distance.max()), "complete": bool(rec.complete),
-            "dropped": _plain(rec.dropped)}
-    return np.asarray(rec.points, dtype=float), s, info
+    points = np.asarray(rec.points, dtype=float)
+    # Shape error: distance of each point to the true centreline (nearest of a dense sample);
+    # and the error at the same arc length (which adds any offset along the rod).
+    nearest = distance_to_polyline(points, equilibrium.sample(2001).positions)
+    along = np.linalg.norm(points - equilibrium.at(s).positions, axis=1)
+    info = {"point_rms": float(np.sqrt(np.mean(nearest**2))), "point_max": float(nearest.max()),
+            "point_rms_same_s": float(np.sqrt(np.mean(along**2))),
+            "length_error": float(s[-1] - s[0] - equilibrium.length),
+            "complete": bool(rec.complete), "dropped": _plain(rec.dropped)}
+    return points, s, info
+
+
+def distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance of each point (n, 3) to a polyline (m, 3) [m]: to its nearest segment."""
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.einsum("nmi,mi->nm", points[:, None, :] - a[None], ab) / np.einsum("mi,mi->m", ab, ab)
+    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
+    return np.min(np.linalg.norm(points[:, None, :] - foot, axis=2), axis=1)
 
 
 def _plain(value):

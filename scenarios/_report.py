@@ -39,7 +39,8 @@ PAPER = {
 STUDY_ORDER = ("fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_cantilevers",
                "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
                "singular_configurations")
-REPRESENTATIVE_NOISE = 2e-5  # [m], the noise the other noisy studies use
+# [m]: of the order of our stereo pipeline's point error (the vision studies measure it)
+REPRESENTATIVE_NOISE = 5e-6
 
 
 # ----------------------------------------------------------------------------- tables
@@ -536,19 +537,21 @@ def _study_summary(scenario, rows, failures) -> dict:
            "cases": len(scenario.cases), "failed_cases": len(failures),
            "failures": sorted({f"{f['status']}: {f['reason']}" for f in failures})[:10]}
     if name == "sensitivity_noise_window":
-        sel = [r for r in rows if r["noise"] == REPRESENTATIVE_NOISE and r["n_points"] == 50]
-        by = defaultdict(list)
-        for r in sel:
-            by[(r["method"], r["window"])].append(r)
-        best = {}
-        for method in METHOD_ORDER:
-            cands = {w: headline(v) for (m, w), v in by.items() if m == method}
-            cands = {w: h for w, h in cands.items() if h["force_mean_pct"] is not None
-                     and h["no_estimate"] == 0}
-            if cands:
-                w = min(cands, key=lambda w: cands[w]["force_mean_pct"])
-                best[method] = {"window": w, **cands[w]}
-        out["at_20um_50_points_best_window"] = best
+        out["best_window_50_points"] = {}
+        for noise in sorted({r["noise"] for r in rows}):
+            sel = [r for r in rows if r["noise"] == noise and r["n_points"] == 50]
+            by = defaultdict(list)
+            for r in sel:
+                by[(r["method"], r["window"])].append(r)
+            best = {}
+            for method in METHOD_ORDER:
+                cands = {w: headline(v) for (m, w), v in by.items() if m == method}
+                cands = {w: h for w, h in cands.items() if h["force_mean_pct"] is not None
+                         and h["no_estimate"] == 0}
+                if cands:
+                    w = min(cands, key=lambda w: cands[w]["force_mean_pct"])
+                    best[method] = {"window": w, **cands[w]}
+            out["best_window_50_points"][f"{noise * 1e6:g} um"] = best
         return out
     labels = list(dict.fromkeys(r["label"] for r in rows))
     out["methods"] = {label: by_method(rows, label=label) for label in labels}
@@ -759,10 +762,12 @@ def _sensitivity_text(sens, study) -> list[str]:
                      f"{k['best_window'] if k else ''} | "
                      f"{_fmt(k['force_pct_mean'], 3) if k else ''} | "
                      f"{_fmt(ref['bspline_force_pct_mean'], 3) if ref else ''} |")
-    rec = study.get("at_20um_50_points_best_window", {}).get(DEFAULT_METHOD)
+    noise_label = f"{REPRESENTATIVE_NOISE * 1e6:g} um"
+    rec = study.get("best_window_50_points", {}).get(noise_label, {}).get(DEFAULT_METHOD)
     lines.append("")
     if rec:
-        lines.append(f"**Recommendation.** At the noise of our vision pipeline (20 um) and 50 "
+        lines.append(f"**Recommendation.** At the point noise of the order of our vision "
+                     f"pipeline's ({noise_label}) and 50 "
                      f"points, the best window of the default method ({DEFAULT_METHOD}) is "
                      f"k = {rec['window']} (mean force error {rec['force_mean_pct']:.3g} %). "
                      f"The estimator's `DEFAULT_WINDOW` is {default}"
@@ -902,7 +907,7 @@ def _comparison_notes(summary) -> list[str]:
                  "frames; its error on the twisted 3D rods is the known limit of Eq. (11) "
                  "(REFERENCES.md): the Frenet torsion is not the material twist.")
     notes.append("- Fig. 9 and Fig. 11 in the paper are real images of real rods; ours are "
-                 "simulated (Fig. 9: Gaussian point noise of 20 um and the rendered stereo "
+                 "simulated (Fig. 9: Gaussian point noise of 5 and 20 um, and the rendered stereo "
                  "pipeline; Fig. 11: the rendered stereo pipeline). Simulation has no rod "
                  "straightness error, no unknown material constants and no clamp compliance,"
                  " which the paper's experiment had; ours is therefore the error of the "
