@@ -178,7 +178,9 @@ class StereoCalibration:
 def find_board_corners(image: npt.ArrayLike, board: Checkerboard) -> np.ndarray | None:
     """Inner corners of a checkerboard in an image, in the board's own order.
 
-    OpenCV's ``findChessboardCornersSB`` finds the corners, ``cornerSubPix`` refines them;
+    OpenCV's ``findChessboardCornersSB`` finds the corners on a reduced copy of the image
+    (4 or 2 times smaller, else the image itself), ``cornerSubPix`` refines them on the full
+    image;
     the grid is then put in the board's order: row by row along the board's x axis, the
     board frame right-handed as seen by the camera, and (with ``columns + rows`` odd) the
     first square of the colour the board says.
@@ -197,14 +199,25 @@ def find_board_corners(image: npt.ArrayLike, board: Checkerboard) -> np.ndarray 
     """
     gray = _gray(image)
     pattern = (board.columns, board.rows)
-    found, corners = cv2.findChessboardCornersSB(
-        gray, pattern, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-    )
-    if not found:
+    corners = None
+    # find the board on a reduced copy first (fast), then refine on the full image
+    for scale in (4, 2, 1):
+        small = gray if scale == 1 else cv2.resize(
+            gray, (gray.shape[1] // scale, gray.shape[0] // scale), interpolation=cv2.INTER_AREA
+        )
+        found, coarse = cv2.findChessboardCornersSB(small, pattern)
+        if found:
+            # the centre of reduced pixel i is full pixel scale i + (scale - 1) / 2
+            corners = coarse.reshape(-1, 2) * scale + 0.5 * (scale - 1)
+            break
+    if corners is None:
         return None
+    side = np.median(np.linalg.norm(np.diff(corners.reshape(board.rows, board.columns, 2),
+                                            axis=1), axis=2))
+    half = int(np.clip(0.3 * side, 3, 15))
     corners = cv2.cornerSubPix(
-        gray, corners.astype(np.float32), (5, 5), (-1, -1),
-        (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4),
+        gray, corners.astype(np.float32).reshape(-1, 1, 2), (half, half), (-1, -1),
+        (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-4),
     )
     grid = corners.reshape(board.rows, board.columns, 2).astype(float)
     # right-handed as seen by the camera: x along a row, y down the rows, z into the board
