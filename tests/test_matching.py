@@ -139,10 +139,10 @@ def test_match_rows_recovers_a_known_disparity():
     left = np.stack([_profile(x, 4.0, n=128) for x in x_left]) + rng.normal(0, 1.0, (40, 128))
     right = np.stack([_profile(x - d, 4.1, n=128) for x, d in zip(x_left, disparity,
                                                                   strict=True)])
-    x_right, score = match_rows(left, right, rows, x_left, x_left - disparity + 0.4,
-                                half_width=9)
+    found, score = match_rows(left, right, rows, x_left, x_left - disparity + 0.4,
+                              half_width=9)
     assert np.all(score > 0.95)
-    np.testing.assert_allclose(np.rint(x_left) - x_right, disparity, atol=0.06)
+    np.testing.assert_allclose(found, disparity, atol=0.06)
 
 
 def test_bad_input_says_what_came():
