@@ -177,7 +177,9 @@ LOADS_3D = [((0.2, 0.4, -0.3), (0.03, 0.04, 0.05)), ((0.0, -0.5, 0.4), (0.05, 0.
 LOADS_PLANAR = [((0.0, 0.5, 0.0), (0.0, 0.0, 0.05)), ((0.0, 0.0, -0.6), (0.0, -0.04, 0.0)),
                 ((0.1, 0.4, 0.0), (0.0, 0.0, -0.03)), ((-0.1, 0.6, 0.0), (0.0, 0.0, 0.02)),
                 ((0.0, 0.0, 0.4), (0.0, -0.06, 0.0)), ((0.2, 0.0, -0.5), (0.0, 0.03, 0.0))]
-SEEDS = 20
+# The paper method's errors are heavy-tailed (noisy torsion): 20 seeds do not give a stable
+# mean (its planar moment error: 2.35 % at 20 seeds, 1.40 % at 100, 1.71 % at 300).
+SEEDS = 300
 NOISE = 20e-6  # [m] per coordinate
 
 
@@ -218,16 +220,9 @@ def test_sim_planar_paper_noise_free(simulated):
     assert ef < 0.005 and em < 0.005, (ef, em)
 
 
-def test_sim_planar_paper_with_noise_force(simulated):
+def test_sim_planar_paper_with_noise(simulated):
     ef, em = mean_errors(simulated["planar"], "paper", np.zeros(3), NOISE, SEEDS)
-    assert ef < 0.02, ef
-
-
-@pytest.mark.xfail(reason="paper Eq. (11) adds GJ times a noisy torsion: measured mean moment "
-                          "error 2.35 % on these planar loads at 20 um (target 2 %)", strict=True)
-def test_sim_planar_paper_with_noise_moment(simulated):
-    ef, em = mean_errors(simulated["planar"], "paper", np.zeros(3), NOISE, SEEDS)
-    assert em < 0.02, em
+    assert ef < 0.02 and em < 0.02, (ef, em)
 
 
 def test_sim_planar_kirchhoff_with_noise(simulated):
