@@ -19,6 +19,7 @@ silenced) under the full load of its step, started from a predicted shape:
 
 from __future__ import annotations
 
+import threading
 import time
 
 import numpy as np
@@ -38,7 +39,7 @@ DEFAULT_ELEMENTS = 32
 (32 and 16 elements) the error is below 5e-5 L there."""
 
 _NEWTON_TOLERANCE = 1e-8
-_MAX_NEWTON = 10
+_MAX_NEWTON = 15
 _MIN_STEP = 1e-4
 _FIRST_STEP = 0.5  # [rad] of dimensionless load in the first continuation step
 _COARSEST = 4  # elements of the mesh that follows the load path
@@ -192,6 +193,27 @@ class _Model:
         return self.ref_pos + q[:, :3], _matrix_from_ep(self.ep_ref + q[:, 3:])
 
 
+_MODELS = threading.local()  # per thread: built models, reused across solves
+_MAX_MODELS = 8
+
+
+def _model(rod: Rod, elements: int, clamp_position: np.ndarray, clamp_rotation: np.ndarray,
+           weight: bool) -> _Model:
+    """A built model for these fixed inputs, reused when the same rod is solved again."""
+    models = getattr(_MODELS, "models", None)
+    if models is None:
+        models = _MODELS.models = {}
+    key = (rod, elements, tuple(clamp_position), tuple(clamp_rotation.ravel()), weight)
+    model = models.pop(key, None)
+    if model is None:
+        model = _Model(rod, elements, clamp_position, clamp_rotation, weight)
+    models[key] = model  # most recently used last
+    while len(models) > _MAX_MODELS:
+        models.pop(next(iter(models)))
+    model.iterations = model.solves = 0
+    return model
+
+
 def _continuation(model: _Model, size: float, force, moment, gravity):
     """Follow the load path from the straight rod; returns the final node poses."""
     s = model.s
@@ -252,7 +274,7 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     coarse = eq = None
     iterations = solves = 0
     for n in levels:
-        model = _Model(rod, n, clamp_position, clamp_rotation, weight)
+        model = _model(rod, n, clamp_position, clamp_rotation, weight)
         if eq is not None:
             start = eq.at(model.s)
             warm = model.solve(force, moment, gravity, start.positions, start.frames)

@@ -197,7 +197,7 @@ def test_moments_match_the_constitutive_law(solver):
     r = smp.frames
     constitutive = np.einsum("nij,jk,nlk,nl->ni", r, c, r, smp.curvature)
     scale = np.abs(smp.moments).max()
-    tol = {"kirchhoff": 2e-4, "exudyn": 5e-3}[solver]
+    tol = {"kirchhoff": 2e-4, "exudyn": 2e-3}[solver]
     assert np.abs(constitutive - smp.moments).max() < tol * scale
 
 
