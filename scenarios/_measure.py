@@ -154,7 +154,8 @@ def stereo_rig(measurement: dict):
 def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     """The stereo calibration of a measurement's rig, from rendered board views.
 
-    Calibrated once per rig: kept in this process and as JSON in ``cache_dir``.
+    Calibrated once per rig: kept in this process and as JSON in ``cache_dir``, keyed by the
+    rig and by the source of the renderer and the vision code (a change recalibrates).
     """
     from rodload import vision
 
@@ -165,7 +166,10 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     if cache_dir is not None:
         import hashlib
 
-        name = hashlib.sha256(key.encode()).hexdigest()[:16]
+        from scenarios._runner import code_fingerprint
+
+        code = code_fingerprint(("rodload/vision", "sim"))
+        name = hashlib.sha256((key + code).encode()).hexdigest()[:16]
         path = Path(cache_dir) / "calibrations" / f"{name}.json"
         if path.exists():
             _CALIBRATIONS[key] = vision.StereoCalibration.from_dict(json.loads(path.read_text()))
