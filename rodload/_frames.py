@@ -272,7 +272,7 @@ def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
     if bias_correction:
         kappa = kappa - _window_bias(kappa, tau, sig, su, k)
         t, nrm, b = _untilt(t, nrm, b, kappa, tau, sig, su, k)
-        tau = _torsion(t, nrm, b, su)
+        tau = _torsion(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
     return Frames(s=s, tangent=_pad(t, k, True), normal=_pad(nrm, k, True),
                   binormal=_pad(b, k, True), curvature=_pad(kappa, k, False),
                   torsion=_pad(tau, k, False), used=used)

@@ -139,20 +139,21 @@ def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSol
     A = np.asarray(A, dtype=float)
     y = np.asarray(y, dtype=float)
     scale = np.array([length] * 3 + [1.0] * 3)
-    Q, R = np.linalg.qr(A / scale)  # A x = (A / scale) (scale x)
-    qty = np.einsum("...ri,...r->...i", Q, y)
+    As = A / scale  # A x = (A / scale) (scale x)
+    Q, R = np.linalg.qr(As)
+    qty = (np.swapaxes(Q, -1, -2) @ y[..., None])[..., 0]
     sv = np.linalg.svd(R, compute_uv=False)
     condition = np.where(sv[..., -1] > 0, sv[..., 0] / np.where(sv[..., -1] > 0, sv[..., -1], 1),
                          np.inf)
     # Rank-deficient systems (condition above MAX_CONDITION) get NaN, the others their solution.
     bad = ~(condition < MAX_CONDITION)
     R = np.where(bad[..., None, None], np.eye(6), R)
-    xs = np.linalg.solve(R, qty[..., None])[..., 0]  # R upper triangular, 6x6
-    r = y - np.einsum("...ri,...i->...r", A / scale, xs)
+    Rinv = np.linalg.inv(R)  # R upper triangular, 6x6
+    xs = (Rinv @ qty[..., None])[..., 0]
+    r = y - (As @ xs[..., None])[..., 0]
     rows = A.shape[-2]
-    sse = np.einsum("...r,...r->...", r, r)
-    Rinv = np.linalg.inv(R)
-    cov_s = np.einsum("...ik,...jk->...ij", Rinv, Rinv) * (sse / max(rows - 6, 1))[..., None, None]
+    sse = (r * r).sum(axis=-1)
+    cov_s = (Rinv @ np.swapaxes(Rinv, -1, -2)) * (sse / max(rows - 6, 1))[..., None, None]
     covariance = cov_s / np.outer(scale, scale)
     nan = np.where(bad, np.nan, 1.0)
     return WrenchSolution(wrench=xs / scale * nan[..., None], residual=np.sqrt(sse / rows) * nan,
