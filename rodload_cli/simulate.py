@@ -61,7 +61,8 @@ def bench(quick: bool) -> list[dict]:
     """One static solve at the default discretisation, and a batch's solves per second.
 
     The load is a 3D wrench with self-weight on the paper's rod (L 0.26 m, r 0.5 mm):
-    F = (0, -0.4, 0.3) N, M = (0.02, 0.01, -0.015) N m, g = (0, 0, -9.81) m/s^2.
+    F = (0, -0.4, 0.3) N, M = (0.02, 0.01, -0.015) N m, g = (0, 0, -9.81) m/s^2. Wall-clock
+    and CPU time are both reported: on a shared machine the wall clock includes waiting.
     """
     import time
 
@@ -75,11 +76,12 @@ def bench(quick: bool) -> list[dict]:
     moment = np.array([0.02, 0.01, -0.015])
     repeats = 3 if quick else 10
     sim.solve_rod(rod, force, moment)  # warm-up (imports)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sim.solve_rod(rod, force, moment)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     rng = np.random.default_rng(0)
     batch = 5 if quick else 20
     t0 = time.perf_counter()
@@ -96,6 +98,8 @@ def bench(quick: bool) -> list[dict]:
     return [
         {"name": f"exudyn solve, {sim.DEFAULT_ELEMENTS} elements, 3D wrench + weight (median)",
          "value": 1e3 * float(np.median(times)), "unit": "ms", "goal": "< 50 ms"},
+        {"name": "  the same, CPU time of this process (median)",
+         "value": 1e3 * float(np.median(cpu)), "unit": "ms", "goal": "< 50 ms on one core"},
         {"name": f"exudyn batch of {batch} random 3D wrenches + weight", "value": rate,
          "unit": "solves/s", "goal": "> 20 solves/s"},
         {"name": "kirchhoff shooting solve, same wrench", "value": 1e3 * kirchhoff,

@@ -191,16 +191,19 @@ class RodEquilibrium:
     info: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        h = np.diff(self.knot_s)
         kappa, stretch = arc_strains(self.knot_s, self.knot_positions, self.knot_frames)
         object.__setattr__(self, "_kappa", kappa)
         object.__setattr__(self, "_stretch", stretch)
-        # Integral of p over each arc, for the self-weight moment w(s) of Eq. (4).
-        object.__setattr__(self, "_arc_p_integral", self._p_integral(
-            np.arange(len(h)), np.zeros(len(h)), h))
-        tail = np.concatenate([np.cumsum(self._arc_p_integral[::-1], axis=0)[::-1],
-                               np.zeros((1, 3))])
-        object.__setattr__(self, "_tail_p_integral", tail)  # int_{s_j}^{L} p du at knot j
+        object.__setattr__(self, "_tail", None)
+
+    def _tail_p_integral(self) -> np.ndarray:
+        """int_{s_j}^{L} p du at every knot j, shape (k, 3) (for w(s) of Eq. (4)); cached."""
+        if self._tail is None:
+            h = np.diff(self.knot_s)
+            arcs = self._p_integral(np.arange(len(h)), np.zeros(len(h)), h)
+            tail = np.concatenate([np.cumsum(arcs[::-1], axis=0)[::-1], np.zeros((1, 3))])
+            object.__setattr__(self, "_tail", tail)
+        return self._tail
 
     @property
     def length(self) -> float:
@@ -221,6 +224,10 @@ class RodEquilibrium:
         r_a = self.knot_frames[j]
         p = self.knot_positions[j] + (r_a @ integral @ self._stretch[j][..., None])[..., 0]
         return p, r_a @ ex
+
+    def poses(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Positions (m, 3) and frames (m, 3, 3) at arc lengths s in [0, L] (no checks)."""
+        return self._pose(*self._locate(np.asarray(s, dtype=float)))
 
     def _p_integral(self, j: np.ndarray, x0: np.ndarray, x1: np.ndarray) -> np.ndarray:
         """Integral of p over [s_j + x0, s_j + x1] within arc j, shape (m, 3)."""
@@ -266,7 +273,7 @@ class RodEquilibrium:
         # paper Eq. (4): m(s) = m(L) + d(s, L) x f(L) + w(s),
         # w(s) = rho A (int_s^L p du - (L - s) p(s)) x g
         part = self._p_integral(j, x, self.knot_s[j + 1] - self.knot_s[j])
-        tail = self._tail_p_integral[j + 1] + part
+        tail = self._tail_p_integral()[j + 1] + part
         w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p, self.gravity)
         moments = self.moment + np.cross(self.tip_position - p, self.force) + w
         return RodSamples(s=s, positions=p, frames=frames, curvature=self._curvature(s),

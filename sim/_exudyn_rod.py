@@ -43,6 +43,7 @@ _MAX_NEWTON = 15
 _MIN_STEP = 1e-4
 _FIRST_STEP = 0.5  # [rad] of dimensionless load in the first continuation step
 _COARSEST = 4  # elements of the mesh that follows the load path
+_DENSE_UP_TO = 8  # elements; EigenDense up to here, EigenSparse above
 _FAST = 6  # Newton iterations of a step below which the next step doubles
 
 
@@ -153,7 +154,10 @@ class _Model:
         settings = self.settings = exu.SimulationSettings()
         settings.solution.file.write = False
         settings.solution.sensors.active = False
-        settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+        # dense LU is 2-3 times faster on the small load-path meshes, sparse from 16 on
+        settings.linearSolver.solverType = (exu.LinearSolverType.EigenDense
+                                            if elements <= _DENSE_UP_TO
+                                            else exu.LinearSolverType.EigenSparse)
         settings.linearSolver.reuseAnalyzedPattern = True
         st = settings.staticSolver
         st.verboseMode = 0
@@ -178,13 +182,12 @@ class _Model:
         q = np.hstack([positions - self.ref_pos, ep - self.ep_ref]).ravel()
         mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
         self.solves += 1
+        solver = exu.MainSolverStatic()  # directly: no error report on a failed step
         try:
-            ok = bool(mbs.SolveStatic(self.settings, storeSolver=True))
-        except exu.SolverError:
+            ok = bool(solver.SolveSystem(mbs, self.settings))
+        except (exu.SolverError, RuntimeError):
             ok = False
-        solver = mbs.sys.get("staticSolver")
-        if solver is not None:
-            self.iterations += int(solver.it.newtonStepsCount)
+        self.iterations += int(solver.it.newtonStepsCount)
         return ok
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -273,23 +276,25 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     weight = bool(np.any(gravity))
     coarse = eq = None
     iterations = solves = 0
+    seconds = []
     for n in levels:
+        t_level = time.perf_counter()
         model = _model(rod, n, clamp_position, clamp_rotation, weight)
         if eq is not None:
-            start = eq.at(model.s)
-            warm = model.solve(force, moment, gravity, start.positions, start.frames)
+            warm = model.solve(force, moment, gravity, *eq.poses(model.s))
         if eq is None or not warm:
             _continuation(model, size, force, moment, gravity)
         p, r = model.state()
         iterations += model.iterations
         solves += model.solves
+        seconds.append(round(time.perf_counter() - t_level, 5))
         coarse, eq = eq, RodEquilibrium(rod=rod, force=force, moment=moment, gravity=gravity,
                                         solver="exudyn", knot_s=model.s, knot_positions=p,
                                         knot_frames=r)
     knots_p, knots_r = eq.knot_positions, eq.knot_frames
     if richardson and coarse is not None:
         knots_p, knots_r = _richardson(eq, coarse)
-    info = {"seconds": time.perf_counter() - t0, "levels": levels,
+    info = {"seconds": time.perf_counter() - t0, "levels": levels, "level_seconds": seconds,
             "newton_iterations": iterations, "static_solves": solves}
     return RodEquilibrium(
         rod=rod, force=force, moment=moment, gravity=gravity, solver="exudyn",
@@ -322,4 +327,5 @@ def exudyn_settings(elements: int, richardson: bool = False) -> dict:
             "newton_tolerance": _NEWTON_TOLERANCE, "max_newton": _MAX_NEWTON,
             "minimum_step": _MIN_STEP, "first_step": _FIRST_STEP, "coarsest": _COARSEST,
             "node": "NodeRigidBodyEP", "element": "ObjectBeamGeometricallyExact",
-            "linear_solver": "EigenSparse", "load_path": "strain-space continuation"}
+            "linear_solver": f"EigenDense up to {_DENSE_UP_TO} elements, EigenSparse above",
+            "load_path": "strain-space continuation"}
