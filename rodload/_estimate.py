@@ -158,7 +158,8 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
 def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
     """Largest distance from the base-tip chord over the length, shape (...)."""
     chord = p[..., -1, :] - p[..., 0, :]
-    unit = chord / np.linalg.norm(chord, axis=-1, keepdims=True)
+    norm = np.linalg.norm(chord, axis=-1, keepdims=True)
+    unit = chord / np.where(norm > 0, norm, 1.0)  # a tip back on the base: distance from it
     rel = p - p[..., :1, :]
     along = np.einsum("...ni,...i->...n", rel, unit)
     dist = np.linalg.norm(rel - along[..., None] * unit[..., None, :], axis=-1)
