@@ -137,8 +137,9 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     """Noise-free, unblurred image of the board (float32, fractions of full scale).
 
     Each pixel's ray meets the board plane exactly; pixels on a square's edge are
-    supersampled (s x s subsamples through the local affine map from pixel to board
-    coordinates, the map being smooth), the others take the value at their centre.
+    supersampled (s x s subsamples, s = max(options.supersampling, 8), through the local
+    affine map from pixel to board coordinates, the map being smooth), the others take the
+    value at their centre.
 
     Parameters
     ----------
@@ -167,15 +168,16 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     if x1 <= x0 or y1 <= y0:
         return img
     norm = _normalized_map(camera)[y0:y1 + 1, x0:x1 + 1]
-    d = np.concatenate([norm.astype(float), np.ones(norm.shape[:2] + (1,))], axis=2) @ camera.R
-    d /= np.linalg.norm(d, axis=2, keepdims=True)
-    o = camera.center
-    n = R[:, 2]
+    x, y = norm[..., 0], norm[..., 1]
+    # the ray (x, y, 1) of the camera frame in board coordinates: d_b = (Rc Rb)^T (x, y, 1)
+    M = (camera.R @ R).astype(np.float32)
+    o_b = (camera.center - t) @ R  # the optical centre in board coordinates
+    db = [M[0, k] * x + M[1, k] * y + M[2, k] for k in range(3)]
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam = ((t - o) @ n) / (d @ n)
-    local = (o + lam[..., None] * d - t) @ R  # board coordinates (u, v, ~0)
-    u, v = local[..., 0], local[..., 1]
-    cos = np.abs(d @ n)
+        lam = np.float32(-o_b[2]) / db[2]  # the ray meets the plane z_b = 0
+    u = np.float32(o_b[0]) + lam * db[0]
+    v = np.float32(o_b[1]) + lam * db[1]
+    cos = np.abs(db[2]) / np.sqrt(x * x + y * y + 1)
     front = np.isfinite(lam) & (lam > 0)
     # local affine map pixel -> board coordinates (central differences)
     du_dy, du_dx = np.gradient(u)
@@ -201,8 +203,8 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
         return np.where(inside, shade, background)
 
     out = np.where(front, value(u, v, cos, bg), bg)
-    s = options.supersampling
-    if s > 1 and np.any(on_edge):
+    s = max(options.supersampling, 8)
+    if np.any(on_edge):
         off = (np.arange(s) + 0.5) / s - 0.5
         ox, oy = (a.ravel() for a in np.meshgrid(off, off))
         e = on_edge

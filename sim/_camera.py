@@ -145,7 +145,7 @@ class Camera:
                                with_jacobian: bool = False):
         """Undistort pixels to normalised image coordinates (the inverse of `project`).
 
-        cv2.undistortPoints iterated to convergence, then `iterations` Newton steps on
+        cv2.undistortPoints (12 fixed-point iterations), then `iterations` Newton steps on
         OpenCV's distortion model (machine precision for the mild distortion of real lenses).
 
         Parameters
@@ -177,7 +177,7 @@ class Camera:
         else:
             start = cv2.undistortPoints(
                 np.ascontiguousarray(pix).reshape(-1, 1, 2), K, self.dist,
-                criteria=(cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 1e-15),
+                criteria=(cv2.TERM_CRITERIA_COUNT, 12, 0.0),  # ~1e-11 px for real lenses
             ).reshape(-1, 2)
         x, y = start[:, 0].copy(), start[:, 1].copy()
         for _ in range(iterations):
