@@ -137,7 +137,7 @@ def reconstruct_rod(
     method : {"parabola", "gaussian"}
         Sub-pixel fit of the correlation peak.
     knot_spacing : float
-        Arc length between the knots of the fitted spline [m].
+        Arc length between the knots of the fitted splines [m].
     max_gap : float
         Distance between consecutive points beyond which the curve is split and the gap
         bridged by a cubic (Hermite) curve [m].
@@ -283,9 +283,12 @@ def _gray(image: npt.ArrayLike, size: tuple[int, int], camera: str) -> np.ndarra
 def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
     """The rod on a copy reduced COARSE times: levels, rectified positions, border contact."""
     h, w = image.shape
-    small = cv2.resize(image, (w // COARSE, h // COARSE), interpolation=cv2.INTER_AREA)
+    # every COARSE-th row, averaged over COARSE columns (cheaper than a 2-D area average;
+    # the rod, wider than COARSE pixels, is met by the kept rows at any angle)
+    small = cv2.resize(image[COARSE // 2 : (h // COARSE) * COARSE : COARSE],
+                       (w // COARSE, h // COARSE), interpolation=cv2.INTER_AREA)
     background, sign, half_contrast, _ = rod_polarity_and_threshold(small, min_pixels=20)
-    _, _, _, noise = rod_polarity_and_threshold(image[::16, ::2], min_pixels=20)
+    _, _, _, noise = rod_polarity_and_threshold(image[::64, ::2], min_pixels=20)
     small_noise = noise / COARSE
     if 2 * half_contrast < max(8.0 * small_noise, 6.0):
         raise ValueError(
@@ -307,7 +310,7 @@ def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
         strong = np.ones(len(ys), dtype=bool)
     peak = sign * (blocks[ys[strong], :, xs[strong], :].astype(np.float32) - background)
     contrast = float(np.median(peak.reshape(len(peak), -1).max(axis=1)))
-    raw = np.column_stack([xs, ys]) * COARSE + 0.5 * (COARSE - 1)
+    raw = np.column_stack([xs * COARSE + 0.5 * (COARSE - 1), ys * COARSE + COARSE // 2])
     return {
         "background": background,
         "sign": sign,
@@ -337,7 +340,7 @@ def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
         region = rect.rectify(image, camera, slice(r0, r1), slice(c0, c1),
                               border_value=background)
         band[r0 - y_lo : r1 - y_lo, c0:c1] = region
-        local = float(np.median(region))
+        local = float(np.median(region[::4, ::4]))
         found, wide = find_crossings(region, local, coarse["sign"], coarse["threshold"],
                                      row0=r0, col0=c0, max_width=max_width, link=False)
         parts.append(found)
@@ -458,12 +461,7 @@ def _curve(
     for stretch in stretches:
         u = np.concatenate([[0.0], np.cumsum(np.maximum(
             np.linalg.norm(np.diff(stretch, axis=0), axis=1), 1e-9))])
-        n_intervals = int(np.clip(round(u[-1] / knot_spacing), 1, max(len(u) // 8, 1)))
-        inner = np.unique(np.quantile(u, np.linspace(0.0, 1.0, n_intervals + 1)[1:-1],
-                                      method="lower"))
-        inner = inner[(inner > u[0]) & (inner < u[-1])]
-        knots = np.concatenate([[u[0]] * 4, inner, [u[-1]] * 4])
-        spline = make_lsq_spline(u, stretch, knots, k=3)
+        spline = _lsq_spline(u, stretch, knot_spacing)
         fine_u = np.linspace(0.0, u[-1], max(int(u[-1] / 1e-4), 2) + 1)
         pieces.append(spline(fine_u))
         d = spline.derivative()
@@ -494,6 +492,16 @@ def _curve(
     gaps = [(float(arc[a]), float(arc[b])) for a, b in zip(gap_marks[::2], gap_marks[1::2],
                                                             strict=True)]
     return points, target, gaps
+
+
+def _lsq_spline(u: np.ndarray, points: np.ndarray, knot_spacing: float):
+    """Least-squares cubic spline p(u), knots at quantiles of u about `knot_spacing` apart."""
+    n_intervals = int(np.clip(round(u[-1] / knot_spacing), 1, max(len(u) // 8, 1)))
+    inner = np.unique(np.quantile(u, np.linspace(0.0, 1.0, n_intervals + 1)[1:-1],
+                                  method="lower"))
+    inner = inner[(inner > u[0]) & (inner < u[-1])]
+    knots = np.concatenate([[u[0]] * 4, inner, [u[-1]] * 4])
+    return make_lsq_spline(u, points, knots, k=3)
 
 
 def _trim_ends(dense: np.ndarray, length: float) -> np.ndarray:
