@@ -22,7 +22,7 @@ from scipy import integrate, optimize
 
 from rodload import Rod
 from sim._equilibrium import RodEquilibrium
-from sim._exudyn_rod import SolverDidNotConverge
+from sim._exudyn_rod import SolverDidNotConverge, load_size
 
 DEFAULT_KNOTS = 128
 """Output knots minus one; the arcs between knots interpolate far below 1e-6 of L."""
@@ -141,9 +141,7 @@ def solve_kirchhoff(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np
     """
     t0 = time.perf_counter()
     shot = _Shooting(rod, force, moment, gravity, clamp_position, clamp_rotation)
-    size = (np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
-            + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3) \
-        / rod.bending_stiffness
+    size = load_size(rod, force, moment, gravity)
     steps = max(1, int(np.ceil(size / _STEP_SIZE)))
     reached = 0.0
     evaluations = 0
