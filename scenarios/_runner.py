@@ -90,8 +90,11 @@ def _local_cluster(workers: int):
     # One BLAS thread per worker process: the processes already fill the cores.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ.setdefault(var, "1")
+    # No dashboard; the scheduler's HTTP server on a free port (not 8787, which another
+    # cluster on this machine may hold).
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+                           dashboard_address=None, silence_logs=logging.ERROR,
+                           scheduler_kwargs={"dashboard_address": ":0"})
     return cluster, Client(cluster)
 
 
@@ -117,7 +120,8 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
         Address of an existing Dask scheduler ("tcp://host:8786"); `workers` is then ignored.
     prepare, prepare_items : optional
         ``prepare(item)`` is run for every item before the cases (e.g. solving each ground
-        truth shape once into the shared cache); its failures are left to the cases.
+        truth shape once into the shared cache, calibrating each rig once); its failures are
+        left to the cases, which meet them again and store them with their reason.
     code : str, optional
         Code fingerprint stored with each row; rows of another fingerprint are recomputed.
     progress : bool
@@ -154,14 +158,16 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
     if workers is None:
         workers = os.cpu_count() or 1
     if scheduler is None and workers == 1:
-        for item in items:
-            run_one(prepare, item)
+        with _progress(len(items), f"{label}: prepare", progress and bool(items)) as bar:
+            for item in items:
+                run_one(prepare, item)
+                bar.update(1)
         with _progress(len(todo), label, progress) as bar:
             for key, case in todo.items():
                 outcome, seconds = run_one(measure, case)
                 record(key, outcome, seconds, bar)
     else:
-        from distributed import Client, as_completed, wait
+        from distributed import Client, as_completed
 
         if scheduler is None:
             cluster, client = _local_cluster(workers)
@@ -169,7 +175,10 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
             cluster, client = None, Client(scheduler)
         try:
             if items:
-                wait(client.map(run_one, [prepare] * len(items), items, pure=False))
+                with _progress(len(items), f"{label}: prepare", progress) as bar:
+                    for _ in as_completed(client.map(run_one, [prepare] * len(items), items,
+                                                     pure=False)):
+                        bar.update(1)
             futures = {}
             for key, case in todo.items():
                 futures[client.submit(run_one, measure, case, key=f"case-{key}",
