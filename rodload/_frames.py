@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 
 DEFAULT_WINDOW = 4
+POWER_STEPS = 8  # power-iteration steps for the window's major axis (the tangent)
 """Default half-width k of the sliding window (2k+1 = 9 points; see docs/estimator.md)."""
 
 
@@ -238,10 +239,13 @@ def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
     s = arc_length(p)
     W = _windows(p, k)  # (..., m, 2k+1, 3)
     S = _gram(W)  # scatter matrix, Eq. (13) as P^T P
-    lam = sym3_eigenvalues(S)
-    t = sym3_eigenvector(S, lam[..., 0])
-    chord = p[..., 2 * k:, :] - p[..., : n - 2 * k, :]
-    t = t * np.where(dot(t, chord) < 0, -1.0, 1.0)[..., None]
+    # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
+    # the two largest eigenvalues is below 0.1 on any window that is not folded, so
+    # POWER_STEPS steps leave an error far below the noise (and than a closed-form eigenvector).
+    t = p[..., 2 * k:, :] - p[..., : n - 2 * k, :]
+    for _ in range(POWER_STEPS):
+        t = (S @ t[..., None])[..., 0]
+        t /= np.sqrt(dot(t, t))[..., None]
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form).
     helper = np.where((np.abs(t[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     e1 = cross(t, helper)

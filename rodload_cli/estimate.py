@@ -101,7 +101,11 @@ def run(args) -> int:
 
 
 def bench(quick: bool) -> list[dict]:
-    """Single-shape latency (n = 50) and batched throughput on one core, per method."""
+    """Single-shape latency (n = 50) and batched throughput on one core, per method.
+
+    Times are CPU time of this process (`time.process_time`, one BLAS thread): on a shared
+    machine the wall clock also counts other processes' turns.
+    """
     import time
     from pathlib import Path
 
@@ -126,16 +130,16 @@ def bench(quick: bool) -> list[dict]:
             reps = max(10, reps // 10)
         best = math.inf
         for _ in range(3):
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(reps):
                 rodload.estimate_tip_wrench(single, rod, method=method)
-            best = min(best, (time.perf_counter() - t0) / reps)
+            best = min(best, (time.process_time() - t0) / reps)
         rows.append({"name": f"estimate {method}: single shape, n = 50", "value": best * 1e6,
-                     "unit": "us", "goal": "< 200 us"})
+                     "unit": "us cpu", "goal": "< 200 us"})
         n_batch = batch_size if method != "bspline" else batch_size // 10
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
-        rate = n_batch / (time.perf_counter() - t0)
+        rate = n_batch / (time.process_time() - t0)
         rows.append({"name": f"estimate {method}: batched, n = 50", "value": rate,
-                     "unit": "shapes/s", "goal": "> 20000 shapes/s"})
+                     "unit": "shapes/s cpu", "goal": "> 20000 shapes/s"})
     return rows

@@ -129,4 +129,4 @@ def test_bench_rows():
     names = [r["name"] for r in rows]
     assert len(rows) == 6 and all(r["value"] > 0 for r in rows)
     assert "estimate kirchhoff: single shape, n = 50" in names
-    assert {r["unit"] for r in rows} == {"us", "shapes/s"}
+    assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu"}
