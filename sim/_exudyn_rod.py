@@ -132,6 +132,7 @@ class _Model:
         elems = [mbs.AddObject(eii.ObjectBeamGeometricallyExact(
             nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section))
             for i in range(elements)]
+        self.elements = elems  # object numbers, for reading element outputs
         ground = mbs.AddObject(eii.ObjectGround())
         # the clamp frame as marker 0's local frame on the ground; node 0 starts in that frame
         m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localHT=exu.HT(

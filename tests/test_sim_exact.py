@@ -241,3 +241,40 @@ def test_sampling_checks_its_arguments():
         eq.at([0.3])
     with pytest.raises(ValueError, match=r"n_points: expected a whole number >= 2, got 1"):
         eq.sample(1)
+
+
+def test_balance_moment_against_exudyn_torque_local():
+    """Which moment is accurate: Exudyn's TorqueLocal is constant per element (constant
+    strain), so it matches the Eq. (4) balance at element midpoints at second order, and is
+    first-order wrong at the nodes; the balance is what RodSamples.moments returns."""
+    from sim._equilibrium import RodEquilibrium
+    from sim._exudyn_rod import _continuation, _Model, load_size
+
+    force, moment = np.array([0.1, -0.3, 0.2]), np.array([0.01, 0.02, -0.015])
+    gravity = np.array([0.0, 0.0, -9.81 * 20])
+    mid_errors, end_errors = [], []
+    for n in (8, 16):
+        model = _Model(ROD, n, np.zeros(3), np.eye(3), True)
+        _continuation(model, load_size(ROD, force, moment, gravity), force, moment, gravity)
+        p, r = model.state()
+        eq = RodEquilibrium(rod=ROD, force=force, moment=moment, gravity=gravity,
+                            solver="exudyn", knot_s=model.s, knot_positions=p, knot_frames=r)
+        out = model.exu.OutputVariableType
+        mids = (model.s[:-1] + model.s[1:]) / 2
+        balance = {0.0: eq.at(mids).moments, L / n / 2: eq.at(model.s[1:]).moments}
+        errors = {x: 0.0 for x in balance}
+        for k, e in enumerate(model.elements):
+            for x in balance:
+                torque = np.array(model.mbs.GetObjectOutputBody(e, out.TorqueLocal,
+                                                                localPosition=[x, 0, 0]))
+                frame = np.array(model.mbs.GetObjectOutputBody(e, out.RotationMatrix,
+                                                               localPosition=[x, 0, 0]))
+                diff = frame.reshape(3, 3) @ torque - balance[x][k]
+                errors[x] = max(errors[x], np.abs(diff).max())
+        scale = np.abs(balance[0.0]).max()
+        mid_errors.append(errors[0.0] / scale)
+        end_errors.append(errors[L / n / 2] / scale)
+    assert mid_errors[1] < 1.5e-3  # measured 6.9e-4 at 16 elements
+    assert 3.5 < mid_errors[0] / mid_errors[1] < 4.5  # second order
+    assert 1.7 < end_errors[0] / end_errors[1] < 2.3  # first order
+    assert end_errors[1] > 20 * mid_errors[1]
