@@ -8,9 +8,10 @@ torsion is the rotation rate of the osculating plane between neighbours (paper E
 Implementation notes
 --------------------
 - Eq. (13) is the SVD of the centred window P (shape (2k+1, 3)); its right singular vectors are
-  the eigenvectors of the 3x3 scatter matrix P^T P. Here that symmetric 3x3 eigenproblem is
-  solved in closed form, vectorised over all windows of all shapes (LAPACK's SVD costs several
-  microseconds per small matrix, the closed form a fraction of one).
+  the eigenvectors of the 3x3 scatter matrix P^T P. Here the major axis (the tangent) comes
+  from power iteration started at the window's chord and the normal from the closed-form 2x2
+  problem in the plane normal to it, vectorised over all windows of all shapes (LAPACK's SVD
+  costs several microseconds per small matrix).
 - Taubin's fit (Taubin 1991, the constraint |grad F|^2 averaged over the points) is, for
   centred data, a 3x3 symmetric eigenproblem; its smallest eigenvector gives the circle
   A (x^2 + y^2) + B x + C y + D = 0 and the curvature 2A / sqrt(B^2 + C^2 - 4AD), which stays
@@ -161,11 +162,7 @@ def sym3_eigenvector(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
 
 def _gram(W: np.ndarray) -> np.ndarray:
     """W^T W over the second-last axis for (..., m, 3) stacks, shape (..., 3, 3)."""
-    w0, w1, w2 = W[..., 0], W[..., 1], W[..., 2]
-    g00, g11, g22 = (w0 * w0).sum(-1), (w1 * w1).sum(-1), (w2 * w2).sum(-1)
-    g01, g02, g12 = (w0 * w1).sum(-1), (w0 * w2).sum(-1), (w1 * w2).sum(-1)
-    return np.stack([np.stack([g00, g01, g02], -1), np.stack([g01, g11, g12], -1),
-                     np.stack([g02, g12, g22], -1)], -2)
+    return np.swapaxes(W, -1, -2) @ W
 
 
 def _windows(p: np.ndarray, k: int) -> np.ndarray:
@@ -297,14 +294,13 @@ def _torsion(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np
     ndarray, shape (..., m)
         Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
     """
-    def step(u, v):
-        return dot(u[..., :-1, :], v[..., 1:, :])
-
+    F = np.stack([t, nrm, b], axis=-2)  # rows t, n, b
+    Rel = F[..., :-1, :, :] @ np.swapaxes(F[..., 1:, :, :], -1, -2)  # Rel[j, l] = e_j(i).e_l(i+1)
     # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part.
-    trace = step(t, t) + step(nrm, nrm) + step(b, b)
-    skew_t = 0.5 * (step(b, nrm) - step(nrm, b))
-    skew_n = 0.5 * (step(t, b) - step(b, t))
-    skew_b = 0.5 * (step(nrm, t) - step(t, nrm))
+    trace = Rel[..., 0, 0] + Rel[..., 1, 1] + Rel[..., 2, 2]
+    skew_t = 0.5 * (Rel[..., 2, 1] - Rel[..., 1, 2])
+    skew_n = 0.5 * (Rel[..., 0, 2] - Rel[..., 2, 0])
+    skew_b = 0.5 * (Rel[..., 1, 0] - Rel[..., 0, 1])
     sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
     angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
     tiny = sin_angle < 1e-12
