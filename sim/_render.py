@@ -279,6 +279,11 @@ def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
     -------
     np.ndarray, shape (height, width), float32
     """
+    return _radiance(camera, centerline, radius, options)[0]
+
+
+def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions | None):
+    """`render_radiance` and the box (x0, y0, x1, y1) of the pixels drawn (None: none)."""
     options = options or RenderOptions()
     if not float(radius) > 0:
         raise ValueError(f"radius: expected a number > 0, got {radius!r}")
@@ -297,7 +302,7 @@ def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
         pair_pixel = np.searchsorted(merged, pixel_ids[pair_pixel])
         pixel_ids = merged
     if len(pixel_ids) == 0:
-        return img
+        return img, None
     s = options.supersampling
     ns = s * s
     pixels = np.stack([pixel_ids % w, pixel_ids // w], axis=1).astype(float)
@@ -338,7 +343,8 @@ def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
         cos_c = -np.einsum("ij,ij->i", n_c[front], flat[front])
         value[front] = _shade(cos_c, options.clamp_albedo, options)
     img.ravel()[pixel_ids] = value.reshape(-1, ns).mean(axis=1)
-    return img
+    rows, cols = pixel_ids // w, pixel_ids % w
+    return img, (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
 
 
 def _clamp_pixels(camera: Camera, options: RenderOptions) -> np.ndarray:
@@ -387,20 +393,28 @@ def finish_image(img: np.ndarray, options: RenderOptions, rng: np.random.Generat
             x1, y1 = min(roi[2] + 2 * pad, w - 1), min(roi[3] + 2 * pad, h - 1)
             part = cv2.GaussianBlur(img[y0:y1 + 1, x0:x1 + 1], (0, 0), sigma,
                                     borderType=cv2.BORDER_REPLICATE)
+            # keep the part that the cut does not affect (at the image's border the cut is
+            # the border, replicated as by a blur of the whole image)
+            a0 = 0 if x0 == 0 else pad
+            b0 = 0 if y0 == 0 else pad
+            a1 = part.shape[1] - (0 if x1 == w - 1 else pad)
+            b1 = part.shape[0] - (0 if y1 == h - 1 else pad)
             img = img.copy()
-            img[y0 + pad:y1 + 1 - pad, x0 + pad:x1 + 1 - pad] = part[pad:-pad, pad:-pad]
+            img[y0 + b0:y0 + b1, x0 + a0:x0 + a1] = part[b0:b1, a0:a1]
     scale = 255.0
     if options.noise:
         mean = np.clip(img, 0, None) * np.float32(options.full_well)  # [e-]
-        noise = rng.standard_normal(img.shape, dtype=np.float32)
-        # shot noise: Poisson, drawn from its normal limit where the mean exceeds 100 e-
-        # (skewness 1/sqrt(mean) < 0.1, below one grey level), exactly below
-        electrons = mean + np.sqrt(mean) * noise
+        read2 = np.float32(options.read_noise**2)
+        # shot noise (Poisson) plus read noise (normal): where the mean exceeds 100 e- the
+        # Poisson law is drawn from its normal limit (skewness 1/sqrt(mean) < 0.1, below one
+        # grey level), so the sum is one normal of variance mean + read^2; exact below
+        electrons = mean + np.sqrt(mean + read2) * rng.standard_normal(img.shape,
+                                                                       dtype=np.float32)
         low = mean < 100
         if np.any(low):
-            electrons[low] = rng.poisson(mean[low]).astype(np.float32)
-        electrons += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(
-            options.read_noise)
+            m = mean[low]
+            electrons[low] = (rng.poisson(m).astype(np.float32) + np.float32(options.read_noise)
+                              * rng.standard_normal(m.shape, dtype=np.float32))
         dn = electrons * np.float32(scale / options.full_well)
     else:
         dn = img * np.float32(scale)
@@ -429,17 +443,12 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
     """
     options = options or RenderOptions()
     rng = np.random.default_rng(rng)
-    img = render_radiance(camera, centerline, radius, options)
-    return finish_image(img, options, rng, roi=_changed_roi(img, options))
-
-
-def _changed_roi(img: np.ndarray, options: RenderOptions):
+    img, roi = _radiance(camera, centerline, radius, options)
     if options.background_gradient != (0.0, 0.0) or options.background_texture:
-        return None
-    ys, xs = np.nonzero(img != np.float32(options.background))
-    if len(xs) == 0:
-        return (0, 0, 0, 0)
-    return (xs.min(), ys.min(), xs.max(), ys.max())
+        roi = None  # blur the whole (non-uniform) background
+    elif roi is None:
+        roi = (0, 0, 0, 0)  # nothing drawn: uniform background, nothing to blur
+    return finish_image(img, options, rng, roi=roi)
 
 
 def render_stereo(rig, centerline: npt.ArrayLike, radius: float,

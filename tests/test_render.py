@@ -162,6 +162,24 @@ def test_background_gradient_texture_and_clamp():
     assert abs(int(clamped[74, 99]) - (0.4 * (0.15 + 0.85) + 0.1) * 255) <= 1  # cos = 1
 
 
+@pytest.mark.parametrize("x", [0.0, 0.06])  # across the top border; and the right one
+def test_blurring_only_around_the_rod_equals_blurring_everything(x):
+    from sim._render import finish_image, render_radiance
+
+    cam = _pinhole()
+    options = sim.RenderOptions(noise=False, blur_sigma=1.5)
+    y = np.linspace(-0.2, 0.01, 11)
+    line = np.stack([np.full_like(y, x) + 0.1 * y, y, np.full_like(y, 0.5)], axis=1)
+    img = render_radiance(cam, line, 1e-3, options)
+    rows, cols = np.nonzero(img != np.float32(options.background))
+    roi = (cols.min(), rows.min(), cols.max(), rows.max())
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(finish_image(img, options, rng, roi=roi),
+                                  finish_image(img, options, rng, roi=None))
+    np.testing.assert_array_equal(sim.render_rod(cam, line, 1e-3, options),
+                                  finish_image(img, options, rng, roi=None))
+
+
 def test_bad_input_is_rejected():
     cam = _pinhole()
     with pytest.raises(ValueError, match=r"centerline: expected shape \(n, 3\) with n >= 2"):
