@@ -30,7 +30,7 @@ def skew(u):
     return np.array([[0, -u[2], u[1]], [u[2], 0, -u[0]], [-u[1], u[0], 0]])
 
 
-def integrate_rod(base_force, base_moment, gravity=G, n=50, rod=ROD):
+def integrate_rod(base_force, base_moment, gravity=G, n=50, rod=ROD, states=False):
     """Kirchhoff rod clamped at 0 along +x: positions at n equal s, and the tip wrench.
 
     States p, R (columns d1 = t, d2, d3), F(s) (force of the distal loads), m(s) (moment of
@@ -50,6 +50,8 @@ def integrate_rod(base_force, base_moment, gravity=G, n=50, rod=ROD):
     s = np.linspace(0, rod.length, n)
     y = solve_ivp(rhs, (0, rod.length), y0, t_eval=s, rtol=1e-11, atol=1e-13,
                   method="DOP853").y.T
+    if states:
+        return y
     return y[:, :3], y[-1, 12:15], y[-1, 15:18]
 
 
@@ -75,6 +77,20 @@ def test_own_truth_kirchhoff_noise_free(integrated):
         assert result.covariance.shape == (6, 6) and result.condition < 1e3
         assert len(result.used) == 50 - 2 * result.window
         assert result.moments.shape == (len(result.used), 3)
+
+
+@pytest.mark.parametrize("method", ["kirchhoff", "paper"])
+def test_internal_bending_moments(method):
+    # result.moments' part normal to the tangent is the internal bending moment of the distal
+    # part about p(s) (docs/conventions.md): compare with the integrated m(s) - (m.t) t.
+    y = integrate_rod(np.array(BASE_CASES[0][0]), np.array(BASE_CASES[0][1]), states=True)
+    result = estimate_tip_wrench(y[:, :3], ROD, G, method=method)
+    t = y[result.used, 3:12].reshape(-1, 3, 3)[:, :, 0]
+    m = y[result.used, 15:18]
+    bending = m - np.einsum("ij,ij->i", m, t)[:, None] * t
+    est = result.moments - np.einsum("ij,ij->i", result.moments, t)[:, None] * t
+    err = np.linalg.norm(est - bending, axis=1) / np.linalg.norm(bending, axis=1)
+    assert err.max() < 2e-3, err.max()
 
 
 def test_rigid_motion_rotates_the_wrench(integrated):
