@@ -162,7 +162,7 @@ def test_background_gradient_texture_and_clamp():
     assert abs(int(clamped[74, 99]) - (0.4 * (0.15 + 0.85) + 0.1) * 255) <= 1  # cos = 1
 
 
-@pytest.mark.parametrize("x", [0.0, 0.06])  # across the top border; and the right one
+@pytest.mark.parametrize("x", [0.0, 0.04])  # across the top border; and the right one
 def test_blurring_only_around_the_rod_equals_blurring_everything(x):
     from sim._render import finish_image, render_radiance
 
