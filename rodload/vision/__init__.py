@@ -19,6 +19,7 @@ from rodload.vision._matching import (
     match_rows,
     rod_polarity_and_threshold,
     subpixel_peak,
+    symmetric_centres,
     zncc_scores,
 )
 from rodload.vision._reconstruct import Reconstruction, reconstruct_rod, rectifier_for
@@ -41,6 +42,7 @@ __all__ = [
     "rectifier_for",
     "rod_polarity_and_threshold",
     "subpixel_peak",
+    "symmetric_centres",
     "triangulate_points",
     "world_pose_from_board",
     "zncc_scores",

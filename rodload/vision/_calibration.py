@@ -178,12 +178,11 @@ class StereoCalibration:
 def find_board_corners(image: npt.ArrayLike, board: Checkerboard) -> np.ndarray | None:
     """Inner corners of a checkerboard in an image, in the board's own order.
 
-    OpenCV's ``findChessboardCornersSB`` finds the corners on a reduced copy of the image
-    (4 or 2 times smaller, else the image itself), ``cornerSubPix`` refines them on the full
-    image;
-    the grid is then put in the board's order: row by row along the board's x axis, the
-    board frame right-handed as seen by the camera, and (with ``columns + rows`` odd) the
-    first square of the colour the board says.
+    OpenCV's ``findChessboardCornersSB`` finds the corners on a copy of the image reduced 4,
+    then 2 times (to no less than 600 pixels wide; the image itself if it is narrower),
+    ``cornerSubPix`` refines them on the full image. The grid is then put in the board's
+    order: row by row along the board's x axis, the board frame right-handed as seen by the
+    camera, and (with ``columns + rows`` odd) the first square of the colour the board says.
 
     Parameters
     ----------
@@ -201,7 +200,8 @@ def find_board_corners(image: npt.ArrayLike, board: Checkerboard) -> np.ndarray 
     pattern = (board.columns, board.rows)
     corners = None
     # find the board on a reduced copy first (fast), then refine on the full image
-    for scale in (4, 2, 1):
+    scales = [k for k in (4, 2) if gray.shape[1] // k >= 600] or [1]
+    for scale in scales:
         small = gray if scale == 1 else cv2.resize(
             gray, (gray.shape[1] // scale, gray.shape[0] // scale), interpolation=cv2.INTER_AREA
         )

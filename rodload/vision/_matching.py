@@ -351,3 +351,52 @@ def match_rows(
     profile = right[rows[:, None], cols_s]
     offset, score = subpixel_peak(zncc_scores(template, profile), method)
     return xl - (xr + offset), score
+
+
+def symmetric_centres(
+    image: npt.ArrayLike,
+    rows: npt.ArrayLike,
+    x: npt.ArrayLike,
+    half_width: int,
+    method: str = "parabola",
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-pixel centres of symmetric row profiles, by ZNCC of each profile with its mirror.
+
+    A profile symmetric about ``c + delta`` (``c`` the rounded guess) and its mirror image
+    about ``c`` are the same curve shifted by ``2 delta``; the shift is found as in
+    :func:`match_rows`. Unlike a centroid over the pixels above a threshold, this has no
+    bias that depends on the sub-pixel position ("pixel locking").
+
+    Parameters
+    ----------
+    image : array_like, shape (height, width)
+        Rectified image (or a region of it, in the same coordinates as `rows` and `x`).
+    rows : array_like of int, shape (n,)
+        Rows of the profiles.
+    x : array_like, shape (n,)
+        Approximate centres [px], within half a pixel or so.
+    half_width : int
+        Half-width of the profile window [px].
+    method : {"parabola", "gaussian"}
+        Sub-pixel fit of the correlation peak.
+
+    Returns
+    -------
+    centre : ndarray, shape (n,)
+        Sub-pixel centres [px]; NaN where the peak is at the border of the search.
+    score : ndarray, shape (n,)
+        ZNCC of the profile with its mirror at the peak (1 for a perfectly symmetric one).
+    """
+    image = np.asarray(image)
+    rows = np.asarray(rows, dtype=int)
+    if rows.size == 0:
+        return np.zeros(0), np.zeros(0)
+    c = np.rint(np.asarray(x, dtype=float)).astype(int)
+    h, m = int(half_width), 3
+    cols = np.clip(c[:, None] + np.arange(-h - m, h + m + 1), 0, image.shape[1] - 1)
+    profile = image[rows[:, None], cols]
+    template = profile[:, m : m + 2 * h + 1]
+    mirror = profile[:, ::-1]
+    offset, score = subpixel_peak(zncc_scores(template, mirror), method)
+    # mirror[k + j] matches template[k] at j = -2 delta
+    return c - 0.5 * offset, score

@@ -16,6 +16,7 @@ from rodload.vision._matching import (
     link_crossings,
     match_rows,
     rod_polarity_and_threshold,
+    symmetric_centres,
 )
 from rodload.vision._rectify import Rectifier
 from rodload.vision._triangulation import triangulate_points
@@ -216,6 +217,9 @@ def reconstruct_rod(
     band_l, band_r = bands["left"], bands["right"]
     for h in np.unique(half):
         k = half == h
+        # the left centre by symmetry (no pixel locking), then the disparity by ZNCC
+        centre, _ = symmetric_centres(band_l, rows[k] - y_lo, xl[k], int(h), method=method)
+        xl[k] = np.where(np.abs(centre - xl[k]) < 1.0, centre, xl[k])
         disparity[k], score[k] = match_rows(
             band_l, band_r, rows[k] - y_lo, xl[k], xr[k], int(h), search=3, method=method
         )
