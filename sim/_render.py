@@ -403,22 +403,25 @@ def finish_image(img: np.ndarray, options: RenderOptions, rng: np.random.Generat
             img[y0 + b0:y0 + b1, x0 + a0:x0 + a1] = part[b0:b1, a0:a1]
     scale = 255.0
     if options.noise:
-        mean = np.clip(img, 0, None) * np.float32(options.full_well)  # [e-]
-        read2 = np.float32(options.read_noise**2)
+        mean = np.maximum(img, np.float32(0))
+        mean *= np.float32(options.full_well)  # [e-]
         # shot noise (Poisson) plus read noise (normal): where the mean exceeds 100 e- the
         # Poisson law is drawn from its normal limit (skewness 1/sqrt(mean) < 0.1, below one
         # grey level), so the sum is one normal of variance mean + read^2; exact below
-        electrons = mean + np.sqrt(mean + read2) * rng.standard_normal(img.shape,
-                                                                       dtype=np.float32)
+        dn = mean + np.float32(options.read_noise**2)
+        np.sqrt(dn, out=dn)
+        dn *= rng.standard_normal(img.shape, dtype=np.float32)
+        dn += mean
         low = mean < 100
         if np.any(low):
             m = mean[low]
-            electrons[low] = (rng.poisson(m).astype(np.float32) + np.float32(options.read_noise)
-                              * rng.standard_normal(m.shape, dtype=np.float32))
-        dn = electrons * np.float32(scale / options.full_well)
+            dn[low] = (rng.poisson(m).astype(np.float32) + np.float32(options.read_noise)
+                       * rng.standard_normal(m.shape, dtype=np.float32))
+        dn *= np.float32(scale / options.full_well)
     else:
         dn = img * np.float32(scale)
-    return np.clip(np.rint(dn), 0, 255).astype(np.uint8)
+    np.rint(dn, out=dn)
+    return np.clip(dn, 0, 255, out=dn).astype(np.uint8)
 
 
 def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
