@@ -191,12 +191,14 @@ def bench(quick: bool) -> list[dict]:
     left, right = sim.render_stereo(rig, curve, 0.5e-3, seed=0)
     reconstruct_rod(left, right, rectifier)  # warm-up
     repeats = 10 if quick else 40
-    t0 = time.perf_counter()
+    # CPU time of this (single-threaded) process: the cost on one core, whatever else runs
+    t0 = time.process_time()
     for _ in range(repeats):
         reconstruct_rod(left, right, rectifier)
-    per_frame = (time.perf_counter() - t0) / repeats
+    per_frame = (time.process_time() - t0) / repeats
     return [
-        {"name": "reconstruction from a 2560x1920 pair (one core)", "value": 1.0 / per_frame,
+        {"name": "reconstruction from a 2560x1920 pair (one core, CPU time)",
+         "value": 1.0 / per_frame,
          "unit": "fps", "goal": ">= 15 (stretch 37)"},
         {"name": "reconstruction time per pair", "value": per_frame * 1e3, "unit": "ms",
          "goal": "<= 66.7 (stretch 27)"},

@@ -291,14 +291,12 @@ def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
     # the rod, wider than COARSE pixels, is met by the kept rows at any angle)
     small = cv2.resize(image[COARSE // 2 : (h // COARSE) * COARSE : COARSE],
                        (w // COARSE, h // COARSE), interpolation=cv2.INTER_AREA)
-    background, sign, half_contrast, _ = rod_polarity_and_threshold(small, min_pixels=20)
-    _, _, _, noise = rod_polarity_and_threshold(image[::64, ::2], min_pixels=20)
-    small_noise = noise / COARSE
-    if 2 * half_contrast < max(8.0 * small_noise, 6.0):
+    background, sign, half_contrast, noise = rod_polarity_and_threshold(small, min_pixels=20)
+    if 2 * half_contrast < max(8.0 * noise, 6.0):
         raise ValueError(
             f"no rod visible in the {camera} image (no contrast): the brightest and darkest "
             f"parts differ from the background ({background:.0f}) by "
-            f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f}"
+            f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f} (on the coarse copy)"
         )
     level = sign * (small.astype(np.float32) - background)
     ys, xs = np.nonzero(level > 0.6 * half_contrast)
@@ -344,7 +342,7 @@ def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
         region = rect.rectify(image, camera, slice(r0, r1), slice(c0, c1),
                               border_value=background)
         band[r0 - y_lo : r1 - y_lo, c0:c1] = region
-        local = float(np.median(region[::4, ::4]))
+        local = float(np.median(region[::8, ::8]))
         found, wide = find_crossings(region, local, coarse["sign"], coarse["threshold"],
                                      row0=r0, col0=c0, max_width=max_width, link=False)
         parts.append(found)
