@@ -215,6 +215,19 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     return img
 
 
+def _board_image(camera: Camera, board: BoardSpec, pose, options, rng) -> np.ndarray:
+    """The 8-bit view: radiance, then blur (around the board only), noise, quantisation."""
+    from sim._render import finish_image
+
+    img = render_board_radiance(camera, board, pose, options)
+    roi = None
+    if options.background_gradient == (0.0, 0.0) and not options.background_texture:
+        rows, cols = np.nonzero(img != np.float32(options.background))
+        if len(rows):
+            roi = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
+    return finish_image(img, options, rng, roi=roi)
+
+
 def _rotation(rotvec: npt.ArrayLike) -> np.ndarray:
     import cv2
 
@@ -306,7 +319,7 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     -------
     CalibrationViews
     """
-    from sim._render import RenderOptions, finish_image
+    from sim._render import RenderOptions
 
     options = options or RenderOptions()
     board = board or rig.board
@@ -314,10 +327,8 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     poses = calibration_poses(rig, board, n_views, seed)
     left, right = [], []
     for pose in poses:
-        left.append(finish_image(render_board_radiance(rig.left, board, pose, options),
-                                 options, rng))
-        right.append(finish_image(render_board_radiance(rig.right, board, pose, options),
-                                  options, rng))
+        left.append(_board_image(rig.left, board, pose, options, rng))
+        right.append(_board_image(rig.right, board, pose, options, rng))
     if world_origin is None:
         world_origin = rig.world_board_origin
     if world_origin is None:
@@ -328,6 +339,6 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     if not _fits(rig, board, world_pose, margin=5):
         raise ValueError(f"world board at {np.asarray(world_origin).tolist()}: expected it in"
                          " view of both cameras")
-    wl = finish_image(render_board_radiance(rig.left, board, world_pose, options), options, rng)
-    wr = finish_image(render_board_radiance(rig.right, board, world_pose, options), options, rng)
+    wl = _board_image(rig.left, board, world_pose, options, rng)
+    wr = _board_image(rig.right, board, world_pose, options, rng)
     return CalibrationViews(left, right, wl, wr, board, poses, world_pose)
