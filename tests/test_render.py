@@ -25,19 +25,20 @@ def _coverage(img, options=FLAT):
     return (value - options.background) / (options.rod_albedo - options.background)
 
 
-@pytest.mark.parametrize("depth", [0.3, 0.5])
+@pytest.mark.parametrize("depth", [0.37, 0.61])
 def test_silhouette_width_is_the_perspective_one(depth):
     cam = _pinhole()
     r = 0.5e-3
-    y = np.linspace(-0.05, 0.05, 11)
-    x = 0.37 * depth / cam.K[0, 0]  # edges off the pixel boundaries
-    line = np.stack([np.full_like(y, x), y, np.full_like(y, depth)], axis=1)
-    img = sim.render_rod(cam, line, r, FLAT)
-    assert np.sum((img[120] > 52) & (img[120] < 203)) == 2  # two partly covered edge pixels
-    width = _coverage(img)[100:141].sum(axis=1)  # rows across the rod, near the centre
+    tilt = np.radians(4.0)  # edges cross the pixel grid: every row samples another phase
+    t = np.linspace(-0.05, 0.05, 11)
+    line = np.stack([np.sin(tilt) * t, np.cos(tilt) * t, np.full_like(t, depth)], axis=1)
+    options = dataclasses.replace(FLAT, supersampling=16)
+    width = _coverage(sim.render_rod(cam, line, r, options))[100:141].sum(axis=1)
     # silhouette of a cylinder at distance D: half-angle asin(r / D), so 2 f r / sqrt(D^2 - r^2)
-    expected = 2 * cam.K[0, 0] * r / np.sqrt(depth**2 - r**2)
-    np.testing.assert_allclose(width, expected, atol=0.03)
+    # across the rod, 1 / cos(tilt) times that along a row
+    expected = 2 * cam.K[0, 0] * r / np.sqrt(depth**2 - r**2) / np.cos(tilt)
+    assert abs(width.mean() - expected) < 0.01
+    np.testing.assert_allclose(width, expected, atol=1 / 16 + 0.02)  # 16 subsamples per row
 
 
 def test_edges_are_anti_aliased():
