@@ -24,6 +24,7 @@ from rodload.vision._triangulation import triangulate_points
 COARSE = 4  # down-sampling of the coarse search for the rod
 CHUNK_ROWS = 32  # rectified rows per region of interest
 MARGIN = 16  # [px] around the coarse rod in the regions of interest
+TANGENT_LENGTH = 0.012  # [m] of a stretch's end used for its tangent at a bridged gap
 DROP_REASONS = (
     "wide", "parallel", "short_track", "unmatched", "no_peak", "low_score", "inconsistent",
 )
@@ -245,11 +246,15 @@ def reconstruct_rod(
     dense = rect.rectified_to_world(rect_points)
 
     # 5. clamp to tip; without the rounded ends (a radius); smooth, resample by arc length
+    # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
+    # times less precise (depth likewise), so weigh each point by sin^2(theta)
+    weight = 1.0 / (1.0 + slope[good] ** 2)
     if np.linalg.norm(dense[-1]) < np.linalg.norm(dense[0]):
-        dense = dense[::-1]
+        dense, weight = dense[::-1], weight[::-1]
     radius = _apparent_radius(rect, rect_points, width[good], slope[good])
-    dense = _trim_ends(dense, radius)
-    points, s, gaps = _curve(dense, int(n_points), knot_spacing, max_gap)
+    keep = _trim_ends(dense, radius)
+    dense, weight = dense[keep], weight[keep]
+    points, s, gaps = _curve(dense, weight, int(n_points), knot_spacing, max_gap)
     offset = float(np.linalg.norm(points[0]))
     return Reconstruction(points=points, s=s + offset, dense_points=dense, dropped=dropped,
                           complete=complete, gaps=[(a + offset, b + offset) for a, b in gaps],
@@ -434,7 +439,7 @@ def _align(a: list, b: list) -> list[tuple[int, int]]:
 
 
 def _curve(
-    dense: np.ndarray, n_points: int, knot_spacing: float, max_gap: float
+    dense: np.ndarray, weight: np.ndarray, n_points: int, knot_spacing: float, max_gap: float
 ) -> tuple[np.ndarray, np.ndarray, list]:
     """Smooth curve through the dense points, resampled equally in arc length.
 
@@ -457,19 +462,21 @@ def _curve(
     """
     steps = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     cuts = np.nonzero(steps > max_gap)[0] + 1
-    stretches = [p for p in np.split(dense, cuts) if len(p) >= 4]
+    stretches = [(p, w) for p, w in zip(np.split(dense, cuts), np.split(weight, cuts),
+                                        strict=True) if len(p) >= 4]
     pieces = []  # densely sampled polylines, alternating stretch, bridge, stretch...
     ends = []  # (start point, start tangent, end point, end tangent) of each stretch
-    for stretch in stretches:
+    for stretch, w in stretches:
         u = np.concatenate([[0.0], np.cumsum(np.maximum(
             np.linalg.norm(np.diff(stretch, axis=0), axis=1), 1e-9))])
-        spline = _lsq_spline(u, stretch, knot_spacing)
+        spline = _lsq_spline(u, stretch, w, knot_spacing)
         fine_u = np.linspace(0.0, u[-1], max(int(u[-1] / 1e-4), 2) + 1)
         pieces.append(spline(fine_u))
-        d = spline.derivative()
-        t0, t1 = d(u[0]), d(u[-1])
-        ends.append((pieces[-1][0], t0 / np.linalg.norm(t0), pieces[-1][-1],
-                     t1 / np.linalg.norm(t1)))
+        # end tangents from weighted cubic fits over the last TANGENT_LENGTH: steadier
+        # than the derivative of the spline at its ends
+        t0 = _end_tangent(u, stretch, w, at_start=True)
+        t1 = _end_tangent(u, stretch, w, at_start=False)
+        ends.append((pieces[-1][0], t0, pieces[-1][-1], t1))
     curve = [pieces[0]]
     gap_marks = []
     for k in range(1, len(pieces)):
@@ -496,18 +503,31 @@ def _curve(
     return points, target, gaps
 
 
-def _lsq_spline(u: np.ndarray, points: np.ndarray, knot_spacing: float):
-    """Least-squares cubic spline p(u), knots at quantiles of u about `knot_spacing` apart."""
+def _end_tangent(u, points, weight, at_start: bool) -> np.ndarray:
+    """Unit tangent (towards increasing u) at one end, by a weighted cubic fit."""
+    end = u[0] if at_start else u[-1]
+    near = np.abs(u - end) <= TANGENT_LENGTH
+    if np.count_nonzero(near) < 4:
+        near = np.ones(len(u), dtype=bool)
+    x = u[near] - end
+    basis = np.column_stack([np.ones_like(x), x, x**2, x**3]) * np.sqrt(weight[near])[:, None]
+    coef, *_ = np.linalg.lstsq(basis, points[near] * np.sqrt(weight[near])[:, None],
+                               rcond=None)
+    return coef[1] / np.linalg.norm(coef[1])
+
+
+def _lsq_spline(u: np.ndarray, points: np.ndarray, weight: np.ndarray, knot_spacing: float):
+    """Weighted least-squares cubic spline p(u), knots at quantiles of u `knot_spacing` apart."""
     n_intervals = int(np.clip(round(u[-1] / knot_spacing), 1, max(len(u) // 8, 1)))
     inner = np.unique(np.quantile(u, np.linspace(0.0, 1.0, n_intervals + 1)[1:-1],
                                   method="lower"))
     inner = inner[(inner > u[0]) & (inner < u[-1])]
     knots = np.concatenate([[u[0]] * 4, inner, [u[-1]] * 4])
-    return make_lsq_spline(u, points, knots, k=3)
+    return make_lsq_spline(u, points, knots, k=3, w=weight)
 
 
 def _trim_ends(dense: np.ndarray, length: float) -> np.ndarray:
-    """The dense points without those within `length` (arc length) of either end."""
+    """Mask of the dense points farther than `length` (arc length) from either end."""
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
     keep = (arc >= length) & (arc <= arc[-1] - length)
-    return dense[keep] if np.count_nonzero(keep) >= 8 else dense
+    return keep if np.count_nonzero(keep) >= 8 else np.ones(len(dense), dtype=bool)
