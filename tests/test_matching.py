@@ -7,6 +7,7 @@ from rodload.vision import (
     match_rows,
     rod_polarity_and_threshold,
     subpixel_peak,
+    symmetric_centres,
     zncc_scores,
 )
 
@@ -152,3 +153,22 @@ def test_bad_input_says_what_came():
         zncc_scores(np.zeros((1, 5)), np.zeros((1, 10)))
     with pytest.raises(ValueError, match=r"shape \(height, width\), got \(4,\)"):
         find_crossings(np.zeros(4), 0.0, 1.0, 1.0)
+
+
+def test_symmetric_centres_have_no_pixel_locking():
+    # profiles at every sub-pixel phase: the mirror-ZNCC centre has no phase-dependent bias,
+    # unlike the centroid above half the contrast
+    rng = np.random.default_rng(8)
+    centres = 40 + np.linspace(-0.5, 0.5, 41)
+    image = np.stack([_profile(c, 2.5, n=80) for c in centres])
+    found, score = symmetric_centres(image, np.arange(41), np.rint(centres), half_width=7)
+    assert np.all(score > 0.95)
+    assert np.max(np.abs(found - centres)) < 0.01
+    background, sign, threshold, _ = rod_polarity_and_threshold(image)
+    crossings, _ = find_crossings(image, background, sign, threshold)
+    assert np.max(np.abs(crossings.x - centres)) > 0.02  # the centroid's pixel locking
+    # with sensor noise (1 grey level), still unbiased and precise
+    noisy = image + rng.normal(0, 1.0, image.shape)
+    found, _ = symmetric_centres(noisy, np.arange(41), np.rint(centres), half_width=7)
+    assert abs(np.mean(found - centres)) < 0.01
+    assert np.std(found - centres) < 0.03
