@@ -99,14 +99,14 @@ def rod_polarity_and_threshold(
     high = float(np.searchsorted(counts, total - min_pixels))
     sign = 1.0 if high - background >= background - low else -1.0
     contrast = (high - background) if sign > 0 else (background - low)
-    step = np.diff(image[::4].astype(np.float32), axis=1).ravel()
+    step = np.diff(image[:: max(image.shape[0] // 32, 1)].astype(np.float32), axis=1).ravel()
     noise = float(np.median(np.abs(step - np.median(step))) * 1.4826 / np.sqrt(2.0))
     return background, sign, 0.5 * float(contrast), noise
 
 
 def find_crossings(
     image: npt.ArrayLike,
-    background: float,
+    background: float | npt.ArrayLike,
     sign: float,
     threshold: float,
     row0: int = 0,
@@ -125,7 +125,9 @@ def find_crossings(
     ----------
     image : array_like, shape (height, width)
         Rectified grey-level image, or a region of it.
-    background, sign, threshold : float
+    background : float or array_like, shape (height, 1)
+        Background level (one per row if an array).
+    sign, threshold : float
         From :func:`rod_polarity_and_threshold`.
     row0, col0 : int
         Position of the region's top-left pixel in the full image [px].

@@ -328,15 +328,19 @@ def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
 
 
 def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
-    """Rectify row chunks around the rod into a band, and find the rod's crossings in it."""
+    """Rectify row chunks around the rod into a band, and find the rod's crossings in it.
+
+    Each chunk of CHUNK_ROWS rectified rows is rectified only over the columns where the
+    coarse rod lies (plus MARGIN). The band (rows y_lo to y_hi, all columns) keeps them for
+    the matching; the crossings are found in one pass over the chunks stacked side by side.
+    """
     width = (rect.size_left if camera == "left" else rect.size_right)[0]
     background = coarse["background"]
     band = np.full((y_hi - y_lo, width), int(round(background)), dtype=np.uint8)
     pts = coarse["rect"]
     order = np.argsort(pts[:, 1])
     py, px = pts[order, 1], pts[order, 0]
-    parts, n_wide = [], 0
-    max_width = None
+    chunks = []
     for r0 in range(y_lo, y_hi, CHUNK_ROWS):
         r1 = min(r0 + CHUNK_ROWS, y_hi)
         i0, i1 = np.searchsorted(py, [r0 - MARGIN, r1 + MARGIN])
@@ -347,12 +351,23 @@ def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
         region = rect.rectify(image, camera, slice(r0, r1), slice(c0, c1),
                               border_value=background)
         band[r0 - y_lo : r1 - y_lo, c0:c1] = region
-        local = float(np.median(region[::8, ::8]))
-        found, wide = find_crossings(region, local, coarse["sign"], coarse["threshold"],
-                                     row0=r0, col0=c0, max_width=max_width, link=False)
-        parts.append(found)
-        n_wide += wide
-    crossings = Crossings.concatenate(parts)
+        chunks.append((r0, r1, c0, c1, region))
+    if not chunks:
+        return band, Crossings.concatenate([]), 0
+    # the chunks stacked: row r of the band, columns c0 .. c1 of its chunk, local background
+    stacked = np.full((y_hi - y_lo, max(c[3] - c[2] for c in chunks)),
+                      int(round(background)), dtype=np.uint8)
+    col0 = np.zeros(y_hi - y_lo, dtype=int)
+    local = np.full((y_hi - y_lo, 1), background, dtype=np.float32)
+    for r0, r1, c0, c1, region in chunks:
+        stacked[r0 - y_lo : r1 - y_lo, : c1 - c0] = region
+        col0[r0 - y_lo : r1 - y_lo] = c0
+        local[r0 - y_lo : r1 - y_lo] = np.median(region[::8, ::8])
+    found, n_wide = find_crossings(stacked, local, coarse["sign"], coarse["threshold"],
+                                   link=False)
+    shift = col0[found.row]
+    crossings = Crossings(found.row + y_lo, found.start + shift, found.end + shift,
+                          found.x + shift, found.track)
     # runs much wider than the rod: it lies along the row there (or touches itself)
     if len(crossings):
         typical = float(np.median(crossings.width))
