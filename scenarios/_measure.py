@@ -252,7 +252,12 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     dense = equilibrium.sample(DENSE_POINTS).positions
     left, right = sim.render_stereo(rig, dense, case["rod"]["radius"], _render_options(m),
                                     seed=case["seed"])
+    dense_in_view = [_in_view(cam, dense) for cam in (rig.left, rig.right)]
     rec = vision.reconstruct_rod(left, right, calib, n_points=n)
+    if not rec.complete:
+        raise VisionFailure(f"reconstruction incomplete (dropped rows {_plain(rec.dropped)}; "
+                            f"true rod in view: left {dense_in_view[0]:.0%}, right "
+                            f"{dense_in_view[1]:.0%})")
     s = np.clip(np.asarray(rec.s, dtype=float), 0.0, equilibrium.length)
     points = np.asarray(rec.points, dtype=float)
     # Shape error: distance of each point to the true centreline (nearest of a dense sample);
@@ -262,7 +267,10 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     info = {"point_rms": float(np.sqrt(np.mean(nearest**2))), "point_max": float(nearest.max()),
             "point_rms_same_s": float(np.sqrt(np.mean(along**2))),
             "length_error": float(s[-1] - s[0] - equilibrium.length),
-            "complete": bool(rec.complete), "dropped": _plain(rec.dropped)}
+            "tip_error": float(np.linalg.norm(points[-1] - equilibrium.tip_position)),
+            "base_error": float(np.linalg.norm(points[0] - equilibrium.at([0.0]).positions[0])),
+            "complete": bool(rec.complete), "dropped": _plain(rec.dropped),
+            "in_view": dense_in_view}
     return points, s, info
 
 
@@ -273,6 +281,18 @@ def distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     t = np.einsum("nmi,mi->nm", points[:, None, :] - a[None], ab) / np.einsum("mi,mi->m", ab, ab)
     foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
     return np.min(np.linalg.norm(points[:, None, :] - foot, axis=2), axis=1)
+
+
+class VisionFailure(RuntimeError):
+    """The vision pipeline gave no usable shape (the case is stored as failed)."""
+
+
+def _in_view(camera, points: np.ndarray) -> float:
+    """Fraction of the points that project inside the camera's image."""
+    uv = camera.project(points)
+    w, h = camera.image_size
+    inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
+    return float(inside.mean())
 
 
 def _plain(value):
@@ -395,7 +415,7 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
         "truth": {"force": force_true.tolist(), "moment": moment_true.tolist(),
                   "moment_ref": moment_ref,
                   "moment_ref_kind": "tip moment" if m_norm > 0 else "clamp moment of the load",
-                  "tip": tip.tolist(), "deflection": deflection,
+                  "tip": tip.tolist(), "length": rod.length, "deflection": deflection,
                   "deflection_ratio": deflection / rod.length},
         "measurement": info,
         "estimates": estimates,

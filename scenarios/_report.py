@@ -104,7 +104,12 @@ def flat_rows(scenario, stored: dict) -> tuple[list[dict], list[dict]]:
                 "moment_pct": est.get("moment_pct"), "moment_angle": est.get("moment_angle"),
                 "time": est.get("time"), "condition": est.get("condition"),
                 "point_rms": res["measurement"].get("point_rms"),
+                "tip_error": res["measurement"].get("tip_error"),
+                "length_error": res["measurement"].get("length_error"),
+                "dropped_parallel": res["measurement"].get("dropped", {}).get("parallel"),
+                "dropped_unmatched": res["measurement"].get("dropped", {}).get("unmatched"),
                 "deflection_ratio": truth["deflection_ratio"],
+                "rod_length": case["rod"]["length"],
                 "_est": est, "_truth": truth, "_measurement": res["measurement"]})
     return rows, failures
 
@@ -114,7 +119,8 @@ CSV_COLUMNS = [
     "blur", "resolution", "stereo_angle", "calibration_error", "seed", "method", "window", "ok",
     "reason", "force_true", "moment_true", "moment_ref", "force_err", "force_pct",
     "force_angle", "moment_err", "moment_pct", "moment_angle", "time", "condition",
-    "point_rms", "deflection_ratio"]
+    "point_rms", "tip_error", "length_error", "dropped_parallel", "dropped_unmatched",
+    "deflection_ratio"]
 
 
 def _values(rows, key):
@@ -299,8 +305,10 @@ def _fig9(rows, out: Path, notes: list) -> dict:
                 drawn_truth = True
             ax.plot(s, [1e3 * t["m_est"] for t in sel], "o-", ms=3, color=COLOURS[method],
                     label=method)
+        top = 1.6e3 * max(t["m_true"] for t in table if t["kind"] == kind)
+        ax.set_ylim(0, top)
         ax.set_xlabel("arc length s [mm]")
-        ax.set_ylabel("|m(s)| [mN m]")
+        ax.set_ylabel("|m(s)| [mN m] (clipped at 1.6 x the largest true moment)")
         ax.set_title(f"Fig. 9: internal moment, {kind} points (seed {seed})")
         ax.legend(fontsize=8)
     _save(fig, out / "fig9_moments.png")
@@ -501,6 +509,8 @@ def _singular(rows, out: Path, notes: list) -> list[dict]:
     axes[0].set_ylabel('"no estimate" rate')
     axes[0].set_title("nearly straight rods")
     axes[0].legend(fontsize=7)
+    for ax in axes:
+        ax.set_ylim(-0.05, 1.05)
     axes[1].set_ylabel('"no estimate" rate')
     axes[1].set_title("axial compression (fraction of the Euler load)")
     axes[1].legend(fontsize=7)
@@ -558,9 +568,34 @@ def _study_summary(scenario, rows, failures) -> dict:
     return out
 
 
-def _explain(name: str, summary: dict) -> list[str]:
+def _explain(name: str, summary: dict, rows=()) -> list[str]:
     """Words on how ours differs from the paper, from the numbers (regenerated each time)."""
     lines = []
+    stereo = [r for r in rows if r["kind"] == "stereo" and r["method"] == DEFAULT_METHOD
+              and r["ok"]]
+    if name in ("fig5_fig6_simulated_rods", "fig12_c_s_shapes") and stereo:
+        short = [r for r in stereo if r["_measurement"].get("tip_error", 0.0)
+                 > 0.05 * r["rod_length"]]
+        f_all = _values(stereo, "force_err").mean()
+        if short:
+            rest = [r for r in stereo if r not in short]
+            f_short = _values(short, "force_err").mean()
+            f_rest = _values(rest, "force_err").mean() if rest else float("nan")
+            lines.append(
+                f"Through the cameras the `{DEFAULT_METHOD}` force error is {f_all:.3g} N on "
+                f"average. {len(short)} of {len(stereo)} reconstructions end more than 5 % of "
+                "the rod's length away from the true tip ("
+                + ", ".join(f"{r['load']}: {1e3 * r['_measurement']['tip_error']:.0f} mm"
+                            for r in short)
+                + f") although the pipeline reports them complete; their mean force error is "
+                f"{f_short:.3g} N against {f_rest:.3g} N for the others. A reconstruction "
+                "that stops short of the tip puts the tip, and so the lever arm of every "
+                "balance, in the wrong place (a stretch missing at the clamp end costs "
+                "little: the balance (4) at a point only uses the rod beyond it). This is a "
+                "limit of the vision pipeline (the rows it dropped, by reason, are in the "
+                "cases table: `dropped_parallel` are rows where the rod runs along the "
+                "epipolar lines, `dropped_unmatched` rows without a match), not of the "
+                "estimator, whose error on the exact points is in the table above.")
     methods = summary.get("methods", {})
     exact = methods.get("exact", {})
     if name == "fig5_fig6_simulated_rods" and "paper" in exact and DEFAULT_METHOD in exact:
@@ -580,10 +615,16 @@ def _explain(name: str, summary: dict) -> list[str]:
     return lines
 
 
-def _per_load_table(rows, kind) -> str:
+def _per_load_table(rows, kind, failures=()) -> str:
+    stereo = kind == "stereo"
+    extra = " points RMS [um] | reconstructed length error [mm] |" if stereo else ""
     lines = ["| load | shape | " + " | ".join(f"{m} force [N] / moment [N m]"
-                                             for m in METHOD_ORDER) + " |",
-             "| --- | --- |" + " --- |" * len(METHOD_ORDER)]
+                                             for m in METHOD_ORDER) + " |" + extra,
+             "| --- | --- |" + " --- |" * (len(METHOD_ORDER) + (2 if stereo else 0))]
+    for f in failures:
+        if f["kind"] == kind:
+            lines.append(f"| {f['load']} | {f['shape']} | {f['status']}: {f['reason']} |"
+                         + " |" * (len(METHOD_ORDER) - 1 + (2 if stereo else 0)))
     for load in dict.fromkeys(r["load"] for r in rows if r["kind"] == kind):
         sel = [r for r in rows if r["kind"] == kind and r["load"] == load]
         cells = []
@@ -598,6 +639,10 @@ def _per_load_table(rows, kind) -> str:
                 continue
             cells.append(f"{_values(ok, 'force_err').mean():.3g} / "
                          f"{_values(ok, 'moment_err').mean():.3g}")
+        if stereo:
+            meas = [r["_measurement"] for r in sel]
+            cells.append(f"{1e6 * np.mean([m['point_rms'] for m in meas]):.3g}")
+            cells.append(f"{1e3 * np.mean([m['length_error'] for m in meas]):.3g}")
         lines.append(f"| {load} | {sel[0]['shape']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -655,7 +700,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                     text += [f"**{kind} points**", "",
                              _md_headline_table(study["methods"][kind], pct=True), "",
                              "Per rod, mean error (force [N] / moment [N m]):", "",
-                             _per_load_table(rows, kind), ""]
+                             _per_load_table(rows, kind, failures), ""]
         elif name == "fig9_internal_moments":
             moments = _fig9(rows, out, notes)
             study["internal_moments"] = moments
@@ -670,7 +715,11 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                                      f"{v['mean_mNm']:.3g} | {v['max_mNm_median_seed']:.3g} | "
                                      f"{v['max_mNm_worst_seed']:.3g} |")
             text += ["Internal moment error |m_est(s) - m_true(s)| at the points each "
-                     "estimator uses:", "", *lines, ""]
+                     "estimator uses. The per-point moments of `kirchhoff` are the robust "
+                     "Frenet bending moments EI kappa b (the same frames as `paper`, without "
+                     "the GJ tau t term of Eq. (11)); on a planar rod the true twisting moment "
+                     "is zero, so whatever torsion the noise makes the frames turn by adds "
+                     "straight to the error of `paper` and `bspline`.", "", *lines, ""]
             for kind in study.get("methods", {}):
                 text += [f"Tip wrench, **{kind} points**:", "",
                          _md_headline_table(study["methods"][kind]), ""]
@@ -703,7 +752,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                                                               "no_estimate_rate")}
                                           for t in table]
             text += _singular_text(table)
-        text += notes + [""] + _explain(name, study) + [""]
+        text += notes + [""] + _explain(name, study, rows) + [""]
         sections.append("\n".join(text))
         summary[name] = study
     summary["speed"] = _speed(all_rows)
