@@ -400,6 +400,9 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     axis = samples.frames[0][:, 0]
     rel = samples.positions - samples.positions[0]
     deflection = float(np.max(np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)))
+    # ... and from the base-tip chord (the estimator's singularity test measures this one).
+    chord = rel[-1] / max(float(np.linalg.norm(rel[-1])), 1e-300)
+    chord_deflection = float(np.max(np.linalg.norm(rel - np.outer(rel @ chord, chord), axis=1)))
     try:
         points, s, info = measure_points(case, eq, cache_dir)
     except (RuntimeError, ValueError) as exc:
@@ -416,7 +419,8 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
                   "moment_ref": moment_ref,
                   "moment_ref_kind": "tip moment" if m_norm > 0 else "clamp moment of the load",
                   "tip": tip.tolist(), "length": rod.length, "deflection": deflection,
-                  "deflection_ratio": deflection / rod.length},
+                  "deflection_ratio": deflection / rod.length,
+                  "chord_deflection_ratio": chord_deflection / rod.length},
         "measurement": info,
         "estimates": estimates,
     }

@@ -109,6 +109,7 @@ def flat_rows(scenario, stored: dict) -> tuple[list[dict], list[dict]]:
                 "dropped_parallel": res["measurement"].get("dropped", {}).get("parallel"),
                 "dropped_unmatched": res["measurement"].get("dropped", {}).get("unmatched"),
                 "deflection_ratio": truth["deflection_ratio"],
+                "chord_deflection_ratio": truth.get("chord_deflection_ratio"),
                 "rod_length": case["rod"]["length"],
                 "_est": est, "_truth": truth, "_measurement": res["measurement"]})
     return rows, failures
@@ -120,7 +121,7 @@ CSV_COLUMNS = [
     "reason", "force_true", "moment_true", "moment_ref", "force_err", "force_pct",
     "force_angle", "moment_err", "moment_pct", "moment_angle", "time", "condition",
     "point_rms", "tip_error", "length_error", "dropped_parallel", "dropped_unmatched",
-    "deflection_ratio"]
+    "deflection_ratio", "chord_deflection_ratio"]
 
 
 def _values(rows, key):
@@ -480,6 +481,9 @@ def _singular(rows, out: Path, notes: list) -> list[dict]:
                 f = _values(ok, "force_pct")
                 table.append({"shape": shape, "load": load, "kind": kind, "method": method,
                               "deflection_ratio_pct": 100 * cell[0]["deflection_ratio"],
+                              "chord_deflection_pct": None
+                              if cell[0]["chord_deflection_ratio"] is None
+                              else 100 * cell[0]["chord_deflection_ratio"],
                               "cases": len(cell),
                               "no_estimate_rate": 1 - len(ok) / len(cell),
                               "force_pct_mean": f.mean() if f.size else None,
@@ -831,8 +835,8 @@ def _sensitivity_text(sens, study) -> list[str]:
 
 def _singular_text(table) -> list[str]:
     lines = ['"No estimate" rate per configuration (1 = the estimator always declined):', "",
-             "| configuration | measurement | true deflection [% L] | " +
-             " | ".join(METHOD_ORDER) + " |", "| --- | --- | --- |" + " --- |" * 3]
+             "| configuration | measurement | tip deflection [% L] | chord deflection [% L] | "
+             + " | ".join(METHOD_ORDER) + " |", "| --- | --- | --- | --- |" + " --- |" * 3]
     for load in dict.fromkeys(t["load"] for t in table):
         for kind in ("exact", "noisy"):
             sel = {t["method"]: t for t in table if t["load"] == load and t["kind"] == kind}
@@ -849,10 +853,17 @@ def _singular_text(table) -> list[str]:
                 else:
                     cells.append(f"{t['no_estimate_rate']:.2f} ({t['force_pct_mean']:.3g} %)")
             lines.append(f"| {load} | {kind} | {first['deflection_ratio_pct']:.3g} | "
+                         f"{_fmt(first['chord_deflection_pct'], 3)} | "
                          + " | ".join(cells) + " |")
-    return lines + ["", "In brackets: the mean force error of the estimates that were made."
-                    " The estimator declines below a deflection of 0.2 % of the length "
-                    "(the paper's threshold), measured on the points themselves.", ""]
+    return lines + ["", "In brackets: the mean force error of the estimates that were made. "
+                    "Tip deflection: the true rod's largest distance from the clamp's axis; "
+                    "chord deflection: its largest distance from the base-tip chord. The "
+                    "estimator declines when the chord deflection of the measured points is "
+                    "below 0.2 % of the length (the paper's threshold, Section VI); a "
+                    "cantilever's chord deflection is 0.19 of its tip deflection at small "
+                    "deflection, so tip deflections up to about 1 % get no estimate. Noise "
+                    "adds apparent deflection and lets estimates through, with large errors.",
+                    ""]
 
 
 def _cmp_row(what, paper_value, ours: dict | None, key, unit) -> dict:
