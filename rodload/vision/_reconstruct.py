@@ -57,6 +57,11 @@ class Reconstruction:
         along the epipolar lines), bridged by cubic Hermite curves.
     radius : float
         The rod's apparent radius [m] (from the width of its image at half contrast).
+    residual : float
+        RMS distance of the triangulated points from the fitted curve [m]: about the
+        per-point noise (10 to 20 micrometres on the paper's rig) when all is well; much
+        larger if stretches were matched wrongly (e.g. where the rod crosses itself in an
+        image), so check it.
     """
 
     points: np.ndarray
@@ -66,6 +71,7 @@ class Reconstruction:
     complete: bool = True
     gaps: list = field(default_factory=list)
     radius: float = float("nan")
+    residual: float = float("nan")
 
     @property
     def length(self) -> float:
@@ -184,7 +190,7 @@ def reconstruct_rod(
     chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
     pairs = _align(chains["left"], chains["right"])
     matched_l = matched_r = 0
-    rows, xl, xr, wl, wr, sl = [], [], [], [], [], []
+    rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
     for i, j in pairs:
         a, b = chains["left"][i], chains["right"][j]
         common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
@@ -196,6 +202,7 @@ def reconstruct_rod(
         wl.append(a["width"][ia])
         wr.append(b["width"][ib])
         sl.append(a["slope"][ia])
+        pid.append(np.full(len(ia), len(pid)))
         matched_l += len(common)
         matched_r += len(common)
     n_left = sum(len(t["row"]) for t in tracks["left"])
@@ -210,6 +217,7 @@ def reconstruct_rod(
     rows, xl, xr = np.concatenate(rows), np.concatenate(xl), np.concatenate(xr)
     width = np.maximum(np.concatenate(wl), np.concatenate(wr))
     slope = np.concatenate(sl)
+    pair = np.concatenate(pid)
 
     # 4. ZNCC sub-pixel disparity (paper Eq. (3)), window sized by the run's width
     disparity = np.full(len(rows), np.nan)
@@ -236,7 +244,7 @@ def reconstruct_rod(
             f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
             f"(dropped: {dropped})"
         )
-    rows, xl, disparity = rows[good], xl[good], disparity[good]
+    rows, xl, disparity, pair = rows[good], xl[good], disparity[good], pair[good]
 
     # paper Section II-B: triangulation in the left rectified frame, then into the world
     y = rows.astype(float)
@@ -249,16 +257,18 @@ def reconstruct_rod(
     # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
     # times less precise (depth likewise), so weigh each point by sin^2(theta)
     weight = 1.0 / (1.0 + slope[good] ** 2)
-    if np.linalg.norm(dense[-1]) < np.linalg.norm(dense[0]):
-        dense, weight = dense[::-1], weight[::-1]
+    # the stretches chained again in 3D from the clamp (the rod does not cross itself in
+    # space, while its images may), which corrects the images' chains at self-crossings
+    order = _chain_3d(dense, pair)
+    dense, weight = dense[order], weight[order]
     radius = _apparent_radius(rect, rect_points, width[good], slope[good])
     keep = _trim_ends(dense, radius)
     dense, weight = dense[keep], weight[keep]
-    points, s, gaps = _curve(dense, weight, int(n_points), knot_spacing, max_gap)
+    points, s, gaps, residual = _curve(dense, weight, int(n_points), knot_spacing, max_gap)
     offset = float(np.linalg.norm(points[0]))
     return Reconstruction(points=points, s=s + offset, dense_points=dense, dropped=dropped,
                           complete=complete, gaps=[(a + offset, b + offset) for a, b in gaps],
-                          radius=radius)
+                          radius=radius, residual=residual)
 
 
 def _apparent_radius(rect, rect_points, width, slope) -> float:
@@ -429,6 +439,28 @@ def _chain(tracks: list, clamp: np.ndarray) -> list:
     return chain
 
 
+def _chain_3d(points: np.ndarray, label: np.ndarray) -> np.ndarray:
+    """Order (indices) of the stretches of points (one label each) chained from the clamp.
+
+    Starting from the end nearest the world origin, the next stretch is the one with an end
+    nearest the current free end; each is oriented accordingly.
+    """
+    groups = [np.nonzero(label == k)[0] for k in np.unique(label)]
+    ends = [np.array([points[g[0]], points[g[-1]]]) for g in groups]
+    remaining = list(range(len(groups)))
+    current = np.zeros(3)
+    order = []
+    while remaining:
+        dist = [np.linalg.norm(ends[i] - current, axis=1) for i in remaining]
+        k = int(np.argmin([d.min() for d in dist]))
+        i = remaining.pop(k)
+        flip = bool(np.argmin(dist[k]) == 1)
+        g = groups[i][::-1] if flip else groups[i]
+        order.append(g)
+        current = points[g[-1]]
+    return np.concatenate(order)
+
+
 def _align(a: list, b: list) -> list[tuple[int, int]]:
     """Pairs of tracks of two chains in order, maximising the rows they share (DP)."""
     n, m = len(a), len(b)
@@ -474,17 +506,21 @@ def _curve(
         Arc length from the first point [m].
     gaps : list of (float, float)
         Arc-length intervals bridged without data [m].
+    residual : float
+        RMS distance of the dense points from the fitted splines [m].
     """
     steps = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     cuts = np.nonzero(steps > max_gap)[0] + 1
     stretches = [(p, w) for p, w in zip(np.split(dense, cuts), np.split(weight, cuts),
                                         strict=True) if len(p) >= 4]
     pieces = []  # densely sampled polylines, alternating stretch, bridge, stretch...
+    squares = []  # squared distances of the points from their fitted spline
     ends = []  # (start point, start tangent, end point, end tangent) of each stretch
     for stretch, w in stretches:
         u = np.concatenate([[0.0], np.cumsum(np.maximum(
             np.linalg.norm(np.diff(stretch, axis=0), axis=1), 1e-9))])
         spline = _lsq_spline(u, stretch, w, knot_spacing)
+        squares.append(np.sum((spline(u) - stretch) ** 2, axis=1))
         fine_u = np.linspace(0.0, u[-1], max(int(u[-1] / 1e-4), 2) + 1)
         pieces.append(spline(fine_u))
         # end tangents from weighted cubic fits over the last TANGENT_LENGTH: steadier
@@ -515,7 +551,8 @@ def _curve(
     points = np.column_stack([np.interp(target, arc, fine[:, c]) for c in range(3)])
     gaps = [(float(arc[a]), float(arc[b])) for a, b in zip(gap_marks[::2], gap_marks[1::2],
                                                             strict=True)]
-    return points, target, gaps
+    residual = float(np.sqrt(np.mean(np.concatenate(squares))))
+    return points, target, gaps, residual
 
 
 def _end_tangent(u, points, weight, at_start: bool) -> np.ndarray:
