@@ -428,13 +428,21 @@ def _vision(rows, out: Path, notes: list) -> None:
                ("calibration_error", "calibration error [px]")]
     defaults = {"pixel_noise": None, "blur": None, "resolution": 1.0, "stereo_angle": None,
                 "calibration_error": 0.0}
+    # Where the defaults sit on each axis: the renderer's and the paper rig's own values.
+    import sim
+
+    options = sim.RenderOptions()
+    at_default = {"pixel_noise": options.read_noise * 255.0 / options.full_well,
+                  "blur": options.blur_sigma, "resolution": 1.0,
+                  "stereo_angle": math.degrees(sim.load_rig("paper").vergence),
+                  "calibration_error": 0.0}
     table = []
     fig, axes = plt.subplots(2, len(factors), figsize=(4 * len(factors), 7), squeeze=False)
     for j, (factor, label) in enumerate(factors):
         # The rows varying this factor (every other factor at its default).
-        sel = [r for r in rows if r[factor] != defaults[factor]
-               and all(r[f] == d for f, d in defaults.items() if f != factor)]
-        levels = sorted({r[factor] for r in sel})
+        sel = [r for r in rows if all(r[f] == d for f, d in defaults.items() if f != factor)]
+        levels = sorted({r[factor] for r in sel}, key=lambda v: at_default[factor]
+                        if v is None else v)
         for method in METHOD_ORDER:
             fm, rms = [], []
             for lv in levels:
@@ -444,26 +452,50 @@ def _vision(rows, out: Path, notes: list) -> None:
                 p = _values(cell, "point_rms")
                 fm.append(f.mean() if f.size else np.nan)
                 rms.append(p.mean() * 1e6 if p.size else np.nan)
-                table.append({"factor": factor, "level": lv, "method": method,
+                table.append({"factor": factor,
+                              "level": at_default[factor] if lv is None else lv,
+                              "default": lv == defaults[factor], "method": method,
                               "cases": len(cell), "no_estimate": len(cell) - len(ok),
                               "force_pct_mean": fm[-1],
                               "moment_pct_mean": float(_values(ok, "moment_pct").mean())
                               if ok else None, "point_rms_um": rms[-1]})
-            axes[0, j].plot(levels, fm, "o-", color=COLOURS[method], label=method)
+            x = [at_default[factor] if lv is None else lv for lv in levels]
+            axes[0, j].plot(x, fm, "o-", color=COLOURS[method], label=method)
             if method == DEFAULT_METHOD:
-                axes[1, j].plot(levels, rms, "o-", color="black")
+                axes[1, j].plot(x, rms, "o-", color="black")
+        for ax in axes[:, j]:
+            ax.axvline(at_default[factor], color="grey", ls=":", lw=0.8)
         axes[0, j].set_yscale("log")
         axes[0, j].set_xlabel(label)
         axes[0, j].set_ylabel("mean force error [%]")
         axes[0, j].legend(fontsize=7)
         axes[1, j].set_xlabel(label)
         axes[1, j].set_ylabel("point RMS error [um]")
-    fig.suptitle("Vision sensitivity (one factor at a time around the paper's rig)")
+    fig.suptitle("Vision sensitivity (one factor at a time around the paper's rig; dotted: "
+                 "the default)")
     fig.tight_layout()
     _save(fig, out / "vision_sensitivity.png")
     write_csv(out / "vision_sensitivity.csv", table)
     notes.append("![vision sensitivity](vision_sensitivity.png) "
                  "([table](vision_sensitivity.csv))")
+    return table
+
+
+def _vision_text(table) -> list[str]:
+    lines = ["| factor | level | cases | " + " | ".join(f"{m}: force [%]" for m in METHOD_ORDER)
+             + " | kirchhoff: moment [%] | point RMS [um] |",
+             "| --- | --- | --- |" + " --- |" * (len(METHOD_ORDER) + 2)]
+    keys = list(dict.fromkeys((t["factor"], t["level"], t["default"]) for t in table))
+    for factor, level, default in keys:
+        per = {t["method"]: t for t in table if t["factor"] == factor and t["level"] == level}
+        k = per.get(DEFAULT_METHOD, next(iter(per.values())))
+        lines.append(f"| {factor} | {level:.3g}{' (default)' if default else ''} | "
+                     f"{k['cases']} | "
+                     + " | ".join(_fmt(per[m]["force_pct_mean"], 3) if m in per else ""
+                                  for m in METHOD_ORDER)
+                     + f" | {_fmt(k['moment_pct_mean'], 3)} | {_fmt(k['point_rms_um'], 3)} |")
+    return ["Mean errors per factor level (every other factor at its default):", "", *lines,
+            ""]
 
 
 def _singular(rows, out: Path, notes: list) -> list[dict]:
@@ -745,7 +777,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
             sens = _sensitivity(rows, out, notes)
             text += _sensitivity_text(sens, study)
         elif name == "vision_sensitivity":
-            _vision(rows, out, notes)
+            text += _vision_text(_vision(rows, out, notes))
             for kind in study.get("methods", {}):
                 text += ["All vision-sensitivity cases together:", "",
                          _md_headline_table(study["methods"][kind]), ""]
