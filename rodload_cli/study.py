@@ -136,7 +136,7 @@ def run_sweep(args) -> int:
 
 
 def bench(quick: bool) -> list[dict]:
-    """Cases per second of a small sweep in one process (shapes already cached)."""
+    """Cases per second of a small noise sweep (shapes cached): in one process and on Dask."""
     import functools
     import tempfile
     import time
@@ -145,22 +145,25 @@ def bench(quick: bool) -> list[dict]:
     from scenarios._measure import measure_case
 
     path = next(p for p in scenario_paths() if p.stem == "sensitivity_noise_window")
-    cases = load_scenario(path, smoke=True).cases
+    cases = [c for c in load_scenario(path).cases if c["load"]["name"] == "3d-2"
+             and c["measurement"]["n_points"] == 50][: 40 if quick else 101]
+    estimates = sum(len(c["estimators"]) for c in cases)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         measure = functools.partial(measure_case, cache_dir=Path(tmp) / "cache")
-        with ResultStore(Path(tmp) / "warm.sqlite") as store:   # solve the shapes once
+        with ResultStore(Path(tmp) / "warm.sqlite") as store:   # solve the shape once
             run_cases(cases[:1], store, measure, workers=1, progress=False)
-        repeats = 1 if quick else 3
-        best = float("inf")
-        for i in range(repeats):
-            with ResultStore(Path(tmp) / f"b{i}.sqlite") as store:
+        times = {}
+        for workers in (1, 2):
+            with ResultStore(Path(tmp) / f"b{workers}.sqlite") as store:
                 start = time.perf_counter()
-                run_cases(cases, store, measure, workers=1, progress=False)
-                best = min(best, time.perf_counter() - start)
-        estimates = sum(len(c["estimators"]) for c in cases)
-    rows.append({"name": f"sweep: noisy-point cases per second ({len(cases)} cases, 1 process)",
-                 "value": len(cases) / best, "unit": "cases/s", "goal": ">= 5"})
-    rows.append({"name": "sweep: estimates per second incl. noise, scoring and store",
-                 "value": estimates / best, "unit": "1/s", "goal": ">= 50"})
+                run_cases(cases, store, measure, workers=workers, progress=False)
+                times[workers] = time.perf_counter() - start
+    rows.append({"name": f"sweep: noisy 50-point cases per second, 1 process ({len(cases)} "
+                         f"cases x {len(cases[0]['estimators'])} estimates)",
+                 "value": len(cases) / times[1], "unit": "cases/s", "goal": ">= 5"})
+    rows.append({"name": "sweep: estimates per second incl. noise, scoring, store (1 process)",
+                 "value": estimates / times[1], "unit": "1/s", "goal": ">= 100"})
+    rows.append({"name": "sweep: the same on a local Dask cluster of 2 workers (incl. start)",
+                 "value": len(cases) / times[2], "unit": "cases/s", "goal": ">= 2"})
     return rows
