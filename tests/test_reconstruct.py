@@ -33,8 +33,10 @@ SHAPES = {
     "cantilever": lambda s: -6.0 * (s - 0.5 * s**2 / LENGTH),
     # C: a half circle (the rod turns back; a row meets it twice)
     "C": lambda s: -np.pi * s / LENGTH,
-    # S: the rod turns one way then the other (a row meets it up to three times)
+    # S: the rod turns one way then the other (its image meets each row once on this rig)
     "S": lambda s: 1.2 * np.sin(2 * np.pi * s / LENGTH),
+    # an inclined S that goes back along x: some rows meet it three times
+    "S_thrice": lambda s: -1.0 + 0.9 * np.sin(2 * np.pi * s / LENGTH),
 }
 
 
@@ -72,7 +74,7 @@ def renders(rig):
     return out
 
 
-@pytest.mark.parametrize("name", list(SHAPES))
+@pytest.mark.parametrize("name", ["cantilever", "C", "S"])
 def test_reconstruction_within_50_micrometres(rig, renders, name):
     curve, left, right = renders[name]
     rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50)
@@ -90,6 +92,16 @@ def test_reconstruction_within_50_micrometres(rig, renders, name):
     assert 0.6 * RADIUS < rec.radius < 1.1 * RADIUS
 
 
+def test_c_and_s_shapes_meet_rows_more_than_once(rig):
+    # the premise of the hard cases: rows of the rectified image that meet the rod 2 or 3 times
+    rect = Rectifier(truth_calibration(rig))
+    for name, times in (("C", 2), ("S_thrice", 3)):
+        y = rect.project_world(planar_curve(SHAPES[name]), "left")[:, 1]
+        rows = np.arange(np.ceil(y.min()), np.floor(y.max()))
+        met = [np.count_nonzero(np.diff(np.sign(y - row)) != 0) for row in rows]
+        assert max(met) == times
+
+
 def test_c_and_s_shapes_drop_the_stretches_along_the_rows(rig, renders):
     calibration = truth_calibration(rig)
     for name in ("C", "S"):
@@ -103,6 +115,21 @@ def test_c_and_s_shapes_drop_the_stretches_along_the_rows(rig, renders):
     rec = reconstruct_rod(left, right, calibration)
     assert rec.gaps == []
     assert rec.dropped["parallel"] == 0
+
+
+def test_long_stretch_along_the_rows_is_bridged_and_said(rig, renders):
+    # the inclined S: a long stretch of it runs within 20 degrees of the rows (depth
+    # ill-conditioned); it is dropped, counted and bridged, and the measured parts are right
+    curve, left, right = renders["S_thrice"]
+    rec = reconstruct_rod(left, right, truth_calibration(rig))
+    assert rec.dropped["parallel"] > 20
+    assert max(b - a for a, b in rec.gaps) > 0.02
+    measured = np.ones(len(rec.s), dtype=bool)
+    for a, b in rec.gaps:
+        measured &= (rec.s < a) | (rec.s > b)
+    assert np.count_nonzero(measured) > 20
+    assert rms_to_curve(rec.points[measured], curve) < 50e-6
+    assert rms_to_curve(rec.dense_points, curve) < 50e-6
 
 
 def test_rod_leaving_the_image_is_reconstructed_where_visible(rig):
