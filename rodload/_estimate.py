@@ -18,12 +18,13 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
-from rodload._frames import DEFAULT_WINDOW, dot, frames_from_centerline
+from rodload._frames import DEFAULT_WINDOW, _robust_frames, dot
 from rodload._rod import Rod
-from rodload._selfweight import selfweight_moments
-from rodload._wrench import MAX_CONDITION, kirchhoff_system, paper_system, solve_wrench
+from rodload._selfweight import _selfweight_cf
+from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, solve_wrench
 
 METHODS = ("kirchhoff", "paper", "bspline")
+CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
 straight (singular, paper VI: 0.2 %)."""
@@ -238,42 +239,55 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
 
 
 def _estimate(p, rod, g, method, k, min_deflection):
-    """The batched computation on checked input, p of shape (B, n, 3)."""
+    """The batched computation on checked input, p of shape (B, n, 3), in chunks."""
+    out = []
+    for start in range(0, len(p), CHUNK):
+        out.extend(_estimate_chunk(p[start:start + CHUNK], rod, g, method, k, min_deflection))
+    return out
+
+
+def _estimate_chunk(p, rod, g, method, k, min_deflection):
+    """One vectorised pass over shapes p (B, n, 3); component-first arrays (3, B, ...) inside."""
     ratio = _deflection_ratio(p, rod.length)
+    P = np.ascontiguousarray(p.transpose(2, 0, 1))  # (3, B, n)
     if method == "bspline":
         frames = frames_from_bspline(p)
+        s, used = frames.s, frames.used
+        t, nrm, b = (np.moveaxis(a, -1, 0) for a in (frames.tangent, frames.normal,
+                                                     frames.binormal))
+        kappa, tau = frames.curvature, frames.torsion
     else:
-        frames = frames_from_centerline(p, k)
-    used = frames.used
-    pu = p[:, used]
-    t, nrm, b = (a[:, used] for a in (frames.tangent, frames.normal, frames.binormal))
-    kappa, tau = frames.curvature[:, used], frames.torsion[:, used]
-    w = selfweight_moments(p, frames.s, rod.mass_per_length * g)[:, used]
-    tip = p[:, -1]
+        raw = _robust_frames(P, k)
+        s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
+        kappa, tau = raw.curvature, raw.torsion
+    q = (rod.mass_per_length * g).reshape(3, 1, 1)
+    w = _selfweight_cf(P, s, q)[..., used[0]:used[-1] + 1]
+    pu = P[..., used[0]:used[-1] + 1]
+    tip = P[..., -1]
     bend = rod.bending_stiffness * kappa
     if method == "kirchhoff":
-        moments = bend[..., None] * b
-        A, y = kirchhoff_system(pu, tip, nrm, b, bend, w)
+        moments = bend * b
+        A, y = _kirchhoff_system_cf(pu, tip, nrm, b, bend, w)
     else:
-        moments = bend[..., None] * b + (rod.torsional_stiffness * tau)[..., None] * t  # Eq. (11)
-        A, y = paper_system(pu, tip, moments, w)
+        moments = bend * b + (rod.torsional_stiffness * tau) * t  # Eq. (11)
+        A, y = _paper_system_cf(pu, tip, moments, w)
+    moments = np.ascontiguousarray(moments.transpose(1, 2, 0))
     sol = solve_wrench(A, y, rod.length)
     out = []
-    for j in range(len(p)):
-        if ratio[j] < min_deflection:
+    for j, (r, c, res) in enumerate(zip(ratio.tolist(), sol.condition.tolist(),
+                                        sol.residual.tolist(), strict=True)):
+        if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
-                       f"{100 * ratio[j]:.3g} % of the length, below {100 * min_deflection:.3g} %",
-                deflection_ratio=float(ratio[j]), method=method, window=k))
-        elif not sol.condition[j] < MAX_CONDITION:
+                       f"{100 * r:.3g} % of the length, below {100 * min_deflection:.3g} %",
+                deflection_ratio=r, method=method, window=k))
+        elif not c < MAX_CONDITION:
             out.append(SingularEstimate(
-                reason=f"rank-deficient system: condition number {sol.condition[j]:.3g} above "
-                       f"{MAX_CONDITION:.0e}", deflection_ratio=float(ratio[j]), method=method,
-                window=k))
+                reason=f"rank-deficient system: condition number {c:.3g} above "
+                       f"{MAX_CONDITION:.0e}", deflection_ratio=r, method=method, window=k))
         else:
             out.append(TipWrench(
-                force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=float(sol.residual[j]),
-                condition=float(sol.condition[j]), covariance=sol.covariance[j],
-                curvature=kappa[j], torsion=tau[j], moments=moments[j], used=used, method=method,
-                window=k))
+                force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=res, condition=c,
+                covariance=sol.covariance[j], curvature=kappa[j], torsion=tau[j],
+                moments=moments[j], used=used, method=method, window=k))
     return out

@@ -160,49 +160,6 @@ def sym3_eigenvector(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     return v / np.sqrt(np.take_along_axis(norms, best[..., None], axis=-1))
 
 
-def _gram(W: np.ndarray) -> np.ndarray:
-    """W^T W over the second-last axis for (..., m, 3) stacks, shape (..., 3, 3)."""
-    return np.swapaxes(W, -1, -2) @ W
-
-
-def _windows(p: np.ndarray, k: int) -> np.ndarray:
-    """Centred windows, shape (..., n - 2k, 2k+1, 3) (paper Eq. (12)), centroid removed."""
-    n = p.shape[-2]
-    idx = np.arange(n - 2 * k)[:, None] + np.arange(2 * k + 1)
-    win = p[..., idx, :]
-    return win - win.mean(axis=-2, keepdims=True)
-
-
-def _taubin_curvature(x: np.ndarray, y: np.ndarray, x0: np.ndarray, y0: np.ndarray) -> np.ndarray:
-    """Signed curvature of Taubin's circle through centred planar points.
-
-    Parameters
-    ----------
-    x, y : ndarray, shape (..., m)
-        Centred coordinates (zero mean) along the tangent and the normal [m].
-    x0, y0 : ndarray, shape (...)
-        Point at which the sign is read (the window's middle point).
-
-    Returns
-    -------
-    ndarray, shape (...)
-        Curvature [1/m], positive when the circle's centre lies towards +y.
-    """
-    z = x * x + y * y
-    zbar = z.mean(axis=-1)
-    scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
-    u = np.stack([(z - zbar[..., None]) / scale[..., None], x, y], axis=-1)
-    M = _gram(u) / x.shape[-1]
-    lam = sym3_eigenvalues(M)[..., 2]
-    v = sym3_eigenvector(M, lam)
-    A = v[..., 0] / scale
-    B, C = v[..., 1], v[..., 2]
-    D = -A * zbar
-    gx, gy = 2 * A * x0 + B, 2 * A * y0 + C  # grad F at the middle point
-    root = np.sqrt(B * B + C * C - 4 * A * D)
-    return -2 * A * gy / (root * np.hypot(gx, gy))
-
-
 def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
                            bias_correction: bool = True) -> Frames:
     """Robust Frenet frames, curvature and torsion on a sliding window.
@@ -233,83 +190,20 @@ def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
     if k < 1 or n < 2 * k + 2:
         raise ValueError(f"frames_from_centerline: expected window >= 1 and at least 2k+2 = "
                          f"{2 * k + 2} points, got window {k} and {n} points")
-    s = arc_length(p)
-    W = _windows(p, k)  # (..., m, 2k+1, 3)
-    S = _gram(W)  # scatter matrix, Eq. (13) as P^T P
-    # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
-    # the two largest eigenvalues is below 0.1 on any window that is not folded, so
-    # POWER_STEPS steps leave an error far below the noise (and than a closed-form eigenvector).
-    t = p[..., 2 * k:, :] - p[..., : n - 2 * k, :]
-    for _ in range(POWER_STEPS):
-        t = (S @ t[..., None])[..., 0]
-        t /= np.sqrt(dot(t, t))[..., None]
-    # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form).
-    helper = np.where((np.abs(t[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-    e1 = cross(t, helper)
-    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
-    e2 = cross(t, e1)
-    Se1 = (S @ e1[..., None])[..., 0]
-    Se2 = (S @ e2[..., None])[..., 0]
-    s11, s22, s12 = dot(e1, Se1), dot(e2, Se2), dot(e1, Se2)
-    theta = 0.5 * np.arctan2(2 * s12, s11 - s22)
-    nrm = np.cos(theta)[..., None] * e1 + np.sin(theta)[..., None] * e2
-    # Continuity: no flips between neighbours (paper III-D).
-    flips = dot(nrm[..., 1:, :], nrm[..., :-1, :]) < 0
-    sign = np.ones(nrm.shape[:-1])
-    sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
-    nrm = nrm * sign[..., None]
-    # Taubin's circle in the osculating plane (t, n).
-    x = (W @ t[..., None])[..., 0]
-    y = (W @ nrm[..., None])[..., 0]
-    kappa = _taubin_curvature(x, y, x[..., k], y[..., k])
-    overall = np.where(kappa.mean(axis=-1) < 0, -1.0, 1.0)[..., None]
-    kappa = kappa * overall
-    nrm = nrm * overall[..., None]
-    b = cross(t, nrm)
-    sig = x - x[..., k : k + 1]  # abscissa along t from the middle point [m]
-    used = np.arange(k, n - k)
-    su = s[..., used]
-    tau = _torsion(t, nrm, b, su)
-    if bias_correction:
-        kappa = kappa - _window_bias(kappa, tau, sig, su, k)
-        t, nrm, b = _untilt(t, nrm, b, kappa, tau, sig, su, k)
-        tau = _torsion(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
-    return Frames(s=s, tangent=_pad(t, k, True), normal=_pad(nrm, k, True),
-                  binormal=_pad(b, k, True), curvature=_pad(kappa, k, False),
-                  torsion=_pad(tau, k, False), used=used)
+    if p.shape[-1] != 3:
+        raise ValueError(f"frames_from_centerline: expected points of shape (..., n, 3), got "
+                         f"shape {p.shape}")
+    lead = p.shape[:-2]
+    P = np.ascontiguousarray(np.moveaxis(p.reshape(-1, n, 3), -1, 0))  # (3, B, n)
+    raw = _robust_frames(P, k, bias_correction)
 
+    def vectors(a):
+        return _pad(np.moveaxis(a, 0, -1), k, True).reshape(*lead, n, 3)
 
-def _torsion(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Torsion from the rotation of consecutive frames (paper Eq. (14), see module notes).
-
-    Parameters
-    ----------
-    t, nrm, b : ndarray, shape (..., m, 3)
-        Frames at consecutive points.
-    s : ndarray, shape (..., m)
-        Their arc length [m].
-
-    Returns
-    -------
-    ndarray, shape (..., m)
-        Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
-    """
-    F = np.stack([t, nrm, b], axis=-2)  # rows t, n, b
-    Rel = F[..., :-1, :, :] @ np.swapaxes(F[..., 1:, :, :], -1, -2)  # Rel[j, l] = e_j(i).e_l(i+1)
-    # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part.
-    trace = Rel[..., 0, 0] + Rel[..., 1, 1] + Rel[..., 2, 2]
-    skew_t = 0.5 * (Rel[..., 2, 1] - Rel[..., 1, 2])
-    skew_n = 0.5 * (Rel[..., 0, 2] - Rel[..., 2, 0])
-    skew_b = 0.5 * (Rel[..., 1, 0] - Rel[..., 0, 1])
-    sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
-    angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
-    tiny = sin_angle < 1e-12
-    factor = np.where(tiny, 1.0, angle / np.where(tiny, 1.0, sin_angle))
-    rate = factor * skew_t / np.diff(s, axis=-1)
-    tau = np.empty(s.shape)
-    tau[..., 0], tau[..., -1] = rate[..., 0], rate[..., -1]
-    tau[..., 1:-1] = 0.5 * (rate[..., 1:] + rate[..., :-1])
-    return tau
+    return Frames(s=raw.s.reshape(*lead, n), tangent=vectors(raw.tangent),
+                  normal=vectors(raw.normal), binormal=vectors(raw.binormal),
+                  curvature=_pad(raw.curvature, k, False).reshape(*lead, n),
+                  torsion=_pad(raw.torsion, k, False).reshape(*lead, n), used=raw.used)
 
 
 def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
@@ -336,7 +230,208 @@ def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
 MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kappa -> 0)
 
 
-def _untilt(t, nrm, b, kappa, tau, sig, s, k):
+# --- Vectorised core: component-first arrays -------------------------------------------------
+# Every vector below is an array of shape (3, B, ...) (components first, shapes of the batch
+# next): a component is then one contiguous block, so each dot, cross or 3x3 product is one or
+# two ufunc calls on whole blocks instead of a stacked-matrix gufunc (slow on tiny matrices).
+
+_PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
+_SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])  # (i, j) -> index in the upper triangle
+_ROT1, _ROT2 = np.array([1, 2, 0]), np.array([2, 0, 1])
+
+
+def _cross_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of component-first vectors (3, ...)."""
+    return a[_ROT1] * b[_ROT2] - a[_ROT2] * b[_ROT1]
+
+
+def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product of component-first vectors (3, ...) -> (...)."""
+    return np.add.reduce(a * b, axis=0)
+
+
+def _unit_cf(a: np.ndarray) -> np.ndarray:
+    """Unit vectors a / |a| for component-first vectors (3, ...)."""
+    return a / np.sqrt(np.add.reduce(a * a, axis=0))
+
+
+def _scatter_cf(U: np.ndarray) -> np.ndarray:
+    """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
+    upper = [np.add.reduce(U[i] * U[j], axis=0) for i, j in zip(*_PAIRS, strict=True)]
+    return np.stack(upper)[_SYM]
+
+
+def _matmul_cf(S: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Product of component-first 3x3 matrices (3, 3, ...)."""
+    return np.add.reduce(S[:, :, None] * T[None], axis=1)
+
+
+def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """S v for component-first S (3, 3, ...) and v (3, ...)."""
+    return np.add.reduce(S * v[None], axis=1)
+
+
+def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and smallest eigenvalue of symmetric (3, 3, ...) matrices (as sym3_eigenvalues)."""
+    a00, a11, a22 = S[0, 0], S[1, 1], S[2, 2]
+    a01, a02, a12 = S[0, 1], S[0, 2], S[1, 2]
+    q = (a00 + a11 + a22) / 3
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p2 = (b00**2 + b11**2 + b22**2 + 2 * (a01**2 + a02**2 + a12**2)) / 6
+    p = np.sqrt(p2)
+    safe = np.where(p > 0, p, 1.0)
+    det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
+           + a02 * (a01 * a12 - b11 * a02))
+    phi = np.arccos(np.clip(det / (2 * safe**3), -1.0, 1.0)) / 3
+    return q + 2 * p * np.cos(phi), q + 2 * p * np.cos(phi + 2 * np.pi / 3)
+
+
+def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices (as sym3_eigenvector)."""
+    M = S - lam * np.eye(3).reshape(3, 3, *([1] * lam.ndim))
+    rows_a = M[[0, 0, 1]].swapaxes(0, 1)  # (component, candidate, ...): r0, r0, r1
+    rows_b = M[[1, 2, 2]].swapaxes(0, 1)  # r1, r2, r2
+    c = _cross_cf(rows_a, rows_b)
+    n0, n1, n2 = np.add.reduce(c * c, axis=0)
+    first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
+    second = ~first & (n1 >= n2)
+    v = np.where(first, c[:, 0], np.where(second, c[:, 1], c[:, 2]))
+    return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
+
+
+def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
+    """Signed curvature of Taubin's circle through centred planar points.
+
+    Parameters
+    ----------
+    x, y : ndarray, shape (2k+1, ...)
+        Centred coordinates (zero mean over the first axis) along the tangent and the normal [m].
+    k : int
+        Index of the point at which the sign is read (the window's middle point).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        Curvature [1/m], positive when the circle's centre lies towards +y.
+    """
+    w = x.shape[0]
+    z = x * x + y * y
+    zbar = np.add.reduce(z, axis=0) / w
+    scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
+    U = np.stack([(z - zbar) / scale, x, y])
+    M = _scatter_cf(U) / w
+    v = _eigvec_cf(M, _eigvals_cf(M)[1])
+    A = v[0] / scale
+    B, C = v[1], v[2]
+    D = -A * zbar
+    gx, gy = 2 * A * x[k] + B, 2 * A * y[k] + C  # grad F at the middle point
+    root = np.sqrt(B * B + C * C - 4 * A * D)
+    return -2 * A * gy / (root * np.hypot(gx, gy))
+
+
+def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """`_torsion` for component-first frames (3, B, m) and s (B, m)."""
+    F = np.stack([t, nrm, b])  # (frame axis, component, B, m)
+    Rel = np.add.reduce(F[:, None, :, :, :-1] * F[None, :, :, :, 1:], axis=2)
+    trace = Rel[0, 0] + Rel[1, 1] + Rel[2, 2]
+    skew_t = 0.5 * (Rel[2, 1] - Rel[1, 2])
+    skew_n = 0.5 * (Rel[0, 2] - Rel[2, 0])
+    skew_b = 0.5 * (Rel[1, 0] - Rel[0, 1])
+    sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
+    angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
+    tiny = sin_angle < 1e-12
+    factor = np.where(tiny, 1.0, angle / np.where(tiny, 1.0, sin_angle))
+    rate = factor * skew_t / (s[..., 1:] - s[..., :-1])
+    tau = np.empty(s.shape)
+    tau[..., 0], tau[..., -1] = rate[..., 0], rate[..., -1]
+    tau[..., 1:-1] = 0.5 * (rate[..., 1:] + rate[..., :-1])
+    return tau
+
+
+@dataclass(frozen=True)
+class _RawFrames:
+    """Robust frames of a batch at the used points, component-first (internal)."""
+
+    s: np.ndarray  # (B, n)
+    tangent: np.ndarray  # (3, B, m)
+    normal: np.ndarray
+    binormal: np.ndarray
+    curvature: np.ndarray  # (B, m)
+    torsion: np.ndarray
+    used: np.ndarray  # (m,)
+
+
+def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawFrames:
+    """The computation of `frames_from_centerline` on component-first points P (3, B, n)."""
+    n = P.shape[-1]
+    m = n - 2 * k
+    w = 2 * k + 1
+    seg = P[..., 1:] - P[..., :-1]
+    s = np.zeros(P.shape[1:])
+    np.cumsum(np.sqrt(np.add.reduce(seg * seg, axis=0)), axis=-1, out=s[..., 1:])
+    # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
+    # every sum over a window adds whole contiguous blocks.
+    win = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
+    W = win - (np.add.reduce(win, axis=1) / w)[:, None]
+    S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
+    # Major axis by power iteration from the window's chord (pointing to the tip), POWER_STEPS
+    # = 8 steps done as (S / tr S)^8 by three squarings (the same vector up to rounding).
+    S8 = S / (S[0, 0] + S[1, 1] + S[2, 2])
+    for _ in range(3):
+        S8 = _matmul_cf(S8, S8)
+    t = _unit_cf(_matvec_cf(S8, P[..., 2 * k:] - P[..., :m]))
+    # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form);
+    # e1 = t x (1, 0, 0) or t x (0, 1, 0), whichever is better conditioned.
+    use_x = np.abs(t[0]) < 0.9
+    zero = np.zeros(t.shape[1:])
+    e1 = np.stack([np.where(use_x, zero, -t[2]), np.where(use_x, t[2], zero),
+                   np.where(use_x, -t[1], t[0])])
+    e1 = _unit_cf(e1)
+    E = np.stack([e1, _cross_cf(t, e1)])  # (2, 3, B, m)
+    SE = np.add.reduce(S[None] * E[:, None], axis=2)  # (2, 3, B, m): S e1, S e2
+    s11, s22, s12 = _dot_cf(E[0], SE[0]), _dot_cf(E[1], SE[1]), _dot_cf(E[0], SE[1])
+    theta = 0.5 * np.arctan2(2 * s12, s11 - s22)
+    nrm = np.cos(theta) * E[0] + np.sin(theta) * E[1]
+    # Continuity: no flips between neighbours (paper III-D).
+    sign = np.ones(t.shape[1:])
+    flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < 0
+    sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
+    # Taubin's circle in the osculating plane (t, n).
+    x = np.add.reduce(W * t[:, None], axis=0)  # (2k+1, B, m)
+    y = np.add.reduce(W * (nrm * sign)[:, None], axis=0)
+    kappa = _taubin_cf(x, y, k)
+    overall = np.where(np.add.reduce(kappa, axis=-1) < 0, -1.0, 1.0)[..., None]
+    kappa = kappa * overall
+    nrm = nrm * (sign * overall)
+    b = _cross_cf(t, nrm)
+    used = np.arange(k, n - k)
+    su = s[..., k:n - k]
+    tau = _torsion_cf(t, nrm, b, su)
+    if bias_correction:
+        mom = _window_moments(x - x[k])  # abscissa along t from the middle point
+        kappa = kappa - _window_bias(kappa, tau, mom, su, k)
+        t, nrm, b = _untilt(t, nrm, b, kappa, tau, mom, su, k)
+        tau = _torsion_cf(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
+    return _RawFrames(s=s, tangent=t, normal=nrm, binormal=b, curvature=kappa, torsion=tau,
+                      used=used)
+
+
+def _window_moments(sig: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Moments of the abscissae sig (2k+1, ...) over each window.
+
+    Returns <sigma^2>, <sigma^4>, cov(sigma^2, sigma^4), var(sigma^2) and the mean square of
+    the cubic sigma (sigma^2 - <sigma^4> / <sigma^2>), each of shape (...).
+    """
+    w = sig.shape[0]
+    sq = sig * sig
+    qu = sq * sq
+    m2, m4 = np.add.reduce(sq, axis=0) / w, np.add.reduce(qu, axis=0) / w
+    m6 = np.add.reduce(sq * qu, axis=0) / w
+    cubic = sig * (sq - m4 / m2)
+    return m2, m4, m6 - m2 * m4, m4 - m2 * m2, np.add.reduce(cubic * cubic, axis=0) / w
+
+
+def _untilt(t, nrm, b, kappa, tau, mom, s, k):
     """Remove the leading tilt of the window's principal axis from the frames.
 
     On a window around the middle point, the curve is
@@ -346,32 +441,22 @@ def _untilt(t, nrm, b, kappa, tau, sig, s, k):
     b (0.2 degrees on a loaded 3D rod at k = 3, which leaks 0.4 % of a strong twisting moment
     into the projected balance). The tilt is taken off with the estimated kappa, kappa', tau.
     """
-    sq = sig * sig
-    qu = sq * sq
-    s2, s4 = sq.mean(-1), qu.mean(-1)
-    c = s4 / (6 * s2)
+    m2, m4, cov24, var2, v3 = mom
+    c = m4 / (6 * m2)
     dkappa = _derivative(kappa, s, k, 1)
     dtau = _derivative(tau, s, k, 1)
-    eps_n = c * dkappa
-    eps_b = c * kappa * tau
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
-    cov24 = (sq * qu).mean(-1) - s2 * s4
-    var2 = s4 - s2 * s2
-    cubic = sig * (sq - (s4 / s2)[..., None])
-    v3 = (cubic * cubic).mean(-1)
-    safe = np.where(np.abs(kappa) > 0, kappa, 1.0)
+    nz = np.abs(kappa) > 0
     theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
-    theta = theta / (safe * var2)
-    theta = np.clip(np.where(np.abs(kappa) > 0, theta, 0.0), -MAX_TURN, MAX_TURN)
-    t_new = t - eps_n[..., None] * nrm - eps_b[..., None] * b
-    t_new /= np.linalg.norm(t_new, axis=-1, keepdims=True)
-    nrm = nrm - theta[..., None] * b
-    nrm = nrm - dot(nrm, t_new)[..., None] * t_new
-    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
-    return t_new, nrm, cross(t_new, nrm)
+    theta = theta / (np.where(nz, kappa, 1.0) * var2)
+    theta = np.clip(np.where(nz, theta, 0.0), -MAX_TURN, MAX_TURN)
+    t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b)
+    nrm = nrm - theta * b
+    nrm = _unit_cf(nrm - _dot_cf(nrm, t_new) * t_new)
+    return t_new, nrm, _cross_cf(t_new, nrm)
 
 
-def _window_bias(kappa: np.ndarray, tau: np.ndarray, sig: np.ndarray, s: np.ndarray,
+def _window_bias(kappa: np.ndarray, tau: np.ndarray, mom: tuple[np.ndarray, ...], s: np.ndarray,
                  k: int) -> np.ndarray:
     """Leading-order bias of the windowed circle fit's curvature, shape (..., m).
 
@@ -385,13 +470,8 @@ def _window_bias(kappa: np.ndarray, tau: np.ndarray, sig: np.ndarray, s: np.ndar
     kappa'' is taken from the fitted curvatures by a second divided difference over +-k
     points (constant beyond the first and last points where that fits), tau from the frames.
     """
-    s2 = sig * sig
-    s4 = s2 * s2
-    cov = (s2 * s4).mean(-1) - s2.mean(-1) * s4.mean(-1)
-    var = s4.mean(-1) - s2.mean(-1) ** 2
-    c = cov / (12 * var)
-    d2 = _derivative(kappa, s, k, 2)
-    return c * (d2 - kappa * tau**2)
+    cov24, var2 = mom[2], mom[3]
+    return cov24 / (12 * var2) * (_derivative(kappa, s, k, 2) - kappa * tau**2)
 
 
 def _pad(a: np.ndarray, k: int, vector: bool) -> np.ndarray:

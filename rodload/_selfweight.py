@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from rodload._frames import cross
+from rodload._frames import _cross_cf
 
 
 def selfweight_moments(points: npt.ArrayLike, s: npt.ArrayLike,
@@ -33,9 +33,20 @@ def selfweight_moments(points: npt.ArrayLike, s: npt.ArrayLike,
     p = np.asarray(points, dtype=float)
     s = np.asarray(s, dtype=float)
     q = np.asarray(weight_per_length, dtype=float)
-    ds = np.diff(s, axis=-1)[..., None]
-    segment = 0.5 * (p[..., 1:, :] + p[..., :-1, :]) * ds  # trapezoid of p over each step
-    P1 = np.zeros(p.shape)
-    P1[..., :-1, :] = np.cumsum(segment[..., ::-1, :], axis=-2)[..., ::-1, :]
-    Q0 = (s[..., -1:] - s)[..., None]
-    return cross(P1 - p * Q0, q[..., None, :])
+    P = np.moveaxis(p, -1, 0)
+    qc = np.moveaxis(q, -1, 0)
+    qc = qc.reshape(qc.shape + (1,) * (P.ndim - qc.ndim))
+    return np.moveaxis(_selfweight_cf(P, s, qc), 0, -1)
+
+
+def _selfweight_cf(P: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """`selfweight_moments` on component-first arrays: P (3, ..., n), s (..., n), q (3, ..., 1).
+
+    Returns w(s_i), shape (3, ..., n) [N m].
+    """
+    ds = s[..., 1:] - s[..., :-1]
+    segment = 0.5 * (P[..., 1:] + P[..., :-1]) * ds  # trapezoid of p over each step
+    P1 = np.zeros(P.shape)
+    P1[..., :-1] = np.cumsum(segment[..., ::-1], axis=-1)[..., ::-1]
+    Q0 = s[..., -1:] - s
+    return _cross_cf(P1 - P * Q0, q)

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from rodload._frames import cross, dot
+from rodload._frames import _cross_cf, _dot_cf, cross, dot
 
 MAX_CONDITION = 1e8
 """Above this condition number of the (scaled) system the estimate is rank-deficient."""
@@ -139,22 +139,54 @@ def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSol
     A = np.asarray(A, dtype=float)
     y = np.asarray(y, dtype=float)
     scale = np.array([length] * 3 + [1.0] * 3)
-    As = A / scale  # A x = (A / scale) (scale x)
-    Q, R = np.linalg.qr(As)
-    qty = (np.swapaxes(Q, -1, -2) @ y[..., None])[..., 0]
+    rows = A.shape[-2]
+    # One QR of [A / scale | y] (A x = (A / scale) (scale x)): its R holds R, Q^T y in the
+    # seventh column and the residual norm in the corner, so Q is never formed.
+    lead = np.broadcast_shapes(A.shape[:-2], y.shape[:-1])
+    Ay = np.empty(lead + (rows, 7))
+    np.divide(A, scale, out=Ay[..., :6])
+    Ay[..., 6] = y
+    Raug = np.linalg.qr(Ay, mode="r")
+    R, qty = Raug[..., :6, :6], Raug[..., :6, 6]
+    sse = Raug[..., 6, 6] ** 2 if rows > 6 else np.zeros(lead)
     sv = np.linalg.svd(R, compute_uv=False)
     condition = np.where(sv[..., -1] > 0, sv[..., 0] / np.where(sv[..., -1] > 0, sv[..., -1], 1),
                          np.inf)
     # Rank-deficient systems (condition above MAX_CONDITION) get NaN, the others their solution.
     bad = ~(condition < MAX_CONDITION)
-    R = np.where(bad[..., None, None], np.eye(6), R)
+    if np.any(bad):
+        R = np.where(bad[..., None, None], np.eye(6), R)
     Rinv = np.linalg.inv(R)  # R upper triangular, 6x6
-    xs = (Rinv @ qty[..., None])[..., 0]
-    r = y - (As @ xs[..., None])[..., 0]
-    rows = A.shape[-2]
-    sse = (r * r).sum(axis=-1)
+    xs = np.add.reduce(Rinv * qty[..., None, :], axis=-1)
     cov_s = (Rinv @ np.swapaxes(Rinv, -1, -2)) * (sse / max(rows - 6, 1))[..., None, None]
     covariance = cov_s / np.outer(scale, scale)
     nan = np.where(bad, np.nan, 1.0)
     return WrenchSolution(wrench=xs / scale * nan[..., None], residual=np.sqrt(sse / rows) * nan,
                           condition=condition, covariance=covariance * nan[..., None, None])
+
+
+def _kirchhoff_system_cf(pu, tip, nrm, b, bending, w):
+    """`kirchhoff_system` from component-first arrays.
+
+    pu, nrm, b, w of shape (3, B, m), tip (3, B), bending (B, m); returns A (B, 2m, 6) and
+    y (B, 2m) in the same row order as `kirchhoff_system`.
+    """
+    d = tip[..., None] - pu
+    E = np.stack([nrm, b], axis=1)  # (3, 2, B, m)
+    blocks = np.stack([_cross_cf(E, d[:, None]), E])  # e x d (force rows), e (moment rows)
+    A = blocks.transpose(3, 4, 2, 0, 1).reshape(pu.shape[1], -1, 6)
+    Ew = _dot_cf(E, w[:, None])
+    y = np.stack([-Ew[0], bending - Ew[1]], axis=-1).reshape(pu.shape[1], -1)
+    return A, y
+
+
+def _paper_system_cf(pu, tip, moments, w):
+    """`paper_system` from component-first arrays pu, moments, w (3, B, m) and tip (3, B)."""
+    d = tip[..., None] - pu
+    B, m = d.shape[1:]
+    A = np.zeros((B, m, 3, 6))
+    A[..., 0, 1], A[..., 0, 2] = -d[2], d[1]  # [d]x, paper Eq. (5)
+    A[..., 1, 0], A[..., 1, 2] = d[2], -d[0]
+    A[..., 2, 0], A[..., 2, 1] = -d[1], d[0]
+    A[..., 0, 3] = A[..., 1, 4] = A[..., 2, 5] = 1.0
+    return A.reshape(B, 3 * m, 6), (moments - w).transpose(1, 2, 0).reshape(B, 3 * m)
