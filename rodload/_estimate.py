@@ -162,7 +162,7 @@ def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
     norm = np.linalg.norm(chord, axis=-1, keepdims=True)
     unit = chord / np.where(norm > 0, norm, 1.0)  # a tip back on the base: distance from it
     rel = p - p[..., :1, :]
-    along = np.einsum("...ni,...i->...n", rel, unit)
+    along = np.add.reduce(rel * unit[..., None, :], axis=-1)
     dist = np.linalg.norm(rel - along[..., None] * unit[..., None, :], axis=-1)
     return dist.max(axis=-1) / length
 

@@ -288,14 +288,14 @@ def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices (as sym3_eigenvector)."""
-    M = S - lam * np.eye(3).reshape(3, 3, *([1] * lam.ndim))
-    rows_a = M[[0, 0, 1]].swapaxes(0, 1)  # (component, candidate, ...): r0, r0, r1
-    rows_b = M[[1, 2, 2]].swapaxes(0, 1)  # r1, r2, r2
-    c = _cross_cf(rows_a, rows_b)
-    n0, n1, n2 = np.add.reduce(c * c, axis=0)
+    M = S.copy()
+    for i in range(3):
+        M[i, i] -= lam
+    c = np.stack([_cross_cf(M[0], M[1]), _cross_cf(M[0], M[2]), _cross_cf(M[1], M[2])])
+    n0, n1, n2 = np.add.reduce(c * c, axis=1)
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
-    v = np.where(first, c[:, 0], np.where(second, c[:, 1], c[:, 2]))
+    v = np.where(first, c[0], np.where(second, c[1], c[2]))
     return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
 
 

@@ -136,6 +136,22 @@ def test_batch_equals_loop(integrated, method):
         assert result.residual == pytest.approx(one.residual, rel=1e-9)
 
 
+def test_batch_across_chunks_equals_loop(integrated):
+    # A batch longer than one vectorised pass (CHUNK shapes) gives the single-call results.
+    from rodload._estimate import CHUNK
+
+    rng = np.random.default_rng(6)
+    points = integrated[0][0]
+    batch = points + rng.normal(0, 20e-6, (CHUNK + 3,) + points.shape)
+    many = estimate_tip_wrenches(batch, ROD, G)
+    assert len(many) == CHUNK + 3
+    for j in (0, CHUNK - 1, CHUNK, CHUNK + 2):
+        one = estimate_tip_wrench(batch[j], ROD, G)
+        np.testing.assert_allclose(many[j].force, one.force, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(many[j].moment, one.moment, rtol=1e-10, atol=1e-13)
+        np.testing.assert_allclose(many[j].curvature, one.curvature, rtol=1e-10)
+
+
 def test_straight_rod_is_singular():
     x = np.linspace(0, ROD.length, 50)
     points = np.stack([x, 0.0001 * (x / ROD.length) ** 2, 0 * x], -1)  # 0.04 % deflection

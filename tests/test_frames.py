@@ -128,3 +128,17 @@ def test_too_few_points():
         frames_from_centerline(arc(n=7), 3)
     with pytest.raises(ValueError, match="window >= 1"):
         frames_from_centerline(arc(), 0)
+
+
+def test_axes_match_the_svd_of_the_window():
+    # Eq. (13) directly: the first two right singular vectors of each centred window (LAPACK),
+    # against the power-iteration tangent and the closed-form normal (no bias correction).
+    points, _, _ = helix()
+    points = points + np.random.default_rng(5).normal(0, 1e-4, points.shape)
+    k = 3
+    f = frames_from_centerline(points, k, bias_correction=False)
+    for i in f.used:
+        window = points[i - k:i + k + 1]
+        _, _, vt = np.linalg.svd(window - window.mean(axis=0))
+        for axis, ours in ((vt[0], f.tangent[i]), (vt[1], f.normal[i])):
+            assert np.linalg.norm(np.sign(axis @ ours) * axis - ours) < 1e-9, i
