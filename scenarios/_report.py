@@ -192,6 +192,15 @@ def _save(fig, path: Path) -> None:
     _plt().close(fig)
 
 
+def _log_scale(ax) -> None:
+    """A log y axis when the axes hold positive data (an empty panel stays linear)."""
+    values = [np.asarray(line.get_ydata(), float) for line in ax.get_lines()]
+    values += [np.array([p.get_height() for p in ax.patches], float)]
+    data = np.concatenate([v.ravel() for v in values]) if values else np.array([])
+    if np.any(np.isfinite(data) & (data > 0)):
+        ax.set_yscale("log")
+
+
 def _fig5(rows, out: Path, notes: list) -> None:
     plt = _plt()
     shapes, table = {}, []
@@ -344,7 +353,7 @@ def _per_load_figure(rows, out: Path, notes: list, name: str, title: str, xkey="
                 ax.bar(x, means, width, yerr=stds, color=COLOURS[method], label=method)
             ax.set_xticks(np.arange(len(loads)), loads, rotation=30, fontsize=8)
             ax.set_ylabel(("force" if j == 0 else "moment") + " error [% of applied]")
-            ax.set_yscale("log")
+            _log_scale(ax)
             ax.set_title(f"{kind} points")
             ax.legend(fontsize=8)
     fig.suptitle(title)
@@ -463,9 +472,9 @@ def _vision(rows, out: Path, notes: list) -> None:
             axes[0, j].plot(x, fm, "o-", color=COLOURS[method], label=method)
             if method == DEFAULT_METHOD:
                 axes[1, j].plot(x, rms, "o-", color="black")
+        _log_scale(axes[0, j])
         for ax in axes[:, j]:
             ax.axvline(at_default[factor], color="grey", ls=":", lw=0.8)
-        axes[0, j].set_yscale("log")
         axes[0, j].set_xlabel(label)
         axes[0, j].set_ylabel("mean force error [%]")
         axes[0, j].legend(fontsize=7)
