@@ -108,7 +108,8 @@ def run_study(args) -> int:
               "reused": summary.skipped, "errors": summary.errors, "code": code,
               "workers": args.workers or (None if args.scheduler else os.cpu_count())}
     with ResultStore(args.store) as store:
-        write_report(store, args.out, smoke=args.smoke, only=only, timing=timing)
+        # The report covers every study (what --only left out is reported from the store).
+        write_report(store, args.out, smoke=args.smoke, timing=timing)
     total = time.perf_counter() - start
     print(f"rodload study: report written to {args.out}/study.md ({total:.1f} s in all)")
     return 1 if summary.errors else 0

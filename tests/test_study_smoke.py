@@ -126,6 +126,7 @@ def test_vision_sensitivity(smoke):
 def test_singular_configurations_are_no_estimates(smoke):
     rates = {(r["load"], r["kind"], r["method"]): r["no_estimate_rate"]
              for r in smoke["summary"]["singular_configurations"]["no_estimate_rates"]}
+    assert len(rates) == 3 * 2 * 3, "a singular case did not run (see the first test)"
     for method in ("paper", "bspline", "kirchhoff"):
         for kind in ("exact", "noisy"):
             assert rates[("straight-0.025%", kind, method)] == 1.0
