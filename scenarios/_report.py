@@ -643,20 +643,36 @@ def _explain(name: str, summary: dict, rows=()) -> list[str]:
                 "estimator, whose error on the exact points is in the table above.")
     methods = summary.get("methods", {})
     exact = methods.get("exact", {})
-    if name == "fig5_fig6_simulated_rods" and "paper" in exact and DEFAULT_METHOD in exact:
+    if (name in ("fig5_fig6_simulated_rods", "fig12_c_s_shapes") and "paper" in exact
+            and DEFAULT_METHOD in exact):
         p, k = exact["paper"], exact[DEFAULT_METHOD]
         if p["force_mean_N"] and k["force_mean_N"] and p["force_mean_N"] > k["force_mean_N"]:
-            lines.append(
-                f"On exact points the `paper` method's mean force error is "
-                f"{p['force_mean_N'] / k['force_mean_N']:.0f} times the `kirchhoff` one "
-                f"({p['force_mean_N']:.3g} N against {k['force_mean_N']:.3g} N). The excess "
-                "comes from the twisted 3D rods: Eq. (11) takes the twisting moment as GJ "
-                "times the Frenet torsion of the centreline, but for an isotropic rod the "
-                "twisting moment is constant along the rod (the axial part of the tip "
-                "moment) while the Frenet torsion varies and is undefined where the "
-                "curvature vanishes (REFERENCES.md, \"A known limit of the paper's moment "
-                "model\"). On the planar rods (tau = 0) both methods agree; see the per-rod "
-                "table below.")
+            def mean_err(method, planar):
+                v = _values([r for r in rows if r["kind"] == "exact" and r["ok"]
+                             and r["method"] == method
+                             and (r["shape"] == "planar") == planar], "force_err")
+                return v.mean() if v.size else None
+
+            text = (f"On exact points the `paper` method's mean force error is "
+                    f"{p['force_mean_N'] / k['force_mean_N']:.0f} times the `kirchhoff` one "
+                    f"({p['force_mean_N']:.3g} N against {k['force_mean_N']:.3g} N), its "
+                    f"mean moment error {p['moment_mean_Nm']:.3g} N m against "
+                    f"{k['moment_mean_Nm']:.3g} N m. ")
+            flat_p, flat_k = mean_err("paper", True), mean_err(DEFAULT_METHOD, True)
+            bent_p, bent_k = mean_err("paper", False), mean_err(DEFAULT_METHOD, False)
+            if flat_p is not None and bent_p is not None:
+                text += (f"On the planar rods the two agree ({flat_p:.3g} N and {flat_k:.3g} "
+                         f"N); on the non-planar ones they part ({bent_p:.3g} N against "
+                         f"{bent_k:.3g} N). ")
+            text += ("Why: Eq. (11) takes the twisting moment as GJ times the Frenet torsion "
+                     "of the centreline, but for an isotropic rod the twisting moment is "
+                     "constant along the rod (the axial part of the tip moment) while the "
+                     "Frenet torsion varies and is undefined where the curvature vanishes "
+                     "(REFERENCES.md, \"A known limit of the paper's moment model\"). On a "
+                     "planar shape the torsion is zero and Eq. (11) is exact; `kirchhoff` "
+                     "balances only the bending moment EI kappa b, normal to the tangent, and "
+                     "carries the constant twist in the unknown tip moment.")
+            lines.append(text)
     return lines
 
 
