@@ -40,3 +40,21 @@ def test_sweep_on_a_local_dask_cluster_with_two_worker_processes(tmp_path):
         pids.add(row["result"]["pid"])
     assert os.getpid() not in pids
     assert len(pids) == 2
+
+
+def test_sweep_on_an_existing_scheduler_by_address(tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
+    cases = [{"study": "toy", "a": float(a), "seed": 0} for a in range(6)]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.ERROR,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, \
+            ResultStore(tmp_path / "s.sqlite") as store:
+        summary = run_cases(cases, store, measure, scheduler=cluster.scheduler_address,
+                            progress=False, code="t")
+        rows = store.get(store.keys())
+    assert summary.ok == 6
+    for case in cases:
+        assert abs(rows[case_hash(case)]["result"]["slope"] - case["a"]) < 5e-3
