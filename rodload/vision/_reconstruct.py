@@ -189,6 +189,9 @@ def reconstruct_rod(
     clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in images}
     chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
     pairs = _align(chains["left"], chains["right"])
+    by_order = _pair_by_row_order(chains["left"], chains["right"])
+    if _shared_rows(chains, by_order) > _shared_rows(chains, pairs):
+        pairs = by_order
     matched_l = matched_r = 0
     rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
     for i, j in pairs:
@@ -459,6 +462,49 @@ def _chain_3d(points: np.ndarray, label: np.ndarray) -> np.ndarray:
         order.append(g)
         current = points[g[-1]]
     return np.concatenate(order)
+
+
+def _pair_by_row_order(a: list, b: list) -> list[tuple[int, int]]:
+    """Pairs of tracks voted by the rows met the same number of times in both images.
+
+    In such a row the crossings are paired by their order along the row; each left track
+    is paired with the right track it is paired with most often, if that right track also
+    votes for it most often.
+    """
+    def table(chain):
+        rows = np.concatenate([t["row"] for t in chain]) if chain else np.zeros(0, int)
+        x = np.concatenate([t["x"] for t in chain]) if chain else np.zeros(0)
+        label = np.concatenate([np.full(len(t["row"]), k) for k, t in enumerate(chain)]) \
+            if chain else np.zeros(0, int)
+        order = np.lexsort((x, rows))
+        rows, label = rows[order], label[order]
+        first = np.searchsorted(rows, rows, side="left")
+        rank = np.arange(len(rows)) - first
+        count = np.searchsorted(rows, rows, side="right") - first
+        return rows, rank, count, label
+
+    if not a or not b:
+        return []
+    ra, ka, ca, la = table(a)
+    rb, kb, cb, lb = table(b)
+    key_a = ra * 64 + np.minimum(ka, 63)
+    key_b = rb * 64 + np.minimum(kb, 63)
+    _, ia, ib = np.intersect1d(key_a, key_b, return_indices=True)
+    same = ca[ia] == cb[ib]
+    votes = np.zeros((len(a), len(b)), dtype=int)
+    np.add.at(votes, (la[ia[same]], lb[ib[same]]), 1)
+    pairs = []
+    for i in range(len(a)):
+        j = int(np.argmax(votes[i]))
+        if votes[i, j] > 0 and int(np.argmax(votes[:, j])) == i:
+            pairs.append((i, j))
+    return pairs
+
+
+def _shared_rows(chains: dict, pairs: list) -> int:
+    """Rows shared by the paired tracks."""
+    return sum(len(np.intersect1d(chains["left"][i]["row"], chains["right"][j]["row"]))
+               for i, j in pairs)
 
 
 def _align(a: list, b: list) -> list[tuple[int, int]]:
