@@ -288,14 +288,18 @@ def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices (as sym3_eigenvector)."""
-    M = S.copy()
-    for i in range(3):
-        M[i, i] -= lam
-    c = np.stack([_cross_cf(M[0], M[1]), _cross_cf(M[0], M[2]), _cross_cf(M[1], M[2])])
-    n0, n1, n2 = np.add.reduce(c * c, axis=1)
+    # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
+    # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products.
+    a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
+    b, c, e = S[0, 1], S[0, 2], S[1, 2]
+    be_cd, cb_ae, ad_bb = b * e - c * d, c * b - a * e, a * d - b * b
+    bf_ce, cc_af, df_ee = b * f - c * e, c * c - a * f, d * f - e * e
+    cand = np.stack([be_cd, cb_ae, ad_bb, bf_ce, cc_af, -cb_ae, df_ee, -bf_ce, be_cd]).reshape(
+        (3, 3) + lam.shape)  # (candidate, component, ...)
+    n0, n1, n2 = np.add.reduce(cand * cand, axis=1)
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
-    v = np.where(first, c[0], np.where(second, c[1], c[2]))
+    v = np.where(first, cand[0], np.where(second, cand[1], cand[2]))
     return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
 
 
@@ -315,11 +319,16 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         Curvature [1/m], positive when the circle's centre lies towards +y.
     """
     w = x.shape[0]
-    z = x * x + y * y
+    xx, yy = x * x, y * y
+    z = xx + yy
     zbar = np.add.reduce(z, axis=0) / w
     scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
-    U = np.stack([(z - zbar) / scale, x, y])
-    M = _scatter_cf(U) / w
+    # The 3x3 scatter of u = ((z - zbar) / scale, x, y) over the window, scaled entry by entry.
+    zc = z - zbar
+    upper = [np.add.reduce(a, axis=0) for a in (zc * zc, zc * x, zc * y, xx, x * y, yy)]
+    upper[0] = upper[0] / (scale * scale)
+    upper[1], upper[2] = upper[1] / scale, upper[2] / scale
+    M = (np.stack(upper) / w)[_SYM]
     v = _eigvec_cf(M, _eigvals_cf(M)[1])
     A = v[0] / scale
     B, C = v[1], v[2]
@@ -375,11 +384,10 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawF
     W = win - (np.add.reduce(win, axis=1) / w)[:, None]
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip), POWER_STEPS
-    # = 8 steps done as (S / tr S)^8 by three squarings (the same vector up to rounding).
-    S8 = S / (S[0, 0] + S[1, 1] + S[2, 2])
-    for _ in range(3):
-        S8 = _matmul_cf(S8, S8)
-    t = _unit_cf(_matvec_cf(S8, P[..., 2 * k:] - P[..., :m]))
+    # = 8 steps done as (S / tr S)^4 applied twice (the same vector up to rounding).
+    S4 = _matmul_cf(S, S) / (S[0, 0] + S[1, 1] + S[2, 2]) ** 2
+    S4 = _matmul_cf(S4, S4)
+    t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])))
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form);
     # e1 = t x (1, 0, 0) or t x (0, 1, 0), whichever is better conditioned.
     use_x = np.abs(t[0]) < 0.9
