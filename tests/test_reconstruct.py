@@ -215,3 +215,13 @@ def test_rectified_image_puts_a_spot_where_the_maps_say():
     # a region of the rectified image equals the same region of the whole one
     region = rect.rectify(image, "right", slice(100, 200), slice(300, 500))
     np.testing.assert_array_equal(region, rect.rectify(image, "right")[100:200, 300:500])
+
+
+def test_equal_calibrations_share_their_rectifier(rig):
+    from rodload.vision import rectifier_for
+
+    a = truth_calibration(rig)
+    b = StereoCalibration.from_dict(a.to_dict())
+    assert rectifier_for(a) is rectifier_for(b)
+    other = b.with_world_pose(np.eye(3), np.array([0.0, 0.0, 0.5]))
+    assert rectifier_for(other) is not rectifier_for(b)

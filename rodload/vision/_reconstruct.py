@@ -79,7 +79,7 @@ class Reconstruction:
         return float(self.s[-1] - self.s[0])
 
 
-_CACHE: list = []  # the last (calibration, rectifier): maps are built once per calibration
+_CACHE: list = []  # the last (calibration key, rectifier): maps built once per calibration
 
 
 def rectifier_for(calibration: StereoCalibration | Rectifier) -> Rectifier:
@@ -90,11 +90,19 @@ def rectifier_for(calibration: StereoCalibration | Rectifier) -> Rectifier:
         raise ValueError(
             f"expected a StereoCalibration or a Rectifier, got {type(calibration).__name__}"
         )
-    if _CACHE and _CACHE[0][0] is calibration:
+    key = _calibration_key(calibration)
+    if _CACHE and _CACHE[0][0] == key:
         return _CACHE[0][1]
     rectifier = Rectifier(calibration)
-    _CACHE[:] = [(calibration, rectifier)]
+    _CACHE[:] = [(key, rectifier)]
     return rectifier
+
+
+def _calibration_key(calibration: StereoCalibration) -> bytes:
+    """The calibration's numbers as bytes: equal calibrations share their rectifier."""
+    parts = [np.asarray(calibration.image_size, dtype=float).tobytes()]
+    parts += [getattr(calibration, name).tobytes() for name in calibration._ARRAYS]
+    return b"".join(parts)
 
 
 def reconstruct_rod(
