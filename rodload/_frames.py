@@ -39,6 +39,7 @@ Implementation notes
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -212,19 +213,23 @@ def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
     Beyond the first and last points where the stencil fits, the nearest value is repeated.
     """
     m = f.shape[-1]
-    out = np.zeros(f.shape)
     if m <= 2 * k:
-        return out
+        return np.zeros(f.shape)
     fl, fm, fr = f[..., : m - 2 * k], f[..., k : m - k], f[..., 2 * k :]
     sl, sm, sr = s[..., : m - 2 * k], s[..., k : m - k], s[..., 2 * k :]
     if order == 1:
         inner = (fr - fl) / (sr - sl)
     else:
         inner = 2 * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
-    out[..., k : m - k] = inner
-    out[..., :k] = inner[..., :1]
-    out[..., m - k :] = inner[..., -1:]
-    return out
+    return inner[..., _edge_index(m, k)]
+
+
+@lru_cache(maxsize=64)
+def _edge_index(m: int, k: int) -> np.ndarray:
+    """Index into the m - 2k inner values for all m points, the ends repeating the nearest."""
+    idx = np.clip(np.arange(m) - k, 0, m - 2 * k - 1)
+    idx.setflags(write=False)
+    return idx
 
 
 MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kappa -> 0)
@@ -325,10 +330,10 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
     # The 3x3 scatter of u = ((z - zbar) / scale, x, y) over the window, scaled entry by entry.
     zc = z - zbar
-    upper = [np.add.reduce(a, axis=0) for a in (zc * zc, zc * x, zc * y, xx, x * y, yy)]
-    upper[0] = upper[0] / (scale * scale)
-    upper[1], upper[2] = upper[1] / scale, upper[2] / scale
-    M = (np.stack(upper) / w)[_SYM]
+    pairs = ((zc, zc), (zc, x), (zc, y), (x, y))
+    zz, zx, zy, xy = (np.add.reduce(u * v, axis=0) for u, v in pairs)
+    M = (np.stack([zz / (scale * scale), zx / scale, zy / scale, np.add.reduce(xx, axis=0), xy,
+                   np.add.reduce(yy, axis=0)]) / w)[_SYM]
     v = _eigvec_cf(M, _eigvals_cf(M)[1])
     A = v[0] / scale
     B, C = v[1], v[2]
@@ -381,7 +386,8 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawF
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
     win = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
-    W = win - (np.add.reduce(win, axis=1) / w)[:, None]
+    W = win
+    W -= (np.add.reduce(win, axis=1) / w)[:, None]
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip), POWER_STEPS
     # = 8 steps done as (S / tr S)^4 applied twice (the same vector up to rounding).
@@ -451,8 +457,7 @@ def _untilt(t, nrm, b, kappa, tau, mom, s, k):
     """
     m2, m4, cov24, var2, v3 = mom
     c = m4 / (6 * m2)
-    dkappa = _derivative(kappa, s, k, 1)
-    dtau = _derivative(tau, s, k, 1)
+    dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
     nz = np.abs(kappa) > 0
     theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
