@@ -111,7 +111,7 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
     p = np.asarray(points, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
-    if not np.all(np.isfinite(p)):
+    if not np.isfinite(p).all():
         bad = np.argwhere(~np.isfinite(p))[0]
         raise ValueError(f"points: expected finite values, got non-finite values "
                          f"(first at index {tuple(int(i) for i in bad[:-1])})")
@@ -140,15 +140,16 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         if n < 2 * k + 3:
             raise ValueError(f"points: too few points for the window: k = {k} needs at least "
                              f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
-    seg = np.diff(p, axis=-2)
-    length = np.linalg.norm(seg, axis=-1)
-    scale = np.max(np.linalg.norm(p - p[..., :1, :], axis=-1))
-    if np.any(length <= 1e-9 * max(scale, 1e-300)):
+    seg = p[..., 1:, :] - p[..., :-1, :]
+    length = np.sqrt(np.add.reduce(seg * seg, axis=-1))
+    rel = p - p[..., :1, :]
+    scale = float(np.sqrt(np.add.reduce(rel * rel, axis=-1).max()))
+    if (length <= 1e-9 * max(scale, 1e-300)).any():
         i = np.argwhere(length <= 1e-9 * max(scale, 1e-300))[0][-1]
         raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
                          f"indices {i} and {i + 1}")
     turn = dot(seg[..., 1:, :], seg[..., :-1, :])
-    if np.any(turn <= 0):
+    if (turn <= 0).any():
         i = np.argwhere(turn <= 0)[0][-1]
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
                          f"points out of order: the path turns back by more than 90 degrees at "
@@ -159,12 +160,12 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
 def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
     """Largest distance from the base-tip chord over the length, shape (...)."""
     chord = p[..., -1, :] - p[..., 0, :]
-    norm = np.linalg.norm(chord, axis=-1, keepdims=True)
+    norm = np.sqrt(np.add.reduce(chord * chord, axis=-1))[..., None]
     unit = chord / np.where(norm > 0, norm, 1.0)  # a tip back on the base: distance from it
     rel = p - p[..., :1, :]
     along = np.add.reduce(rel * unit[..., None, :], axis=-1)
-    dist = np.linalg.norm(rel - along[..., None] * unit[..., None, :], axis=-1)
-    return dist.max(axis=-1) / length
+    off = rel - along[..., None] * unit[..., None, :]
+    return np.sqrt(np.add.reduce(off * off, axis=-1).max(axis=-1)) / length
 
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),

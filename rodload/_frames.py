@@ -344,18 +344,33 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
 
 
 def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """`_torsion` for component-first frames (3, B, m) and s (B, m)."""
-    F = np.stack([t, nrm, b])  # (frame axis, component, B, m)
-    Rel = np.add.reduce(F[:, None, :, :, :-1] * F[None, :, :, :, 1:], axis=2)
-    trace = Rel[0, 0] + Rel[1, 1] + Rel[2, 2]
-    skew_t = 0.5 * (Rel[2, 1] - Rel[1, 2])
-    skew_n = 0.5 * (Rel[0, 2] - Rel[2, 0])
-    skew_b = 0.5 * (Rel[1, 0] - Rel[0, 1])
-    sin_angle = np.sqrt(skew_t**2 + skew_n**2 + skew_b**2)
+    """Torsion from the rotation of consecutive frames (paper Eq. (14), see module notes).
+
+    Parameters
+    ----------
+    t, nrm, b : ndarray, shape (3, ..., m)
+        Frames at consecutive points, component-first.
+    s : ndarray, shape (..., m)
+        Their arc length [m].
+
+    Returns
+    -------
+    ndarray, shape (..., m)
+        Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
+    """
+    F = np.stack([t, nrm, b])  # (frame axis, component, ..., m)
+    # Rel[j, l] = e_j(i) . e_l(i+1), flattened to j * 3 + l
+    Rel = np.add.reduce(F[:, None, ..., :-1] * F[None, :, ..., 1:], axis=2)
+    Rel = Rel.reshape((9,) + Rel.shape[2:])
+    # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part
+    # (components along t, n, b).
+    trace = np.add.reduce(Rel[[0, 4, 8]], axis=0)
+    skew = 0.5 * (Rel[[7, 2, 3]] - Rel[[5, 6, 1]])
+    sin_angle = np.sqrt(np.add.reduce(skew * skew, axis=0))
     angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
-    tiny = sin_angle < 1e-12
-    factor = np.where(tiny, 1.0, angle / np.where(tiny, 1.0, sin_angle))
-    rate = factor * skew_t / (s[..., 1:] - s[..., :-1])
+    factor = np.ones(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
+    np.divide(angle, sin_angle, out=factor, where=sin_angle >= 1e-12)
+    rate = factor * skew[0] / (s[..., 1:] - s[..., :-1])
     tau = np.empty(s.shape)
     tau[..., 0], tau[..., -1] = rate[..., 0], rate[..., -1]
     tau[..., 1:-1] = 0.5 * (rate[..., 1:] + rate[..., :-1])

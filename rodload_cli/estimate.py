@@ -104,7 +104,8 @@ def bench(quick: bool) -> list[dict]:
     """Single-shape latency (n = 50) and batched throughput on one core, per method.
 
     Times are CPU time of this process (`time.process_time`, one BLAS thread): on a shared
-    machine the wall clock also counts other processes' turns.
+    machine the wall clock also counts other processes' turns. Each figure is the best of three
+    runs.
     """
     import time
     from pathlib import Path
@@ -137,9 +138,11 @@ def bench(quick: bool) -> list[dict]:
         rows.append({"name": f"estimate {method}: single shape, n = 50", "value": best * 1e6,
                      "unit": "us cpu", "goal": "< 200 us"})
         n_batch = batch_size if method != "bspline" else batch_size // 10
-        t0 = time.process_time()
-        rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
-        rate = n_batch / (time.process_time() - t0)
+        rate = 0.0
+        for _ in range(3):  # the best of three, as for the single shape
+            t0 = time.process_time()
+            rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
+            rate = max(rate, n_batch / (time.process_time() - t0))
         rows.append({"name": f"estimate {method}: batched, n = 50", "value": rate,
                      "unit": "shapes/s cpu", "goal": "> 20000 shapes/s"})
     return rows
