@@ -676,18 +676,22 @@ def _explain(name: str, summary: dict, rows=()) -> list[str]:
     return lines
 
 
-def _per_load_table(rows, kind, failures=()) -> str:
+def _per_load_table(rows, kind, failures=(), order=()) -> str:
     stereo = kind == "stereo"
     extra = " points RMS [um] | reconstructed length error [mm] |" if stereo else ""
     lines = ["| load | shape | " + " | ".join(f"{m} force [N] / moment [N m]"
                                              for m in METHOD_ORDER) + " |" + extra,
              "| --- | --- |" + " --- |" * (len(METHOD_ORDER) + (2 if stereo else 0))]
-    for f in failures:
-        if f["kind"] == kind:
-            lines.append(f"| {f['load']} | {f['shape']} | {f['status']}: {f['reason']} |"
-                         + " |" * (len(METHOD_ORDER) - 1 + (2 if stereo else 0)))
-    for load in dict.fromkeys(r["load"] for r in rows if r["kind"] == kind):
+    failed = {f["load"]: f for f in failures if f["kind"] == kind}
+    present = {r["load"] for r in rows + list(failures) if r["kind"] == kind}
+    loads = [n for n in order if n in present] or list(present)
+    for load in loads:
         sel = [r for r in rows if r["kind"] == kind and r["load"] == load]
+        if not sel:
+            f = failed[load]
+            lines.append(f"| {load} | {f['shape']} | {f['status']}: {f['reason']} |"
+                         + " |" * (len(METHOD_ORDER) - 1 + (2 if stereo else 0)))
+            continue
         cells = []
         for m in METHOD_ORDER:
             ms = [r for r in sel if r["method"] == m]
@@ -761,7 +765,8 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                     text += [f"**{kind} points**", "",
                              _md_headline_table(study["methods"][kind], pct=True), "",
                              "Per rod, mean error (force [N] / moment [N m]):", "",
-                             _per_load_table(rows, kind, failures), ""]
+                             _per_load_table(rows, kind, failures,
+                                             [ld["name"] for ld in scenario.loads]), ""]
         elif name == "fig9_internal_moments":
             moments = _fig9(rows, out, notes)
             study["internal_moments"] = moments
