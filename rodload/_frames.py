@@ -12,6 +12,9 @@ Implementation notes
   from power iteration started at the window's chord and the normal from the closed-form 2x2
   problem in the plane normal to it, vectorised over all windows of all shapes (LAPACK's SVD
   costs several microseconds per small matrix).
+- Layout (speed): inside, vectors are component-first arrays (3, B, m) and windows
+  (3, 2k+1, B, m), so every dot, cross, 3x3 product and window sum is one or two ufunc calls on
+  contiguous blocks; stacked-matrix products (matmul, einsum) on 3x3 matrices cost far more.
 - Taubin's fit (Taubin 1991, the constraint |grad F|^2 averaged over the points) is, for
   centred data, a 3x3 symmetric eigenproblem; its smallest eigenvector gives the circle
   A (x^2 + y^2) + B x + C y + D = 0 and the curvature 2A / sqrt(B^2 + C^2 - 4AD), which stays
@@ -45,7 +48,6 @@ import numpy as np
 import numpy.typing as npt
 
 DEFAULT_WINDOW = 4
-POWER_STEPS = 8  # power-iteration steps for the window's major axis (the tangent)
 """Default half-width k of the sliding window (2k+1 = 9 points; see docs/estimator.md)."""
 
 
@@ -106,59 +108,6 @@ def arc_length(points: npt.ArrayLike) -> np.ndarray:
     s = np.zeros(p.shape[:-1])
     np.cumsum(ds, axis=-1, out=s[..., 1:])
     return s
-
-
-def sym3_eigenvalues(S: np.ndarray) -> np.ndarray:
-    """Eigenvalues of symmetric 3x3 matrices in closed form, descending.
-
-    Parameters
-    ----------
-    S : ndarray, shape (..., 3, 3)
-        Symmetric matrices.
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        Eigenvalues, largest first (Smith's trigonometric formula).
-    """
-    a00, a11, a22 = S[..., 0, 0], S[..., 1, 1], S[..., 2, 2]
-    a01, a02, a12 = S[..., 0, 1], S[..., 0, 2], S[..., 1, 2]
-    q = (a00 + a11 + a22) / 3
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p2 = (b00**2 + b11**2 + b22**2 + 2 * (a01**2 + a02**2 + a12**2)) / 6
-    p = np.sqrt(p2)
-    safe = np.where(p > 0, p, 1.0)
-    det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
-           + a02 * (a01 * a12 - b11 * a02))
-    r = np.clip(det / (2 * safe**3), -1.0, 1.0)
-    phi = np.arccos(r) / 3
-    lam1 = q + 2 * p * np.cos(phi)
-    lam3 = q + 2 * p * np.cos(phi + 2 * np.pi / 3)
-    return np.stack([lam1, 3 * q - lam1 - lam3, lam3], axis=-1)
-
-
-def sym3_eigenvector(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Unit eigenvector of symmetric 3x3 matrices for a simple, well separated eigenvalue.
-
-    The largest of the three cross products of rows of S - lam I.
-
-    Parameters
-    ----------
-    S : ndarray, shape (..., 3, 3)
-    lam : ndarray, shape (...)
-
-    Returns
-    -------
-    ndarray, shape (..., 3)
-        Unit vector (sign arbitrary).
-    """
-    M = S - lam[..., None, None] * np.eye(3)
-    r0, r1, r2 = M[..., 0, :], M[..., 1, :], M[..., 2, :]
-    c = np.stack([cross(r0, r1), cross(r0, r2), cross(r1, r2)], axis=-2)
-    norms = dot(c, c)
-    best = np.argmax(norms, axis=-1)
-    v = np.take_along_axis(c, best[..., None, None], axis=-2)[..., 0, :]
-    return v / np.sqrt(np.take_along_axis(norms, best[..., None], axis=-1))
 
 
 def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
@@ -277,7 +226,10 @@ def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest and smallest eigenvalue of symmetric (3, 3, ...) matrices (as sym3_eigenvalues)."""
+    """Largest and smallest eigenvalue of symmetric (3, 3, ...) matrices, shapes (...).
+
+    Smith's trigonometric formula (closed form).
+    """
     a00, a11, a22 = S[0, 0], S[1, 1], S[2, 2]
     a01, a02, a12 = S[0, 1], S[0, 2], S[1, 2]
     q = (a00 + a11 + a22) / 3
@@ -292,7 +244,10 @@ def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices (as sym3_eigenvector)."""
+    """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices for a simple eigenvalue lam.
+
+    The largest of the three cross products of rows of S - lam I (sign arbitrary).
+    """
     # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
     # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products.
     a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
@@ -400,12 +355,13 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawF
     np.cumsum(np.sqrt(np.add.reduce(seg * seg, axis=0)), axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
-    win = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
-    W = win
-    W -= (np.add.reduce(win, axis=1) / w)[:, None]
+    W = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
+    W -= (np.add.reduce(W, axis=1) / w)[:, None]  # centred on the window's centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
-    # Major axis by power iteration from the window's chord (pointing to the tip), POWER_STEPS
-    # = 8 steps done as (S / tr S)^4 applied twice (the same vector up to rounding).
+    # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
+    # the two largest eigenvalues is below 0.1 on any window that is not folded, so 8 steps
+    # leave an error far below the noise. Done as (S / tr S)^4 applied twice: the same vector
+    # as 8 normalised steps up to rounding.
     S4 = _matmul_cf(S, S) / (S[0, 0] + S[1, 1] + S[2, 2]) ** 2
     S4 = _matmul_cf(S4, S4)
     t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])))
@@ -456,8 +412,8 @@ def _window_moments(sig: np.ndarray) -> tuple[np.ndarray, ...]:
     qu = sq * sq
     m2, m4 = np.add.reduce(sq, axis=0) / w, np.add.reduce(qu, axis=0) / w
     m6 = np.add.reduce(sq * qu, axis=0) / w
-    cubic = sig * (sq - m4 / m2)
-    return m2, m4, m6 - m2 * m4, m4 - m2 * m2, np.add.reduce(cubic * cubic, axis=0) / w
+    # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
+    return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
 
 def _untilt(t, nrm, b, kappa, tau, mom, s, k):
