@@ -880,16 +880,22 @@ def _sensitivity_text(sens, study) -> list[str]:
     noise_label = f"{REPRESENTATIVE_NOISE * 1e6:g} um"
     rec = study.get("best_window_50_points", {}).get(noise_label, {}).get(DEFAULT_METHOD)
     lines.append("")
+    at_default = next((t for t in sens["table"] if t["method"] == DEFAULT_METHOD
+                       and t["n_points"] == 50 and t["window"] == default
+                       and t["noise_um"] == REPRESENTATIVE_NOISE * 1e6), None)
     if rec:
+        if at_default is not None and at_default["force_pct_mean"] is not None:
+            study["default_window_force_mean_pct"] = at_default["force_pct_mean"]
         lines.append(f"**Recommendation.** At the point noise of the order of our vision "
                      f"pipeline's ({noise_label}) and 50 "
                      f"points, the best window of the default method ({DEFAULT_METHOD}) is "
                      f"k = {rec['window']} (mean force error {rec['force_mean_pct']:.3g} %). "
                      f"The estimator's `DEFAULT_WINDOW` is {default}"
                      + (": it comes from this study." if default == rec["window"] else
-                        f"; this study recommends {rec['window']}.")
-                     + " The best window grows with the noise and with the point count "
-                     "(a window spans a fixed share of the rod's length at the optimum).")
+                        f" (mean force error {_fmt(study.get('default_window_force_mean_pct'), 3)}"
+                        f" % there); this study recommends {rec['window']}.")
+                     + " The best window grows with the noise and, roughly in proportion, "
+                     "with the point count (table above).")
         study["recommended_window"] = rec["window"]
         study["default_window"] = default
     return lines + [""]
@@ -1023,6 +1029,10 @@ def _study_md(summary, sections, comparison, timing, smoke) -> str:
 
 def _comparison_notes(summary) -> list[str]:
     notes = ["Notes on the comparison:", ""]
+    notes.append("- The paper's Fig. 6 numbers are on its simulated shapes directly (no "
+                 "cameras): our exact-points rows are the like-for-like comparison; the "
+                 "stereo rows (the same rods rendered, calibrated and reconstructed) go "
+                 "beyond the paper.")
     notes.append("- The paper's Fig. 6 numbers come from SOFA shapes of rods it does not "
                  "list; ours from ten Exudyn shapes with wrenches spanning the same ranges "
                  "(scenario file). Our `paper` method is the paper's Eq. (11) on our robust "
