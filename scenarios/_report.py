@@ -302,19 +302,15 @@ def _fig9(rows, out: Path, notes: list) -> dict:
     fig, axes = plt.subplots(1, len(kinds), figsize=(6 * len(kinds), 4.5), squeeze=False)
     for ax, kind in zip(axes[0], kinds, strict=True):
         seed = min(t["seed"] for t in table if t["kind"] == kind)
-        drawn_truth = False
-        for method in METHOD_ORDER:
-            sel = [t for t in table if t["kind"] == kind and t["method"] == method
-                   and t["seed"] == seed]
-            if not sel:
-                continue
-            s = np.array([t["s"] for t in sel]) * 1e3
-            if not drawn_truth:
-                ax.plot(s, [1e3 * t["m_true"] for t in sel], color="black", lw=2,
-                        label="truth (simulator)")
-                drawn_truth = True
-            ax.plot(s, [1e3 * t["m_est"] for t in sel], "o-", ms=3, color=COLOURS[method],
-                    label=method)
+        per = {m: [t for t in table if t["kind"] == kind and t["method"] == m
+                   and t["seed"] == seed] for m in METHOD_ORDER}
+        longest = max(per.values(), key=len)       # the truth at the most points used
+        ax.plot([1e3 * t["s"] for t in longest], [1e3 * t["m_true"] for t in longest],
+                color="black", lw=2, label="truth (simulator)")
+        for method, sel in per.items():
+            if sel:
+                ax.plot([1e3 * t["s"] for t in sel], [1e3 * t["m_est"] for t in sel], "o-",
+                        ms=3, color=COLOURS[method], label=method)
         top = 1.6e3 * max(t["m_true"] for t in table if t["kind"] == kind)
         ax.set_ylim(0, top)
         ax.set_xlabel("arc length s [mm]")
