@@ -56,6 +56,8 @@ class TipWrench:
     method : str
     window : int or None
         Half-width k of the sliding window (None for "bspline").
+    frames : str or None
+        "literal" (the paper's robust frames) or "corrected" (None for "bspline").
     """
 
     force: np.ndarray
@@ -69,6 +71,7 @@ class TipWrench:
     used: np.ndarray
     method: str
     window: int | None
+    frames: str | None = None
 
     def __bool__(self) -> bool:
         return True
@@ -170,7 +173,7 @@ def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
-                          min_deflection: float = MIN_DEFLECTION
+                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -178,7 +181,7 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     ----------
     points : array_like, shape (n_shapes, n_points, 3)
         Centrelines ordered from the clamp to the tip, in one frame [m].
-    rod, gravity, method, window, min_deflection
+    rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
 
     Returns
@@ -190,12 +193,13 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     if p.ndim != 3:
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
     p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
-    return _estimate(p, rod, g, method, k, min_deflection)
+    return _estimate(p, rod, g, method, k, min_deflection, _literal(method, frames))
 
 
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                         method: str = "kirchhoff", window: int | None = None, *,
-                        min_deflection: float = MIN_DEFLECTION) -> TipWrench | SingularEstimate:
+                        min_deflection: float = MIN_DEFLECTION,
+                        frames: str | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -214,6 +218,12 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     min_deflection : float
         Deflection ratio (largest distance from the base-tip chord over the rod length) below
         which the rod counts as straight and no estimate is made.
+    frames : {"literal", "corrected"}, optional
+        The robust frames of "paper" and "kirchhoff": "literal" as the paper writes them
+        (Eq. (13) axes, Taubin curvature, Eq. (14) torsion), "corrected" with this project's
+        corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
+        the method's own: "literal" for "paper" (the paper as written), "corrected" for
+        "kirchhoff". Must be None for "bspline".
 
     Returns
     -------
@@ -236,18 +246,33 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     if p.ndim != 2:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
     p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
-    return _estimate(p[None], rod, g, method, k, min_deflection)[0]
+    return _estimate(p[None], rod, g, method, k, min_deflection, _literal(method, frames))[0]
 
 
-def _estimate(p, rod, g, method, k, min_deflection):
+FRAMES = ("literal", "corrected")
+FRAME_NAMES = {True: "literal", False: "corrected"}
+
+
+def _literal(method: str, frames: str | None) -> bool:
+    """Whether `method` runs on the paper's literal robust frames."""
+    if frames is None:
+        return method == "paper"
+    if method == "bspline" or frames not in FRAMES:
+        allowed = "None" if method == "bspline" else f"one of {list(FRAMES)} or None"
+        raise ValueError(f"frames: expected {allowed} for the {method} method, got {frames!r}")
+    return frames == "literal"
+
+
+def _estimate(p, rod, g, method, k, min_deflection, literal_frames=False):
     """The batched computation on checked input, p of shape (B, n, 3), in chunks."""
     out = []
     for start in range(0, len(p), CHUNK):
-        out.extend(_estimate_chunk(p[start:start + CHUNK], rod, g, method, k, min_deflection))
+        out.extend(_estimate_chunk(p[start:start + CHUNK], rod, g, method, k, min_deflection,
+                                   literal_frames))
     return out
 
 
-def _estimate_chunk(p, rod, g, method, k, min_deflection):
+def _estimate_chunk(p, rod, g, method, k, min_deflection, literal_frames):
     """One vectorised pass over shapes p (B, n, 3); component-first arrays (3, B, ...) inside."""
     ratio = _deflection_ratio(p, rod.length)
     P = np.ascontiguousarray(p.transpose(2, 0, 1))  # (3, B, n)
@@ -258,7 +283,7 @@ def _estimate_chunk(p, rod, g, method, k, min_deflection):
                                                      frames.binormal))
         kappa, tau = frames.curvature, frames.torsion
     else:
-        raw = _robust_frames(P, k)
+        raw = _robust_frames(P, k, bias_correction=not literal_frames)
         s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
         kappa, tau = raw.curvature, raw.torsion
     q = (rod.mass_per_length * g).reshape(3, 1, 1)
@@ -290,5 +315,6 @@ def _estimate_chunk(p, rod, g, method, k, min_deflection):
             out.append(TipWrench(
                 force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=res, condition=c,
                 covariance=sol.covariance[j], curvature=kappa[j], torsion=tau[j],
-                moments=moments[j], used=used, method=method, window=k))
+                moments=moments[j], used=used, method=method, window=k,
+                frames=None if method == "bspline" else FRAME_NAMES[literal_frames]))
     return out

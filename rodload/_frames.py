@@ -121,7 +121,9 @@ def frames_from_centerline(points: npt.ArrayLike, window: int = DEFAULT_WINDOW,
     window : int
         Half-width k of the centred window (2k+1 points, paper Eq. (12)).
     bias_correction : bool
-        Remove the window's leading smoothing bias from the curvature (see `_window_bias`).
+        Remove the window's leading smoothing bias from the curvature and the frames (see
+        `_window_bias`, `_untilt`) and take the torsion from the exact rotation between
+        neighbouring frames. False gives the paper's frames as written, with Eq. (14) torsion.
 
     Returns
     -------
@@ -332,6 +334,17 @@ def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) ->
     return tau
 
 
+def _torsion_eq14_cf(nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Torsion exactly as paper Eq. (14) writes it, shape (..., m).
+
+    tau(s_i) = arcsin(b(s_{i-1}) . n(s_i)) / (s_i - s_{i-1}); the first point, which has no
+    predecessor, takes the value of the second.
+    """
+    rate = np.arcsin(np.clip(_dot_cf(b[..., :-1], nrm[..., 1:]), -1.0, 1.0))
+    rate /= s[..., 1:] - s[..., :-1]
+    return np.concatenate([rate[..., :1], rate], axis=-1)
+
+
 @dataclass(frozen=True)
 class _RawFrames:
     """Robust frames of a batch at the used points, component-first (internal)."""
@@ -346,7 +359,11 @@ class _RawFrames:
 
 
 def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawFrames:
-    """The computation of `frames_from_centerline` on component-first points P (3, B, n)."""
+    """The computation of `frames_from_centerline` on component-first points P (3, B, n).
+
+    With ``bias_correction=False`` these are the paper's robust frames as written: Eq. (13)
+    axes, Taubin's curvature and the torsion of Eq. (14).
+    """
     n = P.shape[-1]
     m = n - 2 * k
     w = 2 * k + 1
@@ -391,12 +408,14 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawF
     b = _cross_cf(t, nrm)
     used = np.arange(k, n - k)
     su = s[..., k:n - k]
+    if not bias_correction:
+        return _RawFrames(s=s, tangent=t, normal=nrm, binormal=b, curvature=kappa,
+                          torsion=_torsion_eq14_cf(nrm, b, su), used=used)
     tau = _torsion_cf(t, nrm, b, su)
-    if bias_correction:
-        mom = _window_moments(x - x[k])  # abscissa along t from the middle point
-        kappa = kappa - _window_bias(kappa, tau, mom, su, k)
-        t, nrm, b = _untilt(t, nrm, b, kappa, tau, mom, su, k)
-        tau = _torsion_cf(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
+    mom = _window_moments(x - x[k])  # abscissa along t from the middle point
+    kappa = kappa - _window_bias(kappa, tau, mom, su, k)
+    t, nrm, b = _untilt(t, nrm, b, kappa, tau, mom, su, k)
+    tau = _torsion_cf(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
     return _RawFrames(s=s, tangent=t, normal=nrm, binormal=b, curvature=kappa, torsion=tau,
                       used=used)
 

@@ -26,6 +26,9 @@ def register(sub) -> None:
                         "rodload.DEFAULT_WINDOW; not for bspline")
     p.add_argument("--min-deflection", type=float, default=None, metavar="RATIO",
                    help="deflection ratio below which the rod is straight (default 0.002)")
+    p.add_argument("--frames", choices=("literal", "corrected"), default=None,
+                   help="robust frames as the paper writes them (literal: the paper method's "
+                        "default) or with this project's corrections (kirchhoff's default)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the default "
                    "output is the same object; the flag is accepted for scripts)")
     p.set_defaults(func=run)
@@ -72,7 +75,8 @@ def run(args) -> int:
         kwargs["min_deflection"] = args.min_deflection
     try:
         result = rodload.estimate_tip_wrench(points, rod, tuple(args.gravity), method=args.method,
-                                             window=args.window, **kwargs)
+                                             window=args.window,
+                                             frames=args.frames, **kwargs)
     except ValueError as exc:
         raise CliError(f"{args.points}: {exc}") from None
     if not result:
@@ -87,6 +91,7 @@ def run(args) -> int:
         "moment": [float(v) for v in result.moment],
         "method": result.method,
         "window": result.window,
+        "frames": args.frames or {"paper": "literal", "kirchhoff": "corrected"}.get(args.method),
         "residual": result.residual,
         "condition": result.condition,
         "force_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[:3]],

@@ -130,3 +130,19 @@ def test_bench_rows():
     assert len(rows) == 6 and all(r["value"] > 0 for r in rows)
     assert "estimate kirchhoff: single shape, n = 50" in names
     assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu"}
+
+
+@pytest.mark.parametrize("method, frames, expected", [("paper", None, "literal"),
+                                                      ("kirchhoff", None, "corrected"),
+                                                      ("kirchhoff", "literal", "literal")])
+def test_frames_option(tmp_path, capsys, method, frames, expected):
+    points = bent_points()
+    csv = write_csv(tmp_path / "p.csv", points)
+    extra = ["--frames", frames] if frames else []
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--method", method,
+                         *extra, "--json")
+    assert status == 0
+    result = json.loads(out)
+    lib = estimate_tip_wrench(points, load_rod(ROD_FILE), method=method, frames=frames)
+    assert result["frames"] == expected == lib.frames
+    np.testing.assert_allclose(result["force"], lib.force, rtol=1e-12)

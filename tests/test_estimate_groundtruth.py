@@ -83,14 +83,28 @@ def test_own_truth_kirchhoff_noise_free(integrated):
 def test_internal_bending_moments(method):
     # result.moments' part normal to the tangent is the internal bending moment of the distal
     # part about p(s) (docs/conventions.md): compare with the integrated m(s) - (m.t) t.
+    # The paper's literal frames keep the window's smoothing bias (measured 0.27 %).
     y = integrate_rod(np.array(BASE_CASES[0][0]), np.array(BASE_CASES[0][1]), states=True)
-    result = estimate_tip_wrench(y[:, :3], ROD, G, method=method)
-    t = y[result.used, 3:12].reshape(-1, 3, 3)[:, :, 0]
-    m = y[result.used, 15:18]
-    bending = m - np.einsum("ij,ij->i", m, t)[:, None] * t
-    est = result.moments - np.einsum("ij,ij->i", result.moments, t)[:, None] * t
-    err = np.linalg.norm(est - bending, axis=1) / np.linalg.norm(bending, axis=1)
-    assert err.max() < 2e-3, err.max()
+    for frames, tolerance in (("corrected", 2e-3), ("literal", 4e-3)):
+        result = estimate_tip_wrench(y[:, :3], ROD, G, method=method, frames=frames)
+        assert result.frames == frames
+        t = y[result.used, 3:12].reshape(-1, 3, 3)[:, :, 0]
+        m = y[result.used, 15:18]
+        bending = m - np.einsum("ij,ij->i", m, t)[:, None] * t
+        est = result.moments - np.einsum("ij,ij->i", result.moments, t)[:, None] * t
+        err = np.linalg.norm(est - bending, axis=1) / np.linalg.norm(bending, axis=1)
+        assert err.max() < tolerance, (frames, err.max())
+
+
+def test_methods_default_frames_and_bad_frames():
+    points = integrate_rod(np.array(BASE_CASES[0][0]), np.array(BASE_CASES[0][1]))[0]
+    assert estimate_tip_wrench(points, ROD, G, method="paper").frames == "literal"
+    assert estimate_tip_wrench(points, ROD, G).frames == "corrected"
+    assert estimate_tip_wrench(points, ROD, G, method="bspline").frames is None
+    with pytest.raises(ValueError, match="frames: expected one of \\['literal', 'corrected'\\]"):
+        estimate_tip_wrench(points, ROD, G, frames="smooth")
+    with pytest.raises(ValueError, match="frames: expected None for the bspline method"):
+        estimate_tip_wrench(points, ROD, G, method="bspline", frames="literal")
 
 
 def test_rigid_motion_rotates_the_wrench(integrated):

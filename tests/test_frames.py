@@ -53,6 +53,21 @@ def test_helix_curvature_and_torsion():
     assert 5e-4 < np.max(np.abs(raw.curvature[u] / kappa - 1)) < 2e-3
 
 
+def test_literal_frames_take_the_torsion_of_eq14():
+    # bias_correction=False is the paper as written: tau_i = arcsin(b_{i-1} . n_i) / ds_i.
+    points, kappa, tau = helix()
+    f = frames_from_centerline(points, DEFAULT_WINDOW, bias_correction=False)
+    u = f.used
+    ds = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    eq14 = np.arcsin(np.einsum("ij,ij->i", f.binormal[u[:-1]], f.normal[u[1:]])) / ds[u[:-1]]
+    np.testing.assert_allclose(f.torsion[u[1:]], eq14, rtol=1e-12)
+    assert f.torsion[u[0]] == f.torsion[u[1]]
+    # first order in the step: within 2 % of the helix's torsion, further than the exact rotation
+    err_literal = np.max(np.abs(f.torsion[u] / tau - 1))
+    err_exact = np.max(np.abs(frames_from_centerline(points, DEFAULT_WINDOW).torsion[u] / tau - 1))
+    assert err_literal < 2e-2 and err_exact < err_literal
+
+
 def test_helix_converges_with_sampling():
     errors = []
     for n in (50, 100, 200):
