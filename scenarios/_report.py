@@ -730,9 +730,14 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if timing is not None:
-        (out / "timing.json").write_text(json.dumps(timing, indent=2, sort_keys=True) + "\n")
     timing_path = out / "timing.json"
+    previous = json.loads(timing_path.read_text()) if timing_path.exists() else {}
+    if timing is not None:
+        # Keep the last run that computed cases beside the last run (which may reuse all).
+        history = {"last": timing,
+                   "last_computing": timing if timing.get("computed") else
+                   previous.get("last_computing")}
+        timing_path.write_text(json.dumps(history, indent=2, sort_keys=True) + "\n")
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else None
     summary, sections, comparison = {}, [], []
     all_rows = []
@@ -1004,11 +1009,15 @@ def _study_md(summary, sections, comparison, timing, smoke) -> str:
              "part of every case (see the `*_cases.csv` tables).", ""]
     if smoke:
         lines += ["**Smoke version** (the reduced studies of the test suite).", ""]
-    if timing:
-        lines += [f"Last `rodload study` run: {timing.get('seconds', 0):.0f} s wall time, "
-                  f"{timing.get('computed', 0)} cases computed, {timing.get('reused', 0)} "
-                  f"reused from the store, on {timing.get('workers', '?')} worker processes "
-                  f"(code fingerprint `{timing.get('code', '?')}`).", ""]
+    timing = timing or {}
+    for key, what in (("last_computing", "Last `rodload study` run that computed cases"),
+                      ("last", "Last `rodload study` run")):
+        t = timing.get(key)
+        if t and (key == "last_computing" or t != timing.get("last_computing")):
+            lines += [f"{what}: sweep {t.get('seconds', 0):.0f} s wall time, "
+                      f"{t.get('computed', 0)} cases computed, {t.get('reused', 0)} reused "
+                      f"from the store, on {t.get('workers', '?')} worker processes (code "
+                      f"fingerprint `{t.get('code', '?')}`).", ""]
     lines += ["Methods scored side by side: " + "; ".join(f"`{m}`: {LABELS[m]}"
                                                         for m in METHOD_ORDER) +
               f". The default method is `{DEFAULT_METHOD}`.", "",
