@@ -54,14 +54,15 @@ def _fmt(value, digits=4):
     return str(value)
 
 
-def write_csv(path: Path, rows: list[dict], columns: list[str] | None = None) -> None:
-    """Write rows (dicts) as CSV; floats with 6 significant digits."""
+def write_csv(path: Path, rows: list[dict], columns: list[str] | None = None,
+              digits: int = 6) -> None:
+    """Write rows (dicts) as CSV; floats with `digits` significant digits."""
     columns = columns or (list(rows[0]) if rows else [])
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(columns)
         for row in rows:
-            w.writerow([_fmt(row.get(c), 6) for c in columns])
+            w.writerow([_fmt(row.get(c), digits) for c in columns])
 
 
 def flat_rows(scenario, stored: dict) -> tuple[list[dict], list[dict]]:
@@ -115,6 +116,9 @@ def flat_rows(scenario, stored: dict) -> tuple[list[dict], list[dict]]:
     return rows, failures
 
 
+SENSITIVITY_COLUMNS = ["load", "n_points", "noise", "seed", "method", "window", "ok",
+                       "force_err", "force_pct", "force_angle", "moment_err", "moment_pct",
+                       "moment_angle"]
 CSV_COLUMNS = [
     "study", "case", "load", "shape", "kind", "label", "n_points", "noise", "pixel_noise",
     "blur", "resolution", "stereo_angle", "calibration_error", "seed", "method", "window", "ok",
@@ -747,7 +751,10 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
         scenario, rows, failures, _ = _load_study(paths[name], store, smoke)
         all_rows += rows
         study = _study_summary(scenario, rows, failures)
-        write_csv(out / f"{name}_cases.csv", rows, CSV_COLUMNS)
+        if name == "sensitivity_noise_window":   # 17 000 estimates: the columns that vary
+            write_csv(out / f"{name}_cases.csv", rows, SENSITIVITY_COLUMNS, digits=4)
+        else:
+            write_csv(out / f"{name}_cases.csv", rows, CSV_COLUMNS)
         if failures:
             write_csv(out / f"{name}_failed.csv", failures)
         notes = []
