@@ -89,9 +89,10 @@ def test_fig9_internal_moments(smoke):
 def test_fig11_cantilevers(smoke):
     exact = methods(smoke["summary"], "fig11_cantilevers", "exact")
     stereo = methods(smoke["summary"], "fig11_cantilevers", "stereo")
-    # exact points: set at 0.055 % (kirchhoff = paper on a planar rod), bspline 0.75 %
+    # exact points: set at kirchhoff 0.055 %; paper 0.22 % (since the paper method runs on
+    # the paper's literal frames, Eq. (14) torsion, without bias correction); bspline 0.75 %
     assert exact["kirchhoff"]["force_mean_pct"] < 0.15
-    assert exact["paper"]["force_mean_pct"] < 0.15
+    assert exact["paper"]["force_mean_pct"] < 0.4
     assert exact["bspline"]["force_mean_pct"] < 1.5
     # stereo at half resolution (smoke): set at kirchhoff 13.4 % force, 3.7 % moment
     assert stereo["kirchhoff"]["force_mean_pct"] < 20
