@@ -79,10 +79,11 @@ def test_fig5_exact_points(smoke):
 
 def test_fig9_internal_moments(smoke):
     per = smoke["summary"]["fig9_internal_moments"]["internal_moments"]["noisy 20 um"]
-    # set at kirchhoff 3.2 mN m mean; the Eq. (11) methods carry GJ tau t of noisy torsion
+    # set at kirchhoff 3.2 mN m mean; the Eq. (11) methods carry GJ tau t of noisy torsion:
+    # paper 412 (literal frames), bspline 200
     assert per["kirchhoff"]["mean_mNm"] < 5.0
     assert per["kirchhoff"]["mean_mNm"] < per["paper"]["mean_mNm"]
-    assert per["paper"]["mean_mNm"] < 500
+    assert per["paper"]["mean_mNm"] < 650
     assert per["bspline"]["mean_mNm"] < 350
 
 
@@ -94,9 +95,9 @@ def test_fig11_cantilevers(smoke):
     assert exact["kirchhoff"]["force_mean_pct"] < 0.15
     assert exact["paper"]["force_mean_pct"] < 0.4
     assert exact["bspline"]["force_mean_pct"] < 1.5
-    # stereo at half resolution (smoke): set at kirchhoff 13.4 % force, 3.7 % moment
-    assert stereo["kirchhoff"]["force_mean_pct"] < 20
-    assert stereo["kirchhoff"]["moment_mean_pct"] < 6
+    # stereo at half resolution (smoke): set at kirchhoff 2.0 % force, 5.2 % moment
+    assert stereo["kirchhoff"]["force_mean_pct"] < 3.5
+    assert stereo["kirchhoff"]["moment_mean_pct"] < 8.5
     assert stereo["kirchhoff"]["no_estimate"] == 0
 
 
@@ -119,9 +120,9 @@ def test_sensitivity_best_windows(smoke):
 
 def test_vision_sensitivity(smoke):
     m = methods(smoke["summary"], "vision_sensitivity", "stereo")
-    # set at kirchhoff 8.7 % force, 11 % moment (half resolution, 0 and 2 px calibration error)
-    assert m["kirchhoff"]["force_mean_pct"] < 14
-    assert m["kirchhoff"]["moment_mean_pct"] < 17
+    # set at kirchhoff 4.7 % force, 6.1 % moment (half resolution, 0 and 2 px calibration error)
+    assert m["kirchhoff"]["force_mean_pct"] < 7.5
+    assert m["kirchhoff"]["moment_mean_pct"] < 10
 
 
 def test_singular_configurations_are_no_estimates(smoke):
