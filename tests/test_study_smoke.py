@@ -134,3 +134,25 @@ def test_singular_configurations_are_no_estimates(smoke):
             assert rates[("straight-0.025%", kind, method)] == 1.0
             assert rates[("compression-0.5", kind, method)] == 1.0
             assert rates[("straight-2%", kind, method)] == 0.0
+
+
+def test_cli_rejects_bad_input_with_status_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('title = "x"\nrod = "rods/paper_sim.toml"\n[[load]]\nname = "a"\n'
+                   '[[measurement]]\nkind = "exact"\nn_points = 3\n')
+    assert main(["sweep", str(bad), "--store", str(tmp_path / "s.sqlite")]) == 2
+    assert "measurement[0].n_points: expected a whole number >= 5, got 3" in \
+        capsys.readouterr().err
+    assert main(["study", "--only", "fig99"]) == 2
+    assert "--only: expected one of" in capsys.readouterr().err
+    assert main(["report", "--store", str(tmp_path / "none.sqlite")]) == 2
+    assert "no result store" in capsys.readouterr().err
+
+
+def test_sweep_command_runs_one_scenario_file(tmp_path):
+    path = next(p for p in scenario_paths() if p.stem == "fig5_fig6_simulated_rods")
+    store = tmp_path / "s.sqlite"
+    assert main(["sweep", str(path), "--smoke", "--workers", "1", "--store", str(store),
+                 "--cache", str(tmp_path / "c"), "--no-progress"]) == 0
+    with ResultStore(store) as s:
+        assert s.count() == len(load_scenario(path, smoke=True).cases)
