@@ -641,6 +641,21 @@ def _explain(name: str, summary: dict, rows=()) -> list[str]:
                 "cases table: `dropped_parallel` are rows where the rod runs along the "
                 "epipolar lines, `dropped_unmatched` rows without a match), not of the "
                 "estimator, whose error on the exact points is in the table above.")
+    moments = summary.get("internal_moments", {})
+    if name == "fig9_internal_moments" and moments:
+        parts = []
+        for label, per in moments.items():
+            if DEFAULT_METHOD in per and "paper" in per:
+                parts.append(f"{label}: {per[DEFAULT_METHOD]['mean_mNm']:.3g} mN m bending "
+                             f"only against {per['paper']['mean_mNm']:.3g} mN m with Eq. (11)")
+        if parts:
+            lines.append(
+                "Mean internal moment errors, robust frames (" + "; ".join(parts) + "). The "
+                "bending moments EI kappa b alone come to the order of the paper's 0.54 mN m; "
+                "the GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
+                "frames turn by (the true torsion of this planar rod is zero), and that term "
+                "dominates the error of `paper` and `bspline`. The paper does not say whether "
+                "its Fig. 9 includes the twisting part.")
     methods = summary.get("methods", {})
     exact = methods.get("exact", {})
     if (name in ("fig5_fig6_simulated_rods", "fig12_c_s_shapes") and "paper" in exact
@@ -661,9 +676,12 @@ def _explain(name: str, summary: dict, rows=()) -> list[str]:
             flat_p, flat_k = mean_err("paper", True), mean_err(DEFAULT_METHOD, True)
             bent_p, bent_k = mean_err("paper", False), mean_err(DEFAULT_METHOD, False)
             if flat_p is not None and bent_p is not None:
-                text += (f"On the planar rods the two agree ({flat_p:.3g} N and {flat_k:.3g} "
-                         f"N); on the non-planar ones they part ({bent_p:.3g} N against "
-                         f"{bent_k:.3g} N). ")
+                text += (f"On the planar rods (zero torsion): {flat_p:.3g} N (`paper`) against "
+                         f"{flat_k:.3g} N (`kirchhoff`), the difference there being the "
+                         "frames (`paper` runs on the paper's literal robust frames, "
+                         "`kirchhoff` on bias-corrected ones: docs/estimator.md, \"Literal or "
+                         f"corrected frames\"); on the non-planar rods: {bent_p:.3g} N "
+                         f"against {bent_k:.3g} N. ")
             text += ("Why: Eq. (11) takes the twisting moment as GJ times the Frenet torsion "
                      "of the centreline, but for an isotropic rod the twisting moment is "
                      "constant along the rod (the axial part of the tip moment) while the "
@@ -826,7 +844,9 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                                                               "no_estimate_rate")}
                                           for t in table]
             text += _singular_text(table)
-        text += notes + [""] + _explain(name, study, rows) + [""]
+        text += notes + [""]
+        for paragraph in _explain(name, study, rows):
+            text += [paragraph, ""]
         sections.append("\n".join(text))
         summary[name] = study
     summary["speed"] = _speed(all_rows)
