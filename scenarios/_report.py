@@ -648,11 +648,14 @@ def _explain(name: str, summary: dict, rows=()) -> list[str]:
             if DEFAULT_METHOD in per and "paper" in per:
                 parts.append(f"{label}: {per[DEFAULT_METHOD]['mean_mNm']:.3g} mN m bending "
                              f"only against {per['paper']['mean_mNm']:.3g} mN m with Eq. (11)")
+        near = [label for label, per in moments.items() if DEFAULT_METHOD in per
+                and per[DEFAULT_METHOD]["mean_mNm"] <= 2 * PAPER["fig9"]["paper"]["mean_mNm"]]
         if parts:
             lines.append(
-                "Mean internal moment errors, robust frames (" + "; ".join(parts) + "). The "
-                "bending moments EI kappa b alone come to the order of the paper's 0.54 mN m; "
-                "the GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
+                "Mean internal moment errors, robust frames (" + "; ".join(parts) + "). "
+                + (f"With {' and with '.join(near)} points the bending moments EI kappa b "
+                   "alone come within a factor 2 of the paper's 0.54 mN m; " if near else "")
+                + "the GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
                 "frames turn by (the true torsion of this planar rod is zero), and that term "
                 "dominates the error of `paper` and `bspline`. The paper does not say whether "
                 "its Fig. 9 includes the twisting part.")
