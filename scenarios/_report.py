@@ -1081,6 +1081,10 @@ def _comparison_notes(summary) -> list[str]:
                  "method and the vision pipeline alone.")
     notes.append("- The moment error in % on the cantilevers is taken against the load's "
                  "moment about the clamp (the tip moment of a hanging mass is zero).")
-    notes.append("- Speed: our estimator in Python/numpy on one core of this machine against "
-                 "the paper's MATLAB on an Intel Core i5.")
+    notes.append("- Speed: the median time of one estimate inside the sweep (a shared 2-core "
+                 "machine; `rodload bench` measures it alone) against the paper's MATLAB on an "
+                 "Intel Core i5.")
+    notes.append("- For scale, later work (REFERENCES.md): Zeng, Sadati and Bergeles (ISMR "
+                 "2023, simulation) tip force 10.47 % and moment 2.25 % mean; Xiao and Chen "
+                 "(FBG curvature) 5.25 % to 12.87 % of the applied force.")
     return notes
