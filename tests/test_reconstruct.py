@@ -225,3 +225,72 @@ def test_equal_calibrations_share_their_rectifier(rig):
     assert rectifier_for(a) is rectifier_for(b)
     other = b.with_world_pose(np.eye(3), np.array([0.0, 0.0, 0.5]))
     assert rectifier_for(other) is not rectifier_for(b)
+
+
+# The paper's simulated rod of Fig. 5 (L 260 mm) under three of the study's loads, with
+# self-weight; solved once. Rows of the study's "stereo points" table that the pipeline
+# used to lose while saying complete.
+PAPER_ROD = dict(length=0.26, radius=0.5e-3, young_modulus=81e9, shear_modulus=32e9,
+                 density=2000.0)
+FIG5_LOADS = {
+    "C-2": ((0.2, 0.3, 0.0), (0.0, 0.0, 0.05)),
+    "3d-1": ((-0.6, 0.5, -0.4), (0.06, 0.03, -0.04)),
+    "planar-1": ((0.0, 0.0, -0.3), (0.0, 0.02, 0.0)),
+}
+
+
+@pytest.fixture(scope="module")
+def fig5_renders(rig):
+    from rodload import Rod
+
+    rod = Rod(**PAPER_ROD)
+    out = {}
+    for name, (force, moment) in FIG5_LOADS.items():
+        shape = sim.solve_rod(rod, force, moment, (0.0, 0.0, -9.81)).sample(400).positions
+        out[name] = (shape, *sim.render_stereo(rig, shape, rod.radius, seed=0))
+    return out
+
+
+def test_rod_dimmer_than_half_its_peak_is_followed_to_the_tip(rig, fig5_renders):
+    # C-2: the shading falls to a third of the peak along the rod (54 of 183 grey levels in
+    # the left image); a single threshold at half the median peak lost it from s = 136 mm on
+    shape, left, right = fig5_renders["C-2"]
+    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50,
+                          length=PAPER_ROD["length"])
+    assert rec.complete, rec.missing
+    assert rec.missing == ()
+    assert rms_to_curve(rec.points, shape) < 50e-6
+    assert np.linalg.norm(rec.points[-1] - shape[-1]) < 1.5e-3  # the rounded end trimmed
+    assert rec.length == pytest.approx(PAPER_ROD["length"], abs=3e-3)
+
+
+def test_track_split_at_a_self_crossing_is_matched_past_it(rig, fig5_renders):
+    # 3d-1: the left image crosses itself at s = 48 mm (tracks split there), the right one
+    # does not; the stretch past the crossing was left unmatched (54 mm reconstructed)
+    shape, left, right = fig5_renders["3d-1"]
+    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50)
+    assert rec.length > 0.17
+    assert rms_to_curve(rec.points, shape) < 50e-6
+    # its last 85 mm run within 20 degrees of the epipolar lines in the right image: not
+    # measured, and said so
+    assert not rec.complete
+    assert any("rod pixels of the right image" in m and "lie off the curve" in m
+               for m in rec.missing)
+
+
+def test_tip_along_the_epipolar_lines_is_incomplete_and_said(rig, fig5_renders):
+    # planar-1: the last 110 mm lie within 20 degrees of the rows in the left image
+    shape, left, right = fig5_renders["planar-1"]
+    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50,
+                          length=PAPER_ROD["length"])
+    assert not rec.complete
+    assert rms_to_curve(rec.points, shape) < 50e-6
+    assert any(m.startswith("the curve reaches ") and m.endswith("of the rod's 260.0 mm")
+               for m in rec.missing)
+    assert any("rod pixels of the left image" in m for m in rec.missing)
+
+
+def test_length_must_be_positive(rig, renders):
+    _, left, right = renders["cantilever"]
+    with pytest.raises(ValueError, match="length a positive number of metres, got -0.1"):
+        reconstruct_rod(left, right, truth_calibration(rig), length=-0.1)

@@ -113,6 +113,8 @@ def find_crossings(
     col0: int = 0,
     max_width: float | None = None,
     link: bool = True,
+    relative: float | None = None,
+    max_threshold: float | None = None,
 ) -> tuple[Crossings, int]:
     """Runs of rod pixels in every row and their sub-pixel centres.
 
@@ -135,6 +137,14 @@ def find_crossings(
         Widest run kept [px]; no limit if None.
     link : bool
         Whether to label the tracks.
+    relative : float, optional
+        If given, each run found above `threshold` (then a low detection level) is narrowed
+        to its pixels above `relative` times its own peak (e.g. 0.5: the local half
+        maximum), so that the rod is found, with the same relative width, where its
+        contrast varies along its length (shading); None keeps the single `threshold`.
+    max_threshold : float, optional
+        With `relative`, the narrowing level never exceeds this (e.g. the half contrast
+        of the rod's bright parts, so that those are cut as with a single threshold).
 
     Returns
     -------
@@ -151,11 +161,22 @@ def find_crossings(
     height, width = image.shape
     level = (sign * (image.astype(np.float32) - np.float32(background))) - np.float32(threshold)
     mask = level > 0
-    padded = np.zeros((height, width + 2), dtype=np.int8)
-    padded[:, 1:-1] = mask
-    edges = np.diff(padded, axis=1)
-    rows_s, starts = np.nonzero(edges == 1)
-    rows_e, ends = np.nonzero(edges == -1)  # runs are [start, end)
+    rows_s, starts, ends = _runs(mask)
+    if relative is not None and len(starts):
+        # each run's own peak above the background; keep its pixels above relative * peak
+        signal = level + np.float32(threshold)
+        flat = np.concatenate([signal.ravel(), np.zeros(1, np.float32)])
+        bounds = np.column_stack([rows_s * width + starts, rows_s * width + ends]).ravel()
+        peak = np.maximum.reduceat(flat, bounds)[::2] * np.float32(relative)
+        if max_threshold is not None:
+            peak = np.minimum(peak, np.float32(max_threshold))
+        step = np.zeros((height, width + 1), dtype=np.float32)
+        np.add.at(step, (rows_s, starts), peak)
+        np.add.at(step, (rows_s, ends), -peak)
+        local = np.cumsum(step, axis=1)[:, :width]
+        level = signal - local
+        mask &= level > 0
+        rows_s, starts, ends = _runs(mask)
     widths = ends - starts
     n_wide = 0
     if max_width is not None:
@@ -173,6 +194,16 @@ def find_crossings(
     crossings = Crossings(rows_s + row0, starts + col0, ends + col0, centre + col0,
                           np.full(len(rows_s), -1))
     return (link_crossings(crossings) if link else crossings), n_wide
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row, start and end (exclusive) of the runs of True in each row of a 2-D mask."""
+    padded = np.zeros((mask.shape[0], mask.shape[1] + 2), dtype=np.int8)
+    padded[:, 1:-1] = mask
+    edges = np.diff(padded, axis=1)
+    rows_s, starts = np.nonzero(edges == 1)
+    _, ends = np.nonzero(edges == -1)  # runs are [start, end)
+    return rows_s, starts, ends
 
 
 def link_crossings(crossings: Crossings) -> Crossings:

@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import make_lsq_spline
+from scipy.spatial import cKDTree
 
 from rodload.vision._calibration import StereoCalibration
 from rodload.vision._matching import (
@@ -24,6 +25,12 @@ from rodload.vision._triangulation import triangulate_points
 COARSE = 4  # down-sampling of the coarse search for the rod
 CHUNK_ROWS = 32  # rectified rows per region of interest
 MARGIN = 16  # [px] around the coarse rod in the regions of interest
+DETECT_NOISE = 6.0  # rod pixels: this many times the pixel noise above the background
+DETECT_MIN = 5.0  # [grey levels] and at least this
+OFF_CURVE_PX = 16.0  # [px] rod pixels (coarse) farther than this from the curve: not on it
+MIN_OFF_CURVE = 3  # fewest such pixels that make the reconstruction incomplete
+END_TRIM = 2.0  # apparent radii trimmed at each end: the rounded end and its blur
+LENGTH_TOLERANCE = 0.003  # [m] shorter than the rod's length by more: incomplete
 TANGENT_LENGTH = 0.012  # [m] of a stretch's end used for its tangent at a bridged gap
 DROP_REASONS = (
     "wide", "parallel", "short_track", "unmatched", "no_peak", "low_score", "inconsistent",
@@ -50,8 +57,12 @@ class Reconstruction:
         of too few rows), "unmatched" (no partner in the other image), "no_peak",
         "low_score" and "inconsistent" (correlation failed).
     complete : bool
-        False if the rod touches the border of either image (then only the part seen by both
-        cameras is reconstructed).
+        False if the reconstruction does not reach both ends of the rod seen in the images:
+        the rod touches the border of either image, rod pixels of either image lie off the
+        reconstructed curve (a stretch not measured, e.g. a tip that runs along the
+        epipolar lines), or the curve is shorter than the `length` given.
+    missing : tuple of str
+        What is missing, one sentence each (empty when complete).
     gaps : list of (float, float)
         Arc-length intervals [m] with no measured point (rows dropped where the rod runs
         along the epipolar lines), bridged by cubic Hermite curves.
@@ -72,6 +83,7 @@ class Reconstruction:
     gaps: list = field(default_factory=list)
     radius: float = float("nan")
     residual: float = float("nan")
+    missing: tuple = ()
 
     @property
     def length(self) -> float:
@@ -117,24 +129,31 @@ def reconstruct_rod(
     method: str = "parabola",
     knot_spacing: float = 0.008,
     max_gap: float = 0.002,
+    length: float | None = None,
 ) -> Reconstruction:
     """The rod's centreline in the world frame from one stereo pair of images.
 
     1. Rectification (paper Section II-A3), only in regions of interest around the rod
        found on a coarse copy of each image.
     2. Crossings of the rod with every rectified row (the centroid of the profile above half
-       the contrast), linked into tracks: stretches of the curve met once per row. Rows where
-       the rod runs within `min_angle` of the rows (depth ill-conditioned) are dropped.
+       the contrast, or above half its own peak where the shading dims the rod), linked into
+       tracks: stretches of the curve met once per row. Rows where the rod runs within
+       `min_angle` of the rows (depth ill-conditioned) are dropped.
     3. Tracks chained along the curve from the clamp (the world origin, projected), and the
        chains of both images aligned by their rows: a world point lies on the same rectified
        row in both images, so C and S shapes that meet a row several times are matched by
-       continuity along the curve.
+       continuity along the curve; a track split at a self-crossing of one image is
+       paired, piece by piece, with the other image's single track.
     4. Sub-pixel disparity by ZNCC of the row profiles (paper Eq. (3)), triangulation by SVD
        (paper Section II-B), into the world frame.
     5. Ordered from the clamp (the end nearest the world origin) to the tip, the rounded
-       ends trimmed by the rod's apparent radius, fitted by least-squares cubic splines of
+       ends trimmed by END_TRIM apparent radii, fitted by least-squares cubic splines of
        arc length (knots `knot_spacing` apart), gaps longer than `max_gap` bridged by cubic
        Hermite curves, resampled at `n_points` points equally spaced in arc length.
+    6. Complete only if the rod does not touch an image border, every rod pixel found by
+       the coarse search in both images lies within OFF_CURVE_PX of the curve's projection,
+       and (if `length` is given) the curve is at most LENGTH_TOLERANCE shorter;
+       ``missing`` says what is not.
 
     Parameters
     ----------
@@ -157,6 +176,9 @@ def reconstruct_rod(
     max_gap : float
         Distance between consecutive points beyond which the curve is split and the gap
         bridged by a cubic (Hermite) curve [m].
+    length : float, optional
+        The rod's length [m], if known: a curve more than LENGTH_TOLERANCE shorter is
+        marked incomplete (``complete`` False, ``missing`` says by how much).
 
     Returns
     -------
@@ -168,6 +190,8 @@ def reconstruct_rod(
         For images of the wrong size, no rod visible (no contrast) or too few matched rows.
     """
     rect = rectifier_for(calibration)
+    if length is not None and not (np.isscalar(length) and np.isfinite(length) and length > 0):
+        raise ValueError(f"expected length a positive number of metres, got {length!r}")
     if not isinstance(n_points, int | np.integer) or n_points < 4:
         raise ValueError(f"expected n_points a whole number >= 4, got {n_points!r}")
     size = rect.calibration.image_size
@@ -176,7 +200,8 @@ def reconstruct_rod(
 
     # 1. coarse search, then rectified regions of interest around the rod
     coarse = {cam: _coarse_rod(images[cam], cam, rect) for cam in images}
-    complete = not (coarse["left"]["touches"] or coarse["right"]["touches"])
+    missing = [f"the rod touches the border of the {cam} image" for cam in coarse
+               if coarse[cam]["touches"]]
     y_all = np.concatenate([coarse[c]["rect"][:, 1] for c in coarse])
     height = rect.size_left[1]
     y_lo = int(max(np.floor(y_all.min()) - MARGIN, 0))
@@ -200,6 +225,7 @@ def reconstruct_rod(
     by_order = _pair_by_row_order(chains["left"], chains["right"])
     if _shared_rows(chains, by_order) > _shared_rows(chains, pairs):
         pairs = by_order
+    pairs = _extend_pairs(chains["left"], chains["right"], pairs, min_track_rows)
     matched_l = matched_r = 0
     rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
     for i, j in pairs:
@@ -273,13 +299,32 @@ def reconstruct_rod(
     order = _chain_3d(dense, pair)
     dense, weight = dense[order], weight[order]
     radius = _apparent_radius(rect, rect_points, width[good], slope[good])
-    keep = _trim_ends(dense, radius)
+    keep = _trim_ends(dense, END_TRIM * radius)
     dense, weight = dense[keep], weight[keep]
     points, s, gaps, residual = _curve(dense, weight, int(n_points), knot_spacing, max_gap)
     offset = float(np.linalg.norm(points[0]))
+    # every rod pixel of the coarse search must lie near the curve, in both images
+    fine_s = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / 2e-4), 2) + 1)
+    fine = np.column_stack([np.interp(fine_s, s, points[:, c]) for c in range(3)])
+    for cam in images:
+        missing += _off_curve(coarse[cam]["rect"], rect.project_world(fine, cam), cam)
+    if length is not None and points.size and s[-1] + offset < length - LENGTH_TOLERANCE:
+        missing.append(f"the curve reaches {1e3 * (s[-1] + offset):.1f} mm of the rod's "
+                       f"{1e3 * length:.1f} mm")
     return Reconstruction(points=points, s=s + offset, dense_points=dense, dropped=dropped,
-                          complete=complete, gaps=[(a + offset, b + offset) for a, b in gaps],
-                          radius=radius, residual=residual)
+                          complete=not missing, gaps=[(a + offset, b + offset) for a, b in gaps],
+                          radius=radius, residual=residual, missing=tuple(missing))
+
+
+def _off_curve(rod_pixels: np.ndarray, curve: np.ndarray, camera: str) -> list[str]:
+    """Sentences on the coarse rod pixels (rectified, shape (m, 2)) far from the curve."""
+    distance, _ = cKDTree(curve).query(rod_pixels)
+    off = rod_pixels[distance > OFF_CURVE_PX]
+    if len(off) < MIN_OFF_CURVE:
+        return []
+    return [f"{len(off)} rod pixels of the {camera} image (of {len(rod_pixels)} on the coarse "
+            f"copy) lie off the curve, at rectified x {off[:, 0].min():.0f} to "
+            f"{off[:, 0].max():.0f}, y {off[:, 1].min():.0f} to {off[:, 1].max():.0f} px"]
 
 
 def _apparent_radius(rect, rect_points, width, slope) -> float:
@@ -325,7 +370,11 @@ def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
             f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f} (on the coarse copy)"
         )
     level = sign * (small.astype(np.float32) - background)
-    ys, xs = np.nonzero(level > 0.6 * half_contrast)
+    # the rod's contrast varies along it (shading: down to a tenth of its peak where it
+    # turns away from the light), so it is detected at a level set by the noise, not by
+    # its brightest part
+    detect = min(max(DETECT_NOISE * noise, DETECT_MIN), 0.6 * half_contrast)
+    ys, xs = np.nonzero(level > detect)
     touches = bool(
         np.any((ys <= 1) | (xs <= 1) | (ys >= small.shape[0] - 2) | (xs >= small.shape[1] - 2))
     )
@@ -343,6 +392,7 @@ def _coarse_rod(image: np.ndarray, camera: str, rect: Rectifier) -> dict:
         "background": background,
         "sign": sign,
         "threshold": 0.5 * contrast,
+        "detect": min(max(DETECT_NOISE * noise, DETECT_MIN), 0.5 * contrast),
         "rect": rect.rectify_pixels(raw, camera),
         "touches": touches,
     }
@@ -384,8 +434,11 @@ def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
         stacked[r0 - y_lo : r1 - y_lo, : c1 - c0] = region
         col0[r0 - y_lo : r1 - y_lo] = c0
         local[r0 - y_lo : r1 - y_lo] = np.median(region[::8, ::8])
-    found, n_wide = find_crossings(stacked, local, coarse["sign"], coarse["threshold"],
-                                   link=False)
+    # runs above the detection level, each narrowed to its own half maximum where it is
+    # dimmer than the rod's typical contrast (elsewhere cut at half that contrast)
+    found, n_wide = find_crossings(stacked, local, coarse["sign"], coarse["detect"],
+                                   link=False, relative=0.5,
+                                   max_threshold=coarse["threshold"])
     shift = col0[found.row]
     crossings = Crossings(found.row + y_lo, found.start + shift, found.end + shift,
                           found.x + shift, found.track)
@@ -502,6 +555,8 @@ def _pair_by_row_order(a: list, b: list) -> list[tuple[int, int]]:
     votes = np.zeros((len(a), len(b)), dtype=int)
     np.add.at(votes, (la[ia[same]], lb[ib[same]]), 1)
     pairs = []
+    # tracks running opposite ways along the rows are not the same stretch
+    votes *= np.equal.outer([t["direction"] for t in a], [t["direction"] for t in b])
     for i in range(len(a)):
         j = int(np.argmax(votes[i]))
         if votes[i, j] > 0 and int(np.argmax(votes[:, j])) == i:
@@ -537,6 +592,41 @@ def _align(a: list, b: list) -> list[tuple[int, int]]:
         else:
             j -= 1
     return pairs[::-1]
+
+
+def _extend_pairs(a: list, b: list, pairs: list, min_rows: int) -> list[tuple[int, int]]:
+    """The pairs, plus unpaired tracks paired with the partner of a neighbour in their chain.
+
+    Where the rod's image crosses itself in one view, its track is split there, while the
+    other view may see the same stretch as one track; the one-to-one alignment pairs that
+    track with one piece only. An unpaired track next (along its chain) to a paired one is
+    paired with the same partner if they run the same way and share at least `min_rows`
+    rows that the neighbour does not already use.
+    """
+    pairs = list(pairs)
+    for first, second, swap in ((a, b, False), (b, a, True)):
+        changed = True
+        while changed:
+            changed = False
+            paired = {(q if swap else p): (p if swap else q) for p, q in pairs}
+            for i, track in enumerate(first):
+                if i in paired:
+                    continue
+                for n in (i - 1, i + 1):
+                    if n not in paired:
+                        continue
+                    j = paired[n]
+                    if track["direction"] != second[j]["direction"]:
+                        continue
+                    used = np.intersect1d(first[n]["row"], second[j]["row"])
+                    new = np.setdiff1d(np.intersect1d(track["row"], second[j]["row"]), used)
+                    if len(new) >= min_rows and len(np.intersect1d(track["row"], used)) == 0:
+                        pairs.append((j, i) if swap else (i, j))
+                        changed = True
+                        break
+                if changed:
+                    break
+    return pairs
 
 
 def _curve(
