@@ -227,15 +227,16 @@ def test_equal_calibrations_share_their_rectifier(rig):
     assert rectifier_for(other) is not rectifier_for(b)
 
 
-# The paper's simulated rod of Fig. 5 (L 260 mm) under three of the study's loads, with
+# The paper's simulated rod of Fig. 5 (L 260 mm) under four of the study's loads, with
 # self-weight; solved once. Rows of the study's "stereo points" table that the pipeline
-# used to lose while saying complete.
+# used to lose part-way while saying complete.
 PAPER_ROD = dict(length=0.26, radius=0.5e-3, young_modulus=81e9, shear_modulus=32e9,
                  density=2000.0)
 FIG5_LOADS = {
     "C-2": ((0.2, 0.3, 0.0), (0.0, 0.0, 0.05)),
-    "3d-1": ((-0.6, 0.5, -0.4), (0.06, 0.03, -0.04)),
     "planar-1": ((0.0, 0.0, -0.3), (0.0, 0.02, 0.0)),
+    "3d-1": ((-0.6, 0.5, -0.4), (0.06, 0.03, -0.04)),
+    "3d-4": ((-0.2, 1.2, -1.3), (-0.065, -0.02, 0.03)),
 }
 
 
@@ -251,6 +252,10 @@ def fig5_renders(rig):
     return out
 
 
+def _arc(points):
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
 def test_rod_dimmer_than_half_its_peak_is_followed_to_the_tip(rig, fig5_renders):
     # C-2: the shading falls to a third of the peak along the rod (54 of 183 grey levels in
     # the left image); a single threshold at half the median peak lost it from s = 136 mm on
@@ -264,30 +269,50 @@ def test_rod_dimmer_than_half_its_peak_is_followed_to_the_tip(rig, fig5_renders)
     assert rec.length == pytest.approx(PAPER_ROD["length"], abs=3e-3)
 
 
+def test_tip_stretch_along_the_epipolar_lines_is_measured_at_lower_angles(rig, fig5_renders):
+    # planar-1: the last 110 mm run within 20 degrees of the rows in the left image (median
+    # 9 degrees) and turn back along them; no measured stretch beyond to bridge to, so the
+    # curve used to end at s = 133 mm
+    shape, left, right = fig5_renders["planar-1"]
+    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50,
+                          length=PAPER_ROD["length"])
+    assert rec.complete, rec.missing
+    assert rec.length == pytest.approx(PAPER_ROD["length"], abs=3e-3)
+    assert np.linalg.norm(rec.points[-1] - shape[-1]) < 2e-3
+    # the part measured at 20 degrees as before; the tip stretch less precise (the bridged
+    # turn back along the rows: 0.35 mm at most)
+    assert rms_to_curve(rec.points[rec.s < 0.14], shape) < 50e-6
+    assert rms_to_curve(rec.points, shape) < 0.25e-3
+
+
 def test_track_split_at_a_self_crossing_is_matched_past_it(rig, fig5_renders):
     # 3d-1: the left image crosses itself at s = 48 mm (tracks split there), the right one
     # does not; the stretch past the crossing was left unmatched (54 mm reconstructed)
     shape, left, right = fig5_renders["3d-1"]
-    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50)
-    assert rec.length > 0.17
-    assert rms_to_curve(rec.points, shape) < 50e-6
-    # its last 85 mm run within 20 degrees of the epipolar lines in the right image: not
-    # measured, and said so
+    rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50,
+                          length=PAPER_ROD["length"])
+    assert rec.length > 0.22
+    assert rms_to_curve(rec.points[rec.s < 0.17], shape) < 50e-6
+    assert rms_to_curve(rec.points, shape) < 0.15e-3
+    # its last 30 mm run within a few degrees of the rows: not measured, and said so
     assert not rec.complete
     assert any("rod pixels of the right image" in m and "lie off the curve" in m
                for m in rec.missing)
+    assert any(m.startswith("the curve reaches ") and m.endswith("of the rod's 260.0 mm")
+               for m in rec.missing)
 
 
-def test_tip_along_the_epipolar_lines_is_incomplete_and_said(rig, fig5_renders):
-    # planar-1: the last 110 mm lie within 20 degrees of the rows in the left image
-    shape, left, right = fig5_renders["planar-1"]
+def test_tip_exactly_along_the_epipolar_lines_is_incomplete_and_said(rig, fig5_renders):
+    # 3d-4: the last 145 mm lie within 2 degrees (median) of the rows in the left image
+    shape, left, right = fig5_renders["3d-4"]
     rec = reconstruct_rod(left, right, truth_calibration(rig), n_points=50,
                           length=PAPER_ROD["length"])
     assert not rec.complete
     assert rms_to_curve(rec.points, shape) < 50e-6
-    assert any(m.startswith("the curve reaches ") and m.endswith("of the rod's 260.0 mm")
-               for m in rec.missing)
+    assert any(m.startswith("the curve reaches ") for m in rec.missing)
     assert any("rod pixels of the left image" in m for m in rec.missing)
+    # without the length, the images still say it
+    assert not reconstruct_rod(left, right, truth_calibration(rig)).complete
 
 
 def test_length_must_be_positive(rig, renders):

@@ -31,6 +31,8 @@ OFF_CURVE_PX = 16.0  # [px] rod pixels (coarse) farther than this from the curve
 MIN_OFF_CURVE = 3  # fewest such pixels that make the reconstruction incomplete
 END_TRIM = 2.0  # apparent radii trimmed at each end: the rounded end and its blur
 LENGTH_TOLERANCE = 0.003  # [m] shorter than the rod's length by more: incomplete
+WIDE = 4.0  # runs wider than this many typical widths (+2 px) are dropped, at 20 degrees
+DEFAULT_MIN_ANGLE = np.radians(20.0)
 TANGENT_LENGTH = 0.012  # [m] of a stretch's end used for its tangent at a bridged gap
 DROP_REASONS = (
     "wide", "parallel", "short_track", "unmatched", "no_peak", "low_score", "inconsistent",
@@ -124,6 +126,7 @@ def reconstruct_rod(
     n_points: int = 50,
     *,
     min_angle: float = np.radians(20.0),
+    tip_min_angle: float = np.radians(5.0),
     min_score: float = 0.8,
     min_track_rows: int = 8,
     method: str = "parabola",
@@ -153,7 +156,9 @@ def reconstruct_rod(
     6. Complete only if the rod does not touch an image border, every rod pixel found by
        the coarse search in both images lies within OFF_CURVE_PX of the curve's projection,
        and (if `length` is given) the curve is at most LENGTH_TOLERANCE shorter;
-       ``missing`` says what is not.
+       ``missing`` says what is not. Rod pixels off the curve first make the rows beyond
+       its end be matched again down to `tip_min_angle` and appended (a tip stretch along
+       the epipolar lines cannot be bridged).
 
     Parameters
     ----------
@@ -165,6 +170,9 @@ def reconstruct_rod(
         Number of points of the result (>= 4).
     min_angle : float
         Smallest angle between the rod's image and the rows that is kept [rad].
+    tip_min_angle : float
+        The same beyond the end of the curve, used only when rod pixels of the images lie
+        off it (a tip stretch along the epipolar lines, which cannot be bridged) [rad].
     min_score : float
         Lowest ZNCC score of a match that is kept.
     min_track_rows : int
@@ -206,108 +214,139 @@ def reconstruct_rod(
     height = rect.size_left[1]
     y_lo = int(max(np.floor(y_all.min()) - MARGIN, 0))
     y_hi = int(min(np.ceil(y_all.max()) + MARGIN + 1, height))
-    bands, crossings = {}, {}
+    bands, runs = {}, {}
     for cam in images:
-        bands[cam], crossings[cam], n_wide = _rectify_and_find(
+        bands[cam], runs[cam], n_wide = _rectify_and_find(
             images[cam], cam, rect, coarse[cam], y_lo, y_hi
         )
         dropped["wide"] += n_wide
 
-    # 2. tracks, without the rows where the rod is nearly along them
-    tracks = {}
-    for cam in images:
-        tracks[cam] = _tracks(crossings[cam], min_angle, min_track_rows, dropped)
+    def measure(min_angle: float, dropped: dict):
+        """Dense points (clamp to tip), their weights and the apparent radius."""
+        # 2. tracks, without the rows where the rod is nearly along them; runs wider than
+        # WIDE times the typical width at min_angle (a run's width is 1 / sin of the angle)
+        factor = WIDE * np.sin(DEFAULT_MIN_ANGLE) / np.sin(min(min_angle, DEFAULT_MIN_ANGLE))
+        tracks = {}
+        for cam in images:
+            crossings, n_wide = _narrow(runs[cam], factor)
+            dropped["wide"] += n_wide
+            tracks[cam] = _tracks(crossings, min_angle, min_track_rows, dropped)
 
-    # 3. chains from the clamp, aligned between the images
-    clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in images}
-    chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
-    pairs = _align(chains["left"], chains["right"])
-    by_order = _pair_by_row_order(chains["left"], chains["right"])
-    if _shared_rows(chains, by_order) > _shared_rows(chains, pairs):
-        pairs = by_order
-    pairs = _extend_pairs(chains["left"], chains["right"], pairs, min_track_rows)
-    matched_l = matched_r = 0
-    rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
-    for i, j in pairs:
-        a, b = chains["left"][i], chains["right"][j]
-        common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
-        order = np.argsort(ia)  # along the left track's direction
-        ia, ib = ia[order], ib[order]
-        rows.append(a["row"][ia])
-        xl.append(a["x"][ia])
-        xr.append(b["x"][ib])
-        wl.append(a["width"][ia])
-        wr.append(b["width"][ib])
-        sl.append(a["slope"][ia])
-        pid.append(np.full(len(ia), len(pid)))
-        matched_l += len(common)
-        matched_r += len(common)
-    n_left = sum(len(t["row"]) for t in tracks["left"])
-    n_right = sum(len(t["row"]) for t in tracks["right"])
-    dropped["unmatched"] += (n_left - matched_l) + (n_right - matched_r)
-    if not rows:
-        raise ValueError(
-            "no rod matched between the images: found "
-            f"{len(tracks['left'])} stretches in the left and {len(tracks['right'])} in the "
-            "right rectified image, none on common rows"
+        # 3. chains from the clamp, aligned between the images
+        clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in images}
+        chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
+        pairs = _align(chains["left"], chains["right"])
+        by_order = _pair_by_row_order(chains["left"], chains["right"])
+        if _shared_rows(chains, by_order) > _shared_rows(chains, pairs):
+            pairs = by_order
+        pairs = _extend_pairs(chains["left"], chains["right"], pairs, min_track_rows)
+        matched_l = matched_r = 0
+        rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
+        for i, j in pairs:
+            a, b = chains["left"][i], chains["right"][j]
+            common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
+            order = np.argsort(ia)  # along the left track's direction
+            ia, ib = ia[order], ib[order]
+            rows.append(a["row"][ia])
+            xl.append(a["x"][ia])
+            xr.append(b["x"][ib])
+            wl.append(a["width"][ia])
+            wr.append(b["width"][ib])
+            sl.append(a["slope"][ia])
+            pid.append(np.full(len(ia), len(pid)))
+            matched_l += len(common)
+            matched_r += len(common)
+        n_left = sum(len(t["row"]) for t in tracks["left"])
+        n_right = sum(len(t["row"]) for t in tracks["right"])
+        dropped["unmatched"] += (n_left - matched_l) + (n_right - matched_r)
+        if not rows:
+            raise ValueError(
+                "no rod matched between the images: found "
+                f"{len(tracks['left'])} stretches in the left and {len(tracks['right'])} in the "
+                "right rectified image, none on common rows"
+            )
+        rows, xl, xr = np.concatenate(rows), np.concatenate(xl), np.concatenate(xr)
+        width = np.maximum(np.concatenate(wl), np.concatenate(wr))
+        slope = np.concatenate(sl)
+        pair = np.concatenate(pid)
+
+        # 4. ZNCC sub-pixel disparity (paper Eq. (3)), window sized by the run's width
+        disparity = np.full(len(rows), np.nan)
+        score = np.zeros(len(rows))
+        half = np.ceil(0.5 * width).astype(int) + 4
+        band_l, band_r = bands["left"], bands["right"]
+        for h in np.unique(half):
+            k = half == h
+            # the left centre by symmetry (no pixel locking), then the disparity by ZNCC
+            centre, _ = symmetric_centres(band_l, rows[k] - y_lo, xl[k], int(h), method=method)
+            xl[k] = np.where(np.abs(centre - xl[k]) < 1.0, centre, xl[k])
+            disparity[k], score[k] = match_rows(
+                band_l, band_r, rows[k] - y_lo, xl[k], xr[k], int(h), search=3, method=method
+            )
+        no_peak = np.isnan(disparity)
+        low = ~no_peak & (score < min_score)
+        inconsistent = ~no_peak & ~low & (np.abs(disparity - (xl - xr)) > 1.5)
+        dropped["no_peak"] += int(no_peak.sum())
+        dropped["low_score"] += int(low.sum())
+        dropped["inconsistent"] += int(inconsistent.sum())
+        good = ~(no_peak | low | inconsistent)
+        if np.count_nonzero(good) < 8:
+            raise ValueError(
+                f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
+                f"(dropped: {dropped})"
+            )
+        rows, xl, disparity, pair = rows[good], xl[good], disparity[good], pair[good]
+
+        # paper Section II-B: triangulation in the left rectified frame, then into the world
+        y = rows.astype(float)
+        rect_points = triangulate_points(
+            rect.P_left, rect.P_right, np.column_stack([xl, y]),
+            np.column_stack([xl - disparity, y])
         )
-    rows, xl, xr = np.concatenate(rows), np.concatenate(xl), np.concatenate(xr)
-    width = np.maximum(np.concatenate(wl), np.concatenate(wr))
-    slope = np.concatenate(sl)
-    pair = np.concatenate(pid)
+        dense = rect.rectified_to_world(rect_points)
 
-    # 4. ZNCC sub-pixel disparity (paper Eq. (3)), window sized by the run's width
-    disparity = np.full(len(rows), np.nan)
-    score = np.zeros(len(rows))
-    half = np.ceil(0.5 * width).astype(int) + 4
-    band_l, band_r = bands["left"], bands["right"]
-    for h in np.unique(half):
-        k = half == h
-        # the left centre by symmetry (no pixel locking), then the disparity by ZNCC
-        centre, _ = symmetric_centres(band_l, rows[k] - y_lo, xl[k], int(h), method=method)
-        xl[k] = np.where(np.abs(centre - xl[k]) < 1.0, centre, xl[k])
-        disparity[k], score[k] = match_rows(
-            band_l, band_r, rows[k] - y_lo, xl[k], xr[k], int(h), search=3, method=method
-        )
-    no_peak = np.isnan(disparity)
-    low = ~no_peak & (score < min_score)
-    inconsistent = ~no_peak & ~low & (np.abs(disparity - (xl - xr)) > 1.5)
-    dropped["no_peak"] += int(no_peak.sum())
-    dropped["low_score"] += int(low.sum())
-    dropped["inconsistent"] += int(inconsistent.sum())
-    good = ~(no_peak | low | inconsistent)
-    if np.count_nonzero(good) < 8:
-        raise ValueError(
-            f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
-            f"(dropped: {dropped})"
-        )
-    rows, xl, disparity, pair = rows[good], xl[good], disparity[good], pair[good]
+        # 5. clamp to tip; without the rounded ends (a radius); smooth, resample by arc length
+        # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
+        # times less precise (depth likewise), so weigh each point by sin^2(theta)
+        weight = 1.0 / (1.0 + slope[good] ** 2)
+        # the stretches chained again in 3D from the clamp (the rod does not cross itself in
+        # space, while its images may), which corrects the images' chains at self-crossings
+        order = _chain_3d(dense, pair)
+        dense, weight = dense[order], weight[order]
+        radius = _apparent_radius(rect, rect_points, width[good], slope[good])
+        return dense, weight, radius
 
-    # paper Section II-B: triangulation in the left rectified frame, then into the world
-    y = rows.astype(float)
-    rect_points = triangulate_points(
-        rect.P_left, rect.P_right, np.column_stack([xl, y]), np.column_stack([xl - disparity, y])
-    )
-    dense = rect.rectified_to_world(rect_points)
+    def fit(dense, weight, radius):
+        """The curve (points, s, gaps, residual, offset) and what it leaves off."""
+        keep = _trim_ends(dense, END_TRIM * radius)
+        dense, weight = dense[keep], weight[keep]
+        points, s, gaps, residual = _curve(dense, weight, int(n_points), knot_spacing,
+                                           max_gap)
+        # every rod pixel of the coarse search must lie near the curve, in both images
+        fine_s = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / 2e-4), 2) + 1)
+        fine = np.column_stack([np.interp(fine_s, s, points[:, c]) for c in range(3)])
+        off = [m for cam in images
+               for m in _off_curve(coarse[cam]["rect"], rect.project_world(fine, cam), cam)]
+        return dense, (points, s, gaps, residual), off
 
-    # 5. clamp to tip; without the rounded ends (a radius); smooth, resample by arc length
-    # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
-    # times less precise (depth likewise), so weigh each point by sin^2(theta)
-    weight = 1.0 / (1.0 + slope[good] ** 2)
-    # the stretches chained again in 3D from the clamp (the rod does not cross itself in
-    # space, while its images may), which corrects the images' chains at self-crossings
-    order = _chain_3d(dense, pair)
-    dense, weight = dense[order], weight[order]
-    radius = _apparent_radius(rect, rect_points, width[good], slope[good])
-    keep = _trim_ends(dense, END_TRIM * radius)
-    dense, weight = dense[keep], weight[keep]
-    points, s, gaps, residual = _curve(dense, weight, int(n_points), knot_spacing, max_gap)
+    dense, weight, radius = measure(min_angle, dropped)
+    kept, (points, s, gaps, residual), off = fit(dense, weight, radius)
+    if off and tip_min_angle < min_angle:
+        # rod seen but not measured: a tip stretch along the epipolar lines cannot be
+        # bridged (nothing beyond it), so beyond the curve's end the rows down to
+        # tip_min_angle are used (less precise there, but measured)
+        more, more_weight, _ = measure(tip_min_angle, dict.fromkeys(DROP_REASONS, 0))
+        if len(more):
+            after = int(np.argmin(np.linalg.norm(more - dense[-1], axis=1))) + 1
+            if after < len(more):
+                dense2 = np.concatenate([dense, more[after:]])
+                weight2 = np.concatenate([weight, more_weight[after:]])
+                kept2, curve2, off2 = fit(dense2, weight2, radius)
+                if curve2[1][-1] > s[-1] + max_gap:
+                    kept, (points, s, gaps, residual), off = kept2, curve2, off2
+    dense = kept
+    missing += off
     offset = float(np.linalg.norm(points[0]))
-    # every rod pixel of the coarse search must lie near the curve, in both images
-    fine_s = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / 2e-4), 2) + 1)
-    fine = np.column_stack([np.interp(fine_s, s, points[:, c]) for c in range(3)])
-    for cam in images:
-        missing += _off_curve(coarse[cam]["rect"], rect.project_world(fine, cam), cam)
     if length is not None and points.size and s[-1] + offset < length - LENGTH_TOLERANCE:
         missing.append(f"the curve reaches {1e3 * (s[-1] + offset):.1f} mm of the rod's "
                        f"{1e3 * length:.1f} mm")
@@ -442,13 +481,19 @@ def _rectify_and_find(image, camera, rect, coarse, y_lo, y_hi):
     shift = col0[found.row]
     crossings = Crossings(found.row + y_lo, found.start + shift, found.end + shift,
                           found.x + shift, found.track)
-    # runs much wider than the rod: it lies along the row there (or touches itself)
-    if len(crossings):
-        typical = float(np.median(crossings.width))
-        wide = crossings.width > 4.0 * typical + 2
-        n_wide += int(np.count_nonzero(wide))
-        crossings = crossings.take(~wide)
-    return band, link_crossings(crossings), n_wide
+    return band, crossings, n_wide
+
+
+def _narrow(crossings: Crossings, factor: float) -> tuple[Crossings, int]:
+    """The runs at most `factor` times the typical width (+2 px), linked; and how many not.
+
+    Runs much wider than the rod: it lies along the row there (or touches itself).
+    """
+    if not len(crossings):
+        return link_crossings(crossings), 0
+    typical = float(np.median(crossings.width))
+    wide = crossings.width > factor * typical + 2
+    return link_crossings(crossings.take(~wide)), int(np.count_nonzero(wide))
 
 
 def _tracks(crossings: Crossings, min_angle: float, min_rows: int, dropped: dict) -> list:
