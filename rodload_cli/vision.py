@@ -39,6 +39,8 @@ def register(sub) -> None:
     q.add_argument("--right", required=True, metavar="R.png", help="right image")
     q.add_argument("--points", type=positive_int, default=50, metavar="N",
                    help="number of points, equally spaced in arc length (default 50)")
+    q.add_argument("--rod", default=None, metavar="ROD.toml",
+                   help="rod file: its length lets the reconstruction tell a rod cut short")
     q.add_argument("-o", "--output", required=True, metavar="POINTS.csv",
                    help="CSV to write: columns s, x, y, z [m], clamp to tip")
     q.set_defaults(func=run_reconstruct)
@@ -149,13 +151,20 @@ def run_reconstruct(args) -> int:
         raise CliError(f"--points: expected at least 4, got {args.points}")
     calibration = read_calibration(args.calib)
     left, right = read_image(args.left), read_image(args.right)
-    rec = reconstruct_rod(left, right, calibration, n_points=args.points)
+    length = None
+    if args.rod is not None:
+        from rodload import load_rod
+
+        length = load_rod(args.rod).length
+    rec = reconstruct_rod(left, right, calibration, n_points=args.points, length=length)
     table = np.column_stack([rec.s, rec.points])
     np.savetxt(args.output, table, delimiter=",", header="s,x,y,z", comments="", fmt="%.9e")
     dropped = ", ".join(f"{k} {v}" for k, v in rec.dropped.items() if v) or "none"
     print(f"{len(rec.dense_points)} rows triangulated, length {rec.length * 1e3:.2f} mm, "
-          f"{'complete' if rec.complete else 'INCOMPLETE (the rod leaves the image)'}; "
+          f"{'complete' if rec.complete else 'INCOMPLETE'}; "
           f"dropped: {dropped}; gaps bridged: {len(rec.gaps)}", file=sys.stderr)
+    for reason in rec.missing:
+        print(f"incomplete: {reason}", file=sys.stderr)
     return 0
 
 

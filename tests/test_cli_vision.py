@@ -107,3 +107,18 @@ def test_too_few_boards_exit_2(files, tmp_path, capsys):
     assert "too few boards detected" in capsys.readouterr().err
     assert main(["calibrate", str(tmp_path / "none"), "-o", str(tmp_path / "c.json")]) == 2
     assert "is not a directory" in capsys.readouterr().err
+
+
+def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
+    root, curve = files
+    length = float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
+    args = ["reconstruct", "--calib", str(root / "calib.json"), "--left", str(root / "left.png"),
+            "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv"), "--rod"]
+    for rod_length, word in ((length, "complete;"), (length + 0.05, "INCOMPLETE;")):
+        rod = tmp_path / "rod.toml"
+        rod.write_text(f"length = {rod_length!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                       "shear_modulus = 24e9\ndensity = 3032.0\n")
+        assert main([*args, str(rod)]) == 0
+        err = capsys.readouterr().err
+        assert word in err
+        assert ("incomplete: " in err) == (word == "INCOMPLETE;"), err
