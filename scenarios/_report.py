@@ -586,11 +586,35 @@ def study_summaries(store: ResultStore, smoke: bool = False, only=None) -> dict:
     return summary
 
 
+def _short_reason(reason) -> str:
+    """The first clause of a failure's reason (details stay in the *_failed.csv table)."""
+    text = str(reason)
+    return text.split(" (dropped rows")[0]
+
+
+def _label_heading(study: dict, label: str) -> str:
+    counts = study.get("cases_by_label", {}).get(label)
+    head = f"**{label} points**"
+    if counts and counts["failed"]:
+        head += (f" ({counts['failed']} of {counts['cases']} cases failed and have no estimate;"
+                 " the errors below are over the others)")
+    return head
+
+
 def _study_summary(scenario, rows, failures) -> dict:
     name = scenario.name
     out = {"title": scenario.title, "reproduces": scenario.reproduces,
            "cases": len(scenario.cases), "failed_cases": len(failures),
-           "failures": sorted({f"{f['status']}: {f['reason']}" for f in failures})[:10]}
+           "failures": sorted({f"{f['status']}: {_short_reason(f['reason'])}"
+                               for f in failures})[:10]}
+    by_label = defaultdict(lambda: {"cases": 0, "failed": 0})
+    for label, _ in {(r["label"], r["case"]) for r in rows}:
+        by_label[label]["cases"] += 1
+    for f in failures:
+        label = f["kind"] + (f" {f['noise'] * 1e6:g} um" if f["kind"] == "noisy" else "")
+        by_label[label]["cases"] += 1
+        by_label[label]["failed"] += 1
+    out["cases_by_label"] = dict(by_label)
     if name == "sensitivity_noise_window":
         out["best_window_50_points"] = {}
         for noise in sorted({r["noise"] for r in rows}):
@@ -710,7 +734,7 @@ def _per_load_table(rows, kind, failures=(), order=()) -> str:
         sel = [r for r in rows if r["kind"] == kind and r["load"] == load]
         if not sel:
             f = failed[load]
-            lines.append(f"| {load} | {f['shape']} | {f['status']}: {f['reason']} |"
+            lines.append(f"| {load} | {f['shape']} | {f['status']}: {_short_reason(f['reason'])} |"
                          + " |" * (len(METHOD_ORDER) - 1 + (2 if stereo else 0)))
             continue
         cells = []
@@ -791,7 +815,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
             _fig6(rows, out, notes)
             for kind in ("exact", "stereo"):
                 if kind in study["methods"]:
-                    text += [f"**{kind} points**", "",
+                    text += [_label_heading(study, kind), "",
                              _md_headline_table(study["methods"][kind], pct=True), "",
                              "Per rod, mean error (force [N] / moment [N m]):", "",
                              _per_load_table(rows, kind, failures,
@@ -816,21 +840,21 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
                      "is zero, so whatever torsion the noise makes the frames turn by adds "
                      "straight to the error of `paper` and `bspline`.", "", *lines, ""]
             for kind in study.get("methods", {}):
-                text += [f"Tip wrench, **{kind} points**:", "",
+                text += ["Tip wrench, " + _label_heading(study, kind) + ":", "",
                          _md_headline_table(study["methods"][kind]), ""]
         elif name == "fig11_cantilevers":
             _per_load_figure(rows, out, notes, "fig11_cantilevers",
                              "Fig. 11: tip force and moment errors on the cantilevers")
             for kind in ("stereo", "exact"):
                 if kind in study["methods"]:
-                    text += [f"**{kind} points**", "",
+                    text += [_label_heading(study, kind), "",
                              _md_headline_table(study["methods"][kind]), ""]
         elif name == "fig12_c_s_shapes":
             _per_load_figure(rows, out, notes, "fig12_c_s_shapes",
                              "Fig. 12: C and S shapes under 3D wrenches",
                              kinds=("exact", "noisy", "stereo"))
             for kind in study["methods"]:
-                text += [f"**{kind} points**", "",
+                text += [_label_heading(study, kind), "",
                          _md_headline_table(study["methods"][kind]), ""]
         elif name == "sensitivity_noise_window":
             sens = _sensitivity(rows, out, notes)
@@ -978,7 +1002,8 @@ def _comparison(summary) -> list[dict]:
         ours = fig5.get(kind)
         if ours is None:
             continue
-        label = f"Fig. 6, 10 rods, {kind} points"
+        label = f"Fig. 6, 10 rods, {kind} points" + _failed_note(
+            summary["fig5_fig6_simulated_rods"], kind)
         rows += [_cmp_row(f"{label}: force error mean", PAPER["fig5"]["force_mean_N"], ours,
                           "force_mean_N", "N"),
                  _cmp_row(f"{label}: force error max", PAPER["fig5"]["force_max_N"], ours,
@@ -1004,7 +1029,8 @@ def _comparison(summary) -> list[dict]:
         ours = fig11.get(kind)
         if ours is None:
             continue
-        label = f"Fig. 11, 5 cantilevers, {kind} points"
+        label = f"Fig. 11, 5 cantilevers, {kind} points" + _failed_note(
+            summary["fig11_cantilevers"], kind)
         rows += [_cmp_row(f"{label}: force error mean", PAPER["fig11"]["force_mean_pct"], ours,
                           "force_mean_pct", "%"),
                  _cmp_row(f"{label}: force error max", PAPER["fig11"]["force_max_pct"], ours,
@@ -1020,6 +1046,13 @@ def _comparison(summary) -> list[dict]:
                      "ours": {m: speed[m]["rate_hz"] if m in speed else None
                               for m in METHOD_ORDER}})
     return rows
+
+
+def _failed_note(study: dict, label: str) -> str:
+    counts = study.get("cases_by_label", {}).get(label)
+    if not counts or not counts["failed"]:
+        return ""
+    return f" ({counts['failed']} of {counts['cases']} cases failed, no estimate)"
 
 
 def _verdict(row) -> str:
