@@ -253,11 +253,14 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     left, right = sim.render_stereo(rig, dense, case["rod"]["radius"], _render_options(m),
                                     seed=case["seed"])
     dense_in_view = [_in_view(cam, dense) for cam in (rig.left, rig.right)]
-    rec = vision.reconstruct_rod(left, right, calib, n_points=n)
+    # The rod's length is known (it is part of the rod model): the pipeline checks the
+    # reconstructed curve against it.
+    rec = vision.reconstruct_rod(left, right, calib, n_points=n, length=case["rod"]["length"])
     if not rec.complete:
-        raise VisionFailure(f"reconstruction incomplete (dropped rows {_plain(rec.dropped)}; "
-                            f"true rod in view: left {dense_in_view[0]:.0%}, right "
-                            f"{dense_in_view[1]:.0%})")
+        missing = "; ".join(str(m) for m in getattr(rec, "missing", ())) or "no reason given"
+        raise VisionFailure(f"reconstruction incomplete: {missing} (dropped rows "
+                            f"{_plain(rec.dropped)}; true rod in view: left "
+                            f"{dense_in_view[0]:.0%}, right {dense_in_view[1]:.0%})")
     s = np.clip(np.asarray(rec.s, dtype=float), 0.0, equilibrium.length)
     points = np.asarray(rec.points, dtype=float)
     # Shape error: distance of each point to the true centreline (nearest of a dense sample);
