@@ -87,10 +87,12 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     c2 = dot(c, c)
     speed = np.linalg.norm(d1, axis=-1)
     t = d1 / speed[..., None]  # paper Eq. (6)
-    b = c / np.sqrt(c2)[..., None]  # Eqs. (7)-(8)
+    # On a straight stretch p' x p'' = 0: the normal, binormal and torsion are undefined (NaN).
+    with np.errstate(invalid="ignore", divide="ignore"):
+        b = c / np.sqrt(c2)[..., None]  # Eqs. (7)-(8)
+        tau = dot(c, d3) / c2  # Eq. (10)
     nrm = cross(b, t)
     kappa = np.sqrt(c2) / speed**3  # Eq. (9)
-    tau = dot(c, d3) / c2  # Eq. (10)
     shape = p.shape
     return Frames(s=s.reshape(shape[:-1]), tangent=t.reshape(shape), normal=nrm.reshape(shape),
                   binormal=b.reshape(shape), curvature=kappa.reshape(shape[:-1]),

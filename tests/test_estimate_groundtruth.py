@@ -178,6 +178,16 @@ def test_straight_rod_is_singular():
     assert not relaxed and "rank-deficient system: condition number" in relaxed.reason
 
 
+@pytest.mark.parametrize("method", ["kirchhoff", "paper", "bspline"])
+def test_exactly_straight_rod_is_singular_without_warnings(method):
+    # p' x p'' = 0 everywhere: frames undefined; no estimate and no RuntimeWarning (the suite
+    # turns warnings into errors)
+    x = np.linspace(0, ROD.length, 50)
+    points = np.stack([x, 0 * x, 0 * x], -1)
+    result = estimate_tip_wrench(points, ROD, (0, 0, 0), method=method)
+    assert not result and result.deflection_ratio == 0.0
+
+
 BAD = [
     (lambda p: np.where(np.arange(150).reshape(50, 3) == 7, np.nan, p), {},
      "expected finite values, got non-finite values"),
