@@ -48,7 +48,8 @@ import numpy as np
 import numpy.typing as npt
 
 DEFAULT_WINDOW = 4
-"""Default half-width k of the sliding window (2k+1 = 9 points; see docs/estimator.md)."""
+"""Default half-width k of the sliding window (2k+1 = 9 points): the sensitivity study's
+choice, least worst-case error over 5-20 um point noise at 50 points (docs/estimator.md)."""
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ STUDY_ORDER = ("fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_canti
                "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
                "singular_configurations")
 # [m]: of the order of our stereo pipeline's point error (the vision studies measure it)
+RECOMMEND_NOISE_UM = (5.0, 10.0, 20.0)  # [um] the default window is chosen over these
 REPRESENTATIVE_NOISE = 5e-6
 
 
@@ -933,25 +934,37 @@ def _sensitivity_text(sens, study) -> list[str]:
                      f"{_fmt(k['force_pct_mean'], 3) if k else ''} | "
                      f"{_fmt(ref['bspline_force_pct_mean'], 3) if ref else ''} |")
     noise_label = f"{REPRESENTATIVE_NOISE * 1e6:g} um"
-    rec = study.get("best_window_50_points", {}).get(noise_label, {}).get(DEFAULT_METHOD)
+    at_one = study.get("best_window_50_points", {}).get(noise_label, {}).get(DEFAULT_METHOD)
+    # The default window: least worst-case mean force error over the noise range the stereo
+    # pipeline can produce (RECOMMEND_NOISE_UM), at 50 points, for the default method.
+    cells = {}
+    for t in sens["table"]:
+        if (t["method"] == DEFAULT_METHOD and t["n_points"] == 50 and t["window"] is not None
+                and t["noise_um"] in RECOMMEND_NOISE_UM and t["force_pct_mean"] is not None):
+            cells.setdefault(int(t["window"]), {})[t["noise_um"]] = t["force_pct_mean"]
+    worst = {k: max(v.values()) for k, v in cells.items() if len(v) == len(RECOMMEND_NOISE_UM)}
     lines.append("")
-    at_default = next((t for t in sens["table"] if t["method"] == DEFAULT_METHOD
-                       and t["n_points"] == 50 and t["window"] == default
-                       and t["noise_um"] == REPRESENTATIVE_NOISE * 1e6), None)
-    if rec:
-        if at_default is not None and at_default["force_pct_mean"] is not None:
-            study["default_window_force_mean_pct"] = at_default["force_pct_mean"]
-        lines.append(f"**Recommendation.** At the point noise of the order of our vision "
-                     f"pipeline's ({noise_label}) and 50 "
-                     f"points, the best window of the default method ({DEFAULT_METHOD}) is "
-                     f"k = {rec['window']} (mean force error {rec['force_mean_pct']:.3g} %). "
-                     f"The estimator's `DEFAULT_WINDOW` is {default}"
-                     + (": it comes from this study." if default == rec["window"] else
-                        f" (mean force error {_fmt(study.get('default_window_force_mean_pct'), 3)}"
-                        f" % there); this study recommends {rec['window']}.")
-                     + " The best window grows with the noise and, roughly in proportion, "
-                     "with the point count (table above).")
-        study["recommended_window"] = rec["window"]
+    if worst:
+        rec = min(worst, key=worst.get)
+        levels = ", ".join(f"{v:g}" for v in RECOMMEND_NOISE_UM)
+        lines.append(
+            f"**Recommendation.** The default window is the one whose worst mean force error "
+            f"over point noise of {levels} um (our stereo pipeline's point error is about "
+            f"{noise_label} on the paper's rig, more with noisier or blurred images) is least, "
+            f"at 50 points, for the default method ({DEFAULT_METHOD}): k = {rec} (worst "
+            f"{worst[rec]:.3g} %; k = " + ", k = ".join(
+                f"{k}: {w:.3g} %" for k, w in sorted(worst.items()) if k != rec) + "). "
+            + (f"At {noise_label} alone the best is k = {at_one['window']} "
+               f"({at_one['force_mean_pct']:.3g} %, against "
+               f"{cells.get(rec, {}).get(REPRESENTATIVE_NOISE * 1e6, float('nan')):.3g} % for "
+               f"k = {rec}). " if at_one else "")
+            + f"The estimator's `DEFAULT_WINDOW` is {default}"
+            + (": it comes from this study." if default == rec else
+               f"; this study recommends {rec}.")
+            + " The best window grows with the noise and, roughly in proportion, with the "
+            "point count (table above): pass a larger `window` for noisier or denser points.")
+        study["recommended_window"] = rec
+        study["recommended_window_worst_force_pct"] = worst[rec]
         study["default_window"] = default
     return lines + [""]
 
