@@ -23,8 +23,9 @@ METHOD_ORDER = ("paper", "bspline", "kirchhoff")
 DEFAULT_METHOD = "kirchhoff"
 COLOURS = {"paper": "tab:orange", "bspline": "tab:green", "kirchhoff": "tab:blue",
            "truth": "black"}
-LABELS = {"paper": "paper (robust Frenet + Eq. 11)", "bspline": "bspline (B-spline + Eq. 11)",
-          "kirchhoff": "kirchhoff (robust frames, bending-only balance)"}
+LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
+          "bspline": "bspline (B-spline + Eq. 11)",
+          "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)"}
 # The paper's numbers (REFERENCES.md, "The paper's headline numbers").
 PAPER = {
     "fig5": {"force_mean_N": 0.062, "force_max_N": 0.26, "moment_mean_Nm": 0.0044,
@@ -1008,6 +1009,14 @@ def _cmp_row(what, paper_value, ours: dict | None, key, unit) -> dict:
     return {"what": what, "paper_value": paper_value, "unit": unit, "ours": vals}
 
 
+def _headline_rows(label, paper: dict, ours: dict, force_unit, moment_unit) -> list[dict]:
+    """Mean and max force and moment error rows; a unit is (key suffix, label)."""
+    return [_cmp_row(f"{label}: {what} error {stat}", paper[f"{what}_{stat}{suffix}"], ours,
+                     f"{what}_{stat}{suffix}", unit)
+            for what, (suffix, unit) in (("force", force_unit), ("moment", moment_unit))
+            for stat in ("mean", "max")]
+
+
 def _comparison(summary) -> list[dict]:
     rows = []
     fig5 = summary.get("fig5_fig6_simulated_rods", {}).get("methods", {})
@@ -1017,14 +1026,7 @@ def _comparison(summary) -> list[dict]:
             continue
         label = f"Fig. 6, 10 rods, {kind} points" + _failed_note(
             summary["fig5_fig6_simulated_rods"], kind)
-        rows += [_cmp_row(f"{label}: force error mean", PAPER["fig5"]["force_mean_N"], ours,
-                          "force_mean_N", "N"),
-                 _cmp_row(f"{label}: force error max", PAPER["fig5"]["force_max_N"], ours,
-                          "force_max_N", "N"),
-                 _cmp_row(f"{label}: moment error mean", PAPER["fig5"]["moment_mean_Nm"],
-                          ours, "moment_mean_Nm", "N m"),
-                 _cmp_row(f"{label}: moment error max", PAPER["fig5"]["moment_max_Nm"], ours,
-                          "moment_max_Nm", "N m")]
+        rows += _headline_rows(label, PAPER["fig5"], ours, ("_N", "N"), ("_Nm", "N m"))
     fig9 = summary.get("fig9_internal_moments", {}).get("internal_moments", {})
     for kind, per in fig9.items():
         rows.append({"what": f"Fig. 9, internal moment error mean ({kind} points; the "
@@ -1044,14 +1046,7 @@ def _comparison(summary) -> list[dict]:
             continue
         label = f"Fig. 11, 5 cantilevers, {kind} points" + _failed_note(
             summary["fig11_cantilevers"], kind)
-        rows += [_cmp_row(f"{label}: force error mean", PAPER["fig11"]["force_mean_pct"], ours,
-                          "force_mean_pct", "%"),
-                 _cmp_row(f"{label}: force error max", PAPER["fig11"]["force_max_pct"], ours,
-                          "force_max_pct", "%"),
-                 _cmp_row(f"{label}: moment error mean", PAPER["fig11"]["moment_mean_pct"],
-                          ours, "moment_mean_pct", "%"),
-                 _cmp_row(f"{label}: moment error max", PAPER["fig11"]["moment_max_pct"], ours,
-                          "moment_max_pct", "%")]
+        rows += _headline_rows(label, PAPER["fig11"], ours, ("_pct", "%"), ("_pct", "%"))
     speed = summary.get("speed", {})
     if speed:
         rows.append({"what": "estimation rate, 50 points (one process)",
@@ -1116,9 +1111,11 @@ def _comparison_notes(summary) -> list[str]:
                  "beyond the paper.")
     notes.append("- The paper's Fig. 6 numbers come from SOFA shapes of rods it does not "
                  "list; ours from ten Exudyn shapes with wrenches spanning the same ranges "
-                 "(scenario file). Our `paper` method is the paper's Eq. (11) on our robust "
-                 "frames; its error on the twisted 3D rods is the known limit of Eq. (11) "
-                 "(REFERENCES.md): the Frenet torsion is not the material twist.")
+                 "(scenario file). Our `paper` method is the paper as written: its robust "
+                 "frames (Eq. 14 torsion, no bias correction) and Eq. (11); its error on the "
+                 "twisted 3D rods is the known limit of Eq. (11) (REFERENCES.md): the Frenet "
+                 "torsion is not the material twist. Correcting its frames moves that error "
+                 "by about half a percent of twenty (docs/estimator.md).")
     notes.append("- Fig. 9 and Fig. 11 in the paper are real images of real rods; ours are "
                  "simulated (Fig. 9: Gaussian point noise of 5 and 20 um, and the rendered stereo "
                  "pipeline; Fig. 11: the rendered stereo pipeline). Simulation has no rod "
