@@ -798,6 +798,11 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
         scenario, rows, failures, _ = _load_study(paths[name], store, smoke)
         all_rows += rows
         study = _study_summary(scenario, rows, failures)
+        if not rows:  # nothing stored yet (e.g. `rodload study --only` another study)
+            sections.append(f"## {scenario.title}\n\nNo results in the store for this study "
+                            f"yet: run `rodload study --only {name}`.\n")
+            summary[name] = study
+            continue
         if name == "sensitivity_noise_window":   # 17 000 estimates: the columns that vary
             write_csv(out / f"{name}_cases.csv", rows, SENSITIVITY_COLUMNS, digits=4)
         else:

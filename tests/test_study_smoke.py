@@ -156,3 +156,15 @@ def test_sweep_command_runs_one_scenario_file(tmp_path):
                  "--cache", str(tmp_path / "c"), "--no-progress"]) == 0
     with ResultStore(store) as s:
         assert s.count() == len(load_scenario(path, smoke=True).cases)
+
+
+def test_study_only_one_study_reports_the_others_as_not_run(tmp_path):
+    # a fresh store holding one study: the report says what is missing instead of failing
+    out = tmp_path / "rep"
+    assert main(["study", "--smoke", "--only", "singular_configurations", "--workers", "1",
+                 "--store", str(tmp_path / "s.sqlite"), "--cache", str(tmp_path / "c"),
+                 "--out", str(out), "--no-progress"]) == 0
+    text = (out / "study.md").read_text()
+    assert "No results in the store for this study yet: run `rodload study --only " \
+           "sensitivity_noise_window`." in text
+    assert "(singular.png)" in text
