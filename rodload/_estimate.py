@@ -250,7 +250,6 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
 
 
 FRAMES = ("literal", "corrected")
-FRAME_NAMES = {True: "literal", False: "corrected"}
 
 
 def _literal(method: str, frames: str | None) -> bool:
@@ -316,5 +315,6 @@ def _estimate_chunk(p, rod, g, method, k, min_deflection, literal_frames):
                 force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=res, condition=c,
                 covariance=sol.covariance[j], curvature=kappa[j], torsion=tau[j],
                 moments=moments[j], used=used, method=method, window=k,
-                frames=None if method == "bspline" else FRAME_NAMES[literal_frames]))
+                frames=None if method == "bspline"
+                else "literal" if literal_frames else "corrected"))
     return out

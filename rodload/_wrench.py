@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from rodload._frames import _cross_cf, _dot_cf, cross, dot
+from rodload._frames import _cross_cf, _dot_cf
 
 MAX_CONDITION = 1e8
 """Above this condition number of the (scaled) system the estimate is rank-deficient."""
@@ -46,12 +46,15 @@ class WrenchSolution:
     covariance: np.ndarray
 
 
-def _cross_matrix(d: np.ndarray) -> np.ndarray:
-    """[d]x, shape (..., 3, 3), so that [d]x f = d x f."""
-    z = np.zeros(d.shape[:-1])
-    x, y, w = d[..., 0], d[..., 1], d[..., 2]
-    return np.stack([np.stack([z, -w, y], -1), np.stack([w, z, -x], -1),
-                     np.stack([-y, x, z], -1)], -2)
+def _cf(a: npt.ArrayLike, m: int) -> np.ndarray:
+    """Points-like array (..., m, 3) as the kernels' component-first (3, B, m)."""
+    return np.moveaxis(np.asarray(a, dtype=float).reshape(-1, m, 3), -1, 0)
+
+
+def _cf_tip(tip: npt.ArrayLike, points: np.ndarray) -> np.ndarray:
+    """Tip points (..., 3), broadcast to the batch of `points`, as (3, B)."""
+    t = np.broadcast_to(np.asarray(tip, dtype=float), points.shape[:-2] + (3,))
+    return t.reshape(-1, 3).T
 
 
 def paper_system(points: npt.ArrayLike, tip: npt.ArrayLike, moments: npt.ArrayLike,
@@ -76,11 +79,9 @@ def paper_system(points: npt.ArrayLike, tip: npt.ArrayLike, moments: npt.ArrayLi
         A x = y for x = (f(l), m(l)).
     """
     p = np.asarray(points, dtype=float)
-    d = np.asarray(tip, dtype=float)[..., None, :] - p  # d(s_i, l)
-    eye = np.broadcast_to(np.eye(3), d.shape + (3,))
-    A = np.concatenate([_cross_matrix(d), eye], axis=-1)  # paper Eq. (5)
-    y = np.asarray(moments, dtype=float) - np.asarray(selfweight, dtype=float)
-    return A.reshape(*A.shape[:-3], -1, 6), y.reshape(*y.shape[:-2], -1)
+    lead, m = p.shape[:-2], p.shape[-2]
+    A, y = _paper_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(moments, m), _cf(selfweight, m))
+    return A.reshape(*lead, 3 * m, 6), y.reshape(*lead, 3 * m)
 
 
 def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.ArrayLike,
@@ -110,16 +111,11 @@ def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.Arra
     y : ndarray, shape (..., 2m)
     """
     p = np.asarray(points, dtype=float)
-    d = np.asarray(tip, dtype=float)[..., None, :] - p
-    E = np.stack([np.asarray(normal, dtype=float), np.asarray(binormal, dtype=float)], -2)
-    # e . (d x f) = f . (e x d): the force row of e is e x d.
-    force_rows = cross(E, d[..., None, :])
-    A = np.concatenate([force_rows, E], axis=-1)  # (..., m, 2, 6)
-    w = np.asarray(selfweight, dtype=float)
-    y = np.stack([-dot(E[..., 0, :], w),
-                  np.asarray(bending, dtype=float) - dot(E[..., 1, :], w)],
-                 axis=-1)
-    return A.reshape(*A.shape[:-3], -1, 6), y.reshape(*y.shape[:-2], -1)
+    lead, m = p.shape[:-2], p.shape[-2]
+    bend = np.broadcast_to(np.asarray(bending, dtype=float), p.shape[:-1]).reshape(-1, m)
+    A, y = _kirchhoff_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(normal, m), _cf(binormal, m),
+                                bend, _cf(selfweight, m))
+    return A.reshape(*lead, 2 * m, 6), y.reshape(*lead, 2 * m)
 
 
 def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSolution:
