@@ -577,17 +577,6 @@ def _load_study(path: Path, store: ResultStore, smoke: bool):
     return scenario, rows, failures, stored
 
 
-def study_summaries(store: ResultStore, smoke: bool = False, only=None) -> dict:
-    """Headline numbers of every study from the store (no figures): the summary.json dict."""
-    summary = {}
-    for path in scenario_paths():
-        if only and path.stem not in only:
-            continue
-        scenario, rows, failures, _ = _load_study(path, store, smoke)
-        summary[path.stem] = _study_summary(scenario, rows, failures)
-    return summary
-
-
 def _short_reason(reason) -> str:
     """The first clause of a failure's reason (details stay in the *_failed.csv table)."""
     text = str(reason)
