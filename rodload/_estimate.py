@@ -18,10 +18,10 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
-from rodload._frames import DEFAULT_WINDOW, _robust_frames, dot
+from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf
-from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, solve_wrench
+from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
 METHODS = ("kirchhoff", "paper", "bspline")
 CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
@@ -105,8 +105,23 @@ class SingularEstimate:
         return False
 
 
+@dataclass(frozen=True)
+class _Checked:
+    """Checked points of a batch, component-first, with what the checks computed (internal)."""
+
+    P: np.ndarray  # (3, B, n) points [m]
+    ds: np.ndarray  # (B, n - 1) chord lengths [m]
+    rel: np.ndarray  # (3, B, n) points relative to the first one [m]
+    rel2: np.ndarray  # (B, n) |rel|^2 [m^2]
+
+    def chunk(self, start: int, stop: int) -> _Checked:
+        """Shapes start:stop of the batch."""
+        return _Checked(self.P[:, start:stop], self.ds[start:stop], self.rel[:, start:stop],
+                        self.rel2[start:stop])
+
+
 def _check_inputs(points, rod, gravity, method, window, min_deflection):
-    """Validate and normalise the inputs; returns (p, g, k)."""
+    """Validate and normalise the inputs; returns (checked points, g, k)."""
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     if method not in METHODS:
@@ -143,32 +158,34 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         if n < 2 * k + 3:
             raise ValueError(f"points: too few points for the window: k = {k} needs at least "
                              f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
-    seg = p[..., 1:, :] - p[..., :-1, :]
-    length = np.sqrt(np.add.reduce(seg * seg, axis=-1))
-    rel = p - p[..., :1, :]
-    scale = float(np.sqrt(np.add.reduce(rel * rel, axis=-1).max()))
-    if (length <= 1e-9 * max(scale, 1e-300)).any():
-        i = np.argwhere(length <= 1e-9 * max(scale, 1e-300))[0][-1]
+    # Component-first (3, B, n) from here, as the kernels take them.
+    P = np.ascontiguousarray(np.moveaxis(p.reshape(-1, n, 3), -1, 0))
+    seg = P[..., 1:] - P[..., :-1]
+    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
+    rel = P - P[..., :1]
+    rel2 = np.add.reduce(rel * rel, axis=0)
+    tiny = 1e-9 * max(float(np.sqrt(rel2.max())), 1e-300)
+    if (ds <= tiny).any():
+        i = np.argwhere(ds <= tiny)[0][-1]
         raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
                          f"indices {i} and {i + 1}")
-    turn = dot(seg[..., 1:, :], seg[..., :-1, :])
+    turn = np.add.reduce(seg[..., 1:] * seg[..., :-1], axis=0)
     if (turn <= 0).any():
         i = np.argwhere(turn <= 0)[0][-1]
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
                          f"points out of order: the path turns back by more than 90 degrees at "
                          f"index {i + 1}")
-    return p, g, k
+    return _Checked(P, ds, rel, rel2), g, k
 
 
-def _deflection_ratio(p: np.ndarray, length: float) -> np.ndarray:
-    """Largest distance from the base-tip chord over the length, shape (...)."""
-    chord = p[..., -1, :] - p[..., 0, :]
-    norm = np.sqrt(np.add.reduce(chord * chord, axis=-1))[..., None]
-    unit = chord / np.where(norm > 0, norm, 1.0)  # a tip back on the base: distance from it
-    rel = p - p[..., :1, :]
-    along = np.add.reduce(rel * unit[..., None, :], axis=-1)
-    off = rel - along[..., None] * unit[..., None, :]
-    return np.sqrt(np.add.reduce(off * off, axis=-1).max(axis=-1)) / length
+def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
+    """Largest distance from the base-tip chord over the length, shape (B,)."""
+    chord = c.rel[..., -1]  # (3, B)
+    norm2 = np.add.reduce(chord * chord, axis=0)
+    unit = chord / np.sqrt(np.where(norm2 > 0, norm2, 1.0))  # a tip back on the base: |rel|
+    along = np.add.reduce(c.rel * unit[..., None], axis=0)
+    off2 = (c.rel2 - along * along).max(axis=-1)  # Pythagoras: |rel|^2 - (rel . unit)^2
+    return np.sqrt(np.maximum(off2, 0.0)) / length
 
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
@@ -192,8 +209,13 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     p = np.asarray(points, dtype=float)
     if p.ndim != 3:
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
-    p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
-    return _estimate(p, rod, g, method, k, min_deflection, _literal(method, frames))
+    checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    literal = _literal(method, frames)
+    out = []
+    for start in range(0, len(p), CHUNK):
+        out.extend(_estimate_chunk(checked.chunk(start, start + CHUNK), rod, g, method, k,
+                                   min_deflection, literal))
+    return out
 
 
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
@@ -245,8 +267,9 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     p = np.asarray(points, dtype=float)
     if p.ndim != 2:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
-    p, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
-    return _estimate(p[None], rod, g, method, k, min_deflection, _literal(method, frames))[0]
+    checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    return _estimate_chunk(checked, rod, g, method, k, min_deflection,
+                           _literal(method, frames))[0]
 
 
 FRAMES = ("literal", "corrected")
@@ -262,59 +285,60 @@ def _literal(method: str, frames: str | None) -> bool:
     return frames == "literal"
 
 
-def _estimate(p, rod, g, method, k, min_deflection, literal_frames=False):
-    """The batched computation on checked input, p of shape (B, n, 3), in chunks."""
-    out = []
-    for start in range(0, len(p), CHUNK):
-        out.extend(_estimate_chunk(p[start:start + CHUNK], rod, g, method, k, min_deflection,
-                                   literal_frames))
-    return out
-
-
-def _estimate_chunk(p, rod, g, method, k, min_deflection, literal_frames):
-    """One vectorised pass over shapes p (B, n, 3); component-first arrays (3, B, ...) inside."""
-    ratio = _deflection_ratio(p, rod.length)
-    P = np.ascontiguousarray(p.transpose(2, 0, 1))  # (3, B, n)
+def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
+    """One vectorised pass over checked shapes; component-first arrays (3, B, ...) inside."""
+    P = c.P
+    ratio = _deflection_ratio(c, rod.length)
     if method == "bspline":
-        frames = frames_from_bspline(p)
+        frames = frames_from_bspline(np.moveaxis(P, 0, -1))
         s, used = frames.s, frames.used
         t, nrm, b = (np.moveaxis(a, -1, 0) for a in (frames.tangent, frames.normal,
                                                      frames.binormal))
         kappa, tau = frames.curvature, frames.torsion
     else:
-        raw = _robust_frames(P, k, bias_correction=not literal_frames)
+        raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)
         s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
         kappa, tau = raw.curvature, raw.torsion
     q = (rod.mass_per_length * g).reshape(3, 1, 1)
-    w = _selfweight_cf(P, s, q)[..., used[0]:used[-1] + 1]
-    pu = P[..., used[0]:used[-1] + 1]
-    tip = P[..., -1]
+    first, last = int(used[0]), int(used[-1]) + 1
+    w = _selfweight_cf(P, s, q)[..., first:last]
+    pu = P[..., first:last]
     bend = rod.bending_stiffness * kappa
     if method == "kirchhoff":
         moments = bend * b
-        A, y = _kirchhoff_system_cf(pu, tip, nrm, b, bend, w)
+        Ay = _kirchhoff_system_cf(pu, P[..., -1], nrm, b, bend, w)
     else:
         moments = bend * b + (rod.torsional_stiffness * tau) * t  # Eq. (11)
-        A, y = _paper_system_cf(pu, tip, moments, w)
-    moments = np.ascontiguousarray(moments.transpose(1, 2, 0))
-    sol = solve_wrench(A, y, rod.length)
+        Ay = _paper_system_cf(pu, P[..., -1], moments, w)
+    sol = _solve_augmented(Ay, rod.length)
+    frames_name = None if method == "bspline" else "literal" if literal_frames else "corrected"
     out = []
-    for j, (r, c, res) in enumerate(zip(ratio.tolist(), sol.condition.tolist(),
-                                        sol.residual.tolist(), strict=True)):
+    rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench,
+               sol.covariance, kappa, tau, moments.transpose(1, 2, 0), strict=True)
+    for r, cond, res, x, cov, kap, ta, mom in rows:
         if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
                        f"{100 * r:.3g} % of the length, below {100 * min_deflection:.3g} %",
                 deflection_ratio=r, method=method, window=k))
-        elif not c < MAX_CONDITION:
+        elif not cond < MAX_CONDITION:
             out.append(SingularEstimate(
-                reason=f"rank-deficient system: condition number {c:.3g} above "
+                reason=f"rank-deficient system: condition number {cond:.3g} above "
                        f"{MAX_CONDITION:.0e}", deflection_ratio=r, method=method, window=k))
         else:
-            out.append(TipWrench(
-                force=sol.wrench[j, :3], moment=sol.wrench[j, 3:], residual=res, condition=c,
-                covariance=sol.covariance[j], curvature=kappa[j], torsion=tau[j],
-                moments=moments[j], used=used, method=method, window=k,
-                frames=None if method == "bspline"
-                else "literal" if literal_frames else "corrected"))
+            out.append(_frozen(TipWrench, force=x[:3], moment=x[3:], residual=res,
+                               condition=cond, covariance=cov, curvature=kap, torsion=ta,
+                               moments=mom, used=used, method=method, window=k,
+                               frames=frames_name))
     return out
+
+
+def _frozen(cls, **fields):
+    """An instance of the frozen dataclass `cls` with all its fields given.
+
+    The same object as ``cls(**fields)``, without the generated __init__'s object.__setattr__
+    per field (2 us a result, as much as the rest of a batched estimate's bookkeeping).
+    """
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj

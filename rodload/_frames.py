@@ -220,16 +220,18 @@ def _scatter_cf(U: np.ndarray) -> np.ndarray:
 
 def _matmul_cf(S: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Product of component-first 3x3 matrices (3, 3, ...)."""
-    return np.add.reduce(S[:, :, None] * T[None], axis=1)
+    # Summed over the inner index explicitly: a reduction over the middle axis of a (3, 3, 3, ...)
+    # product is several times slower.
+    return S[:, 0, None] * T[None, 0] + S[:, 1, None] * T[None, 1] + S[:, 2, None] * T[None, 2]
 
 
 def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
     """S v for component-first S (3, 3, ...) and v (3, ...)."""
-    return np.add.reduce(S * v[None], axis=1)
+    return S[:, 0] * v[0] + S[:, 1] * v[1] + S[:, 2] * v[2]
 
 
-def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest and smallest eigenvalue of symmetric (3, 3, ...) matrices, shapes (...).
+def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
+    """Smallest eigenvalue of symmetric (3, 3, ...) matrices, shape (...).
 
     Smith's trigonometric formula (closed form).
     """
@@ -243,7 +245,7 @@ def _eigvals_cf(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
            + a02 * (a01 * a12 - b11 * a02))
     phi = np.arccos(np.clip(det / (2 * safe**3), -1.0, 1.0)) / 3
-    return q + 2 * p * np.cos(phi), q + 2 * p * np.cos(phi + 2 * np.pi / 3)
+    return q + 2 * p * np.cos(phi + 2 * np.pi / 3)
 
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -252,17 +254,20 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     The largest of the three cross products of rows of S - lam I (sign arbitrary).
     """
     # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
-    # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products.
+    # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products:
+    # r0 x r1 = (be_cd, cb_ae, ad_bb), r0 x r2 = (bf_ce, cc_af, -cb_ae),
+    # r1 x r2 = (df_ee, -bf_ce, be_cd).
     a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
     b, c, e = S[0, 1], S[0, 2], S[1, 2]
     be_cd, cb_ae, ad_bb = b * e - c * d, c * b - a * e, a * d - b * b
     bf_ce, cc_af, df_ee = b * f - c * e, c * c - a * f, d * f - e * e
-    cand = np.stack([be_cd, cb_ae, ad_bb, bf_ce, cc_af, -cb_ae, df_ee, -bf_ce, be_cd]).reshape(
-        (3, 3) + lam.shape)  # (candidate, component, ...)
-    n0, n1, n2 = np.add.reduce(cand * cand, axis=1)
+    q1, q2, q3, q4 = be_cd * be_cd, cb_ae * cb_ae, bf_ce * bf_ce, ad_bb * ad_bb
+    n0, n1, n2 = q1 + q2 + q4, q3 + cc_af * cc_af + q2, df_ee * df_ee + q3 + q1
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
-    v = np.where(first, cand[0], np.where(second, cand[1], cand[2]))
+    v = np.where(first, np.stack([be_cd, cb_ae, ad_bb]),
+                 np.where(second, np.stack([bf_ce, cc_af, -cb_ae]),
+                          np.stack([df_ee, -bf_ce, be_cd])))
     return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
 
 
@@ -292,7 +297,7 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     zz, zx, zy, xy = (np.add.reduce(u * v, axis=0) for u, v in pairs)
     M = (np.stack([zz / (scale * scale), zx / scale, zy / scale, np.add.reduce(xx, axis=0), xy,
                    np.add.reduce(yy, axis=0)]) / w)[_SYM]
-    v = _eigvec_cf(M, _eigvals_cf(M)[1])
+    v = _eigvec_cf(M, _smallest_eigval_cf(M))
     A = v[0] / scale
     B, C = v[1], v[2]
     D = -A * zbar
@@ -317,13 +322,13 @@ def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) ->
         Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
     """
     F = np.stack([t, nrm, b])  # (frame axis, component, ..., m)
-    # Rel[j, l] = e_j(i) . e_l(i+1), flattened to j * 3 + l
-    Rel = np.add.reduce(F[:, None, ..., :-1] * F[None, :, ..., 1:], axis=2)
-    Rel = Rel.reshape((9,) + Rel.shape[2:])
-    # Rotation vector of the relative rotation F_i^T F_{i+1}: angle from its trace and skew part
-    # (components along t, n, b).
-    trace = np.add.reduce(Rel[[0, 4, 8]], axis=0)
-    skew = 0.5 * (Rel[[7, 2, 3]] - Rel[[5, 6, 1]])
+    a, c = F[..., :-1], F[..., 1:]
+    # R[j, l] = e_j(i) . e_l(i+1), the relative rotation F_i^T F_{i+1}
+    R = (a[:, None, 0] * c[None, :, 0] + a[:, None, 1] * c[None, :, 1]
+         + a[:, None, 2] * c[None, :, 2])
+    # Its rotation vector: angle from the trace, axis from the skew part (along t, n, b).
+    trace = R[0, 0] + R[1, 1] + R[2, 2]
+    skew = np.stack([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) * 0.5
     sin_angle = np.sqrt(np.add.reduce(skew * skew, axis=0))
     angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
     factor = np.ones(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
@@ -359,8 +364,11 @@ class _RawFrames:
     used: np.ndarray  # (m,)
 
 
-def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawFrames:
+def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
+                   ds: np.ndarray | None = None) -> _RawFrames:
     """The computation of `frames_from_centerline` on component-first points P (3, B, n).
+
+    ``ds`` (B, n - 1), the chord lengths, if already computed.
 
     With ``bias_correction=False`` these are the paper's robust frames as written: Eq. (13)
     axes, Taubin's curvature and the torsion of Eq. (14).
@@ -368,9 +376,11 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True) -> _RawF
     n = P.shape[-1]
     m = n - 2 * k
     w = 2 * k + 1
-    seg = P[..., 1:] - P[..., :-1]
+    if ds is None:
+        seg = P[..., 1:] - P[..., :-1]
+        ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
     s = np.zeros(P.shape[1:])
-    np.cumsum(np.sqrt(np.add.reduce(seg * seg, axis=0)), axis=-1, out=s[..., 1:])
+    np.cumsum(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
     W = np.stack([P[..., j:j + m] for j in range(w)], axis=1)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg import lapack as _lapack
 
 from rodload._frames import _cross_cf, _dot_cf
 
@@ -80,8 +81,8 @@ def paper_system(points: npt.ArrayLike, tip: npt.ArrayLike, moments: npt.ArrayLi
     """
     p = np.asarray(points, dtype=float)
     lead, m = p.shape[:-2], p.shape[-2]
-    A, y = _paper_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(moments, m), _cf(selfweight, m))
-    return A.reshape(*lead, 3 * m, 6), y.reshape(*lead, 3 * m)
+    Ay = _paper_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(moments, m), _cf(selfweight, m))
+    return Ay[..., :6].reshape(*lead, 3 * m, 6), Ay[..., 6].reshape(*lead, 3 * m)
 
 
 def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.ArrayLike,
@@ -113,9 +114,9 @@ def kirchhoff_system(points: npt.ArrayLike, tip: npt.ArrayLike, normal: npt.Arra
     p = np.asarray(points, dtype=float)
     lead, m = p.shape[:-2], p.shape[-2]
     bend = np.broadcast_to(np.asarray(bending, dtype=float), p.shape[:-1]).reshape(-1, m)
-    A, y = _kirchhoff_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(normal, m), _cf(binormal, m),
-                                bend, _cf(selfweight, m))
-    return A.reshape(*lead, 2 * m, 6), y.reshape(*lead, 2 * m)
+    Ay = _kirchhoff_system_cf(_cf(p, m), _cf_tip(tip, p), _cf(normal, m), _cf(binormal, m),
+                              bend, _cf(selfweight, m))
+    return Ay[..., :6].reshape(*lead, 2 * m, 6), Ay[..., 6].reshape(*lead, 2 * m)
 
 
 def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSolution:
@@ -134,55 +135,86 @@ def solve_wrench(A: npt.ArrayLike, y: npt.ArrayLike, length: float) -> WrenchSol
     """
     A = np.asarray(A, dtype=float)
     y = np.asarray(y, dtype=float)
-    scale = np.array([length] * 3 + [1.0] * 3)
-    rows = A.shape[-2]
-    # One QR of [A / scale | y] (A x = (A / scale) (scale x)): its R holds R, Q^T y in the
-    # seventh column and the residual norm in the corner, so Q is never formed.
     lead = np.broadcast_shapes(A.shape[:-2], y.shape[:-1])
-    Ay = np.empty(lead + (rows, 7))
-    np.divide(A, scale, out=Ay[..., :6])
+    Ay = np.empty(lead + (A.shape[-2], 7))
+    Ay[..., :6] = A
     Ay[..., 6] = y
-    Raug = np.linalg.qr(Ay, mode="r")
-    R, qty = Raug[..., :6, :6], Raug[..., :6, 6]
-    sse = Raug[..., 6, 6] ** 2 if rows > 6 else np.zeros(lead)
-    sv = np.linalg.svd(R, compute_uv=False)
-    condition = np.where(sv[..., -1] > 0, sv[..., 0] / np.where(sv[..., -1] > 0, sv[..., -1], 1),
-                         np.inf)
+    sol = _solve_augmented(Ay.reshape(-1, *Ay.shape[-2:]), length)
+    return WrenchSolution(wrench=sol.wrench.reshape(lead + (6,)),
+                          residual=sol.residual.reshape(lead),
+                          condition=sol.condition.reshape(lead),
+                          covariance=sol.covariance.reshape(lead + (6, 6)))
+
+
+def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
+    """`solve_wrench` on the augmented systems [A | y], shape (B, rows, 7).
+
+    One QR of [A | y]: its R holds R, Q^T y in the seventh column and the residual norm in the
+    corner, so Q is never formed. Scaling the force columns by the length (for the condition
+    number) scales R's columns alike, so the QR is of the unscaled A.
+    """
+    B, rows = Ay.shape[:2]
+    if B == 1:  # one system: LAPACK directly (numpy.linalg's wrappers cost 10-25 us a call)
+        qr = _lapack.dgeqrf(Ay[0])[0]
+        Raug = qr[None, :7] * _UPPER[:len(qr)]
+    else:
+        Raug = np.linalg.qr(Ay, mode="r")
+    R, qty = Raug[:, :6, :6], Raug[:, :6, 6]
+    sse = Raug[:, 6, 6] ** 2 if rows > 6 else np.zeros(B)
+    scale = np.array([length] * 3 + [1.0] * 3)  # the force columns in N m, like the moments'
+    if B == 1:
+        sv = _lapack.dgesdd(R[0] / scale, compute_uv=0)[1][None]
+    else:
+        sv = np.linalg.svd(R / scale, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        condition = sv[:, 0] / sv[:, -1]
+    condition[~(sv[:, -1] > 0)] = np.inf
     # Rank-deficient systems (condition above MAX_CONDITION) get NaN, the others their solution.
     bad = ~(condition < MAX_CONDITION)
-    if np.any(bad):
-        R = np.where(bad[..., None, None], np.eye(6), R)
-    Rinv = np.linalg.inv(R)  # R upper triangular, 6x6
-    xs = np.add.reduce(Rinv * qty[..., None, :], axis=-1)
-    cov_s = (Rinv @ np.swapaxes(Rinv, -1, -2)) * (sse / max(rows - 6, 1))[..., None, None]
-    covariance = cov_s / np.outer(scale, scale)
+    if bad.any():
+        R = np.where(bad[:, None, None], np.eye(6), R)
+    if B == 1:
+        Rinv = _lapack.dtrtri(R[0])[0][None] * _UPPER[:6, :6]
+    else:
+        Rinv = np.linalg.inv(R)  # R upper triangular, 6x6
+    xs = np.add.reduce(Rinv * qty[:, None, :], axis=-1)
+    cov = (Rinv @ Rinv.transpose(0, 2, 1)) * (sse / max(rows - 6, 1))[:, None, None]
     nan = np.where(bad, np.nan, 1.0)
-    return WrenchSolution(wrench=xs / scale * nan[..., None], residual=np.sqrt(sse / rows) * nan,
-                          condition=condition, covariance=covariance * nan[..., None, None])
+    return WrenchSolution(wrench=xs * nan[:, None], residual=np.sqrt(sse / rows) * nan,
+                          condition=condition, covariance=cov * nan[:, None, None])
+
+
+_UPPER = np.triu(np.ones((7, 7)))
 
 
 def _kirchhoff_system_cf(pu, tip, nrm, b, bending, w):
-    """`kirchhoff_system` from component-first arrays.
+    """`kirchhoff_system` from component-first arrays, as the augmented [A | y].
 
-    pu, nrm, b, w of shape (3, B, m), tip (3, B), bending (B, m); returns A (B, 2m, 6) and
-    y (B, 2m) in the same row order as `kirchhoff_system`.
+    pu, nrm, b, w of shape (3, B, m), tip (3, B), bending (B, m); returns [A | y] of shape
+    (B, 2m, 7) in the row order of `kirchhoff_system` (n then b at each point).
     """
     d = tip[..., None] - pu
+    B, m = d.shape[1:]
     E = np.stack([nrm, b], axis=1)  # (3, 2, B, m)
-    blocks = np.stack([_cross_cf(E, d[:, None]), E])  # e x d (force rows), e (moment rows)
-    A = blocks.transpose(3, 4, 2, 0, 1).reshape(pu.shape[1], -1, 6)
-    Ew = _dot_cf(E, w[:, None])
-    y = np.stack([-Ew[0], bending - Ew[1]], axis=-1).reshape(pu.shape[1], -1)
-    return A, y
+    Ay = np.empty((B, m, 2, 7))
+    Ay[..., :3] = _cross_cf(E, d[:, None]).transpose(2, 3, 1, 0)  # e . (d x f) = (e x d) . f
+    Ay[..., 3:6] = E.transpose(2, 3, 1, 0)  # e . m(l)
+    Ay[..., 6] = -_dot_cf(E, w[:, None]).transpose(1, 2, 0)  # e . (m(s) - w(s))
+    Ay[..., 1, 6] += bending  # b . m(s) = EI kappa
+    return Ay.reshape(B, 2 * m, 7)
 
 
 def _paper_system_cf(pu, tip, moments, w):
-    """`paper_system` from component-first arrays pu, moments, w (3, B, m) and tip (3, B)."""
+    """`paper_system` from component-first arrays pu, moments, w (3, B, m) and tip (3, B).
+
+    Returns the augmented [A | y], shape (B, 3m, 7).
+    """
     d = tip[..., None] - pu
     B, m = d.shape[1:]
-    A = np.zeros((B, m, 3, 6))
-    A[..., 0, 1], A[..., 0, 2] = -d[2], d[1]  # [d]x, paper Eq. (5)
-    A[..., 1, 0], A[..., 1, 2] = d[2], -d[0]
-    A[..., 2, 0], A[..., 2, 1] = -d[1], d[0]
-    A[..., 0, 3] = A[..., 1, 4] = A[..., 2, 5] = 1.0
-    return A.reshape(B, 3 * m, 6), (moments - w).transpose(1, 2, 0).reshape(B, 3 * m)
+    Ay = np.zeros((B, m, 3, 7))
+    Ay[..., 0, 1], Ay[..., 0, 2] = -d[2], d[1]  # [d]x, paper Eq. (5)
+    Ay[..., 1, 0], Ay[..., 1, 2] = d[2], -d[0]
+    Ay[..., 2, 0], Ay[..., 2, 1] = -d[1], d[0]
+    Ay[..., 0, 3] = Ay[..., 1, 4] = Ay[..., 2, 5] = 1.0
+    Ay[..., 6] = (moments - w).transpose(1, 2, 0)
+    return Ay.reshape(B, 3 * m, 7)
