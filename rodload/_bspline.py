@@ -1,29 +1,77 @@
 """The paper's baseline: Frenet frames from a smoothing B-spline's derivatives (Eqs. (6)-(10)).
 
-A quintic smoothing B-spline p(u) is fitted to the points (u the chord-length parameter) with
-the smoothing condition sum |p(u_i) - p_i|^2 <= s, s = 3 n sigma^2, sigma the noise level per
-coordinate. When sigma is not given it is estimated from the data: the sixth differences of
-equally spaced samples of a smooth curve are tiny (h^6 p^(6)), while for independent noise
-they have variance 924 sigma^2; sigma = 1.4826 median|Delta^6 p| / sqrt(924), a robust
-(median absolute deviation) estimate.
+Method
+------
+A penalised quintic smoothing spline (O'Sullivan 1986; Eilers & Marx 1996) on a FIXED basis,
+the same for every shape of n points: the parameter u_i = i / (n - 1), quintic B-splines with
+interior knots at the data sites u_5 .. u_{n-6} (K = n - 4 basis functions; one quintic
+polynomial, K = 6, for n < 11), and coefficients that minimise
 
-Then t = p'/|p'| (Eq. (6)), b = p' x p'' / |p' x p''| (Eqs. (7)-(8)), n = b x t,
-kappa = |p' x p''| / |p'|^3 (Eq. (9)) and tau = (p' x p'') . p''' / |p' x p''|^2 (Eq. (10),
-the usual closed form of |b'| with its sign). As in the paper the curvature is >= 0 and the
-frame flips at inflections; kappa b, hence Eq. (11), does not depend on that.
+    sum_i |p(u_i) - p_i|^2 + lambda int_0^1 |p''''(u)|^2 du      (PENALTY_ORDER = 4).
+
+The penalty weight lambda of each shape follows from the noise level by the discrepancy
+principle (Reinsch 1967; the smoothing condition of Dierckx's FITPACK): sum_i |p(u_i) - p_i|^2
+= s, s = 3 n sigma^2, sigma the noise standard deviation per coordinate (given, or
+`noise_level`). RSS(lambda) increases from RSS(0), the least-squares spline, to RSS(inf), the
+least-squares cubic polynomial (the penalty's null space). When RSS(inf) <= s that limit is
+taken; when RSS(0) >= s (for instance sigma = 0) lambda = 0.
+
+Choices (measured on the test helix and arc and on the simulated rods of
+tests/test_estimate_groundtruth.py): with n basis functions (an interpolating spline at
+lambda = 0) the ends are fragile, and a noise-free helix, whose own sixth differences are read
+as sigma = 3e-10 m, loses 0.7 % of its torsion at the end points; dropping the four knots next
+to the ends removes the end-localised modes (noise-free helix: curvature 2e-5, torsion 4e-4).
+A fourth-derivative penalty leaves the third derivative (the torsion) less biased towards
+zero than the third-derivative one (noisy planar rods: 7.4 % mean force error against 22 %);
+a difference penalty on the coefficients (Eilers & Marx's own choice) is much worse at the
+ends here because the end knots are not equally spaced.
+
+Computation
+-----------
+Everything that depends on n only is computed once per n and cached: the design matrix B and
+its derivatives B', B'', B''' at the u_i and the Demmler-Reinsch basis, the eigenvectors U of
+R^-T P R^-1 (B^T B = R^T R, P the penalty matrix) with eigenvalues d_j. With z = Q^T p
+(Q = B R^-1 U, orthonormal columns) the smoothed coefficients are z_j / (1 + lambda d_j) and
+
+    RSS(lambda) = RSS(0) + sum_j (lambda d_j / (1 + lambda d_j))^2 |z_j|^2.
+
+Per call: one matrix product gives z, the least-squares residual and the sixth differences of
+every shape; lambda is found for all shapes at once (RSS on a grid of ln lambda by one matrix
+product, a start by linear interpolation of ln RSS, then Newton steps on ln RSS(ln lambda),
+converged to rounding); a second matrix product gives p', p'', p''' at the points.
+
+The noise level, when not given, is estimated from the data: the sixth differences of equally
+spaced samples of a smooth curve are tiny (h^6 p^(6)), while for independent noise they have
+variance 924 sigma^2; sigma = 1.4826 median|Delta^6 p| / sqrt(924), a robust (median absolute
+deviation) estimate.
+
+Frames (paper Eqs. (6)-(10), written for any regular parameter u, since t, n, b, kappa and tau
+do not depend on the parameterisation): t = p'/|p'| (Eq. (6)), b = p' x p'' / |p' x p''|
+(Eqs. (7)-(8)), n = b x t, kappa = |p' x p''| / |p'|^3 (Eq. (9)) and
+tau = (p' x p'') . p''' / |p' x p''|^2 (Eq. (10), the closed form of |b'| with its sign).
+As in the paper the curvature is >= 0 and the frame flips at inflections; kappa b, hence
+Eq. (11), does not depend on that.
 """
 
 from __future__ import annotations
 
-import warnings
+from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import make_splprep
+from scipy.interpolate import BSpline
+from scipy.linalg import eigh, solve_triangular
 
-from rodload._frames import Frames, arc_length, cross, dot
+from rodload._frames import Frames
 
 SPLINE_DEGREE = 5
+PENALTY_ORDER = 4
+"""Order m of the derivative in the roughness penalty int |p^(m)(u)|^2 du."""
+_GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the root
+_NEWTON_STEPS = 2  # from the grid's start: RSS within 7e-11 relative (measured)
+_CHUNK = 128  # shapes per vectorised pass
+_PAIR = np.array([0, 1])
 
 
 def noise_level(points: npt.ArrayLike) -> np.ndarray:
@@ -45,55 +93,241 @@ def noise_level(points: npt.ArrayLike) -> np.ndarray:
     return 1.4826 * np.median(flat, axis=-1) / np.sqrt(924.0)
 
 
+class _Smoother(NamedTuple):
+    """What the smoothing spline of n points needs, computed once per n (read-only arrays)."""
+
+    n_basis: int  # K = max(n - 4, 6)
+    zmap: np.ndarray  # (3 n - 7, n): rows [:K] give the Demmler-Reinsch coordinates z of the
+    # points, rows [K:n] their coordinates in the residual space (squared norm: RSS(0)),
+    # rows [n:2n-1] their first differences (the chords), rows [2n-1:] their sixth differences
+    deriv: np.ndarray  # (3 n, K): p', p'', p''' at the u_i from the DR coefficients
+    d: np.ndarray  # (K, 1, 1): penalty eigenvalues, ascending; the first PENALTY_ORDER are 0
+    dinv: np.ndarray  # (K - m,): 1 / d_j of the penalised components
+    grid_x: np.ndarray  # (G,): ln(lambda) grid
+    grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
+    bracket: np.ndarray  # (G + 1,): the grid interval of the root from the count below it
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@lru_cache(maxsize=16)
+def _smoother(n: int) -> _Smoother:
+    """Design matrices and Demmler-Reinsch basis of the smoothing spline of n points."""
+    k, order = SPLINE_DEGREE, PENALTY_ORDER
+    u = np.linspace(0.0, 1.0, n)
+    knots = np.r_[np.zeros(k + 1), u[5:n - 5], np.ones(k + 1)]
+    K = len(knots) - k - 1
+    basis = BSpline(knots, np.eye(K), k)
+    B = [basis(u, nu=r) for r in range(4)]  # (n, K) each: d^r B_j / du^r at the u_i
+    # penalty P_jl = int B_j'''' B_l'''' du, exact by Gauss-Legendre on every knot span
+    xg, wg = np.polynomial.legendre.leggauss(k + 1)
+    edges = np.unique(knots)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    xq = ((lo + hi) / 2 + (hi - lo) / 2 * xg).ravel()
+    wq = ((hi - lo) / 2 * wg).ravel()
+    Bm = basis(xq, nu=order)
+    P = (Bm * wq[:, None]).T @ Bm
+    R = np.linalg.cholesky(B[0].T @ B[0]).T  # B^T B = R^T R
+    Rinv = solve_triangular(R, np.eye(K))
+    S = Rinv.T @ P @ Rinv
+    d, U = eigh((S + S.T) / 2)  # Demmler-Reinsch: R^-T P R^-1 = U diag(d) U^T
+    # the penalty's null space, the cubic polynomials: `order` zero eigenvalues
+    d[:order] = 0.0
+    T = Rinv @ U  # spline coefficients of the DR basis
+    Q = B[0] @ T  # (n, K), orthonormal columns
+    full = np.linalg.qr(Q, mode="complete")[0]
+    eye = np.eye(n)
+    zmap = np.concatenate([Q.T, full[:, K:].T, np.diff(eye, axis=0), np.diff(eye, n=6, axis=0)])
+    deriv = np.concatenate([B[r] @ T for r in (1, 2, 3)])
+    # ln(lambda) grid: lambda d_j from 1e-4 (RSS - RSS(0) ~ lambda^2 there) at the largest d_j
+    # to 1e4 (RSS(inf) - RSS ~ 1 / lambda) at the smallest positive one
+    free = d[order:]
+    x0, x1 = np.log(1e-4 / free[-1]), np.log(1e4 / free[0])
+    G = int(np.ceil((x1 - x0) / _GRID_STEP)) + 1
+    grid_x = np.linspace(x0, x1, G)
+    e = np.exp(grid_x)[None, :] * free[:, None]
+    return _Smoother(n_basis=K, zmap=_readonly(zmap), deriv=_readonly(deriv),
+                     d=_readonly(d[:, None, None]), dinv=_readonly(1.0 / free),
+                     grid_x=_readonly(grid_x), grid_a2=_readonly((e / (1 + e)) ** 2),
+                     bracket=_readonly(np.clip(np.arange(G + 1) - 1, 0, G - 2)))
+
+
+def _penalty_weight(Z: np.ndarray, target: np.ndarray, sm: _Smoother) -> np.ndarray:
+    """ln(lambda) with sum_j (lambda d_j / (1 + lambda d_j))^2 Z_j = target, per shape.
+
+    Z, shape (B, K - m): squared norms of the penalised DR coefficients of B shapes; target,
+    shape (B,): RSS(lambda) - RSS(0) wanted, strictly between 0 and Z.sum(1) (the caller takes
+    the two limits).
+    """
+    gx = sm.grid_x
+    F = Z @ sm.grid_a2  # RSS - RSS(0) on the grid, (B, G), increasing along the grid
+    lt = np.log(target)
+    below = (F < target[:, None]).sum(axis=1)
+    lo = sm.bracket[below]  # the grid interval [lo, lo + 1] that holds the root
+    l_lo, l_hi = np.log(F[np.arange(len(target))[:, None], lo[:, None] + _PAIR]).T
+    # start: linear interpolation of ln RSS in ln lambda between the bracketing grid points;
+    # below the grid, where RSS - RSS(0) ~ lambda^2, it extrapolates with that slope
+    x = gx[lo] + (gx[1] - gx[0]) * (lt - l_lo) / (l_hi - l_lo)
+    if below.max() == len(gx):  # above the grid: RSS(inf) - RSS ~ C / lambda
+        above = below == len(gx)
+        total = Z.sum(axis=1)
+        gap = np.where(above, total - F[:, -1], 1.0) / np.where(above, total - target, 1.0)
+        x = np.where(above, gx[-1] + np.log(gap), x)
+    y = -x
+    for _ in range(_NEWTON_STEPS):  # Newton on ln f(ln lambda) = ln target
+        q = sm.dinv * np.exp(y)[:, None]  # 1 / (lambda d_j)
+        a = 1.0 / (1.0 + q)  # lambda d_j / (1 + lambda d_j); d a / d ln(lambda) = a (1 - a)
+        aa = a * a
+        f = np.vecdot(aa, Z)
+        half_fp = np.vecdot(aa * (q * a), Z)  # 1 - a = q a
+        y += (np.log(f) - lt) * f / (2.0 * half_fp)
+    return -y
+
+
 def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Frames:
-    """Frenet frames, curvature and torsion from a smoothing B-spline.
+    """Frenet frames, curvature and torsion from a penalised smoothing B-spline.
+
+    A quintic B-spline on fixed knots (parameter u_i = i / (n - 1)) is fitted to every shape
+    with the roughness penalty lambda int |p''''(u)|^2 du; lambda is chosen per shape by the
+    discrepancy principle sum_i |p(u_i) - p_i|^2 = 3 n sigma^2, or takes its limit where that
+    equation has no root (lambda = 0, the least-squares spline, when even that misses by more;
+    lambda -> infinity, the least-squares cubic, when that is close enough). The frames follow
+    from the spline's first three derivatives at the points (module docstring).
 
     Parameters
     ----------
     points : array_like, shape (..., n, 3)
         Centreline samples ordered along the rod [m]; n >= 7.
     noise : float, optional
-        Noise standard deviation per coordinate [m]; estimated by `noise_level` if None.
+        Noise standard deviation per coordinate, sigma [m]; estimated per shape as
+        `noise_level` does if None.
 
     Returns
     -------
     Frames
-        Estimates at every point (none trimmed); a batch is a loop over shapes.
+        Estimates at every point (none trimmed, ``used = arange(n)``): ``s``, shape (..., n),
+        the chord arc length [m]; ``tangent``, ``normal``, ``binormal``, shape (..., n, 3),
+        unit vectors in the points' frame; ``curvature`` >= 0 and ``torsion``, shape (..., n)
+        [1/m]. Normal, binormal and torsion are NaN where p' x p'' = 0 (a straight stretch).
+        Every shape of a batch is fitted on its own: a batch equals a loop of single calls.
+
+    Raises
+    ------
+    ValueError
+        With fewer than 7 points.
 
     References
     ----------
-    Paper Eqs. (6)-(10); Dierckx's smoothing criterion as in scipy.interpolate.make_splprep.
+    Paper Eqs. (6)-(10). P. H. C. Eilers and B. D. Marx, "Flexible smoothing with B-splines
+    and penalties", Statistical Science 11(2), 1996 (penalised B-splines on a fixed basis);
+    F. O'Sullivan, "A statistical perspective on ill-posed inverse problems", Statistical
+    Science 1(4), 1986 (the integrated squared derivative as the penalty);
+    C. H. Reinsch, "Smoothing by spline functions", Numerische Mathematik 10, 1967 (the
+    discrepancy condition sum |p(u_i) - p_i|^2 = s and the Demmler-Reinsch basis).
     """
     p = np.asarray(points, dtype=float)
     n = p.shape[-2]
     if n < SPLINE_DEGREE + 2:
         raise ValueError(f"frames_from_bspline: expected at least {SPLINE_DEGREE + 2} points, "
                          f"got {n}")
+    shape = p.shape
     flat = p.reshape(-1, n, 3)
-    sig = noise_level(flat) if noise is None else np.full(len(flat), float(noise))
-    s = arc_length(flat)
-    out = np.empty((len(flat), 5, n, 3))
-    for j, (shape, uj, sj) in enumerate(zip(flat, s, sig, strict=True)):
-        u = uj / uj[-1]
-        with warnings.catch_warnings():
-            # FITPACK warns when it cannot meet sum = s exactly and returns its closest spline;
-            # that spline is what the baseline uses.
-            warnings.simplefilter("ignore", RuntimeWarning)
-            spl, _ = make_splprep(shape.T, u=u, k=SPLINE_DEGREE, s=3 * n * sj**2)
-        for order in range(1, 4):
-            out[j, order - 1] = spl(u, nu=order).T / uj[-1] ** order  # d/ds, not d/du
-    d1, d2, d3 = out[:, 0], out[:, 1], out[:, 2]
-    c = cross(d1, d2)
-    c2 = dot(c, c)
-    speed = np.linalg.norm(d1, axis=-1)
+    nb = len(flat)
+    sm = _smoother(n)
+    if nb <= _CHUNK:
+        res = _frames_chunk(flat, noise, sm)
+    else:  # in chunks that keep the temporaries in cache; shapes are independent
+        res = tuple(np.empty((n, nb) + a.shape[2:]) for a in _frames_chunk(flat[:1], noise, sm))
+        for i in range(0, nb, _CHUNK):
+            for whole, part in zip(res, _frames_chunk(flat[i:i + _CHUNK], noise, sm),
+                                   strict=True):
+                whole[:, i:i + _CHUNK] = part
+    s, t, nrm, b, kappa, tau = res
+    vec, sca = shape[:-2] + (n, 3), shape[:-2] + (n,)
+    return Frames(s=s.T.reshape(sca), tangent=t.transpose(1, 0, 2).reshape(vec),
+                  normal=nrm.transpose(1, 0, 2).reshape(vec),
+                  binormal=b.transpose(1, 0, 2).reshape(vec), curvature=kappa.T.reshape(sca),
+                  torsion=tau.T.reshape(sca), used=np.arange(n))
+
+
+def _project(flat: np.ndarray, sm: _Smoother) -> np.ndarray:
+    """The product zmap @ p of shapes flat (B, n, 3), shape (rows of zmap, B, 3)."""
+    nb, n = flat.shape[:2]
+    return (sm.zmap @ flat.transpose(1, 0, 2).reshape(n, 3 * nb)).reshape(-1, nb, 3)
+
+
+def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+    """Smoothed DR coefficients w (K, B, 3) and the penalty weights lambda (B,) (0 to inf)."""
+    n, nb = sm.zmap.shape[1], zall.shape[1]
+    K, m = sm.n_basis, PENALTY_ORDER
+    z = zall[:K]  # Demmler-Reinsch coefficients
+    rss0 = np.vecdot(zall[K:n], zall[K:n]).sum(axis=0)  # RSS(0), the least-squares residual
+    if noise is None:  # as `noise_level`: the median absolute sixth difference
+        d6 = np.abs(zall[2 * n - 1:]).transpose(1, 0, 2).reshape(nb, -1)
+        half = d6.shape[1] // 2
+        if d6.shape[1] % 2:
+            med = np.partition(d6, half, axis=1)[:, half]
+        else:
+            part = np.partition(d6, (half - 1, half), axis=1)
+            med = (part[:, half - 1] + part[:, half]) / 2
+        sigma = 1.4826 * med / np.sqrt(924.0)
+    else:
+        sigma = float(noise)
+    target = 3.0 * n * sigma**2 - rss0  # discrepancy s = 3 n sigma^2, less RSS(0)
+    Z = np.vecdot(z[m:], z[m:]).T  # (nb, K - m)
+    total = Z.sum(axis=1)  # RSS(inf) - RSS(0): the null-space fit
+    solve = (target > 0.0) & (total > target)
+    # shrinkage 1 / (1 + lambda d_j) of the DR coefficients: 1 for lambda = 0 (target <= 0),
+    # the null space only for lambda -> infinity (total <= target)
+    if solve.all():
+        lam = np.exp(_penalty_weight(Z, target, sm))
+        return z / (1.0 + lam[:, None] * sm.d), lam
+    lam = np.where(total <= target, np.inf, 0.0)
+    factor = np.ones((K, nb, 1))
+    factor[m:, total <= target] = 0.0
+    if solve.any():
+        lam[solve] = np.exp(_penalty_weight(Z[solve], target[solve], sm))
+        factor[:, solve] = 1.0 / (1.0 + lam[solve, None] * sm.d)
+    return z * factor, lam
+
+
+def _smoothing_fit(points: npt.ArrayLike, noise: float | None = None) -> tuple:
+    """The fitted spline at the points, shape (B, n, 3) [m], and lambda, shape (B,) (tests)."""
+    flat = np.asarray(points, dtype=float).reshape(-1, np.shape(points)[-2], 3)
+    sm = _smoother(flat.shape[1])
+    w, lam = _smooth(_project(flat, sm), noise, sm)
+    fit = sm.zmap[:sm.n_basis].T @ w.reshape(sm.n_basis, -1)  # Q w
+    return fit.reshape(flat.shape[1], -1, 3).transpose(1, 0, 2), lam
+
+
+def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau, shapes second."""
+    nb, n = flat.shape[:2]
+    K = sm.n_basis
+    # Inside, arrays are (rows, nb shapes, 3 components): one matrix product serves all shapes.
+    zall = _project(flat, sm)
+    s = np.zeros((n, nb))  # chord arc length, as `arc_length`
+    np.cumsum(np.sqrt(np.vecdot(zall[n:2 * n - 1], zall[n:2 * n - 1])), axis=0, out=s[1:])
+    w = _smooth(zall, noise, sm)[0]
+    d1, d2, d3 = (sm.deriv @ w.reshape(K, -1)).reshape(3, n, nb, 3)  # d^r p / du^r
+    a0, a1, a2 = d1[..., 0], d1[..., 1], d1[..., 2]
+    b0, b1, b2 = d2[..., 0], d2[..., 1], d2[..., 2]
+    c = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)  # p' x p''
+    c2 = np.vecdot(c, c)
+    speed2 = np.vecdot(d1, d1)
+    speed = np.sqrt(speed2)
+    cn = np.sqrt(c2)
     t = d1 / speed[..., None]  # paper Eq. (6)
+    # n = b x t = (p' x p'') x p' / (|p' x p''| |p'|) = (|p'|^2 p'' - (p' . p'') p') / ...
+    nrm = speed2[..., None] * d2 - np.vecdot(d1, d2)[..., None] * d1
     # On a straight stretch p' x p'' = 0: the normal, binormal and torsion are undefined (NaN).
     with np.errstate(invalid="ignore", divide="ignore"):
-        b = c / np.sqrt(c2)[..., None]  # Eqs. (7)-(8)
-        tau = dot(c, d3) / c2  # Eq. (10)
-    nrm = cross(b, t)
-    kappa = np.sqrt(c2) / speed**3  # Eq. (9)
-    shape = p.shape
-    return Frames(s=s.reshape(shape[:-1]), tangent=t.reshape(shape), normal=nrm.reshape(shape),
-                  binormal=b.reshape(shape), curvature=kappa.reshape(shape[:-1]),
-                  torsion=tau.reshape(shape[:-1]), used=np.arange(n))
+        b = c / cn[..., None]  # Eqs. (7)-(8)
+        nrm /= (cn * speed)[..., None]
+        tau = np.vecdot(c, d3) / c2  # Eq. (10)
+    kappa = cn / (speed2 * speed)  # Eq. (9)
+    return s, t, nrm, b, kappa, tau
