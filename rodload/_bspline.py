@@ -61,7 +61,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 from scipy.interpolate import BSpline
-from scipy.linalg import eigh, solve_triangular
+from scipy.linalg import solve_triangular
 
 from rodload._frames import Frames
 
@@ -100,12 +100,24 @@ class _Smoother(NamedTuple):
     zmap: np.ndarray  # (3 n - 7, n): rows [:K] give the Demmler-Reinsch coordinates z of the
     # points, rows [K:n] their coordinates in the residual space (squared norm: RSS(0)),
     # rows [n:2n-1] their first differences (the chords), rows [2n-1:] their sixth differences
+    fit: np.ndarray  # (n, K): the spline at the u_i from the DR coefficients (Q)
     deriv: np.ndarray  # (3 n, K): p', p'', p''' at the u_i from the DR coefficients
-    d: np.ndarray  # (K, 1, 1): penalty eigenvalues, ascending; the first PENALTY_ORDER are 0
+    d: np.ndarray  # (K, 1): penalty eigenvalues, ascending; the first PENALTY_ORDER are 0
     dinv: np.ndarray  # (K - m,): 1 / d_j of the penalised components
     grid_x: np.ndarray  # (G,): ln(lambda) grid
     grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
     bracket: np.ndarray  # (G + 1,): the grid interval of the root from the count below it
+
+
+def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """A @ X[b] for every shape b of X (B, r, c) as one matrix product, shape (B, rows of A, c).
+
+    One product over all shapes runs at BLAS speed; the kernel, hence the rounding, depends on
+    the batch size, so a shape's results depend on its batch at the rounding level, which the
+    spline's derivatives amplify (see `frames_from_bspline`).
+    """
+    nb, r, c = X.shape
+    return (A @ X.transpose(1, 0, 2).reshape(r, nb * c)).reshape(len(A), nb, c).transpose(1, 0, 2)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -117,41 +129,44 @@ def _readonly(a: np.ndarray) -> np.ndarray:
 @lru_cache(maxsize=16)
 def _smoother(n: int) -> _Smoother:
     """Design matrices and Demmler-Reinsch basis of the smoothing spline of n points."""
-    k, order = SPLINE_DEGREE, PENALTY_ORDER
+    k, m = SPLINE_DEGREE, PENALTY_ORDER
     u = np.linspace(0.0, 1.0, n)
     knots = np.r_[np.zeros(k + 1), u[5:n - 5], np.ones(k + 1)]
     K = len(knots) - k - 1
     basis = BSpline(knots, np.eye(K), k)
     B = [basis(u, nu=r) for r in range(4)]  # (n, K) each: d^r B_j / du^r at the u_i
-    # penalty P_jl = int B_j'''' B_l'''' du, exact by Gauss-Legendre on every knot span
+    R = np.linalg.cholesky(B[0].T @ B[0]).T  # B^T B = R^T R
+    Rinv = solve_triangular(R, np.eye(K))
+    # Whitened coefficients v = R c (|B c| = |v|). The penalty's null space, the cubics, is
+    # taken exactly, not as the near-zero eigenvalues of an eigenproblem whose largest
+    # eigenvalue is ~1e15 (that mixes the null space with the smoothest penalised modes).
+    cubics = np.linalg.lstsq(B[0], u[:, None] ** np.arange(m), rcond=None)[0]
+    N = np.linalg.qr(R @ cubics, mode="complete")[0]  # [:, :m] null space, [:, m:] the rest
+    # penalty int |p''''|^2 du = |M v|^2, M = sqrt(w) B'''' R^-1, exact by Gauss-Legendre
     xg, wg = np.polynomial.legendre.leggauss(k + 1)
     edges = np.unique(knots)
     lo, hi = edges[:-1, None], edges[1:, None]
     xq = ((lo + hi) / 2 + (hi - lo) / 2 * xg).ravel()
     wq = ((hi - lo) / 2 * wg).ravel()
-    Bm = basis(xq, nu=order)
-    P = (Bm * wq[:, None]).T @ Bm
-    R = np.linalg.cholesky(B[0].T @ B[0]).T  # B^T B = R^T R
-    Rinv = solve_triangular(R, np.eye(K))
-    S = Rinv.T @ P @ Rinv
-    d, U = eigh((S + S.T) / 2)  # Demmler-Reinsch: R^-T P R^-1 = U diag(d) U^T
-    # the penalty's null space, the cubic polynomials: `order` zero eigenvalues
-    d[:order] = 0.0
-    T = Rinv @ U  # spline coefficients of the DR basis
+    M = np.sqrt(wq)[:, None] * basis(xq, nu=m) @ Rinv @ N[:, m:]
+    # Demmler-Reinsch: the SVD of M (more accurate than an eigenproblem of M^T M)
+    sv, V = np.linalg.svd(M, full_matrices=False)[1:]
+    d = np.r_[np.zeros(m), sv[::-1] ** 2]
+    T = Rinv @ np.concatenate([N[:, :m], N[:, m:] @ V[::-1].T], axis=1)  # DR -> spline coefs
     Q = B[0] @ T  # (n, K), orthonormal columns
-    full = np.linalg.qr(Q, mode="complete")[0]
     eye = np.eye(n)
-    zmap = np.concatenate([Q.T, full[:, K:].T, np.diff(eye, axis=0), np.diff(eye, n=6, axis=0)])
+    zmap = np.concatenate([Q.T, np.linalg.qr(Q, mode="complete")[0][:, K:].T,
+                           np.diff(eye, axis=0), np.diff(eye, n=6, axis=0)])
     deriv = np.concatenate([B[r] @ T for r in (1, 2, 3)])
     # ln(lambda) grid: lambda d_j from 1e-4 (RSS - RSS(0) ~ lambda^2 there) at the largest d_j
     # to 1e4 (RSS(inf) - RSS ~ 1 / lambda) at the smallest positive one
-    free = d[order:]
+    free = d[m:]
     x0, x1 = np.log(1e-4 / free[-1]), np.log(1e4 / free[0])
     G = int(np.ceil((x1 - x0) / _GRID_STEP)) + 1
     grid_x = np.linspace(x0, x1, G)
     e = np.exp(grid_x)[None, :] * free[:, None]
-    return _Smoother(n_basis=K, zmap=_readonly(zmap), deriv=_readonly(deriv),
-                     d=_readonly(d[:, None, None]), dinv=_readonly(1.0 / free),
+    return _Smoother(n_basis=K, zmap=_readonly(zmap), fit=_readonly(Q), deriv=_readonly(deriv),
+                     d=_readonly(d[:, None]), dinv=_readonly(1.0 / free),
                      grid_x=_readonly(grid_x), grid_a2=_readonly((e / (1 + e)) ** 2),
                      bracket=_readonly(np.clip(np.arange(G + 1) - 1, 0, G - 2)))
 
@@ -186,6 +201,53 @@ def _penalty_weight(Z: np.ndarray, target: np.ndarray, sm: _Smoother) -> np.ndar
         half_fp = np.vecdot(aa * (q * a), Z)  # 1 - a = q a
         y += (np.log(f) - lt) * f / (2.0 * half_fp)
     return -y
+
+
+def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+    """Smoothed DR coefficients w (B, K, 3) and penalty weights lambda (B,), 0 to inf.
+
+    zall, shape (B, 3 n - 7, 3): zmap times the points of B shapes.
+    """
+    nb, n = len(zall), sm.zmap.shape[1]
+    K, m = sm.n_basis, PENALTY_ORDER
+    z = zall[:, :K]  # Demmler-Reinsch coefficients
+    rss0 = np.vecdot(zall[:, K:n], zall[:, K:n]).sum(axis=1)  # RSS(0): least-squares residual
+    if noise is None:  # as `noise_level`: the median absolute sixth difference
+        d6 = np.abs(zall[:, 2 * n - 1:]).reshape(nb, -1)
+        half = d6.shape[1] // 2
+        if d6.shape[1] % 2:
+            med = np.partition(d6, half, axis=1)[:, half]
+        else:
+            part = np.partition(d6, (half - 1, half), axis=1)
+            med = (part[:, half - 1] + part[:, half]) / 2
+        sigma = 1.4826 * med / np.sqrt(924.0)
+    else:
+        sigma = float(noise)
+    target = 3.0 * n * sigma**2 - rss0  # discrepancy s = 3 n sigma^2, less RSS(0)
+    Z = np.vecdot(z[:, m:], z[:, m:])  # (nb, K - m)
+    total = Z.sum(axis=1)  # RSS(inf) - RSS(0): the null-space fit
+    solve = (target > 0.0) & (total > target)
+    # shrinkage 1 / (1 + lambda d_j) of the DR coefficients: 1 for lambda = 0 (target <= 0),
+    # the null space only for lambda -> infinity (total <= target)
+    if solve.all():
+        lam = np.exp(_penalty_weight(Z, target, sm))
+        return z / (1.0 + lam[:, None, None] * sm.d), lam
+    lam = np.where(total <= target, np.inf, 0.0)
+    factor = np.ones((nb, K, 1))
+    factor[total <= target, m:] = 0.0
+    if solve.any():
+        lam[solve] = np.exp(_penalty_weight(Z[solve], target[solve], sm))
+        factor[solve] = 1.0 / (1.0 + lam[solve, None, None] * sm.d)
+    return z * factor, lam
+
+
+def _smoothing_fit(points: npt.ArrayLike, noise: float | None = None) -> tuple:
+    """The fitted spline at the points, shape (B, n, 3) [m], and lambda, shape (B,) (tests)."""
+    p = np.asarray(points, dtype=float)
+    flat = p.reshape(-1, p.shape[-2], 3)
+    sm = _smoother(flat.shape[1])
+    w, lam = _smooth(_products(sm.zmap, flat), noise, sm)
+    return _products(sm.fit, w), lam
 
 
 def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Frames:
@@ -241,79 +303,29 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     if nb <= _CHUNK:
         res = _frames_chunk(flat, noise, sm)
     else:  # in chunks that keep the temporaries in cache; shapes are independent
-        res = tuple(np.empty((n, nb) + a.shape[2:]) for a in _frames_chunk(flat[:1], noise, sm))
+        res = tuple(np.empty((nb,) + a.shape[1:]) for a in _frames_chunk(flat[:1], noise, sm))
         for i in range(0, nb, _CHUNK):
             for whole, part in zip(res, _frames_chunk(flat[i:i + _CHUNK], noise, sm),
                                    strict=True):
-                whole[:, i:i + _CHUNK] = part
+                whole[i:i + _CHUNK] = part
     s, t, nrm, b, kappa, tau = res
     vec, sca = shape[:-2] + (n, 3), shape[:-2] + (n,)
-    return Frames(s=s.T.reshape(sca), tangent=t.transpose(1, 0, 2).reshape(vec),
-                  normal=nrm.transpose(1, 0, 2).reshape(vec),
-                  binormal=b.transpose(1, 0, 2).reshape(vec), curvature=kappa.T.reshape(sca),
-                  torsion=tau.T.reshape(sca), used=np.arange(n))
-
-
-def _project(flat: np.ndarray, sm: _Smoother) -> np.ndarray:
-    """The product zmap @ p of shapes flat (B, n, 3), shape (rows of zmap, B, 3)."""
-    nb, n = flat.shape[:2]
-    return (sm.zmap @ flat.transpose(1, 0, 2).reshape(n, 3 * nb)).reshape(-1, nb, 3)
-
-
-def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
-    """Smoothed DR coefficients w (K, B, 3) and the penalty weights lambda (B,) (0 to inf)."""
-    n, nb = sm.zmap.shape[1], zall.shape[1]
-    K, m = sm.n_basis, PENALTY_ORDER
-    z = zall[:K]  # Demmler-Reinsch coefficients
-    rss0 = np.vecdot(zall[K:n], zall[K:n]).sum(axis=0)  # RSS(0), the least-squares residual
-    if noise is None:  # as `noise_level`: the median absolute sixth difference
-        d6 = np.abs(zall[2 * n - 1:]).transpose(1, 0, 2).reshape(nb, -1)
-        half = d6.shape[1] // 2
-        if d6.shape[1] % 2:
-            med = np.partition(d6, half, axis=1)[:, half]
-        else:
-            part = np.partition(d6, (half - 1, half), axis=1)
-            med = (part[:, half - 1] + part[:, half]) / 2
-        sigma = 1.4826 * med / np.sqrt(924.0)
-    else:
-        sigma = float(noise)
-    target = 3.0 * n * sigma**2 - rss0  # discrepancy s = 3 n sigma^2, less RSS(0)
-    Z = np.vecdot(z[m:], z[m:]).T  # (nb, K - m)
-    total = Z.sum(axis=1)  # RSS(inf) - RSS(0): the null-space fit
-    solve = (target > 0.0) & (total > target)
-    # shrinkage 1 / (1 + lambda d_j) of the DR coefficients: 1 for lambda = 0 (target <= 0),
-    # the null space only for lambda -> infinity (total <= target)
-    if solve.all():
-        lam = np.exp(_penalty_weight(Z, target, sm))
-        return z / (1.0 + lam[:, None] * sm.d), lam
-    lam = np.where(total <= target, np.inf, 0.0)
-    factor = np.ones((K, nb, 1))
-    factor[m:, total <= target] = 0.0
-    if solve.any():
-        lam[solve] = np.exp(_penalty_weight(Z[solve], target[solve], sm))
-        factor[:, solve] = 1.0 / (1.0 + lam[solve, None] * sm.d)
-    return z * factor, lam
-
-
-def _smoothing_fit(points: npt.ArrayLike, noise: float | None = None) -> tuple:
-    """The fitted spline at the points, shape (B, n, 3) [m], and lambda, shape (B,) (tests)."""
-    flat = np.asarray(points, dtype=float).reshape(-1, np.shape(points)[-2], 3)
-    sm = _smoother(flat.shape[1])
-    w, lam = _smooth(_project(flat, sm), noise, sm)
-    fit = sm.zmap[:sm.n_basis].T @ w.reshape(sm.n_basis, -1)  # Q w
-    return fit.reshape(flat.shape[1], -1, 3).transpose(1, 0, 2), lam
+    return Frames(s=s.reshape(sca), tangent=t.reshape(vec), normal=nrm.reshape(vec),
+                  binormal=b.reshape(vec), curvature=kappa.reshape(sca),
+                  torsion=tau.reshape(sca), used=np.arange(n))
 
 
 def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
-    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau, shapes second."""
+    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau."""
     nb, n = flat.shape[:2]
-    K = sm.n_basis
-    # Inside, arrays are (rows, nb shapes, 3 components): one matrix product serves all shapes.
-    zall = _project(flat, sm)
-    s = np.zeros((n, nb))  # chord arc length, as `arc_length`
-    np.cumsum(np.sqrt(np.vecdot(zall[n:2 * n - 1], zall[n:2 * n - 1])), axis=0, out=s[1:])
+    zall = _products(sm.zmap, flat)  # (nb, 3 n - 7, 3)
+    s = np.zeros((nb, n))  # chord arc length, as `arc_length`
+    np.cumsum(np.sqrt(np.vecdot(zall[:, n:2 * n - 1], zall[:, n:2 * n - 1])), axis=1,
+              out=s[:, 1:])
     w = _smooth(zall, noise, sm)[0]
-    d1, d2, d3 = (sm.deriv @ w.reshape(K, -1)).reshape(3, n, nb, 3)  # d^r p / du^r
+    # d^r p / du^r at the points, r = 1, 2, 3, each (nb, n, 3)
+    w2 = w.transpose(1, 0, 2).reshape(sm.n_basis, 3 * nb)
+    d1, d2, d3 = (sm.deriv @ w2).reshape(3, n, nb, 3).transpose(0, 2, 1, 3)
     a0, a1, a2 = d1[..., 0], d1[..., 1], d1[..., 2]
     b0, b1, b2 = d2[..., 0], d2[..., 1], d2[..., 2]
     c = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)  # p' x p''
