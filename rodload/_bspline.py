@@ -28,17 +28,26 @@ ends here because the end knots are not equally spaced.
 
 Computation
 -----------
-Everything that depends on n only is computed once per n and cached: the design matrix B and
-its derivatives B', B'', B''' at the u_i and the Demmler-Reinsch basis, the eigenvectors U of
-R^-T P R^-1 (B^T B = R^T R, P the penalty matrix) with eigenvalues d_j. With z = Q^T p
-(Q = B R^-1 U, orthonormal columns) the smoothed coefficients are z_j / (1 + lambda d_j) and
+Everything that depends on n only is computed once per n and cached (read-only arrays): the
+design matrix B and its derivatives B', B'', B''' at the u_i, and the Demmler-Reinsch basis.
+With B^T B = R^T R and whitened coefficients v = R c, the penalty is |M v|^2; the cubics
+(the null space, d_j = 0) are taken exactly, and the rest of the basis and its eigenvalues d_j
+come from the SVD of M on their complement (an eigenproblem of R^-T P R^-1, whose largest
+eigenvalue is ~3e15 at n = 50, mixed the null space with the smoothest modes at 2e-6). In
+that basis, with z = Q^T p (Q = B R^-1 U, orthonormal columns), the smoothed coefficients are
+z_j / (1 + lambda d_j) and
 
     RSS(lambda) = RSS(0) + sum_j (lambda d_j / (1 + lambda d_j))^2 |z_j|^2.
 
-Per call: one matrix product gives z, the least-squares residual and the sixth differences of
-every shape; lambda is found for all shapes at once (RSS on a grid of ln lambda by one matrix
-product, a start by linear interpolation of ln RSS, then Newton steps on ln RSS(ln lambda),
-converged to rounding); a second matrix product gives p', p'', p''' at the points.
+Per call: one matrix product over all shapes gives z, the least-squares residual (RSS(0)),
+the chords and the sixth differences; lambda is found for all shapes at once (RSS on a grid
+of ln lambda, step 0.25, by one matrix product; a start by linear interpolation of ln RSS;
+two Newton steps on ln RSS(ln lambda): RSS = s to 7e-11 relative, measured on 2000 shapes);
+a second product gives p', p'', p''' at the points. Batches of more than 128 shapes go in
+chunks of 128. The BLAS kernel of a product depends on the batch size, so a shape's numbers
+depend on its batch at the rounding level; the derivatives amplify that by ~1e5 where the
+spline is not smoothed (lambda = 0): a batch equals a loop of single calls to 1e-12 on
+smoothed shapes, to ~3e-11 (torsion) on exact ones.
 
 The noise level, when not given, is estimated from the data: the sixth differences of equally
 spaced samples of a smooth curve are tiny (h^6 p^(6)), while for independent noise they have
@@ -275,7 +284,8 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
         the chord arc length [m]; ``tangent``, ``normal``, ``binormal``, shape (..., n, 3),
         unit vectors in the points' frame; ``curvature`` >= 0 and ``torsion``, shape (..., n)
         [1/m]. Normal, binormal and torsion are NaN where p' x p'' = 0 (a straight stretch).
-        Every shape of a batch is fitted on its own: a batch equals a loop of single calls.
+        Every shape of a batch is fitted on its own: a batch equals a loop of single calls
+        (to rounding, see the module docstring).
 
     Raises
     ------
