@@ -7,33 +7,36 @@ the same for every shape of n points: the parameter u_i = i / (n - 1), quintic B
 interior knots at the data sites u_5 .. u_{n-6} (K = n - 4 basis functions; one quintic
 polynomial, K = 6, for n < 11), and coefficients that minimise
 
-    sum_i |p(u_i) - p_i|^2 + lambda int_0^1 |p''''(u)|^2 du      (PENALTY_ORDER = 4).
+    sum_i |p(u_i) - p_i|^2 + lambda int_0^1 |p'''(u)|^2 du      (PENALTY_ORDER = 3),
 
-The penalty weight lambda of each shape follows from the noise level by the discrepancy
-principle (Reinsch 1967; the smoothing condition of Dierckx's FITPACK): sum_i |p(u_i) - p_i|^2
-= s, s = 3 n sigma^2, sigma the noise standard deviation per coordinate (given, or
-`noise_level`). RSS(lambda) increases from RSS(0), the least-squares spline, to RSS(inf), the
-least-squares cubic polynomial (the penalty's null space). When RSS(inf) <= s that limit is
-taken; when RSS(0) >= s (for instance sigma = 0) lambda = 0.
+the classical quintic smoothing spline's criterion (degree 2 m - 1 = 5 for the m-th
+derivative; Reinsch 1967) on this basis. The penalty weight lambda of each shape follows from
+the noise level by the discrepancy principle (Reinsch 1967; the smoothing condition of
+Dierckx's FITPACK): sum_i |p(u_i) - p_i|^2 = s, s = 3 n sigma^2, sigma the noise standard
+deviation per coordinate (given, or `noise_level`). RSS(lambda) increases from RSS(0), the
+least-squares spline, to RSS(inf), the least-squares quadratic (the penalty's null space).
+When RSS(inf) <= s that limit is taken; when RSS(0) >= s (for instance sigma = 0) lambda = 0.
 
-Choices (measured on the test helix and arc and on the simulated rods of
-tests/test_estimate_groundtruth.py): with n basis functions (an interpolating spline at
-lambda = 0) the ends are fragile, and a noise-free helix, whose own sixth differences are read
-as sigma = 3e-10 m, loses 0.7 % of its torsion at the end points; dropping the four knots next
-to the ends removes the end-localised modes (noise-free helix: curvature 2e-5, torsion 4e-4).
-A fourth-derivative penalty leaves the third derivative (the torsion) less biased towards
-zero than the third-derivative one (noisy planar rods: 7.4 % mean force error against 22 %);
-a difference penalty on the coefficients (Eilers & Marx's own choice) is much worse at the
-ends here because the end knots are not equally spaced.
+Choices (measured on the test helix and arc, on the simulated rods of
+tests/test_estimate_groundtruth.py and on the study's Fig. 9 cantilever): with n basis
+functions (an interpolating spline at lambda = 0) the ends are fragile: a noise-free helix,
+whose own sixth differences read as sigma = 3e-10 m, lost 0.7 % of its torsion at the end
+points; dropping the four knots next to the ends removes the end-localised modes (noise-free
+helix: curvature 9e-5, torsion 6e-4). A fourth-derivative penalty (m = 4) gives better noisy
+planar tip forces (7.4 % mean error against 22 % at 20 um) but torsion noise where the
+curvature vanishes (the tip of a tip-loaded cantilever): the Fig. 9 internal moments carry
+GJ tau t, mean error 220 mN m against 110 mN m for m = 3 (200 seeds, 20 um); m = 3 is kept,
+the canonical choice. A difference penalty on the coefficients (Eilers & Marx's own choice)
+was much worse at the ends here because the end knots are not equally spaced.
 
 Computation
 -----------
 Everything that depends on n only is computed once per n and cached (read-only arrays): the
 design matrix B and its derivatives B', B'', B''' at the u_i, and the Demmler-Reinsch basis.
-With B^T B = R^T R and whitened coefficients v = R c, the penalty is |M v|^2; the cubics
+With B^T B = R^T R and whitened coefficients v = R c, the penalty is |M v|^2; the quadratics
 (the null space, d_j = 0) are taken exactly, and the rest of the basis and its eigenvalues d_j
-come from the SVD of M on their complement (an eigenproblem of R^-T P R^-1, whose largest
-eigenvalue is ~3e15 at n = 50, mixed the null space with the smoothest modes at 2e-6). In
+(1e3 to 1e11 at n = 50) come from the SVD of M on their complement (an eigenproblem of
+R^-T P R^-1 mixed the null space with the smoothest modes: 2e-6 for m = 4). In
 that basis, with z = Q^T p (Q = B R^-1 U, orthonormal columns), the smoothed coefficients are
 z_j / (1 + lambda d_j) and
 
@@ -42,12 +45,12 @@ z_j / (1 + lambda d_j) and
 Per call: one matrix product over all shapes gives z, the least-squares residual (RSS(0)),
 the chords and the sixth differences; lambda is found for all shapes at once (RSS on a grid
 of ln lambda, step 0.25, by one matrix product; a start by linear interpolation of ln RSS;
-two Newton steps on ln RSS(ln lambda): RSS = s to 7e-11 relative, measured on 2000 shapes);
+two Newton steps on ln RSS(ln lambda): RSS = s to 3e-10 relative, measured on 2200 shapes);
 a second product gives p', p'', p''' at the points. Batches of more than 128 shapes go in
 chunks of 128. The BLAS kernel of a product depends on the batch size, so a shape's numbers
 depend on its batch at the rounding level; the derivatives amplify that by ~1e5 where the
 spline is not smoothed (lambda = 0): a batch equals a loop of single calls to 1e-12 on
-smoothed shapes, to ~3e-11 (torsion) on exact ones.
+smoothed shapes, to ~1e-11 (torsion) on exact ones.
 
 The noise level, when not given, is estimated from the data: the sixth differences of equally
 spaced samples of a smooth curve are tiny (h^6 p^(6)), while for independent noise they have
@@ -75,10 +78,10 @@ from scipy.linalg import solve_triangular
 from rodload._frames import Frames
 
 SPLINE_DEGREE = 5
-PENALTY_ORDER = 4
+PENALTY_ORDER = 3
 """Order m of the derivative in the roughness penalty int |p^(m)(u)|^2 du."""
 _GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the root
-_NEWTON_STEPS = 2  # from the grid's start: RSS within 7e-11 relative (measured)
+_NEWTON_STEPS = 2  # from the grid's start: RSS within 3e-10 relative (measured)
 _CHUNK = 128  # shapes per vectorised pass
 _PAIR = np.array([0, 1])
 
@@ -146,12 +149,12 @@ def _smoother(n: int) -> _Smoother:
     B = [basis(u, nu=r) for r in range(4)]  # (n, K) each: d^r B_j / du^r at the u_i
     R = np.linalg.cholesky(B[0].T @ B[0]).T  # B^T B = R^T R
     Rinv = solve_triangular(R, np.eye(K))
-    # Whitened coefficients v = R c (|B c| = |v|). The penalty's null space, the cubics, is
-    # taken exactly, not as the near-zero eigenvalues of an eigenproblem whose largest
-    # eigenvalue is ~1e15 (that mixes the null space with the smoothest penalised modes).
-    cubics = np.linalg.lstsq(B[0], u[:, None] ** np.arange(m), rcond=None)[0]
-    N = np.linalg.qr(R @ cubics, mode="complete")[0]  # [:, :m] null space, [:, m:] the rest
-    # penalty int |p''''|^2 du = |M v|^2, M = sqrt(w) B'''' R^-1, exact by Gauss-Legendre
+    # Whitened coefficients v = R c (|B c| = |v|). The penalty's null space, the polynomials
+    # of degree < m, is taken exactly, not as the near-zero eigenvalues of an eigenproblem
+    # whose eigenvalues span 10 decades (that mixes it with the smoothest penalised modes).
+    poly = np.linalg.lstsq(B[0], u[:, None] ** np.arange(m), rcond=None)[0]
+    N = np.linalg.qr(R @ poly, mode="complete")[0]  # [:, :m] null space, [:, m:] the rest
+    # penalty int |p^(m)|^2 du = |M v|^2, M = sqrt(w) B^(m) R^-1, exact by Gauss-Legendre
     xg, wg = np.polynomial.legendre.leggauss(k + 1)
     edges = np.unique(knots)
     lo, hi = edges[:-1, None], edges[1:, None]
@@ -263,10 +266,10 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     """Frenet frames, curvature and torsion from a penalised smoothing B-spline.
 
     A quintic B-spline on fixed knots (parameter u_i = i / (n - 1)) is fitted to every shape
-    with the roughness penalty lambda int |p''''(u)|^2 du; lambda is chosen per shape by the
+    with the roughness penalty lambda int |p'''(u)|^2 du; lambda is chosen per shape by the
     discrepancy principle sum_i |p(u_i) - p_i|^2 = 3 n sigma^2, or takes its limit where that
     equation has no root (lambda = 0, the least-squares spline, when even that misses by more;
-    lambda -> infinity, the least-squares cubic, when that is close enough). The frames follow
+    lambda -> infinity, the least-squares quadratic, when that is close enough). The frames follow
     from the spline's first three derivatives at the points (module docstring).
 
     Parameters

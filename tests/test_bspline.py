@@ -22,8 +22,8 @@ def arc(th, radius=0.1):
 def test_helix_noise_free():
     points, kappa, tau = helix()
     f = frames_from_bspline(points)
-    np.testing.assert_allclose(f.curvature, kappa, rtol=1e-4)
-    np.testing.assert_allclose(f.torsion, tau, rtol=1e-3)
+    np.testing.assert_allclose(f.curvature, kappa, rtol=2e-4)  # measured 9e-5
+    np.testing.assert_allclose(f.torsion, tau, rtol=1e-3)  # measured 6e-4
     np.testing.assert_array_equal(f.used, np.arange(50))
     np.testing.assert_allclose(np.cross(f.tangent, f.normal), f.binormal, atol=1e-12)
     np.testing.assert_allclose(f.s, arc_length(points), rtol=1e-14)
@@ -31,7 +31,7 @@ def test_helix_noise_free():
 
 def test_arc_torsion_zero():
     f = frames_from_bspline(arc(np.linspace(0, 2, 50)))
-    np.testing.assert_allclose(f.curvature, 10.0, rtol=1e-5)
+    np.testing.assert_allclose(f.curvature, 10.0, rtol=1e-5)  # measured 5e-6
     np.testing.assert_array_equal(f.torsion, 0.0)  # planar: (p' x p'') . p''' is exactly 0
 
 
@@ -70,7 +70,7 @@ def test_helix_with_noise():
     rng = np.random.default_rng(5)
     f = frames_from_bspline(points + rng.normal(0, 20e-6, (10,) + points.shape))
     # interior points (the ends are the weakest): mean curvature within 0.5 %, torsion 2 %
-    # (measured over seeds 0-7: at most 0.15 % and 0.3 %)
+    # (measured over seeds 0-7: at most 0.05 % and 1.1 %)
     assert abs(f.curvature[:, 5:-5].mean() / kappa - 1) < 0.005
     assert abs(f.torsion[:, 5:-5].mean() / tau - 1) < 0.02
 
@@ -87,7 +87,7 @@ def test_discrepancy_condition(sigma):
 
 
 def design(n):
-    """Design matrix and penalty int |B''''|^2 du of the documented basis, built here."""
+    """Design matrix and penalty int |B^(m)|^2 du of the documented basis, built here."""
     u = np.linspace(0, 1, n)
     knots = np.r_[np.zeros(SPLINE_DEGREE + 1), u[5:n - 5], np.ones(SPLINE_DEGREE + 1)]
     K = len(knots) - SPLINE_DEGREE - 1
@@ -120,20 +120,22 @@ def test_limits():
         (fit,), (lam,) = _smoothing_fit(noisy, noise=noise)
         assert lam == 0.0
         np.testing.assert_allclose(fit, least_squares, rtol=0, atol=1e-12)
-    # huge noise: lambda -> infinity, the penalty's null space: the least-squares cubic in u
+    # huge noise: lambda -> infinity, the penalty's null space: the least-squares polynomial
+    # of degree PENALTY_ORDER - 1 in u (a quadratic)
     (fit,), (lam,) = _smoothing_fit(noisy, noise=0.01)
     assert lam == np.inf
-    cubic = np.polynomial.polynomial.polyfit(u, noisy, 3)
-    np.testing.assert_allclose(fit, np.polynomial.polynomial.polyval(u, cubic).T, rtol=0,
+    poly = np.polynomial.polynomial.polyfit(u, noisy, PENALTY_ORDER - 1)
+    np.testing.assert_allclose(fit, np.polynomial.polynomial.polyval(u, poly).T, rtol=0,
                                atol=1e-12)
-    # a cubic has constant p''' and the frames of the cubic fit
+    # and the frames are those of that polynomial (a quadratic is planar: torsion 0)
     f = frames_from_bspline(noisy, noise=0.01)
-    dc = [np.polynomial.polynomial.polyder(cubic, r) for r in (1, 2, 3)]
+    dc = [np.polynomial.polynomial.polyder(poly, r) for r in (1, 2, 3)]
     d1, d2, d3 = (np.polynomial.polynomial.polyval(u, c).T for c in dc)
     cr = np.cross(d1, d2)
     np.testing.assert_allclose(f.curvature, np.linalg.norm(cr, axis=1)
                                / np.linalg.norm(d1, axis=1) ** 3, rtol=1e-9)
-    np.testing.assert_allclose(f.torsion, (cr * d3).sum(1) / (cr * cr).sum(1), rtol=1e-8)
+    np.testing.assert_allclose(f.torsion, (cr * d3).sum(1) / (cr * cr).sum(1), rtol=0,
+                               atol=1e-6 * f.curvature.max())
 
 
 def test_batch_equals_loop():
@@ -148,27 +150,31 @@ def test_batch_equals_loop():
 
 
 def test_batch_of_every_case_equals_loop():
-    # One batch with lambda finite, infinite and 0 (an exact cubic; an exactly straight line:
+    # One batch with lambda finite, infinite and 0 (an exact cubic, an exactly straight line:
     # NaN frames). A batch is one matrix product whose BLAS kernel (and rounding) depends on
     # the batch size; where the spline is not smoothed (lambda = 0) the derivatives amplify
-    # that rounding, so exact shapes agree to 1e-10 of the largest value (measured 3e-11 for the
+    # that rounding, so exact shapes agree to 1e-10 of the largest value (measured 1e-11 for the
     # torsion of the cubic), smoothed ones to 1e-12 (measured 3e-14).
     points, _, _ = helix()
     u = np.linspace(0, 1, 50)
     cubic = 0.2 * np.stack([u, 0.3 * u**2, 0.1 * u**3], -1)
+    quadratic = 0.2 * np.stack([u, 0.3 * u**2, 0.1 * u], -1)  # in the penalty's null space
     zigzag = 1e-6 * (-1.0) ** np.arange(50)[:, None]  # sigma_hat ~ 3 um, RSS(inf) < s
     line = np.stack([0.2 * u, 0 * u, 0 * u], -1)
     batch = np.stack([points + np.random.default_rng(9).normal(0, 2e-5, points.shape),
-                      cubic + zigzag, cubic, line]).reshape(2, 2, 50, 3)
+                      quadratic + zigzag, cubic, line]).reshape(2, 2, 50, 3)
     lam = _smoothing_fit(batch)[1]
     assert 0 < lam[0] < np.inf and lam[1] == np.inf and lam[2] == 0 and lam[3] == 0
     f = frames_from_bspline(batch)
     assert f.tangent.shape == (2, 2, 50, 3) and f.curvature.shape == (2, 2, 50)
     for i, tol in enumerate((1e-12, 1e-12, 1e-10, 1e-10)):
         g = frames_from_bspline(batch.reshape(4, 50, 3)[i])
-        for name in ("s", "tangent", "normal", "binormal", "curvature", "torsion"):
+        # scales: the rod length, unit vectors, the largest curvature (for the torsion too:
+        # that of the quadratic is rounding, 1e-15 1/m)
+        scales = dict(s=g.s[-1], tangent=1, normal=1, binormal=1, curvature=g.curvature.max(),
+                      torsion=g.curvature.max())
+        for name, scale in scales.items():
             want = getattr(g, name)
-            scale = np.nanmax(np.abs(want)) if np.isfinite(want).any() else 1.0
             np.testing.assert_allclose(getattr(f, name).reshape(4, *want.shape)[i], want,
                                        rtol=0, atol=tol * scale)
     assert np.isnan(f.torsion[1, 1]).all() and np.all(f.curvature[1, 1] == 0)
@@ -188,9 +194,10 @@ def test_batch_across_chunks_equals_loop():
 
 @pytest.mark.parametrize("n", [7, 10, 11, 20])
 def test_few_points(n):
-    # K = max(n - 4, 6) basis functions; an arc is still a smooth curve for the spline
+    # K = max(n - 4, 6) basis functions: one quintic for the whole arc for n < 11 (measured
+    # 2.5 % at n = 7, 0.9 % at n = 10), 0.35 % at n = 11, 0.02 % at n = 20
     f = frames_from_bspline(arc(np.linspace(0, 2, n)))
-    np.testing.assert_allclose(f.curvature, 10.0, rtol=0.02)
+    np.testing.assert_allclose(f.curvature, 10.0, rtol=0.03 if n < 11 else 0.005)
 
 
 def test_too_few_points():
