@@ -193,13 +193,15 @@ MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kap
 # two ufunc calls on whole blocks instead of a stacked-matrix gufunc (slow on tiny matrices).
 
 _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
-_SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]])  # (i, j) -> index in the upper triangle
-_ROT1, _ROT2 = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def _cross_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product of component-first vectors (3, ...)."""
-    return a[_ROT1] * b[_ROT2] - a[_ROT2] * b[_ROT1]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # out_i = a_j b_k - a_k b_j
+        np.multiply(a[j], b[k], out=out[i])
+        out[i] -= a[k] * b[j]
+    return out
 
 
 def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -214,8 +216,12 @@ def _unit_cf(a: np.ndarray) -> np.ndarray:
 
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
     """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
-    upper = [np.add.reduce(U[i] * U[j], axis=0) for i, j in zip(*_PAIRS, strict=True)]
-    return np.stack(upper)[_SYM]
+    S = np.empty((3, 3) + U.shape[2:])
+    for i, j in zip(*_PAIRS, strict=True):
+        np.add.reduce(U[i] * U[j], axis=0, out=S[i, j])
+        if i != j:
+            S[j, i] = S[i, j]
+    return S
 
 
 def _matmul_cf(S: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -244,7 +250,7 @@ def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     safe = np.where(p > 0, p, 1.0)
     det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
            + a02 * (a01 * a12 - b11 * a02))
-    phi = np.arccos(np.clip(det / (2 * safe**3), -1.0, 1.0)) / 3
+    phi = np.arccos(np.clip(det / (2 * safe * safe * safe), -1.0, 1.0)) / 3
     return q + 2 * p * np.cos(phi + 2 * np.pi / 3)
 
 
@@ -259,15 +265,22 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     # r1 x r2 = (df_ee, -bf_ce, be_cd).
     a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
     b, c, e = S[0, 1], S[0, 2], S[1, 2]
-    be_cd, cb_ae, ad_bb = b * e - c * d, c * b - a * e, a * d - b * b
-    bf_ce, cc_af, df_ee = b * f - c * e, c * c - a * f, d * f - e * e
-    q1, q2, q3, q4 = be_cd * be_cd, cb_ae * cb_ae, bf_ce * bf_ce, ad_bb * ad_bb
-    n0, n1, n2 = q1 + q2 + q4, q3 + cc_af * cc_af + q2, df_ee * df_ee + q3 + q1
+    cand = np.empty((3, 3) + lam.shape)  # (candidate, component, ...)
+    be_cd, cb_ae, ad_bb = cand[0]
+    np.subtract(b * e, c * d, out=be_cd)
+    np.subtract(c * b, a * e, out=cb_ae)
+    np.subtract(a * d, b * b, out=ad_bb)
+    bf_ce, cc_af, _ = cand[1]
+    np.subtract(b * f, c * e, out=bf_ce)
+    np.subtract(c * c, a * f, out=cc_af)
+    np.negative(cb_ae, out=cand[1, 2])
+    np.subtract(d * f, e * e, out=cand[2, 0])
+    np.negative(bf_ce, out=cand[2, 1])
+    cand[2, 2] = be_cd
+    n0, n1, n2 = np.add.reduce(cand * cand, axis=1)
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
-    v = np.where(first, np.stack([be_cd, cb_ae, ad_bb]),
-                 np.where(second, np.stack([bf_ce, cc_af, -cb_ae]),
-                          np.stack([df_ee, -bf_ce, be_cd])))
+    v = np.where(first, cand[0], np.where(second, cand[1], cand[2]))
     return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
 
 
@@ -295,15 +308,20 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     zc = z - zbar
     pairs = ((zc, zc), (zc, x), (zc, y), (x, y))
     zz, zx, zy, xy = (np.add.reduce(u * v, axis=0) for u, v in pairs)
-    M = (np.stack([zz / (scale * scale), zx / scale, zy / scale, np.add.reduce(xx, axis=0), xy,
-                   np.add.reduce(yy, axis=0)]) / w)[_SYM]
+    M = np.empty((3, 3) + zbar.shape)
+    M[0, 0] = zz / (scale * scale * w)
+    M[0, 1] = M[1, 0] = zx / (scale * w)
+    M[0, 2] = M[2, 0] = zy / (scale * w)
+    M[1, 2] = M[2, 1] = xy / w
+    np.divide(np.add.reduce(xx, axis=0), w, out=M[1, 1])
+    np.divide(np.add.reduce(yy, axis=0), w, out=M[2, 2])
     v = _eigvec_cf(M, _smallest_eigval_cf(M))
     A = v[0] / scale
     B, C = v[1], v[2]
     D = -A * zbar
     gx, gy = 2 * A * x[k] + B, 2 * A * y[k] + C  # grad F at the middle point
     root = np.sqrt(B * B + C * C - 4 * A * D)
-    return -2 * A * gy / (root * np.hypot(gx, gy))
+    return -2 * A * gy / (root * np.sqrt(gx * gx + gy * gy))
 
 
 def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -322,7 +340,8 @@ def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) ->
         Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
     """
     F = np.stack([t, nrm, b])  # (frame axis, component, ..., m)
-    a, c = F[..., :-1], F[..., 1:]
+    # contiguous copies: products of the shifted views would run row by row
+    a, c = np.ascontiguousarray(F[..., :-1]), np.ascontiguousarray(F[..., 1:])
     # R[j, l] = e_j(i) . e_l(i+1), the relative rotation F_i^T F_{i+1}
     R = (a[:, None, 0] * c[None, :, 0] + a[:, None, 1] * c[None, :, 1]
          + a[:, None, 2] * c[None, :, 2])
@@ -400,11 +419,18 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     e1 = np.stack([np.where(use_x, zero, -t[2]), np.where(use_x, t[2], zero),
                    np.where(use_x, -t[1], t[0])])
     e1 = _unit_cf(e1)
-    E = np.stack([e1, _cross_cf(t, e1)])  # (2, 3, B, m)
-    SE = np.add.reduce(S[None] * E[:, None], axis=2)  # (2, 3, B, m): S e1, S e2
-    s11, s22, s12 = _dot_cf(E[0], SE[0]), _dot_cf(E[1], SE[1]), _dot_cf(E[0], SE[1])
-    theta = 0.5 * np.arctan2(2 * s12, s11 - s22)
-    nrm = np.cos(theta) * E[0] + np.sin(theta) * E[1]
+    e2 = _cross_cf(t, e1)
+    Se1, Se2 = _matvec_cf(S, e1), _matvec_cf(S, e2)
+    s11, s22, s12 = _dot_cf(e1, Se1), _dot_cf(e2, Se2), _dot_cf(e1, Se2)
+    # The eigenvector (c1, c2) of [[s11, s12], [s12, s22]] for its larger eigenvalue, written
+    # without cancellation: (h + r, s12) if h >= 0, else (s12, r - h), with h = (s11 - s22) / 2,
+    # r = |(h, s12)|; (1, 0) where the window is isotropic in the plane (r = 0).
+    h = 0.5 * (s11 - s22)
+    r = np.sqrt(h * h + s12 * s12)
+    right = h >= 0
+    c1 = np.where(right, np.where(r > 0, h + r, 1.0), s12)
+    c2 = np.where(right, s12, r - h)
+    nrm = _unit_cf(c1 * e1 + c2 * e2)
     # Continuity: no flips between neighbours (paper III-D).
     sign = np.ones(t.shape[1:])
     flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < 0

@@ -176,7 +176,7 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
     if B == 1:
         Rinv = _lapack.dtrtri(R[0])[0][None] * _UPPER[:6, :6]
     else:
-        Rinv = np.linalg.inv(R)  # R upper triangular, 6x6
+        Rinv = _triangular_inverse(R)
     xs = np.add.reduce(Rinv * qty[:, None, :], axis=-1)
     cov = (Rinv @ Rinv.transpose(0, 2, 1)) * (sse / max(rows - 6, 1))[:, None, None]
     nan = np.where(bad, np.nan, 1.0)
@@ -185,6 +185,22 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
 
 
 _UPPER = np.triu(np.ones((7, 7)))
+
+
+def _triangular_inverse(R: np.ndarray) -> np.ndarray:
+    """Inverses of upper triangular matrices (B, 6, 6) by back substitution over the batch.
+
+    Row i of X = R^-1 solves R[i, i] X[i] + R[i, i+1:] X[i+1:] = e_i (what LAPACK's dtrtri
+    does one matrix at a time; numpy.linalg.inv's LU costs several times more here).
+    """
+    X = np.zeros(R.shape)
+    d = np.diagonal(R, axis1=1, axis2=2)
+    for i in range(R.shape[-1] - 1, -1, -1):
+        X[:, i, i] = 1.0
+        if i + 1 < R.shape[-1]:
+            X[:, i, i + 1:] = -(R[:, i:i + 1, i + 1:] @ X[:, i + 1:, i + 1:])[:, 0]
+        X[:, i, i:] /= d[:, i:i + 1]
+    return X
 
 
 def _kirchhoff_system_cf(pu, tip, nrm, b, bending, w):
