@@ -43,7 +43,8 @@ class TipWrench:
     residual : float
         Root mean square residual of the moment balance equations [N m].
     condition : float
-        Condition number of the system (force columns scaled by the rod length).
+        2-norm condition number of the system with its force columns divided by the rod
+        length (see `WrenchSolution`).
     covariance : ndarray, shape (6, 6)
         Covariance of (force, moment) from the residual [SI units squared].
     curvature, torsion : ndarray, shape (m,)

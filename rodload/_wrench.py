@@ -35,8 +35,8 @@ class WrenchSolution:
     residual : ndarray, shape (...)
         Root mean square of the equation residuals y - A x [N m].
     condition : ndarray, shape (...)
-        2-norm condition number of A with its force columns multiplied by the rod length
-        (so that all columns are in metres-free units, N m per N m).
+        2-norm condition number of A with its force columns divided by the rod length, i.e.
+        for the unknowns (L f(l), m(l)), all in N m (the force columns' entries are lengths).
     covariance : ndarray, shape (..., 6, 6)
         sigma^2 (A^T A)^-1 with sigma^2 = |y - A x|^2 / (rows - 6) [N^2, N^2 m, N^2 m^2].
     """
@@ -150,8 +150,8 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
     """`solve_wrench` on the augmented systems [A | y], shape (B, rows, 7).
 
     One QR of [A | y]: its R holds R, Q^T y in the seventh column and the residual norm in the
-    corner, so Q is never formed. Scaling the force columns by the length (for the condition
-    number) scales R's columns alike, so the QR is of the unscaled A.
+    corner, so Q is never formed. Dividing the force columns by the length (for the condition
+    number) divides R's columns alike, so the QR is of the unscaled A.
     """
     B, rows = Ay.shape[:2]
     if B == 1:  # one system: LAPACK directly (numpy.linalg's wrappers cost 10-25 us a call)
@@ -161,7 +161,7 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
         Raug = np.linalg.qr(Ay, mode="r")
     R, qty = Raug[:, :6, :6], Raug[:, :6, 6]
     sse = Raug[:, 6, 6] ** 2 if rows > 6 else np.zeros(B)
-    scale = np.array([length] * 3 + [1.0] * 3)  # the force columns in N m, like the moments'
+    scale = np.array([length] * 3 + [1.0] * 3)  # force columns / length: dimensionless
     if B == 1:
         sv = _lapack.dgesdd(R[0] / scale, compute_uv=0)[1][None]
     else:

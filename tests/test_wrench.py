@@ -107,3 +107,21 @@ def test_selfweight_is_linear_in_q(n):
     s = np.linspace(0, 0.26, n)
     a = selfweight_moments(p, s, [1.0, 0, 0]) * 2 + selfweight_moments(p, s, [0, 0, 1.0]) * 3
     np.testing.assert_allclose(selfweight_moments(p, s, [2.0, 0, 3.0]), a, atol=1e-15)
+
+
+@pytest.mark.parametrize("batch", [(), (5,)])
+def test_solution_against_an_independent_least_squares(batch):
+    # numpy's SVD-based lstsq, and its cond of A with the force columns over the length
+    p = curve() + RNG.normal(0, 1e-3, batch + (40, 3))
+    A, y = paper_system(p, p[..., -1, :], RNG.normal(0, 0.01, batch + (40, 3)),
+                        np.zeros(batch + (40, 3)))
+    sol = solve_wrench(A, y, 0.26)
+    for i in np.ndindex(batch):
+        x, res, _, _ = np.linalg.lstsq(A[i], y[i], rcond=None)
+        np.testing.assert_allclose(sol.wrench[i], x, rtol=1e-10, atol=1e-14)
+        np.testing.assert_allclose(sol.residual[i], np.sqrt(res[0] / len(y[i])), rtol=1e-10)
+        scaled = A[i] / np.array([0.26] * 3 + [1.0] * 3)  # d x f in N m per N m
+        np.testing.assert_allclose(sol.condition[i], np.linalg.cond(scaled), rtol=1e-10)
+        sigma2 = res[0] / (len(y[i]) - 6)
+        np.testing.assert_allclose(sol.covariance[i], sigma2 * np.linalg.inv(A[i].T @ A[i]),
+                                   rtol=1e-8, atol=1e-14)
