@@ -195,9 +195,10 @@ MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kap
 _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
 
 
-def _cross_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of component-first vectors (3, ...)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Cross product of component-first vectors (3, ...), into `out` if given."""
+    if out is None:
+        out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # out_i = a_j b_k - a_k b_j
         np.multiply(a[j], b[k], out=out[i])
         out[i] -= a[k] * b[j]

@@ -211,12 +211,13 @@ def _kirchhoff_system_cf(pu, tip, nrm, b, bending, w):
     """
     d = tip[..., None] - pu
     B, m = d.shape[1:]
-    E = np.stack([nrm, b], axis=1)  # (3, 2, B, m)
     Ay = np.empty((B, m, 2, 7))
-    Ay[..., :3] = _cross_cf(E, d[:, None]).transpose(2, 3, 1, 0)  # e . (d x f) = (e x d) . f
-    Ay[..., 3:6] = E.transpose(2, 3, 1, 0)  # e . m(l)
-    Ay[..., 6] = -_dot_cf(E, w[:, None]).transpose(1, 2, 0)  # e . (m(s) - w(s))
-    Ay[..., 1, 6] += bending  # b . m(s) = EI kappa
+    rows = Ay.transpose(3, 2, 0, 1)  # (column, row kind, B, m): a view, written in place
+    for r, e in enumerate((nrm, b)):
+        _cross_cf(e, d, out=rows[:3, r])  # e . (d x f) = (e x d) . f
+        rows[3:6, r] = e  # e . m(l)
+        np.negative(_dot_cf(e, w), out=rows[6, r])  # e . (m(s) - w(s))
+    rows[6, 1] += bending  # b . m(s) = EI kappa
     return Ay.reshape(B, 2 * m, 7)
 
 
