@@ -314,9 +314,10 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
     sol = _solve_augmented(Ay, rod.length)
     frames_name = None if method == "bspline" else "literal" if literal_frames else "corrected"
     out = []
-    rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench,
-               sol.covariance, kappa, tau, moments.transpose(1, 2, 0), strict=True)
-    for r, cond, res, x, cov, kap, ta, mom in rows:
+    rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench[:, :3],
+               sol.wrench[:, 3:], sol.covariance, kappa, tau, moments.transpose(1, 2, 0),
+               strict=True)
+    for r, cond, res, force, moment, cov, kap, ta, mom in rows:
         if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
@@ -327,7 +328,7 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
                 reason=f"rank-deficient system: condition number {cond:.3g} above "
                        f"{MAX_CONDITION:.0e}", deflection_ratio=r, method=method, window=k))
         else:
-            out.append(_frozen(TipWrench, force=x[:3], moment=x[3:], residual=res,
+            out.append(_frozen(TipWrench, force=force, moment=moment, residual=res,
                                condition=cond, covariance=cov, curvature=kap, torsion=ta,
                                moments=mom, used=used, method=method, window=k,
                                frames=frames_name))

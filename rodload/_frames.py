@@ -13,8 +13,10 @@ Implementation notes
   problem in the plane normal to it, vectorised over all windows of all shapes (LAPACK's SVD
   costs several microseconds per small matrix).
 - Layout (speed): inside, vectors are component-first arrays (3, B, m) and windows
-  (3, 2k+1, B, m), so every dot, cross, 3x3 product and window sum is one or two ufunc calls on
-  contiguous blocks; stacked-matrix products (matmul, einsum) on 3x3 matrices cost far more.
+  (3, 2k+1, B, m), so every dot, cross, 3x3 product and window sum is one or two calls on
+  contiguous blocks: sums of products go through einsum with the component or window axis
+  leading (no temporary product array), results through preallocated arrays (no stacking).
+  Stacked-matrix gufuncs (matmul on (..., 3, 3)) cost far more on such tiny matrices.
 - Taubin's fit (Taubin 1991, the constraint |grad F|^2 averaged over the points) is, for
   centred data, a 3x3 symmetric eigenproblem; its smallest eigenvector gives the circle
   A (x^2 + y^2) + B x + C y + D = 0 and the curvature 2A / sqrt(B^2 + C^2 - 4AD), which stays
@@ -467,9 +469,9 @@ def _window_moments(sig: np.ndarray) -> tuple[np.ndarray, ...]:
     """
     w = sig.shape[0]
     sq = sig * sig
-    qu = sq * sq
-    m2, m4 = np.add.reduce(sq, axis=0) / w, np.add.reduce(qu, axis=0) / w
-    m6 = np.einsum("w...,w...->...", sq, qu) / w
+    m2 = np.einsum("w...,w...->...", sig, sig) / w
+    m4 = np.einsum("w...,w...->...", sq, sq) / w
+    m6 = np.einsum("w...,w...->...", sq, sq * sq) / w
     # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
