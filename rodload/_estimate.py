@@ -135,7 +135,7 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         raise ValueError(f"points: expected finite values, got non-finite values "
                          f"(first at index {tuple(int(i) for i in bad[:-1])})")
     g = np.asarray(gravity, dtype=float)
-    if g.shape != (3,) or not np.all(np.isfinite(g)):
+    if g.shape != (3,) or not np.isfinite(g).all():
         raise ValueError(f"gravity: expected 3 finite numbers, got {np.asarray(gravity)!r}")
     if not (np.isfinite(min_deflection) and 0 <= min_deflection < 1):
         raise ValueError(f"min_deflection: expected a number in [0, 1), got {min_deflection!r}")
@@ -160,7 +160,7 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
             raise ValueError(f"points: too few points for the window: k = {k} needs at least "
                              f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
     # Component-first (3, B, n) from here, as the kernels take them.
-    P = np.ascontiguousarray(np.moveaxis(p.reshape(-1, n, 3), -1, 0))
+    P = p.reshape(-1, n, 3).transpose(2, 0, 1).copy()
     seg = P[..., 1:] - P[..., :-1]
     ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
     rel = P - P[..., :1]
@@ -291,10 +291,10 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
     P = c.P
     ratio = _deflection_ratio(c, rod.length)
     if method == "bspline":
-        frames = frames_from_bspline(np.moveaxis(P, 0, -1))
+        frames = frames_from_bspline(P.transpose(1, 2, 0))
         s, used = frames.s, frames.used
-        t, nrm, b = (np.moveaxis(a, -1, 0) for a in (frames.tangent, frames.normal,
-                                                     frames.binormal))
+        t, nrm, b = (a.transpose(2, 0, 1) for a in (frames.tangent, frames.normal,
+                                                    frames.binormal))
         kappa, tau = frames.curvature, frames.torsion
     else:
         raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)

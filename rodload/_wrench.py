@@ -166,9 +166,8 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
         sv = _lapack.dgesdd(R[0] / scale, compute_uv=0)[1][None]
     else:
         sv = np.linalg.svd(R / scale, compute_uv=False)
-    with np.errstate(divide="ignore"):
-        condition = sv[:, 0] / sv[:, -1]
-    condition[~(sv[:, -1] > 0)] = np.inf
+    condition = np.full(B, np.inf)  # inf where the smallest singular value is 0
+    np.divide(sv[:, 0], sv[:, -1], out=condition, where=sv[:, -1] > 0)
     # Rank-deficient systems (condition above MAX_CONDITION) get NaN, the others their solution.
     bad = ~(condition < MAX_CONDITION)
     if bad.any():
