@@ -67,7 +67,8 @@ def test_report_rebuilds_identically_without_recomputing(smoke):
 
 def test_fig5_exact_points(smoke):
     m = methods(smoke["summary"], "fig5_fig6_simulated_rods", "exact")
-    # set at kirchhoff 0.0013 N / 8.4e-5 N m; paper 0.19 N (Eq. 11 in 3D); bspline 0.27 N
+    # set at kirchhoff 0.0013 N / 8.4e-5 N m; paper 0.19 N (Eq. 11 in 3D); bspline 0.25 N (the
+    # penalised spline; 0.27 N with FITPACK's)
     assert m["kirchhoff"]["force_mean_N"] < 0.004
     assert m["kirchhoff"]["moment_mean_Nm"] < 3e-4
     assert m["paper"]["force_mean_N"] < 0.3
@@ -80,21 +81,22 @@ def test_fig5_exact_points(smoke):
 def test_fig9_internal_moments(smoke):
     per = smoke["summary"]["fig9_internal_moments"]["internal_moments"]["noisy 20 um"]
     # set at kirchhoff 3.2 mN m mean; the Eq. (11) methods carry GJ tau t of noisy torsion:
-    # paper 412 (literal frames), bspline 200
+    # paper 412 (literal frames), bspline 4.1 (the penalised spline; FITPACK's gave 200)
     assert per["kirchhoff"]["mean_mNm"] < 5.0
     assert per["kirchhoff"]["mean_mNm"] < per["paper"]["mean_mNm"]
     assert per["paper"]["mean_mNm"] < 650
-    assert per["bspline"]["mean_mNm"] < 350
+    assert per["bspline"]["mean_mNm"] < 10
 
 
 def test_fig11_cantilevers(smoke):
     exact = methods(smoke["summary"], "fig11_cantilevers", "exact")
     stereo = methods(smoke["summary"], "fig11_cantilevers", "stereo")
     # exact points: set at kirchhoff 0.055 %; paper 0.22 % (since the paper method runs on
-    # the paper's literal frames, Eq. (14) torsion, without bias correction); bspline 0.75 %
+    # the paper's literal frames, Eq. (14) torsion, without bias correction); bspline 0.36 %
+    # (the penalised spline; 0.75 % with FITPACK's)
     assert exact["kirchhoff"]["force_mean_pct"] < 0.15
     assert exact["paper"]["force_mean_pct"] < 0.4
-    assert exact["bspline"]["force_mean_pct"] < 1.5
+    assert exact["bspline"]["force_mean_pct"] < 0.75
     # stereo at half resolution (smoke): set at kirchhoff 2.0 % force, 5.2 % moment
     assert stereo["kirchhoff"]["force_mean_pct"] < 3.5
     assert stereo["kirchhoff"]["moment_mean_pct"] < 8.5
@@ -103,7 +105,7 @@ def test_fig11_cantilevers(smoke):
 
 def test_fig12_c_and_s_shapes(smoke):
     m = methods(smoke["summary"], "fig12_c_s_shapes", "noisy 20 um")
-    # set at kirchhoff 5.1 % / 1.8 %; paper 63 %; bspline 66 %
+    # set at kirchhoff 5.1 % / 1.8 %; paper 63 %; bspline 58 % (66 % with FITPACK's spline)
     assert m["kirchhoff"]["force_mean_pct"] < 8
     assert m["kirchhoff"]["moment_mean_pct"] < 3
     assert m["paper"]["force_mean_pct"] < 95
