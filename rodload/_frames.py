@@ -213,9 +213,9 @@ def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("i...,i...->...", a, b)
 
 
-def _unit_cf(a: np.ndarray) -> np.ndarray:
-    """Unit vectors a / |a| for component-first vectors (3, ...)."""
-    return a / np.sqrt(_dot_cf(a, a))
+def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Unit vectors a / |a| for component-first vectors (3, ...), into `out` if given."""
+    return np.divide(a, np.sqrt(_dot_cf(a, a)), out=out)
 
 
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
@@ -279,7 +279,7 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     np.subtract(d * f, e * e, out=cand[2, 0])
     np.negative(bf_ce, out=cand[2, 1])
     cand[2, 2] = be_cd
-    n0, n1, n2 = np.add.reduce(cand * cand, axis=1)
+    n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
     v = np.where(first, cand[0], np.where(second, cand[1], cand[2]))
@@ -302,21 +302,21 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
         Curvature [1/m], positive when the circle's centre lies towards +y.
     """
     w = x.shape[0]
-    xx, yy = x * x, y * y
-    z = xx + yy
-    zbar = np.add.reduce(z, axis=0) / w
+    xx, yy, xy = (np.einsum("w...,w...->...", u, v) for u, v in ((x, x), (y, y), (x, y)))
+    zbar = (xx + yy) / w  # the mean of z = x^2 + y^2
     scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
     # The 3x3 scatter of u = ((z - zbar) / scale, x, y) over the window, scaled entry by entry.
-    zc = z - zbar
-    pairs = ((zc, zc), (zc, x), (zc, y), (x, y))
-    zz, zx, zy, xy = (np.einsum("w...,w...->...", u, v) for u, v in pairs)
+    zc = x * x
+    zc += y * y
+    zc -= zbar
+    zz, zx, zy = (np.einsum("w...,w...->...", zc, v) for v in (zc, x, y))
     M = np.empty((3, 3) + zbar.shape)
     M[0, 0] = zz / (scale * scale * w)
     M[0, 1] = M[1, 0] = zx / (scale * w)
     M[0, 2] = M[2, 0] = zy / (scale * w)
     M[1, 2] = M[2, 1] = xy / w
-    np.divide(np.add.reduce(xx, axis=0), w, out=M[1, 1])
-    np.divide(np.add.reduce(yy, axis=0), w, out=M[2, 2])
+    np.divide(xx, w, out=M[1, 1])
+    np.divide(yy, w, out=M[2, 2])
     v = _eigvec_cf(M, _smallest_eigval_cf(M))
     A = v[0] / scale
     B, C = v[1], v[2]
@@ -326,29 +326,30 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     return -2 * A * gy / (root * np.sqrt(gx * gx + gy * gy))
 
 
-def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
+def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Torsion from the rotation of consecutive frames (paper Eq. (14), see module notes).
 
     Parameters
     ----------
-    t, nrm, b : ndarray, shape (3, ..., m)
-        Frames at consecutive points, component-first.
-    s : ndarray, shape (..., m)
+    F : ndarray, shape (3, 3, B, m), C-contiguous
+        Frames (t, n, b) at consecutive points, component-first: F[0] is t (3, B, m).
+    s : ndarray, shape (B, m)
         Their arc length [m].
 
     Returns
     -------
-    ndarray, shape (..., m)
+    ndarray, shape (B, m)
         Torsion [1/m]: the mean of the two half-step rates (one-sided at the ends).
     """
-    # The frames at i and i+1 as (frame axis, component, ..., m - 1), contiguous (products of
-    # shifted views would run row by row).
-    a = np.stack([t[..., :-1], nrm[..., :-1], b[..., :-1]])
-    c = np.stack([t[..., 1:], nrm[..., 1:], b[..., 1:]])
-    R = np.einsum("jc...,lc...->jl...", a, c)  # R[j, l] = e_j(i) . e_l(i+1): F_i^T F_{i+1}
-    # Its rotation vector: angle from the trace, axis from the skew part (along t, n, b).
+    B, m = s.shape
+    # Neighbours along the flattened (B m) axis are contiguous blocks, so the products run on
+    # whole blocks (shifted views of (B, m) would run row by row); the B - 1 pairs that straddle
+    # two shapes are computed and dropped.
+    Ff = F.reshape(3, 3, B * m)
+    R = np.einsum("jcn,lcn->jln", Ff[..., :-1], Ff[..., 1:])  # R[j, l] = e_j(i) . e_l(i+1)
+    # R = F_i^T F_{i+1}; its rotation vector: angle from the trace, axis from the skew part.
     trace = R[0, 0] + R[1, 1] + R[2, 2]
-    skew = np.empty(a.shape[1:])
+    skew = np.empty((3, B * m - 1))
     for i, (j, h) in enumerate(((2, 1), (0, 2), (1, 0))):  # skew_i = (R[j, h] - R[h, j]) / 2
         np.subtract(R[j, h], R[h, j], out=skew[i])
     skew *= 0.5
@@ -356,22 +357,32 @@ def _torsion_cf(t: np.ndarray, nrm: np.ndarray, b: np.ndarray, s: np.ndarray) ->
     angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
     factor = np.ones(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
     np.divide(angle, sin_angle, out=factor, where=sin_angle >= 1e-12)
-    rate = factor * skew[0] / (s[..., 1:] - s[..., :-1])
+    flat = np.empty(B * m)
+    np.multiply(factor, skew[0], out=flat[:-1])
+    rate = flat.reshape(B, m)[:, :-1] / (s[:, 1:] - s[:, :-1])
     tau = np.empty(s.shape)
-    tau[..., 0], tau[..., -1] = rate[..., 0], rate[..., -1]
-    tau[..., 1:-1] = 0.5 * (rate[..., 1:] + rate[..., :-1])
+    tau[:, 0], tau[:, -1] = rate[:, 0], rate[:, -1]
+    np.add(rate[:, 1:], rate[:, :-1], out=tau[:, 1:-1])
+    tau[:, 1:-1] *= 0.5
     return tau
 
 
-def _torsion_eq14_cf(nrm: np.ndarray, b: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Torsion exactly as paper Eq. (14) writes it, shape (..., m).
+def _torsion_eq14_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Torsion exactly as paper Eq. (14) writes it, shape (B, m), from frames F (3, 3, B, m).
 
     tau(s_i) = arcsin(b(s_{i-1}) . n(s_i)) / (s_i - s_{i-1}); the first point, which has no
     predecessor, takes the value of the second.
     """
-    rate = np.arcsin(np.clip(_dot_cf(b[..., :-1], nrm[..., 1:]), -1.0, 1.0))
-    rate /= s[..., 1:] - s[..., :-1]
-    return np.concatenate([rate[..., :1], rate], axis=-1)
+    B, m = s.shape
+    Ff = F.reshape(3, 3, B * m)  # flattened as in `_torsion_cf`
+    flat = np.empty(B * m)
+    np.einsum("cn,cn->n", Ff[2, :, :-1], Ff[1, :, 1:], out=flat[1:])
+    tau = flat.reshape(B, m)
+    np.clip(tau, -1.0, 1.0, out=tau)
+    np.arcsin(tau, out=tau)
+    tau[:, 1:] /= s[:, 1:] - s[:, :-1]
+    tau[:, 0] = tau[:, 1]
+    return tau
 
 
 @dataclass(frozen=True)
@@ -413,9 +424,11 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     # the two largest eigenvalues is below 0.1 on any window that is not folded, so 8 steps
     # leave an error far below the noise. Done as (S / tr S)^4 applied twice: the same vector
     # as 8 normalised steps up to rounding.
-    S4 = _matmul_cf(S, S) / (S[0, 0] + S[1, 1] + S[2, 2]) ** 2
+    S4 = _matmul_cf(S, S)
+    S4 /= (S[0, 0] + S[1, 1] + S[2, 2]) ** 2
     S4 = _matmul_cf(S4, S4)
-    t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])))
+    F = np.empty((3, 3) + S.shape[2:])  # the frames (t, n, b), each (3, B, m)
+    t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])), out=F[0])
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form);
     # e1 = t x (1, 0, 0) or t x (0, 1, 0), whichever is better conditioned.
     use_x = np.abs(t[0]) < 0.9
@@ -440,44 +453,45 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < 0
     sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
     # Taubin's circle in the osculating plane (t, n).
-    x = np.einsum("cw...,c...->w...", W, t)  # (2k+1, B, m)
-    y = np.einsum("cw...,c...->w...", W, nrm * sign)
+    np.multiply(nrm, sign, out=F[1])
+    x, y = np.einsum("cw...,fc...->fw...", W, F[:2])  # (2k+1, B, m) each, one pass over W
     kappa = _taubin_cf(x, y, k)
     overall = np.where(np.add.reduce(kappa, axis=-1) < 0, -1.0, 1.0)[..., None]
     kappa = kappa * overall
-    nrm = nrm * (sign * overall)
-    b = _cross_cf(t, nrm)
+    F[1] *= overall
+    _cross_cf(F[0], F[1], out=F[2])
     used = np.arange(k, n - k)
     su = s[..., k:n - k]
     if not bias_correction:
-        return _RawFrames(s=s, tangent=t, normal=nrm, binormal=b, curvature=kappa,
-                          torsion=_torsion_eq14_cf(nrm, b, su), used=used)
-    tau = _torsion_cf(t, nrm, b, su)
-    mom = _window_moments(x - x[k])  # abscissa along t from the middle point
+        return _RawFrames(s=s, tangent=F[0], normal=F[1], binormal=F[2], curvature=kappa,
+                          torsion=_torsion_eq14_cf(F, su), used=used)
+    tau = _torsion_cf(F, su)
+    mom = _window_moments(x, k)  # abscissae along t from the middle point
     kappa = kappa - _window_bias(kappa, tau, mom, su, k)
-    t, nrm, b = _untilt(t, nrm, b, kappa, tau, mom, su, k)
-    tau = _torsion_cf(t, nrm, b, su)  # the untilted frames' rotation (1 % closer on a helix)
-    return _RawFrames(s=s, tangent=t, normal=nrm, binormal=b, curvature=kappa, torsion=tau,
-                      used=used)
+    F = _untilt(F, kappa, tau, mom, su, k)
+    tau = _torsion_cf(F, su)  # the untilted frames' rotation (1 % closer on a helix)
+    return _RawFrames(s=s, tangent=F[0], normal=F[1], binormal=F[2], curvature=kappa,
+                      torsion=tau, used=used)
 
 
-def _window_moments(sig: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Moments of the abscissae sig (2k+1, ...) over each window.
+def _window_moments(x: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
+    """Moments of the abscissae sigma = x - x[k] (2k+1, ...) from the middle point of each window.
 
     Returns <sigma^2>, <sigma^4>, cov(sigma^2, sigma^4), var(sigma^2) and the mean square of
     the cubic sigma (sigma^2 - <sigma^4> / <sigma^2>), each of shape (...).
     """
-    w = sig.shape[0]
+    w = x.shape[0]
+    sig = x - x[k]
     sq = sig * sig
     m2 = np.einsum("w...,w...->...", sig, sig) / w
     m4 = np.einsum("w...,w...->...", sq, sq) / w
-    m6 = np.einsum("w...,w...->...", sq, sq * sq) / w
+    m6 = np.einsum("w...,w...->...", sq, np.multiply(sq, sq, out=sig)) / w  # sig's memory reused
     # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
 
-def _untilt(t, nrm, b, kappa, tau, mom, s, k):
-    """Remove the leading tilt of the window's principal axis from the frames.
+def _untilt(F, kappa, tau, mom, s, k):
+    """Remove the leading tilt of the window's principal axis from the frames F (3, 3, B, m).
 
     On a window around the middle point, the curve is
     r = sigma t + (kappa sigma^2 / 2 + kappa' sigma^3 / 6) n + kappa tau sigma^3 / 6 b + ...;
@@ -486,6 +500,7 @@ def _untilt(t, nrm, b, kappa, tau, mom, s, k):
     b (0.2 degrees on a loaded 3D rod at k = 3, which leaks 0.4 % of a strong twisting moment
     into the projected balance). The tilt is taken off with the estimated kappa, kappa', tau.
     """
+    t, nrm, b = F
     m2, m4, cov24, var2, v3 = mom
     c = m4 / (6 * m2)
     dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
@@ -494,10 +509,12 @@ def _untilt(t, nrm, b, kappa, tau, mom, s, k):
     theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
     theta = theta / (np.where(nz, kappa, 1.0) * var2)
     theta = np.clip(np.where(nz, theta, 0.0), -MAX_TURN, MAX_TURN)
-    t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b)
+    out = np.empty(F.shape)  # the new frames (t, n, b)
+    t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b, out=out[0])
     nrm = nrm - theta * b
-    nrm = _unit_cf(nrm - _dot_cf(nrm, t_new) * t_new)
-    return t_new, nrm, _cross_cf(t_new, nrm)
+    _unit_cf(nrm - _dot_cf(nrm, t_new) * t_new, out=out[1])
+    _cross_cf(out[0], out[1], out=out[2])
+    return out
 
 
 def _window_bias(kappa: np.ndarray, tau: np.ndarray, mom: tuple[np.ndarray, ...], s: np.ndarray,
