@@ -257,9 +257,10 @@ def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
 
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
-    """Unit eigenvector (3, ...) of symmetric (3, 3, ...) matrices for a simple eigenvalue lam.
+    """Eigenvector (3, ...) of symmetric (3, 3, ...) matrices for a simple eigenvalue lam.
 
-    The largest of the three cross products of rows of S - lam I (sign arbitrary).
+    The largest of the three cross products of rows of S - lam I, not normalised (length and
+    sign arbitrary).
     """
     # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
     # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products:
@@ -282,8 +283,7 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     second = ~first & (n1 >= n2)
-    v = np.where(first, cand[0], np.where(second, cand[1], cand[2]))
-    return v / np.sqrt(np.where(first, n0, np.where(second, n1, n2)))
+    return np.where(first, cand[0], np.where(second, cand[1], cand[2]))
 
 
 def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
@@ -317,7 +317,7 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     M[1, 2] = M[2, 1] = xy / w
     np.divide(xx, w, out=M[1, 1])
     np.divide(yy, w, out=M[2, 2])
-    v = _eigvec_cf(M, _smallest_eigval_cf(M))
+    v = _eigvec_cf(M, _smallest_eigval_cf(M))  # any length: the curvature below is homogeneous
     A = v[0] / scale
     B, C = v[1], v[2]
     D = -A * zbar
