@@ -15,8 +15,11 @@ Implementation notes
 - Layout (speed): inside, vectors are component-first arrays (3, B, m) and windows
   (3, 2k+1, B, m), so every dot, cross, 3x3 product and window sum is one or two calls on
   contiguous blocks: sums of products go through einsum with the component or window axis
-  leading (no temporary product array), results through preallocated arrays (no stacking).
-  Stacked-matrix gufuncs (matmul on (..., 3, 3)) cost far more on such tiny matrices.
+  leading (no temporary product array), results through preallocated arrays (no stacking);
+  the frames (t, n, b) share one (3, 3, B, m) buffer, whose flattened (B m) axis gives the
+  neighbours of the torsion as contiguous blocks. Temporaries are few and small because the
+  batched estimate is bound by memory traffic as much as by arithmetic. Stacked-matrix
+  gufuncs (matmul on (..., 3, 3)) cost far more on such tiny matrices.
 - Taubin's fit (Taubin 1991, the constraint |grad F|^2 averaged over the points) is, for
   centred data, a 3x3 symmetric eigenproblem; its smallest eigenvector gives the circle
   A (x^2 + y^2) + B x + C y + D = 0 and the curvature 2A / sqrt(B^2 + C^2 - 4AD), which stays
