@@ -8,6 +8,7 @@ ROOT = Path(__file__).resolve().parents[2]  # the repository
 sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
 
 import kernel  # noqa: E402
+
 import rodload  # noqa: E402
 
 ROD = rodload.load_rod(ROOT / "scenarios" / "rods" / "paper_sim.toml")

@@ -1,13 +1,14 @@
 """Single-shape latency and batched throughput of the numba prototype and of rodload."""
 # ruff: noqa: E402, E702, B023  (sys.path is set before the imports; closures run in their loop)
 import os
+
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ[var] = "1"
 import time
 
 import numba
 import numpy as np
-from _setup import EI, GJ, L, ROD, bench_shapes, kernel, q
+from _setup import EI, GJ, ROD, L, bench_shapes, kernel, q
 from numba import njit
 
 import rodload
@@ -18,6 +19,7 @@ shapes = bench_shapes(4000)
 single = np.ascontiguousarray(shapes[0])
 
 def best_of(fn, reps, runs=5):
+    """Best CPU time of `runs` runs of `reps` calls of fn, per call [s]."""
     fn()
     best = np.inf
     for _ in range(runs):
@@ -29,6 +31,7 @@ def best_of(fn, reps, runs=5):
 
 @njit(cache=True)
 def svd_only(R):
+    """Singular values by numba's LAPACK SVD (to time it)."""
     return np.linalg.svd(R)[1]
 
 print("numba", numba.__version__, "numpy", np.__version__)
@@ -39,7 +42,8 @@ for method, kir in (("paper", False), ("kirchhoff", True)):
     kn = best_of(lambda: kernel.estimate(single, 4, kir, L, EI, GJ, q, 0.002), 2000)
     npy = best_of(lambda: rodload.estimate_tip_wrench(single, rod, method=method), 2000)
     from rodload._estimate import TipWrench, _frozen
-    def wrapped(points):  # what a drop-in estimate_tip_wrench would add around the kernel
+    def wrapped(points):
+        """What a drop-in estimate_tip_wrench would add around the kernel."""
         p = np.ascontiguousarray(points, dtype=float)
         st, wr, res, cond, cov, ratio = kernel.estimate(p, 4, kir, L, EI, GJ, q, 0.002)
         if st < 0:

@@ -328,7 +328,8 @@ def robust_frames(P, s, k, correct):
 def _sv_extremes(A):
     """Largest and smallest singular values of a 6x6 matrix by one-sided (Hestenes) Jacobi.
 
-    Replaces LAPACK's dgesdd (np.linalg.svd costs ~10 us a call inside numba here)."""
+    Replaces LAPACK's dgesdd (np.linalg.svd costs ~10 us a call inside numba here).
+    """
     U = A.copy()
     nc = U.shape[1]
     nr = U.shape[0]
@@ -368,9 +369,11 @@ def _sv_extremes(A):
 
 @njit(cache=True)
 def solve_augmented(Ac, rows, length, wrench, cov):
-    """rodload._wrench._solve_augmented for one system; Ac (7, rows) = [A | y] column-major,
-    overwritten. Householder QR and the singular values' extremes (Jacobi) written out.
-    Writes wrench (6,), cov (6, 6); returns (residual, condition, ok)."""
+    """`rodload._wrench._solve_augmented` for one system, Householder QR and Jacobi written out.
+
+    Ac (7, rows) = [A | y] column-major, overwritten.
+    Writes wrench (6,), cov (6, 6); returns (residual, condition, ok).
+    """
     R = np.zeros((7, 7))
     nc = min(7, rows)
     for j in range(nc):
@@ -538,7 +541,9 @@ def estimate(P, k, kirchhoff, length, EI, GJ, q, min_deflection):
 
 @njit(cache=True)
 def estimate_batch(Ps, k, kirchhoff, length, EI, GJ, q, min_deflection):
-    """Batch (B, n, 3): status (B,), wrench (B, 6), residual (B,), condition (B,), cov (B, 6, 6).
+    """`estimate` for points (B, n, 3).
+
+    Returns status (B,), wrench (B, 6), residual (B,), condition (B,), cov (B, 6, 6).
     """
     B = Ps.shape[0]
     status = np.empty(B, np.int64)

@@ -5,9 +5,11 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 t0 = time.perf_counter()
-from _setup import EI, GJ, L, ROD, bench_shapes, kernel, q
+from _setup import EI, GJ, ROD, L, bench_shapes, kernel, q
+
 t_import = time.perf_counter() - t0
 import numpy as np
+
 import rodload
 
 rod = ROD
