@@ -5,6 +5,7 @@ studies in `scenarios`, the command line in `rodload_cli`.
 """
 
 from rodload._bspline import frames_from_bspline, noise_level
+from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload._estimate import (
     METHODS,
     MIN_DEFLECTION,
@@ -14,12 +15,27 @@ from rodload._estimate import (
     estimate_tip_wrenches,
 )
 from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
+from rodload._points_file import (
+    PointsFile,
+    points_from_csv,
+    points_to_csv,
+    read_points_file,
+    write_points_file,
+)
 from rodload._rod import STANDARD_GRAVITY, Rod, load_rod, rod_from_dict, rod_to_toml
 from rodload._selfweight import selfweight_moments
 from rodload._wrench import WrenchSolution, kirchhoff_system, paper_system, solve_wrench
 
 __all__ = [
     "DEFAULT_WINDOW",
+    "DidNotConverge",
+    "ExitStatus",
+    "PartialShapeError",
+    "PointsFile",
+    "points_from_csv",
+    "points_to_csv",
+    "read_points_file",
+    "write_points_file",
     "METHODS",
     "MIN_DEFLECTION",
     "Frames",

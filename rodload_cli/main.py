@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 
+from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload_cli._common import CliError
 
 # Sub-command modules, in the order `rodload --help` lists them.
@@ -49,9 +50,15 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as exc:
         print(f"rodload {args.command}: error: {exc}", file=sys.stderr)
         return exc.status
+    except PartialShapeError as exc:  # before ValueError, of which it is a kind
+        print(f"rodload {args.command}: partial shape refused: {exc}", file=sys.stderr)
+        return ExitStatus.PARTIAL
     except ValueError as exc:  # bad input found past argument parsing
         print(f"rodload {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return ExitStatus.BAD_INPUT
+    except DidNotConverge as exc:
+        print(f"rodload {args.command}: did not converge: {exc}", file=sys.stderr)
+        return ExitStatus.NOT_CONVERGED
     except KeyboardInterrupt:
         print(f"rodload {args.command}: interrupted", file=sys.stderr)
         return 130

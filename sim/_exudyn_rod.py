@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from rodload import Rod
+from rodload import DidNotConverge, Rod
 from sim._equilibrium import (
     RodEquilibrium,
     _exp_and_integral,
@@ -47,7 +47,7 @@ _DENSE_UP_TO = 8  # elements; EigenDense up to here, EigenSparse above
 _FAST = 6  # Newton iterations of a step below which the next step doubles
 
 
-class SolverDidNotConverge(RuntimeError):
+class SolverDidNotConverge(DidNotConverge):
     """A static solve failed; `load_fraction` is the fraction of the loads it reached."""
 
     def __init__(self, message: str, load_fraction: float) -> None:

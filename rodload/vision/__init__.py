@@ -12,6 +12,14 @@ from rodload.vision._calibration import (
     find_board_corners,
     world_pose_from_board,
 )
+from rodload.vision._cameras import (
+    CameraModel,
+    CameraSet,
+    calibration_from_dict,
+    cameras_from_stereo,
+    load_calibration,
+    save_calibration,
+)
 from rodload.vision._matching import (
     Crossings,
     find_crossings,
@@ -27,6 +35,12 @@ from rodload.vision._rectify import Rectifier
 from rodload.vision._triangulation import projection_matrix, triangulate_points
 
 __all__ = [
+    "CameraModel",
+    "CameraSet",
+    "calibration_from_dict",
+    "cameras_from_stereo",
+    "load_calibration",
+    "save_calibration",
     "Checkerboard",
     "Crossings",
     "Reconstruction",

@@ -1,0 +1,289 @@
+"""Calibrated cameras of any number and vergence, and the calibration file that holds them.
+
+A camera is OpenCV's pinhole model with lens distortion and a world pose ``world2cam``
+(``p_cam = R p_world + t``, docs/conventions.md). The calibration file (JSON, version 2)::
+
+    {"format": "rodload-calibration", "version": 2,
+     "cameras": [{"name": "left", "image_size": [2560, 1920],
+                  "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]],
+                  "dist": [k1, k2, p1, p2, k3],
+                  "R": [[...], [...], [...]], "t": [tx, ty, tz],
+                  "rms": 0.05}, ...]}
+
+``R`` and ``t`` take a world point into that camera's frame; ``rms`` [px] is optional. The
+two-camera file of `StereoCalibration.to_dict` (``K_left``, ..., ``world2left_R``) loads too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload.vision._calibration import StereoCalibration
+
+FORMAT = "rodload-calibration"
+VERSION = 2
+_DIST_SIZES = (4, 5, 8)  # OpenCV's (k1, k2, p1, p2[, k3[, k4, k5, k6]])
+
+
+def _array(value, shape: tuple[int, ...], where: str) -> np.ndarray:
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: expected numbers of shape {shape}, got {value!r}") from None
+    if a.shape != shape or not np.isfinite(a).all():
+        raise ValueError(f"{where}: expected finite numbers of shape {shape}, got shape "
+                         f"{a.shape}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """One calibrated camera: intrinsics, lens distortion and world pose.
+
+    Attributes
+    ----------
+    name : str
+    image_size : tuple of int
+        (width, height) [px].
+    K : ndarray, shape (3, 3)
+        Intrinsic matrix [px].
+    dist : ndarray, shape (4,), (5,) or (8,)
+        OpenCV's distortion coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]).
+    R, t : ndarray, shape (3, 3) and (3,)
+        World-to-camera pose: ``p_cam = R p_world + t`` [m].
+    rms : float
+        RMS reprojection error of its calibration [px]; NaN if unknown.
+    """
+
+    name: str
+    image_size: tuple[int, int]
+    K: np.ndarray
+    dist: np.ndarray
+    R: np.ndarray
+    t: np.ndarray
+    rms: float = float("nan")
+
+    def __post_init__(self) -> None:
+        where = f"camera {self.name!r}"
+        try:
+            size = tuple(int(v) for v in self.image_size)
+        except (TypeError, ValueError):
+            size = ()
+        if len(size) != 2 or min(size) < 1:
+            raise ValueError(f"{where}: expected image_size [width, height] in pixels, got "
+                             f"{self.image_size!r}")
+        object.__setattr__(self, "image_size", size)
+        object.__setattr__(self, "K", _array(self.K, (3, 3), f"{where} K"))
+        d = np.asarray(self.dist, dtype=float).ravel()
+        if d.size not in _DIST_SIZES:
+            raise ValueError(f"{where} dist: expected {', '.join(map(str, _DIST_SIZES))} "
+                             f"coefficients (OpenCV's model), got {d.size}")
+        object.__setattr__(self, "dist", _array(d, d.shape, f"{where} dist"))
+        R = _array(self.R, (3, 3), f"{where} R")
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError(f"{where} R: expected a rotation matrix (orthonormal, det +1), got "
+                             f"det {np.linalg.det(R):.6g}, |R R^T - I| = "
+                             f"{np.abs(R @ R.T - np.eye(3)).max():.3g}")
+        object.__setattr__(self, "R", R)
+        object.__setattr__(self, "t", _array(self.t, (3,), f"{where} t"))
+        object.__setattr__(self, "rms", float("nan") if self.rms is None else float(self.rms))
+
+    @property
+    def center(self) -> np.ndarray:
+        """Optical centre in the world frame, shape (3,) [m]."""
+        return -self.R.T @ self.t
+
+    @property
+    def axis(self) -> np.ndarray:
+        """Unit optical axis (camera z) in the world frame, shape (3,)."""
+        return self.R[2].copy()
+
+    def to_camera(self, points: npt.ArrayLike) -> np.ndarray:
+        """World points into this camera's frame, shape (..., 3) [m]."""
+        return np.asarray(points, dtype=float) @ self.R.T + self.t
+
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
+        """Pixels of world points, shape (..., 2): OpenCV's projectPoints model, vectorised."""
+        pc = self.to_camera(points)
+        z = pc[..., 2]
+        x, y = pc[..., 0] / z, pc[..., 1] / z
+        xd, yd = distort(x, y, self.dist)
+        K = self.K
+        return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
+
+    def to_dict(self) -> dict:
+        """The camera's entry of a version-2 calibration file."""
+        out = {"name": self.name, "image_size": list(self.image_size), "K": self.K.tolist(),
+               "dist": self.dist.tolist(), "R": self.R.tolist(), "t": self.t.tolist()}
+        if math.isfinite(self.rms):
+            out["rms"] = self.rms
+        return out
+
+
+def distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's lens distortion of normalised coordinates (x, y) = (X/Z, Y/Z)."""
+    k = np.zeros(8)
+    k[: len(dist)] = dist
+    k1, k2, p1, p2, k3, k4, k5, k6 = k
+    r2 = x * x + y * y
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    xy = x * y
+    xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
+    return xd, yd
+
+
+@dataclass(frozen=True)
+class CameraSet:
+    """Two or more calibrated cameras in one world frame (the calibration file, version 2).
+
+    Attributes
+    ----------
+    cameras : tuple of CameraModel
+        In the order the images are given.
+    """
+
+    cameras: tuple[CameraModel, ...]
+    notes: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        cams = tuple(self.cameras)
+        if len(cams) < 2:
+            raise ValueError(f"cameras: expected two or more cameras, got {len(cams)}")
+        if not all(isinstance(c, CameraModel) for c in cams):
+            raise ValueError("cameras: expected CameraModel entries")
+        names = [c.name for c in cams]
+        if len(set(names)) != len(names):
+            raise ValueError(f"cameras: expected distinct camera names, got {names}")
+        object.__setattr__(self, "cameras", cams)
+
+    def __len__(self) -> int:
+        return len(self.cameras)
+
+    def __iter__(self):
+        return iter(self.cameras)
+
+    def __getitem__(self, i: int) -> CameraModel:
+        return self.cameras[i]
+
+    @property
+    def names(self) -> list[str]:
+        """The cameras' names, in order."""
+        return [c.name for c in self.cameras]
+
+    def to_dict(self) -> dict:
+        """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`."""
+        return {"format": FORMAT, "version": VERSION,
+                "cameras": [c.to_dict() for c in self.cameras], **self.notes}
+
+    def stereo_pair(self, i: int = 0, j: int = 1) -> StereoCalibration:
+        """Cameras i and j as a `StereoCalibration` (the epipolar pipeline's input).
+
+        Raises
+        ------
+        ValueError
+            The two cameras have different image sizes or distortion models that the
+            two-camera calibration cannot hold (it keeps 5 coefficients and one image size).
+        """
+        a, b = self.cameras[i], self.cameras[j]
+        if a.image_size != b.image_size:
+            raise ValueError(f"cameras {a.name!r} and {b.name!r}: the epipolar method expects "
+                             f"one image size, got {a.image_size} and {b.image_size}")
+        for c in (a, b):
+            if c.dist.size == 8 and np.any(c.dist[5:]):
+                raise ValueError(f"camera {c.name!r}: the epipolar method takes 5 distortion "
+                                 f"coefficients, got the rational model (8)")
+        R = b.R @ a.R.T
+        return StereoCalibration(image_size=a.image_size, K_left=a.K, dist_left=_five(a.dist),
+                                 K_right=b.K, dist_right=_five(b.dist), R=R, T=b.t - R @ a.t,
+                                 world2left_R=a.R, world2left_t=a.t,
+                                 rms_left=a.rms, rms_right=b.rms)
+
+
+def _five(dist: np.ndarray) -> np.ndarray:
+    out = np.zeros(5)
+    out[: min(5, dist.size)] = dist[:5]
+    return out
+
+
+def cameras_from_stereo(calib: StereoCalibration) -> CameraSet:
+    """A two-camera `StereoCalibration` as a `CameraSet` ("left", "right")."""
+    R_r, t_r = calib.world2right
+    return CameraSet((
+        CameraModel("left", calib.image_size, calib.K_left, calib.dist_left, calib.world2left_R,
+                    calib.world2left_t, calib.rms_left),
+        CameraModel("right", calib.image_size, calib.K_right, calib.dist_right, R_r, t_r,
+                    calib.rms_right),
+    ))
+
+
+def calibration_from_dict(data: dict, source: str = "calibration") -> CameraSet:
+    """Cameras from a version-2 calibration dictionary, or today's two-camera one.
+
+    Raises
+    ------
+    ValueError
+        Not a calibration: the message names `source`, the key and what was expected.
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
+    if "cameras" not in data and "K_left" in data:
+        try:
+            return cameras_from_stereo(StereoCalibration.from_dict(data))
+        except ValueError as exc:
+            raise ValueError(f"{source}: two-camera calibration: {exc}") from None
+    if data.get("format") != FORMAT:
+        raise ValueError(f"{source}: expected \"format\": \"{FORMAT}\" (version {VERSION}) or "
+                         f"a two-camera file with K_left, ..., got keys {sorted(data)}")
+    if data.get("version") != VERSION:
+        raise ValueError(f"{source}: expected \"version\": {VERSION}, got "
+                         f"{data.get('version')!r}")
+    cams = data.get("cameras")
+    if not isinstance(cams, list):
+        raise ValueError(f"{source}: expected \"cameras\": a list of cameras, got "
+                         f"{type(cams).__name__}")
+    out = []
+    for i, c in enumerate(cams):
+        where = f"{source}: cameras[{i}]"
+        if not isinstance(c, dict):
+            raise ValueError(f"{where}: expected an object, got {type(c).__name__}")
+        need = ("image_size", "K", "dist", "R", "t")
+        missing = [k for k in need if k not in c]
+        extra = sorted(set(c) - {"name", "rms", *need})
+        if missing or extra:
+            raise ValueError(f"{where}: expected keys {list(need)} (and optional name, rms), "
+                             f"missing {missing}, unknown {extra}")
+        try:
+            out.append(CameraModel(str(c.get("name", f"camera{i}")), c["image_size"], c["K"],
+                                   c["dist"], c["R"], c["t"], c.get("rms")))
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+    notes = {k: v for k, v in data.items() if k not in ("format", "version", "cameras")}
+    try:
+        return CameraSet(tuple(out), notes)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+
+
+def load_calibration(path: str | Path) -> CameraSet:
+    """Read a calibration file (version 2 or two-camera JSON); ValueError names the file."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8-sig"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read the calibration ({exc.strerror})") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: expected a JSON calibration file, got {exc}") from None
+    return calibration_from_dict(data, str(path))
+
+
+def save_calibration(path: str | Path, cameras: CameraSet) -> None:
+    """Write a version-2 calibration file."""
+    Path(path).write_text(json.dumps(cameras.to_dict(), indent=1) + "\n")
