@@ -1,7 +1,9 @@
 """`rodload bench`: speed and memory figures, one section per part of the project.
 
 Each part contributes ``bench(quick: bool) -> list[dict]`` in its command module; a row is
-``{"name": str, "value": float, "unit": str, "goal": str}``.
+``{"name": str, "value": float, "unit": str, "goal": str}``. ``-o FILE`` writes the rows with
+the machine they were measured on (JSON): the report cites such a file rather than timing
+anything itself, so that the report does not change with the machine's load.
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ def register(sub) -> None:
                    help="run only this section (repeatable)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.add_argument("-o", "--output", default=None, metavar="BENCH.json",
+                   help="also write the rows and the machine they were measured on (JSON)")
     p.set_defaults(func=run)
 
 
@@ -47,4 +51,39 @@ def run(args) -> int:
                           f" goal: {row.get('goal', '')}", flush=True)
     if args.json:
         print(json.dumps(rows, indent=2))
+    if args.output:
+        from pathlib import Path
+
+        record = {"machine": machine(), "rows": rows}
+        Path(args.output).write_text(json.dumps(record, indent=1) + "\n")
+        print(f"rodload bench: wrote {args.output}", flush=True)
     return 0
+
+
+def machine() -> dict:
+    """What the figures were measured on: processor, cores, memory, Python and libraries."""
+    import datetime
+    import os
+    import platform
+
+    import numpy as np
+    import scipy
+
+    memory = None
+    try:
+        with open("/proc/meminfo") as fh:
+            memory = fh.readline().split(":")[1].strip()
+    except OSError:
+        pass
+    processor = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            names = [line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")]
+        processor = names[0] if names else processor
+    except OSError:
+        pass
+    return {"processor": processor, "cores": os.cpu_count(), "memory": memory,
+            "system": platform.platform(), "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__,
+            "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d")}

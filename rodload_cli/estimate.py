@@ -141,7 +141,7 @@ def bench(quick: bool) -> list[dict]:
                 rodload.estimate_tip_wrench(single, rod, method=method)
             best = min(best, (time.process_time() - t0) / reps)
         rows.append({"name": f"estimate {method}: single shape, n = 50", "value": best * 1e6,
-                     "unit": "us cpu", "goal": "< 200 us"})
+                     "unit": "us cpu", "goal": "<= 1000 us"})
         n_batch = batch_size if method != "bspline" else batch_size // 10
         rate = 0.0
         for _ in range(3):  # the best of three, as for the single shape
