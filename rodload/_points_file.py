@@ -183,6 +183,12 @@ def points_from_csv(text: str) -> PointsFile:
         for key in ("frame", "complete"):
             if key not in header:
                 raise ValueError(f"expected a '# {key}: ...' line in the header, got none")
+    known = {"frame": header.get("frame", "world"),
+             "complete": _boolean(header["complete"]) if "complete" in header else None,
+             "clamp_position": _vector(header, "clamp_position"),
+             "clamp_direction": _vector(header, "clamp_direction"),
+             "length": _number(header, "length"),
+             "missing": header.get("missing") or None, "source": header.get("source") or None}
     rows = [(i + 1, row) for i, row in enumerate(csv.reader(lines[body_start:]), start=body_start)
             if row and any(cell.strip() for cell in row) and not row[0].lstrip().startswith("#")]
     if not rows:
@@ -214,15 +220,7 @@ def points_from_csv(text: str) -> PointsFile:
                              f"{', '.join(cols)}, got {row}") from None
     return PointsFile(
         points=np.array(points, dtype=float).reshape(-1, 3),
-        std=np.array(std) if "std" in cols else None,
-        frame=header.get("frame", "world"),
-        complete=_boolean(header["complete"]) if "complete" in header else None,
-        clamp_position=_vector(header, "clamp_position"),
-        clamp_direction=_vector(header, "clamp_direction"),
-        length=_number(header, "length"),
-        missing=header.get("missing") or None,
-        source=header.get("source") or None,
-    )
+        std=np.array(std) if "std" in cols else None, **known)
 
 
 def _is_number(text: str) -> bool:
