@@ -50,6 +50,7 @@ from rodload import load_rod, rod_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 METHODS = ("paper", "bspline", "kirchhoff")
+WINDOWLESS_METHODS = ("bspline",)  # estimators without a sliding window (run with None)
 KINDS = ("exact", "noisy", "stereo")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
@@ -377,8 +378,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     (a list of [method, window]; window None is the estimator's default, and the only one of
     "bspline"), record, schema.
     """
-    # The B-spline baseline has no window: it is run once, with None.
-    estimators = [[m, None] if m == "bspline" else [m, w]
+    # A method without a window (the B-spline baseline) is run once, with None.
+    estimators = [[m, None] if m in WINDOWLESS_METHODS else [m, w]
                   for m in scenario.methods for w in scenario.windows]
     estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]
     cases = []

@@ -1,0 +1,496 @@
+"""What every study of the report shares: the `Study` interface and its helpers.
+
+The helpers: the flat rows of a study's stored cases, headline numbers, the CSV writer,
+markdown tables, plotting helpers and the methods' order, colours and labels.
+
+A study (one module of `scenarios.studies`) subclasses `Study`; the report writer
+(`scenarios._report`) calls, for each study of `scenarios.studies.STUDIES` in turn:
+
+1. ``summarise(data)``: the study's entry of summary.json (a dict of plain values);
+2. ``tables(data)``: the CSV tables behind its figures, ``{file stem: rows}``;
+3. ``figures(data, tables, out)``: draws its PNGs into `out` from those tables and returns one
+   markdown line per figure (the image and links to its tables);
+4. ``results(data, summary, tables)`` and ``discussion(data, summary)``: the markdown lines
+   before the figures and the paragraphs after them;
+5. ``comparison(summary)`` and ``comparison_notes()``: its rows and notes of the report's
+   "Paper vs ours" table.
+
+None of these writes into `data` or `summary`: whatever the text states is computed in
+`summarise` or `tables`.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from scenarios._scenario import METHODS, WINDOWLESS_METHODS, Scenario, case_hash
+
+METHOD_ORDER = METHODS
+"""The estimators, in the order of every table, legend and column of the report."""
+WINDOWED_METHODS = tuple(m for m in METHOD_ORDER if m not in WINDOWLESS_METHODS)
+DEFAULT_METHOD = "kirchhoff"
+COLOURS = {"paper": "tab:orange", "bspline": "tab:green", "kirchhoff": "tab:blue",
+           "truth": "black"}
+LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
+          "bspline": "bspline (B-spline + Eq. 11)",
+          "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)"}
+
+MEASUREMENT_COLUMNS = ("noise", "pixel_noise", "blur", "resolution", "stereo_angle",
+                       "calibration_error")
+"""Measurement settings copied from each case into its rows (None where a kind has none)."""
+CASE_COLUMNS = (
+    "study", "case", "load", "shape", "kind", "label", "n_points", *MEASUREMENT_COLUMNS, "seed",
+    "method", "window", "ok", "reason", "force_true", "moment_true", "moment_ref", "force_err",
+    "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle", "time", "condition",
+    "point_rms", "tip_error", "length_error", "dropped_parallel", "dropped_unmatched",
+    "deflection_ratio", "chord_deflection_ratio")
+"""Columns of a study's ``<name>_cases.csv`` (one row per case and estimator)."""
+
+
+# ----------------------------------------------------------------------------- study data
+
+
+@dataclass(frozen=True)
+class StudyData:
+    """One study's stored results, flattened (see `flat_rows`).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The study's scenario (its cases, loads, title, description).
+    rows : list of dict
+        One per (stored case, estimator).
+    failures : list of dict
+        One per failed or missing case (status, reason and the case's settings).
+    """
+
+    scenario: Scenario
+    rows: list
+    failures: list
+
+
+def case_label(measurement: dict) -> str:
+    """The measurement's label in the tables, e.g. "exact", "stereo", "noisy 20 um"."""
+    kind = measurement["kind"]
+    return kind + (f" {measurement['noise'] * 1e6:g} um" if kind == "noisy" else "")
+
+
+def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]:
+    """One row per (case, estimator) of a scenario, and one per failed or missing case.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    stored : dict
+        The store's rows by case hash (`ResultStore.get`).
+
+    Returns
+    -------
+    rows : list of dict
+        Columns `CASE_COLUMNS` [SI: N, N m, m, s], plus ``rod_length`` [m] and the stored
+        ``_est``, ``_truth`` and ``_measurement`` dicts of the case.
+    failures : list of dict
+        The case's settings with ``status`` ("missing", "failed", "error") and ``reason``.
+    """
+    rows, failures = [], []
+    for case in scenario.cases:
+        key = case_hash(case)
+        m = case["measurement"]
+        base = {"study": scenario.name, "case": key, "load": case["load"]["name"],
+                "shape": case["load"]["shape"], "kind": m["kind"], "label": case_label(m),
+                "n_points": m["n_points"],
+                **{c: m.get(c) for c in MEASUREMENT_COLUMNS}, "seed": case["seed"]}
+        row = stored.get(key)
+        if row is None or row["status"] != "ok":
+            status = "missing" if row is None else row["status"]
+            failures.append({**base, "status": status,
+                             "reason": None if row is None else row["reason"]})
+            continue
+        res = row["result"]
+        truth = res["truth"]
+        for est in res["estimates"]:
+            rows.append({
+                **base, "method": est["method"], "window": est.get("window"),
+                "ok": bool(est.get("ok")), "reason": est.get("reason"),
+                "force_true": float(np.linalg.norm(truth["force"])),
+                "moment_true": float(np.linalg.norm(truth["moment"])),
+                "moment_ref": truth["moment_ref"],
+                "force_err": est.get("force_err"), "force_pct": est.get("force_pct"),
+                "force_angle": est.get("force_angle"), "moment_err": est.get("moment_err"),
+                "moment_pct": est.get("moment_pct"), "moment_angle": est.get("moment_angle"),
+                "time": est.get("time"), "condition": est.get("condition"),
+                "point_rms": res["measurement"].get("point_rms"),
+                "tip_error": res["measurement"].get("tip_error"),
+                "length_error": res["measurement"].get("length_error"),
+                "dropped_parallel": res["measurement"].get("dropped", {}).get("parallel"),
+                "dropped_unmatched": res["measurement"].get("dropped", {}).get("unmatched"),
+                "deflection_ratio": truth["deflection_ratio"],
+                "chord_deflection_ratio": truth.get("chord_deflection_ratio"),
+                "rod_length": case["rod"]["length"],
+                "_est": est, "_truth": truth, "_measurement": res["measurement"]})
+    return rows, failures
+
+
+def values(rows: list[dict], key: str) -> np.ndarray:
+    """The non-None values of column `key`, shape (n,), as floats."""
+    return np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)
+
+
+def headline(rows: list[dict]) -> dict:
+    """Mean and max errors of the estimated rows (ok only), and the no-estimate count."""
+    ok = [r for r in rows if r["ok"]]
+    out = {"estimates": len(ok), "no_estimate": len(rows) - len(ok)}
+    for key, name in (("force_err", "force_%s_N"), ("force_pct", "force_%s_pct"),
+                      ("moment_err", "moment_%s_Nm"), ("moment_pct", "moment_%s_pct"),
+                      ("force_angle", "force_angle_%s_deg"),
+                      ("moment_angle", "moment_angle_%s_deg")):
+        v = values(ok, key)
+        out[name % "mean"] = float(v.mean()) if v.size else None
+        out[name % "max"] = float(v.max()) if v.size else None
+    t = values(ok, "time")
+    out["time_median_s"] = float(np.median(t)) if t.size else None
+    return out
+
+
+def by_method(rows: list[dict], **where) -> dict:
+    """Headline numbers per method of the rows matching `where` (column == value)."""
+    sel = [r for r in rows if all(r.get(k) == v for k, v in where.items())]
+    return {m: headline([r for r in sel if r["method"] == m])
+            for m in METHOD_ORDER if any(r["method"] == m for r in sel)}
+
+
+def short_reason(reason) -> str:
+    """The first clause of a failure's reason (details stay in the *_failed.csv table)."""
+    text = str(reason)
+    return text.split(" (dropped rows")[0]
+
+
+def case_counts(data: StudyData) -> dict:
+    """The summary entries every study has: title, case and failure counts, per label too."""
+    scenario, rows, failures = data.scenario, data.rows, data.failures
+    out = {"title": scenario.title, "reproduces": scenario.reproduces,
+           "cases": len(scenario.cases), "failed_cases": len(failures),
+           "failures": sorted({f"{f['status']}: {short_reason(f['reason'])}"
+                               for f in failures})[:10]}
+    by_label = defaultdict(lambda: {"cases": 0, "failed": 0})
+    for label, _ in {(r["label"], r["case"]) for r in rows}:
+        by_label[label]["cases"] += 1
+    for f in failures:
+        by_label[f["label"]]["cases"] += 1
+        by_label[f["label"]]["failed"] += 1
+    out["cases_by_label"] = dict(by_label)
+    return out
+
+
+# ----------------------------------------------------------------------------- the interface
+
+
+class Study:
+    """One study of the report: its summary, tables, figures and text (see the module notes).
+
+    A subclass sets `name` (its scenario file's stem) and overrides what it adds; the
+    defaults give the case counts and the headline numbers per measurement label, and no
+    table, figure or text. Every method is pure but `figures`, which only writes PNG files.
+    """
+
+    name: str = ""
+    """The scenario it reads: ``scenarios/<name>.toml``; its outputs are named after it."""
+    case_columns: tuple = CASE_COLUMNS
+    """Columns of ``<name>_cases.csv``."""
+    case_digits: int = 6
+    """Significant digits of the floats in ``<name>_cases.csv``."""
+
+    def summarise(self, data: StudyData) -> dict:
+        """Return the study's entry of summary.json.
+
+        The default: `case_counts` and, per measurement label, the `headline` numbers of
+        each method (``methods[label][method]``).
+        """
+        out = case_counts(data)
+        labels = list(dict.fromkeys(r["label"] for r in data.rows))
+        out["methods"] = {label: by_method(data.rows, label=label) for label in labels}
+        return out
+
+    def tables(self, data: StudyData) -> dict[str, list[dict]]:
+        """The tables behind the figures, ``{file stem: rows}``, written as ``<stem>.csv``."""
+        return {}
+
+    def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
+        """Draw the figures into `out` (PNG) and return one markdown line for each."""
+        return []
+
+    def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
+                ) -> list[str]:
+        """Markdown lines of the section's results, before its figures."""
+        return []
+
+    def discussion(self, data: StudyData, summary: dict) -> list[str]:
+        """Paragraphs after the figures: how ours differs from the paper, from the numbers."""
+        return []
+
+    def comparison(self, summary: dict) -> list[dict]:
+        """Rows of the "Paper vs ours" table from this study's summary (`comparison_row`)."""
+        return []
+
+    def comparison_notes(self) -> list[str]:
+        """Notes (markdown list items) under the "Paper vs ours" table."""
+        return []
+
+
+# ----------------------------------------------------------------------------- tables
+
+
+def fmt(value, digits: int = 4) -> str:
+    """A table cell: floats with `digits` significant digits; None and non-finite empty."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def write_csv(path: Path, rows: list[dict], columns: list[str] | tuple | None = None,
+              digits: int = 6) -> None:
+    """Write rows (dicts) as CSV; floats with `digits` significant digits."""
+    columns = columns or (list(rows[0]) if rows else [])
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for row in rows:
+            w.writerow([fmt(row.get(c), digits) for c in columns])
+
+
+def headline_table_md(per_method: dict, pct: bool = True) -> str:
+    """A markdown table of `headline` numbers per method (N and N m; in % with `pct`)."""
+    head = "| method | estimates | no estimate | force mean [N] | force max [N] |"
+    sep = "| --- | --- | --- | --- | --- |"
+    if pct:
+        head += " force mean [%] | force max [%] |"
+        sep += " --- | --- |"
+    head += " moment mean [N m] | moment max [N m] |"
+    sep += " --- | --- |"
+    if pct:
+        head += " moment mean [%] | moment max [%] |"
+        sep += " --- | --- |"
+    lines = [head, sep]
+    for method, h in per_method.items():
+        cells = [method, str(h["estimates"]), str(h["no_estimate"]),
+                 fmt(h["force_mean_N"]), fmt(h["force_max_N"])]
+        if pct:
+            cells += [fmt(h["force_mean_pct"], 3), fmt(h["force_max_pct"], 3)]
+        cells += [fmt(h["moment_mean_Nm"]), fmt(h["moment_max_Nm"])]
+        if pct:
+            cells += [fmt(h["moment_mean_pct"], 3), fmt(h["moment_max_pct"], 3)]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def label_heading(summary: dict, label: str) -> str:
+    """A bold "<label> points" heading that says how many of its cases failed."""
+    counts = summary.get("cases_by_label", {}).get(label)
+    head = f"**{label} points**"
+    if counts and counts["failed"]:
+        head += (f" ({counts['failed']} of {counts['cases']} cases failed and have no estimate;"
+                 " the errors below are over the others)")
+    return head
+
+
+def headline_sections(summary: dict, labels) -> list[str]:
+    """Per label of `labels` present in the summary: its heading and `headline_table_md`."""
+    text = []
+    for label in labels:
+        if label in summary["methods"]:
+            text += [label_heading(summary, label), "",
+                     headline_table_md(summary["methods"][label]), ""]
+    return text
+
+
+def failed_note(summary: dict, label: str) -> str:
+    """" (k of n cases failed, no estimate)" for a label with failed cases, else ""."""
+    counts = summary.get("cases_by_label", {}).get(label)
+    if not counts or not counts["failed"]:
+        return ""
+    return f" ({counts['failed']} of {counts['cases']} cases failed, no estimate)"
+
+
+def comparison_row(what: str, paper_value, ours: dict | None, key: str, unit: str) -> dict:
+    """A "Paper vs ours" row: the paper's value and ``ours[method][key]`` per method."""
+    vals = {m: (None if ours is None or m not in ours else ours[m].get(key))
+            for m in METHOD_ORDER}
+    return {"what": what, "paper_value": paper_value, "unit": unit, "ours": vals}
+
+
+def headline_comparison_rows(label: str, paper: dict, ours: dict, force_unit: tuple,
+                             moment_unit: tuple) -> list[dict]:
+    """Mean and max force and moment error rows; a unit is (key suffix, label)."""
+    return [comparison_row(f"{label}: {what} error {stat}", paper[f"{what}_{stat}{suffix}"],
+                           ours, f"{what}_{stat}{suffix}", unit)
+            for what, (suffix, unit) in (("force", force_unit), ("moment", moment_unit))
+            for stat in ("mean", "max")]
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (imported only when a figure is drawn)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a figure as PNG (no software tag, so the file depends on its data only); close it."""
+    fig.savefig(path, dpi=110, bbox_inches="tight", metadata={"Software": None})
+    pyplot().close(fig)
+
+
+def log_scale(ax) -> None:
+    """A log y axis when the axes hold positive data (an empty panel stays linear)."""
+    data = [np.asarray(line.get_ydata(), float) for line in ax.get_lines()]
+    data += [np.array([p.get_height() for p in ax.patches], float)]
+    data = np.concatenate([v.ravel() for v in data]) if data else np.array([])
+    if np.any(np.isfinite(data) & (data > 0)):
+        ax.set_yscale("log")
+
+
+def per_load_table(rows: list[dict], xkey: str = "load", kinds=("stereo", "exact")
+                   ) -> list[dict]:
+    """Mean, standard deviation and count of the % errors per kind, `xkey`, method, quantity.
+
+    Kinds without rows are left out (empty list when none has rows).
+    """
+    kinds = [k for k in kinds if any(r["kind"] == k for r in rows)]
+    loads = list(dict.fromkeys(r[xkey] for r in rows))
+    table = []
+    for kind in kinds:
+        for key in ("force_pct", "moment_pct"):
+            for method in METHOD_ORDER:
+                for load in loads:
+                    v = values([r for r in rows if r["kind"] == kind and r["method"] == method
+                                and r[xkey] == load and r["ok"]], key)
+                    table.append({"kind": kind, xkey: load, "method": method, "quantity": key,
+                                  "mean": v.mean() if v.size else np.nan,
+                                  "std": v.std() if v.size > 1 else 0.0, "n": int(v.size)})
+    return table
+
+
+def per_load_figure(table: list[dict], out: Path, name: str, title: str, xkey: str = "load"
+                    ) -> list[str]:
+    """Bars of the mean % errors of `per_load_table` (error bars: one standard deviation)."""
+    if not table:
+        return []
+    plt = pyplot()
+    kinds = list(dict.fromkeys(t["kind"] for t in table))
+    loads = list(dict.fromkeys(t[xkey] for t in table))
+    fig, axes = plt.subplots(len(kinds), 2, figsize=(11, 3.8 * len(kinds)), squeeze=False)
+    width = 0.8 / len(METHOD_ORDER)
+    for i, kind in enumerate(kinds):
+        for j, key in enumerate(("force_pct", "moment_pct")):
+            ax = axes[i, j]
+            for mi, method in enumerate(METHOD_ORDER):
+                cell = {t[xkey]: t for t in table if t["kind"] == kind and t["quantity"] == key
+                        and t["method"] == method}
+                x = np.arange(len(loads)) + (mi - (len(METHOD_ORDER) - 1) / 2) * width
+                ax.bar(x, [cell[ld]["mean"] for ld in loads], width,
+                       yerr=[cell[ld]["std"] for ld in loads], color=COLOURS[method],
+                       label=method)
+            ax.set_xticks(np.arange(len(loads)), loads, rotation=30, fontsize=8)
+            ax.set_ylabel(("force" if j == 0 else "moment") + " error [% of applied]")
+            log_scale(ax)
+            ax.set_title(f"{kind} points")
+            ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    save_figure(fig, out / f"{name}.png")
+    return [f"![{title}]({name}.png) ([table]({name}.csv))"]
+
+
+# ----------------------------------------------------------------------------- shared text
+
+
+def stereo_tip_paragraph(rows: list[dict]) -> list[str]:
+    """Through the cameras: the default method's error and the reconstructions short of the tip.
+
+    A reconstruction is short when it ends more than 5 % of the length from the true tip;
+    without one there is no paragraph.
+    """
+    stereo = [r for r in rows if r["kind"] == "stereo" and r["method"] == DEFAULT_METHOD
+              and r["ok"]]
+    if not stereo:
+        return []
+    short = [r for r in stereo if r["_measurement"].get("tip_error", 0.0)
+             > 0.05 * r["rod_length"]]
+    if not short:
+        return []
+    f_all = values(stereo, "force_err").mean()
+    rest = [r for r in stereo if r not in short]
+    f_short = values(short, "force_err").mean()
+    f_rest = values(rest, "force_err").mean() if rest else float("nan")
+    return [
+        f"Through the cameras the `{DEFAULT_METHOD}` force error is {f_all:.3g} N on "
+        f"average. {len(short)} of {len(stereo)} reconstructions end more than 5 % of "
+        "the rod's length away from the true tip ("
+        + ", ".join(f"{r['load']}: {1e3 * r['_measurement']['tip_error']:.0f} mm"
+                    for r in short)
+        + f") although the pipeline reports them complete; their mean force error is "
+        f"{f_short:.3g} N against {f_rest:.3g} N for the others. A reconstruction "
+        "that stops short of the tip puts the tip, and so the lever arm of every "
+        "balance, in the wrong place (a stretch missing at the clamp end costs "
+        "little: the balance (4) at a point only uses the rod beyond it). This is a "
+        "limit of the vision pipeline (the rows it dropped, by reason, are in the "
+        "cases table: `dropped_parallel` are rows where the rod runs along the "
+        "epipolar lines, `dropped_unmatched` rows without a match), not of the "
+        "estimator, whose error on the exact points is in the table above."]
+
+
+def exact_frames_paragraph(summary: dict, rows: list[dict]) -> list[str]:
+    """On exact points: the `paper` method's error against the default method's, and why.
+
+    Planar and non-planar rods apart; the reason is Eq. (11)'s Frenet torsion.
+    """
+    exact = summary.get("methods", {}).get("exact", {})
+    if "paper" not in exact or DEFAULT_METHOD not in exact:
+        return []
+    p, k = exact["paper"], exact[DEFAULT_METHOD]
+    if not (p["force_mean_N"] and k["force_mean_N"] and p["force_mean_N"] > k["force_mean_N"]):
+        return []
+
+    def mean_err(method, planar):
+        v = values([r for r in rows if r["kind"] == "exact" and r["ok"]
+                    and r["method"] == method and (r["shape"] == "planar") == planar],
+                   "force_err")
+        return v.mean() if v.size else None
+
+    text = (f"On exact points the `paper` method's mean force error is "
+            f"{p['force_mean_N'] / k['force_mean_N']:.0f} times the `kirchhoff` one "
+            f"({p['force_mean_N']:.3g} N against {k['force_mean_N']:.3g} N), its "
+            f"mean moment error {p['moment_mean_Nm']:.3g} N m against "
+            f"{k['moment_mean_Nm']:.3g} N m. ")
+    flat_p, flat_k = mean_err("paper", True), mean_err(DEFAULT_METHOD, True)
+    bent_p, bent_k = mean_err("paper", False), mean_err(DEFAULT_METHOD, False)
+    if flat_p is not None and bent_p is not None:
+        text += (f"On the planar rods (zero torsion): {flat_p:.3g} N (`paper`) against "
+                 f"{flat_k:.3g} N (`kirchhoff`), the difference there being the "
+                 "frames (`paper` runs on the paper's literal robust frames, "
+                 "`kirchhoff` on bias-corrected ones: docs/estimator.md, \"Literal or "
+                 f"corrected frames\"); on the non-planar rods: {bent_p:.3g} N "
+                 f"against {bent_k:.3g} N. ")
+    text += ("Why: Eq. (11) takes the twisting moment as GJ times the Frenet torsion "
+             "of the centreline, but for an isotropic rod the twisting moment is "
+             "constant along the rod (the axial part of the tip moment) while the "
+             "Frenet torsion varies and is undefined where the curvature vanishes "
+             "(REFERENCES.md, \"A known limit of the paper's moment model\"). On a "
+             "planar shape the torsion is zero and Eq. (11) is exact; `kirchhoff` "
+             "balances only the bending moment EI kappa b, normal to the tangent, and "
+             "carries the constant twist in the unknown tip moment.")
+    return [text]

@@ -1,0 +1,42 @@
+"""Fig. 12: C and S shapes under 3D tip wrenches, on exact, noisy and stereo points."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from scenarios.studies._common import (
+    Study,
+    StudyData,
+    exact_frames_paragraph,
+    headline_sections,
+    per_load_figure,
+    per_load_table,
+    stereo_tip_paragraph,
+)
+
+KINDS = ("exact", "noisy", "stereo")
+TITLE = "Fig. 12: C and S shapes under 3D wrenches"
+
+
+class CSShapes(Study):
+    """Fig. 12: tip force and moment errors [%] per shape (load), per measurement kind."""
+
+    name = "fig12_c_s_shapes"
+
+    def tables(self, data: StudyData) -> dict[str, list[dict]]:
+        """fig12_c_s_shapes: mean and spread of the % errors per kind, load and method."""
+        table = per_load_table(data.rows, kinds=KINDS)
+        return {self.name: table} if table else {}
+
+    def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
+        """Bars of the mean % errors per load, one row of panels per kind."""
+        return per_load_figure(tables.get(self.name, []), out, self.name, TITLE)
+
+    def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
+                ) -> list[str]:
+        """The headline table per measurement label."""
+        return headline_sections(summary, summary["methods"])
+
+    def discussion(self, data: StudyData, summary: dict) -> list[str]:
+        """The reconstructions short of the tip; the `paper` method against the default."""
+        return stereo_tip_paragraph(data.rows) + exact_frames_paragraph(summary, data.rows)

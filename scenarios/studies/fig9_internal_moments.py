@@ -1,0 +1,180 @@
+"""Fig. 9: the internal moment along a rod under a tip force, from noisy and stereo points."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from scenarios.studies._common import (
+    COLOURS,
+    DEFAULT_METHOD,
+    METHOD_ORDER,
+    Study,
+    StudyData,
+    headline_table_md,
+    label_heading,
+    pyplot,
+    save_figure,
+)
+
+PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},
+         "bspline": {"mean_mNm": 1.47, "max_mNm": 3.02}}
+"""The paper's Fig. 9 internal moment errors, its method and its B-spline baseline
+(REFERENCES.md, "The paper's headline numbers") [mN m]."""
+
+
+def moment_errors(rows: list[dict]) -> tuple[list[dict], dict]:
+    """Per-point internal moment errors of every (case, method), and per-method summaries.
+
+    Returns
+    -------
+    table : list of dict
+        One row per point used: kind (the measurement label), seed, method, s [m], m_true,
+        m_est and error = |m_est - m_true| [N m].
+    summary : dict
+        ``summary[label][method]``: measurements, the mean error over all points and the
+        largest error of the median and of the worst measurement [mN m].
+    """
+    table, per = [], defaultdict(list)
+    for r in rows:
+        if not r["ok"] or "moments" not in r["_est"]:
+            continue
+        truth = r["_truth"]
+        used = np.asarray(r["_est"]["used"], dtype=int)
+        s = np.asarray(truth["s"])[used]
+        m_true = np.asarray(truth["moments"])[used]
+        m_est = np.asarray(r["_est"]["moments"])
+        err = np.linalg.norm(m_est - m_true, axis=1)
+        per[(r["label"], r["method"])].append(err)
+        for si, mt, me, e in zip(s, m_true, m_est, err, strict=True):
+            table.append({"kind": r["label"], "seed": r["seed"], "method": r["method"],
+                          "s": si, "m_true": float(np.linalg.norm(mt)),
+                          "m_est": float(np.linalg.norm(me)), "error": float(e)})
+    summary = defaultdict(dict)
+    for (kind, method), errs in per.items():
+        pooled = np.concatenate(errs)
+        maxima = np.array([e.max() for e in errs])
+        summary[kind][method] = {"measurements": len(errs),
+                                 "mean_mNm": 1e3 * float(pooled.mean()),
+                                 "max_mNm_median_seed": 1e3 * float(np.median(maxima)),
+                                 "max_mNm_worst_seed": 1e3 * float(maxima.max())}
+    return table, dict(summary)
+
+
+class InternalMoments(Study):
+    """Fig. 9: internal moment errors along the rod, and the tip wrench, per measurement."""
+
+    name = "fig9_internal_moments"
+
+    def summarise(self, data: StudyData) -> dict:
+        """The default summary and ``internal_moments[label][method]`` (`moment_errors`)."""
+        out = super().summarise(data)
+        if data.rows:
+            out["internal_moments"] = moment_errors(data.rows)[1]
+        return out
+
+    def tables(self, data: StudyData) -> dict[str, list[dict]]:
+        """fig9_moments: the per-point moment errors."""
+        table = moment_errors(data.rows)[0]
+        return {"fig9_moments": table} if table else {}
+
+    def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
+        """|m(s)| of the truth and of each method, one panel per measurement (first seed)."""
+        table = tables.get("fig9_moments")
+        if not table:
+            return []
+        plt = pyplot()
+        kinds = list(dict.fromkeys(t["kind"] for t in table))
+        fig, axes = plt.subplots(1, len(kinds), figsize=(6 * len(kinds), 4.5), squeeze=False)
+        for ax, kind in zip(axes[0], kinds, strict=True):
+            seed = min(t["seed"] for t in table if t["kind"] == kind)
+            per = {m: [t for t in table if t["kind"] == kind and t["method"] == m
+                       and t["seed"] == seed] for m in METHOD_ORDER}
+            longest = max(per.values(), key=len)       # the truth at the most points used
+            ax.plot([1e3 * t["s"] for t in longest], [1e3 * t["m_true"] for t in longest],
+                    color="black", lw=2, label="truth (simulator)")
+            for method, sel in per.items():
+                if sel:
+                    ax.plot([1e3 * t["s"] for t in sel], [1e3 * t["m_est"] for t in sel], "o-",
+                            ms=3, color=COLOURS[method], label=method)
+            top = 1.6e3 * max(t["m_true"] for t in table if t["kind"] == kind)
+            ax.set_ylim(0, top)
+            ax.set_xlabel("arc length s [mm]")
+            ax.set_ylabel("|m(s)| [mN m] (clipped at 1.6 x the largest true moment)")
+            ax.set_title(f"Fig. 9: internal moment, {kind} points (seed {seed})")
+            ax.legend(fontsize=8)
+        save_figure(fig, out / "fig9_moments.png")
+        return ["![Fig. 9 moments](fig9_moments.png) ([table](fig9_moments.csv))"]
+
+    def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
+                ) -> list[str]:
+        """The internal moment errors per measurement and method; the tip wrench tables."""
+        lines = ["| measurement | method | measurements | mean error [mN m] | "
+                 "max error, median seed [mN m] | max error, worst seed [mN m] |",
+                 "| --- | --- | --- | --- | --- | --- |"]
+        for kind, per in summary["internal_moments"].items():
+            for m in METHOD_ORDER:
+                if m in per:
+                    v = per[m]
+                    lines.append(f"| {kind} | {m} | {v['measurements']} | "
+                                 f"{v['mean_mNm']:.3g} | {v['max_mNm_median_seed']:.3g} | "
+                                 f"{v['max_mNm_worst_seed']:.3g} |")
+        text = ["Internal moment error |m_est(s) - m_true(s)| at the points each "
+                "estimator uses. The per-point moments of `kirchhoff` are the robust "
+                "Frenet bending moments EI kappa b (the same frames as `paper`, without "
+                "the GJ tau t term of Eq. (11)); on a planar rod the true twisting moment "
+                "is zero, so whatever torsion the noise makes the frames turn by adds "
+                "straight to the error of `paper` and `bspline`.", "", *lines, ""]
+        for kind in summary.get("methods", {}):
+            text += ["Tip wrench, " + label_heading(summary, kind) + ":", "",
+                     headline_table_md(summary["methods"][kind]), ""]
+        return text
+
+    def discussion(self, data: StudyData, summary: dict) -> list[str]:
+        """The default method's bending-only moments against Eq. (11)'s, and why."""
+        moments = summary.get("internal_moments", {})
+        parts = []
+        for label, per in moments.items():
+            if DEFAULT_METHOD in per and "paper" in per:
+                parts.append(f"{label}: {per[DEFAULT_METHOD]['mean_mNm']:.3g} mN m bending "
+                             f"only against {per['paper']['mean_mNm']:.3g} mN m with Eq. (11)")
+        near = [label for label, per in moments.items() if DEFAULT_METHOD in per
+                and per[DEFAULT_METHOD]["mean_mNm"] <= 2 * PAPER["paper"]["mean_mNm"]]
+        if not parts:
+            return []
+        return [
+            "Mean internal moment errors, robust frames (" + "; ".join(parts) + "). "
+            + (f"With {' and with '.join(near)} points the bending moments EI kappa b "
+               "alone come within a factor 2 of the paper's 0.54 mN m; " if near else "")
+            + "the GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
+            "frames turn by (the true torsion of this planar rod is zero), and that term "
+            "dominates the error of `paper` and `bspline`. The paper does not say whether "
+            "its Fig. 9 includes the twisting part."]
+
+    def comparison(self, summary: dict) -> list[dict]:
+        """Mean and (median-seed) max internal moment errors per measurement [mN m]."""
+        rows = []
+        for kind, per in summary.get("internal_moments", {}).items():
+            rows.append({"what": f"Fig. 9, internal moment error mean ({kind} points; the "
+                                 f"paper's B-spline: {PAPER['bspline']['mean_mNm']:g})",
+                         "paper_value": PAPER["paper"]["mean_mNm"], "unit": "mN m",
+                         "ours": {m: per[m]["mean_mNm"] if m in per else None
+                                  for m in METHOD_ORDER}})
+            rows.append({"what": f"Fig. 9, internal moment error max ({kind}, median seed; the "
+                                 f"paper's B-spline: {PAPER['bspline']['max_mNm']:g})",
+                         "paper_value": PAPER["paper"]["max_mNm"], "unit": "mN m",
+                         "ours": {m: per[m]["max_mNm_median_seed"] if m in per else None
+                                  for m in METHOD_ORDER}})
+        return rows
+
+    def comparison_notes(self) -> list[str]:
+        """Real rods in the paper, simulated ones here (shared with Fig. 11)."""
+        return [
+            "- Fig. 9 and Fig. 11 in the paper are real images of real rods; ours are "
+            "simulated (Fig. 9: Gaussian point noise of 5 and 20 um, and the rendered stereo "
+            "pipeline; Fig. 11: the rendered stereo pipeline). Simulation has no rod "
+            "straightness error, no unknown material constants and no clamp compliance,"
+            " which the paper's experiment had; ours is therefore the error of the "
+            "method and the vision pipeline alone."]

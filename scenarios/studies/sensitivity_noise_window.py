@@ -1,0 +1,243 @@
+"""Sensitivity of the tip force to point noise, point count and window; the default window."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from scenarios.studies._common import (
+    DEFAULT_METHOD,
+    METHOD_ORDER,
+    WINDOWED_METHODS,
+    WINDOWLESS_METHODS,
+    Study,
+    StudyData,
+    case_counts,
+    fmt,
+    headline,
+    pyplot,
+    save_figure,
+    values,
+)
+
+CASE_COLUMNS = ("load", "n_points", "noise", "seed", "method", "window", "ok", "force_err",
+                "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle")
+"""The columns that vary in this study (its cases table has an estimate per window)."""
+RECOMMEND_NOISE_UM = (5.0, 10.0, 20.0)
+"""Point noise [um] over which the default window is chosen."""
+REPRESENTATIVE_NOISE = 5e-6
+"""[m]: of the order of our stereo pipeline's point error (the vision studies measure it)."""
+RECOMMEND_POINTS = 50
+
+
+def estimator_default_window() -> int | None:
+    """The estimator's default window half-width (`rodload.DEFAULT_WINDOW`)."""
+    import rodload
+
+    default = getattr(rodload, "DEFAULT_WINDOW", None)
+    if default is None:
+        try:
+            from rodload._frames import DEFAULT_WINDOW as default
+        except ImportError:
+            default = None
+    return default
+
+
+def cells_table(rows: list[dict]) -> list[dict]:
+    """Per noise level, point count, method and window: cases and mean errors."""
+    cells = defaultdict(list)
+    for r in rows:
+        cells[(r["noise"], r["n_points"], r["method"], r["window"])].append(r)
+    table = []
+    for (noise, n, method, window), sel in sorted(cells.items(), key=lambda kv: (
+            kv[0][0], kv[0][1], kv[0][2], -1 if kv[0][3] is None else kv[0][3])):
+        ok = [r for r in sel if r["ok"]]
+        f = values(ok, "force_pct")
+        mo = values(ok, "moment_err")
+        table.append({"noise_um": noise * 1e6, "n_points": n, "method": method,
+                      "window": window, "cases": len(sel), "no_estimate": len(sel) - len(ok),
+                      "force_pct_mean": f.mean() if f.size else None,
+                      "force_pct_median": float(np.median(f)) if f.size else None,
+                      "moment_Nm_mean": mo.mean() if mo.size else None})
+    return table
+
+
+def best_window_table(cells: list[dict]) -> list[dict]:
+    """The best window per noise level, point count and windowed method.
+
+    Best: the least mean force error among the windows that estimated every case; beside it
+    each windowless method's error at that noise level and point count.
+    """
+    best = []
+    for noise in sorted({t["noise_um"] for t in cells}):
+        for n in sorted({t["n_points"] for t in cells}):
+            for method in WINDOWED_METHODS:
+                sel = [t for t in cells if t["noise_um"] == noise and t["n_points"] == n
+                       and t["method"] == method and t["force_pct_mean"] is not None
+                       and t["no_estimate"] == 0]
+                if not sel:
+                    continue
+                b = min(sel, key=lambda t: t["force_pct_mean"])
+                row = {"noise_um": noise, "n_points": n, "method": method,
+                       "best_window": b["window"], "force_pct_mean": b["force_pct_mean"]}
+                for other in WINDOWLESS_METHODS:
+                    plain = [t for t in cells if t["noise_um"] == noise and t["n_points"] == n
+                             and t["method"] == other]
+                    row[f"{other}_force_pct_mean"] = plain[0]["force_pct_mean"] if plain else None
+                best.append(row)
+    return best
+
+
+def worst_over_noise(cells: list[dict]) -> dict[int, float]:
+    """Per window k: the worst mean force error [%] over the noise levels `RECOMMEND_NOISE_UM`.
+
+    Of the default method at `RECOMMEND_POINTS` points; windows not run at every one of
+    those levels are left out.
+    """
+    by_window = {}
+    for t in cells:
+        if (t["method"] == DEFAULT_METHOD and t["n_points"] == RECOMMEND_POINTS
+                and t["window"] is not None and t["noise_um"] in RECOMMEND_NOISE_UM
+                and t["force_pct_mean"] is not None):
+            by_window.setdefault(int(t["window"]), {})[t["noise_um"]] = t["force_pct_mean"]
+    return {k: max(v.values()) for k, v in by_window.items()
+            if len(v) == len(RECOMMEND_NOISE_UM)}
+
+
+def _cells_at(cells: list[dict], window: int) -> dict[float, float]:
+    return {t["noise_um"]: t["force_pct_mean"] for t in cells
+            if t["method"] == DEFAULT_METHOD and t["n_points"] == RECOMMEND_POINTS
+            and t["window"] == window and t["noise_um"] in RECOMMEND_NOISE_UM
+            and t["force_pct_mean"] is not None}
+
+
+class NoiseWindow(Study):
+    """Mean force error over point noise, point count and window; the recommended window."""
+
+    name = "sensitivity_noise_window"
+    case_columns = CASE_COLUMNS
+    case_digits = 4
+
+    def summarise(self, data: StudyData) -> dict:
+        """Return case counts, the best windows and the recommended window.
+
+        ``best_window_50_points[noise][method]``: the best window's headline numbers;
+        ``recommended_window`` (least `worst_over_noise`), its worst error [%] and the
+        estimator's ``default_window``.
+        """
+        out = case_counts(data)
+        rows = data.rows
+        out["best_window_50_points"] = {}
+        for noise in sorted({r["noise"] for r in rows}):
+            sel = [r for r in rows if r["noise"] == noise and r["n_points"] == RECOMMEND_POINTS]
+            by = defaultdict(list)
+            for r in sel:
+                by[(r["method"], r["window"])].append(r)
+            best = {}
+            for method in METHOD_ORDER:
+                cands = {w: headline(v) for (m, w), v in by.items() if m == method}
+                cands = {w: h for w, h in cands.items() if h["force_mean_pct"] is not None
+                         and h["no_estimate"] == 0}
+                if cands:
+                    w = min(cands, key=lambda w: cands[w]["force_mean_pct"])
+                    best[method] = {"window": w, **cands[w]}
+            out["best_window_50_points"][f"{noise * 1e6:g} um"] = best
+        worst = worst_over_noise(cells_table(rows))
+        if worst:
+            rec = min(worst, key=worst.get)
+            out["recommended_window"] = rec
+            out["recommended_window_worst_force_pct"] = worst[rec]
+            out["default_window"] = estimator_default_window()
+        return out
+
+    def tables(self, data: StudyData) -> dict[str, list[dict]]:
+        """sensitivity_cells (`cells_table`) and sensitivity_best_window (`best_window_table`)."""
+        cells = cells_table(data.rows)
+        return {"sensitivity_cells": cells, "sensitivity_best_window": best_window_table(cells)}
+
+    def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
+        """Mean force error over noise and window, per windowed method and point count."""
+        table, best = tables["sensitivity_cells"], tables["sensitivity_best_window"]
+        plt = pyplot()
+        noises = sorted({t["noise_um"] for t in table})
+        counts = sorted({t["n_points"] for t in table})
+        fig, axes = plt.subplots(len(WINDOWED_METHODS), len(counts),
+                                 figsize=(4 * len(counts), 7), squeeze=False)
+        for j, n in enumerate(counts):
+            for i, method in enumerate(WINDOWED_METHODS):
+                ax = axes[i, j]
+                windows = sorted({t["window"] for t in table if t["method"] == method})
+                grid = np.full((len(noises), len(windows)), np.nan)
+                for t in table:
+                    if t["method"] == method and t["n_points"] == n and t["force_pct_mean"]:
+                        grid[noises.index(t["noise_um"]), windows.index(t["window"])] = \
+                            t["force_pct_mean"]
+                im = ax.imshow(np.log10(grid), aspect="auto", origin="lower", cmap="viridis")
+                ax.set_xticks(range(len(windows)), windows)
+                ax.set_yticks(range(len(noises)), [f"{x:g}" for x in noises])
+                for b in best:
+                    if b["method"] == method and b["n_points"] == n:
+                        ax.plot(windows.index(b["best_window"]), noises.index(b["noise_um"]),
+                                "r*", ms=10)
+                ax.set_title(f"{method}, n = {n}", fontsize=9)
+                ax.set_xlabel("window half-width k")
+                ax.set_ylabel("noise sigma [um]")
+                fig.colorbar(im, ax=ax, label="log10 mean force error [%]")
+        fig.suptitle("Sensitivity: mean force error [% of applied] (red star: best window)")
+        fig.tight_layout()
+        save_figure(fig, out / "sensitivity.png")
+        return ["![sensitivity](sensitivity.png) ([cells](sensitivity_cells.csv), "
+                "[best windows](sensitivity_best_window.csv))"]
+
+    def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
+                ) -> list[str]:
+        """The best window per noise level and point count; the recommendation."""
+        best, cells = tables["sensitivity_best_window"], tables["sensitivity_cells"]
+        header = ["noise [um]", "n points"]
+        for m in WINDOWED_METHODS:
+            header += [f"{m}: best k", f"{m}: error [%]"]
+        header += [f"{m}: error [%]" for m in WINDOWLESS_METHODS]
+        lines = ["Best window half-width k (least mean force error) per noise level and point "
+                 "count:", "", "| " + " | ".join(header) + " |",
+                 "|" + " --- |" * len(header)]
+        for noise, n in sorted({(b["noise_um"], b["n_points"]) for b in best}):
+            per = {b["method"]: b for b in best if b["noise_um"] == noise and b["n_points"] == n}
+            ref = per.get(DEFAULT_METHOD) or next(
+                (per[m] for m in WINDOWED_METHODS if m in per), None)
+            cells_md = [f"{noise:g}", str(n)]
+            for m in WINDOWED_METHODS:
+                b = per.get(m)
+                cells_md += [str(b["best_window"]) if b else "",
+                             fmt(b["force_pct_mean"], 3) if b else ""]
+            cells_md += [fmt(ref[f"{m}_force_pct_mean"], 3) if ref else ""
+                         for m in WINDOWLESS_METHODS]
+            lines.append("| " + " | ".join(cells_md) + " |")
+        lines.append("")
+        if "recommended_window" in summary:
+            lines.append(self._recommendation(summary, cells))
+        return lines + [""]
+
+    def _recommendation(self, summary: dict, cells: list[dict]) -> str:
+        rec, default = summary["recommended_window"], summary["default_window"]
+        worst = worst_over_noise(cells)
+        noise_label = f"{REPRESENTATIVE_NOISE * 1e6:g} um"
+        at_one = summary["best_window_50_points"].get(noise_label, {}).get(DEFAULT_METHOD)
+        levels = ", ".join(f"{v:g}" for v in RECOMMEND_NOISE_UM)
+        return (
+            f"**Recommendation.** The default window is the one whose worst mean force error "
+            f"over point noise of {levels} um (our stereo pipeline's point error is about "
+            f"{noise_label} on the paper's rig, more with noisier or blurred images) is least, "
+            f"at 50 points, for the default method ({DEFAULT_METHOD}): k = {rec} (worst "
+            f"{worst[rec]:.3g} %; k = " + ", k = ".join(
+                f"{k}: {w:.3g} %" for k, w in sorted(worst.items()) if k != rec) + "). "
+            + (f"At {noise_label} alone the best is k = {at_one['window']} "
+               f"({at_one['force_mean_pct']:.3g} %, against "
+               f"{_cells_at(cells, rec).get(REPRESENTATIVE_NOISE * 1e6, float('nan')):.3g} % "
+               f"for k = {rec}). " if at_one else "")
+            + f"The estimator's `DEFAULT_WINDOW` is {default}"
+            + (": it comes from this study." if default == rec else
+               f"; this study recommends {rec}.")
+            + " The best window grows with the noise and, roughly in proportion, with the "
+            "point count (table above): pass a larger `window` for noisier or denser points.")

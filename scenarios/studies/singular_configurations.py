@@ -1,0 +1,141 @@
+"""Section VI's singular configurations: nearly straight rods and axial compression."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from scenarios.studies._common import (
+    COLOURS,
+    METHOD_ORDER,
+    Study,
+    StudyData,
+    fmt,
+    pyplot,
+    save_figure,
+    values,
+)
+
+PAPER_THRESHOLD_PCT = 0.2
+"""The paper's deflection threshold below which it gives no estimate (Section VI) [% of L]."""
+KINDS = ("exact", "noisy")
+SUMMARY_KEYS = ("load", "kind", "method", "deflection_ratio_pct", "no_estimate_rate")
+
+
+def no_estimate_table(rows: list[dict]) -> list[dict]:
+    """Per configuration (load), kind and method: the "no estimate" rate.
+
+    Also the tip and chord deflections [% L], the mean force error of the estimates made
+    [%] and the reasons given for the others.
+    """
+    table = []
+    groups = list(dict.fromkeys((r["shape"], r["load"]) for r in rows))
+    for shape, load in groups:
+        for kind in KINDS:
+            for method in METHOD_ORDER:
+                cell = [r for r in rows if r["load"] == load and r["kind"] == kind
+                        and r["method"] == method]
+                if not cell:
+                    continue
+                ok = [r for r in cell if r["ok"]]
+                f = values(ok, "force_pct")
+                table.append({"shape": shape, "load": load, "kind": kind, "method": method,
+                              "deflection_ratio_pct": 100 * cell[0]["deflection_ratio"],
+                              "chord_deflection_pct": None
+                              if cell[0]["chord_deflection_ratio"] is None
+                              else 100 * cell[0]["chord_deflection_ratio"],
+                              "cases": len(cell),
+                              "no_estimate_rate": 1 - len(ok) / len(cell),
+                              "force_pct_mean": f.mean() if f.size else None,
+                              "reasons": "; ".join(sorted({str(r["reason"]) for r in cell
+                                                           if not r["ok"]}))[:200]})
+    return table
+
+
+class SingularConfigurations(Study):
+    """The "no estimate" rate of each method on nearly straight and compressed rods."""
+
+    name = "singular_configurations"
+
+    def summarise(self, data: StudyData) -> dict:
+        """The default summary and ``no_estimate_rates`` (`no_estimate_table`'s main columns)."""
+        out = super().summarise(data)
+        if data.rows:
+            out["no_estimate_rates"] = [{k: t[k] for k in SUMMARY_KEYS}
+                                        for t in no_estimate_table(data.rows)]
+        return out
+
+    def tables(self, data: StudyData) -> dict[str, list[dict]]:
+        """Return the table "singular" (`no_estimate_table`)."""
+        return {"singular": no_estimate_table(data.rows)}
+
+    def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
+        """The rate against the deflection (straight rods) and per compression level."""
+        table = tables["singular"]
+        plt = pyplot()
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        for kind, style in (("exact", "o-"), ("noisy", "s--")):
+            for method in METHOD_ORDER:
+                sel = [t for t in table if t["kind"] == kind and t["method"] == method
+                       and t["shape"] == "nearly straight"]
+                if sel:
+                    axes[0].plot([t["deflection_ratio_pct"] for t in sel],
+                                 [t["no_estimate_rate"] for t in sel], style,
+                                 color=COLOURS[method], label=f"{method}, {kind}")
+                comp = [t for t in table if t["kind"] == kind and t["method"] == method
+                        and t["shape"] != "nearly straight"]
+                if comp:
+                    axes[1].plot(range(len(comp)), [t["no_estimate_rate"] for t in comp], style,
+                                 color=COLOURS[method], label=f"{method}, {kind}")
+                    axes[1].set_xticks(range(len(comp)), [t["load"] for t in comp],
+                                       rotation=40, fontsize=7)
+        axes[0].axvline(PAPER_THRESHOLD_PCT, color="grey", ls=":",
+                        label="paper's 0.2 % threshold")
+        axes[0].set_xscale("log")
+        axes[0].set_xlabel("true deflection [% of length]")
+        axes[0].set_ylabel('"no estimate" rate')
+        axes[0].set_title("nearly straight rods")
+        axes[0].legend(fontsize=7)
+        for ax in axes:
+            ax.set_ylim(-0.05, 1.05)
+        axes[1].set_ylabel('"no estimate" rate')
+        axes[1].set_title("axial compression (fraction of the Euler load)")
+        axes[1].legend(fontsize=7)
+        fig.tight_layout()
+        save_figure(fig, out / "singular.png")
+        return ["![singular](singular.png) ([table](singular.csv))"]
+
+    def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
+                ) -> list[str]:
+        """The rate per configuration, measurement and method."""
+        table = tables["singular"]
+        lines = ['"No estimate" rate per configuration (1 = the estimator always declined):',
+                 "", "| configuration | measurement | tip deflection [% L] | chord deflection "
+                 "[% L] | " + " | ".join(METHOD_ORDER) + " |",
+                 "| --- | --- | --- | --- |" + " --- |" * len(METHOD_ORDER)]
+        for load in dict.fromkeys(t["load"] for t in table):
+            for kind in KINDS:
+                sel = {t["method"]: t for t in table if t["load"] == load and t["kind"] == kind}
+                if not sel:
+                    continue
+                first = next(iter(sel.values()))
+                cells = []
+                for m in METHOD_ORDER:
+                    t = sel.get(m)
+                    if t is None:
+                        cells.append("")
+                    elif t["force_pct_mean"] is None:
+                        cells.append(f"{t['no_estimate_rate']:.2f}")
+                    else:
+                        cells.append(f"{t['no_estimate_rate']:.2f} ({t['force_pct_mean']:.3g} %)")
+                lines.append(f"| {load} | {kind} | {first['deflection_ratio_pct']:.3g} | "
+                             f"{fmt(first['chord_deflection_pct'], 3)} | "
+                             + " | ".join(cells) + " |")
+        return lines + [
+            "", "In brackets: the mean force error of the estimates that were made. "
+            "Tip deflection: the true rod's largest distance from the clamp's axis; "
+            "chord deflection: its largest distance from the base-tip chord. The "
+            "estimator declines when the chord deflection of the measured points is "
+            "below 0.2 % of the length (the paper's threshold, Section VI); a "
+            "cantilever's chord deflection is 0.19 of its tip deflection at small "
+            "deflection, so tip deflections up to about 1 % get no estimate. Noise "
+            "adds apparent deflection and lets estimates through, with large errors.", ""]
