@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from rodload import DidNotConverge, Rod
+from rodload import Rod
 from sim._equilibrium import (
     RodEquilibrium,
     _exp_and_integral,
@@ -32,6 +32,7 @@ from sim._equilibrium import (
     knots_from_strains,
     rotation_log,
 )
+from sim._solver_common import SolverDidNotConverge, load_size
 
 DEFAULT_ELEMENTS = 32
 """Default element count, from the convergence study in docs/simulator.md: plain elements meet
@@ -45,24 +46,6 @@ _FIRST_STEP = 0.5  # [rad] of dimensionless load in the first continuation step
 _COARSEST = 4  # elements of the mesh that follows the load path
 _DENSE_UP_TO = 8  # elements; EigenDense up to here, EigenSparse above
 _FAST = 6  # Newton iterations of a step below which the next step doubles
-
-
-class SolverDidNotConverge(DidNotConverge):
-    """A static solve failed; `load_fraction` is the fraction of the loads it reached."""
-
-    def __init__(self, message: str, load_fraction: float) -> None:
-        super().__init__(message)
-        self.load_fraction = float(load_fraction)
-
-
-def load_size(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray) -> float:
-    """The dimensionless load ``(|f| L^2 + |m| L + rho A |g| L^3) / EI``.
-
-    About the tip rotation [rad] a small-deflection solve would give.
-    """
-    return float((np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
-                  + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3)
-                 / rod.bending_stiffness)
 
 
 def _section(rod: Rod):

@@ -22,7 +22,7 @@ from scipy import integrate, optimize
 
 from rodload import Rod
 from sim._equilibrium import RodEquilibrium
-from sim._exudyn_rod import SolverDidNotConverge, load_size
+from sim._solver_common import SolverDidNotConverge, load_size
 
 DEFAULT_KNOTS = 128
 """Output knots minus one; the arcs between knots interpolate far below 1e-6 of L."""

@@ -248,7 +248,8 @@ def test_balance_moment_against_exudyn_torque_local():
     strain), so it matches the Eq. (4) balance at element midpoints at second order, and is
     first-order wrong at the nodes; the balance is what RodSamples.moments returns."""
     from sim._equilibrium import RodEquilibrium
-    from sim._exudyn_rod import _continuation, _Model, load_size
+    from sim._exudyn_rod import _continuation, _Model
+    from sim._solver_common import load_size
 
     force, moment = np.array([0.1, -0.3, 0.2]), np.array([0.01, 0.02, -0.015])
     gravity = np.array([0.0, 0.0, -9.81 * 20])

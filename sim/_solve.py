@@ -1,0 +1,115 @@
+"""`solve_rod`: the static equilibrium of a clamped rod, by either solver, through the cache.
+
+It checks the inputs, picks the solver (`sim._exudyn_rod` or `sim._kirchhoff`, imported when
+first used) and looks the solve up in a `ShapeCache` when one is given.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload import Rod
+from sim._equilibrium import RodEquilibrium
+
+SOLVERS = ("exudyn", "kirchhoff")
+
+
+def _vector3(value: npt.ArrayLike, name: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
+    return v
+
+
+def _rotation(value: npt.ArrayLike | None) -> np.ndarray:
+    if value is None:
+        return np.eye(3)
+    r = np.asarray(value, dtype=float)
+    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+        raise ValueError(f"clamp_rotation: expected a (3, 3) rotation matrix, got shape {r.shape}")
+    if not np.allclose(r.T @ r, np.eye(3), atol=1e-9) or np.linalg.det(r) < 0:
+        raise ValueError("clamp_rotation: expected a proper rotation matrix (R^T R = I, det = 1)")
+    return r
+
+
+def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike = (0, 0, 0),
+              gravity: npt.ArrayLike = (0, 0, -9.81), *, solver: str = "exudyn",
+              elements: int | None = None, clamp_position: npt.ArrayLike = (0, 0, 0),
+              clamp_rotation: npt.ArrayLike | None = None, cache=None,
+              richardson: bool = True) -> RodEquilibrium:
+    """Static equilibrium of a clamped rod under a dead tip wrench and self-weight.
+
+    Parameters
+    ----------
+    rod : Rod
+        Geometry and material [SI].
+    force : array_like, shape (3,)
+        Tip force f(L), world frame [N] (dead load).
+    moment : array_like, shape (3,)
+        Tip moment m(L) about the tip point, world frame [N m] (dead load).
+    gravity : array_like, shape (3,)
+        Gravitational acceleration, world frame [m/s^2]; self-weight is rho A g per length.
+    solver : {"exudyn", "kirchhoff"}
+        "exudyn": geometrically exact (extensible, shearable) beam elements;
+        "kirchhoff": inextensible, unshearable Kirchhoff rod by shooting (SciPy).
+    elements : int, optional
+        Exudyn element count (default `DEFAULT_ELEMENTS`), or the Kirchhoff solver's number
+        of output knots minus one (default 128).
+    clamp_position : array_like, shape (3,)
+        Clamp point p(0), world frame [m].
+    clamp_rotation : array_like, shape (3, 3), optional
+        Clamp frame (columns d1, d2, d3 at s = 0) in the world; default identity (rod along +x).
+    cache : ShapeCache, optional
+        Look the solve up there first and store it after.
+    richardson : bool
+        Exudyn only: Richardson-extrapolate the `elements` and `elements` / 2 meshes (both
+        solved anyway, the coarse one as the fine one's start), removing the 1/N^2 error
+        term; False gives the plain element solution (used for the convergence study).
+
+    Returns
+    -------
+    RodEquilibrium
+
+    Raises
+    ------
+    ValueError
+        On bad input (the message says what was expected).
+    SolverDidNotConverge
+        If the solve fails; `.load_fraction` is the fraction of the loads reached.
+    """
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    force = _vector3(force, "force")
+    moment = _vector3(moment, "moment")
+    gravity = _vector3(gravity, "gravity")
+    clamp_position = _vector3(clamp_position, "clamp_position")
+    clamp_rotation = _rotation(clamp_rotation)
+    if solver not in SOLVERS:
+        raise ValueError(f"solver: expected one of {list(SOLVERS)}, got {solver!r}")
+    if elements is not None and (isinstance(elements, bool)
+                                 or not isinstance(elements, int | np.integer) or elements < 1):
+        raise ValueError(f"elements: expected a whole number >= 1, got {elements!r}")
+    if solver == "exudyn":
+        from sim._exudyn_rod import DEFAULT_ELEMENTS, exudyn_settings, solve_exudyn
+
+        n = DEFAULT_ELEMENTS if elements is None else int(elements)
+        settings = exudyn_settings(n, richardson)
+
+        def compute() -> RodEquilibrium:
+            return solve_exudyn(rod, force, moment, gravity, n, clamp_position, clamp_rotation,
+                                richardson)
+    else:
+        from sim._kirchhoff import DEFAULT_KNOTS, kirchhoff_settings, solve_kirchhoff
+
+        n = DEFAULT_KNOTS if elements is None else int(elements)
+        settings = kirchhoff_settings(n)
+
+        def compute() -> RodEquilibrium:
+            return solve_kirchhoff(rod, force, moment, gravity, n, clamp_position,
+                                   clamp_rotation)
+    if cache is None:
+        return compute()
+    return cache.get_or_solve(rod=rod, force=force, moment=moment, gravity=gravity,
+                              solver=solver, settings=settings, clamp_position=clamp_position,
+                              clamp_rotation=clamp_rotation, compute=compute)
