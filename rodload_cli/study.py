@@ -63,8 +63,14 @@ def _check_only(only) -> list[str] | None:
 def _sweep(cases, args, label: str):
     import functools
 
-    from scenarios import ResultStore, code_fingerprint, run_cases
-    from scenarios._measure import measure_case, prepare, prepare_items
+    from scenarios import (
+        ResultStore,
+        code_fingerprint,
+        measure_case,
+        prepare,
+        prepare_items,
+        run_cases,
+    )
 
     cache = args.cache or args.store.parent / "cache"
     # The slow (stereo) cases first, so that the workers finish together.
@@ -93,8 +99,7 @@ def run_study(args) -> int:
     import os
     import time
 
-    from scenarios import ResultStore, load_scenario, scenario_paths
-    from scenarios._report import write_report
+    from scenarios import ResultStore, load_scenario, scenario_paths, write_report
 
     only = _check_only(args.only)
     start = time.perf_counter()
@@ -116,8 +121,7 @@ def run_study(args) -> int:
 
 
 def run_report(args) -> int:
-    from scenarios import ResultStore
-    from scenarios._report import write_report
+    from scenarios import ResultStore, write_report
 
     only = _check_only(args.only)
     if not args.store.exists():
@@ -142,8 +146,7 @@ def bench(quick: bool) -> list[dict]:
     import tempfile
     import time
 
-    from scenarios import ResultStore, load_scenario, run_cases, scenario_paths
-    from scenarios._measure import measure_case
+    from scenarios import ResultStore, load_scenario, measure_case, run_cases, scenario_paths
 
     path = next(p for p in scenario_paths() if p.stem == "sensitivity_noise_window")
     cases = [c for c in load_scenario(path).cases if c["load"]["name"] == "3d-2"

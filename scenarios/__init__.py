@@ -2,10 +2,14 @@
 
 `load_scenario` reads and validates a study's TOML file and expands it into cases;
 `run_cases` computes the cases not yet in a `ResultStore` (on Dask, or in this process);
-`measure_case` is the measurement of one case (truth, measurement, estimators, scores);
-`write_report` turns the stored results into reports/.
+`measure_case` is the measurement of one case (truth, measurement, estimators, scores), with
+`prepare_items` and `prepare` the shared work (shapes, calibrations) to do before a sweep;
+`write_report` turns the stored results into reports/, one section per study of
+`scenarios.studies.STUDIES`.
 """
 
+from scenarios._measure import measure_case, prepare, prepare_items
+from scenarios._report import write_report
 from scenarios._runner import SweepSummary, code_fingerprint, run_cases, run_one
 from scenarios._scenario import (
     CASE_SCHEMA,
@@ -32,7 +36,11 @@ __all__ = [
     "code_fingerprint",
     "expand_cases",
     "load_scenario",
+    "measure_case",
+    "prepare",
+    "prepare_items",
     "run_cases",
     "run_one",
     "scenario_paths",
+    "write_report",
 ]

@@ -97,6 +97,12 @@ def test_packages_import_only_lower_layers():
     assert upward == []
 
 
+def test_the_cli_uses_public_names_of_scenarios():
+    private = [(a, b) for a, targets in import_graph().items() if a.startswith("rodload_cli")
+               for b in sorted(targets) if b.startswith("scenarios.")]
+    assert private == []
+
+
 def test_cycles_finds_a_circle_closed_by_any_edge():
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
