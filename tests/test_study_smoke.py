@@ -170,3 +170,32 @@ def test_study_only_one_study_reports_the_others_as_not_run(tmp_path):
     assert "No results in the store for this study yet: run `rodload study --only " \
            "sensitivity_noise_window`." in text
     assert "(singular.png)" in text
+
+
+def test_studies_render_without_writing_into_their_data(smoke, tmp_path):
+    import copy
+
+    from scenarios._report import load_study
+    from scenarios.studies import STUDIES
+
+    paths = {p.stem: p for p in scenario_paths()}
+    with ResultStore(smoke["root"] / "r.sqlite") as store:
+        for study in STUDIES:
+            data = load_study(study, paths[study.name], store, smoke=True)
+            summary = study.summarise(data)
+            before = copy.deepcopy((summary, data.rows, data.failures))
+            tables = study.tables(data)
+            study.figures(data, tables, tmp_path)
+            study.results(data, summary, tables)
+            study.discussion(data, summary)
+            study.comparison(summary)
+            assert (summary, data.rows, data.failures) == before, study.name
+
+
+def test_every_scenario_has_one_study_and_every_method_its_style():
+    from scenarios import METHODS
+    from scenarios.studies import COLOURS, LABELS
+    from scenarios.studies import STUDIES as REGISTRY
+
+    assert sorted(study.name for study in REGISTRY) == sorted(STUDIES)
+    assert set(METHODS) <= set(COLOURS) and set(METHODS) <= set(LABELS)
