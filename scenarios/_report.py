@@ -1,10 +1,11 @@
 """The report: study.md, summary.json, and each study's figures, tables and cases CSVs.
 
-Every figure (PNG) has the CSV table it was drawn from beside it. Everything here is
-computed from the result store, so `rodload report` rebuilds the same report without
-recomputing a case. The studies (`scenarios.studies.STUDIES`, one module each) write their
-own summaries, tables, figures and text; this module composes them in order under a "Paper
-vs ours" table of the rows they contribute, and writes the files.
+Every figure (PNG) has the CSV table it was drawn from beside it. The numbers come from the
+result store (and the vision study's axes from the default settings of `sim`'s renderer and
+rig), so `rodload report` rebuilds the same report without recomputing a case. The studies
+(`scenarios.studies.STUDIES`, one module each) write their own summaries, tables, figures
+and text; this module composes them in order under a "Paper vs ours" table of the rows
+they contribute, and writes the files.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios._scenario import case_hash, load_scenario, scenario_paths
+from scenarios._scenario import SCENARIO_DIR, case_hash, load_scenario
 from scenarios._store import ResultStore
 from scenarios.studies import STUDIES, Study, StudyData
 from scenarios.studies._common import (
@@ -34,9 +35,9 @@ SPEED_POINTS = 50
 """Point count of the estimates whose median time is the estimation rate."""
 
 
-def load_study(study: Study, path: Path, store: ResultStore, smoke: bool) -> StudyData:
-    """The study's scenario and its stored results, flattened (`flat_rows`)."""
-    scenario = load_scenario(path, smoke=smoke)
+def load_study(study: Study, store: ResultStore, smoke: bool = False) -> StudyData:
+    """The study's scenario (``scenarios/<name>.toml``) and its stored results, flattened."""
+    scenario = load_scenario(SCENARIO_DIR / f"{study.name}.toml", smoke=smoke)
     stored = store.get(case_hash(c) for c in scenario.cases)
     return StudyData(scenario, *flat_rows(scenario, stored))
 
@@ -100,11 +101,10 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
         timing_path.write_text(json.dumps(history, indent=2, sort_keys=True) + "\n")
     timing = json.loads(timing_path.read_text()) if timing_path.exists() else None
     summary, sections, comparison, all_rows = {}, [], [], []
-    paths = {p.stem: p for p in scenario_paths()}
     for study in STUDIES:
         if only and study.name not in only:
             continue
-        data = load_study(study, paths[study.name], store, smoke)
+        data = load_study(study, store, smoke)
         all_rows += data.rows
         summary[study.name] = study.summarise(data)
         sections.append(_section(study, data, summary[study.name], out))

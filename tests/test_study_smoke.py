@@ -178,10 +178,9 @@ def test_studies_render_without_writing_into_their_data(smoke, tmp_path):
     from scenarios._report import load_study
     from scenarios.studies import STUDIES
 
-    paths = {p.stem: p for p in scenario_paths()}
     with ResultStore(smoke["root"] / "r.sqlite") as store:
         for study in STUDIES:
-            data = load_study(study, paths[study.name], store, smoke=True)
+            data = load_study(study, store, smoke=True)
             summary = study.summarise(data)
             before = copy.deepcopy((summary, data.rows, data.failures))
             tables = study.tables(data)
