@@ -1,38 +1,72 @@
-"""The rod: geometry and material of a straight, isotropic, circular rod (SI units)."""
+"""The rod: geometry and material of a straight, isotropic rod of circular or tubular section.
+
+A rod is checked for what the model assumes and for values a material can have
+(docs/conventions.md, "Plausibility"): slender (`MAX_RADIUS_RATIO`), E, G and density in
+`PHYSICAL_RANGES`, a Poisson's ratio E / 2G - 1 in [-1, 0.5] (E and G in the same unit).
+"""
 
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 STANDARD_GRAVITY = 9.80665  # [m/s^2], only for `weight_per_length`
 
 _ROD_KEYS = ("length", "radius", "young_modulus", "shear_modulus", "density")
+_OPTIONAL_KEYS = ("inner_radius",)
+
+MAX_RADIUS_RATIO = 0.05
+"""Largest radius over length of a rod the model (inextensible, unshearable: Kirchhoff) holds
+for. At r / L = 0.05 the shear deflection of a cantilever is 3 EI / (kappa G A L^2) =
+3 E r^2 / (4 kappa G L^2), about 0.5 % of the bending deflection for E / G = 2.6 (Timoshenko);
+the paper's rods have r / L = 0.002."""
+
+PHYSICAL_RANGES = {
+    "young_modulus": (1e4, 1.2e12, "Pa"),  # soft silicone (~10 kPa) to diamond (~1.1 TPa)
+    "shear_modulus": (3e3, 6e11, "Pa"),  # E / 3 of the softest to E / 2 of the stiffest
+    "density": (10.0, 25000.0, "kg/m^3"),  # foams to osmium (22,600 kg/m^3)
+}
+"""Closed ranges [low, high] of the material values a rod may have; outside them a value is
+almost surely in another unit (GPa for Pa, g/cm^3 for kg/m^3)."""
+
+_UNIT_HINTS = {  # (factor to SI, name) of the units a value outside its range is likely in
+    "young_modulus": ((1e9, "GPa"), (1e6, "MPa")),
+    "shear_modulus": ((1e9, "GPa"), (1e6, "MPa")),
+    "density": ((1e3, "g/cm^3"),),
+}
 
 
 @dataclass(frozen=True)
 class Rod:
-    """A straight, homogeneous, isotropic rod of circular section.
+    """A straight, homogeneous, isotropic rod of circular (or tubular) section.
 
     Parameters
     ----------
     length : float
         Undeformed length L [m].
     radius : float
-        Section radius r [m].
+        Section radius r [m] (the outer radius of a tube), at most `MAX_RADIUS_RATIO` L.
     young_modulus : float
         Young's modulus E [Pa].
     shear_modulus : float
         Shear modulus G [Pa].
     density : float
         Volumetric mass density rho [kg/m^3].
+    inner_radius : float
+        Inner radius r_i of a tube [m], 0 <= r_i < r; 0 (the default) for a solid rod.
+
+    Values may be any real numbers (Python or numpy scalars); they are stored as float.
 
     Raises
     ------
     ValueError
-        If a value is not a finite positive number; the message names the field.
+        If a value is not a finite number, is not positive (`inner_radius`: negative or not
+        below `radius`), the rod is not slender (`MAX_RADIUS_RATIO`) or a material value is
+        outside `PHYSICAL_RANGES`; the message names the field, what was expected and what
+        came.
     """
 
     length: float
@@ -40,30 +74,59 @@ class Rod:
     young_modulus: float
     shear_modulus: float
     density: float
+    inner_radius: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, bool) or not isinstance(value, int | float):
+            if (isinstance(value, bool) or not isinstance(value, numbers.Real)
+                    or type(value).__name__ == "bool_"):
                 raise ValueError(f"Rod.{f.name}: expected a number, got {value!r}")
-            if not math.isfinite(value) or value <= 0:
+            value = float(value)
+            if f.name == "inner_radius":
+                if not math.isfinite(value) or value < 0:
+                    raise ValueError(f"Rod.inner_radius: expected a finite value >= 0 [m], "
+                                     f"got {value!r}")
+            elif not math.isfinite(value) or value <= 0:
                 raise ValueError(f"Rod.{f.name}: expected a finite value > 0, got {value!r}")
-            object.__setattr__(self, f.name, float(value))
+            object.__setattr__(self, f.name, value)
+        if self.inner_radius >= self.radius:
+            raise ValueError(f"Rod.inner_radius: expected a value below the radius "
+                             f"{self.radius!r} m, got {self.inner_radius!r}")
+        if self.radius > MAX_RADIUS_RATIO * self.length:
+            raise ValueError(
+                f"Rod.radius: expected a slender rod, radius at most {MAX_RADIUS_RATIO} of the "
+                f"length ({MAX_RADIUS_RATIO * self.length:.4g} m for a length of "
+                f"{self.length:.4g} m), got {self.radius!r} m (radius / length "
+                f"{self.radius / self.length:.3g}); are radius and length in metres?")
+        for name, (low, high, unit) in PHYSICAL_RANGES.items():
+            value = getattr(self, name)
+            if not low <= value <= high:
+                hint = next((f"; is it in {u} ({value:g} {u} = {value * k:g} {unit})?"
+                             for k, u in _UNIT_HINTS[name] if low <= value * k <= high), "")
+                raise ValueError(f"Rod.{name}: expected a value in [{low:g}, {high:g}] {unit}, "
+                                 f"got {value!r}{hint}")
+        poisson = self.young_modulus / (2 * self.shear_modulus) - 1
+        if not -1 <= poisson <= 0.5:
+            raise ValueError(
+                f"Rod.shear_modulus: expected E / 3 <= G (a Poisson's ratio E / 2G - 1 in "
+                f"[-1, 0.5], E and G in the same unit), got G = {self.shear_modulus!r} Pa for "
+                f"E = {self.young_modulus!r} Pa (Poisson's ratio {poisson:.3g})")
 
     @property
     def area(self) -> float:
-        """Section area A = pi r^2 [m^2]."""
-        return math.pi * self.radius**2
+        """Section area A = pi (r^2 - r_i^2) [m^2]."""
+        return math.pi * (self.radius**2 - self.inner_radius**2)
 
     @property
     def second_moment(self) -> float:
-        """Second moment of area about a diameter I = pi r^4 / 4 [m^4]."""
-        return math.pi * self.radius**4 / 4
+        """Second moment of area about a diameter I = pi (r^4 - r_i^4) / 4 [m^4]."""
+        return math.pi * (self.radius**4 - self.inner_radius**4) / 4
 
     @property
     def polar_moment(self) -> float:
-        """Polar moment (torsion constant of a circle) J = pi r^4 / 2 [m^4]."""
-        return math.pi * self.radius**4 / 2
+        """Polar moment (torsion constant of a circle or tube) J = 2 I [m^4]."""
+        return math.pi * (self.radius**4 - self.inner_radius**4) / 2
 
     @property
     def bending_stiffness(self) -> float:
@@ -96,26 +159,31 @@ class Rod:
         return self.mass_per_length * STANDARD_GRAVITY
 
     def as_dict(self) -> dict[str, float]:
-        """The five defining values, keyed as in a rod file."""
-        return asdict(self)
+        """The defining values, keyed as in a rod file (`inner_radius` only for a tube)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self)}
+        if out["inner_radius"] == 0:
+            del out["inner_radius"]
+        return out
 
 
 def rod_from_dict(values: dict, source: str = "rod") -> Rod:
-    """Build a `Rod` from a mapping with exactly the keys of a rod file.
+    """Build a `Rod` from a mapping with the keys of a rod file.
 
     Raises
     ------
     ValueError
         On a missing or unknown key (named in the message) or a bad value.
     """
-    unknown = sorted(set(values) - set(_ROD_KEYS))
+    allowed = (*_ROD_KEYS, *_OPTIONAL_KEYS)
+    unknown = sorted(set(values) - set(allowed))
     missing = [k for k in _ROD_KEYS if k not in values]
+    expected = f"expected {list(_ROD_KEYS)} and optionally {list(_OPTIONAL_KEYS)}"
     if unknown:
-        raise ValueError(f"{source}: unknown key(s) {unknown}; expected exactly {list(_ROD_KEYS)}")
+        raise ValueError(f"{source}: unknown key(s) {unknown}; {expected}")
     if missing:
-        raise ValueError(f"{source}: missing key(s) {missing}; expected exactly {list(_ROD_KEYS)}")
+        raise ValueError(f"{source}: missing key(s) {missing}; {expected}")
     try:
-        return Rod(**{k: values[k] for k in _ROD_KEYS})
+        return Rod(**{k: values[k] for k in allowed if k in values})
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
 
@@ -123,14 +191,20 @@ def rod_from_dict(values: dict, source: str = "rod") -> Rod:
 def load_rod(path: str | Path) -> Rod:
     """Read a rod file.
 
-    A rod file is TOML with exactly the keys `length`, `radius`, `young_modulus`,
-    `shear_modulus` and `density`, in SI units.
+    A rod file is UTF-8 TOML with the keys `length`, `radius`, `young_modulus`,
+    `shear_modulus` and `density`, and optionally `inner_radius` (a tube), in SI units.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: expected a rod file (TOML), got a directory")
     try:
-        text = path.read_text()
+        raw = path.read_bytes()
     except OSError as exc:
         raise ValueError(f"{path}: cannot read rod file ({exc.strerror})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: expected a rod file (TOML text), got binary data") from None
     try:
         values = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
