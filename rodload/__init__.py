@@ -15,6 +15,8 @@ from rodload._estimate import (
     estimate_tip_wrenches,
 )
 from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
+from rodload._plausibility import LENGTH_TOLERANCE, Clamp, Coverage, clamp_pose, coverage_of_points
+from rodload._plausibility import UNKNOWN as CLAMP_UNKNOWN
 from rodload._points_file import (
     PointsFile,
     points_from_csv,
@@ -22,11 +24,27 @@ from rodload._points_file import (
     read_points_file,
     write_points_file,
 )
-from rodload._rod import STANDARD_GRAVITY, Rod, load_rod, rod_from_dict, rod_to_toml
+from rodload._rod import (
+    MAX_RADIUS_RATIO,
+    PHYSICAL_RANGES,
+    STANDARD_GRAVITY,
+    Rod,
+    load_rod,
+    rod_from_dict,
+    rod_to_toml,
+)
 from rodload._selfweight import selfweight_moments
 from rodload._wrench import WrenchSolution, kirchhoff_system, paper_system, solve_wrench
 
 __all__ = [
+    "CLAMP_UNKNOWN",
+    "Clamp",
+    "Coverage",
+    "LENGTH_TOLERANCE",
+    "MAX_RADIUS_RATIO",
+    "PHYSICAL_RANGES",
+    "clamp_pose",
+    "coverage_of_points",
     "DEFAULT_WINDOW",
     "DidNotConverge",
     "ExitStatus",

@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
+from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
@@ -59,6 +60,14 @@ class TipWrench:
         Half-width k of the sliding window (None for "bspline").
     frames : str or None
         "literal" (the paper's robust frames) or "corrected" (None for "bspline").
+    s_start : float
+        Arc length from the clamp at which the points start [m]: 0 with the base there, the
+        missing base's length otherwise (the tip wrench needs only the distal part, paper
+        Eq. (4)); NaN if unknown (the clamp unknown and the shape shorter than the rod).
+    at_tip : bool
+        True: `force` and `moment` are the tip's. False (a partial shape, allowed): they are
+        the internal force and moment at the last point (about it), which equal the tip's
+        only if the tip is there.
     """
 
     force: np.ndarray
@@ -73,6 +82,8 @@ class TipWrench:
     method: str
     window: int | None
     frames: str | None = None
+    s_start: float = 0.0
+    at_tip: bool = True
 
     def __bool__(self) -> bool:
         return True
@@ -121,7 +132,7 @@ class _Checked:
                         self.rel2[start:stop])
 
 
-def _check_inputs(points, rod, gravity, method, window, min_deflection):
+def _check_inputs(points, rod, gravity, method, window, min_deflection, check_points=True):
     """Validate and normalise the inputs; returns (checked points, g, k)."""
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
@@ -140,6 +151,8 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
     if not (np.isfinite(min_deflection) and 0 <= min_deflection < 1):
         raise ValueError(f"min_deflection: expected a number in [0, 1), got {min_deflection!r}")
     n = p.shape[-2]
+    if n == 0:
+        raise ValueError("points: expected points along the rod, got none (0 rows)")
     if method == "bspline":
         if window is not None:
             raise ValueError(f"window: the bspline method has no window, got {window!r}")
@@ -159,6 +172,8 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         if n < 2 * k + 3:
             raise ValueError(f"points: too few points for the window: k = {k} needs at least "
                              f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
+    if not check_points:
+        return None, g, k
     # Component-first (3, B, n) from here, as the kernels take them.
     P = p.reshape(-1, n, 3).transpose(2, 0, 1).copy()
     seg = P[..., 1:] - P[..., :-1]
@@ -191,7 +206,8 @@ def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
-                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None
+                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                          clamp_position=None, clamp_direction=None, allow_partial: bool = False
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -201,28 +217,39 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         Centrelines ordered from the clamp to the tip, in one frame [m].
     rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
+    clamp_position, clamp_direction, allow_partial
+        As in `estimate_tip_wrench`, the same for every shape; an implausible shape raises
+        for the whole batch, its index in the message.
 
     Returns
     -------
     list of TipWrench or SingularEstimate
-        One per shape; equal to a loop of `estimate_tip_wrench` calls.
+        One per shape; equal to a loop of `estimate_tip_wrench` calls (an empty list for no
+        shapes).
     """
     p = np.asarray(points, dtype=float)
     if p.ndim != 3:
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
+    if len(p) == 0:
+        _check_inputs(p, rod, gravity, method, window, min_deflection, check_points=False)
+        return []
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
+                               clamp_pose(clamp_position, clamp_direction), allow_partial)
     literal = _literal(method, frames)
     out = []
     for start in range(0, len(p), CHUNK):
         out.extend(_estimate_chunk(checked.chunk(start, start + CHUNK), rod, g, method, k,
-                                   min_deflection, literal))
+                                   min_deflection, literal, cover.s_start[start:start + CHUNK],
+                                   cover.at_tip[start:start + CHUNK]))
     return out
 
 
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                         method: str = "kirchhoff", window: int | None = None, *,
-                        min_deflection: float = MIN_DEFLECTION,
-                        frames: str | None = None) -> TipWrench | SingularEstimate:
+                        min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                        clamp_position=None, clamp_direction=None,
+                        allow_partial: bool = False) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -247,6 +274,15 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
         the method's own: "literal" for "paper" (the paper as written), "corrected" for
         "kirchhoff". Must be None for "bspline".
+    clamp_position : array_like, shape (3,), "unknown" or None
+        Clamp position in the points' frame [m]; None: the origin (docs/conventions.md);
+        "unknown" (`rodload.CLAMP_UNKNOWN`): not known. With it the points are checked for
+        order and completeness (docs/conventions.md, "Plausibility of points").
+    clamp_direction : array_like, shape (3,), "unknown" or None
+        Tangent of the rod at the clamp; None: +x (unknown if the position is); "unknown".
+    allow_partial : bool
+        Accept points that lack the tip (or may, the clamp unknown): the result's `at_tip`
+        is then False and its wrench the internal wrench at the last point.
 
     Returns
     -------
@@ -259,7 +295,11 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     ValueError
         On bad input: the message says what was expected and what came (non-finite values, too
         few points for the window, repeated points, points out of order, window wider than the
-        rod, unknown method).
+        rod, unknown method; points longer than the rod, e.g. in millimetres; points reversed,
+        tip to clamp; points that do not fit the rod from its clamp).
+    PartialShapeError
+        The tip missing (the points end short of the rod's length from the clamp), or, the
+        clamp unknown, a shape shorter than the rod; unless `allow_partial`.
 
     References
     ----------
@@ -269,8 +309,10 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     if p.ndim != 2:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
+                               clamp_pose(clamp_position, clamp_direction), allow_partial)
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames))[0]
+                           _literal(method, frames), cover.s_start, cover.at_tip)[0]
 
 
 FRAMES = ("literal", "corrected")
@@ -286,7 +328,7 @@ def _literal(method: str, frames: str | None) -> bool:
     return frames == "literal"
 
 
-def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
+def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_start, at_tip):
     """One vectorised pass over checked shapes; component-first arrays (3, B, ...) inside."""
     P = c.P
     ratio = _deflection_ratio(c, rod.length)
@@ -316,8 +358,8 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
     out = []
     rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench[:, :3],
                sol.wrench[:, 3:], sol.covariance, kappa, tau, moments.transpose(1, 2, 0),
-               strict=True)
-    for r, cond, res, force, moment, cov, kap, ta, mom in rows:
+               s_start.tolist(), at_tip.tolist(), strict=True)
+    for r, cond, res, force, moment, cov, kap, ta, mom, s0, tip in rows:
         if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
@@ -331,7 +373,7 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
             out.append(_frozen(TipWrench, force=force, moment=moment, residual=res,
                                condition=cond, covariance=cov, curvature=kap, torsion=ta,
                                moments=mom, used=used, method=method, window=k,
-                               frames=frames_name))
+                               frames=frames_name, s_start=s0, at_tip=tip))
     return out
 
 

@@ -6,6 +6,7 @@ Truth sources: (1) a Kirchhoff rod integrated here from the clamp with a chosen 
 Rod: the paper's simulated rod (L 260 mm, r 0.5 mm, E 81 GPa, G 32 GPa, rho 2000), 50 points.
 """
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -111,7 +112,8 @@ def test_rigid_motion_rotates_the_wrench(integrated):
     points, _, _ = integrated[0]
     base = estimate_tip_wrench(points, ROD, G)
     R = Rotation.from_euler("xyz", [0.4, -1.2, 2.0]).as_matrix()
-    moved = estimate_tip_wrench(points @ R.T + [0.3, -0.1, 0.7], ROD, R @ G)
+    moved = estimate_tip_wrench(points @ R.T + [0.3, -0.1, 0.7], ROD, R @ G,
+                                clamp_position=[0.3, -0.1, 0.7], clamp_direction=R[:, 0])
     np.testing.assert_allclose(moved.force, R @ base.force, rtol=1e-7, atol=1e-9)
     np.testing.assert_allclose(moved.moment, R @ base.moment, rtol=1e-7, atol=1e-10)
     np.testing.assert_allclose(moved.curvature, base.curvature, rtol=1e-8)
@@ -129,10 +131,12 @@ def test_mirror(integrated, method):
 
 
 def test_scaling_without_gravity(integrated):
-    # points scaled by c, same rod: curvature / c, so f -> f / c^2 and m -> m / c
+    # points scaled by c, same EI (a rod c times as long): curvature / c, so f -> f / c^2 and
+    # m -> m / c
     points, _, _ = integrated[0]
     base = estimate_tip_wrench(points, ROD, (0, 0, 0))
-    big = estimate_tip_wrench(points * 2.0, ROD, (0, 0, 0))
+    big = estimate_tip_wrench(points * 2.0, dataclasses.replace(ROD, length=2 * ROD.length),
+                              (0, 0, 0))
     np.testing.assert_allclose(big.force, base.force / 4, rtol=1e-9)
     np.testing.assert_allclose(big.moment, base.moment / 2, rtol=1e-9)
 

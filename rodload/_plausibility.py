@@ -1,0 +1,279 @@
+"""Plausibility of measured points against the rod: units, order and completeness.
+
+The estimator's balance (paper Eq. (4)) takes the points as the rod from some arc length to
+the tip. Points that do not fit the rod give a wrong wrench with no sign of it: in millimetres
+(a 1000 times longer rod), from the tip to the clamp (the force's sign flips), or with the tip
+cut off (the internal wrench at the last point, not the tip's). `coverage_of_points` tells
+these apart (docs/conventions.md, "Plausibility of points"):
+
+- the points' arc length longer than the rod beyond `LENGTH_TOLERANCE`: an error naming the
+  likely unit;
+- with the clamp's position known (by default the origin, docs/conventions.md): points that
+  start far from the clamp and end near it are reversed (an error); points that start away
+  from it lack the base, which the balance does not need: the result says from which arc
+  length they run; points that end short of the rod's length from the clamp lack the tip:
+  `PartialShapeError` unless allowed, and then the wrench is the internal wrench at the last
+  point;
+- with the clamp unknown, a shape shorter than the rod beyond the tolerance is refused unless
+  allowed (the arc length alone cannot tell which end is missing).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload._bspline import noise_level
+from rodload._errors import PartialShapeError
+
+UNKNOWN = "unknown"
+"""Value of `clamp_position` (or `clamp_direction`) that says the clamp's pose is not known."""
+
+DEFAULT_CLAMP_POSITION = (0.0, 0.0, 0.0)
+DEFAULT_CLAMP_DIRECTION = (1.0, 0.0, 0.0)
+
+LENGTH_TOLERANCE = 0.03
+"""Largest mismatch between the points' arc length and the rod's length, and largest distance
+of the first point from the clamp for the base to count as present, relative to the length
+(plus three standard deviations of the length's noise). The stereo reconstructions of the
+studies come out up to 1.3 % short (vision sensitivity study, 53 reconstructions of the
+260 mm rod: 3.4 mm); 3 % is a bit over twice that."""
+
+_UNITS = ((1e3, "millimetres"), (1e2, "centimetres"), (1 / 0.0254, "inches"),
+          (1e6, "micrometres"))
+
+
+@dataclass(frozen=True)
+class Clamp:
+    """Where the clamp is, in the points' frame, if known.
+
+    Attributes
+    ----------
+    position : ndarray, shape (3,) or None
+        Clamp position [m]; None if unknown.
+    direction : ndarray, shape (3,) or None
+        Unit tangent of the rod at the clamp; None if unknown.
+    """
+
+    position: np.ndarray | None
+    direction: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """Which part of the rod a shape's points cover.
+
+    Attributes
+    ----------
+    s_start : ndarray, shape (n_shapes,)
+        Arc length from the clamp at which the points start [m] (0: the base is there); NaN
+        where the clamp is unknown and the shape is shorter than the rod.
+    at_tip : ndarray of bool, shape (n_shapes,)
+        True where the points reach the tip (the wrench is the tip's); False where the tip is
+        missing or may be (allowed: the wrench is the internal one at the last point).
+    length : ndarray, shape (n_shapes,)
+        Arc length the points span, corrected for the noise [m].
+    """
+
+    s_start: np.ndarray
+    at_tip: np.ndarray
+    length: np.ndarray
+
+
+def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
+               clamp_direction: npt.ArrayLike | str | None = None) -> Clamp:
+    """The clamp's pose from the estimator's keyword arguments.
+
+    Parameters
+    ----------
+    clamp_position : array_like, shape (3,), "unknown" or None
+        Clamp position in the points' frame [m]; None: the origin (docs/conventions.md);
+        "unknown": not known.
+    clamp_direction : array_like, shape (3,), "unknown" or None
+        Tangent of the rod at the clamp (any length > 0); None: +x when the position is the
+        default or given, unknown when the position is unknown; "unknown": not known.
+
+    Returns
+    -------
+    Clamp
+
+    Raises
+    ------
+    ValueError
+        If a value is not three finite numbers (or zero, for the direction) nor "unknown".
+    """
+    position_unknown = isinstance(clamp_position, str)
+    if position_unknown and clamp_position != UNKNOWN:
+        raise ValueError(f"clamp_position: expected 3 numbers, None or {UNKNOWN!r}, got "
+                         f"{clamp_position!r}")
+    if isinstance(clamp_direction, str) and clamp_direction != UNKNOWN:
+        raise ValueError(f"clamp_direction: expected 3 numbers, None or {UNKNOWN!r}, got "
+                         f"{clamp_direction!r}")
+    position = None if position_unknown else _vector(
+        "clamp_position", DEFAULT_CLAMP_POSITION if clamp_position is None else clamp_position)
+    if isinstance(clamp_direction, str) or (clamp_direction is None and position_unknown):
+        direction = None
+    else:
+        direction = _vector("clamp_direction", DEFAULT_CLAMP_DIRECTION
+                            if clamp_direction is None else clamp_direction)
+        norm = float(np.linalg.norm(direction))
+        if norm == 0:
+            raise ValueError("clamp_direction: expected a non-zero vector, got 0 0 0")
+        direction = direction / norm
+    return Clamp(position, direction)
+
+
+def _vector(name: str, value) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        v = np.full(1, np.nan)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise ValueError(f"{name}: expected 3 finite numbers [m], got {value!r}")
+    return v
+
+
+def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+    """Arc length of noisy points, the noise's lengthening taken out.
+
+    Chords are taken between points at least 25 sigma apart (every `stride`-th point, at
+    least 8 chords), and each squared chord loses the 6 sigma^2 that independent noise of
+    sigma per coordinate adds to it on average (E|dp + e|^2 = |dp|^2 + 6 sigma^2).
+
+    Parameters
+    ----------
+    points : ndarray, shape (B, n, 3)
+        Ordered points [m].
+    sigma : ndarray, shape (B,)
+        Noise standard deviation per coordinate [m].
+
+    Returns
+    -------
+    ndarray, shape (B,)
+        [m]
+    """
+    B, n, _ = points.shape
+    chords2 = np.sum(np.diff(points, axis=1) ** 2, axis=2)
+    spacing = np.sqrt(np.median(chords2, axis=1))
+    stride = np.clip(np.ceil(25 * sigma / np.maximum(spacing, 1e-300)), 1,
+                     max(1, (n - 1) // 8)).astype(int)
+    out = np.empty(B)
+    for k in np.unique(stride):  # one pass per stride (all 1 for points far apart vs noise)
+        rows = stride == k
+        idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
+        d2 = chords2[rows] if k == 1 else np.sum(np.diff(points[rows][:, idx], axis=1) ** 2, 2)
+        s2 = (6 * sigma[rows] ** 2)[:, None]
+        out[rows] = np.sum(np.sqrt(np.maximum(d2 - s2, 0.0)), axis=1)
+    return out
+
+
+def _unit_hint(ratio: float) -> str:
+    """The unit mistake a ratio of the points' length to the rod's suggests, or ""."""
+    for factor, name in _UNITS:
+        if abs(ratio / factor - 1) < 0.25:
+            return f"; are the points in {name}? expected metres"
+        if abs(ratio * factor - 1) < 0.25:
+            return f"; is the rod's length (or are the points) in another unit ({name} " \
+                   f"vs metres)? expected both in metres"
+    return ""
+
+
+def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
+                       allow_partial: bool = False) -> Coverage:
+    """Check that points fit the rod and say which part of it they cover.
+
+    Parameters
+    ----------
+    points : array_like, shape (B, n, 3)
+        Checked points (finite, distinct, ordered as given), in the clamp's frame [m].
+    length : float
+        The rod's length L [m].
+    clamp : Clamp
+        From `clamp_pose`.
+    allow_partial : bool
+        Accept points that lack the tip (or may lack it, the clamp unknown); the result then
+        says the wrench is not the tip's.
+
+    Returns
+    -------
+    Coverage
+
+    Raises
+    ------
+    ValueError
+        Points longer than the rod or a unit's factor shorter (naming the likely unit),
+        reversed (tip to clamp), or not a part of this rod with this clamp (starting too far
+        from it for their length).
+    PartialShapeError
+        The tip missing (or, the clamp unknown, possibly missing) and `allow_partial` False.
+    """
+    p = np.asarray(points, dtype=float)
+    B, n = p.shape[:2]
+    sigma = noise_level(p) if n >= 7 else np.zeros(B)
+    measured = arc_length_of_noisy_points(p, sigma)
+    tol = LENGTH_TOLERANCE * length + 3 * np.sqrt(2) * sigma
+    ratio = measured / length
+    pct = f"{100 * LENGTH_TOLERANCE:g} %"
+
+    def where(b: int) -> str:
+        return f"shape {b}: " if B > 1 else ""
+
+    def span(b: int) -> str:
+        return (f"the points span {measured[b]:.4g} m along the curve, the rod is "
+                f"{length:.4g} m long ({ratio[b]:.4g} times)")
+
+    for b in np.flatnonzero(measured > length + tol):
+        hint = _unit_hint(ratio[b]) or ("; check that the points and the rod file are of the "
+                                        "same rod, in metres")
+        raise ValueError(f"points: {where(b)}expected at most the rod's length (tolerance "
+                         f"{pct}), got longer: {span(b)}{hint}")
+    for b in np.flatnonzero(ratio < 0.2):
+        if hint := _unit_hint(ratio[b]):
+            raise ValueError(f"points: {where(b)}expected about the rod's length, got "
+                             f"{span(b)}{hint}")
+    short = measured < length - tol
+    if clamp.position is None:
+        for b in np.flatnonzero(short & (not allow_partial)):
+            raise PartialShapeError(
+                f"points: {where(b)}{span(b)}, short by more than the tolerance of {pct}; with "
+                f"the clamp's position unknown the arc length cannot tell a missing base "
+                f"(harmless) from a missing tip (the wrench would be the internal one at the "
+                f"last point, not the tip's): give the clamp's position, or allow a partial "
+                f"shape")
+        return Coverage(s_start=np.where(short, np.nan, 0.0), at_tip=~short, length=measured)
+    d_first = np.linalg.norm(p[:, 0] - clamp.position, axis=1)
+    d_last = np.linalg.norm(p[:, -1] - clamp.position, axis=1)
+    for b in np.flatnonzero((d_first > tol) & (d_last <= tol)):
+        raise ValueError(
+            f"points: {where(b)}expected points ordered from the clamp to the tip, got them "
+            f"reversed: the first point is {d_first[b]:.4g} m from the clamp at "
+            f"{_fmt(clamp.position)}, the last {d_last[b]:.4g} m (reverse the rows)")
+    gap = np.where(d_first > tol, d_first, 0.0)
+    if clamp.direction is not None:
+        # The missing base as a circular arc leaving the clamp along its direction: the chord
+        # makes half the arc's turning angle a with the tangent, arc = chord a / sin a.
+        cos_a = (p[:, 0] - clamp.position) @ clamp.direction / np.maximum(d_first, 1e-300)
+        a = np.minimum(np.arccos(np.clip(cos_a, -1.0, 1.0)), np.pi / 2)
+        gap = gap * np.where(a > 1e-8, a / np.sin(np.maximum(a, 1e-8)), 1.0)
+    end = gap + measured
+    for b in np.flatnonzero(end > length + tol):
+        raise ValueError(
+            f"points: {where(b)}expected a part of the rod from its clamp at "
+            f"{_fmt(clamp.position)}, got points that start {d_first[b]:.4g} m from it and "
+            f"span {measured[b]:.4g} m, together {end[b]:.4g} m, longer than the rod "
+            f"({length:.4g} m): is the clamp elsewhere (give its position, or say it is "
+            f"unknown) or are the points in another frame?")
+    missing_tip = end < length - tol
+    for b in np.flatnonzero(missing_tip & (not allow_partial)):
+        raise PartialShapeError(
+            f"points: {where(b)}the tip is missing: the points end at arc length {end[b]:.4g} m "
+            f"from the clamp, {length - end[b]:.4g} m short of the rod's length {length:.4g} m "
+            f"(tolerance {pct}); the wrench there is the internal wrench at the last point, "
+            f"not the tip's; allow a partial shape to get it")
+    return Coverage(s_start=gap, at_tip=~missing_tip, length=measured)
+
+
+def _fmt(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:.4g}" for x in v) + ")"
