@@ -1,9 +1,25 @@
-"""Shared pieces of the command line: errors with exit statuses, vector options."""
+"""Shared pieces of the command line: parser, errors, vector options, safe output files.
+
+The checks every command makes before it writes a file (not a directory, not one of its
+inputs, a folder it can create) run before any work, so a mistake costs no computing.
+"""
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+
+# A number in any notation Python's float() reads, with a leading minus: -2, -2.5, -.5, -2e-2,
+# -9.81E0, -inf, -nan. argparse's own matcher takes only -2 and -2.5, so "-2e-2" would be read
+# as an option.
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
+                             re.IGNORECASE)
 
 
 class CliError(Exception):
@@ -12,6 +28,38 @@ class CliError(Exception):
     def __init__(self, message: str, status: int = 2) -> None:
         super().__init__(message)
         self.status = status
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written; an option's default appended as a value when its help omits it.
+
+    Nothing is appended for a default of None or False (an option that is off unless given),
+    nor when the help already says "default"; three numbers show as "0 0 -9.81".
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if ("default" in text.lower() or default in (None, False, argparse.SUPPRESS)
+                or not action.option_strings or action.required):
+            return text
+        if isinstance(default, list | tuple):
+            shown = " ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default)
+        else:
+            shown = f"{default:g}" if isinstance(default, float) else str(default)
+        return f"{text} (default {shown.replace('%', '%%')})"
+
+
+class Parser(argparse.ArgumentParser):
+    """`argparse.ArgumentParser` that reads -2e-2 as a number, not an option.
+
+    Sub-parsers made by `add_subparsers` are of the same class and use `HelpFormatter`.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
 
 def vector3(text: str) -> float:
@@ -27,16 +75,144 @@ def vector3(text: str) -> float:
 
 def positive_int(text: str) -> int:
     """Argparse type for a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {value}")
-    return value
+    return int_at_least(1)(text)
 
 
-def add_vector(parser: argparse.ArgumentParser, flag: str, default, help: str) -> None:
-    """Add an option taking three numbers, e.g. ``--force FX FY FZ``."""
+def int_at_least(minimum: int):
+    """Argparse type for a whole number >= `minimum` (the message states the bound)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"whole number >= {minimum}"
+    return parse
+
+
+def add_vector(parser: argparse.ArgumentParser, flag: str, default, help: str, *,
+               required: bool = False) -> None:
+    """Add an option taking three numbers, e.g. ``--force FX FY FZ`` (negative in any notation)."""
     parser.add_argument(flag, nargs=3, type=vector3, default=default, metavar=("X", "Y", "Z"),
-                        help=help)
+                        required=required, help=help)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_output_file(path: str | Path, option: str = "-o",
+                      inputs: Iterable[tuple[str, str | Path | None]] = ()) -> Path:
+    """Check, before any work, that `path` can be written as a new output file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file the command will write.
+    option : str
+        The option that named it (for the message).
+    inputs : iterable of (option, path)
+        The command's input files; None entries are skipped.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    CliError
+        If `path` is a directory or one of the inputs (it would overwrite its own input), or
+        if its folder cannot be created or written. A missing folder is not an error: the
+        output is written into it (created at write time, `write_output`).
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise CliError(f"{option}: {out} is a directory; expected the path of a file to write")
+    for name, given in inputs:
+        if given is not None and (_same_file(out, Path(given))
+                                  or out.resolve() == Path(given).resolve()):
+            raise CliError(f"{option}: {out} is also the input of {name}; expected another "
+                           "path (the output would overwrite its own input)")
+    _check_folder(out.parent, option, out)
+    return out
+
+
+def check_output_directory(path: str | Path, option: str = "-o",
+                           inputs: Iterable[tuple[str, str | Path | None]] = ()) -> Path:
+    """Check, before any work, that `path` can be (created and) written as an output folder.
+
+    Raises
+    ------
+    CliError
+        If `path` is an existing file or one of the inputs, or if it cannot be created or
+        written. A missing folder is created by `make_output_directory` when the output is
+        written.
+    """
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"{option}: {out} is a file; expected a directory to write into")
+    for name, given in inputs:
+        if given is not None and Path(given).resolve() == out.resolve():
+            raise CliError(f"{option}: {out} is also the input of {name}; expected another "
+                           "directory")
+    _check_folder(out, option, out)
+    return out
+
+
+def _check_folder(folder: Path, option: str, out: Path) -> None:
+    """The nearest existing ancestor of `folder` must be a writable directory."""
+    probe = folder if str(folder) else Path(".")
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CliError(f"{option}: cannot write {out}: {probe} is a file, not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CliError(f"{option}: cannot write {out}: no permission to write in {probe}")
+
+
+def write_output(path: str | Path, data: str | bytes, option: str = "-o") -> Path:
+    """Write a file whole or not at all (a temporary file renamed), creating its folder.
+
+    Raises
+    ------
+    CliError
+        On an OS error (disk full, permission): nothing is left at `path`.
+    """
+    out = Path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data.encode() if isinstance(data, str) else data)
+            os.replace(tmp, out)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError as exc:
+        raise CliError(f"{option}: cannot write {out}: {exc.strerror or exc}") from None
+    return out
+
+
+def make_output_directory(path: str | Path, option: str = "-o") -> Path:
+    """Create an output folder (and its parents) if missing."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"{option}: cannot create directory {out}: {exc.strerror}") from None
+    return out
+
+
+def say(command: str, message: str) -> None:
+    """One line of progress or of what was written, on standard error (stdout stays data)."""
+    print(f"rodload {command}: {message}", file=sys.stderr, flush=True)

@@ -7,12 +7,11 @@ Each command module defines ``register(subparsers)``, which adds its parser and 
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 
 from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
-from rodload_cli._common import CliError
+from rodload_cli._common import CliError, Parser
 
 # Sub-command modules, in the order `rodload --help` lists them.
 COMMAND_MODULES = (
@@ -25,10 +24,13 @@ COMMAND_MODULES = (
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+def build_parser() -> Parser:
+    parser = Parser(
         prog="rodload",
-        description="Tip force and moment of a thin elastic rod from its 3D shape.",
+        description="Tip force and moment of a thin elastic rod from its 3D shape.\n\n"
+                    "Exit statuses: 0 done, 2 bad input, 3 singular (no estimate), 4 partial "
+                    "shape refused,\n5 did not converge, 6 done but flagged unreliable "
+                    "(docs/conventions.md).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
@@ -43,8 +45,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    except KeyboardInterrupt:
+        print("rodload: interrupted", file=sys.stderr)
+        return 130
     try:
         status = args.func(args)
     except CliError as exc:
@@ -59,8 +65,13 @@ def main(argv: list[str] | None = None) -> int:
     except DidNotConverge as exc:
         print(f"rodload {args.command}: did not converge: {exc}", file=sys.stderr)
         return ExitStatus.NOT_CONVERGED
-    except KeyboardInterrupt:
-        print(f"rodload {args.command}: interrupted", file=sys.stderr)
+    except OSError as exc:  # a file the command could not read or write
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"rodload {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return ExitStatus.BAD_INPUT
+    except KeyboardInterrupt:  # one line; a Dask sweep's workers ignore SIGINT (_runner)
+        print(f"rodload {args.command}: interrupted (results written so far are kept)",
+              file=sys.stderr)
         return 130
     return int(status or 0)
 
