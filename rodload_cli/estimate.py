@@ -1,8 +1,19 @@
-"""`rodload estimate`: tip force and moment from a CSV of centreline points."""
+"""`rodload estimate`: the tip force and moment of a rod from its points (a points file or CSV).
+
+Reads a points file (`rodload reconstruct`'s, with its header block: complete, clamp pose,
+std) or a plain CSV with columns x, y, z [m] (`rodload simulate`'s works as is), rows from the
+clamp to the tip, and prints the tip wrench: a readable summary, or one JSON object with
+--json. The points are checked against the rod first (docs/conventions.md, "Plausibility of
+points"): longer than the rod (units?), reversed, or the tip missing are refused.
+
+Exit status: 0 done, 2 bad input, 3 singular (no estimate; the reason is printed),
+4 partial shape refused (the tip missing, or a points file that says `complete: false`;
+--allow-partial accepts it and the output says the wrench is the internal one at the last
+point).
+"""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import sys
@@ -11,56 +22,65 @@ from rodload_cli._common import CliError, add_vector
 
 
 def register(sub) -> None:
+    from rodload import DEFAULT_WINDOW, MIN_DEFLECTION
+
     p = sub.add_parser("estimate", help="estimate the tip force and moment from rod points (CSV)",
                        description=__doc__)
     p.add_argument("--points", required=True, metavar="POINTS.csv",
-                   help="CSV with a header row and columns x, y, z [m], clamp to tip (other "
-                        "columns ignored; `rodload simulate` output works as is)")
+                   help="points file or CSV with columns x, y, z [m], clamp to tip (other "
+                        "columns ignored)")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
-    add_vector(p, "--gravity", (0.0, 0.0, -9.81),
-               "gravity in the points' frame [m/s^2] (default 0 0 -9.81)")
+    add_vector(p, "--gravity", (0.0, 0.0, -9.81), "gravity in the points' frame [m/s^2]")
     p.add_argument("--method", choices=("kirchhoff", "paper", "bspline"), default="kirchhoff",
-                   help="kirchhoff (default), paper (Eq. 11 as written) or bspline (baseline)")
+                   help="kirchhoff, paper (Eq. 11 as written) or bspline (baseline)")
     p.add_argument("--window", type=int, default=None, metavar="K",
-                   help="half-width k of the sliding window (2k+1 points); default "
-                        "rodload.DEFAULT_WINDOW; not for bspline")
+                   help=f"half-width k of the sliding window (2k+1 points); default "
+                        f"{DEFAULT_WINDOW}; not for bspline")
     p.add_argument("--min-deflection", type=float, default=None, metavar="RATIO",
-                   help="deflection ratio below which the rod is straight (default 0.002)")
+                   help=f"deflection ratio below which the rod is straight (default "
+                        f"{MIN_DEFLECTION:g})")
     p.add_argument("--frames", choices=("literal", "corrected"), default=None,
                    help="robust frames as the paper writes them (literal: the paper method's "
                         "default) or with this project's corrections (kirchhoff's default)")
-    p.add_argument("--json", action="store_true", help="print one JSON object (the default "
-                   "output is the same object; the flag is accepted for scripts)")
+    add_vector(p, "--clamp-position", None, "clamp position in the points' frame [m] (default: "
+               "the points file's, else the origin of docs/conventions.md)")
+    add_vector(p, "--clamp-direction", None, "rod's tangent at the clamp (default: the points "
+               "file's, else +x)")
+    p.add_argument("--clamp-unknown", action="store_true",
+                   help="the clamp's pose is not known: a shape shorter than the rod is then "
+                        "refused unless --allow-partial (the missing end cannot be told)")
+    p.add_argument("--allow-partial", action="store_true",
+                   help="accept points without the tip (or a file saying complete: false); the "
+                        "wrench is then the internal wrench at the last point, and the output "
+                        "says so")
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object instead of the readable summary")
     p.set_defaults(func=run)
 
 
 def read_points(path: str):
-    """Columns x, y, z of a CSV with a header row, as an (n, 3) float array."""
-    import numpy as np
+    """The points file at `path` (`rodload.read_points_file`); CliError naming it if bad."""
+    import rodload
 
     try:
-        with open(path, newline="") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise CliError(f"{path}: cannot read points ({exc.strerror})") from None
-    if not rows:
-        raise CliError(f"{path}: expected a header row with columns x, y, z, got an empty file")
-    header = [h.strip().lower() for h in rows[0]]
-    missing = [c for c in ("x", "y", "z") if c not in header]
-    if missing:
-        raise CliError(f"{path}: expected columns x, y, z in the header, missing {missing} "
-                       f"(header: {rows[0]})")
-    cols = [header.index(c) for c in ("x", "y", "z")]
-    points = []
-    for line, row in enumerate(rows[1:], start=2):
-        if not row or all(not cell.strip() for cell in row):
-            continue
-        try:
-            points.append([float(row[c]) for c in cols])
-        except (ValueError, IndexError):
-            raise CliError(f"{path}: line {line}: expected numbers in columns x, y, z, got "
-                           f"{row}") from None
-    return np.array(points, dtype=float).reshape(-1, 3)
+        return rodload.read_points_file(path)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _clamp(args, pf):
+    """(clamp_position, clamp_direction) from the options, else the file, else the default."""
+    if args.clamp_unknown:
+        if args.clamp_position is not None or args.clamp_direction is not None:
+            raise CliError("--clamp-unknown: expected it alone, got it with "
+                           "--clamp-position/--clamp-direction")
+        return "unknown", "unknown"
+    position = args.clamp_position if args.clamp_position is not None else pf.clamp_position
+    direction = args.clamp_direction if args.clamp_direction is not None else pf.clamp_direction
+    if direction is None and position is not None and pf.clamp_position is not None \
+            and args.clamp_position is None:
+        direction = "unknown"  # a file that gives the position but not the direction
+    return position, direction
 
 
 def run(args) -> int:
@@ -68,41 +88,89 @@ def run(args) -> int:
 
     import rodload
 
-    points = read_points(args.points)
+    pf = read_points(args.points)
     rod = rodload.load_rod(args.rod)
+    if pf.complete is False and not args.allow_partial:
+        missing = f" (missing: {pf.missing})" if pf.missing else ""
+        raise rodload.PartialShapeError(f"{args.points}: the file says the shape is not "
+                                        f"complete{missing}; give --allow-partial to estimate "
+                                        f"the wrench at its last point anyway")
+    if pf.frame != "world" and args.clamp_position is None and pf.clamp_position is None \
+            and not args.clamp_unknown:
+        raise CliError(f"{args.points}: the points are in frame {pf.frame!r}, not the world "
+                       f"frame: give --clamp-position and --clamp-direction in that frame, or "
+                       f"--clamp-unknown")
+    position, direction = _clamp(args, pf)
+    points = pf.points
     kwargs = {}
     if args.min_deflection is not None:
         kwargs["min_deflection"] = args.min_deflection
     try:
-        result = rodload.estimate_tip_wrench(points, rod, tuple(args.gravity), method=args.method,
-                                             window=args.window,
-                                             frames=args.frames, **kwargs)
+        result = rodload.estimate_tip_wrench(
+            points, rod, tuple(args.gravity), method=args.method, window=args.window,
+            frames=args.frames, clamp_position=position, clamp_direction=direction,
+            allow_partial=args.allow_partial or pf.complete is False, **kwargs)
+    except rodload.PartialShapeError as exc:
+        raise rodload.PartialShapeError(f"{args.points}: {exc}; give --allow-partial to "
+                                        f"accept it") from None
     except ValueError as exc:
         raise CliError(f"{args.points}: {exc}") from None
     if not result:
         out = {"singular": True, "reason": result.reason,
                "deflection_ratio": result.deflection_ratio, "method": result.method,
                "window": result.window, "force": None, "moment": None, "residual": None}
-        print(json.dumps(out))
+        if args.json:
+            print(json.dumps(out))
+        else:
+            print(f"no estimate (singular): {result.reason}")
         return 3
+    at_tip = bool(result.at_tip) and pf.complete is not False
     out = {
         "singular": False,
         "force": [float(v) for v in result.force],
         "moment": [float(v) for v in result.moment],
+        "at": "tip" if at_tip else "last point",
+        "s_start": None if math.isnan(result.s_start) else float(result.s_start),
         "method": result.method,
         "window": result.window,
-        "frames": args.frames or {"paper": "literal", "kirchhoff": "corrected"}.get(args.method),
+        "frames": result.frames,
         "residual": result.residual,
         "condition": result.condition,
         "force_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[:3]],
         "moment_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[3:]],
         "points": int(len(points)),
         "used": [int(result.used[0]), int(result.used[-1])],
-        "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m"},
+        "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m",
+                  "s_start": "m"},
     }
-    print(json.dumps(out))
+    if not at_tip:
+        out["units"]["moment"] = "N m (about the last point)"
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(_summary(out))
     sys.stdout.flush()
     return 0
+
+
+def _summary(out: dict) -> str:
+    """The readable form of the JSON object `run` prints with --json."""
+    def vec(v, std, unit):
+        return "  ".join(f"{x:+.5g}" for x in v) + f" {unit}   (std " + \
+            "  ".join(f"{s:.2g}" for s in std) + ")"
+
+    where = "tip" if out["at"] == "tip" else "internal, at the last point (the tip is missing)"
+    start = ("unknown" if out["s_start"] is None else "the clamp" if out["s_start"] == 0
+             else f"{out['s_start']:.4g} m from the clamp (the base is missing)")
+    window = "" if out["window"] is None else f", window k = {out['window']}"
+    frames = "" if out["frames"] is None else f", {out['frames']} frames"
+    return "\n".join([
+        f"force  ({where}): {vec(out['force'], out['force_std'], 'N')}",
+        f"moment ({where}): {vec(out['moment'], out['moment_std'], 'N m')}",
+        f"method {out['method']}{window}{frames}; points {out['points']} from {start}, "
+        f"used {out['used'][0]} to {out['used'][1]}; residual {out['residual']:.3g} N m, "
+        f"condition {out['condition']:.3g}",
+    ])
 
 
 def bench(quick: bool) -> list[dict]:

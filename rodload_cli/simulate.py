@@ -2,11 +2,20 @@
 
 Columns: s, x, y, z [m], mx, my, mz [N m] (internal moment of paper Eq. (4), world frame),
 then the curvature vector ux, uy, uz [1/m] and the material frame d1 (tangent), d2, d3.
+The clamp is at the origin with the rod along +x (docs/conventions.md). Exit status 5 if the
+solver does not converge (nothing is written).
 """
 
 from __future__ import annotations
 
-from rodload_cli._common import CliError, add_vector, positive_int
+from rodload_cli._common import (
+    add_vector,
+    check_output_file,
+    int_at_least,
+    positive_int,
+    say,
+    write_output,
+)
 
 COLUMNS = ("s", "x", "y", "z", "mx", "my", "mz", "ux", "uy", "uz",
            "d1x", "d1y", "d1z", "d2x", "d2y", "d2z", "d3x", "d3y", "d3z")
@@ -14,46 +23,45 @@ COLUMNS = ("s", "x", "y", "z", "mx", "my", "mz", "ux", "uy", "uz",
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="solve a clamped rod under a tip wrench and write CSV",
-                       description=__doc__.splitlines()[0])
+                       description=__doc__)
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
-    add_vector(p, "--force", None, "tip force, world frame [N]")
-    add_vector(p, "--moment", None, "tip moment about the tip point, world frame [N m]")
-    add_vector(p, "--gravity", [0.0, 0.0, -9.81], "gravity [m/s^2] (default 0 0 -9.81)")
-    p.add_argument("--points", type=positive_int, default=50, metavar="N",
-                   help="samples equally spaced in arc length, clamp to tip (default 50, >= 2)")
+    add_vector(p, "--force", None, "tip force, world frame [N]", required=True)
+    add_vector(p, "--moment", None, "tip moment about the tip point, world frame [N m]",
+               required=True)
+    add_vector(p, "--gravity", [0.0, 0.0, -9.81], "gravity [m/s^2]")
+    p.add_argument("--points", type=int_at_least(2), default=50, metavar="N",
+                   help="samples equally spaced in arc length, clamp to tip (>= 2)")
     p.add_argument("--elements", type=positive_int, default=None, metavar="N",
                    help="Exudyn elements (or Kirchhoff output knots); default the simulator's")
     p.add_argument("--solver", choices=("exudyn", "kirchhoff"), default="exudyn",
-                   help="exudyn (default) or kirchhoff")
+                   help="exudyn or kirchhoff")
     p.add_argument("-o", "--output", required=True, metavar="SHAPE.csv", help="output CSV")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import io
+
     import numpy as np
 
     import sim
     from rodload import load_rod
 
-    if args.force is None or args.moment is None:
-        missing = "--force FX FY FZ" if args.force is None else "--moment MX MY MZ"
-        raise CliError(f"expected {missing} (three numbers)")
-    if args.points < 2:
-        raise CliError(f"--points: expected a whole number >= 2, got {args.points}")
+    output = check_output_file(args.output, "-o", [("--rod", args.rod)])
     rod = load_rod(args.rod)
-    try:
-        eq = sim.solve_rod(rod, args.force, args.moment, args.gravity, solver=args.solver,
-                           elements=args.elements)
-    except sim.SolverDidNotConverge as exc:
-        raise CliError(str(exc), 1) from None
+    say("simulate", f"solving with {args.solver} ...")
+    # sim.SolverDidNotConverge is a rodload.DidNotConverge: exit status 5, nothing written
+    eq = sim.solve_rod(rod, args.force, args.moment, args.gravity, solver=args.solver,
+                       elements=args.elements)
     smp = eq.sample(args.points)
     table = np.column_stack([smp.s, smp.positions, smp.moments, smp.curvature,
                              smp.frames[:, :, 0], smp.frames[:, :, 1], smp.frames[:, :, 2]])
-    try:
-        np.savetxt(args.output, table, delimiter=",", header=",".join(COLUMNS), comments="",
-                   fmt="%.12g")
-    except OSError as exc:
-        raise CliError(f"cannot write {args.output}: {exc.strerror}") from None
+    text = io.StringIO()
+    np.savetxt(text, table, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.12g")
+    write_output(output, text.getvalue())
+    tip = smp.positions[-1]
+    say("simulate", f"wrote {output}: {args.points} points, clamp to tip, tip at "
+                    f"({tip[0]:.4g}, {tip[1]:.4g}, {tip[2]:.4g}) m")
     return 0
 
 

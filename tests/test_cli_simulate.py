@@ -57,7 +57,8 @@ def test_default_points_and_gravity(tmp_path, rod_file):
     (["--force", "0", "0"], "argument --force: expected 3 arguments"),
     (["--force", "0", "0", "x"], "argument --force: expected a number, got 'x'"),
     (["--force", "0", "0", "nan"], "expected a finite number, got 'nan'"),
-    (["--points", "0"], "argument --points: expected a whole number >= 1, got 0"),
+    (["--points", "0"], "argument --points: expected a whole number >= 2, got 0"),
+    (["--points", "1"], "argument --points: expected a whole number >= 2, got 1"),
     (["--elements", "two"], "argument --elements: expected a whole number, got 'two'"),
     (["--solver", "ansys"], "argument --solver: invalid choice: 'ansys'"),
 ])
@@ -73,15 +74,15 @@ def test_bad_arguments_exit_2_with_a_message(tmp_path, rod_file, capsys, args, m
     assert message in capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["--moment", "0", "0", "0"], "expected --force FX FY FZ"),
-    (["--force", "0", "0", "0", "--moment", "0", "0", "0", "--points", "1"],
-     "--points: expected a whole number >= 2, got 1"),
-])
-def test_missing_or_inconsistent_values_exit_2(tmp_path, rod_file, capsys, args, message):
-    status = main(["simulate", "--rod", rod_file, "-o", str(tmp_path / "x.csv"), *args])
-    assert status == 2
-    assert message in capsys.readouterr().err
+def test_missing_force_exits_2_and_usage_shows_it_required(tmp_path, rod_file, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", "--rod", rod_file, "-o", str(tmp_path / "x.csv"), "--moment", "0",
+              "0", "0"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2
+    assert "the following arguments are required: --force" in err
+    usage = err.split("error:")[0]
+    assert "--force X Y Z" in usage and "[--force" not in usage and "[--moment" not in usage
 
 
 def test_bad_rod_file_exits_2_naming_the_key(tmp_path, capsys):
@@ -93,8 +94,18 @@ def test_bad_rod_file_exits_2_naming_the_key(tmp_path, capsys):
     assert "unknown key(s) ['densty']" in capsys.readouterr().err
 
 
-def test_unwritable_output_exits_2(tmp_path, rod_file, capsys):
+def test_output_into_a_missing_directory_creates_it(tmp_path, rod_file, capsys):
+    out = tmp_path / "no" / "dir.csv"
     status = main(["simulate", "--rod", rod_file, "--force", "0", "0", "0", "--moment", "0", "0",
-                   "0", "--solver", "kirchhoff", "-o", str(tmp_path / "no" / "dir.csv")])
+                   "0", "--solver", "kirchhoff", "-o", str(out)])
+    assert status == 0 and out.is_file()
+    assert f"wrote {out}: 50 points" in capsys.readouterr().err
+
+
+def test_unwritable_output_exits_2(tmp_path, rod_file, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    status = main(["simulate", "--rod", rod_file, "--force", "0", "0", "0", "--moment", "0", "0",
+                   "0", "--solver", "kirchhoff", "-o", str(blocker / "dir.csv")])
     assert status == 2
     assert "cannot write" in capsys.readouterr().err
