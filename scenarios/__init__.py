@@ -6,7 +6,13 @@
 `write_report` turns the stored results into reports/.
 """
 
-from scenarios._runner import SweepSummary, code_fingerprint, run_cases, run_one
+from scenarios._runner import (
+    InfrastructureError,
+    SweepSummary,
+    code_fingerprint,
+    run_cases,
+    run_one,
+)
 from scenarios._scenario import (
     CASE_SCHEMA,
     METHODS,
@@ -18,15 +24,17 @@ from scenarios._scenario import (
     load_scenario,
     scenario_paths,
 )
-from scenarios._store import ResultStore
+from scenarios._store import ResultStore, StoreError
 
 __all__ = [
     "CASE_SCHEMA",
+    "InfrastructureError",
     "METHODS",
     "SCENARIO_DIR",
     "ResultStore",
     "Scenario",
     "ScenarioError",
+    "StoreError",
     "SweepSummary",
     "case_hash",
     "code_fingerprint",

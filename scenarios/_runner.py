@@ -5,20 +5,28 @@ The client submits every case not yet stored, then writes each future's result t
 the cases that were running. A measurement function takes a case dict and returns
 ``{"status": "ok" | "failed", "reason": str | None, "result": dict}``; an exception it
 raises is stored as status "error" (recomputed on the next run) and the sweep goes on.
+
+An infrastructure error (an `InfrastructureError`, an `OSError` such as a full disk or an
+unreadable file, a `MemoryError`, the store failing) is not a property of the case: it is
+never stored; the sweep stops with `InfrastructureError` saying which case met it and why,
+and the cases stored before it are kept. Dask's worker processes ignore SIGINT, so Ctrl-C
+stops the sweep in the client alone, with one line and no worker tracebacks.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
+import signal
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from scenarios._scenario import case_hash
-from scenarios._store import ResultStore
+from scenarios._store import ResultStore, StoreError
 
 _ROOT = Path(__file__).resolve().parent.parent
 # The code whose change makes stored results stale: estimator, simulator, measurement.
@@ -64,17 +72,53 @@ class SweepSummary:
     seconds: float
 
 
+class InfrastructureError(Exception):
+    """Something around the computation failed (a file, the disk, the store, a bad setting).
+
+    Not a result of the case: never stored; it stops the sweep with its message.
+    """
+
+
+_INFRASTRUCTURE = (InfrastructureError, OSError, MemoryError, StoreError)
+
+
 def run_one(measure: Callable[[dict], dict], case: dict) -> tuple[dict, float]:
     """Run one case, turning an unexpected exception into an "error" outcome.
 
-    Returns the outcome ``{"status", "reason", "result"}`` and the run time [s].
+    Returns the outcome ``{"status", "reason", "result"}`` and the run time [s]. An
+    infrastructure error (`InfrastructureError`, `OSError`, `MemoryError`) gives status
+    "infrastructure", which `run_cases` never stores.
     """
     start = time.perf_counter()
     try:
         outcome = measure(case)
+    except _INFRASTRUCTURE as exc:
+        outcome = {"status": "infrastructure", "reason": f"{type(exc).__name__}: {exc}",
+                   "result": None}
     except Exception as exc:  # noqa: BLE001 - stored with its reason, the sweep goes on
         outcome = {"status": "error", "reason": f"{type(exc).__name__}: {exc}", "result": None}
     return outcome, time.perf_counter() - start
+
+
+def _stop(what: str, outcome: dict, stored: int) -> InfrastructureError:
+    return InfrastructureError(
+        f"stopped: {what} met an infrastructure error, not a result of the case: "
+        f"{outcome.get('reason')}; nothing of it was stored ({stored} case(s) stored before it "
+        f"are kept); fix it and run again")
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored while worker processes start, so that they inherit it ignored."""
+    try:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to do
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _progress(total: int, label: str, enabled: bool):
@@ -92,9 +136,10 @@ def _local_cluster(workers: int):
         os.environ.setdefault(var, "1")
     # No dashboard; the scheduler's HTTP server on a free port (not 8787, which another
     # cluster on this machine may hold).
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR,
-                           scheduler_kwargs={"dashboard_address": ":0"})
+    with _sigint_ignored():  # Ctrl-C is the client's to handle: no worker tracebacks
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR,
+                               scheduler_kwargs={"dashboard_address": ":0"})
     return cluster, Client(cluster)
 
 
@@ -132,6 +177,12 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
     Returns
     -------
     SweepSummary
+
+    Raises
+    ------
+    InfrastructureError
+        A case or a preparation met an infrastructure error (see the module docstring); the
+        cases stored before it are kept, it and the rest are not run.
     """
     start = time.perf_counter()
     keyed = {}
@@ -145,6 +196,8 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
 
     def record(key: str, outcome: dict, seconds: float, bar) -> None:
         status = outcome.get("status", "error")
+        if status == "infrastructure":
+            raise _stop(f"case {key} ({todo[key].get('study')})", outcome, sum(counts.values()))
         if status not in counts:
             outcome = {"status": "error", "reason": f"measure returned status {status!r}"}
             status = "error"
@@ -160,7 +213,9 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
     if scheduler is None and workers == 1:
         with _progress(len(items), f"{label}: prepare", progress and bool(items)) as bar:
             for item in items:
-                run_one(prepare, item)
+                outcome, _ = run_one(prepare, item)
+                if outcome.get("status") == "infrastructure":
+                    raise _stop(f"preparing {item.get('what', 'an item')}", outcome, 0)
                 bar.update(1)
         with _progress(len(todo), label, progress) as bar:
             for key, case in todo.items():
@@ -176,8 +231,11 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
         try:
             if items:
                 with _progress(len(items), f"{label}: prepare", progress) as bar:
-                    for _ in as_completed(client.map(run_one, [prepare] * len(items), items,
-                                                     pure=False)):
+                    for future in as_completed(client.map(run_one, [prepare] * len(items),
+                                                          items, pure=False)):
+                        outcome, _ = future.result()
+                        if outcome.get("status") == "infrastructure":
+                            raise _stop("a preparation", outcome, 0)
                         bar.update(1)
             futures = {}
             for key, case in todo.items():
@@ -192,8 +250,16 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
                         seconds = None
                     record(futures.pop(future), outcome, seconds, bar)
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            # Closing while cases run (Ctrl-C, a stop) logs every cancelled task: not news.
+            log = logging.getLogger("distributed")
+            level = log.level
+            log.setLevel(logging.CRITICAL)
+            try:
+                with contextlib.suppress(Exception):
+                    client.close()
+                    if cluster is not None:
+                        cluster.close()
+            finally:
+                log.setLevel(level)
     return SweepSummary(len(keyed), len(keyed) - len(todo), counts["ok"], counts["failed"],
                         counts["error"], time.perf_counter() - start)

@@ -5,11 +5,15 @@ Rows are keyed by the case hash (`scenarios.case_hash`). The database runs in WA
 the cases still running; a resumed sweep skips every stored case. A row also records the
 fingerprint of the code that computed it, so that a study can tell stale rows from current
 ones. Results are JSON, never pickles.
+
+A store that cannot be used (a directory, unreadable, read-only, not an SQLite file, damaged,
+or another program's database) raises `StoreError` when it is opened, before any work.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import time
 from pathlib import Path
@@ -30,6 +34,12 @@ CREATE INDEX IF NOT EXISTS results_study ON results (study);
 """
 
 STATUSES = ("ok", "failed", "error")
+_COLUMNS = {"hash", "study", "status", "reason", "seconds", "code", "written", "case_json",
+            "result_json"}
+
+
+class StoreError(ValueError):
+    """The result store cannot be used; the message names the file and what is wrong."""
 
 
 class ResultStore:
@@ -38,16 +48,79 @@ class ResultStore:
     Parameters
     ----------
     path : str or Path
-        The database file (created with its folder if missing).
+        The database file (created with its folder if missing, unless `readonly`).
+    readonly : bool
+        Open an existing store for reading only (the report); no write permission needed.
+
+    Raises
+    ------
+    StoreError
+        If the store cannot be used: `path` is a directory, cannot be read or (unless
+        `readonly`) written, or is not a rodload result store (not SQLite, damaged, another
+        schema). Checked here, before any case is computed.
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, *, readonly: bool = False) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(_SCHEMA)
+        advice = "move it away or give another --store"
+        if self.path.is_dir():
+            raise StoreError(f"{self.path}: expected a result store file (SQLite), got a "
+                             f"directory; give a file's path, e.g. {self.path}/results.sqlite")
+        if readonly:
+            if not self.path.is_file():
+                raise StoreError(f"{self.path}: no result store there")
+            if not os.access(self.path, os.R_OK):
+                raise StoreError(f"{self.path}: cannot read the result store (no permission)")
+        else:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise StoreError(f"{self.path}: cannot create its folder ({exc.strerror})") \
+                    from None
+            if self.path.exists() and not os.access(self.path, os.R_OK | os.W_OK):
+                raise StoreError(f"{self.path}: the result store is read-only or unreadable; "
+                                 f"expected a file this user can read and write ({advice}, or "
+                                 f"use `rodload report`, which only reads)")
+            if not os.access(self.path.parent, os.W_OK | os.X_OK):
+                raise StoreError(f"{self.path}: cannot write in its folder {self.path.parent} "
+                                 f"(the store keeps its journal beside it)")
+        try:
+            if readonly:
+                self._db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True,
+                                           timeout=60, isolation_level=None)
+            else:
+                self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise StoreError(f"{self.path}: cannot open the result store ({exc})") from None
+        try:
+            self._check(readonly)
+        except sqlite3.DatabaseError as exc:
+            self._db.close()
+            raise StoreError(f"{self.path}: expected a rodload result store (SQLite), got a "
+                             f"file SQLite cannot use ({exc}): it is damaged or not a store; "
+                             f"{advice}") from None
+        except StoreError:
+            self._db.close()
+            raise
+
+    def _check(self, readonly: bool) -> None:
+        """Open (and create) the schema and check that the file is a usable store."""
+        if not readonly:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.executescript(_SCHEMA)
+        problems = [r[0] for r in self._db.execute("PRAGMA quick_check")]
+        if problems != ["ok"]:
+            raise StoreError(f"{self.path}: the result store is damaged (SQLite's check: "
+                             f"{'; '.join(problems[:3])}); move it away or give another --store")
+        columns = {r[1] for r in self._db.execute("PRAGMA table_info(results)")}
+        if not _COLUMNS <= columns:
+            raise StoreError(f"{self.path}: expected a rodload result store, got an SQLite "
+                             f"database without its table (results with columns "
+                             f"{sorted(_COLUMNS)}); give another --store")
+        if not readonly:  # a write lock now, not after the cases are computed
+            self._db.execute("BEGIN IMMEDIATE")
+            self._db.execute("ROLLBACK")
 
     def close(self) -> None:
         """Close the connection."""
@@ -65,6 +138,12 @@ class ResultStore:
         """Write (or replace) the row of one case in its own transaction."""
         if status not in STATUSES:
             raise ValueError(f"status: expected one of {list(STATUSES)}, got {status!r}")
+        try:
+            self._write(key, case, status, result, reason, seconds, code)
+        except sqlite3.Error as exc:
+            raise StoreError(f"{self.path}: cannot write a result ({exc})") from None
+
+    def _write(self, key, case, status, result, reason, seconds, code) -> None:
         self._db.execute(
             "INSERT OR REPLACE INTO results (hash, study, status, reason, seconds, code, "
             "written, case_json, result_json) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
