@@ -14,7 +14,9 @@ Every (method, window) of the case is scored against the applied tip wrench: abs
 error [N, N m], error relative to the applied load [%] and direction angle [deg], with its
 run time. A failure (the solver did not converge, the vision pipeline failed) makes the case
 "failed" with its reason; a singular estimate is a per-estimator "no estimate" with its
-reason and deflection ratio.
+reason and deflection ratio. What is not a property of the case (a rig that cannot be loaded,
+an unwritable cache) raises `InfrastructureError` or `OSError`, which the runner never stores;
+a corrupt calibration cache entry (its checksum) is recomputed.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numpy as np
 
 import rodload
 from rodload import Rod
+from scenarios._runner import InfrastructureError
 
 DEFAULT_CACHE = Path(os.environ.get("RODLOAD_CACHE", Path.home() / ".cache" / "rodload"))
 DENSE_POINTS = 401  # centreline points given to the renderer
@@ -140,22 +143,67 @@ def stereo_rig(measurement: dict):
 
     key = _rig_key(measurement)
     if key not in _RIGS:
-        if measurement["resolution"] == 1.0 and measurement["stereo_angle"] is None:
-            _RIGS[key] = sim.load_rig(measurement["rig"])
-        else:
-            angle = measurement["stereo_angle"]
-            values = modified_rig_values(_rig_values(measurement["rig"]),
-                                         measurement["resolution"],
-                                         None if angle is None else math.radians(angle))
-            _RIGS[key] = sim.rig_from_dict(values, f"rig {key}")
+        try:
+            if measurement["resolution"] == 1.0 and measurement["stereo_angle"] is None:
+                _RIGS[key] = sim.load_rig(measurement["rig"])
+            else:
+                angle = measurement["stereo_angle"]
+                values = modified_rig_values(_rig_values(measurement["rig"]),
+                                             measurement["resolution"],
+                                             None if angle is None else math.radians(angle))
+                _RIGS[key] = sim.rig_from_dict(values, f"rig {key}")
+        except (ValueError, KeyError, OSError) as exc:  # the scenario's setting, not the case
+            raise InfrastructureError(f"rig {measurement['rig']!r} cannot be used: "
+                                      f"{type(exc).__name__}: {exc}") from None
     return _RIGS[key]
+
+
+CALIBRATION_FORMAT = 2
+
+
+def _read_cached_calibration(path: Path):
+    """The calibration in a cache entry, or None if the entry is missing or corrupt.
+
+    An entry is ``{"format": 2, "sha256": ..., "calibration": {...}}``; the SHA-256 is of the
+    calibration's canonical JSON, so a truncated or edited entry is found and recomputed.
+    """
+    import hashlib
+
+    from rodload import vision
+
+    try:
+        entry = json.loads(path.read_bytes())
+        payload = json.dumps(entry["calibration"], sort_keys=True, separators=(",", ":"))
+        if entry.get("format") != CALIBRATION_FORMAT or \
+                hashlib.sha256(payload.encode()).hexdigest() != entry["sha256"]:
+            return None
+        return vision.StereoCalibration.from_dict(entry["calibration"])
+    except FileNotFoundError:
+        return None
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):  # corrupt: recompute
+        return None
+
+
+def _write_cached_calibration(path: Path, calib) -> None:
+    """Write a checksummed cache entry whole (a temporary file renamed)."""
+    import hashlib
+
+    data = calib.to_dict()
+    payload = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    entry = {"format": CALIBRATION_FORMAT,
+             "sha256": hashlib.sha256(payload.encode()).hexdigest(), "calibration": data}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(entry))
+    tmp.replace(path)
 
 
 def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     """The stereo calibration of a measurement's rig, from rendered board views.
 
-    Calibrated once per rig: kept in this process and as JSON in ``cache_dir``, keyed by the
-    rig and by the source of the renderer and the vision code (a change recalibrates).
+    Calibrated once per rig: kept in this process and as checksummed JSON in ``cache_dir``,
+    keyed by the rig and by the source of the renderer and the vision code (a change
+    recalibrates); a corrupt entry is recalibrated and overwritten.
     """
     from rodload import vision
 
@@ -170,10 +218,11 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
 
         code = code_fingerprint(("rodload/vision", "sim"))
         name = hashlib.sha256((key + code).encode()).hexdigest()[:16]
-        path = Path(cache_dir) / "calibrations" / f"{name}.json"
-        if path.exists():
-            _CALIBRATIONS[key] = vision.StereoCalibration.from_dict(json.loads(path.read_text()))
-            return _CALIBRATIONS[key]
+        path = Path(cache_dir) / "calibrations" / f"{name}.v{CALIBRATION_FORMAT}.json"
+        cached = _read_cached_calibration(path)
+        if cached is not None:
+            _CALIBRATIONS[key] = cached
+            return cached
     import sim
 
     views = sim.render_calibration_views(stereo_rig(measurement), seed=0)
@@ -181,10 +230,7 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     calib = vision.calibrate_stereo(views.left, views.right, board, views.world_left,
                                     views.world_right, world_board_pose=views.world_pose)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(calib.to_dict()))
-        tmp.replace(path)
+        _write_cached_calibration(path, calib)
     _CALIBRATIONS[key] = calib
     return calib
 
