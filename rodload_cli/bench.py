@@ -19,11 +19,15 @@ SECTIONS = {
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="measure speed against the project's goals")
+    p = sub.add_parser("bench", help="measure speed against the project's goals",
+                       description=__doc__.split("\n\n")[0] + "\n\nPrints one row per "
+                       "figure as it is measured (section, name, value, unit, goal), or the "
+                       "rows as one JSON list with --json. Runs on one core (one BLAS thread).")
     p.add_argument("--only", choices=sorted(SECTIONS), action="append",
                    help="run only this section (repeatable)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
-    p.add_argument("--json", action="store_true", help="print the rows as JSON")
+    p.add_argument("--json", action="store_true",
+                   help="print the rows as one JSON list instead of the table")
     p.set_defaults(func=run)
 
 

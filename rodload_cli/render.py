@@ -9,14 +9,34 @@ preset of sim/data/paper_rig.toml) or the path of a rig file.
 
 from __future__ import annotations
 
-from rodload_cli._common import CliError, positive_int
+from rodload_cli._common import (
+    CliError,
+    check_output_directory,
+    make_output_directory,
+    positive_int,
+    say,
+)
+
+RENDER_DESCRIPTION = """The stereo pair of a shape seen by the virtual rig: left.png, right.png.
+
+SHAPE.csv is what `rodload simulate` writes (columns s, x, y, z, ...; x, y, z are used); the
+rod is drawn with the radius of ROD.toml. RIG is `paper` (sim/data/paper_rig.toml) or the
+path of a rig file. DIR is created if missing.
+"""
+
+CALIBRATION_DESCRIPTION = """Checkerboard views of the virtual rig for `rodload calibrate`.
+
+Writes DIR/left_KK.png and DIR/right_KK.png (board poses seen by both cameras), the world
+board DIR/world_left.png and DIR/world_right.png, and the board geometry DIR/board.json.
+RIG is `paper` (sim/data/paper_rig.toml) or the path of a rig file. DIR is created if missing.
+"""
 
 
 def _add_image_options(p) -> None:
     p.add_argument("--rig", required=True, metavar="RIG",
                    help="'paper' (the paper's rig) or the path of a rig file (TOML)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--no-noise", action="store_true", help="no sensor noise (8-bit only)")
     p.add_argument("--blur", type=float, default=None, metavar="SIGMA",
                    help="defocus blur, Gaussian sigma [px] (default the renderer's)")
@@ -24,7 +44,7 @@ def _add_image_options(p) -> None:
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="render the stereo pair of a shape (left.png, right.png)",
-                       description=__doc__.splitlines()[0])
+                       description=RENDER_DESCRIPTION)
     _add_image_options(p)
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (its radius)")
     p.add_argument("--shape", required=True, metavar="SHAPE.csv",
@@ -32,10 +52,10 @@ def register(sub) -> None:
     p.add_argument("--clamp", action="store_true", help="draw the clamp as a block")
     p.set_defaults(func=run_render)
     q = sub.add_parser("render-calibration", help="render checkerboard views for calibration",
-                       description=__doc__.splitlines()[0])
+                       description=CALIBRATION_DESCRIPTION)
     _add_image_options(q)
     q.add_argument("--views", type=positive_int, default=16, metavar="N",
-                   help="board poses seen by both cameras (default 16)")
+                   help="board poses seen by both cameras")
     q.set_defaults(func=run_calibration)
 
 
@@ -64,14 +84,7 @@ def _rig(text: str):
 
 
 def _output_dir(path: str):
-    from pathlib import Path
-
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"-o: cannot create directory {out}: {exc.strerror}") from None
-    return out
+    return make_output_directory(path, "-o")
 
 
 def _write(path, image) -> None:
@@ -111,6 +124,7 @@ def run_render(args) -> int:
     import sim
     from rodload import load_rod
 
+    check_output_directory(args.output, "-o")
     rig = _rig(args.rig)
     try:
         rod = load_rod(args.rod)
@@ -118,10 +132,12 @@ def run_render(args) -> int:
         raise CliError(f"--rod: {exc}") from None
     points = read_shape(args.shape)
     options = _options(args, clamp=args.clamp)
+    say("render", "rendering the stereo pair ...")
     left, right = sim.render_stereo(rig, points, rod.radius, options, seed=args.seed)
     out = _output_dir(args.output)
     _write(out / "left.png", left)
     _write(out / "right.png", right)
+    say("render", f"wrote {out / 'left.png'} and {out / 'right.png'}")
     return 0
 
 
@@ -130,7 +146,10 @@ def run_calibration(args) -> int:
 
     import sim
 
+    check_output_directory(args.output, "-o")
     rig = _rig(args.rig)
+    say("render-calibration", f"rendering {args.views} board poses for both cameras (a few "
+                              "seconds each) ...")
     views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
                                          options=_options(args))
     out = _output_dir(args.output)
@@ -140,6 +159,8 @@ def run_calibration(args) -> int:
     _write(out / "world_left.png", views.world_left)
     _write(out / "world_right.png", views.world_right)
     (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
+    say("render-calibration", f"wrote {2 * len(views.left)} board views, world_left.png, "
+                              f"world_right.png and board.json to {out}")
     return 0
 
 

@@ -7,13 +7,33 @@ from pathlib import Path
 
 from rodload_cli._common import CliError, positive_int
 
+STUDY_DESCRIPTION = """Run every study of scenarios/*.toml and write the report.
+
+Cases already in the result store (computed by the same code) are reused; each new case is
+stored as it finishes, so an interrupted study resumes where it stopped. Writes
+OUT/study.md, OUT/summary.json and a PNG and a CSV per figure. A store that cannot be used
+(damaged, read-only, a directory) is reported before any case is computed; an
+infrastructure error (an unreadable file, a full disk, a rig that cannot be loaded) stops the
+run and is not stored.
+"""
+
+REPORT_DESCRIPTION = """Rebuild the report from the result store alone (no computing).
+
+Reads the store (read-only) and writes OUT/study.md, OUT/summary.json and the figures.
+"""
+
+SWEEP_DESCRIPTION = """Run one scenario file's cases into the result store (no report).
+
+Cases already stored by the same code are reused; each new case is stored as it finishes.
+"""
+
 DEFAULT_STORE = Path(".rodload") / "results.sqlite"
 DEFAULT_OUT = Path("reports")
 
 
 def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
     p.add_argument("--store", type=Path, default=DEFAULT_STORE,
-                   help=f"SQLite result store (default {DEFAULT_STORE})")
+                   help="SQLite result store")
     p.add_argument("--smoke", action="store_true",
                    help="the reduced versions of the studies (each file's [smoke] table)")
     if run:
@@ -29,20 +49,23 @@ def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("study", help="run every study (reusing stored results), write reports/")
+    p = sub.add_parser("study", help="run every study (reusing stored results), write reports/",
+                       description=STUDY_DESCRIPTION)
     _common(p)
     p.add_argument("--only", action="append", metavar="NAME",
                    help="only this study (a scenario file's stem; repeatable)")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
     p.set_defaults(func=run_study)
 
-    p = sub.add_parser("report", help="rebuild reports/ from the result store (no computing)")
+    p = sub.add_parser("report", help="rebuild reports/ from the result store (no computing)",
+                       description=REPORT_DESCRIPTION)
     _common(p, run=False)
     p.add_argument("--only", action="append", metavar="NAME", help="only this study")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
     p.set_defaults(func=run_report)
 
-    p = sub.add_parser("sweep", help="run one scenario file into the result store")
+    p = sub.add_parser("sweep", help="run one scenario file into the result store",
+                       description=SWEEP_DESCRIPTION)
     p.add_argument("scenario", type=Path, help="scenario TOML file")
     _common(p)
     p.set_defaults(func=run_sweep)
@@ -63,20 +86,25 @@ def _check_only(only) -> list[str] | None:
 def _sweep(cases, args, label: str):
     import functools
 
-    from scenarios import ResultStore, code_fingerprint, run_cases
+    from scenarios import InfrastructureError, ResultStore, code_fingerprint, run_cases
     from scenarios._measure import measure_case, prepare, prepare_items
 
     cache = args.cache or args.store.parent / "cache"
+    if cache.exists() and not cache.is_dir():
+        raise CliError(f"--cache: {cache} is a file; expected a directory")
     # The slow (stereo) cases first, so that the workers finish together.
     cases = sorted(cases, key=lambda c: c["measurement"]["kind"] != "stereo")
     code = code_fingerprint()
-    with ResultStore(args.store) as store:
-        summary = run_cases(
-            cases, store, functools.partial(measure_case, cache_dir=cache),
-            workers=args.workers, scheduler=args.scheduler,
-            prepare=functools.partial(prepare, cache_dir=cache),
-            prepare_items=prepare_items(_not_stored(cases, store, code)), code=code,
-            progress=not args.no_progress, label=label)
+    with ResultStore(args.store) as store:  # StoreError (exit 2) before any case is computed
+        try:
+            summary = run_cases(
+                cases, store, functools.partial(measure_case, cache_dir=cache),
+                workers=args.workers, scheduler=args.scheduler,
+                prepare=functools.partial(prepare, cache_dir=cache),
+                prepare_items=prepare_items(_not_stored(cases, store, code)), code=code,
+                progress=not args.no_progress, label=label)
+        except InfrastructureError as exc:
+            raise CliError(str(exc)) from None
     print(f"rodload {label}: {summary.total} cases: {summary.skipped} reused, {summary.ok} ok, "
           f"{summary.failed} failed, {summary.errors} errors, {summary.seconds:.1f} s")
     return summary, code
@@ -107,6 +135,7 @@ def run_study(args) -> int:
               "computed": summary.ok + summary.failed + summary.errors,
               "reused": summary.skipped, "errors": summary.errors, "code": code,
               "workers": args.workers or (None if args.scheduler else os.cpu_count())}
+    print(f"rodload study: writing the report to {args.out}/ ...", flush=True)
     with ResultStore(args.store) as store:
         # The report covers every study (what --only left out is reported from the store).
         write_report(store, args.out, smoke=args.smoke, timing=timing)
@@ -122,7 +151,8 @@ def run_report(args) -> int:
     only = _check_only(args.only)
     if not args.store.exists():
         raise CliError(f"--store: no result store at {args.store}; run `rodload study` first")
-    with ResultStore(args.store) as store:
+    with ResultStore(args.store, readonly=True) as store:
+        print(f"rodload report: writing the report to {args.out}/ ...", flush=True)
         write_report(store, args.out, smoke=args.smoke, only=only)
     print(f"rodload report: written to {args.out}/study.md")
     return 0

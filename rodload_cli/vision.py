@@ -14,12 +14,21 @@ import json
 import sys
 from pathlib import Path
 
-from rodload_cli._common import CliError, positive_int
+from rodload_cli._common import CliError, check_output_file, positive_int, say, write_output
+
+CALIBRATE_DESCRIPTION = """Calibrate the stereo rig from checkerboard views; write CALIB.json.
+
+Reads the board views that `rodload render-calibration` writes (DIR/left_KK.png,
+DIR/right_KK.png, DIR/world_left.png, DIR/world_right.png and the board geometry
+DIR/board.json; --columns/--rows/--square override or replace board.json) and writes the
+calibration with its RMS reprojection errors (the folder of CALIB.json is created if
+missing).
+"""
 
 
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="calibrate the stereo rig from checkerboard views",
-                       description=__doc__.split("\n\n")[1])
+                       description=CALIBRATE_DESCRIPTION)
     p.add_argument("directory", metavar="DIR", help="directory of the board views")
     p.add_argument("-o", "--output", required=True, metavar="CALIB.json",
                    help="calibration file to write")
@@ -30,7 +39,7 @@ def register(sub) -> None:
     p.add_argument("--square", type=float, default=None, metavar="METRES",
                    help="side of a square [m] (default: DIR/board.json)")
     p.add_argument("--min-views", type=positive_int, default=3, metavar="N",
-                   help="fewest views with the board found in both images (default 3)")
+                   help="fewest views with the board found in both images")
     p.set_defaults(func=run_calibrate)
 
     q = sub.add_parser("reconstruct", help="the rod's 3D centreline from a stereo pair")
@@ -66,17 +75,29 @@ def _board(args, directory: Path):
     board_file = directory / "board.json"
     if board_file.is_file():
         try:
-            info = json.loads(board_file.read_text())
+            info = json.loads(board_file.read_bytes().decode("utf-8-sig"))
+        except UnicodeDecodeError:
+            raise CliError(f"{board_file}: expected JSON text, got binary data") from None
         except json.JSONDecodeError as exc:
             raise CliError(f"{board_file}: expected JSON, got {exc}") from None
+        if not isinstance(info, dict):
+            raise CliError(f"{board_file}: expected a JSON object with columns, rows, square, "
+                           f"got {type(info).__name__}")
     geometry = {}
     for key in ("columns", "rows", "square"):
         value = getattr(args, key)
+        source = f"--{key}"
         if value is None:
-            value = info.get(key)
+            value, source = info.get(key), f"{board_file}: {key!r}"
         if value is None:
             raise CliError(f"board geometry: expected --{key} or {key!r} in {board_file}, "
                            "got neither")
+        whole = key != "square"
+        ok = (isinstance(value, int) if whole else isinstance(value, int | float)) \
+            and not isinstance(value, bool) and value > 0
+        if not ok:
+            what = "a whole number >= 1 (inner corners)" if whole else "a side > 0 [m]"
+            raise CliError(f"board geometry: {source}: expected {what}, got {value!r}")
         geometry[key] = value
     board = Checkerboard(int(geometry["columns"]), int(geometry["rows"]),
                          float(geometry["square"]))
@@ -97,11 +118,12 @@ def run_calibrate(args) -> int:
     directory = Path(args.directory)
     if not directory.is_dir():
         raise CliError(f"board views: {directory} is not a directory")
-    board, pose = _board(args, directory)
+    output = check_output_file(args.output, "-o")
     lefts = sorted(directory.glob("left_*.png"))
     if not lefts:
-        raise CliError(f"board views: expected {directory}/left_KK.png and right_KK.png, "
-                       "found none")
+        raise CliError(f"board views: expected {directory}/left_KK.png and right_KK.png "
+                       "(as `rodload render-calibration` writes them), found none")
+    board, pose = _board(args, directory)
     pairs = []
     for left in lefts:
         right = left.with_name("right_" + left.name[len("left_"):])
@@ -112,13 +134,14 @@ def run_calibrate(args) -> int:
     for side in ("left", "right"):
         path = directory / f"world_{side}.png"
         world[side] = read_image(path) if path.exists() else None
+    say("calibrate", f"calibrating from {len(pairs)} view pairs ...")
     calibration = calibrate_stereo(
         [p[0] for p in pairs], [p[1] for p in pairs], board, world["left"], world["right"],
         world_board_pose=pose, min_views=args.min_views,
     )
     data = calibration.to_dict()
     data["board"] = {"columns": board.columns, "rows": board.rows, "square": board.square}
-    Path(args.output).write_text(json.dumps(data, indent=2) + "\n")
+    write_output(output, json.dumps(data, indent=2) + "\n")
     world_note = ("world pose from the world board (RMS "
                   f"{calibration.rms_world:.4f} px)" if world["left"] is not None
                   or world["right"] is not None else "no world board: world = left camera")
@@ -126,6 +149,7 @@ def run_calibrate(args) -> int:
           f"left {calibration.rms_left:.4f} px, right {calibration.rms_right:.4f} px, stereo "
           f"{calibration.rms_stereo:.4f} px; baseline {calibration.baseline * 1e3:.3f} mm; "
           f"{world_note}", file=sys.stderr)
+    say("calibrate", f"wrote {output}")
     return 0
 
 

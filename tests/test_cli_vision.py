@@ -64,7 +64,7 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     rod = root / "rod.toml"
     rod.write_text("length = 0.158\nradius = 0.0005\nyoung_modulus = 60e9\n"
                    "shear_modulus = 24e9\ndensity = 3032.0\n")
-    assert main(["estimate", "--points", str(out), "--rod", str(rod)]) == 0
+    assert main(["estimate", "--points", str(out), "--rod", str(rod), "--json"]) == 0
     assert "force" in json.loads(capsys.readouterr().out)
 
 
