@@ -104,8 +104,8 @@ class Rod:
             if not low <= value <= high:
                 hint = next((f"; is it in {u} ({value:g} {u} = {value * k:g} {unit})?"
                              for k, u in _UNIT_HINTS[name] if low <= value * k <= high), "")
-                raise ValueError(f"Rod.{name}: expected a value in [{low:g}, {high:g}] {unit}, "
-                                 f"got {value!r}{hint}")
+                raise ValueError(f"Rod.{name}: expected a value in [{low:.3g}, {high:.3g}] "
+                                 f"{unit}, got {value!r}{hint}")
         poisson = self.young_modulus / (2 * self.shear_modulus) - 1
         if not -1 <= poisson <= 0.5:
             raise ValueError(

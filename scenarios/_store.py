@@ -92,33 +92,37 @@ class ResultStore:
                 self._db = sqlite3.connect(self.path, timeout=60, isolation_level=None)
         except sqlite3.Error as exc:
             raise StoreError(f"{self.path}: cannot open the result store ({exc})") from None
+        created = [f for f in (Path(f"{self.path}-wal"), Path(f"{self.path}-shm"))
+                   if not f.exists()]
         try:
             self._check(readonly)
-        except sqlite3.DatabaseError as exc:
+        except (sqlite3.DatabaseError, StoreError) as exc:
             self._db.close()
+            for f in created:  # the journal files SQLite made for a file it could not use
+                f.unlink(missing_ok=True)
+            if isinstance(exc, StoreError):
+                raise
             raise StoreError(f"{self.path}: expected a rodload result store (SQLite), got a "
                              f"file SQLite cannot use ({exc}): it is damaged or not a store; "
                              f"{advice}") from None
-        except StoreError:
-            self._db.close()
-            raise
 
     def _check(self, readonly: bool) -> None:
-        """Open (and create) the schema and check that the file is a usable store."""
-        if not readonly:
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=NORMAL")
-            self._db.executescript(_SCHEMA)
+        """Check that the file is a usable store (before creating anything in it)."""
+        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE "
+                                                 "type = 'table'")}
         problems = [r[0] for r in self._db.execute("PRAGMA quick_check")]
         if problems != ["ok"]:
             raise StoreError(f"{self.path}: the result store is damaged (SQLite's check: "
                              f"{'; '.join(problems[:3])}); move it away or give another --store")
         columns = {r[1] for r in self._db.execute("PRAGMA table_info(results)")}
-        if not _COLUMNS <= columns:
+        if (tables or readonly) and not _COLUMNS <= columns:
             raise StoreError(f"{self.path}: expected a rodload result store, got an SQLite "
                              f"database without its table (results with columns "
                              f"{sorted(_COLUMNS)}); give another --store")
-        if not readonly:  # a write lock now, not after the cases are computed
+        if not readonly:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._db.executescript(_SCHEMA)  # a write lock now, not after the cases are computed
             self._db.execute("BEGIN IMMEDIATE")
             self._db.execute("ROLLBACK")
 
