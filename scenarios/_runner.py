@@ -100,6 +100,11 @@ def run_one(measure: Callable[[dict], dict], case: dict) -> tuple[dict, float]:
     return outcome, time.perf_counter() - start
 
 
+def _infrastructure(outcome) -> bool:
+    """Whether `run_one` met an infrastructure error (a preparation returns None when done)."""
+    return isinstance(outcome, dict) and outcome.get("status") == "infrastructure"
+
+
 def _stop(what: str, outcome: dict, stored: int) -> InfrastructureError:
     return InfrastructureError(
         f"stopped: {what} met an infrastructure error, not a result of the case: "
@@ -214,7 +219,7 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
         with _progress(len(items), f"{label}: prepare", progress and bool(items)) as bar:
             for item in items:
                 outcome, _ = run_one(prepare, item)
-                if outcome.get("status") == "infrastructure":
+                if _infrastructure(outcome):
                     raise _stop(f"preparing {item.get('what', 'an item')}", outcome, 0)
                 bar.update(1)
         with _progress(len(todo), label, progress) as bar:
@@ -234,7 +239,7 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
                     for future in as_completed(client.map(run_one, [prepare] * len(items),
                                                           items, pure=False)):
                         outcome, _ = future.result()
-                        if outcome.get("status") == "infrastructure":
+                        if _infrastructure(outcome):
                             raise _stop("a preparation", outcome, 0)
                         bar.update(1)
             futures = {}

@@ -689,3 +689,16 @@ def test_ctrl_c_on_a_dask_sweep_prints_one_line(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert err.splitlines() == ["interrupted"], err[-2000:]
+
+
+def test_an_infrastructure_error_in_a_preparation_stops_before_the_cases(tmp_path):
+    from scenarios import InfrastructureError, ResultStore, run_cases
+
+    def prepare(item):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "cache"))
+
+    with ResultStore(tmp_path / "s.sqlite") as store:
+        with pytest.raises(InfrastructureError, match="preparing shape .*Permission denied"):
+            run_cases(toy_cases(3), store, lambda c: pytest.fail("a case ran"), workers=1,
+                      prepare=prepare, prepare_items=[{"what": "shape"}], progress=False)
+        assert store.count() == 0
