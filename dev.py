@@ -28,8 +28,11 @@ def ensure_environment() -> None:
     if not (BIN / "python").exists():
         print("dev.py: creating .venv", flush=True)
         venv.create(VENV, with_pip=True)
-    pip = [str(BIN / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check"]
-    print("dev.py: installing rodload with its test and simulation extras", flush=True)
+    # pip's own lines (each package as it is collected and installed) are the progress
+    pip = [str(BIN / "python"), "-m", "pip", "install", "--disable-pip-version-check",
+           "--progress-bar", "on"]
+    print("dev.py: installing rodload with its test and simulation extras (a few minutes the "
+          "first time; pip's progress follows)", flush=True)
     subprocess.run([*pip, "-e", f"{ROOT}[test]"], check=True)
     STAMP.write_text(want)
 
