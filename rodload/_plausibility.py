@@ -155,17 +155,21 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
         [m]
     """
     B, n, _ = points.shape
-    chords2 = np.sum(np.diff(points, axis=1) ** 2, axis=2)
-    spacing = np.sqrt(np.median(chords2, axis=1))
-    stride = np.clip(np.ceil(25 * sigma / np.maximum(spacing, 1e-300)), 1,
-                     max(1, (n - 1) // 8)).astype(int)
-    out = np.empty(B)
-    for k in np.unique(stride):  # one pass per stride (all 1 for points far apart vs noise)
+    seg = points[:, 1:] - points[:, :-1]
+    chords2 = np.einsum("bij,bij->bi", seg, seg)
+    s2 = 6 * sigma * sigma
+    spacing2 = chords2.sum(axis=1) / (n - 1)  # mean squared chord
+    stride = np.ones(B, dtype=int)
+    coarse = 625 * s2 / 6 > spacing2  # chords shorter than 25 sigma
+    if coarse.any():
+        stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
+                                 max(1, (n - 1) // 8))
+    out = np.sqrt(np.maximum(chords2 - s2[:, None], 0.0)).sum(axis=1)
+    for k in np.unique(stride[stride > 1]):  # one pass per stride (none for sparse points)
         rows = stride == k
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
-        d2 = chords2[rows] if k == 1 else np.sum(np.diff(points[rows][:, idx], axis=1) ** 2, 2)
-        s2 = (6 * sigma[rows] ** 2)[:, None]
-        out[rows] = np.sum(np.sqrt(np.maximum(d2 - s2, 0.0)), axis=1)
+        d2 = np.sum(np.diff(points[rows][:, idx], axis=1) ** 2, axis=2)
+        out[rows] = np.sum(np.sqrt(np.maximum(d2 - s2[rows, None], 0.0)), axis=1)
     return out
 
 
@@ -224,18 +228,18 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
         return (f"the points span {measured[b]:.4g} m along the curve, the rod is "
                 f"{length:.4g} m long ({ratio[b]:.4g} times)")
 
-    for b in np.flatnonzero(measured > length + tol):
+    for b in _first(measured > length + tol):
         hint = _unit_hint(ratio[b]) or ("; check that the points and the rod file are of the "
                                         "same rod, in metres")
         raise ValueError(f"points: {where(b)}expected at most the rod's length (tolerance "
                          f"{pct}), got longer: {span(b)}{hint}")
-    for b in np.flatnonzero(ratio < 0.2):
+    for b in _first(ratio < 0.2):
         if hint := _unit_hint(ratio[b]):
             raise ValueError(f"points: {where(b)}expected about the rod's length, got "
                              f"{span(b)}{hint}")
     short = measured < length - tol
     if clamp.position is None:
-        for b in np.flatnonzero(short & (not allow_partial)):
+        for b in _first(short & (not allow_partial)):
             raise PartialShapeError(
                 f"points: {where(b)}{span(b)}, short by more than the tolerance of {pct}; with "
                 f"the clamp's position unknown the arc length cannot tell a missing base "
@@ -243,22 +247,23 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
                 f"last point, not the tip's): give the clamp's position, or allow a partial "
                 f"shape")
         return Coverage(s_start=np.where(short, np.nan, 0.0), at_tip=~short, length=measured)
-    d_first = np.linalg.norm(p[:, 0] - clamp.position, axis=1)
-    d_last = np.linalg.norm(p[:, -1] - clamp.position, axis=1)
-    for b in np.flatnonzero((d_first > tol) & (d_last <= tol)):
+    first, last = p[:, 0] - clamp.position, p[:, -1] - clamp.position
+    d_first = np.sqrt(np.einsum("bi,bi->b", first, first))
+    d_last = np.sqrt(np.einsum("bi,bi->b", last, last))
+    for b in _first((d_first > tol) & (d_last <= tol)):
         raise ValueError(
             f"points: {where(b)}expected points ordered from the clamp to the tip, got them "
             f"reversed: the first point is {d_first[b]:.4g} m from the clamp at "
             f"{_fmt(clamp.position)}, the last {d_last[b]:.4g} m (reverse the rows)")
     gap = np.where(d_first > tol, d_first, 0.0)
-    if clamp.direction is not None:
+    if clamp.direction is not None and gap.any():
         # The missing base as a circular arc leaving the clamp along its direction: the chord
         # makes half the arc's turning angle a with the tangent, arc = chord a / sin a.
-        cos_a = (p[:, 0] - clamp.position) @ clamp.direction / np.maximum(d_first, 1e-300)
+        cos_a = first @ clamp.direction / np.maximum(d_first, 1e-300)
         a = np.minimum(np.arccos(np.clip(cos_a, -1.0, 1.0)), np.pi / 2)
         gap = gap * np.where(a > 1e-8, a / np.sin(np.maximum(a, 1e-8)), 1.0)
     end = gap + measured
-    for b in np.flatnonzero(end > length + tol):
+    for b in _first(end > length + tol):
         raise ValueError(
             f"points: {where(b)}expected a part of the rod from its clamp at "
             f"{_fmt(clamp.position)}, got points that start {d_first[b]:.4g} m from it and "
@@ -266,13 +271,18 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
             f"({length:.4g} m): is the clamp elsewhere (give its position, or say it is "
             f"unknown) or are the points in another frame?")
     missing_tip = end < length - tol
-    for b in np.flatnonzero(missing_tip & (not allow_partial)):
+    for b in _first(missing_tip & (not allow_partial)):
         raise PartialShapeError(
             f"points: {where(b)}the tip is missing: the points end at arc length {end[b]:.4g} m "
             f"from the clamp, {length - end[b]:.4g} m short of the rod's length {length:.4g} m "
             f"(tolerance {pct}); the wrench there is the internal wrench at the last point, "
             f"not the tip's; allow a partial shape to get it")
     return Coverage(s_start=gap, at_tip=~missing_tip, length=measured)
+
+
+def _first(mask: np.ndarray) -> list[int]:
+    """The index of the first True in `mask`, as a list of none or one."""
+    return [int(np.argmax(mask))] if mask.any() else []
 
 
 def _fmt(v: np.ndarray) -> str:
