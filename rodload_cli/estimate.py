@@ -110,9 +110,9 @@ def run(args) -> int:
             points, rod, tuple(args.gravity), method=args.method, window=args.window,
             frames=args.frames, clamp_position=position, clamp_direction=direction,
             allow_partial=args.allow_partial or pf.complete is False, **kwargs)
-    except rodload.PartialShapeError as exc:
-        raise rodload.PartialShapeError(f"{args.points}: {exc}; give --allow-partial to "
-                                        f"accept it") from None
+    except rodload.PartialShapeError as exc:  # the API's advice in the command line's words
+        advice = str(exc).replace("allow a partial shape", "give --allow-partial")
+        raise rodload.PartialShapeError(f"{args.points}: {advice}") from None
     except ValueError as exc:
         raise CliError(f"{args.points}: {exc}") from None
     if not result:
