@@ -702,3 +702,24 @@ def test_an_infrastructure_error_in_a_preparation_stops_before_the_cases(tmp_pat
             run_cases(toy_cases(3), store, lambda c: pytest.fail("a case ran"), workers=1,
                       prepare=prepare, prepare_items=[{"what": "shape"}], progress=False)
         assert store.count() == 0
+
+
+def test_points_and_rod_files_swapped(tmp_path, capsys, shape):
+    csv = write_csv(tmp_path / "p.csv", shape)
+    status = main(["estimate", "--points", str(ROD_FILE), "--rod", csv])
+    err = capsys.readouterr().err
+    assert status == 2 and f"{ROD_FILE}: line " in err and "expected columns x, y, z" in err
+
+
+def test_semicolon_separated_points_name_what_came(tmp_path, capsys, shape):
+    path = tmp_path / "p.csv"
+    path.write_text("x;y;z\n" + "\n".join(";".join(map(str, p)) for p in shape) + "\n")
+    status, out, err = estimate(capsys, tmp_path, path)
+    assert status == 2 and out == "" and "expected columns x, y, z" in err and "x;y;z" in err
+
+
+def test_rod_file_naming_a_key_twice_or_in_a_table(tmp_path, capsys, shape):
+    rod = tmp_path / "rod.toml"
+    rod.write_text("[rod]\n" + rodload.rod_to_toml(ROD))
+    status, _, err = estimate(capsys, tmp_path, write_csv(tmp_path / "p.csv", shape), rod=rod)
+    assert status == 2 and "unknown key(s) ['rod']" in err and "missing" not in err
