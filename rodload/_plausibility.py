@@ -9,7 +9,9 @@ these apart (docs/conventions.md, "Plausibility of points"):
 - the points' arc length longer than the rod beyond `LENGTH_TOLERANCE`: an error naming the
   likely unit;
 - with the clamp's position known (by default the origin, docs/conventions.md): points that
-  start far from the clamp and end near it are reversed (an error); points that start away
+  start far from the clamp and end near it are reversed (an error), and so are points of a
+  rod curled back to its clamp whose last segment arrives against the clamp's direction
+  more than their first leaves along it; points that start away
   from it lack the base, which the balance does not need: the result says from which arc
   length they run; points that end short of the rod's length from the clamp lack the tip:
   `PartialShapeError` unless allowed, and then the wrench is the internal wrench at the last
@@ -250,7 +252,18 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
     first, last = p[:, 0] - clamp.position, p[:, -1] - clamp.position
     d_first = np.sqrt(np.einsum("bi,bi->b", first, first))
     d_last = np.sqrt(np.einsum("bi,bi->b", last, last))
-    for b in _first((d_first > tol) & (d_last <= tol)):
+    reversed_ = (d_first > tol) & (d_last <= tol)
+    if clamp.direction is not None:
+        # Both ends near the clamp (a rod curled back on itself): the end that leaves the clamp
+        # along its direction is the base. Reversed points arrive there against it.
+        both = (d_first <= tol) & (d_last <= tol)
+        if both.any():
+            t_first = p[:, 1] - p[:, 0]
+            t_last = p[:, -1] - p[:, -2]
+            leaves = t_first @ clamp.direction / np.linalg.norm(t_first, axis=1)
+            arrives = -(t_last @ clamp.direction) / np.linalg.norm(t_last, axis=1)
+            reversed_ |= both & (arrives > leaves)
+    for b in _first(reversed_):
         raise ValueError(
             f"points: {where(b)}expected points ordered from the clamp to the tip, got them "
             f"reversed: the first point is {d_first[b]:.4g} m from the clamp at "

@@ -723,3 +723,17 @@ def test_rod_file_naming_a_key_twice_or_in_a_table(tmp_path, capsys, shape):
     rod.write_text("[rod]\n" + rodload.rod_to_toml(ROD))
     status, _, err = estimate(capsys, tmp_path, write_csv(tmp_path / "p.csv", shape), rod=rod)
     assert status == 2 and "unknown key(s) ['rod']" in err and "missing" not in err
+
+
+def test_a_rod_curled_back_to_its_clamp_is_told_from_its_reverse():
+    # A planar circle of 0.98 of a turn: the tip ends 5 mm from the clamp (within the
+    # tolerance), so only the clamp's direction tells the base from the tip.
+    s = np.linspace(0, ROD.length, N)
+    radius = ROD.length / (2 * np.pi * 0.98)
+    curl = np.stack([radius * np.sin(s / radius), radius * (1 - np.cos(s / radius)),
+                     0 * s], -1)
+    assert np.linalg.norm(curl[-1]) < rodload.LENGTH_TOLERANCE * ROD.length
+    cover = rodload.coverage_of_points(curl[None], ROD.length, rodload.clamp_pose())
+    assert cover.at_tip[0] and cover.s_start[0] == 0
+    with pytest.raises(ValueError, match="got them reversed"):
+        rodload.coverage_of_points(curl[::-1][None], ROD.length, rodload.clamp_pose())
