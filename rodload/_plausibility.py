@@ -138,11 +138,13 @@ def _vector(name: str, value) -> np.ndarray:
 
 
 def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-    """Arc length of noisy points, the noise's lengthening taken out.
+    """Arc length of noisy points, the noise's lengthening and the chords' shortening taken out.
 
     Chords are taken between points at least 25 sigma apart (every `stride`-th point, at
-    least 8 chords), and each squared chord loses the 6 sigma^2 that independent noise of
-    sigma per coordinate adds to it on average (E|dp + e|^2 = |dp|^2 + 6 sigma^2).
+    least 8 chords); each squared chord loses the 6 sigma^2 that independent noise of sigma
+    per coordinate adds to it on average (E|dp + e|^2 = |dp|^2 + 6 sigma^2), and each chord
+    becomes the arc of the circle through it that turns by the angle phi between it and its
+    neighbours: arc = chord phi / (2 sin(phi / 2)).
 
     Parameters
     ----------
@@ -166,13 +168,28 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
     if coarse.any():
         stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
                                  max(1, (n - 1) // 8))
-    out = np.sqrt(np.maximum(chords2 - s2[:, None], 0.0)).sum(axis=1)
+    out = _arcs(seg, chords2, s2)
     for k in np.unique(stride[stride > 1]):  # one pass per stride (none for sparse points)
         rows = stride == k
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
-        d2 = np.sum(np.diff(points[rows][:, idx], axis=1) ** 2, axis=2)
-        out[rows] = np.sum(np.sqrt(np.maximum(d2 - s2[rows, None], 0.0)), axis=1)
+        sub = np.diff(points[rows][:, idx], axis=1)
+        out[rows] = _arcs(sub, np.einsum("bij,bij->bi", sub, sub), s2[rows])
     return out
+
+
+def _arcs(seg: np.ndarray, chords2: np.ndarray, s2: np.ndarray) -> np.ndarray:
+    """Summed arcs over chords `seg` (B, m, 3) of squared lengths `chords2`, noise s2 off."""
+    chords = np.sqrt(np.maximum(chords2 - s2[:, None], 0.0))
+    if seg.shape[1] < 2:
+        return chords.sum(axis=1)
+    norm = np.sqrt(chords2)
+    cos = np.einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
+        norm[:, 1:] * norm[:, :-1], 1e-300)
+    turn = np.arccos(np.clip(cos, -1.0, 1.0))  # at the inner points, (B, m - 1)
+    phi = np.concatenate([turn[:, :1], 0.5 * (turn[:, 1:] + turn[:, :-1]), turn[:, -1:]], 1)
+    half = 0.5 * np.minimum(phi, np.pi / 2)
+    factor = np.where(half > 1e-6, half / np.sin(np.maximum(half, 1e-6)), 1.0)
+    return (chords * factor).sum(axis=1)
 
 
 def _unit_hint(ratio: float) -> str:

@@ -676,17 +676,24 @@ def test_ctrl_c_on_a_dask_sweep_prints_one_line(tmp_path):
     proc = subprocess.Popen([sys.executable, str(script), str(db)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:  # interrupt once cases are being stored
-        if db.exists():
-            from scenarios import ResultStore
+    from scenarios import ResultStore, StoreError
 
-            with ResultStore(db, readonly=True) as store:
-                if store.count() >= 2:
-                    break
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
-    _, err = proc.communicate(timeout=60)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:  # interrupt once cases are being stored
+            try:
+                with ResultStore(db, readonly=True) as store:
+                    if store.count() >= 2:
+                        break
+            except StoreError:  # not there yet, or its schema not yet written
+                pass
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGINT)  # as the terminal does: the whole process group
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
     assert proc.returncode == 130
     assert err.splitlines() == ["interrupted"], err[-2000:]
 
@@ -737,3 +744,27 @@ def test_a_rod_curled_back_to_its_clamp_is_told_from_its_reverse():
     assert cover.at_tip[0] and cover.s_start[0] == 0
     with pytest.raises(ValueError, match="got them reversed"):
         rodload.coverage_of_points(curl[::-1][None], ROD.length, rodload.clamp_pose())
+
+
+@pytest.mark.parametrize("n", [8, 11, 50])
+def test_few_points_on_a_strongly_bent_rod_measure_its_length(n):
+    from rodload._plausibility import arc_length_of_noisy_points
+
+    # One full turn of a circle: the chords of 8 points are 3.3 % short of the arc, of 11
+    # points 1.6 %; each chord taken as the arc that turns by its neighbours' angle is exact
+    # on a circle sampled evenly.
+    s = np.linspace(0, ROD.length, n)
+    radius = ROD.length / (2 * np.pi)
+    circle = np.stack([radius * np.sin(s / radius), radius * (1 - np.cos(s / radius)),
+                       0 * s], -1)
+    assert arc_length_of_noisy_points(circle[None], np.zeros(1))[0] == pytest.approx(
+        ROD.length, rel=1e-12)
+    # A clothoid (curvature 80 s, to 21 1/m at the tip), 11 points: chords 0.40 % short,
+    # corrected 1.1e-4 short (bound twice that).
+    fine = np.linspace(0, ROD.length, 200001)
+    theta = 40 * fine**2
+    xy = np.concatenate([[[0, 0]], np.cumsum(np.stack([np.cos(theta[:-1]), np.sin(theta[:-1])],
+                                                      -1) * np.diff(fine)[:, None], 0)])
+    pts = np.column_stack([xy[np.linspace(0, 200000, 11).astype(int)], np.zeros(11)])
+    length = arc_length_of_noisy_points(pts[None], np.zeros(1))[0]
+    assert abs(length / ROD.length - 1) < 2.2e-4
