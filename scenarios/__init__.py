@@ -10,7 +10,13 @@
 
 from scenarios._measure import measure_case, prepare, prepare_items
 from scenarios._report import write_report
-from scenarios._runner import SweepSummary, code_fingerprint, run_cases, run_one
+from scenarios._runner import (
+    InfrastructureError,
+    SweepSummary,
+    code_fingerprint,
+    run_cases,
+    run_one,
+)
 from scenarios._scenario import (
     CASE_SCHEMA,
     METHODS,
@@ -22,15 +28,17 @@ from scenarios._scenario import (
     load_scenario,
     scenario_paths,
 )
-from scenarios._store import ResultStore
+from scenarios._store import ResultStore, StoreError
 
 __all__ = [
     "CASE_SCHEMA",
+    "InfrastructureError",
     "METHODS",
     "SCENARIO_DIR",
     "ResultStore",
     "Scenario",
     "ScenarioError",
+    "StoreError",
     "SweepSummary",
     "case_hash",
     "code_fingerprint",
