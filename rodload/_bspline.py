@@ -5,29 +5,28 @@ Method
 A penalised quintic smoothing spline (O'Sullivan 1986; Eilers & Marx 1996) on a FIXED basis,
 the same for every shape of n points: the parameter u_i = i / (n - 1), quintic B-splines with
 interior knots at the data sites u_5 .. u_{n-6} (K = n - 4 basis functions; one quintic
-polynomial, K = 6, for n < 11), and coefficients that minimise
+polynomial, K = 6, for n < 11; above MAX_BASIS + 4 points, K = MAX_BASIS with equally spaced
+knots, as R's smooth.spline thins its knots for long series), and coefficients that minimise
 
     sum_i |p(u_i) - p_i|^2 + lambda int_0^1 |p'''(u)|^2 du      (PENALTY_ORDER = 3),
 
 the classical quintic smoothing spline's criterion (degree 2 m - 1 = 5 for the m-th
-derivative; Reinsch 1967) on this basis. The penalty weight lambda of each shape follows from
-the noise level by the discrepancy principle (Reinsch 1967; the smoothing condition of
-Dierckx's FITPACK): sum_i |p(u_i) - p_i|^2 = s, s = 3 n sigma^2, sigma the noise standard
-deviation per coordinate (given, or `noise_level`). RSS(lambda) increases from RSS(0), the
-least-squares spline, to RSS(inf), the least-squares quadratic (the penalty's null space).
-When RSS(inf) <= s that limit is taken; when RSS(0) >= s (for instance sigma = 0) lambda = 0.
+derivative; Reinsch 1967) on this basis, one lambda for the three coordinates (the fit does
+not depend on the orientation of the points' frame). With T(lambda) the trace of the hat
+matrix (the effective number of parameters), lambda minimises
 
-Choices (measured on the test helix and arc, on the simulated rods of
-tests/test_estimate_groundtruth.py and on the study's Fig. 9 cantilever): with n basis
-functions (an interpolating spline at lambda = 0) the ends are fragile: a noise-free helix,
-whose own sixth differences read as sigma = 3e-10 m, lost 0.7 % of its torsion at the end
-points; dropping the four knots next to the ends removes the end-localised modes (noise-free
-helix: curvature 9e-5, torsion 6e-4). A fourth-derivative penalty (m = 4) gives better noisy
-planar tip forces (7.4 % mean error against 22 % at 20 um) but torsion noise where the
-curvature vanishes (the tip of a tip-loaded cantilever): the Fig. 9 internal moments carry
-GJ tau t, mean error 220 mN m against 110 mN m for m = 3 (200 seeds, 20 um); m = 3 is kept,
-the canonical choice. A difference penalty on the coefficients (Eilers & Marx's own choice)
-was much worse at the ends here because the end knots are not equally spaced.
+- without a noise level: generalised cross-validation (Craven & Wahba 1979),
+  GCV(lambda) = RSS(lambda) / (n - T(lambda))^2, which needs no noise estimate;
+- with a noise level sigma per coordinate: the unbiased risk estimate (Mallows' C_L),
+  RSS(lambda) + 6 sigma^2 T(lambda) (three coordinates); sigma = 0 gives lambda = 0, the
+  least-squares spline.
+
+Both limits are candidates: lambda = 0 (T = K) and lambda -> infinity, the least-squares
+quadratic (the penalty's null space, T = m). Why this smoother and not
+`scipy.interpolate.make_smoothing_spline` (cubic, natural: p'' = 0, hence zero curvature, at
+the clamp, and a piecewise-constant p''' for the torsion) or FITPACK's `make_splprep` (the
+smoothing condition RSS = s from the noise level): docs/estimator.md, "B-spline baseline",
+measured on the sensitivity study's shapes and on Figs. 9 and 11.
 
 Computation
 -----------
@@ -35,26 +34,28 @@ Everything that depends on n only is computed once per n and cached (read-only a
 design matrix B and its derivatives B', B'', B''' at the u_i, and the Demmler-Reinsch basis.
 With B^T B = R^T R and whitened coefficients v = R c, the penalty is |M v|^2; the quadratics
 (the null space, d_j = 0) are taken exactly, and the rest of the basis and its eigenvalues d_j
-(1e3 to 1e11 at n = 50) come from the SVD of M on their complement (an eigenproblem of
-R^-T P R^-1 mixed the null space with the smoothest modes: 2e-6 for m = 4). In
-that basis, with z = Q^T p (Q = B R^-1 U, orthonormal columns), the smoothed coefficients are
-z_j / (1 + lambda d_j) and
+(1e3 to 1e11 at n = 50) come from the SVD of M on their complement. In that basis, with
+z = Q^T p (Q = B R^-1 U, orthonormal columns), the smoothed coefficients are
+z_j / (1 + lambda d_j), and
 
-    RSS(lambda) = RSS(0) + sum_j (lambda d_j / (1 + lambda d_j))^2 |z_j|^2.
+    RSS(lambda) = RSS(0) + sum_j (lambda d_j / (1 + lambda d_j))^2 |z_j|^2,
+    T(lambda) = sum_j 1 / (1 + lambda d_j),
 
-Per call: one matrix product over all shapes gives z, the least-squares residual (RSS(0)),
-the chords and the sixth differences; lambda is found for all shapes at once (RSS on a grid
-of ln lambda, step 0.25, by one matrix product; a start by linear interpolation of ln RSS;
-two Newton steps on ln RSS(ln lambda): RSS = s to 3e-10 relative, measured on 2200 shapes);
-a second product gives p', p'', p''' at the points. Batches of more than 128 shapes go in
-chunks of 128. The BLAS kernel of a product depends on the batch size, so a shape's numbers
-depend on its batch at the rounding level; the derivatives amplify that by ~1e5 where the
-spline is not smoothed (lambda = 0): a batch equals a loop of single calls to 1e-12 on
-smoothed shapes, to ~1e-11 (torsion) on exact ones.
+so the criterion of every shape of a batch on a grid of ln lambda (step 0.25) is one matrix
+product, and bisection for the root of its derivative on the grid intervals next to its
+minimum gives lambda to 5e-13 in ln lambda, all shapes at once. Up to MAX_BASIS + 4 points
+the maps from the points to z, RSS(0) and the chords, and from the coefficients to p', p'',
+p''' at the points, are dense (n x n) matrices, one product per batch; above, B and its
+derivatives are sparse (six B-splines are non-zero at a point; the derivatives by the
+B-spline derivative recurrence), so time and memory are O(n K) a shape with K <= MAX_BASIS.
+Batches of more than 128 shapes go in chunks of 128 (fewer for long shapes). The BLAS kernel
+of a product depends on the batch size, so a shape's numbers depend on its batch at the
+rounding level; the derivatives amplify that by ~1e5 where the spline is not smoothed
+(lambda = 0).
 
-The noise level, when not given, is estimated from the data: the sixth differences of equally
-spaced samples of a smooth curve are tiny (h^6 p^(6)), while for independent noise they have
-variance 924 sigma^2; sigma = 1.4826 median|Delta^6 p| / sqrt(924), a robust (median absolute
+`noise_level` estimates sigma from the data: the sixth differences of equally spaced samples of
+a smooth curve are tiny (h^6 p^(6)), while for independent noise they have variance
+924 sigma^2; sigma = 1.4826 median|Delta^6 p| / sqrt(924), a robust (median absolute
 deviation) estimate.
 
 Frames (paper Eqs. (6)-(10), written for any regular parameter u, since t, n, b, kappa and tau
@@ -72,6 +73,7 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
+from scipy import sparse
 from scipy.interpolate import BSpline
 from scipy.linalg import solve_triangular
 
@@ -80,10 +82,12 @@ from rodload._frames import Frames
 SPLINE_DEGREE = 5
 PENALTY_ORDER = 3
 """Order m of the derivative in the roughness penalty int |p^(m)(u)|^2 du."""
-_GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the root
-_NEWTON_STEPS = 2  # from the grid's start: RSS within 3e-10 relative (measured)
+MAX_BASIS = 400
+"""Most B-splines in the basis: n - 4 (knots at the data sites) up to n = MAX_BASIS + 4 points,
+MAX_BASIS (equally spaced knots) above, where the sparse design matrix is used."""
+_GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the minimum
+_BISECTIONS = 40  # on two grid intervals: 0.5 / 2^40 = 5e-13 in ln lambda
 _CHUNK = 128  # shapes per vectorised pass
-_PAIR = np.array([0, 1])
 
 
 def noise_level(points: npt.ArrayLike) -> np.ndarray:
@@ -105,20 +109,147 @@ def noise_level(points: npt.ArrayLike) -> np.ndarray:
     return 1.4826 * np.median(flat, axis=-1) / np.sqrt(924.0)
 
 
-class _Smoother(NamedTuple):
-    """What the smoothing spline of n points needs, computed once per n (read-only arrays)."""
+def _knots(n: int) -> np.ndarray:
+    """Clamped quintic knots for n points.
 
-    n_basis: int  # K = max(n - 4, 6)
-    zmap: np.ndarray  # (3 n - 7, n): rows [:K] give the Demmler-Reinsch coordinates z of the
-    # points, rows [K:n] their coordinates in the residual space (squared norm: RSS(0)),
-    # rows [n:2n-1] their first differences (the chords), rows [2n-1:] their sixth differences
-    fit: np.ndarray  # (n, K): the spline at the u_i from the DR coefficients (Q)
-    deriv: np.ndarray  # (3 n, K): p', p'', p''' at the u_i from the DR coefficients
+    Interior knots at u_5 .. u_{n-6}, or MAX_BASIS - 6 equally spaced ones when that would
+    give more than MAX_BASIS B-splines.
+    """
+    k = SPLINE_DEGREE
+    if n - 4 <= MAX_BASIS:
+        interior = np.linspace(0.0, 1.0, n)[5:n - 5]
+    else:
+        interior = np.linspace(0.0, 1.0, MAX_BASIS - 4)[1:-1]
+    return np.r_[np.zeros(k + 1), interior, np.ones(k + 1)]
+
+
+def _criterion(rss: np.ndarray, trace: np.ndarray, n: int, sigma: float | None) -> np.ndarray:
+    """GCV (sigma None) or the unbiased risk estimate of fits with RSS and trace T."""
+    if sigma is None:
+        return rss / (n - trace) ** 2
+    return rss + 6.0 * sigma**2 * trace
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+class _Basis(NamedTuple):
+    """The Demmler-Reinsch basis of the penalised spline on given knots (read-only arrays)."""
+
+    n_basis: int  # K
+    from_dr: np.ndarray  # (K, K): spline coefficients from DR coefficients (T)
     d: np.ndarray  # (K, 1): penalty eigenvalues, ascending; the first PENALTY_ORDER are 0
-    dinv: np.ndarray  # (K - m,): 1 / d_j of the penalised components
+    free: np.ndarray  # (K - m,): d_j of the penalised components
     grid_x: np.ndarray  # (G,): ln(lambda) grid
     grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
-    bracket: np.ndarray  # (G + 1,): the grid interval of the root from the count below it
+    grid_trace: np.ndarray  # (G,): T(lambda) on the grid
+
+
+def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _Basis:
+    """DR basis from the Gram matrix B^T B of the design and the null space's coefficients.
+
+    With B^T B = R^T R and whitened coefficients v = R c (|B c| = |v|) the penalty is
+    |M v|^2. Its null space, the polynomials of degree < m (coefficients `poly`, (K, m)), is
+    taken exactly, not as the near-zero eigenvalues of an eigenproblem whose eigenvalues span
+    ten decades (that mixes it with the smoothest penalised modes); the rest comes from the
+    SVD of M on its complement (more accurate than an eigenproblem of M^T M).
+    """
+    k, m = SPLINE_DEGREE, PENALTY_ORDER
+    K = len(gram)
+    R = np.linalg.cholesky(gram).T
+    Rinv = solve_triangular(R, np.eye(K))
+    N = np.linalg.qr(R @ poly, mode="complete")[0]  # [:, :m] null space, [:, m:] the rest
+    # penalty int |p^(m)|^2 du = |M v|^2, M = sqrt(w) B^(m) R^-1, exact by Gauss-Legendre
+    xg, wg = np.polynomial.legendre.leggauss(k + 1)
+    edges = np.unique(knots)
+    lo, hi = edges[:-1, None], edges[1:, None]
+    xq = ((lo + hi) / 2 + (hi - lo) / 2 * xg).ravel()
+    wq = ((hi - lo) / 2 * wg).ravel()
+    M = np.sqrt(wq)[:, None] * BSpline(knots, np.eye(K), k)(xq, nu=m) @ Rinv @ N[:, m:]
+    sv, V = np.linalg.svd(M, full_matrices=False)[1:]
+    d = np.r_[np.zeros(m), sv[::-1] ** 2]
+    T = Rinv @ np.concatenate([N[:, :m], N[:, m:] @ V[::-1].T], axis=1)  # DR -> spline coefs
+    # ln(lambda) grid: lambda d_j from 1e-4 at the largest d_j (the fit is then the
+    # least-squares spline to 1e-4) to 1e4 at the smallest positive one (the quadratic)
+    free = d[m:]
+    x0, x1 = np.log(1e-4 / free[-1]), np.log(1e4 / free[0])
+    G = int(np.ceil((x1 - x0) / _GRID_STEP)) + 1
+    grid_x = np.linspace(x0, x1, G)
+    e = np.exp(grid_x)[None, :] * free[:, None]
+    return _Basis(n_basis=K, from_dr=_readonly(T), d=_readonly(d[:, None]),
+                  free=_readonly(free), grid_x=_readonly(grid_x),
+                  grid_a2=_readonly((e / (1 + e)) ** 2),
+                  grid_trace=_readonly(m + (1.0 / (1.0 + e)).sum(axis=0)))
+
+
+class _Smoother(NamedTuple):
+    """The smoothing spline of n <= MAX_BASIS + 4 points, dense (read-only arrays)."""
+
+    basis: _Basis
+    zmap: np.ndarray  # (2 n - 1, n): rows [:K] give the Demmler-Reinsch coordinates z of the
+    # points, rows [K:n] their coordinates in the residual space (squared norm: RSS(0)),
+    # rows [n:] their first differences (the chords)
+    fit: np.ndarray  # (n, K): the spline at the u_i from the DR coefficients (Q)
+    deriv: np.ndarray  # (3 n, K): p', p'', p''' at the u_i from the DR coefficients
+
+
+@lru_cache(maxsize=16)
+def _smoother(n: int) -> _Smoother:
+    """Design matrices and Demmler-Reinsch basis of the smoothing spline of n points."""
+    k, m = SPLINE_DEGREE, PENALTY_ORDER
+    u = np.linspace(0.0, 1.0, n)
+    knots = _knots(n)
+    K = len(knots) - k - 1
+    spline = BSpline(knots, np.eye(K), k)
+    B = [spline(u, nu=r) for r in range(4)]  # (n, K) each: d^r B_j / du^r at the u_i
+    poly = np.linalg.lstsq(B[0], u[:, None] ** np.arange(m), rcond=None)[0]
+    basis = _demmler_reinsch(knots, B[0].T @ B[0], poly)
+    Q = B[0] @ basis.from_dr  # (n, K), orthonormal columns
+    eye = np.eye(n)
+    zmap = np.concatenate([Q.T, np.linalg.qr(Q, mode="complete")[0][:, K:].T,
+                           np.diff(eye, axis=0)])
+    deriv = np.concatenate([B[r] @ basis.from_dr for r in (1, 2, 3)])
+    return _Smoother(basis=basis, zmap=_readonly(zmap), fit=_readonly(Q),
+                     deriv=_readonly(deriv))
+
+
+class _SparseSmoother(NamedTuple):
+    """The smoothing spline of n > MAX_BASIS + 4 points: sparse design, K = MAX_BASIS."""
+
+    basis: _Basis
+    design: sparse.csr_array  # (n, K): B at the u_i
+    derivs: tuple  # three sparse (n, K): B', B'', B''' at the u_i
+
+
+def _derivative_operator(knots: np.ndarray, degree: int) -> sparse.csr_array:
+    """Coefficients of a spline's derivative from its coefficients (degree -> degree - 1)."""
+    K = len(knots) - degree - 1
+    j = np.arange(K - 1)
+    scale = degree / (knots[j + degree + 1] - knots[j + 1])
+    return sparse.csr_array((np.r_[-scale, scale], (np.r_[j, j], np.r_[j, j + 1])),
+                            shape=(K - 1, K))
+
+
+@lru_cache(maxsize=4)
+def _sparse_smoother(n: int) -> _SparseSmoother:
+    """`_smoother` for many points: the same construction on a sparse design matrix."""
+    k, m = SPLINE_DEGREE, PENALTY_ORDER
+    u = np.linspace(0.0, 1.0, n)
+    knots = _knots(n)
+    K = len(knots) - k - 1
+    B = sparse.csr_array(BSpline.design_matrix(u, knots, k))
+    derivs, D = [], sparse.identity(K, format="csr")
+    for r in range(1, 4):  # B^(r) c = N_r D_r c, N_r the degree k - r basis on knots[r:-r]
+        D = _derivative_operator(knots[r - 1:len(knots) - r + 1], k - r + 1) @ D
+        N = sparse.csr_array(BSpline.design_matrix(u, knots[r:len(knots) - r], k - r))
+        derivs.append(sparse.csr_array(N @ D))
+    gram = (B.T @ B).toarray()
+    poly = np.linalg.solve(gram, B.T @ (u[:, None] ** np.arange(m)))  # exact: in the space
+    return _SparseSmoother(basis=_demmler_reinsch(knots, gram, poly), design=B,
+                           derivs=tuple(derivs))
 
 
 def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
@@ -132,133 +263,97 @@ def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
     return (A @ X.transpose(1, 0, 2).reshape(r, nb * c)).reshape(len(A), nb, c).transpose(1, 0, 2)
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
+def _bisect(slope, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Root of slope(x) (increasing, vectorised over shapes) in [lo, hi] by bisection.
 
-
-@lru_cache(maxsize=16)
-def _smoother(n: int) -> _Smoother:
-    """Design matrices and Demmler-Reinsch basis of the smoothing spline of n points."""
-    k, m = SPLINE_DEGREE, PENALTY_ORDER
-    u = np.linspace(0.0, 1.0, n)
-    knots = np.r_[np.zeros(k + 1), u[5:n - 5], np.ones(k + 1)]
-    K = len(knots) - k - 1
-    basis = BSpline(knots, np.eye(K), k)
-    B = [basis(u, nu=r) for r in range(4)]  # (n, K) each: d^r B_j / du^r at the u_i
-    R = np.linalg.cholesky(B[0].T @ B[0]).T  # B^T B = R^T R
-    Rinv = solve_triangular(R, np.eye(K))
-    # Whitened coefficients v = R c (|B c| = |v|). The penalty's null space, the polynomials
-    # of degree < m, is taken exactly, not as the near-zero eigenvalues of an eigenproblem
-    # whose eigenvalues span 10 decades (that mixes it with the smoothest penalised modes).
-    poly = np.linalg.lstsq(B[0], u[:, None] ** np.arange(m), rcond=None)[0]
-    N = np.linalg.qr(R @ poly, mode="complete")[0]  # [:, :m] null space, [:, m:] the rest
-    # penalty int |p^(m)|^2 du = |M v|^2, M = sqrt(w) B^(m) R^-1, exact by Gauss-Legendre
-    xg, wg = np.polynomial.legendre.leggauss(k + 1)
-    edges = np.unique(knots)
-    lo, hi = edges[:-1, None], edges[1:, None]
-    xq = ((lo + hi) / 2 + (hi - lo) / 2 * xg).ravel()
-    wq = ((hi - lo) / 2 * wg).ravel()
-    M = np.sqrt(wq)[:, None] * basis(xq, nu=m) @ Rinv @ N[:, m:]
-    # Demmler-Reinsch: the SVD of M (more accurate than an eigenproblem of M^T M)
-    sv, V = np.linalg.svd(M, full_matrices=False)[1:]
-    d = np.r_[np.zeros(m), sv[::-1] ** 2]
-    T = Rinv @ np.concatenate([N[:, :m], N[:, m:] @ V[::-1].T], axis=1)  # DR -> spline coefs
-    Q = B[0] @ T  # (n, K), orthonormal columns
-    eye = np.eye(n)
-    zmap = np.concatenate([Q.T, np.linalg.qr(Q, mode="complete")[0][:, K:].T,
-                           np.diff(eye, axis=0), np.diff(eye, n=6, axis=0)])
-    deriv = np.concatenate([B[r] @ T for r in (1, 2, 3)])
-    # ln(lambda) grid: lambda d_j from 1e-4 (RSS - RSS(0) ~ lambda^2 there) at the largest d_j
-    # to 1e4 (RSS(inf) - RSS ~ 1 / lambda) at the smallest positive one
-    free = d[m:]
-    x0, x1 = np.log(1e-4 / free[-1]), np.log(1e4 / free[0])
-    G = int(np.ceil((x1 - x0) / _GRID_STEP)) + 1
-    grid_x = np.linspace(x0, x1, G)
-    e = np.exp(grid_x)[None, :] * free[:, None]
-    return _Smoother(n_basis=K, zmap=_readonly(zmap), fit=_readonly(Q), deriv=_readonly(deriv),
-                     d=_readonly(d[:, None]), dinv=_readonly(1.0 / free),
-                     grid_x=_readonly(grid_x), grid_a2=_readonly((e / (1 + e)) ** 2),
-                     bracket=_readonly(np.clip(np.arange(G + 1) - 1, 0, G - 2)))
-
-
-def _penalty_weight(Z: np.ndarray, target: np.ndarray, sm: _Smoother) -> np.ndarray:
-    """ln(lambda) with sum_j (lambda d_j / (1 + lambda d_j))^2 Z_j = target, per shape.
-
-    Z, shape (B, K - m): squared norms of the penalised DR coefficients of B shapes; target,
-    shape (B,): RSS(lambda) - RSS(0) wanted, strictly between 0 and Z.sum(1) (the caller takes
-    the two limits).
+    The minimum of the criterion as the root of its derivative: a root is located to the
+    rounding of the derivative, a minimum by comparing values only to sqrt(eps) of x, which
+    would let a shape's lambda depend on its batch at 1e-8.
     """
-    gx = sm.grid_x
-    F = Z @ sm.grid_a2  # RSS - RSS(0) on the grid, (B, G), increasing along the grid
-    lt = np.log(target)
-    below = (F < target[:, None]).sum(axis=1)
-    lo = sm.bracket[below]  # the grid interval [lo, lo + 1] that holds the root
-    l_lo, l_hi = np.log(F[np.arange(len(target))[:, None], lo[:, None] + _PAIR]).T
-    # start: linear interpolation of ln RSS in ln lambda between the bracketing grid points;
-    # below the grid, where RSS - RSS(0) ~ lambda^2, it extrapolates with that slope
-    x = gx[lo] + (gx[1] - gx[0]) * (lt - l_lo) / (l_hi - l_lo)
-    if below.max() == len(gx):  # above the grid: RSS(inf) - RSS ~ C / lambda
-        above = below == len(gx)
-        total = Z.sum(axis=1)
-        gap = np.where(above, total - F[:, -1], 1.0) / np.where(above, total - target, 1.0)
-        x = np.where(above, gx[-1] + np.log(gap), x)
-    y = -x
-    for _ in range(_NEWTON_STEPS):  # Newton on ln f(ln lambda) = ln target
-        q = sm.dinv * np.exp(y)[:, None]  # 1 / (lambda d_j)
-        a = 1.0 / (1.0 + q)  # lambda d_j / (1 + lambda d_j); d a / d ln(lambda) = a (1 - a)
-        aa = a * a
-        f = np.vecdot(aa, Z)
-        half_fp = np.vecdot(aa * (q * a), Z)  # 1 - a = q a
-        y += (np.log(f) - lt) * f / (2.0 * half_fp)
-    return -y
+    a, b = lo.copy(), hi.copy()
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (a + b)
+        up = slope(mid) > 0
+        b = np.where(up, mid, b)
+        a = np.where(up, a, mid)
+    return 0.5 * (a + b)
 
 
-def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
+            basis: _Basis) -> tuple:
     """Smoothed DR coefficients w (B, K, 3) and penalty weights lambda (B,), 0 to inf.
 
-    zall, shape (B, 3 n - 7, 3): zmap times the points of B shapes.
+    z, shape (B, K, 3): the DR coordinates of B shapes of n points; rss0, shape (B,): their
+    least-squares residual RSS(0).
     """
-    nb, n = len(zall), sm.zmap.shape[1]
-    K, m = sm.n_basis, PENALTY_ORDER
-    z = zall[:, :K]  # Demmler-Reinsch coefficients
-    rss0 = np.vecdot(zall[:, K:n], zall[:, K:n]).sum(axis=1)  # RSS(0): least-squares residual
-    if noise is None:  # as `noise_level`: the median absolute sixth difference
-        d6 = np.abs(zall[:, 2 * n - 1:]).reshape(nb, -1)
-        half = d6.shape[1] // 2
-        if d6.shape[1] % 2:
-            med = np.partition(d6, half, axis=1)[:, half]
-        else:
-            part = np.partition(d6, (half - 1, half), axis=1)
-            med = (part[:, half - 1] + part[:, half]) / 2
-        sigma = 1.4826 * med / np.sqrt(924.0)
-    else:
-        sigma = float(noise)
-    target = 3.0 * n * sigma**2 - rss0  # discrepancy s = 3 n sigma^2, less RSS(0)
+    nb = len(z)
+    K, m = basis.n_basis, PENALTY_ORDER
+    sigma = None if noise is None else float(noise)
     Z = np.vecdot(z[:, m:], z[:, m:])  # (nb, K - m)
-    total = Z.sum(axis=1)  # RSS(inf) - RSS(0): the null-space fit
-    solve = (target > 0.0) & (total > target)
-    # shrinkage 1 / (1 + lambda d_j) of the DR coefficients: 1 for lambda = 0 (target <= 0),
-    # the null space only for lambda -> infinity (total <= target)
-    if solve.all():
-        lam = np.exp(_penalty_weight(Z, target, sm))
-        return z / (1.0 + lam[:, None, None] * sm.d), lam
-    lam = np.where(total <= target, np.inf, 0.0)
+    # the criterion at lambda = 0, on the grid and at lambda = infinity
+    rss = np.concatenate([rss0[:, None], rss0[:, None] + Z @ basis.grid_a2,
+                          (rss0 + Z.sum(axis=1))[:, None]], axis=1)
+    trace = np.r_[K, basis.grid_trace, m]
+    best = np.argmin(_criterion(rss, trace, n, sigma), axis=1)
+    G = len(basis.grid_x)
+    lam = np.where(best == 0, 0.0, np.inf)
+    inner = (best > 0) & (best <= G)
+    if inner.any():
+        j = best[inner] - 1  # grid index of the minimum; refine on its neighbouring intervals
+        gx = basis.grid_x
+        Zi, r0 = Z[inner], rss0[inner]
+
+        def slope(x):  # sign of d criterion / d ln(lambda)
+            q = basis.free * np.exp(x)[:, None]  # lambda d_j
+            f = 1.0 / (1.0 + q)
+            a = q * f  # d a / d ln(lambda) = a f, d f / d ln(lambda) = -a f
+            af = a * f
+            drss = 2.0 * np.vecdot(a * af, Zi)
+            dtrace = -af.sum(axis=1)
+            if sigma is None:  # GCV' (n - T)^3 = RSS' (n - T) + 2 RSS T'
+                rss = r0 + np.vecdot(a * a, Zi)
+                return drss * (n - m - f.sum(axis=1)) + 2.0 * rss * dtrace
+            return drss + 6.0 * sigma**2 * dtrace
+
+        lam[inner] = np.exp(_bisect(slope, gx[np.maximum(j - 1, 0)],
+                                    gx[np.minimum(j + 1, G - 1)]))
     factor = np.ones((nb, K, 1))
-    factor[total <= target, m:] = 0.0
-    if solve.any():
-        lam[solve] = np.exp(_penalty_weight(Z[solve], target[solve], sm))
-        factor[solve] = 1.0 / (1.0 + lam[solve, None, None] * sm.d)
+    factor[:, m:] = 1.0 / (1.0 + lam[:, None, None] * basis.d[m:])  # 0 for lambda = inf
     return z * factor, lam
+
+
+def _dense_coefficients(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+    """Smoothed DR coefficients (B, K, 3) and lambda (B,) from zall = zmap p (B, 2n - 1, 3)."""
+    n, K = sm.zmap.shape[1], sm.basis.n_basis
+    rss0 = np.vecdot(zall[:, K:n], zall[:, K:n]).sum(axis=1)
+    return _smooth(zall[:, :K], rss0, n, noise, sm.basis)
+
+
+def _sparse_coefficients(flat: np.ndarray, noise: float | None, sm: _SparseSmoother) -> tuple:
+    """Spline coefficients (B, K, 3) and lambda (B,) of shapes flat (B, n, 3), O(n K) each."""
+    nb, n = flat.shape[:2]
+    K, T = sm.basis.n_basis, sm.basis.from_dr
+    cols = flat.transpose(1, 0, 2).reshape(n, 3 * nb)
+    z = T.T @ (sm.design.T @ cols)  # (K, 3 nb): DR coordinates, Q^T p with Q = B T
+    r0 = sm.design @ (T @ z) - cols  # the least-squares residual itself (no cancellation)
+    rss0 = np.vecdot(r0.T, r0.T).reshape(nb, 3).sum(axis=1)
+    w, lam = _smooth(z.reshape(K, nb, 3).transpose(1, 0, 2), rss0, n, noise, sm.basis)
+    return _products(T, w), lam
 
 
 def _smoothing_fit(points: npt.ArrayLike, noise: float | None = None) -> tuple:
     """The fitted spline at the points, shape (B, n, 3) [m], and lambda, shape (B,) (tests)."""
     p = np.asarray(points, dtype=float)
     flat = p.reshape(-1, p.shape[-2], 3)
-    sm = _smoother(flat.shape[1])
-    w, lam = _smooth(_products(sm.zmap, flat), noise, sm)
+    n = flat.shape[1]
+    if n - 4 > MAX_BASIS:
+        sm = _sparse_smoother(n)
+        c, lam = _sparse_coefficients(flat, noise, sm)
+        K = sm.basis.n_basis
+        fit = sm.design @ c.transpose(1, 0, 2).reshape(K, -1)
+        return fit.reshape(n, -1, 3).transpose(1, 0, 2), lam
+    sm = _smoother(n)
+    w, lam = _dense_coefficients(_products(sm.zmap, flat), noise, sm)
     return _products(sm.fit, w), lam
 
 
@@ -266,19 +361,19 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     """Frenet frames, curvature and torsion from a penalised smoothing B-spline.
 
     A quintic B-spline on fixed knots (parameter u_i = i / (n - 1)) is fitted to every shape
-    with the roughness penalty lambda int |p'''(u)|^2 du; lambda is chosen per shape by the
-    discrepancy principle sum_i |p(u_i) - p_i|^2 = 3 n sigma^2, or takes its limit where that
-    equation has no root (lambda = 0, the least-squares spline, when even that misses by more;
-    lambda -> infinity, the least-squares quadratic, when that is close enough). The frames follow
-    from the spline's first three derivatives at the points (module docstring).
+    with the roughness penalty lambda int |p'''(u)|^2 du; lambda is chosen per shape by
+    generalised cross-validation, or by the unbiased risk estimate when the noise level is
+    given, among all lambda >= 0 and the limit lambda -> infinity (the least-squares
+    quadratic). The frames follow from the spline's first three derivatives at the points
+    (module docstring). Time and memory are linear in n.
 
     Parameters
     ----------
     points : array_like, shape (..., n, 3)
         Centreline samples ordered along the rod [m]; n >= 7.
     noise : float, optional
-        Noise standard deviation per coordinate, sigma [m]; estimated per shape as
-        `noise_level` does if None.
+        Noise standard deviation per coordinate, sigma [m], if known; None chooses lambda by
+        generalised cross-validation, which needs no noise level.
 
     Returns
     -------
@@ -293,34 +388,43 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     Raises
     ------
     ValueError
-        With fewer than 7 points.
+        With points not of shape (..., n, 3), fewer than 7 points, or a noise level that is
+        not a finite number >= 0.
 
     References
     ----------
     Paper Eqs. (6)-(10). P. H. C. Eilers and B. D. Marx, "Flexible smoothing with B-splines
     and penalties", Statistical Science 11(2), 1996 (penalised B-splines on a fixed basis);
     F. O'Sullivan, "A statistical perspective on ill-posed inverse problems", Statistical
-    Science 1(4), 1986 (the integrated squared derivative as the penalty);
-    C. H. Reinsch, "Smoothing by spline functions", Numerische Mathematik 10, 1967 (the
-    discrepancy condition sum |p(u_i) - p_i|^2 = s and the Demmler-Reinsch basis).
+    Science 1(4), 1986; C. H. Reinsch, "Smoothing by spline functions", Numerische Mathematik
+    10, 1967 (the Demmler-Reinsch basis); P. Craven and G. Wahba, "Smoothing noisy data with
+    spline functions", Numerische Mathematik 31, 1979 (GCV); C. L. Mallows, "Some comments on
+    C_p", Technometrics 15(4), 1973 (the unbiased risk estimate).
     """
     p = np.asarray(points, dtype=float)
+    if p.ndim < 2 or p.shape[-1] != 3:
+        raise ValueError(f"frames_from_bspline: expected points of shape (..., n, 3), "
+                         f"got shape {p.shape}")
     n = p.shape[-2]
     if n < SPLINE_DEGREE + 2:
         raise ValueError(f"frames_from_bspline: expected at least {SPLINE_DEGREE + 2} points, "
                          f"got {n}")
+    if noise is not None and not (np.isfinite(noise) and noise >= 0):
+        raise ValueError(f"noise: expected a finite number >= 0 or None, got {noise!r}")
     shape = p.shape
     flat = p.reshape(-1, n, 3)
     nb = len(flat)
-    sm = _smoother(n)
-    if nb <= _CHUNK:
-        res = _frames_chunk(flat, noise, sm)
+    if n - 4 > MAX_BASIS:
+        chunk, sm, run = max(1, _CHUNK * 50 // n), _sparse_smoother(n), _frames_sparse
+    else:
+        chunk, sm, run = _CHUNK, _smoother(n), _frames_chunk
+    if nb <= chunk:
+        res = run(flat, noise, sm)
     else:  # in chunks that keep the temporaries in cache; shapes are independent
-        res = tuple(np.empty((nb,) + a.shape[1:]) for a in _frames_chunk(flat[:1], noise, sm))
-        for i in range(0, nb, _CHUNK):
-            for whole, part in zip(res, _frames_chunk(flat[i:i + _CHUNK], noise, sm),
-                                   strict=True):
-                whole[i:i + _CHUNK] = part
+        res = tuple(np.empty((nb,) + a.shape[1:]) for a in run(flat[:1], noise, sm))
+        for i in range(0, nb, chunk):
+            for whole, part in zip(res, run(flat[i:i + chunk], noise, sm), strict=True):
+                whole[i:i + chunk] = part
     s, t, nrm, b, kappa, tau = res
     vec, sca = shape[:-2] + (n, 3), shape[:-2] + (n,)
     return Frames(s=s.reshape(sca), tangent=t.reshape(vec), normal=nrm.reshape(vec),
@@ -328,17 +432,8 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
                   torsion=tau.reshape(sca), used=np.arange(n))
 
 
-def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
-    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau."""
-    nb, n = flat.shape[:2]
-    zall = _products(sm.zmap, flat)  # (nb, 3 n - 7, 3)
-    s = np.zeros((nb, n))  # chord arc length, as `arc_length`
-    np.cumsum(np.sqrt(np.vecdot(zall[:, n:2 * n - 1], zall[:, n:2 * n - 1])), axis=1,
-              out=s[:, 1:])
-    w = _smooth(zall, noise, sm)[0]
-    # d^r p / du^r at the points, r = 1, 2, 3, each (nb, n, 3)
-    w2 = w.transpose(1, 0, 2).reshape(sm.n_basis, 3 * nb)
-    d1, d2, d3 = (sm.deriv @ w2).reshape(3, n, nb, 3).transpose(0, 2, 1, 3)
+def _frames_from_derivatives(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray) -> tuple:
+    """t, n, b, kappa, tau from p', p'', p''' (..., n, 3): paper Eqs. (6)-(10)."""
     a0, a1, a2 = d1[..., 0], d1[..., 1], d1[..., 2]
     b0, b1, b2 = d2[..., 0], d2[..., 1], d2[..., 2]
     c = np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)  # p' x p''
@@ -355,4 +450,28 @@ def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple
         nrm /= (cn * speed)[..., None]
         tau = np.vecdot(c, d3) / c2  # Eq. (10)
     kappa = cn / (speed2 * speed)  # Eq. (9)
-    return s, t, nrm, b, kappa, tau
+    return t, nrm, b, kappa, tau
+
+
+def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+    """`frames_from_bspline` of shapes flat (B, n, 3), n <= MAX_BASIS + 4: s, t, n, b, k, tau."""
+    nb, n = flat.shape[:2]
+    zall = _products(sm.zmap, flat)  # (nb, 2 n - 1, 3)
+    s = np.zeros((nb, n))  # chord arc length, as `arc_length`
+    np.cumsum(np.sqrt(np.vecdot(zall[:, n:], zall[:, n:])), axis=1, out=s[:, 1:])
+    w = _dense_coefficients(zall, noise, sm)[0]
+    # d^r p / du^r at the points, r = 1, 2, 3, each (nb, n, 3)
+    w2 = w.transpose(1, 0, 2).reshape(sm.basis.n_basis, 3 * nb)
+    d1, d2, d3 = (sm.deriv @ w2).reshape(3, n, nb, 3).transpose(0, 2, 1, 3)
+    return (s, *_frames_from_derivatives(d1, d2, d3))
+
+
+def _frames_sparse(flat: np.ndarray, noise: float | None, sm: _SparseSmoother) -> tuple:
+    """`frames_from_bspline` of shapes flat (B, n, 3), n > MAX_BASIS + 4: the same outputs."""
+    nb, n = flat.shape[:2]
+    c, _ = _sparse_coefficients(flat, noise, sm)
+    c2 = c.transpose(1, 0, 2).reshape(sm.basis.n_basis, 3 * nb)
+    d1, d2, d3 = ((D @ c2).reshape(n, nb, 3).transpose(1, 0, 2) for D in sm.derivs)
+    s = np.zeros((nb, n))
+    np.cumsum(np.linalg.norm(np.diff(flat, axis=1), axis=2), axis=1, out=s[:, 1:])
+    return (s, *_frames_from_derivatives(d1, d2, d3))
