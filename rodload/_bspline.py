@@ -86,7 +86,7 @@ MAX_BASIS = 400
 """Most B-splines in the basis: n - 4 (knots at the data sites) up to n = MAX_BASIS + 4 points,
 MAX_BASIS (equally spaced knots) above, where the sparse design matrix is used."""
 _GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the minimum
-_BISECTIONS = 40  # on two grid intervals: 0.5 / 2^40 = 5e-13 in ln lambda
+_ROOT_STEPS = 8  # Illinois steps on two grid intervals: ln lambda to 1e-14 (measured)
 _CHUNK = 128  # shapes per vectorised pass
 
 
@@ -263,20 +263,28 @@ def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
     return (A @ X.transpose(1, 0, 2).reshape(r, nb * c)).reshape(len(A), nb, c).transpose(1, 0, 2)
 
 
-def _bisect(slope, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Root of slope(x) (increasing, vectorised over shapes) in [lo, hi] by bisection.
+def _root(slope, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Root of slope(x) (increasing, vectorised over shapes) in [lo, hi]: the Illinois method.
 
     The minimum of the criterion as the root of its derivative: a root is located to the
     rounding of the derivative, a minimum by comparing values only to sqrt(eps) of x, which
-    would let a shape's lambda depend on its batch at 1e-8.
+    would let a shape's lambda depend on its batch at 1e-8. Regula falsi with the Illinois
+    halving keeps the bracket and converges superlinearly. Where the slope does not change
+    sign in [lo, hi] (the minimum at an end of the grid), that end.
     """
     a, b = lo.copy(), hi.copy()
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (a + b)
-        up = slope(mid) > 0
-        b = np.where(up, mid, b)
-        a = np.where(up, a, mid)
-    return 0.5 * (a + b)
+    fa, fb = slope(a), slope(b)
+    bracketed = (fa < 0) & (fb > 0)
+    for _ in range(_ROOT_STEPS):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = b - fb * (b - a) / (fb - fa)
+        c = np.where(bracketed & np.isfinite(c), c, b)
+        fc = slope(c)
+        flip = (fc > 0) == (fb > 0)  # the root is between a and c: halve fa (Illinois)
+        fa = np.where(flip, 0.5 * fa, fb)
+        a = np.where(flip, a, b)
+        b, fb = c, fc
+    return np.where(bracketed, b, np.where(fb > 0, lo, hi))
 
 
 def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
@@ -315,7 +323,7 @@ def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
                 return drss * (n - m - f.sum(axis=1)) + 2.0 * rss * dtrace
             return drss + 6.0 * sigma**2 * dtrace
 
-        lam[inner] = np.exp(_bisect(slope, gx[np.maximum(j - 1, 0)],
+        lam[inner] = np.exp(_root(slope, gx[np.maximum(j - 1, 0)],
                                     gx[np.minimum(j + 1, G - 1)]))
     factor = np.ones((nb, K, 1))
     factor[:, m:] = 1.0 / (1.0 + lam[:, None, None] * basis.d[m:])  # 0 for lambda = inf

@@ -1,11 +1,23 @@
-"""The paper's B-spline baseline (Eqs. (6)-(10)): a penalised smoothing spline on a fixed basis."""
+"""The paper's B-spline baseline (Eqs. (6)-(10)): a penalised smoothing spline on a fixed basis,
+lambda by generalised cross-validation or, with a known noise level, the unbiased risk estimate."""
 
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline
+from scipy.optimize import minimize_scalar
 
 from rodload import arc_length, frames_from_bspline, noise_level
-from rodload._bspline import _CHUNK, PENALTY_ORDER, SPLINE_DEGREE, _smoothing_fit
+from rodload._bspline import (
+    _CHUNK,
+    MAX_BASIS,
+    PENALTY_ORDER,
+    SPLINE_DEGREE,
+    _dense_coefficients,
+    _frames_chunk,
+    _products,
+    _smoother,
+    _smoothing_fit,
+)
 
 
 def helix(n=50):
@@ -56,40 +68,22 @@ def test_noise_level_estimate():
     assert noise_level(points) < 1e-8
 
 
-def test_estimated_noise_is_noise_level():
-    points, _, _ = helix()
-    noisy = points + np.random.default_rng(8).normal(0, 20e-6, (4,) + points.shape)
-    f = frames_from_bspline(noisy)
-    for i in range(4):
-        g = frames_from_bspline(noisy[i], noise=float(noise_level(noisy[i])))
-        np.testing.assert_allclose(f.curvature[i], g.curvature, rtol=1e-9)
-
-
 def test_helix_with_noise():
     points, kappa, tau = helix()
     rng = np.random.default_rng(5)
     f = frames_from_bspline(points + rng.normal(0, 20e-6, (10,) + points.shape))
-    # interior points (the ends are the weakest): mean curvature within 0.5 %, torsion 2 %
-    # (measured over seeds 0-7: at most 0.05 % and 1.1 %)
-    assert abs(f.curvature[:, 5:-5].mean() / kappa - 1) < 0.005
-    assert abs(f.torsion[:, 5:-5].mean() / tau - 1) < 0.02
-
-
-@pytest.mark.parametrize("sigma", [2e-6, 20e-6, 200e-6])
-def test_discrepancy_condition(sigma):
-    # lambda solves sum_i |p(u_i) - p_i|^2 = 3 n sigma_hat^2, sigma_hat = noise_level(points)
-    points, _, _ = helix()
-    noisy = points + np.random.default_rng(21).normal(0, sigma, (20,) + points.shape)
-    fit, lam = _smoothing_fit(noisy)
-    assert np.all(np.isfinite(lam) & (lam > 0))
-    rss = ((fit - noisy) ** 2).sum(axis=(1, 2))
-    np.testing.assert_allclose(rss, 3 * 50 * noise_level(noisy) ** 2, rtol=1e-8)
+    # interior points (the ends are the weakest): mean curvature within 0.1 %, torsion 3 %
+    # (measured over seeds 0-7: at most 0.04 % and 1.5 %)
+    assert abs(f.curvature[:, 5:-5].mean() / kappa - 1) < 0.001
+    assert abs(f.torsion[:, 5:-5].mean() / tau - 1) < 0.03
 
 
 def design(n):
     """Design matrix and penalty int |B^(m)|^2 du of the documented basis, built here."""
     u = np.linspace(0, 1, n)
-    knots = np.r_[np.zeros(SPLINE_DEGREE + 1), u[5:n - 5], np.ones(SPLINE_DEGREE + 1)]
+    # interior knots at u_5 .. u_{n-6}, or MAX_BASIS - 6 equally spaced ones
+    interior = u[5:n - 5] if n - 4 <= MAX_BASIS else np.linspace(0, 1, MAX_BASIS - 4)[1:-1]
+    knots = np.r_[np.zeros(SPLINE_DEGREE + 1), interior, np.ones(SPLINE_DEGREE + 1)]
     K = len(knots) - SPLINE_DEGREE - 1
     basis = BSpline(knots, np.eye(K), SPLINE_DEGREE)
     x, w = np.polynomial.legendre.leggauss(8)
@@ -110,25 +104,54 @@ def test_fit_is_the_penalised_least_squares_spline():
     np.testing.assert_allclose(fit, B @ c, rtol=0, atol=1e-9)  # smoothing moves ~1e-5
 
 
+def criterion(points, lam, noise, B, P):
+    """GCV or the unbiased risk estimate from the explicit hat matrix (no Demmler-Reinsch)."""
+    n = len(points)
+    H = B @ np.linalg.solve(B.T @ B + lam * P, B.T)
+    rss = ((H @ points - points) ** 2).sum()
+    trace = np.trace(H)
+    return rss / (n - trace) ** 2 if noise is None else rss + 6 * noise**2 * trace
+
+
+@pytest.mark.parametrize("sigma", [2e-6, 20e-6, 200e-6])
+@pytest.mark.parametrize("given", [False, True])
+def test_lambda_minimises_the_criterion(sigma, given):
+    # lambda is the minimiser of GCV (noise not given) or of the unbiased risk estimate
+    # RSS + 6 sigma^2 T (given): against a bounded scalar minimisation of the criterion
+    # computed from the hat matrix itself
+    points, _, _ = helix()
+    noisy = points + np.random.default_rng(21).normal(0, sigma, (4,) + points.shape)
+    noise = sigma if given else None
+    _, lam = _smoothing_fit(noisy, noise=noise)
+    _, B, P = design(50)
+    for shape, lam_i in zip(noisy, lam, strict=True):
+        assert 0 < lam_i < np.inf
+        x = np.log(lam_i)
+        ref = minimize_scalar(lambda y, q=shape: criterion(q, np.exp(y), noise, B, P),
+                              bounds=(x - 2, x + 2), method="bounded",
+                              options={"xatol": 1e-6})
+        assert abs(ref.x - x) < 1e-3  # a flat minimum: ln lambda to ~sqrt(eps) by values
+        assert criterion(shape, lam_i, noise, B, P) <= ref.fun * (1 + 1e-9)
+
+
 def test_limits():
     points, _, _ = helix()
     noisy = points + np.random.default_rng(4).normal(0, 20e-6, points.shape)
     u, B, _ = design(50)
-    # no noise: lambda = 0, the least-squares spline (also when RSS(0) > s > 0)
+    # no noise: the unbiased risk estimate is RSS, least at lambda = 0: the least-squares spline
     least_squares = B @ np.linalg.lstsq(B, noisy, rcond=None)[0]
-    for noise in (0.0, 1e-9):
-        (fit,), (lam,) = _smoothing_fit(noisy, noise=noise)
-        assert lam == 0.0
-        np.testing.assert_allclose(fit, least_squares, rtol=0, atol=1e-12)
+    (fit,), (lam,) = _smoothing_fit(noisy, noise=0.0)
+    assert lam == 0.0
+    np.testing.assert_allclose(fit, least_squares, rtol=0, atol=1e-12)
     # huge noise: lambda -> infinity, the penalty's null space: the least-squares polynomial
     # of degree PENALTY_ORDER - 1 in u (a quadratic)
-    (fit,), (lam,) = _smoothing_fit(noisy, noise=0.01)
+    (fit,), (lam,) = _smoothing_fit(noisy, noise=0.1)
     assert lam == np.inf
     poly = np.polynomial.polynomial.polyfit(u, noisy, PENALTY_ORDER - 1)
     np.testing.assert_allclose(fit, np.polynomial.polynomial.polyval(u, poly).T, rtol=0,
                                atol=1e-12)
     # and the frames are those of that polynomial (a quadratic is planar: torsion 0)
-    f = frames_from_bspline(noisy, noise=0.01)
+    f = frames_from_bspline(noisy, noise=0.1)
     dc = [np.polynomial.polynomial.polyder(poly, r) for r in (1, 2, 3)]
     d1, d2, d3 = (np.polynomial.polynomial.polyval(u, c).T for c in dc)
     cr = np.cross(d1, d2)
@@ -150,21 +173,22 @@ def test_batch_equals_loop():
 
 
 def test_batch_of_every_case_equals_loop():
-    # One batch with lambda finite, infinite and 0 (an exact cubic, an exactly straight line:
-    # NaN frames). A batch is one matrix product whose BLAS kernel (and rounding) depends on
-    # the batch size; where the spline is not smoothed (lambda = 0) the derivatives amplify
-    # that rounding, so exact shapes agree to 1e-10 of the largest value (measured 1e-11 for the
-    # torsion of the cubic), smoothed ones to 1e-12 (measured 3e-14).
+    # One batch with lambda finite, infinite and 0 (an exact cubic), and an exactly straight
+    # line (NaN frames; its lambda is rounding: GCV is flat on it). A batch is one matrix
+    # product whose BLAS kernel (and rounding) depends on the batch size; where the spline is
+    # not smoothed (lambda = 0) the derivatives amplify that rounding, so exact shapes agree
+    # to 1e-10 of the largest value (measured 1e-11 for the torsion of the cubic), smoothed
+    # ones to 1e-12 (measured 3e-14).
     points, _, _ = helix()
     u = np.linspace(0, 1, 50)
     cubic = 0.2 * np.stack([u, 0.3 * u**2, 0.1 * u**3], -1)
     quadratic = 0.2 * np.stack([u, 0.3 * u**2, 0.1 * u], -1)  # in the penalty's null space
-    zigzag = 1e-6 * (-1.0) ** np.arange(50)[:, None]  # sigma_hat ~ 3 um, RSS(inf) < s
+    zigzag = 1e-6 * (-1.0) ** np.arange(50)[:, None]  # GCV: the quadratic
     line = np.stack([0.2 * u, 0 * u, 0 * u], -1)
     batch = np.stack([points + np.random.default_rng(9).normal(0, 2e-5, points.shape),
                       quadratic + zigzag, cubic, line]).reshape(2, 2, 50, 3)
     lam = _smoothing_fit(batch)[1]
-    assert 0 < lam[0] < np.inf and lam[1] == np.inf and lam[2] == 0 and lam[3] == 0
+    assert 0 < lam[0] < np.inf and lam[1] == np.inf and lam[2] == 0
     f = frames_from_bspline(batch)
     assert f.tangent.shape == (2, 2, 50, 3) and f.curvature.shape == (2, 2, 50)
     for i, tol in enumerate((1e-12, 1e-12, 1e-10, 1e-10)):
@@ -192,15 +216,66 @@ def test_batch_across_chunks_equals_loop():
         np.testing.assert_allclose(f.s[j], g.s, rtol=1e-15)
 
 
-@pytest.mark.parametrize("n", [7, 10, 11, 20])
-def test_few_points(n):
-    # K = max(n - 4, 6) basis functions: one quintic for the whole arc for n < 11 (measured
-    # 2.5 % at n = 7, 0.9 % at n = 10), 0.35 % at n = 11, 0.02 % at n = 20
+@pytest.mark.parametrize(("n", "rtol"), [(7, 0.02), (10, 0.02), (11, 0.007), (20, 5e-4)])
+def test_few_points(n, rtol):
+    # K = max(n - 4, 6) basis functions: one quintic for the whole arc for n < 11; twice the
+    # measured error: 0.97 % at n = 7, 0.92 % at n = 10, 0.35 % at n = 11, 0.022 % at n = 20
     f = frames_from_bspline(arc(np.linspace(0, 2, n)))
-    np.testing.assert_allclose(f.curvature, 10.0, rtol=0.03 if n < 11 else 0.005)
+    np.testing.assert_allclose(f.curvature, 10.0, rtol=rtol)
 
 
 def test_too_few_points():
     points, _, _ = helix(n=6)
     with pytest.raises(ValueError, match="at least 7 points, got 6"):
         frames_from_bspline(points)
+
+
+def test_bad_noise_and_shape():
+    points, _, _ = helix()
+    with pytest.raises(ValueError, match=r"noise: expected a finite number >= 0 or None, got -1"):
+        frames_from_bspline(points, noise=-1.0)
+    with pytest.raises(ValueError, match=r"expected points of shape \(\.\.\., n, 3\), got shape "
+                                         r"\(50, 2\)"):
+        frames_from_bspline(points[:, :2])
+
+
+def test_sparse_path_equals_dense():
+    # above MAX_BASIS + 4 points the design is sparse; on the same basis the dense
+    # construction gives the same lambda and fit (measured: 4e-7, GCV is flat; 1.2e-11 m)
+    # and the same frames inside (measured: curvature 1.4e-7, torsion 9e-6 of its largest
+    # value). At the ends the third derivative -> 0 (the natural boundary conditions of the
+    # penalty), so the torsion there is a ratio of rounding-level numbers: not compared.
+    n = MAX_BASIS + 100
+    points, _, _ = helix(n)
+    noisy = points + np.random.default_rng(12).normal(0, 20e-6, (2,) + points.shape)
+    f = frames_from_bspline(noisy)
+    fit, lam = _smoothing_fit(noisy)
+    sm = _smoother(n)
+    w, lam_dense = _dense_coefficients(_products(sm.zmap, noisy), None, sm)
+    np.testing.assert_allclose(lam, lam_dense, rtol=1e-6)
+    np.testing.assert_allclose(fit, _products(sm.fit, w), rtol=0, atol=3e-11)
+    s, t, nrm, b, kappa, tau = _frames_chunk(noisy, None, sm)
+    inner = slice(10, -10)
+    np.testing.assert_allclose(f.curvature[:, inner], kappa[:, inner], rtol=3e-7)
+    np.testing.assert_allclose(f.torsion[:, inner], tau[:, inner], rtol=0,
+                               atol=2e-5 * np.abs(tau).max())
+    np.testing.assert_allclose(f.normal[:, inner], nrm[:, inner], atol=1e-6)
+    np.testing.assert_allclose(f.s, s, rtol=1e-14)
+
+
+@pytest.mark.parametrize(("n", "rtol_kappa", "rtol_tau"),
+                         [(2_000, 2e-8, 6e-6), (100_000, 2e-8, 1.5e-4)])
+def test_long_shapes(n, rtol_kappa, rtol_tau):
+    # linear in n (sparse design, MAX_BASIS B-splines; timed by `rodload bench`): the exact
+    # helix to twice the measured error (curvature 6e-9 and 9e-9, torsion 2.8e-6 and 6.5e-5),
+    # and with 1 um noise (half the point spacing) the median error within twice the measured
+    # 0.048 % (curvature) and 7.0 % (torsion, a third derivative)
+    points, kappa, tau = helix(n)
+    f = frames_from_bspline(points)
+    np.testing.assert_allclose(f.curvature, kappa, rtol=rtol_kappa)
+    np.testing.assert_allclose(f.torsion, tau, rtol=rtol_tau)
+    if n == 100_000:
+        noisy = points + np.random.default_rng(13).normal(0, 1e-6, points.shape)
+        g = frames_from_bspline(noisy)
+        assert np.median(np.abs(g.curvature / kappa - 1)) < 1e-3
+        assert np.median(np.abs(g.torsion / tau - 1)) < 0.14
