@@ -68,7 +68,7 @@ def test_report_rebuilds_identically_without_recomputing(smoke):
 def test_fig5_exact_points(smoke):
     m = methods(smoke["summary"], "fig5_fig6_simulated_rods", "exact")
     # set at kirchhoff 0.0013 N / 8.4e-5 N m; paper 0.19 N (Eq. 11 in 3D); bspline 0.25 N (the
-    # penalised spline; 0.27 N with FITPACK's)
+    # GCV smoothing spline; Eq. 11's model error in 3D, as for paper)
     assert m["kirchhoff"]["force_mean_N"] < 0.004
     assert m["kirchhoff"]["moment_mean_Nm"] < 3e-4
     assert m["paper"]["force_mean_N"] < 0.3
@@ -81,22 +81,23 @@ def test_fig5_exact_points(smoke):
 def test_fig9_internal_moments(smoke):
     per = smoke["summary"]["fig9_internal_moments"]["internal_moments"]["noisy 20 um"]
     # set at kirchhoff 3.2 mN m mean; the Eq. (11) methods carry GJ tau t of noisy torsion:
-    # paper 412 (literal frames), bspline 4.1 (the penalised spline; FITPACK's gave 200)
+    # paper 412 (literal frames), bspline 12.8 (the GCV smoothing spline, 3 seeds: its noisy
+    # torsion where the curvature vanishes at the tip)
     assert per["kirchhoff"]["mean_mNm"] < 5.0
     assert per["kirchhoff"]["mean_mNm"] < per["paper"]["mean_mNm"]
     assert per["paper"]["mean_mNm"] < 650
-    assert per["bspline"]["mean_mNm"] < 10
+    assert per["bspline"]["mean_mNm"] < 25
 
 
 def test_fig11_cantilevers(smoke):
     exact = methods(smoke["summary"], "fig11_cantilevers", "exact")
     stereo = methods(smoke["summary"], "fig11_cantilevers", "stereo")
     # exact points: set at kirchhoff 0.055 %; paper 0.22 % (since the paper method runs on
-    # the paper's literal frames, Eq. (14) torsion, without bias correction); bspline 0.36 %
-    # (the penalised spline; 0.75 % with FITPACK's)
+    # the paper's literal frames, Eq. (14) torsion, without bias correction); bspline 0.12 %
+    # (the GCV smoothing spline)
     assert exact["kirchhoff"]["force_mean_pct"] < 0.15
     assert exact["paper"]["force_mean_pct"] < 0.4
-    assert exact["bspline"]["force_mean_pct"] < 0.75
+    assert exact["bspline"]["force_mean_pct"] < 0.25
     # stereo at half resolution (smoke): set at kirchhoff 2.0 % force, 5.2 % moment
     assert stereo["kirchhoff"]["force_mean_pct"] < 3.5
     assert stereo["kirchhoff"]["moment_mean_pct"] < 8.5
@@ -105,7 +106,7 @@ def test_fig11_cantilevers(smoke):
 
 def test_fig12_c_and_s_shapes(smoke):
     m = methods(smoke["summary"], "fig12_c_s_shapes", "noisy 20 um")
-    # set at kirchhoff 5.1 % / 1.8 %; paper 63 %; bspline 58 % (66 % with FITPACK's spline)
+    # set at kirchhoff 5.1 % / 1.8 %; paper 63 %; bspline 58 % (the GCV smoothing spline)
     assert m["kirchhoff"]["force_mean_pct"] < 8
     assert m["kirchhoff"]["moment_mean_pct"] < 3
     assert m["paper"]["force_mean_pct"] < 95
