@@ -42,12 +42,13 @@ z_j / (1 + lambda d_j), and
     T(lambda) = sum_j 1 / (1 + lambda d_j),
 
 so the criterion of every shape of a batch on a grid of ln lambda (step 0.25) is one matrix
-product, and bisection for the root of its derivative on the grid intervals next to its
-minimum gives lambda to 5e-13 in ln lambda, all shapes at once. Up to MAX_BASIS + 4 points
-the maps from the points to z, RSS(0) and the chords, and from the coefficients to p', p'',
-p''' at the points, are dense (n x n) matrices, one product per batch; above, B and its
-derivatives are sparse (six B-splines are non-zero at a point; the derivatives by the
-B-spline derivative recurrence), so time and memory are O(n K) a shape with K <= MAX_BASIS.
+product; its derivative on the grid (another product) brackets the minimum in one grid
+interval, where Newton steps find the derivative's root to 3e-14 in ln lambda, all shapes
+at once. Up to MAX_BASIS + 4 points the maps from the points to z, RSS(0) and the chords,
+and from the coefficients to p', p'', p''' at the points, are dense (n x n) matrices, one
+product per batch; above, B and its derivatives are sparse (six B-splines are non-zero at a
+point; the derivatives by the B-spline derivative recurrence), so time and memory are O(n K)
+a shape with K <= MAX_BASIS.
 Batches of more than 128 shapes go in chunks of 128 (fewer for long shapes). The BLAS kernel
 of a product depends on the batch size, so a shape's numbers depend on its batch at the
 rounding level; the derivatives amplify that by ~1e5 where the spline is not smoothed
@@ -86,7 +87,7 @@ MAX_BASIS = 400
 """Most B-splines in the basis: n - 4 (knots at the data sites) up to n = MAX_BASIS + 4 points,
 MAX_BASIS (equally spaced knots) above, where the sparse design matrix is used."""
 _GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the minimum
-_ROOT_STEPS = 8  # Illinois steps on two grid intervals: ln lambda to 1e-14 (measured)
+_ROOT_STEPS = 5  # Newton steps in a grid interval: ln lambda to 3e-14 (measured)
 _CHUNK = 128  # shapes per vectorised pass
 
 
@@ -146,6 +147,8 @@ class _Basis(NamedTuple):
     grid_x: np.ndarray  # (G,): ln(lambda) grid
     grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
     grid_trace: np.ndarray  # (G,): T(lambda) on the grid
+    grid_a2f: np.ndarray  # (K - m, G): d/d ln(lambda) of grid_a2, halved: a^2 (1 - a)
+    grid_dtrace: np.ndarray  # (G,): d T / d ln(lambda) on the grid
 
 
 def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _Basis:
@@ -182,7 +185,9 @@ def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _
     return _Basis(n_basis=K, from_dr=_readonly(T), d=_readonly(d[:, None]),
                   free=_readonly(free), grid_x=_readonly(grid_x),
                   grid_a2=_readonly((e / (1 + e)) ** 2),
-                  grid_trace=_readonly(m + (1.0 / (1.0 + e)).sum(axis=0)))
+                  grid_trace=_readonly(m + (1.0 / (1.0 + e)).sum(axis=0)),
+                  grid_a2f=_readonly((e / (1 + e)) ** 2 / (1 + e)),
+                  grid_dtrace=_readonly(-(e / (1 + e) ** 2).sum(axis=0)))
 
 
 class _Smoother(NamedTuple):
@@ -263,28 +268,24 @@ def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
     return (A @ X.transpose(1, 0, 2).reshape(r, nb * c)).reshape(len(A), nb, c).transpose(1, 0, 2)
 
 
-def _root(slope, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """Root of slope(x) (increasing, vectorised over shapes) in [lo, hi]: the Illinois method.
+def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+    """Root of slope(x), increasing, in [a, b] with fa = slope(a) < 0 < fb = slope(b).
 
-    The minimum of the criterion as the root of its derivative: a root is located to the
-    rounding of the derivative, a minimum by comparing values only to sqrt(eps) of x, which
-    would let a shape's lambda depend on its batch at 1e-8. Regula falsi with the Illinois
-    halving keeps the bracket and converges superlinearly. Where the slope does not change
-    sign in [lo, hi] (the minimum at an end of the grid), that end.
+    Vectorised over shapes: Newton steps from the secant's root, kept inside the bracket
+    (which each step narrows; a step that would leave it bisects instead). `slope` returns the
+    function and its derivative. The minimum of the criterion as the root of its derivative: a
+    root is located to the rounding of the derivative, a minimum by comparing values only to
+    sqrt(eps) of x, which would let a shape's lambda depend on its batch at 1e-8.
     """
-    a, b = lo.copy(), hi.copy()
-    fa, fb = slope(a), slope(b)
-    bracketed = (fa < 0) & (fb > 0)
+    x = a - fa * (b - a) / (fb - fa)
     for _ in range(_ROOT_STEPS):
+        f, df = slope(x)
+        up = f > 0
+        a, b = np.where(up, a, x), np.where(up, x, b)
         with np.errstate(invalid="ignore", divide="ignore"):
-            c = b - fb * (b - a) / (fb - fa)
-        c = np.where(bracketed & np.isfinite(c), c, b)
-        fc = slope(c)
-        flip = (fc > 0) == (fb > 0)  # the root is between a and c: halve fa (Illinois)
-        fa = np.where(flip, 0.5 * fa, fb)
-        a = np.where(flip, a, b)
-        b, fb = c, fc
-    return np.where(bracketed, b, np.where(fb > 0, lo, hi))
+            step = x - f / df
+        x = np.where((step >= a) & (step <= b), step, 0.5 * (a + b))
+    return x
 
 
 def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
@@ -307,24 +308,45 @@ def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
     lam = np.where(best == 0, 0.0, np.inf)
     inner = (best > 0) & (best <= G)
     if inner.any():
-        j = best[inner] - 1  # grid index of the minimum; refine on its neighbouring intervals
-        gx = basis.grid_x
+        # the derivative on the grid (one more product) brackets its root in one grid
+        # interval next to the criterion's smallest grid value
         Zi, r0 = Z[inner], rss0[inner]
+        drss = 2.0 * (Zi @ basis.grid_a2f)
+        if sigma is None:  # sign of GCV': RSS' (n - T) + 2 RSS T'
+            grid_slope = drss * (n - basis.grid_trace) + 2.0 * rss[inner, 1:-1] * basis.grid_dtrace
+        else:
+            grid_slope = drss + 6.0 * sigma**2 * basis.grid_dtrace
+        j = best[inner] - 1
+        rows = np.arange(len(j))
+        lo = np.clip(np.where(grid_slope[rows, j] > 0, j - 1, j), 0, G - 2)
+        fa, fb = grid_slope[rows, lo], grid_slope[rows, lo + 1]
+        bracketed = (fa < 0) & (fb > 0)  # else the minimum is at the end of the grid
+        x = basis.grid_x[j]
+        if bracketed.any():
+            zb, rb = Zi[bracketed], r0[bracketed]
 
-        def slope(x):  # sign of d criterion / d ln(lambda)
-            q = basis.free * np.exp(x)[:, None]  # lambda d_j
-            f = 1.0 / (1.0 + q)
-            a = q * f  # d a / d ln(lambda) = a f, d f / d ln(lambda) = -a f
-            af = a * f
-            drss = 2.0 * np.vecdot(a * af, Zi)
-            dtrace = -af.sum(axis=1)
-            if sigma is None:  # GCV' (n - T)^3 = RSS' (n - T) + 2 RSS T'
-                rss = r0 + np.vecdot(a * a, Zi)
-                return drss * (n - m - f.sum(axis=1)) + 2.0 * rss * dtrace
-            return drss + 6.0 * sigma**2 * dtrace
+            def slope(x):  # d criterion / d ln(lambda) (up to a positive factor), derivative
+                q = basis.free * np.exp(x)[:, None]  # lambda d_j
+                f = 1.0 / (1.0 + q)
+                a = q * f  # d a / d ln(lambda) = a f, d f / d ln(lambda) = -a f
+                af = a * f
+                a2f = a * af
+                rss1 = 2.0 * np.vecdot(a2f, zb)  # d RSS / d ln(lambda)
+                rss2 = 2.0 * np.vecdot(a2f * (2.0 * f - a), zb)
+                t1 = -af.sum(axis=1)  # d T / d ln(lambda)
+                t2 = -np.vecdot(af, f - a)
+                if sigma is None:  # GCV' (n - T)^3 = RSS' (n - T) + 2 RSS T'
+                    rss = rb + np.vecdot(a * a, zb)
+                    nt = n - m - f.sum(axis=1)
+                    return (rss1 * nt + 2.0 * rss * t1,
+                            rss2 * nt + rss1 * t1 + 2.0 * rss * t2)
+                c = 6.0 * sigma**2
+                return rss1 + c * t1, rss2 + c * t2
 
-        lam[inner] = np.exp(_root(slope, gx[np.maximum(j - 1, 0)],
-                                    gx[np.minimum(j + 1, G - 1)]))
+            gx = basis.grid_x
+            x[bracketed] = _root(slope, gx[lo[bracketed]], gx[lo[bracketed] + 1],
+                                 fa[bracketed], fb[bracketed])
+        lam[inner] = np.exp(x)
     factor = np.ones((nb, K, 1))
     factor[:, m:] = 1.0 / (1.0 + lam[:, None, None] * basis.d[m:])  # 0 for lambda = inf
     return z * factor, lam

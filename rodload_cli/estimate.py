@@ -150,4 +150,16 @@ def bench(quick: bool) -> list[dict]:
             rate = max(rate, n_batch / (time.process_time() - t0))
         rows.append({"name": f"estimate {method}: batched, n = 50", "value": rate,
                      "unit": "shapes/s cpu", "goal": "> 20000 shapes/s"})
+    # one long shape (the same curve, 1e5 points; noise well below the 2.6 um point spacing so
+    # the points stay ordered): the first call builds the basis of that size, later ones reuse it
+    n_long = 100_000
+    s = np.linspace(0, rod.length, n_long)
+    th = 6 * s
+    long = np.stack([np.sin(th) / 6, (1 - np.cos(th)) / 6, 0.3 * s**2], -1)
+    long += rng.normal(0, 0.2e-6, long.shape)
+    for label in ("first call", "basis cached"):
+        t0 = time.process_time()
+        rodload.estimate_tip_wrench(long, rod, method="bspline")
+        rows.append({"name": f"estimate bspline: one shape, n = {n_long}, {label}",
+                     "value": time.process_time() - t0, "unit": "s cpu", "goal": "< 5 s"})
     return rows
