@@ -43,16 +43,15 @@ z_j / (1 + lambda d_j), and
 
 so the criterion of every shape of a batch on a grid of ln lambda (step 0.25) is one matrix
 product; its derivative on the grid (another product) brackets the minimum in one grid
-interval, where Newton steps find the derivative's root to 3e-14 in ln lambda, all shapes
-at once. Up to MAX_BASIS + 4 points the maps from the points to z, RSS(0) and the chords,
-and from the coefficients to p', p'', p''' at the points, are dense (n x n) matrices, one
-product per batch; above, B and its derivatives are sparse (six B-splines are non-zero at a
-point; the derivatives by the B-spline derivative recurrence), so time and memory are O(n K)
-a shape with K <= MAX_BASIS.
-Batches of more than 128 shapes go in chunks of 128 (fewer for long shapes). The BLAS kernel
-of a product depends on the batch size, so a shape's numbers depend on its batch at the
-rounding level; the derivatives amplify that by ~1e5 where the spline is not smoothed
-(lambda = 0).
+interval, where Newton steps from the root of a cubic Hermite interpolant of the derivative
+find its root to 3e-14 in ln lambda, all shapes at once. Up to MAX_BASIS + 4 points the maps
+from the points to z, RSS(0) and the chords, and from the coefficients to p', p'', p''' at
+the points, are dense (n x n) matrices, one product per batch; above, B and its derivatives
+are sparse (six B-splines are non-zero at a point; the derivatives by the B-spline derivative
+recurrence), so time and memory are O(n K) a shape with K <= MAX_BASIS. Batches of more than
+128 shapes go in chunks of 128 (fewer for long shapes). The BLAS kernel of a product depends
+on the batch size, so a shape's numbers depend on its batch at the rounding level; the
+derivatives amplify that by ~1e5 where the spline is not smoothed (lambda = 0).
 
 `noise_level` estimates sigma from the data: the sixth differences of equally spaced samples of
 a smooth curve are tiny (h^6 p^(6)), while for independent noise they have variance
@@ -87,7 +86,8 @@ MAX_BASIS = 400
 """Most B-splines in the basis: n - 4 (knots at the data sites) up to n = MAX_BASIS + 4 points,
 MAX_BASIS (equally spaced knots) above, where the sparse design matrix is used."""
 _GRID_STEP = 0.25  # spacing of the ln(lambda) grid that brackets the minimum
-_ROOT_STEPS = 5  # Newton steps in a grid interval: ln lambda to 3e-14 (measured)
+_ROOT_STEPS = 2  # Newton steps from the Hermite start: ln lambda to 3e-14 (measured)
+_HERMITE_STEPS = 2  # Newton steps on the Hermite cubic for the start
 _CHUNK = 128  # shapes per vectorised pass
 
 
@@ -147,8 +147,10 @@ class _Basis(NamedTuple):
     grid_x: np.ndarray  # (G,): ln(lambda) grid
     grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
     grid_trace: np.ndarray  # (G,): T(lambda) on the grid
-    grid_a2f: np.ndarray  # (K - m, G): d/d ln(lambda) of grid_a2, halved: a^2 (1 - a)
+    grid_a2f: np.ndarray  # (K - m, G): a^2 f (f = 1 - a): half d a^2 / d ln(lambda)
+    grid_a2ff: np.ndarray  # (K - m, G): a^2 f (2 f - a): half d (a^2 f) / d ln(lambda)
     grid_dtrace: np.ndarray  # (G,): d T / d ln(lambda) on the grid
+    grid_d2trace: np.ndarray  # (G,): d^2 T / d ln(lambda)^2 on the grid
 
 
 def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _Basis:
@@ -182,12 +184,15 @@ def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _
     G = int(np.ceil((x1 - x0) / _GRID_STEP)) + 1
     grid_x = np.linspace(x0, x1, G)
     e = np.exp(grid_x)[None, :] * free[:, None]
+    f = 1.0 / (1.0 + e)
+    a = e * f
     return _Basis(n_basis=K, from_dr=_readonly(T), d=_readonly(d[:, None]),
                   free=_readonly(free), grid_x=_readonly(grid_x),
                   grid_a2=_readonly((e / (1 + e)) ** 2),
                   grid_trace=_readonly(m + (1.0 / (1.0 + e)).sum(axis=0)),
-                  grid_a2f=_readonly((e / (1 + e)) ** 2 / (1 + e)),
-                  grid_dtrace=_readonly(-(e / (1 + e) ** 2).sum(axis=0)))
+                  grid_a2f=_readonly(a * a * f), grid_a2ff=_readonly(a * a * f * (2 * f - a)),
+                  grid_dtrace=_readonly(-(a * f).sum(axis=0)),
+                  grid_d2trace=_readonly(-(a * f * (f - a)).sum(axis=0)))
 
 
 class _Smoother(NamedTuple):
@@ -268,16 +273,30 @@ def _products(A: np.ndarray, X: np.ndarray) -> np.ndarray:
     return (A @ X.transpose(1, 0, 2).reshape(r, nb * c)).reshape(len(A), nb, c).transpose(1, 0, 2)
 
 
-def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray) -> np.ndarray:
+def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray,
+          da: np.ndarray, db: np.ndarray) -> np.ndarray:
     """Root of slope(x), increasing, in [a, b] with fa = slope(a) < 0 < fb = slope(b).
 
-    Vectorised over shapes: Newton steps from the secant's root, kept inside the bracket
-    (which each step narrows; a step that would leave it bisects instead). `slope` returns the
-    function and its derivative. The minimum of the criterion as the root of its derivative: a
-    root is located to the rounding of the derivative, a minimum by comparing values only to
-    sqrt(eps) of x, which would let a shape's lambda depend on its batch at 1e-8.
+    Vectorised over shapes. The start is the root of the cubic Hermite interpolant of the
+    slope from its values fa, fb and derivatives da, db at the ends; then Newton steps, kept
+    inside the bracket (which each step narrows; a step that would leave it bisects).
+    `slope` returns the function and its derivative. The minimum of the criterion as the root
+    of its derivative: a root is located to the rounding of the derivative, a minimum by
+    comparing values only to sqrt(eps) of x, which would let a shape's lambda depend on its
+    batch at 1e-8.
     """
-    x = a - fa * (b - a) / (fb - fa)
+    h = b - a
+    t = fa / (fa - fb)  # the secant's root, then Newton on the Hermite cubic in t
+    for _ in range(_HERMITE_STEPS):
+        t2, t3 = t * t, t * t * t
+        value = ((2 * t3 - 3 * t2 + 1) * fa + (t3 - 2 * t2 + t) * h * da
+                 + (-2 * t3 + 3 * t2) * fb + (t3 - t2) * h * db)
+        deriv = ((6 * t2 - 6 * t) * (fa - fb) + (3 * t2 - 4 * t + 1) * h * da
+                 + (3 * t2 - 2 * t) * h * db)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = np.clip(t - value / deriv, 0.0, 1.0)
+        t = np.where(np.isfinite(t), t, 0.5)
+    x = a + t * h
     for _ in range(_ROOT_STEPS):
         f, df = slope(x)
         up = f > 0
@@ -321,6 +340,16 @@ def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
         lo = np.clip(np.where(grid_slope[rows, j] > 0, j - 1, j), 0, G - 2)
         fa, fb = grid_slope[rows, lo], grid_slope[rows, lo + 1]
         bracketed = (fa < 0) & (fb > 0)  # else the minimum is at the end of the grid
+        # the slope's derivative at the bracket's ends
+        ends = np.stack([lo, lo + 1])  # (2, B)
+        d2rss = 2.0 * np.einsum("bk,kib->ib", Zi, basis.grid_a2ff[:, ends])
+        d1rss = drss[rows, ends]
+        t1, t2 = basis.grid_dtrace[ends], basis.grid_d2trace[ends]
+        if sigma is None:
+            dslope = (d2rss * (n - basis.grid_trace[ends]) + d1rss * t1
+                      + 2.0 * rss[inner, 1:-1][rows, ends] * t2)
+        else:
+            dslope = d2rss + 6.0 * sigma**2 * t2
         x = basis.grid_x[j]
         if bracketed.any():
             zb, rb = Zi[bracketed], r0[bracketed]
@@ -345,7 +374,8 @@ def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
 
             gx = basis.grid_x
             x[bracketed] = _root(slope, gx[lo[bracketed]], gx[lo[bracketed] + 1],
-                                 fa[bracketed], fb[bracketed])
+                                 fa[bracketed], fb[bracketed], dslope[0, bracketed],
+                                 dslope[1, bracketed])
         lam[inner] = np.exp(x)
     factor = np.ones((nb, K, 1))
     factor[:, m:] = 1.0 / (1.0 + lam[:, None, None] * basis.d[m:])  # 0 for lambda = inf
