@@ -127,9 +127,10 @@ def test_bench_rows():
 
     rows = bench(quick=True)
     names = [r["name"] for r in rows]
-    assert len(rows) == 6 and all(r["value"] > 0 for r in rows)
+    assert len(rows) == 8 and all(r["value"] > 0 for r in rows)
     assert "estimate kirchhoff: single shape, n = 50" in names
-    assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu"}
+    assert "estimate bspline: one shape, n = 100000, basis cached" in names
+    assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu", "s cpu"}
 
 
 @pytest.mark.parametrize("method, frames, expected", [("paper", None, "literal"),
