@@ -34,8 +34,9 @@ def arc(th, radius=0.1):
 def test_helix_noise_free():
     points, kappa, tau = helix()
     f = frames_from_bspline(points)
-    np.testing.assert_allclose(f.curvature, kappa, rtol=2e-4)  # measured 9e-5
-    np.testing.assert_allclose(f.torsion, tau, rtol=1e-3)  # measured 6e-4
+    # twice the measured error (GCV picks lambda = 0 here: the least-squares spline)
+    np.testing.assert_allclose(f.curvature, kappa, rtol=1.6e-4)  # measured 8.1e-5
+    np.testing.assert_allclose(f.torsion, tau, rtol=1e-3)  # measured 5.0e-4
     np.testing.assert_array_equal(f.used, np.arange(50))
     np.testing.assert_allclose(np.cross(f.tangent, f.normal), f.binormal, atol=1e-12)
     np.testing.assert_allclose(f.s, arc_length(points), rtol=1e-14)
@@ -56,7 +57,7 @@ def test_unequal_spacing_arc():
     assert ds.max() / ds.min() > 1.45
     for noise in (None, 0.0):
         f = frames_from_bspline(points, noise=noise)
-        np.testing.assert_allclose(f.curvature, 10.0, rtol=1e-3)
+        np.testing.assert_allclose(f.curvature, 10.0, rtol=1.5e-3)  # measured 7.3e-4
         np.testing.assert_array_equal(f.torsion, 0.0)
 
 
