@@ -262,6 +262,14 @@ def test_sparse_path_equals_dense():
                                atol=2e-5 * np.abs(tau).max())
     np.testing.assert_allclose(f.normal[:, inner], nrm[:, inner], atol=1e-6)
     np.testing.assert_allclose(f.s, s, rtol=1e-14)
+    # a batch equals a loop of single calls to the rounding the derivatives amplify (measured
+    # 5e-10 curvature, 3e-7 of the largest torsion, at the ends)
+    for i in range(2):
+        g = frames_from_bspline(noisy[i])
+        np.testing.assert_allclose(f.curvature[i], g.curvature, rtol=1e-9)
+        np.testing.assert_allclose(f.torsion[i], g.torsion, rtol=0,
+                                   atol=7e-7 * np.abs(g.torsion).max())
+        np.testing.assert_allclose(f.normal[i], g.normal, atol=1e-9)
 
 
 @pytest.mark.parametrize(("n", "rtol_kappa", "rtol_tau"),
