@@ -147,3 +147,20 @@ def test_frames_option(tmp_path, capsys, method, frames, expected):
     lib = estimate_tip_wrench(points, load_rod(ROD_FILE), method=method, frames=frames)
     assert result["frames"] == expected == lib.frames
     np.testing.assert_allclose(result["force"], lib.force, rtol=1e-12)
+
+
+def test_bspline_on_many_points(tmp_path, capsys):
+    # the B-spline baseline at any size: linear in the number of points (1e5 points in
+    # tests/test_bspline.py; the time in `rodload bench --only estimate`); through the command
+    # line (2e4 points, to keep the CSV small) the same answer as the library, exit 0
+    points = bent_points(20_000) + np.random.default_rng(3).normal(0, 1e-6, (20_000, 3))
+    path = tmp_path / "long.csv"
+    np.savetxt(path, points, delimiter=",", header="x,y,z", comments="")
+    status, out, _ = run(capsys, "--points", str(path), "--rod", str(ROD_FILE), "--json",
+                         "--method", "bspline")
+    assert status == 0
+    got = json.loads(out)
+    want = estimate_tip_wrench(np.loadtxt(path, delimiter=",", skiprows=1),
+                               load_rod(ROD_FILE), gravity=(0, 0, -9.81), method="bspline")
+    assert got["points"] == 20_000
+    np.testing.assert_allclose(got["force"], want.force, rtol=1e-9, atol=1e-12)
