@@ -147,6 +147,7 @@ class _Basis(NamedTuple):
     grid_x: np.ndarray  # (G,): ln(lambda) grid
     grid_a2: np.ndarray  # (K - m, G): (lambda d_j / (1 + lambda d_j))^2 on the grid
     grid_trace: np.ndarray  # (G,): T(lambda) on the grid
+    trace_all: np.ndarray  # (G + 2,): T at lambda = 0, on the grid and at lambda = infinity
     grid_a2f: np.ndarray  # (K - m, G): a^2 f (f = 1 - a): half d a^2 / d ln(lambda)
     grid_a2ff: np.ndarray  # (K - m, G): a^2 f (2 f - a): half d (a^2 f) / d ln(lambda)
     grid_dtrace: np.ndarray  # (G,): d T / d ln(lambda) on the grid
@@ -189,7 +190,8 @@ def _demmler_reinsch(knots: np.ndarray, gram: np.ndarray, poly: np.ndarray) -> _
     return _Basis(n_basis=K, from_dr=_readonly(T), d=_readonly(d[:, None]),
                   free=_readonly(free), grid_x=_readonly(grid_x),
                   grid_a2=_readonly((e / (1 + e)) ** 2),
-                  grid_trace=_readonly(m + (1.0 / (1.0 + e)).sum(axis=0)),
+                  grid_trace=_readonly(m + f.sum(axis=0)),
+                  trace_all=_readonly(np.r_[K, m + f.sum(axis=0), m]),
                   grid_a2f=_readonly(a * a * f), grid_a2ff=_readonly(a * a * f * (2 * f - a)),
                   grid_dtrace=_readonly(-(a * f).sum(axis=0)),
                   grid_d2trace=_readonly(-(a * f * (f - a)).sum(axis=0)))
@@ -321,38 +323,39 @@ def _smooth(z: np.ndarray, rss0: np.ndarray, n: int, noise: float | None,
     # the criterion at lambda = 0, on the grid and at lambda = infinity
     rss = np.concatenate([rss0[:, None], rss0[:, None] + Z @ basis.grid_a2,
                           (rss0 + Z.sum(axis=1))[:, None]], axis=1)
-    trace = np.r_[K, basis.grid_trace, m]
-    best = np.argmin(_criterion(rss, trace, n, sigma), axis=1)
+    best = np.argmin(_criterion(rss, basis.trace_all, n, sigma), axis=1)
     G = len(basis.grid_x)
     lam = np.where(best == 0, 0.0, np.inf)
     inner = (best > 0) & (best <= G)
     if inner.any():
         # the derivative on the grid (one more product) brackets its root in one grid
         # interval next to the criterion's smallest grid value
-        Zi, r0 = Z[inner], rss0[inner]
+        every = inner.all()
+        Zi, r0 = (Z, rss0) if every else (Z[inner], rss0[inner])
+        rss_grid = rss[:, 1:-1] if every else rss[inner, 1:-1]
         drss = 2.0 * (Zi @ basis.grid_a2f)
         if sigma is None:  # sign of GCV': RSS' (n - T) + 2 RSS T'
-            grid_slope = drss * (n - basis.grid_trace) + 2.0 * rss[inner, 1:-1] * basis.grid_dtrace
+            grid_slope = drss * (n - basis.grid_trace) + 2.0 * rss_grid * basis.grid_dtrace
         else:
             grid_slope = drss + 6.0 * sigma**2 * basis.grid_dtrace
         j = best[inner] - 1
         rows = np.arange(len(j))
-        lo = np.clip(np.where(grid_slope[rows, j] > 0, j - 1, j), 0, G - 2)
-        fa, fb = grid_slope[rows, lo], grid_slope[rows, lo + 1]
+        lo = np.minimum(np.maximum(np.where(grid_slope[rows, j] > 0, j - 1, j), 0), G - 2)
+        ends = np.stack([lo, lo + 1])  # (2, B)
+        fa, fb = grid_slope[rows, ends]
         bracketed = (fa < 0) & (fb > 0)  # else the minimum is at the end of the grid
         # the slope's derivative at the bracket's ends
-        ends = np.stack([lo, lo + 1])  # (2, B)
-        d2rss = 2.0 * np.einsum("bk,kib->ib", Zi, basis.grid_a2ff[:, ends])
-        d1rss = drss[rows, ends]
-        t1, t2 = basis.grid_dtrace[ends], basis.grid_d2trace[ends]
+        d2rss = 2.0 * np.vecdot(Zi, basis.grid_a2ff[:, ends].transpose(1, 2, 0))
+        t2 = basis.grid_d2trace[ends]
         if sigma is None:
-            dslope = (d2rss * (n - basis.grid_trace[ends]) + d1rss * t1
-                      + 2.0 * rss[inner, 1:-1][rows, ends] * t2)
+            dslope = (d2rss * (n - basis.grid_trace[ends])
+                      + drss[rows, ends] * basis.grid_dtrace[ends]
+                      + 2.0 * rss_grid[rows, ends] * t2)
         else:
             dslope = d2rss + 6.0 * sigma**2 * t2
         x = basis.grid_x[j]
         if bracketed.any():
-            zb, rb = Zi[bracketed], r0[bracketed]
+            zb, rb = (Zi, r0) if bracketed.all() else (Zi[bracketed], r0[bracketed])
 
             def slope(x):  # d criterion / d ln(lambda) (up to a positive factor), derivative
                 q = basis.free * np.exp(x)[:, None]  # lambda d_j
