@@ -1,12 +1,12 @@
-"""Ground truth for rodload: rod simulators, the virtual stereo rig and its renderer."""
+"""Ground truth for rodload: rod simulators, virtual camera rigs and their renderer."""
 
 from sim._boards import BoardSpec, CalibrationViews, render_calibration_views
 from sim._cache import ShapeCache
 from sim._camera import Camera
 from sim._equilibrium import RodEquilibrium, RodSamples, solve_rod
 from sim._exudyn_rod import DEFAULT_ELEMENTS, SolverDidNotConverge
-from sim._render import RenderOptions, render_rod, render_stereo
-from sim._rig import StereoRig, load_rig, rig_from_dict, rig_to_toml
+from sim._render import RenderOptions, render_rod, render_stereo, render_views
+from sim._rig import Rig, StereoRig, load_rig, rig_from_dict, rig_names, rig_to_toml
 
 __all__ = [
     "DEFAULT_ELEMENTS",
@@ -14,12 +14,15 @@ __all__ = [
     "CalibrationViews",
     "Camera",
     "RenderOptions",
+    "Rig",
     "StereoRig",
     "load_rig",
     "render_calibration_views",
     "render_rod",
     "render_stereo",
+    "render_views",
     "rig_from_dict",
+    "rig_names",
     "rig_to_toml",
     "RodEquilibrium",
     "RodSamples",

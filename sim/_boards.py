@@ -61,32 +61,59 @@ class BoardSpec:
 
 @dataclass(frozen=True, eq=False)
 class CalibrationViews:
-    """Rendered board views of a stereo rig.
+    """Rendered board views of a rig.
 
     Attributes
     ----------
-    left, right : list of np.ndarray, shape (height, width), uint8
-        View k of the board by each camera (the same board pose in both).
-    world_left, world_right : np.ndarray, shape (height, width), uint8
-        The board lying in the world frame.
+    names : tuple of str
+        The rig's cameras, in order.
+    views : dict of str to list of np.ndarray, shape (height, width), uint8
+        Per camera, view k of the board (the same board pose for every camera).
+    world : dict of str to np.ndarray or None
+        Per camera, the board at its known place in the world (None: out of that view).
     board : BoardSpec
     poses : list of (R (3, 3), t (3,))
         Truth: board2world of each view, ``p_world = R p_board + t`` [m] (not for calibration).
     world_pose : (R (3, 3), t (3,))
-        board2world of the world board: R = `WORLD_BOARD_ROTATION` (x along world x, y along
-        world -y), t = its first inner corner [m].
+        board2world of the world board: R its axes in the world (the rig's
+        `world_board_rotation`, by default `WORLD_BOARD_ROTATION`), t its first inner
+        corner [m].
     """
 
-    left: list
-    right: list
-    world_left: np.ndarray
-    world_right: np.ndarray
+    names: tuple
+    views: dict
+    world: dict
     board: BoardSpec
     poses: list = field(default_factory=list)
     world_pose: tuple = ()
 
+    def _named(self, which: int) -> str:
+        preferred = ("left", "right")[which]
+        return preferred if preferred in self.names else self.names[which]
+
+    @property
+    def left(self) -> list:
+        """The views of the camera "left" (else the first)."""
+        return self.views[self._named(0)]
+
+    @property
+    def right(self) -> list:
+        """The views of the camera "right" (else the second)."""
+        return self.views[self._named(1)]
+
+    @property
+    def world_left(self):
+        """The world board seen by the camera "left" (else the first)."""
+        return self.world[self._named(0)]
+
+    @property
+    def world_right(self):
+        """The world board seen by the camera "right" (else the second)."""
+        return self.world[self._named(1)]
+
     def board_dict(self) -> dict:
-        """What a lab knows: the board and where the world board lies (for board.json)."""
+        """What a lab knows: the board, where the world board lies, the cameras (board.json)."""
+        n_views = len(self.views[self.names[0]])
         return {
             "columns": int(self.board.columns),
             "rows": int(self.board.rows),
@@ -95,10 +122,12 @@ class CalibrationViews:
             "world_origin": [float(v) for v in self.world_pose[1]],
             "world_x_axis": [float(v) for v in self.world_pose[0][:, 0]],
             "world_y_axis": [float(v) for v in self.world_pose[0][:, 1]],
-            "views": len(self.left),
+            "cameras": list(self.names),
+            "views": n_views,
             "note": "inner corner (i, j) of the world board is at world_origin"
                     " + i square world_x_axis + j square world_y_axis [m];"
-                    " views are left_KK.png / right_KK.png",
+                    " views are CAMERA_KK.png (one per camera of 'cameras' and view KK),"
+                    " the world board world_CAMERA.png",
         }
 
 
@@ -234,10 +263,11 @@ def _rotation(rotvec: npt.ArrayLike) -> np.ndarray:
     return cv2.Rodrigues(np.asarray(rotvec, dtype=float).reshape(3, 1))[0]
 
 
-def _fits(rig, board: BoardSpec, pose, margin: float) -> bool:
+def _fits(cameras, board: BoardSpec, pose, margin: float) -> bool:
+    """Whether the whole board at `pose` is `margin` px inside every camera's image."""
     R, t = pose
     outline = board.outline() @ R.T + t
-    for cam in (rig.left, rig.right):
+    for cam in cameras:
         uv = cam.project(outline)
         w, h = cam.image_size
         if not (np.all(np.isfinite(uv)) and np.all(uv >= margin)
@@ -251,24 +281,28 @@ def _fits(rig, board: BoardSpec, pose, margin: float) -> bool:
 
 def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
                       max_tilt: float = np.radians(30)) -> list:
-    """Board poses spread over the shared field of view, tilted up to `max_tilt`.
+    """Board poses spread over the field of view every camera shares, tilted up to `max_tilt`.
 
-    Poses are board2world (R, t). The board faces the cameras (its axes near the left
-    camera's x and y), its centre on a jittered grid across the view at 0.8 to 1.2 times
-    the working distance, tilted about a direction that turns from view to view.
+    Poses are board2world (R, t). The board faces the cameras' mean viewing direction (for
+    two cameras 90 degrees apart, the bisector: each sees it about 45 degrees off its normal)
+    with its x axis near the first camera's x, its centre on a jittered grid across the view
+    at 0.8 to 1.2 times the working distance, tilted about a direction that turns from view to
+    view; a pose is kept only if the whole board is 30 px inside every image and no camera
+    sees it more than about 72 degrees off its normal.
     """
     if not isinstance(n_views, int) or n_views < 1:
         raise ValueError(f"n_views: expected a whole number >= 1, got {n_views!r}")
     rng = np.random.default_rng(seed)
+    cams = rig.cameras
     c = rig.fixation
-    base = rig.left.R.T  # columns: left camera axes in the world
-    zm = rig.left.R[2] + rig.right.R[2]
+    base = cams[0].R.T  # columns: the first camera's axes in the world
+    zm = sum(cam.R[2] for cam in cams)
     zm /= np.linalg.norm(zm)
     xm = base[:, 0] - (base[:, 0] @ zm) * zm
     xm /= np.linalg.norm(xm)
     ym = np.cross(zm, xm)
     frame = np.stack([xm, ym, zm], axis=1)
-    dist = np.linalg.norm(c - 0.5 * (rig.left.center + rig.right.center))
+    dist = np.linalg.norm(c - sum(cam.center for cam in cams) / len(cams))
     centre_b = np.array([(board.columns - 1) / 2, (board.rows - 1) / 2, 0]) * board.square
     poses = []
     for k in range(n_views):
@@ -284,40 +318,47 @@ def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
                       + rng.normal(0, 0.03 * dist, 3))
             p = c + offset
             pose = (Rb, p - Rb @ centre_b)
-            if _fits(rig, board, pose, margin=30):
+            if _fits(cams, board, pose, margin=30):
                 poses.append(pose)
                 break
             gx, gy = 0.95 * gx, 0.95 * gy  # shrink towards the centre and retry
         else:
-            raise ValueError(f"board {board}: no pose found for view {k} that fits both images;"
-                             " expected a board smaller than the field of view")
+            raise ValueError(f"board {board}: no pose found for view {k} that every camera"
+                             f" ({', '.join(rig.names)}) sees whole; expected a board smaller"
+                             " than the field of view the cameras share")
     return poses
 
 
 def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int = 16,
                              seed: int = 0, options=None,
                              world_origin: npt.ArrayLike | None = None) -> CalibrationViews:
-    """Board views for calibrating the rig, and the board lying in the world frame.
+    """Board views for calibrating the rig, and the board lying at a known place in the world.
 
     Parameters
     ----------
-    rig : StereoRig
+    rig : Rig
     board : BoardSpec or None
         None: the rig's board.
     n_views : int
-        Number of board poses, each seen by both cameras.
+        Number of board poses, each seen by every camera.
     seed : int
-        Seed of the poses and of the sensor noise.
+        Seed of the poses and of the sensor noise (images drawn view by view, camera by
+        camera in the rig's order, then the world board's).
     options : RenderOptions or None
         Blur, noise, supersampling, background as for the rod.
     world_origin : array_like, shape (3,), or None
-        World position of the world board's first inner corner [m] (its axes along world x
-        and y); None: the rig's `world_board_origin`, or the board centred under the
-        cameras' fixation point in the plane z = fixation z.
+        World position of the world board's first inner corner [m]; None: the rig's
+        `world_board_origin`, or the board centred at the cameras' fixation point. Its axes
+        are the rig's `world_board_rotation` (default `WORLD_BOARD_ROTATION`).
 
     Returns
     -------
     CalibrationViews
+
+    Raises
+    ------
+    ValueError
+        No board pose fits every camera, or the world board is in no camera's view.
     """
     from sim._render import RenderOptions
 
@@ -325,20 +366,23 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     board = board or rig.board
     rng = np.random.default_rng(seed)
     poses = calibration_poses(rig, board, n_views, seed)
-    left, right = [], []
+    views = {name: [] for name in rig.names}
     for pose in poses:
-        left.append(_board_image(rig.left, board, pose, options, rng))
-        right.append(_board_image(rig.right, board, pose, options, rng))
+        for name, cam in zip(rig.names, rig.cameras, strict=True):
+            views[name].append(_board_image(cam, board, pose, options, rng))
+    rotation = (WORLD_BOARD_ROTATION if rig.world_board_rotation is None
+                else rig.world_board_rotation)
     if world_origin is None:
         world_origin = rig.world_board_origin
     if world_origin is None:
-        f = rig.fixation
-        half = np.array([(board.columns - 1) / 2, -(board.rows - 1) / 2, 0]) * board.square
-        world_origin = np.round(f - half, 3)
-    world_pose = (WORLD_BOARD_ROTATION, np.asarray(world_origin, dtype=float))
-    if not _fits(rig, board, world_pose, margin=5):
+        centre_b = np.array([(board.columns - 1) / 2, (board.rows - 1) / 2, 0]) * board.square
+        world_origin = np.round(rig.fixation - rotation @ centre_b, 3)
+    world_pose = (rotation, np.asarray(world_origin, dtype=float))
+    world = {}
+    for name, cam in zip(rig.names, rig.cameras, strict=True):
+        world[name] = (_board_image(cam, board, world_pose, options, rng)
+                       if _fits([cam], board, world_pose, margin=5) else None)
+    if all(image is None for image in world.values()):
         raise ValueError(f"world board at {np.asarray(world_origin).tolist()}: expected it in"
-                         " view of both cameras")
-    wl = _board_image(rig.left, board, world_pose, options, rng)
-    wr = _board_image(rig.right, board, world_pose, options, rng)
-    return CalibrationViews(left, right, wl, wr, board, poses, world_pose)
+                         f" view of a camera ({', '.join(rig.names)}), it is in none")
+    return CalibrationViews(tuple(rig.names), views, world, board, poses, world_pose)

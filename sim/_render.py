@@ -55,6 +55,10 @@ class RenderOptions:
         Block size along x, y, z [m].
     clamp_albedo : float
         Brightness of the clamp.
+    silhouette : bool
+        A binary image instead (a segmentation mask, or a thresholded X-ray): 255 where at
+        least half of a pixel's s x s subsamples hit the rod (or the clamp), 0 elsewhere.
+        Shading, background, blur and noise do not apply.
     """
 
     supersampling: int = 4
@@ -73,6 +77,7 @@ class RenderOptions:
     clamp: bool = False
     clamp_size: tuple[float, float, float] = (0.02, 0.02, 0.02)
     clamp_albedo: float = 0.4
+    silhouette: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.supersampling, int) or not 1 <= self.supersampling <= 16:
@@ -293,7 +298,10 @@ def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions 
     length = np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
     spacing = float(np.clip(radius, length / 4000, length / 100)) if length > 0 else radius
     dense = resample_centerline(pts, spacing)
-    img = _background(camera, options)
+    if options.silhouette:  # coverage: 1 for a subsample that hits, 0 for one that misses
+        img = np.zeros((camera.height, camera.width), dtype=np.float32)
+    else:
+        img = _background(camera, options)
     w = camera.width
     pixel_ids, pair_pixel, seg = _band(camera, dense, radius)
     if options.clamp:
@@ -333,7 +341,7 @@ def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions 
     normal = p - (a + tt[:, None] * ab)
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     cos = -np.einsum("ij,ij->i", normal, flat[hit_sub])
-    value[hit_sub] = _shade(cos, options.rod_albedo, options)
+    value[hit_sub] = 1.0 if options.silhouette else _shade(cos, options.rod_albedo, options)
     if options.clamp:
         lo = np.array([-options.clamp_size[0], -options.clamp_size[1] / 2,
                        -options.clamp_size[2] / 2])
@@ -341,7 +349,8 @@ def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions 
         lam_c, n_c = _box_hits(o, flat, lo, hi)
         front = lam_c < best
         cos_c = -np.einsum("ij,ij->i", n_c[front], flat[front])
-        value[front] = _shade(cos_c, options.clamp_albedo, options)
+        value[front] = 1.0 if options.silhouette else _shade(cos_c, options.clamp_albedo,
+                                                             options)
     img.ravel()[pixel_ids] = value.reshape(-1, ns).mean(axis=1)
     rows, cols = pixel_ids // w, pixel_ids % w
     return img, (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
@@ -447,6 +456,8 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
     options = options or RenderOptions()
     rng = np.random.default_rng(rng)
     img, roi = _radiance(camera, centerline, radius, options)
+    if options.silhouette:
+        return np.where(img >= 0.5, np.uint8(255), np.uint8(0))
     if options.background_gradient != (0.0, 0.0) or options.background_texture:
         roi = None  # blur the whole (non-uniform) background
     elif roi is None:
@@ -454,13 +465,39 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
     return finish_image(img, options, rng, roi=roi)
 
 
-def render_stereo(rig, centerline: npt.ArrayLike, radius: float,
-                  options: RenderOptions | None = None, seed: int = 0):
-    """The stereo pair of the rod.
+def render_views(rig, centerline: npt.ArrayLike, radius: float,
+                 options: RenderOptions | None = None, seed: int = 0) -> list[np.ndarray]:
+    """One image of the rod per camera of the rig.
 
     Parameters
     ----------
-    rig : StereoRig
+    rig : Rig
+    centerline : array_like, shape (n, 3)
+        Centreline in the world frame [m], ordered from the clamp to the tip.
+    radius : float
+        Rod radius [m].
+    options : RenderOptions or None
+    seed : int
+        Seed of the sensor noise: one `numpy.random.default_rng(seed)` drawn from camera
+        after camera, in the rig's order (so a rig's first two images equal
+        `render_stereo`'s pair of a rig with those two cameras).
+
+    Returns
+    -------
+    list of np.ndarray, shape (height, width), uint8
+        In the order of ``rig.cameras`` (names ``rig.names``).
+    """
+    rng = np.random.default_rng(seed)
+    return [render_rod(cam, centerline, radius, options, rng) for cam in rig.cameras]
+
+
+def render_stereo(rig, centerline: npt.ArrayLike, radius: float,
+                  options: RenderOptions | None = None, seed: int = 0):
+    """The stereo pair of the rod: the images of ``rig.left`` and ``rig.right``.
+
+    Parameters
+    ----------
+    rig : Rig
     centerline : array_like, shape (n, 3)
         Centreline in the world frame [m], ordered from the clamp to the tip.
     radius : float
