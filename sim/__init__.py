@@ -6,7 +6,15 @@ from sim._camera import Camera
 from sim._equilibrium import RodEquilibrium, RodSamples, solve_rod
 from sim._exudyn_rod import DEFAULT_ELEMENTS, SolverDidNotConverge
 from sim._render import RenderOptions, render_rod, render_stereo, render_views
-from sim._rig import Rig, StereoRig, load_rig, rig_from_dict, rig_names, rig_to_toml
+from sim._rig import (
+    Rig,
+    StereoRig,
+    load_rig,
+    rig_from_dict,
+    rig_names,
+    rig_to_toml,
+    scaled_rig,
+)
 
 __all__ = [
     "DEFAULT_ELEMENTS",
@@ -24,6 +32,7 @@ __all__ = [
     "rig_from_dict",
     "rig_names",
     "rig_to_toml",
+    "scaled_rig",
     "RodEquilibrium",
     "RodSamples",
     "ShapeCache",

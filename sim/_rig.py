@@ -398,3 +398,25 @@ def rig_to_toml(rig: Rig) -> str:
         lines.append(f"world_x_axis = {_fmt(rig.world_board_rotation[:, 0])}")
         lines.append(f"world_y_axis = {_fmt(rig.world_board_rotation[:, 1])}")
     return "\n".join(lines) + "\n"
+
+
+def scaled_rig(rig: Rig, resolution: float) -> Rig:
+    """The rig with every sensor scaled by `resolution` (image size and intrinsics in pixels).
+
+    fx, fy scale by `resolution`, the principal point as a pixel centre,
+    ``(c + 0.5) resolution - 0.5``; the image size is rounded to whole pixels. Poses,
+    distortion and the board are unchanged: the same cameras with coarser or finer pixels.
+    """
+    if not float(resolution) > 0:
+        raise ValueError(f"resolution: expected a scale > 0, got {resolution!r}")
+    cameras = []
+    for cam in rig.cameras:
+        K = cam.K.copy()
+        K[0, 0] *= resolution
+        K[1, 1] *= resolution
+        K[0, 2] = (K[0, 2] + 0.5) * resolution - 0.5
+        K[1, 2] = (K[1, 2] + 0.5) * resolution - 0.5
+        size = (max(1, round(cam.width * resolution)), max(1, round(cam.height * resolution)))
+        cameras.append(Camera(size, K, cam.dist, cam.R, cam.t))
+    return Rig(tuple(cameras), rig.names, rig.board, rig.world_board_origin,
+               rig.world_board_rotation)

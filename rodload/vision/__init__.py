@@ -11,7 +11,9 @@ from rodload.vision._calibration import (
     calibrate_stereo,
     find_board_corners,
     world_pose_from_board,
+    world_pose_of_reference,
 )
+from rodload.vision._camera_calibration import calibrate_cameras
 from rodload.vision._cameras import (
     CameraModel,
     CameraSet,
@@ -46,6 +48,7 @@ __all__ = [
     "Reconstruction",
     "Rectifier",
     "StereoCalibration",
+    "calibrate_cameras",
     "calibrate_stereo",
     "find_board_corners",
     "find_crossings",
@@ -59,5 +62,6 @@ __all__ = [
     "symmetric_centres",
     "triangulate_points",
     "world_pose_from_board",
+    "world_pose_of_reference",
     "zncc_scores",
 ]

@@ -353,13 +353,7 @@ def world_pose_from_board(
     StereoCalibration
         With ``world2left_R``, ``world2left_t`` and ``rms_world`` [px] set.
     """
-    if world_board_pose is None:
-        board2world_R, board2world_t = np.eye(3), np.zeros(3)
-    else:
-        board2world_R = np.asarray(world_board_pose[0], dtype=float).reshape(3, 3)
-        board2world_t = np.asarray(world_board_pose[1], dtype=float).reshape(3)
-    world_points = board.object_points @ board2world_R.T + board2world_t
-    views = []  # (camera, corners)
+    views = {}
     for camera, image in (("left", world_left), ("right", world_right)):
         if image is None:
             continue
@@ -369,31 +363,86 @@ def world_pose_from_board(
                 f"{calibration.image_size[1]} px, got {_image_size(image)[0]} x "
                 f"{_image_size(image)[1]} px"
             )
-        corners = find_board_corners(image, board)
-        if corners is not None:
-            views.append((camera, corners))
-    if not views:
-        raise ValueError("too few boards detected: the world board was found in no view")
+        views[camera] = image
     intrinsics = {
         "left": (calibration.K_left, calibration.dist_left),
         "right": (calibration.K_right, calibration.dist_right),
     }
-    camera, corners = views[0]
+    relative = {"left": None, "right": (calibration.R, calibration.T)}
+    R_wl, t_wl, rms, _ = world_pose_of_reference(intrinsics, relative, views, board,
+                                                 world_board_pose)
+    return replace(calibration, world2left_R=R_wl, world2left_t=t_wl, rms_world=rms)
+
+
+def world_pose_of_reference(
+    intrinsics: dict,
+    relative: dict,
+    views: dict,
+    board: Checkerboard,
+    world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+) -> tuple[np.ndarray, np.ndarray, float, list]:
+    """World pose of a set of cameras from their views of a board lying in the world.
+
+    ``cv2.solvePnP`` of the board in the first camera that finds it gives a first estimate;
+    the pose of the reference camera in the world is then refined by least squares on the
+    corners of every view, the cameras' poses relative to the reference held fixed, so that
+    all cameras agree.
+
+    Parameters
+    ----------
+    intrinsics : dict of str to (K (3, 3), dist)
+        Per camera, in order.
+    relative : dict of str to (R (3, 3), T (3,)) or None
+        Per camera, reference to camera: ``p_cam = R p_ref + T`` [m]; None for the reference.
+    views : dict of str to array_like, shape (height, width)
+        The world board as seen by some of the cameras.
+    board : Checkerboard
+    world_board_pose : (R, t), optional
+        board2world, ``p_world = R p_board + t`` [m]; default the identity.
+
+    Returns
+    -------
+    R, t : ndarray, shapes (3, 3) and (3,)
+        world2ref: ``p_ref = R p_world + t`` [m].
+    rms : float
+        RMS reprojection error of the fit [px].
+    used : list of str
+        The cameras in which the board was found.
+    """
+    if world_board_pose is None:
+        board2world_R, board2world_t = np.eye(3), np.zeros(3)
+    else:
+        board2world_R = np.asarray(world_board_pose[0], dtype=float).reshape(3, 3)
+        board2world_t = np.asarray(world_board_pose[1], dtype=float).reshape(3)
+    world_points = board.object_points @ board2world_R.T + board2world_t
+    found = []  # (camera, corners)
+    for camera, image in views.items():
+        if image is None:
+            continue
+        corners = find_board_corners(image, board)
+        if corners is not None:
+            found.append((camera, corners))
+    if not found:
+        raise ValueError("too few boards detected: the world board was found in no view "
+                         f"(looked in {', '.join(k for k, v in views.items() if v is not None)})")
+    camera, corners = found[0]
     K, dist = intrinsics[camera]
     ok, rvec, tvec = cv2.solvePnP(world_points, corners, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         raise ValueError(f"the world board's pose could not be found in the {camera} view")
     R_wc, t_wc = cv2.Rodrigues(rvec)[0], tvec.ravel()
-    if camera == "right":  # world2left = inverse(left2right) o world2right
-        R_wc, t_wc = calibration.R.T @ R_wc, calibration.R.T @ (t_wc - calibration.T)
+    if relative[camera] is not None:  # world2ref = inverse(ref2cam) o world2cam
+        R_rc, T_rc = relative[camera]
+        R_wc, t_wc = R_rc.T @ R_wc, R_rc.T @ (t_wc - T_rc)
 
     def residuals(x):
-        R_wl = cv2.Rodrigues(x[:3])[0]
+        R_wr = cv2.Rodrigues(x[:3])[0]
         out = []
-        for cam, pix in views:
-            R_c, t_c = R_wl, x[3:]
-            if cam == "right":
-                R_c, t_c = calibration.R @ R_wl, calibration.R @ x[3:] + calibration.T
+        for cam, pix in found:
+            R_c, t_c = R_wr, x[3:]
+            if relative[cam] is not None:
+                R_rc, T_rc = relative[cam]
+                R_c, t_c = R_rc @ R_wr, R_rc @ x[3:] + T_rc
             Kc, dc = intrinsics[cam]
             projected, _ = cv2.projectPoints(world_points, cv2.Rodrigues(R_c)[0], t_c, Kc, dc)
             out.append((projected.reshape(-1, 2) - pix).ravel())
@@ -402,12 +451,7 @@ def world_pose_from_board(
     x0 = np.concatenate([cv2.Rodrigues(R_wc)[0].ravel(), t_wc])
     fit = least_squares(residuals, x0, x_scale="jac", xtol=1e-14, ftol=1e-14)
     rms = float(np.sqrt(np.mean(fit.fun.reshape(-1, 2) ** 2) * 2))
-    return replace(
-        calibration,
-        world2left_R=cv2.Rodrigues(fit.x[:3])[0],
-        world2left_t=fit.x[3:],
-        rms_world=rms,
-    )
+    return cv2.Rodrigues(fit.x[:3])[0], fit.x[3:], rms, [cam for cam, _ in found]
 
 
 def _gray(image: npt.ArrayLike) -> np.ndarray:

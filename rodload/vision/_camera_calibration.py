@@ -1,0 +1,169 @@
+"""Calibration of two or more cameras from checkerboard views, and their pose in the world.
+
+Each camera is calibrated on its own (``cv2.calibrateCamera``); each camera's pose relative
+to the reference camera (the first) comes from ``cv2.stereoCalibrate`` with the intrinsics
+fixed, on the views it shares with a camera already placed (the reference first, else the
+placed camera it shares most views with: a chain for cameras that never see a board
+together with the reference); the world pose from a board lying at a known place in the
+world, refined on every camera that sees it (`world_pose_of_reference`). For two cameras
+this is `calibrate_stereo` step for step, to the last bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from rodload.vision._calibration import (
+    MIN_VIEWS,
+    Checkerboard,
+    _image_size,
+    find_board_corners,
+    world_pose_of_reference,
+)
+from rodload.vision._cameras import CameraModel, CameraSet
+
+_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-12)
+
+
+def calibrate_cameras(
+    views: Mapping[str, Sequence[npt.ArrayLike | None]],
+    board: Checkerboard,
+    world_views: Mapping[str, npt.ArrayLike | None] | None = None,
+    world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+    min_views: int = MIN_VIEWS,
+) -> CameraSet:
+    """Calibrate two or more cameras from views of a checkerboard, and their world pose.
+
+    Parameters
+    ----------
+    views : mapping of str to sequence of array_like, shape (height, width), or None
+        Per camera (by name, in order; the first is the reference), view k of the board
+        taken at the same moment by every camera; None where a camera has no image of view k.
+    board : Checkerboard
+        Geometry of the board.
+    world_views : mapping of str to array_like or None, optional
+        Per camera, its view of the board lying in the world (None or absent: no view).
+        Without any, the world frame is the reference camera's.
+    world_board_pose : (R, t), optional
+        Pose of the world board, board2world: ``p_world = R p_board + t`` [m]; default the
+        identity.
+    min_views : int
+        Fewest views with the board found for each camera's intrinsics, and for each pair
+        whose relative pose is calibrated.
+
+    Returns
+    -------
+    CameraSet
+        The cameras (world2cam poses, ``rms`` each camera's calibrateCamera RMS [px]); its
+        ``notes`` hold ``reference``, ``n_views`` (boards found per camera), ``pairs``
+        (per stereoCalibrate: the two cameras, views shared, RMS [px]), ``rms_world`` [px]
+        (None without a world board) and ``world_cameras`` (those that found it).
+
+    Raises
+    ------
+    ValueError
+        Fewer than two cameras, views of unequal count or size, too few boards detected
+        (the message gives the counts per camera or per pair), no world board found.
+    """
+    if not isinstance(board, Checkerboard):
+        raise ValueError(f"expected board a Checkerboard, got {type(board).__name__}")
+    names = list(views)
+    if len(names) < 2:
+        raise ValueError(f"expected views of two or more cameras, got {len(names)}")
+    counts = {name: len(views[name]) for name in names}
+    if len(set(counts.values())) != 1:
+        raise ValueError(f"expected as many views of every camera, got {counts}")
+    n_views = counts[names[0]]
+    sizes = {}
+    for name in names:
+        for index, image in enumerate(views[name]):
+            if image is None:
+                continue
+            size = _image_size(image)
+            sizes.setdefault(name, size)
+            if size != sizes[name]:
+                raise ValueError(
+                    f"expected board views of camera {name!r} all of size {sizes[name][0]} x "
+                    f"{sizes[name][1]} px, got {size[0]} x {size[1]} px (view {index})")
+    corners = {name: [None if image is None else find_board_corners(image, board)
+                      for image in views[name]] for name in names}
+    found = {name: sum(c is not None for c in corners[name]) for name in names}
+    short = [name for name in names if found[name] < min_views]
+    if short:
+        raise ValueError(
+            f"too few boards detected: expected the board in at least {min_views} views of "
+            f"every camera, found it in {', '.join(f'{n} {found[n]}' for n in names)} of "
+            f"{n_views} views (short: {', '.join(short)})")
+    obj = board.object_points.astype(np.float32)
+    intrinsics, rms = {}, {}
+    for name in names:
+        found_corners = [c.astype(np.float32) for c in corners[name] if c is not None]
+        rms[name], K, dist, _, _ = cv2.calibrateCamera(
+            [obj] * len(found_corners), found_corners, sizes[name], None, None,
+            criteria=_CRITERIA)
+        intrinsics[name] = (K, dist.ravel()[:5])
+    # poses relative to the reference: p_cam = R p_ref + T (None: the reference itself)
+    relative = {names[0]: None}
+    pairs = []
+    while len(relative) < len(names):
+        best = None
+        for j in names:
+            if j in relative:
+                continue
+            for i in relative:
+                shared = [k for k in range(n_views)
+                          if corners[i][k] is not None and corners[j][k] is not None]
+                if best is None or len(shared) > len(best[2]):
+                    best = (i, j, shared)
+        i, j, shared = best
+        if len(shared) < min_views:
+            placed = ", ".join(relative)
+            raise ValueError(
+                f"too few boards detected: expected camera {j!r} to share the board with a "
+                f"calibrated camera ({placed}) in at least {min_views} views, found "
+                f"{len(shared)} (with {i!r})")
+        (K_i, d_i), (K_j, d_j) = intrinsics[i], intrinsics[j]
+        rms_pair, _, _, _, _, R, T, _, _ = cv2.stereoCalibrate(
+            [obj] * len(shared),
+            [corners[i][k].astype(np.float32) for k in shared],
+            [corners[j][k].astype(np.float32) for k in shared],
+            K_i, d_i, K_j, d_j, sizes[i], flags=cv2.CALIB_FIX_INTRINSIC, criteria=_CRITERIA)
+        T = T.ravel()
+        if relative[i] is None:
+            relative[j] = (R, T)
+        else:
+            R_i, T_i = relative[i]
+            relative[j] = (R @ R_i, R @ T_i + T)
+        pairs.append({"cameras": [i, j], "views": len(shared), "rms": float(rms_pair)})
+    world_views = {k: v for k, v in (world_views or {}).items() if v is not None}
+    unknown = sorted(set(world_views) - set(names))
+    if unknown:
+        raise ValueError(f"world-board views of unknown camera(s) {unknown}; expected some of "
+                         f"{names}")
+    for name, image in world_views.items():
+        if name in sizes and _image_size(image) != sizes[name]:
+            raise ValueError(
+                f"expected the {name} world-board view of size {sizes[name][0]} x "
+                f"{sizes[name][1]} px, got {_image_size(image)[0]} x "
+                f"{_image_size(image)[1]} px")
+    if world_views:
+        R_w, t_w, rms_world, used = world_pose_of_reference(
+            intrinsics, relative, {n: world_views.get(n) for n in names}, board,
+            world_board_pose)
+    else:
+        R_w, t_w, rms_world, used = np.eye(3), np.zeros(3), None, []
+    cameras = []
+    for name in names:
+        R_c, t_c = R_w, t_w
+        if relative[name] is not None:
+            R_rc, T_rc = relative[name]
+            R_c, t_c = R_rc @ R_w, R_rc @ t_w + T_rc
+        K, dist = intrinsics[name]
+        cameras.append(CameraModel(name, sizes[name], K, dist, R_c, t_c, rms[name]))
+    notes = {"reference": names[0], "n_views": found, "pairs": pairs,
+             "rms_world": rms_world, "world_cameras": used}
+    return CameraSet(tuple(cameras), notes)
