@@ -1,20 +1,24 @@
-"""`rodload render` and `rodload render-calibration`: images from the virtual stereo rig.
+"""`rodload render` and `rodload render-calibration`: images from a virtual camera rig.
 
-`render` draws the stereo pair of a shape written by `rodload simulate` (columns s, x, y, z,
-...; x, y, z are used) as DIR/left.png and DIR/right.png. `render-calibration` writes the
-checkerboard views DIR/left_KK.png, DIR/right_KK.png, the world board DIR/world_left.png,
-DIR/world_right.png and the board geometry DIR/board.json. RIG is the word `paper` (the
-preset of sim/data/paper_rig.toml) or the path of a rig file.
+`render` draws a shape written by `rodload simulate` (columns s, x, y, z, ...; x, y, z are
+used) as one image per camera, DIR/CAMERA.png (DIR/left.png and DIR/right.png for the
+paper's rig); `--silhouette` makes them binary (255 on the rod). `render-calibration` writes
+the checkerboard views DIR/CAMERA_KK.png (view KK seen by each camera), the world board
+DIR/world_CAMERA.png and the board geometry DIR/board.json. RIG is a preset's name (paper,
+biplane, trinocular: sim/data/NAME_rig.toml) or the path of a rig file.
 """
 
 from __future__ import annotations
+
+import sys
 
 from rodload_cli._common import CliError, positive_int
 
 
 def _add_image_options(p) -> None:
     p.add_argument("--rig", required=True, metavar="RIG",
-                   help="'paper' (the paper's rig) or the path of a rig file (TOML)")
+                   help="a rig preset (paper, biplane, trinocular) or the path of a rig file"
+                        " (TOML)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (default 0)")
     p.add_argument("--no-noise", action="store_true", help="no sensor noise (8-bit only)")
@@ -23,19 +27,22 @@ def _add_image_options(p) -> None:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="render the stereo pair of a shape (left.png, right.png)",
+    p = sub.add_parser("render", help="render a shape as seen by each camera (CAMERA.png)",
                        description=__doc__.splitlines()[0])
     _add_image_options(p)
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (its radius)")
     p.add_argument("--shape", required=True, metavar="SHAPE.csv",
                    help="shape from `rodload simulate` (columns s, x, y, z, ...)")
     p.add_argument("--clamp", action="store_true", help="draw the clamp as a block")
+    p.add_argument("--silhouette", action="store_true",
+                   help="binary images: 255 where the rod covers half a pixel or more, else 0"
+                        " (no shading, blur or noise)")
     p.set_defaults(func=run_render)
     q = sub.add_parser("render-calibration", help="render checkerboard views for calibration",
                        description=__doc__.splitlines()[0])
     _add_image_options(q)
     q.add_argument("--views", type=positive_int, default=16, metavar="N",
-                   help="board poses seen by both cameras (default 16)")
+                   help="board poses, each seen by every camera (default 16)")
     q.set_defaults(func=run_calibration)
 
 
@@ -117,11 +124,17 @@ def run_render(args) -> int:
     except ValueError as exc:
         raise CliError(f"--rod: {exc}") from None
     points = read_shape(args.shape)
-    options = _options(args, clamp=args.clamp)
-    left, right = sim.render_stereo(rig, points, rod.radius, options, seed=args.seed)
+    options = _options(args, clamp=args.clamp, silhouette=args.silhouette)
+    images = sim.render_views(rig, points, rod.radius, options, seed=args.seed)
     out = _output_dir(args.output)
-    _write(out / "left.png", left)
-    _write(out / "right.png", right)
+    written = []
+    for name, image in zip(rig.names, images, strict=True):
+        _write(out / f"{name}.png", image)
+        written.append(f"{name}.png")
+    w, h = rig.cameras[0].image_size
+    kind = "silhouettes" if args.silhouette else "grey images"
+    print(f"wrote {len(written)} {kind} to {out}: {', '.join(written)} ({args.rig} rig,"
+          f" {w} x {h} px)", file=sys.stderr)
     return 0
 
 
@@ -131,15 +144,22 @@ def run_calibration(args) -> int:
     import sim
 
     rig = _rig(args.rig)
-    views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
-                                         options=_options(args))
+    try:
+        views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
+                                             options=_options(args))
+    except ValueError as exc:
+        raise CliError(f"--rig {args.rig}: {exc}") from None
     out = _output_dir(args.output)
-    for k, (left, right) in enumerate(zip(views.left, views.right, strict=True)):
-        _write(out / f"left_{k:02d}.png", left)
-        _write(out / f"right_{k:02d}.png", right)
-    _write(out / "world_left.png", views.world_left)
-    _write(out / "world_right.png", views.world_right)
+    for name in views.names:
+        for k, image in enumerate(views.views[name]):
+            _write(out / f"{name}_{k:02d}.png", image)
+    world = [name for name in views.names if views.world[name] is not None]
+    for name in world:
+        _write(out / f"world_{name}.png", views.world[name])
     (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
+    print(f"wrote {args.views} board views per camera to {out}: "
+          f"{', '.join(f'{n}_00..{args.views - 1:02d}.png' for n in views.names)}; the world"
+          f" board {', '.join(f'world_{n}.png' for n in world)}; board.json", file=sys.stderr)
     return 0
 
 

@@ -1,9 +1,11 @@
 """`rodload calibrate` and `rodload reconstruct`: the stereo pipeline on image files.
 
 `calibrate DIR -o CALIB.json` reads the board views that `rodload render-calibration` writes
-(DIR/left_KK.png, DIR/right_KK.png, DIR/world_left.png, DIR/world_right.png and the board
-geometry DIR/board.json; --columns/--rows/--square override or replace board.json) and writes
-the calibration with its RMS reprojection errors. `reconstruct --calib CALIB.json --left L.png
+(DIR/CAMERA_KK.png: view KK seen by each camera, e.g. left_00.png and right_00.png;
+DIR/world_CAMERA.png: the board lying at its known place in the world; the board geometry
+DIR/board.json, whose "cameras" list gives the cameras' order; --columns/--rows/--square
+override or replace board.json) and writes the calibration file (version 2: every camera's
+intrinsics, world pose and RMS reprojection error). `reconstruct --calib CALIB.json --left L.png
 --right R.png -o POINTS.csv` writes the rod's centreline (columns s, x, y, z [m], clamp to tip,
 world frame) that `rodload estimate` reads.
 """
@@ -18,7 +20,7 @@ from rodload_cli._common import CliError, positive_int
 
 
 def register(sub) -> None:
-    p = sub.add_parser("calibrate", help="calibrate the stereo rig from checkerboard views",
+    p = sub.add_parser("calibrate", help="calibrate two or more cameras from checkerboard views",
                        description=__doc__.split("\n\n")[1])
     p.add_argument("directory", metavar="DIR", help="directory of the board views")
     p.add_argument("-o", "--output", required=True, metavar="CALIB.json",
@@ -30,7 +32,8 @@ def register(sub) -> None:
     p.add_argument("--square", type=float, default=None, metavar="METRES",
                    help="side of a square [m] (default: DIR/board.json)")
     p.add_argument("--min-views", type=positive_int, default=3, metavar="N",
-                   help="fewest views with the board found in both images (default 3)")
+                   help="fewest views with the board found per camera and per pair of"
+                        " cameras (default 3)")
     p.set_defaults(func=run_calibrate)
 
     q = sub.add_parser("reconstruct", help="the rod's 3D centreline from a stereo pair")
@@ -91,55 +94,93 @@ def _board(args, directory: Path):
     return board, pose
 
 
+_EXPECTED_VIEWS = ("expected DIR/CAMERA_KK.png (view KK of the board seen by each camera, e.g."
+                   " left_00.png and right_00.png), DIR/world_CAMERA.png (the board lying in"
+                   " the world) and DIR/board.json (or --columns, --rows, --square)")
+
+
+def _board_views(directory: Path, info: dict):
+    """Camera names (in order) and, per camera, its board views (None where missing)."""
+    import re
+
+    pattern = re.compile(r"(?P<camera>[A-Za-z0-9-]+(?:_[A-Za-z0-9-]+)*?)_(?P<view>\d+)\.png")
+    found: dict[str, dict[str, Path]] = {}
+    for path in sorted(directory.glob("*_*.png")):
+        match = pattern.fullmatch(path.name)
+        if match and match["camera"] != "world":
+            found.setdefault(match["camera"], {})[match["view"]] = path
+    if not found:
+        raise CliError(f"board views in {directory}: {_EXPECTED_VIEWS}; found no CAMERA_KK.png")
+    listed = info.get("cameras")
+    if listed is not None:
+        if (not isinstance(listed, list) or len(listed) < 2
+                or not all(isinstance(n, str) for n in listed)):
+            raise CliError(f"{directory / 'board.json'}: \"cameras\": expected a list of two or "
+                           f"more camera names, got {listed!r}")
+        missing = [n for n in listed if n not in found]
+        if missing:
+            raise CliError(f"board views in {directory}: expected {missing[0]}_KK.png for every"
+                           f" camera board.json lists ({', '.join(listed)}); found none of"
+                           f" {', '.join(missing)}")
+        names = list(listed)
+    else:
+        names = sorted(found, key=lambda n: ({"left": 0, "right": 1}.get(n, 2), n))
+    if len(names) < 2:
+        raise CliError(f"board views in {directory}: expected the views of two or more cameras,"
+                       f" found only {names[0]}_KK.png")
+    keys = sorted({k for n in names for k in found[n]}, key=int)
+    views = {n: [read_image(found[n][k]) if k in found[n] else None for k in keys]
+             for n in names}
+    return names, keys, views
+
+
 def run_calibrate(args) -> int:
-    from rodload.vision import calibrate_stereo
+    from rodload.vision import calibrate_cameras, save_calibration
 
     directory = Path(args.directory)
     if not directory.is_dir():
-        raise CliError(f"board views: {directory} is not a directory")
+        raise CliError(f"board views: {directory} is not a directory; {_EXPECTED_VIEWS}")
+    info = {}
+    board_file = directory / "board.json"
+    if board_file.is_file():
+        try:
+            info = json.loads(board_file.read_text())
+        except json.JSONDecodeError as exc:
+            raise CliError(f"{board_file}: expected JSON, got {exc}") from None
+    names, keys, views = _board_views(directory, info)
     board, pose = _board(args, directory)
-    lefts = sorted(directory.glob("left_*.png"))
-    if not lefts:
-        raise CliError(f"board views: expected {directory}/left_KK.png and right_KK.png, "
-                       "found none")
-    pairs = []
-    for left in lefts:
-        right = left.with_name("right_" + left.name[len("left_"):])
-        if not right.is_file():
-            raise CliError(f"missing image: {right} (the partner of {left.name})")
-        pairs.append((read_image(left), read_image(right)))
     world = {}
-    for side in ("left", "right"):
-        path = directory / f"world_{side}.png"
-        world[side] = read_image(path) if path.exists() else None
-    calibration = calibrate_stereo(
-        [p[0] for p in pairs], [p[1] for p in pairs], board, world["left"], world["right"],
-        world_board_pose=pose, min_views=args.min_views,
-    )
-    data = calibration.to_dict()
-    data["board"] = {"columns": board.columns, "rows": board.rows, "square": board.square}
-    Path(args.output).write_text(json.dumps(data, indent=2) + "\n")
-    world_note = ("world pose from the world board (RMS "
-                  f"{calibration.rms_world:.4f} px)" if world["left"] is not None
-                  or world["right"] is not None else "no world board: world = left camera")
-    print(f"calibrated from {calibration.n_views} of {len(pairs)} views: RMS reprojection "
-          f"left {calibration.rms_left:.4f} px, right {calibration.rms_right:.4f} px, stereo "
-          f"{calibration.rms_stereo:.4f} px; baseline {calibration.baseline * 1e3:.3f} mm; "
-          f"{world_note}", file=sys.stderr)
+    for name in names:
+        path = directory / f"world_{name}.png"
+        world[name] = read_image(path) if path.exists() else None
+    cameras = calibrate_cameras(views, board, world, world_board_pose=pose,
+                                min_views=args.min_views)
+    cameras.notes["board"] = {"columns": board.columns, "rows": board.rows,
+                              "square": board.square}
+    save_calibration(args.output, cameras)
+    per_camera = ", ".join(f"{c.name} {c.rms:.4f} px ({cameras.notes['n_views'][c.name]} of "
+                           f"{len(keys)} views)" for c in cameras)
+    pairs = ", ".join(f"{a}-{b} {p['rms']:.4f} px ({p['views']} views)"
+                      for p in cameras.notes["pairs"] for a, b in [p["cameras"]])
+    if cameras.notes["rms_world"] is None:
+        world_note = f"no world board: world = the {names[0]} camera's frame"
+    else:
+        seen = ", ".join(cameras.notes["world_cameras"])
+        world_note = (f"world pose from the world board in {seen} (RMS "
+                      f"{cameras.notes['rms_world']:.4f} px)")
+    print(f"calibrated {len(names)} cameras: RMS reprojection {per_camera}; pairs {pairs}; "
+          f"{world_note}; wrote {args.output}", file=sys.stderr)
     return 0
 
 
 def read_calibration(path: str | Path):
-    from rodload.vision import StereoCalibration
+    """The first two cameras of a calibration file (version 2 or two-camera JSON)."""
+    from rodload.vision import load_calibration
 
     path = Path(path)
     if not path.is_file():
         raise CliError(f"calibration: {path} does not exist")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise CliError(f"calibration {path}: expected JSON, got {exc}") from None
-    return StereoCalibration.from_dict(data)
+    return load_calibration(path).stereo_pair(0, 1)
 
 
 def run_reconstruct(args) -> int:

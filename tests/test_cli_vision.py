@@ -13,11 +13,11 @@ sim = pytest.importorskip("sim")
 
 def _write_views(directory, views):
     directory.mkdir()
-    for k, (left, right) in enumerate(zip(views.left, views.right, strict=True)):
-        cv2.imwrite(str(directory / f"left_{k:02d}.png"), left)
-        cv2.imwrite(str(directory / f"right_{k:02d}.png"), right)
-    cv2.imwrite(str(directory / "world_left.png"), views.world_left)
-    cv2.imwrite(str(directory / "world_right.png"), views.world_right)
+    for name in views.names:
+        for k, image in enumerate(views.views[name]):
+            cv2.imwrite(str(directory / f"{name}_{k:02d}.png"), image)
+        if views.world[name] is not None:
+            cv2.imwrite(str(directory / f"world_{name}.png"), views.world[name])
     (directory / "board.json").write_text(json.dumps(views.board_dict()))
 
 
@@ -36,22 +36,46 @@ def files(tmp_path_factory):
     cv2.imwrite(str(root / "left.png"), left)
     cv2.imwrite(str(root / "right.png"), right)
     assert main(["calibrate", str(root / "boards"), "-o", str(root / "calib.json")]) == 0
-    return root, curve
+    return root, curve, views
 
 
-def test_calibrate_writes_the_calibration(files):
-    root, _ = files
+def test_calibrate_writes_the_calibration(files, capsys):
+    from rodload.vision import (
+        Checkerboard,
+        calibrate_stereo,
+        cameras_from_stereo,
+        load_calibration,
+    )
+
+    root, _, views = files
     data = json.loads((root / "calib.json").read_text())
-    assert data["n_views"] == 4
-    assert data["rms_stereo"] < 0.1
+    assert data["format"] == "rodload-calibration" and data["version"] == 2
+    assert [c["name"] for c in data["cameras"]] == ["left", "right"]
+    assert data["n_views"] == {"left": 4, "right": 4}
+    assert all(c["rms"] < 0.1 for c in data["cameras"])
+    assert data["pairs"][0]["cameras"] == ["left", "right"] and data["pairs"][0]["rms"] < 0.1
     assert data["rms_world"] < 0.1
     assert data["board"] == {"columns": 11, "rows": 8, "square": 0.02}
+    # the numbers of the two-camera calibration (calibrate_stereo) on the same images
+    board = Checkerboard(11, 8, 0.02)
+    read = [cv2.imread(str(root / "boards" / f"{side}_{k:02d}.png"), cv2.IMREAD_GRAYSCALE)
+            for side in ("left", "right") for k in range(4)]
+    world = [cv2.imread(str(root / "boards" / f"world_{side}.png"), cv2.IMREAD_GRAYSCALE)
+             for side in ("left", "right")]
+    stereo = calibrate_stereo(read[:4], read[4:], board, *world,
+                              world_board_pose=views.world_pose)
+    for got, want in zip(load_calibration(root / "calib.json"), cameras_from_stereo(stereo),
+                         strict=True):
+        for name in ("K", "dist", "R", "t"):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+        assert got.rms == want.rms
+    assert data["pairs"][0]["rms"] == stereo.rms_stereo
 
 
 def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     from test_reconstruct import rms_to_curve
 
-    root, curve = files
+    root, curve, _ = files
     out = root / "points.csv"
     assert main(["reconstruct", "--calib", str(root / "calib.json"), "--left",
                  str(root / "left.png"), "--right", str(root / "right.png"), "--points", "40",
@@ -74,7 +98,7 @@ def _reconstruct(root, left, right, tmp_path):
 
 
 def test_bad_images_exit_2_and_say_which(files, tmp_path, capsys):
-    root, _ = files
+    root, _, _ = files
     good = root / "left.png"
     assert _reconstruct(root, tmp_path / "nope.png", good, tmp_path) == 2
     assert "missing image" in capsys.readouterr().err
@@ -92,7 +116,7 @@ def test_bad_images_exit_2_and_say_which(files, tmp_path, capsys):
 
 
 def test_too_few_boards_exit_2(files, tmp_path, capsys):
-    root, _ = files
+    root, _, _ = files
     boards = tmp_path / "boards"
     boards.mkdir()
     blank = np.full((1920, 2560), 30, np.uint8)
@@ -110,7 +134,7 @@ def test_too_few_boards_exit_2(files, tmp_path, capsys):
 
 
 def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
-    root, curve = files
+    root, curve, _ = files
     length = float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
     args = ["reconstruct", "--calib", str(root / "calib.json"), "--left", str(root / "left.png"),
             "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv"), "--rod"]
