@@ -6,9 +6,10 @@ measurements solves each shape once. A measurement is one of
 
 - ``exact``: n equally spaced points of the simulated centreline;
 - ``noisy``: the same points plus seeded Gaussian noise, sigma per coordinate [m];
-- ``stereo``: the full pipeline: the rig renders the rod (`sim.render_stereo`), the rig is
-  calibrated once from rendered board views (`rodload.vision.calibrate_stereo`, kept on disk
-  and in memory), and `rodload.vision.reconstruct_rod` gives the points.
+- ``stereo``: the full pipeline: the rig (two or more cameras) renders the rod
+  (`sim.render_views`), its cameras are calibrated once from rendered board views
+  (`rodload.vision.calibrate_cameras`, a `CameraSet` kept on disk and in memory), and
+  `rodload.vision.reconstruct_rod` gives the points from the first two cameras.
 
 Every (method, window) of the case is scored against the applied tip wrench: absolute
 error [N, N m], error relative to the applied load [%] and direction angle [deg], with its
@@ -19,6 +20,7 @@ reason and deflection ratio.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -79,38 +81,37 @@ def _rig_key(measurement: dict) -> str:
     return _key([measurement["rig"], measurement["resolution"], measurement["stereo_angle"]])
 
 
-def _rig_values(rig: str) -> dict:
-    """The tables of a rig file ("paper": the simulator's preset)."""
-    import tomllib
-    from importlib import resources
-
-    if rig == "paper":
-        return tomllib.loads(resources.files("sim").joinpath("data", "paper_rig.toml")
-                             .read_text())
-    return tomllib.loads(Path(rig).read_text())
+def _camera_tables(values: dict) -> list[dict]:
+    """The camera tables of a rig file's tables, in order ([[camera]], or [left] and [right])."""
+    if "camera" in values:
+        return list(values["camera"])
+    return [values["left"], values["right"]]
 
 
 def modified_rig_values(values: dict, resolution: float = 1.0,
                         stereo_angle: float | None = None) -> dict:
-    """A rig's tables with its sensors scaled and its cameras turned to another angle.
+    """A rig's tables with its sensors scaled and, for two cameras, turned to another angle.
 
     Parameters
     ----------
     values : dict
-        Rig tables with poses given as `position` and `look_at` (as the paper's preset).
+        Rig tables (`sim.rig_values`); for `stereo_angle`, two cameras given by `position`
+        and a common `look_at` (as the paper's preset).
     resolution : float
-        Scale of the image size and of the intrinsics (fx, fy and the principal point, whose
-        pixel-centre convention is kept) [-].
+        Scale of every camera's image size and intrinsics (fx, fy and the principal point,
+        whose pixel-centre convention is kept) [-].
     stereo_angle : float, optional
         Angle between the two viewing directions [rad]: both cameras move on the circle of
         their working distance about the common `look_at` point, symmetric about their
         present mid-direction, in the plane of the present baseline (so the baseline changes
         as 2 d sin(angle / 2)).
     """
-    out = {k: dict(v) for k, v in values.items()}
+    import copy
+
+    out = copy.deepcopy(values)
+    cams = _camera_tables(out)
     if resolution != 1.0:
-        for name in ("left", "right"):
-            cam = out[name]
+        for cam in cams:
             w, h = cam["image_size"]
             cam["image_size"] = [max(1, round(w * resolution)), max(1, round(h * resolution))]
             cam["fx"] *= resolution
@@ -118,7 +119,9 @@ def modified_rig_values(values: dict, resolution: float = 1.0,
             cam["cx"] = (cam["cx"] + 0.5) * resolution - 0.5
             cam["cy"] = (cam["cy"] + 0.5) * resolution - 0.5
     if stereo_angle is not None:
-        left, right = out["left"], out["right"]
+        if len(cams) != 2:
+            raise ValueError(f"stereo_angle: expected a rig of two cameras, got {len(cams)}")
+        left, right = cams
         if "position" not in left or left.get("look_at") != right.get("look_at"):
             raise ValueError("stereo_angle: expected a rig whose cameras are given by "
                              "position and a common look_at point")
@@ -144,7 +147,7 @@ def stereo_rig(measurement: dict):
             _RIGS[key] = sim.load_rig(measurement["rig"])
         else:
             angle = measurement["stereo_angle"]
-            values = modified_rig_values(_rig_values(measurement["rig"]),
+            values = modified_rig_values(sim.rig_values(measurement["rig"]),
                                          measurement["resolution"],
                                          None if angle is None else math.radians(angle))
             _RIGS[key] = sim.rig_from_dict(values, f"rig {key}")
@@ -152,10 +155,13 @@ def stereo_rig(measurement: dict):
 
 
 def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
-    """The stereo calibration of a measurement's rig, from rendered board views.
+    """The calibrated cameras of a measurement's rig (a `CameraSet`), from rendered boards.
 
-    Calibrated once per rig: kept in this process and as JSON in ``cache_dir``, keyed by the
-    rig and by the source of the renderer and the vision code (a change recalibrates).
+    Every camera of the rig sees 16 rendered board views and the world board
+    (`sim.render_calibration_views`); `rodload.vision.calibrate_cameras` calibrates them as a
+    lab would. Calibrated once per rig: kept in this process and as a version-2 calibration
+    file in ``cache_dir``, keyed by the rig and by the source of the renderer and the vision
+    code (a change recalibrates).
     """
     from rodload import vision
 
@@ -172,36 +178,38 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
         name = hashlib.sha256((key + code).encode()).hexdigest()[:16]
         path = Path(cache_dir) / "calibrations" / f"{name}.json"
         if path.exists():
-            _CALIBRATIONS[key] = vision.StereoCalibration.from_dict(json.loads(path.read_text()))
+            _CALIBRATIONS[key] = vision.load_calibration(path)
             return _CALIBRATIONS[key]
     import sim
 
     views = sim.render_calibration_views(stereo_rig(measurement), seed=0)
     board = vision.Checkerboard(views.board.columns, views.board.rows, views.board.square)
-    calib = vision.calibrate_stereo(views.left, views.right, board, views.world_left,
-                                    views.world_right, world_board_pose=views.world_pose)
+    cameras = vision.calibrate_cameras(views.views, board, views.world,
+                                       world_board_pose=views.world_pose)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(calib.to_dict()))
+        vision.save_calibration(tmp, cameras)
         tmp.replace(path)
-    _CALIBRATIONS[key] = calib
-    return calib
+    _CALIBRATIONS[key] = cameras
+    return cameras
 
 
-def _perturbed(calib, error_px: float, seed: int):
-    """A calibration whose right camera's principal point is off by `error_px` pixels."""
+def _perturbed(cameras, error_px: float, seed: int):
+    """The cameras with the second camera's principal point off by `error_px` pixels."""
     if not error_px:
-        return calib
-    d = calib.to_dict()
+        return cameras
+    from rodload.vision import CameraSet
+
     rng = np.random.default_rng([seed, 7])
     direction = rng.normal(size=2)
     direction /= np.linalg.norm(direction)
-    k = np.array(d["K_right"], dtype=float)
+    cam = cameras[1]
+    k = np.array(cam.K, dtype=float)
     k[0, 2] += error_px * direction[0]
     k[1, 2] += error_px * direction[1]
-    d["K_right"] = k.tolist()
-    return type(calib).from_dict(d)
+    moved = dataclasses.replace(cam, K=k)
+    return CameraSet((cameras[0], moved, *cameras.cameras[2:]), dict(cameras.notes))
 
 
 def _render_options(measurement: dict):
@@ -248,19 +256,21 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     from rodload import vision
 
     rig = stereo_rig(m)
-    calib = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
+    cameras = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
     dense = equilibrium.sample(DENSE_POINTS).positions
-    left, right = sim.render_stereo(rig, dense, case["rod"]["radius"], _render_options(m),
-                                    seed=case["seed"])
-    dense_in_view = [_in_view(cam, dense) for cam in (rig.left, rig.right)]
+    images = sim.render_views(rig, dense, case["rod"]["radius"], _render_options(m),
+                              seed=case["seed"])
+    dense_in_view = [_in_view(cam, dense) for cam in rig.cameras]
     # The rod's length is known (it is part of the rod model): the pipeline checks the
-    # reconstructed curve against it.
-    rec = vision.reconstruct_rod(left, right, calib, n_points=n, length=case["rod"]["length"])
+    # reconstructed curve against it. The epipolar pipeline takes the first two cameras.
+    rec = vision.reconstruct_rod(images[0], images[1], cameras.stereo_pair(0, 1), n_points=n,
+                                 length=case["rod"]["length"])
     if not rec.complete:
         missing = "; ".join(str(m) for m in getattr(rec, "missing", ())) or "no reason given"
+        in_view = ", ".join(f"{name} {f:.0%}" for name, f in zip(rig.names, dense_in_view,
+                                                                 strict=True))
         raise VisionFailure(f"reconstruction incomplete: {missing} (dropped rows "
-                            f"{_plain(rec.dropped)}; true rod in view: left "
-                            f"{dense_in_view[0]:.0%}, right {dense_in_view[1]:.0%})")
+                            f"{_plain(rec.dropped)}; true rod in view: {in_view})")
     s = np.clip(np.asarray(rec.s, dtype=float), 0.0, equilibrium.length)
     points = np.asarray(rec.points, dtype=float)
     # Shape error: distance of each point to the true centreline (nearest of a dense sample);

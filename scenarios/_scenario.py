@@ -27,7 +27,8 @@ The format (every key checked; an error names the file, the key and what was exp
     kind = "exact" | "noisy" | "stereo"
     n_points = 50                     # or a list (an axis)
     noise = [0.0, 1e-5]               # noisy: Gaussian sigma per coordinate [m]
-    # stereo: rig, pixel_noise [grey levels], blur [px], resolution (scale),
+    # stereo: rig (a preset: paper, biplane, trinocular; or a rig file's path),
+    #         pixel_noise [grey levels], blur [px], resolution (scale),
     #         stereo_angle [deg], calibration_error [px]
     seeds = 2                         # optional: this table's own seeds (not an axis)
 
@@ -210,12 +211,31 @@ def _measurement_value(path, key, name, value):
     if name == "n_points":
         return _integer(path, key, value, minimum=5)
     if name == "rig":
-        return _string(path, key, value)
+        return _rig(path, key, value)
     if value is None:
         return None
     if name == "resolution":
         return _number(path, key, value, positive=True)
     return _number(path, key, value, minimum=0.0)
+
+
+def _rig(path, key, value) -> str:
+    """A rig preset's name, or the path of a rig file (relative to the scenario's folder)."""
+    import sim
+
+    word = _string(path, key, value)
+    names = sim.rig_names()
+    if word in names:
+        return word
+    candidate = Path(word) if Path(word).is_absolute() else Path(path).parent / word
+    if candidate.suffix != ".toml" and not candidate.exists():
+        raise _fail(path, key, f"one of the rigs {names} or the path of a rig file (.toml)",
+                    value)
+    try:
+        sim.load_rig(candidate)
+    except ValueError as exc:
+        raise ScenarioError(f"{path}: {key}: {exc}") from None
+    return str(candidate.resolve())
 
 
 def _measurements(path, where: str, tables) -> tuple:

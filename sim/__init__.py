@@ -13,6 +13,7 @@ from sim._rig import (
     rig_from_dict,
     rig_names,
     rig_to_toml,
+    rig_values,
     scaled_rig,
 )
 
@@ -32,6 +33,7 @@ __all__ = [
     "rig_from_dict",
     "rig_names",
     "rig_to_toml",
+    "rig_values",
     "scaled_rig",
     "RodEquilibrium",
     "RodSamples",

@@ -114,6 +114,11 @@ def test_case_hash_is_stable_and_content_addressed(tmp_path):
     (('rod = "rods/paper_sim.toml"', 'rod = "rods/nope.toml"'), r"rod: .*cannot read rod file"),
     (('kind = "exact"', 'kind = "exact"\nnoise = 1e-5'),
      r"measurement\[0\]: unknown key\(s\) \['noise'\]"),
+    (('kind = "exact"', 'kind = "stereo"\nrig = "papr"'),
+     r"measurement\[0\]\.rig: expected one of the rigs \['paper', 'biplane', 'trinocular'\]"
+     r" or the path of a rig file \(\.toml\), got 'papr'"),
+    (('kind = "exact"', 'kind = "stereo"\nrig = "no_such_rig.toml"'),
+     r"measurement\[0\]\.rig: .*no_such_rig\.toml: cannot read rig file"),
 ])
 def test_invalid_files_name_the_file_the_key_and_what_was_expected(tmp_path, edit, message):
     old, new = edit
@@ -121,6 +126,21 @@ def test_invalid_files_name_the_file_the_key_and_what_was_expected(tmp_path, edi
     path = write(tmp_path, BASE.replace(old, new, 1))
     with pytest.raises(ScenarioError, match=re.escape(str(path)) + ": " + message):
         load_scenario(path)
+
+
+def test_a_rig_file_is_read_relative_to_the_scenario_and_checked(tmp_path):
+    import sim
+
+    (tmp_path / "my_rig.toml").write_text(sim.rig_to_toml(sim.load_rig("biplane")))
+    text = BASE.replace('kind = "exact"', 'kind = "stereo"\nrig = ["paper", "my_rig.toml"]', 1)
+    scenario = load_scenario(write(tmp_path, text))
+    rigs = {c["measurement"]["rig"] for c in scenario.cases if c["measurement"]["kind"]
+            == "stereo"}
+    assert rigs == {"paper", str((tmp_path / "my_rig.toml").resolve())}
+    (tmp_path / "my_rig.toml").write_text("[[camera]]\nname = 'a'\n")
+    with pytest.raises(ScenarioError, match=r"measurement\[0\]\.rig: .*my_rig\.toml: expected"
+                       r" two or more \[\[camera\]\] tables, got 1"):
+        load_scenario(write(tmp_path, text))
 
 
 def test_not_toml_is_reported(tmp_path):
