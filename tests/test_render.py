@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import sim
+from sim._render import render_radiance
 
 BG = 0.2
 FLAT = sim.RenderOptions(noise=False, blur_sigma=0.0, supersampling=8, ambient=1.0,
@@ -191,3 +192,56 @@ def test_bad_input_is_rejected():
         sim.render_rod(cam, [[0, 0, 1.0], [0, 0.1, -1.0]], 1e-3)
     with pytest.raises(ValueError, match=r"RenderOptions.supersampling: expected a whole"):
         sim.RenderOptions(supersampling=0)
+
+
+def test_render_views_is_the_single_camera_renderer_per_camera():
+    rig = sim.scaled_rig(sim.load_rig("trinocular"), 0.25)
+    s = np.linspace(0, 0.26, 40)
+    line = np.stack([0.3 * np.sin(s / 0.3), 0.2 * s**2, -0.9 * s**2], axis=1)
+    images = sim.render_views(rig, line, 0.5e-3, seed=4)
+    assert len(images) == 3
+    rng = np.random.default_rng(4)  # one generator drawn camera after camera, in order
+    for cam, image in zip(rig.cameras, images, strict=True):
+        np.testing.assert_array_equal(image, sim.render_rod(cam, line, 0.5e-3, rng=rng))
+        assert image.max() > 80  # the rod, about a pixel wide at this resolution, on 31
+    # the first two are render_stereo's pair of the rig's left and right cameras
+    left, right = sim.render_stereo(rig, line, 0.5e-3, seed=4)
+    np.testing.assert_array_equal(left, images[0])
+    np.testing.assert_array_equal(right, images[1])
+
+
+@pytest.mark.parametrize("depth", [0.37, 0.61])
+def test_silhouettes_are_binary_and_as_wide_as_the_rod(depth):
+    cam = _pinhole()
+    r = 1.0e-3
+    tilt = np.radians(4.0)
+    t = np.linspace(-0.05, 0.05, 11)
+    line = np.stack([np.sin(tilt) * t, np.cos(tilt) * t, np.full_like(t, depth)], axis=1)
+    options = dataclasses.replace(FLAT, supersampling=16, silhouette=True)
+    mask = sim.render_rod(cam, line, r, options)
+    assert mask.dtype == np.uint8 and set(np.unique(mask)) == {0, 255}
+    # exactly the pixels that the rod covers by half or more (the grey renderer's coverage)
+    coverage = (render_radiance(cam, line, r, dataclasses.replace(options, silhouette=False))
+                - BG) / (0.8 - BG)
+    sure = np.abs(coverage - 0.5) > 1e-6
+    np.testing.assert_array_equal((mask == 255)[sure], (coverage >= 0.5)[sure])
+    # the rod's projected width along a row, 2 f r / sqrt(D^2 - r^2) / cos(tilt): each row
+    # within a pixel (each edge rounds to a whole pixel), their mean within 0.05 px (41 rows,
+    # the edges' rounding errors averaging out: measured 0.006 and 0.021 px)
+    width = (mask[100:141] == 255).sum(axis=1)
+    expected = 2 * cam.K[0, 0] * r / np.sqrt(depth**2 - r**2) / np.cos(tilt)
+    assert np.all(np.abs(width - expected) <= 1.0)
+    assert abs(width.mean() - expected) < 0.05
+
+
+def test_silhouettes_ignore_noise_blur_and_background():
+    rig = sim.scaled_rig(sim.load_rig("biplane"), 0.25)
+    s = np.linspace(0, 0.26, 30)
+    line = np.stack([s, 0.1 * s**2, -0.5 * s**2], axis=1)
+    plain = dataclasses.replace(sim.RenderOptions(), silhouette=True)
+    noisy = dataclasses.replace(plain, blur_sigma=3.0, background=0.7, read_noise=50.0)
+    a = sim.render_views(rig, line, 0.5e-3, plain, seed=0)
+    b = sim.render_views(rig, line, 0.5e-3, noisy, seed=1)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+        assert 0 < (x == 255).sum() < x.size // 50
