@@ -100,7 +100,8 @@ def test_board_errors():
     with pytest.raises(ValueError, match=r"BoardSpec.square: expected a side > 0"):
         sim.BoardSpec(9, 6, 0.0)
     rig = sim.load_rig("paper")
-    with pytest.raises(ValueError, match=r"no pose found for view 0 that every camera \(left, right\) sees whole"):
+    with pytest.raises(ValueError, match=r"no pose found for view 0 that every camera "
+                       r"\(left, right\) sees whole"):
         calibration_poses(rig, sim.BoardSpec(30, 20, 0.03), 1)
     with pytest.raises(ValueError, match=r"n_views: expected a whole number >= 1"):
         calibration_poses(rig, rig.board, 0)
