@@ -1,0 +1,54 @@
+"""The study's stereo measurement on rigs of any number of cameras: calibration and its cache."""
+
+import numpy as np
+import pytest
+
+from scenarios import _measure
+
+sim = pytest.importorskip("sim")
+
+TRINOCULAR = {"rig": "trinocular", "resolution": 0.25, "stereo_angle": None}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("cache")
+
+
+def test_the_study_calibrates_every_camera_from_boards_and_caches_it(cache, monkeypatch):
+    cameras = _measure.calibration(TRINOCULAR, cache)
+    rig = _measure.stereo_rig(TRINOCULAR)
+    assert cameras.names == ["left", "right", "rear"] == list(rig.names)
+    assert rig.cameras[0].image_size == (640, 480)
+    points = np.random.default_rng(0).uniform([0, -0.15, -0.15], [0.26, 0.15, 0.15], (500, 3))
+    for cam, true in zip(cameras, rig.cameras, strict=True):
+        # 16 views at default noise, 640 x 480 px: the largest projection error of these
+        # points measured 0.15 / 0.10 / 0.15 px, calibrateCamera's RMS 0.048 to 0.053 px
+        d = np.linalg.norm(cam.project(points) - true.project(points), axis=1)
+        assert d.max() < 0.3 and cam.rms < 0.1
+    # a version-2 file on disk, read back in a new process (the memo cleared) the same
+    files = list((cache / "calibrations").glob("*.json"))
+    assert len(files) == 1
+    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    again = _measure.calibration(TRINOCULAR, cache)
+    for a, b in zip(cameras, again, strict=True):
+        np.testing.assert_array_equal(a.R, b.R)
+        np.testing.assert_array_equal(a.K, b.K)
+        assert a.rms == b.rms
+
+
+def test_a_calibration_error_moves_the_second_cameras_principal_point_only(cache):
+    cameras = _measure.calibration(TRINOCULAR, cache)
+    moved = _measure._perturbed(cameras, 2.0, seed=3)
+    assert moved.names == cameras.names
+    shift = moved[1].K[:2, 2] - cameras[1].K[:2, 2]
+    assert np.linalg.norm(shift) == pytest.approx(2.0, abs=1e-12)
+    for i in (0, 2):
+        np.testing.assert_array_equal(moved[i].K, cameras[i].K)
+    np.testing.assert_array_equal(moved[1].R, cameras[1].R)
+    assert _measure._perturbed(cameras, 0.0, seed=3) is cameras
+
+
+def test_stereo_angle_needs_two_cameras():
+    with pytest.raises(ValueError, match="stereo_angle: expected a rig of two cameras, got 3"):
+        _measure.modified_rig_values(sim.rig_values("trinocular"), stereo_angle=0.5)
