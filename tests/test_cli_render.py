@@ -102,3 +102,48 @@ def test_bad_rig_is_status_2(tmp_path, shape_files, capsys, text, message):
     assert "--rig" in err and message in err
     status = main(["render-calibration", "--rig", str(rig), "-o", str(tmp_path / "c")])
     assert status == 2
+
+
+def test_render_writes_one_image_per_camera_and_says_so(tmp_path, shape_files, capsys):
+    rod, shape = shape_files
+    rig = tmp_path / "tri.toml"
+    rig.write_text(sim.rig_to_toml(sim.scaled_rig(sim.load_rig("trinocular"), 0.25)))
+    out = tmp_path / "out"
+    assert main(["render", "--rig", str(rig), "--rod", str(rod), "--shape", str(shape),
+                 "-o", str(out), "--silhouette"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["left.png", "rear.png", "right.png"]
+    err = capsys.readouterr().err
+    assert f"wrote 3 silhouettes to {out}: left.png, right.png, rear.png" in err
+    points = np.loadtxt(shape, delimiter=",", skiprows=1)[:, 1:4]
+    expected = sim.render_views(sim.load_rig(rig), points, 0.0005,
+                                sim.RenderOptions(silhouette=True))
+    for name, image in zip(("left", "right", "rear"), expected, strict=True):
+        written = cv2.imread(str(out / f"{name}.png"), cv2.IMREAD_UNCHANGED)
+        np.testing.assert_array_equal(written, image)
+        assert set(np.unique(written)) == {0, 255}
+
+
+def test_render_calibration_writes_every_cameras_views(tmp_path, capsys):
+    rig = tmp_path / "tri.toml"
+    rig.write_text(sim.rig_to_toml(sim.scaled_rig(sim.load_rig("trinocular"), 0.25)))
+    out = tmp_path / "calib"
+    assert main(["render-calibration", "--rig", str(rig), "-o", str(out), "--views", "2",
+                 "--no-noise"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["board.json", "left_00.png", "left_01.png", "rear_00.png", "rear_01.png",
+                     "right_00.png", "right_01.png", "world_left.png", "world_rear.png",
+                     "world_right.png"]
+    board = json.loads((out / "board.json").read_text())
+    assert board["cameras"] == ["left", "right", "rear"]
+    # the trinocular world board stands at 45 degrees (its y axis along (0, -1, -1)/sqrt(2))
+    np.testing.assert_allclose(board["world_y_axis"], [0, -2**-0.5, -2**-0.5], atol=1e-15)
+    assert "wrote 2 board views per camera" in capsys.readouterr().err
+
+
+def test_unknown_rig_name_lists_the_presets(tmp_path, shape_files, capsys):
+    rod, shape = shape_files
+    status = main(["render", "--rig", "papr", "--rod", str(rod), "--shape", str(shape),
+                   "-o", str(tmp_path / "o")])
+    assert status == 2
+    assert ("--rig: rig 'papr': unknown rig; expected one of paper, biplane, trinocular"
+            in capsys.readouterr().err)
