@@ -28,17 +28,25 @@ _PTS = RNG.uniform([0, -0.26, -0.26], [0.26, 0.26, 0.26], (20_000, 3))
 VOLUME = _PTS[(np.linalg.norm(_PTS, axis=1) <= 0.26) & (np.hypot(_PTS[:, 1], _PTS[:, 2]) <= 0.2)]
 
 
-@pytest.fixture(scope="module", params=["paper", "biplane", "trinocular"])
-def calibrated(request, tmp_path_factory):
-    """(true rig, board-view directory, calibration file) through the command line."""
-    root = tmp_path_factory.mktemp(request.param)
-    rig = sim.scaled_rig(sim.load_rig(request.param), 0.25)
-    rig_file = root / "rig.toml"
-    rig_file.write_text(sim.rig_to_toml(rig))
-    assert main(["render-calibration", "--rig", str(rig_file), "-o", str(root / "boards"),
-                 "--views", str(N_VIEWS), "--no-noise"]) == 0
-    assert main(["calibrate", str(root / "boards"), "-o", str(root / "calib.json")]) == 0
-    return request.param, rig, root
+@pytest.fixture(scope="module")
+def calibrated(tmp_path_factory):
+    """calibrated(name) -> (name, true rig, directory of boards/ and calib.json), made once
+    per rig through the command line (render-calibration, then calibrate)."""
+    done = {}
+
+    def make(name):
+        if name not in done:
+            root = tmp_path_factory.mktemp(name)
+            rig = sim.scaled_rig(sim.load_rig(name), 0.25)
+            rig_file = root / "rig.toml"
+            rig_file.write_text(sim.rig_to_toml(rig))
+            assert main(["render-calibration", "--rig", str(rig_file), "-o",
+                         str(root / "boards"), "--views", str(N_VIEWS), "--no-noise"]) == 0
+            assert main(["calibrate", str(root / "boards"), "-o", str(root / "calib.json")]) == 0
+            done[name] = (name, rig, root)
+        return done[name]
+
+    return make
 
 
 # Measured (this fixture, 640 x 480 px, 8 noise-free views): the calibrated cameras project the
@@ -50,8 +58,9 @@ BOUNDS = {"paper": (0.14, 0.45, 0.5e-3), "biplane": (0.23, 0.8, 0.9e-3),
           "trinocular": (0.12, 0.36, 0.65e-3)}
 
 
-def test_calibrate_recovers_the_true_cameras(calibrated, capsys):
-    name, rig, root = calibrated
+@pytest.mark.parametrize("rig_name", ["paper", "biplane", "trinocular"])
+def test_calibrate_recovers_the_true_cameras(calibrated, rig_name):
+    name, rig, root = calibrated(rig_name)
     cameras = load_calibration(root / "calib.json")
     assert cameras.names == list(rig.names)
     data = json.loads((root / "calib.json").read_text())
@@ -72,9 +81,7 @@ def test_calibrate_recovers_the_true_cameras(calibrated, capsys):
 
 
 def test_two_cameras_give_the_numbers_of_calibrate_stereo(calibrated):
-    name, rig, root = calibrated
-    if name != "paper":
-        pytest.skip("the paper rig (two cameras) only")
+    _, rig, root = calibrated("paper")
     boards = root / "boards"
     read = {side: [cv2.imread(str(boards / f"{side}_{k:02d}.png"), cv2.IMREAD_GRAYSCALE)
                    for k in range(N_VIEWS)] for side in ("left", "right")}
@@ -112,9 +119,7 @@ def test_calibrate_says_what_it_expected_in_an_empty_or_wrong_directory(tmp_path
 
 
 def test_too_few_shared_boards_say_which_camera(calibrated):
-    name, rig, root = calibrated
-    if name != "trinocular":
-        pytest.skip("three cameras")
+    _, rig, root = calibrated("trinocular")
     boards = root / "boards"
     views = {n: [cv2.imread(str(boards / f"{n}_{k:02d}.png"), cv2.IMREAD_GRAYSCALE)
                  for k in range(N_VIEWS)] for n in rig.names}
