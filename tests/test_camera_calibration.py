@@ -135,3 +135,21 @@ def test_too_few_shared_boards_say_which_camera(calibrated):
     with pytest.raises(ValueError, match=r"at least 5 views of every camera, found it in left 4,"
                        r" right 4, rear 4 of 8 views"):
         calibrate_cameras(views, board, min_views=5)
+
+
+def test_a_view_a_camera_did_not_take_is_left_out(calibrated, tmp_path, capsys):
+    import shutil
+
+    _, rig, root = calibrated("trinocular")
+    boards = tmp_path / "boards"
+    shutil.copytree(root / "boards", boards)
+    (boards / "rear_03.png").unlink()
+    (boards / "world_right.png").unlink()
+    capsys.readouterr()
+    assert main(["calibrate", str(boards), "-o", str(tmp_path / "c.json")]) == 0
+    err = capsys.readouterr().err
+    assert "rear 0.0" in err and f"({N_VIEWS - 1} of {N_VIEWS} views)" in err
+    assert "world pose from the world board in left, rear" in err
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert data["n_views"]["rear"] == N_VIEWS - 1
+    assert data["world_cameras"] == ["left", "rear"]
