@@ -150,16 +150,22 @@ def run_calibration(args) -> int:
     except ValueError as exc:
         raise CliError(f"--rig {args.rig}: {exc}") from None
     out = _output_dir(args.output)
+    written = {}
     for name in views.names:
+        written[name] = 0
         for k, image in enumerate(views.views[name]):
-            _write(out / f"{name}_{k:02d}.png", image)
+            if image is not None:  # a board this camera does not see whole: no file
+                _write(out / f"{name}_{k:02d}.png", image)
+                written[name] += 1
     world = [name for name in views.names if views.world[name] is not None]
     for name in world:
         _write(out / f"world_{name}.png", views.world[name])
     (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
-    print(f"wrote {args.views} board views per camera to {out}: "
-          f"{', '.join(f'{n}_00..{args.views - 1:02d}.png' for n in views.names)}; the world"
-          f" board {', '.join(f'world_{n}.png' for n in world)}; board.json", file=sys.stderr)
+    n_poses = len(views.poses)
+    counts = ", ".join(f"{n} {c}" for n, c in written.items())
+    print(f"wrote {n_poses} board views to {out} as CAMERA_KK.png, KK = 00 to {n_poses - 1:02d}"
+          f" (per camera: {counts}); the world board"
+          f" {', '.join(f'world_{n}.png' for n in world)}; board.json", file=sys.stderr)
     return 0
 
 

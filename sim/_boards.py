@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,8 +68,10 @@ class CalibrationViews:
     ----------
     names : tuple of str
         The rig's cameras, in order.
-    views : dict of str to list of np.ndarray, shape (height, width), uint8
-        Per camera, view k of the board (the same board pose for every camera).
+    views : dict of str to list of np.ndarray, shape (height, width), uint8, or None
+        Per camera, view k of the board (the same board pose for every camera); None where
+        that camera does not see the whole board (only on rigs calibrated pair by pair,
+        `calibration_plan`).
     world : dict of str to np.ndarray or None
         Per camera, the board at its known place in the world (None: out of that view).
     board : BoardSpec
@@ -264,7 +267,7 @@ def _rotation(rotvec: npt.ArrayLike) -> np.ndarray:
 
 
 def _fits(cameras, board: BoardSpec, pose, margin: float) -> bool:
-    """Whether the whole board at `pose` is `margin` px inside every camera's image."""
+    """Whether every camera sees the printed face of the whole board, `margin` px inside."""
     R, t = pose
     outline = board.outline() @ R.T + t
     for cam in cameras:
@@ -274,35 +277,32 @@ def _fits(cameras, board: BoardSpec, pose, margin: float) -> bool:
                 and np.all(uv <= [w - 1 - margin, h - 1 - margin])):
             return False
         view = cam.center - outline.mean(axis=0)
-        if abs(view @ R[:, 2]) / np.linalg.norm(view) < 0.3:  # seen at more than ~72 deg
+        # the printed face (its normal R[:, 2] points away from the camera), seen no more
+        # than ~72 degrees off its normal
+        if view @ R[:, 2] / np.linalg.norm(view) > -0.3:
             return False
     return True
 
 
-def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
-                      max_tilt: float = np.radians(30)) -> list:
-    """Board poses spread over the field of view every camera shares, tilted up to `max_tilt`.
+class _NoPose(ValueError):
+    """No board pose fits the cameras asked for."""
 
-    Poses are board2world (R, t). The board faces the cameras' mean viewing direction (for
-    two cameras 90 degrees apart, the bisector: each sees it about 45 degrees off its normal)
-    with its x axis near the first camera's x, its centre on a jittered grid across the view
-    at 0.8 to 1.2 times the working distance, tilted about a direction that turns from view to
-    view; a pose is kept only if the whole board is 30 px inside every image and no camera
-    sees it more than about 72 degrees off its normal.
-    """
-    if not isinstance(n_views, int) or n_views < 1:
-        raise ValueError(f"n_views: expected a whole number >= 1, got {n_views!r}")
-    rng = np.random.default_rng(seed)
-    cams = rig.cameras
-    c = rig.fixation
-    base = cams[0].R.T  # columns: the first camera's axes in the world
-    zm = sum(cam.R[2] for cam in cams)
+
+def _poses_facing(cameras, board: BoardSpec, n_views: int, rng, max_tilt: float) -> list:
+    """`n_views` board poses that every one of `cameras` sees whole (`_NoPose` if none)."""
+    from sim._rig import fixation_point
+
+    c = fixation_point(cameras)
+    base = cameras[0].R.T  # columns: the first camera's axes in the world
+    zm = sum(cam.R[2] for cam in cameras)
+    if np.linalg.norm(zm) < 0.3 * len(cameras):  # no common viewing direction
+        raise _NoPose("no pose found for view 0 (the cameras look from opposite sides)")
     zm /= np.linalg.norm(zm)
     xm = base[:, 0] - (base[:, 0] @ zm) * zm
     xm /= np.linalg.norm(xm)
     ym = np.cross(zm, xm)
     frame = np.stack([xm, ym, zm], axis=1)
-    dist = np.linalg.norm(c - sum(cam.center for cam in cams) / len(cams))
+    dist = np.linalg.norm(c - sum(cam.center for cam in cameras) / len(cameras))
     centre_b = np.array([(board.columns - 1) / 2, (board.rows - 1) / 2, 0]) * board.square
     poses = []
     for k in range(n_views):
@@ -318,15 +318,92 @@ def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
                       + rng.normal(0, 0.03 * dist, 3))
             p = c + offset
             pose = (Rb, p - Rb @ centre_b)
-            if _fits(cams, board, pose, margin=30):
+            if _fits(cameras, board, pose, margin=30):
                 poses.append(pose)
                 break
             gx, gy = 0.95 * gx, 0.95 * gy  # shrink towards the centre and retry
         else:
-            raise ValueError(f"board {board}: no pose found for view {k} that every camera"
-                             f" ({', '.join(rig.names)}) sees whole; expected a board smaller"
-                             " than the field of view the cameras share")
+            raise _NoPose(f"no pose found for view {k}")
     return poses
+
+
+def calibration_plan(rig, board: BoardSpec, n_views: int, seed: int = 0,
+                     max_tilt: float = np.radians(30)) -> list:
+    """Board poses and the cameras that see each: boards every camera sees, else per pair.
+
+    First, `n_views` poses facing the mean viewing direction of all the cameras, each seen
+    whole by every camera (see `calibration_poses`). If no such pose exists (cameras too far
+    apart to share a view of the board), `n_views` poses per pair of cameras that can share
+    one, facing that pair's mean viewing direction, each kept for every camera that sees it
+    whole; the pairs must link every camera to the others (calibration chains the poses
+    through them).
+
+    Returns
+    -------
+    list of ((R (3, 3), t (3,)), tuple of int)
+        board2world of each pose and the indices of the cameras that see it.
+
+    Raises
+    ------
+    ValueError
+        No pose for a two-camera rig, or pairs that leave a camera without a shared board
+        (such a rig cannot be calibrated from boards; its true cameras are
+        ``rig.camera_set()``).
+    """
+    if not isinstance(n_views, int) or n_views < 1:
+        raise ValueError(f"n_views: expected a whole number >= 1, got {n_views!r}")
+    cams = rig.cameras
+    everyone = tuple(range(len(cams)))
+    try:
+        poses = _poses_facing(cams, board, n_views, np.random.default_rng(seed), max_tilt)
+        return [(pose, everyone) for pose in poses]
+    except _NoPose as exc:
+        if len(cams) == 2:
+            raise ValueError(f"board {board}: {exc} that every camera ({', '.join(rig.names)})"
+                             " sees whole; expected a board smaller than the field of view the"
+                             " cameras share") from None
+    plan, linked = [], []
+    for g, (i, j) in enumerate(itertools.combinations(everyone, 2)):
+        try:
+            poses = _poses_facing([cams[i], cams[j]], board, n_views,
+                                  np.random.default_rng([seed, g]), max_tilt)
+        except _NoPose:
+            continue
+        linked.append((i, j))
+        for pose in poses:
+            plan.append((pose, tuple(k for k in everyone
+                                     if _fits([cams[k]], board, pose, margin=30))))
+    # every camera must be joined to the first through pairs that share boards
+    reached, grew = {0}, True
+    while grew:
+        grew = False
+        for i, j in linked:
+            if (i in reached) != (j in reached):
+                reached |= {i, j}
+                grew = True
+    if len(reached) < len(cams):
+        alone = [rig.names[k] for k in everyone if k not in reached]
+        pairs = ", ".join(f"{rig.names[i]}-{rig.names[j]}" for i, j in linked) or "none"
+        raise ValueError(f"board {board}: no pose that every camera sees whole, and the pairs"
+                         f" that share one ({pairs}) leave {', '.join(alone)} without a board"
+                         f" shared with {rig.names[0]}: this rig cannot be calibrated from"
+                         " boards (its true cameras: rig.camera_set())")
+    return plan
+
+
+def calibration_poses(rig, board: BoardSpec, n_views: int, seed: int = 0,
+                      max_tilt: float = np.radians(30)) -> list:
+    """Board poses spread over the field of view the cameras share, tilted up to `max_tilt`.
+
+    Poses are board2world (R, t). The board faces the cameras' mean viewing direction (for
+    two cameras 90 degrees apart, the bisector: each sees it about 45 degrees off its normal)
+    with its x axis near the first camera's x, its centre on a jittered grid across the view
+    at 0.8 to 1.2 times the working distance, tilted about a direction that turns from view to
+    view; a pose is kept only if the whole board is 30 px inside every image and no camera
+    sees it more than about 72 degrees off its normal. Rigs whose cameras share no view get
+    poses per pair (`calibration_plan`).
+    """
+    return [pose for pose, _ in calibration_plan(rig, board, n_views, seed, max_tilt)]
 
 
 def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int = 16,
@@ -340,7 +417,8 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     board : BoardSpec or None
         None: the rig's board.
     n_views : int
-        Number of board poses, each seen by every camera.
+        Number of board poses, each seen by every camera (on a rig whose cameras share no
+        view: per pair of cameras, `calibration_plan`).
     seed : int
         Seed of the poses and of the sensor noise (images drawn view by view, camera by
         camera in the rig's order, then the world board's).
@@ -365,11 +443,13 @@ def render_calibration_views(rig, board: BoardSpec | None = None, n_views: int =
     options = options or RenderOptions()
     board = board or rig.board
     rng = np.random.default_rng(seed)
-    poses = calibration_poses(rig, board, n_views, seed)
+    plan = calibration_plan(rig, board, n_views, seed)
+    poses = [pose for pose, _ in plan]
     views = {name: [] for name in rig.names}
-    for pose in poses:
-        for name, cam in zip(rig.names, rig.cameras, strict=True):
-            views[name].append(_board_image(cam, board, pose, options, rng))
+    for pose, seen in plan:
+        for k, (name, cam) in enumerate(zip(rig.names, rig.cameras, strict=True)):
+            views[name].append(_board_image(cam, board, pose, options, rng) if k in seen
+                               else None)
     rotation = (WORLD_BOARD_ROTATION if rig.world_board_rotation is None
                 else rig.world_board_rotation)
     if world_origin is None:

@@ -112,34 +112,39 @@ class Rig:
 
     @property
     def fixation(self) -> np.ndarray:
-        """Point nearest to every optical axis (least squares), shape (3,) [m].
-
-        For two cameras, the midpoint of the common normal of their axes.
-        """
-        if len(self.cameras) == 2:
-            c1, c2 = self.left.center, self.right.center
-            d1, d2 = self.left.R[2], self.right.R[2]
-            a = np.array([[d1 @ d1, -d1 @ d2], [d1 @ d2, -d2 @ d2]])
-            lam = np.linalg.lstsq(a, [(c2 - c1) @ d1, (c2 - c1) @ d2], rcond=None)[0]
-            return 0.5 * (c1 + lam[0] * d1 + c2 + lam[1] * d2)
-        # sum over the axes of (I - d d^T) (x - c) = 0
-        a, b = np.zeros((3, 3)), np.zeros(3)
-        for cam in self.cameras:
-            p = np.eye(3) - np.outer(cam.R[2], cam.R[2])
-            a += p
-            b += p @ cam.center
-        return np.linalg.solve(a, b)
+        """Point nearest to every optical axis, shape (3,) [m] (see `fixation_point`)."""
+        return fixation_point(self.cameras)
 
     def camera_set(self):
         """The rig's true cameras as a `rodload.vision.CameraSet` (names and order kept).
 
-        The calibration a perfect calibration would give; the study uses it where a rig is
-        not calibrated from boards.
+        What a perfect calibration would give: for tests, and for a rig that cannot be
+        calibrated from boards.
         """
         from rodload.vision import CameraModel, CameraSet
 
         return CameraSet(tuple(CameraModel(name, cam.image_size, cam.K, cam.dist, cam.R, cam.t)
                                for name, cam in zip(self.names, self.cameras, strict=True)))
+
+
+def fixation_point(cameras) -> np.ndarray:
+    """Point nearest to the optical axes of `cameras` (least squares), shape (3,) [m].
+
+    For two cameras, the midpoint of the common normal of their axes.
+    """
+    if len(cameras) == 2:
+        c1, c2 = cameras[0].center, cameras[1].center
+        d1, d2 = cameras[0].R[2], cameras[1].R[2]
+        a = np.array([[d1 @ d1, -d1 @ d2], [d1 @ d2, -d2 @ d2]])
+        lam = np.linalg.lstsq(a, [(c2 - c1) @ d1, (c2 - c1) @ d2], rcond=None)[0]
+        return 0.5 * (c1 + lam[0] * d1 + c2 + lam[1] * d2)
+    # sum over the axes of (I - d d^T) (x - c) = 0
+    a, b = np.zeros((3, 3)), np.zeros(3)
+    for cam in cameras:
+        p = np.eye(3) - np.outer(cam.R[2], cam.R[2])
+        a += p
+        b += p @ cam.center
+    return np.linalg.solve(a, b)
 
 
 class StereoRig(Rig):

@@ -153,3 +153,50 @@ def test_a_view_a_camera_did_not_take_is_left_out(calibrated, tmp_path, capsys):
     data = json.loads((tmp_path / "c.json").read_text())
     assert data["n_views"]["rear"] == N_VIEWS - 1
     assert data["world_cameras"] == ["left", "rear"]
+
+
+def _ring(cameras) -> str:
+    """A rig file of quarter-resolution cameras at the given positions, all looking at the
+    fixation point (0.11, 0, -0.03) m."""
+    text = ""
+    for name, position in cameras:
+        text += (f'[[camera]]\nname = "{name}"\nimage_size = [640, 480]\nfx = 568.2\n'
+                 f"fy = 568.2\ncx = 320.3\ncy = 239.1\ndist = [-0.1, 0.02, 0.0, 0.0, 0.0]\n"
+                 f"position = {position}\nlook_at = [0.11, 0.0, -0.03]\n\n")
+    return text
+
+
+@pytest.mark.slow
+def test_a_ring_of_four_cameras_is_calibrated_pair_by_pair(tmp_path):
+    # four cameras 90 degrees apart around the rod: opposite ones share no view of a board
+    path = tmp_path / "ring.toml"
+    path.write_text(_ring([("front", [0.11, -0.55, -0.03]), ("top", [0.11, 0.0, 0.52]),
+                           ("back", [0.11, 0.55, -0.03]), ("bottom", [0.11, 0.0, -0.58])]))
+    rig = sim.load_rig(path)
+    views = sim.render_calibration_views(rig, n_views=6, seed=0,
+                                         options=sim.RenderOptions(noise=False))
+    assert len(views.poses) == 24  # 6 per pair of neighbours
+    for a, b in (("front", "back"), ("top", "bottom")):
+        assert not any(x is not None and y is not None
+                       for x, y in zip(views.views[a], views.views[b], strict=True))
+    cameras = calibrate_cameras(views.views, Checkerboard(11, 8, 0.02), views.world,
+                                world_board_pose=views.world_pose)
+    links = [p["cameras"] for p in cameras.notes["pairs"]]
+    assert links == [["front", "bottom"], ["front", "top"], ["bottom", "back"]]
+    # measured: projections within RMS 0.05-0.11 px (max 0.24 px) of the truth, optical
+    # centres within 0.46-0.81 mm (the world board seen by the top camera alone)
+    points = RNG.uniform([0.01, -0.1, -0.13], [0.21, 0.1, 0.07], (2000, 3))
+    for cam, true in zip(cameras, rig.cameras, strict=True):
+        d = np.linalg.norm(cam.project(points) - true.project(points), axis=1)
+        assert np.sqrt(np.mean(d**2)) < 0.23 and d.max() < 0.5
+        assert np.linalg.norm(cam.center - true.center) < 1.6e-3
+
+
+def test_a_rig_that_boards_cannot_calibrate_says_so(tmp_path):
+    path = tmp_path / "rig.toml"
+    path.write_text(_ring([("a", [0.11, -0.50, 0.22]), ("b", [0.11, -0.50, -0.28]),
+                           ("c", [0.11, 0.55, -0.03])]))
+    with pytest.raises(ValueError, match=r"no pose that every camera sees whole, and the pairs"
+                       r" that share one \(a-b\) leave c without a board shared with a: this"
+                       r" rig cannot be calibrated from boards"):
+        sim.render_calibration_views(sim.load_rig(path), n_views=2)

@@ -137,7 +137,7 @@ def test_render_calibration_writes_every_cameras_views(tmp_path, capsys):
     assert board["cameras"] == ["left", "right", "rear"]
     # the trinocular world board stands at 45 degrees (its y axis along (0, -1, -1)/sqrt(2))
     np.testing.assert_allclose(board["world_y_axis"], [0, -2**-0.5, -2**-0.5], atol=1e-15)
-    assert "wrote 2 board views per camera" in capsys.readouterr().err
+    assert ("wrote 2 board views to" in capsys.readouterr().err)
 
 
 def test_unknown_rig_name_lists_the_presets(tmp_path, shape_files, capsys):

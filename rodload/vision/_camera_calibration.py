@@ -2,9 +2,10 @@
 
 Each camera is calibrated on its own (``cv2.calibrateCamera``); each camera's pose relative
 to the reference camera (the first) comes from ``cv2.stereoCalibrate`` with the intrinsics
-fixed, on the views it shares with a camera already placed (the reference first, else the
-placed camera it shares most views with: a chain for cameras that never see a board
-together with the reference); the world pose from a board lying at a known place in the
+fixed, on the views it shares with a camera already placed (the reference if it shares
+enough, else the placed camera nearest the reference in the chain, then the one sharing most
+views: a chain for cameras that never see a board together with the reference); the world
+pose from a board lying at a known place in the
 world, refined on every camera that sees it (`world_pose_of_reference`). For two cameras
 this is `calibrate_stereo` step for step, to the last bit.
 """
@@ -108,9 +109,10 @@ def calibrate_cameras(
         intrinsics[name] = (K, dist.ravel()[:5])
     # poses relative to the reference: p_cam = R p_ref + T (None: the reference itself)
     relative = {names[0]: None}
+    depth = {names[0]: 0}  # links from the reference
     pairs = []
     while len(relative) < len(names):
-        best = None
+        best, usable = None, []
         for j in names:
             if j in relative:
                 continue
@@ -119,13 +121,18 @@ def calibrate_cameras(
                           if corners[i][k] is not None and corners[j][k] is not None]
                 if best is None or len(shared) > len(best[2]):
                     best = (i, j, shared)
-        i, j, shared = best
-        if len(shared) < min_views:
+                if len(shared) >= min_views:
+                    usable.append((i, j, shared))
+        if not usable:
+            i, j, shared = best
             placed = ", ".join(relative)
             raise ValueError(
                 f"too few boards detected: expected camera {j!r} to share the board with a "
                 f"calibrated camera ({placed}) in at least {min_views} views, found "
                 f"{len(shared)} (with {i!r})")
+        # the shortest chain to the reference first, then the most shared views
+        i, j, shared = min(usable, key=lambda u: (depth[u[0]], -len(u[2])))
+        depth[j] = depth[i] + 1
         (K_i, d_i), (K_j, d_j) = intrinsics[i], intrinsics[j]
         rms_pair, _, _, _, _, R, T, _, _ = cv2.stereoCalibrate(
             [obj] * len(shared),
