@@ -3,8 +3,8 @@
 from sim._boards import BoardSpec, CalibrationViews, render_calibration_views
 from sim._cache import ShapeCache
 from sim._camera import Camera
-from sim._equilibrium import RodEquilibrium, RodSamples, solve_rod
-from sim._exudyn_rod import DEFAULT_ELEMENTS, SolverDidNotConverge
+from sim._equilibrium import RodEquilibrium, RodSamples
+from sim._exudyn_rod import DEFAULT_ELEMENTS
 from sim._render import RenderOptions, render_rod, render_stereo, render_views
 from sim._rig import (
     Rig,
@@ -16,6 +16,8 @@ from sim._rig import (
     rig_values,
     scaled_rig,
 )
+from sim._solve import solve_rod
+from sim._solver_common import SolverDidNotConverge
 
 __all__ = [
     "DEFAULT_ELEMENTS",

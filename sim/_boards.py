@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from sim._camera import Camera
+from sim._camera import Camera, fixation_point
 
 
 @dataclass(frozen=True)
@@ -290,8 +290,6 @@ class _NoPose(ValueError):
 
 def _poses_facing(cameras, board: BoardSpec, n_views: int, rng, max_tilt: float) -> list:
     """`n_views` board poses that every one of `cameras` sees whole (`_NoPose` if none)."""
-    from sim._rig import fixation_point
-
     c = fixation_point(cameras)
     base = cameras[0].R.T  # columns: the first camera's axes in the world
     zm = sum(cam.R[2] for cam in cameras)
