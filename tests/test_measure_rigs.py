@@ -52,3 +52,20 @@ def test_a_calibration_error_moves_the_second_cameras_principal_point_only(cache
 def test_stereo_angle_needs_two_cameras():
     with pytest.raises(ValueError, match="stereo_angle: expected a rig of two cameras, got 3"):
         _measure.modified_rig_values(sim.rig_values("trinocular"), stereo_angle=0.5)
+
+
+def test_the_vision_report_keeps_the_rigs_apart_from_the_other_factors():
+    from scenarios.studies.vision_sensitivity import factor_table
+
+    base = {"pixel_noise": None, "blur": None, "resolution": 1.0, "stereo_angle": None,
+            "calibration_error": 0.0, "rig": "paper", "method": "kirchhoff", "ok": True,
+            "moment_pct": 1.0, "point_rms": 1e-5}
+    rows = [{**base, "force_pct": 1.0}, {**base, "blur": 1.5, "force_pct": 2.0},
+            {**base, "rig": "biplane", "force_pct": 30.0},
+            {**base, "rig": "trinocular", "force_pct": 40.0}]
+    table = [t for t in factor_table(rows) if t["method"] == "kirchhoff"]
+    cells = {(t["factor"], t["level"]): (t["cases"], t["force_pct_mean"]) for t in table}
+    assert cells[("blur", 0.7)] == (1, 1.0)  # the default cell: the paper rig's case only
+    assert cells[("rig", "paper")] == (1, 1.0)
+    assert cells[("rig", "biplane")] == (1, 30.0)
+    assert cells[("rig", "trinocular")] == (1, 40.0)
