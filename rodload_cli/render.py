@@ -1,10 +1,11 @@
-"""`rodload render` and `rodload render-calibration`: images from the virtual stereo rig.
+"""`rodload render` and `rodload render-calibration`: images from a virtual camera rig.
 
-`render` draws the stereo pair of a shape written by `rodload simulate` (columns s, x, y, z,
-...; x, y, z are used) as DIR/left.png and DIR/right.png. `render-calibration` writes the
-checkerboard views DIR/left_KK.png, DIR/right_KK.png, the world board DIR/world_left.png,
-DIR/world_right.png and the board geometry DIR/board.json. RIG is the word `paper` (the
-preset of sim/data/paper_rig.toml) or the path of a rig file.
+`render` draws a shape written by `rodload simulate` (columns s, x, y, z, ...; x, y, z are
+used) as one image per camera, DIR/CAMERA.png (DIR/left.png and DIR/right.png for the
+paper's rig); `--silhouette` makes them binary (255 on the rod). `render-calibration` writes
+the checkerboard views DIR/CAMERA_KK.png (view KK seen by each camera), the world board
+DIR/world_CAMERA.png and the board geometry DIR/board.json. RIG is a preset's name (paper,
+biplane, trinocular: sim/data/NAME_rig.toml) or the path of a rig file.
 """
 
 from __future__ import annotations
@@ -17,24 +18,26 @@ from rodload_cli._common import (
     say,
 )
 
-RENDER_DESCRIPTION = """The stereo pair of a shape seen by the virtual rig: left.png, right.png.
+RENDER_DESCRIPTION = """A shape seen by each camera of the virtual rig: DIR/CAMERA.png.
 
 SHAPE.csv is what `rodload simulate` writes (columns s, x, y, z, ...; x, y, z are used); the
-rod is drawn with the radius of ROD.toml. RIG is `paper` (sim/data/paper_rig.toml) or the
-path of a rig file. DIR is created if missing.
+rod is drawn with the radius of ROD.toml. RIG is a preset (paper, biplane, trinocular:
+sim/data/NAME_rig.toml) or the path of a rig file; the paper's rig writes DIR/left.png and
+DIR/right.png. --silhouette makes binary images. DIR is created if missing.
 """
 
 CALIBRATION_DESCRIPTION = """Checkerboard views of the virtual rig for `rodload calibrate`.
 
-Writes DIR/left_KK.png and DIR/right_KK.png (board poses seen by both cameras), the world
-board DIR/world_left.png and DIR/world_right.png, and the board geometry DIR/board.json.
-RIG is `paper` (sim/data/paper_rig.toml) or the path of a rig file. DIR is created if missing.
+Writes DIR/CAMERA_KK.png (board pose KK as each camera sees it), the world board
+DIR/world_CAMERA.png and the board geometry DIR/board.json. RIG is a preset (paper, biplane,
+trinocular) or the path of a rig file. DIR is created if missing.
 """
 
 
 def _add_image_options(p) -> None:
     p.add_argument("--rig", required=True, metavar="RIG",
-                   help="'paper' (the paper's rig) or the path of a rig file (TOML)")
+                   help="a rig preset (paper, biplane, trinocular) or the path of a rig file"
+                        " (TOML)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--no-noise", action="store_true", help="no sensor noise (8-bit only)")
@@ -43,19 +46,22 @@ def _add_image_options(p) -> None:
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="render the stereo pair of a shape (left.png, right.png)",
+    p = sub.add_parser("render", help="render a shape as seen by each camera (CAMERA.png)",
                        description=RENDER_DESCRIPTION)
     _add_image_options(p)
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (its radius)")
     p.add_argument("--shape", required=True, metavar="SHAPE.csv",
                    help="shape from `rodload simulate` (columns s, x, y, z, ...)")
     p.add_argument("--clamp", action="store_true", help="draw the clamp as a block")
+    p.add_argument("--silhouette", action="store_true",
+                   help="binary images: 255 where the rod covers half a pixel or more, else 0"
+                        " (no shading, blur or noise)")
     p.set_defaults(func=run_render)
     q = sub.add_parser("render-calibration", help="render checkerboard views for calibration",
                        description=CALIBRATION_DESCRIPTION)
     _add_image_options(q)
     q.add_argument("--views", type=positive_int, default=16, metavar="N",
-                   help="board poses seen by both cameras")
+                   help="board poses, each seen by every camera it can be")
     q.set_defaults(func=run_calibration)
 
 
@@ -131,13 +137,18 @@ def run_render(args) -> int:
     except ValueError as exc:
         raise CliError(f"--rod: {exc}") from None
     points = read_shape(args.shape)
-    options = _options(args, clamp=args.clamp)
-    say("render", "rendering the stereo pair ...")
-    left, right = sim.render_stereo(rig, points, rod.radius, options, seed=args.seed)
+    options = _options(args, clamp=args.clamp, silhouette=args.silhouette)
+    say("render", f"rendering {len(rig.names)} views ...")
+    images = sim.render_views(rig, points, rod.radius, options, seed=args.seed)
     out = _output_dir(args.output)
-    _write(out / "left.png", left)
-    _write(out / "right.png", right)
-    say("render", f"wrote {out / 'left.png'} and {out / 'right.png'}")
+    written = []
+    for name, image in zip(rig.names, images, strict=True):
+        _write(out / f"{name}.png", image)
+        written.append(f"{name}.png")
+    w, h = rig.cameras[0].image_size
+    kind = "silhouettes" if args.silhouette else "grey images"
+    say("render", f"wrote {len(written)} {kind} to {out}: {', '.join(written)} ({args.rig} rig,"
+                  f" {w} x {h} px)")
     return 0
 
 
@@ -148,19 +159,30 @@ def run_calibration(args) -> int:
 
     check_output_directory(args.output, "-o")
     rig = _rig(args.rig)
-    say("render-calibration", f"rendering {args.views} board poses for both cameras (a few "
+    say("render-calibration", f"rendering {args.views} board poses for every camera (a few "
                               "seconds each) ...")
-    views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
-                                         options=_options(args))
+    try:
+        views = sim.render_calibration_views(rig, n_views=args.views, seed=args.seed,
+                                             options=_options(args))
+    except ValueError as exc:
+        raise CliError(f"--rig {args.rig}: {exc}") from None
     out = _output_dir(args.output)
-    for k, (left, right) in enumerate(zip(views.left, views.right, strict=True)):
-        _write(out / f"left_{k:02d}.png", left)
-        _write(out / f"right_{k:02d}.png", right)
-    _write(out / "world_left.png", views.world_left)
-    _write(out / "world_right.png", views.world_right)
+    written = {}
+    for name in views.names:
+        written[name] = 0
+        for k, image in enumerate(views.views[name]):
+            if image is not None:  # a board this camera does not see whole: no file
+                _write(out / f"{name}_{k:02d}.png", image)
+                written[name] += 1
+    world = [name for name in views.names if views.world[name] is not None]
+    for name in world:
+        _write(out / f"world_{name}.png", views.world[name])
     (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
-    say("render-calibration", f"wrote {2 * len(views.left)} board views, world_left.png, "
-                              f"world_right.png and board.json to {out}")
+    n_poses = len(views.poses)
+    counts = ", ".join(f"{n} {c}" for n, c in written.items())
+    say("render-calibration", f"wrote {n_poses} board views to {out} as CAMERA_KK.png, KK = 00 "
+                              f"to {n_poses - 1:02d} (per camera: {counts}); the world board "
+                              f"{', '.join(f'world_{n}.png' for n in world)}; board.json")
     return 0
 
 

@@ -254,3 +254,23 @@ def look_at(position: npt.ArrayLike, target: npt.ArrayLike,
     y = np.cross(z, x)
     R = np.stack([x, y, z])
     return R, -R @ position
+
+
+def fixation_point(cameras) -> np.ndarray:
+    """Point nearest to the optical axes of `cameras` (least squares), shape (3,) [m].
+
+    For two cameras, the midpoint of the common normal of their axes.
+    """
+    if len(cameras) == 2:
+        c1, c2 = cameras[0].center, cameras[1].center
+        d1, d2 = cameras[0].R[2], cameras[1].R[2]
+        a = np.array([[d1 @ d1, -d1 @ d2], [d1 @ d2, -d2 @ d2]])
+        lam = np.linalg.lstsq(a, [(c2 - c1) @ d1, (c2 - c1) @ d2], rcond=None)[0]
+        return 0.5 * (c1 + lam[0] * d1 + c2 + lam[1] * d2)
+    # sum over the axes of (I - d d^T) (x - c) = 0
+    a, b = np.zeros((3, 3)), np.zeros(3)
+    for cam in cameras:
+        p = np.eye(3) - np.outer(cam.R[2], cam.R[2])
+        a += p
+        b += p @ cam.center
+    return np.linalg.solve(a, b)

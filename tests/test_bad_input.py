@@ -330,21 +330,14 @@ def test_a_rig_that_cannot_be_loaded_is_not_a_failed_case(tmp_path):
 
 def fake_calibration():
     sim = pytest.importorskip("sim")
-    from rodload.vision import StereoCalibration
-
-    rig = sim.load_rig("paper")
-    lc, rc = rig.left, rig.right
-    R = rc.R @ lc.R.T
-    return StereoCalibration(image_size=lc.image_size, K_left=lc.K, dist_left=lc.dist,
-                             K_right=rc.K, dist_right=rc.dist, R=R, T=rc.t - R @ lc.t,
-                             world2left_R=lc.R, world2left_t=lc.t)
+    return sim.load_rig("paper").camera_set()
 
 
 @pytest.mark.parametrize("damage", [
     lambda text: text[: len(text) // 2],                     # truncated
     lambda text: text.replace("0.", "9.", 1),                # edited: the checksum differs
     lambda text: "\x00\xff garbage",                          # not JSON
-    lambda text: json.dumps(json.loads(text)["calibration"]),  # the old, unchecked format
+    lambda text: json.dumps(json.loads(text)["calibration"]),  # the unchecked file format
 ])
 def test_a_corrupt_calibration_cache_entry_is_recalibrated(tmp_path, monkeypatch, damage):
     import sim
@@ -354,10 +347,9 @@ def test_a_corrupt_calibration_cache_entry_is_recalibrated(tmp_path, monkeypatch
     calls = []
     calib = fake_calibration()
     monkeypatch.setattr(sim, "render_calibration_views", lambda *a, **k: calls.append(1) or
-                        type("V", (), {"board": sim.load_rig("paper").board, "left": [],
-                                       "right": [], "world_left": None, "world_right": None,
-                                       "world_pose": None})())
-    monkeypatch.setattr(vision, "calibrate_stereo", lambda *a, **k: calib)
+                        type("V", (), {"board": sim.load_rig("paper").board, "views": {},
+                                       "world": {}, "world_pose": None})())
+    monkeypatch.setattr(vision, "calibrate_cameras", lambda *a, **k: calib)
     monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
     m = {"rig": "paper", "resolution": 1.0, "stereo_angle": None}
     first = _measure.calibration(m, tmp_path)
@@ -562,7 +554,7 @@ def test_calibrate_onto_a_directory_or_from_an_empty_one(tmp_path, capsys):
         capsys.readouterr().err
     status = main(["calibrate", str(tmp_path / "views"), "-o", str(tmp_path / "c.json")])
     err = capsys.readouterr().err
-    assert status == 2 and "left_KK.png and right_KK.png" in err and "board.json" not in err
+    assert status == 2 and "expected" in err and "found no CAMERA_KK.png" in err
     assert files_in(tmp_path) == {}
 
 

@@ -41,7 +41,7 @@ LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
           "bspline": "bspline (B-spline + Eq. 11)",
           "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)"}
 
-MEASUREMENT_COLUMNS = ("noise", "pixel_noise", "blur", "resolution", "stereo_angle",
+MEASUREMENT_COLUMNS = ("noise", "rig", "pixel_noise", "blur", "resolution", "stereo_angle",
                        "calibration_error")
 """Measurement settings copied from each case into its rows (None where a kind has none)."""
 CASE_COLUMNS = (

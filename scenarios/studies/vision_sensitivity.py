@@ -23,16 +23,17 @@ FACTORS = (("pixel_noise", "image noise sigma [grey levels]", None),
            ("blur", "blur sigma [px]", None),
            ("resolution", "resolution scale", 1.0),
            ("stereo_angle", "stereo angle [deg]", None),
-           ("calibration_error", "calibration error [px]", 0.0))
+           ("calibration_error", "calibration error [px]", 0.0),
+           ("rig", "rig", "paper"))
 """The factors varied: row column, axis label and the scenario's value at the default (None:
-the renderer's or the rig's own, see `values_at_default`). A new factor is one line here and
-its column in `scenarios.studies._common.MEASUREMENT_COLUMNS`."""
+the renderer's or the rig's own, see `values_at_default`; the rig's levels are names). A new
+factor is one line here and its column in `scenarios.studies._common.MEASUREMENT_COLUMNS`."""
 
 
 def values_at_default() -> dict:
     """Where the defaults sit on each factor's axis: the renderer's and the paper rig's own.
 
-    Units: grey levels, px, scale, degrees, px.
+    Units: grey levels, px, scale, degrees, px; the rig by name.
     """
     import sim
 
@@ -40,7 +41,7 @@ def values_at_default() -> dict:
     return {"pixel_noise": options.read_noise * 255.0 / options.full_well,
             "blur": options.blur_sigma, "resolution": 1.0,
             "stereo_angle": math.degrees(sim.load_rig("paper").vergence),
-            "calibration_error": 0.0}
+            "calibration_error": 0.0, "rig": "paper"}
 
 
 def factor_table(rows: list[dict]) -> list[dict]:
@@ -123,7 +124,8 @@ class VisionSensitivity(Study):
             per = {t["method"]: t for t in table
                    if t["factor"] == factor and t["level"] == level}
             k = per.get(DEFAULT_METHOD, next(iter(per.values())))
-            lines.append(f"| {factor} | {level:.3g}{' (default)' if default else ''} | "
+            shown = level if isinstance(level, str) else f"{level:.3g}"
+            lines.append(f"| {factor} | {shown}{' (default)' if default else ''} | "
                          f"{k['cases']} | "
                          + " | ".join(fmt(per[m]["force_pct_mean"], 3) if m in per else ""
                                       for m in METHOD_ORDER)
