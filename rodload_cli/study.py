@@ -28,18 +28,28 @@ def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _report_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                   help=f"report folder (default {DEFAULT_OUT})")
+    p.add_argument("--partial", action="store_true",
+                   help="write the report even if it covers less than the one in the folder "
+                        "(cases not in the store, studies left out by --only, a smoke report "
+                        "over a full one); without it such a report exits with status 4 and "
+                        "writes nothing")
+
+
 def register(sub) -> None:
     p = sub.add_parser("study", help="run every study (reusing stored results), write reports/")
     _common(p)
     p.add_argument("--only", action="append", metavar="NAME",
                    help="only this study (a scenario file's stem; repeatable)")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
+    _report_options(p)
     p.set_defaults(func=run_study)
 
     p = sub.add_parser("report", help="rebuild reports/ from the result store (no computing)")
     _common(p, run=False)
     p.add_argument("--only", action="append", metavar="NAME", help="only this study")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="report folder")
+    _report_options(p)
     p.set_defaults(func=run_report)
 
     p = sub.add_parser("sweep", help="run one scenario file into the result store")
@@ -95,11 +105,27 @@ def _not_stored(cases, store, code):
     return [c for c in cases if case_hash(c) not in done]
 
 
+def _write_report(store_path: Path, args, only) -> None:
+    """Write the report with progress per study; a smaller report refused is exit 4."""
+    import sys
+
+    from scenarios import PartialReportRefused, ResultStore, write_report
+
+    def progress(i: int, n: int, name: str) -> None:
+        print(f"rodload {args.command}: report {i}/{n}: {name}", file=sys.stderr, flush=True)
+
+    with ResultStore(store_path) as store:
+        try:
+            write_report(store, args.out, smoke=args.smoke, only=only, partial=args.partial,
+                         progress=None if getattr(args, "no_progress", False) else progress)
+        except PartialReportRefused as exc:
+            raise CliError(str(exc), status=4) from None
+
+
 def run_study(args) -> int:
-    import os
     import time
 
-    from scenarios import ResultStore, load_scenario, scenario_paths, write_report
+    from scenarios import load_scenario, scenario_paths
 
     only = _check_only(args.only)
     start = time.perf_counter()
@@ -107,27 +133,19 @@ def run_study(args) -> int:
     for path in scenario_paths():
         if only is None or path.stem in only:
             cases += load_scenario(path, smoke=args.smoke).cases
-    summary, code = _sweep(cases, args, "study")
-    timing = {"seconds": round(time.perf_counter() - start, 1),
-              "computed": summary.ok + summary.failed + summary.errors,
-              "reused": summary.skipped, "errors": summary.errors, "code": code,
-              "workers": args.workers or (None if args.scheduler else os.cpu_count())}
-    with ResultStore(args.store) as store:
-        # The report covers every study (what --only left out is reported from the store).
-        write_report(store, args.out, smoke=args.smoke, timing=timing)
+    summary, _ = _sweep(cases, args, "study")
+    # The report covers every study (what --only left out is reported from the store).
+    _write_report(args.store, args, None)
     total = time.perf_counter() - start
     print(f"rodload study: report written to {args.out}/study.md ({total:.1f} s in all)")
     return 1 if summary.errors else 0
 
 
 def run_report(args) -> int:
-    from scenarios import ResultStore, write_report
-
     only = _check_only(args.only)
     if not args.store.exists():
         raise CliError(f"--store: no result store at {args.store}; run `rodload study` first")
-    with ResultStore(args.store) as store:
-        write_report(store, args.out, smoke=args.smoke, only=only)
+    _write_report(args.store, args, only)
     print(f"rodload report: written to {args.out}/study.md")
     return 0
 

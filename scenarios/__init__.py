@@ -5,11 +5,12 @@
 `measure_case` is the measurement of one case (truth, measurement, estimators, scores), with
 `prepare_items` and `prepare` the shared work (shapes, calibrations) to do before a sweep;
 `write_report` turns the stored results into reports/, one section per study of
-`scenarios.studies.STUDIES`.
+`scenarios.studies.STUDIES`, and refuses (`PartialReportRefused`) to replace a report with
+one that covers less.
 """
 
 from scenarios._measure import measure_case, prepare, prepare_items
-from scenarios._report import write_report
+from scenarios._report import PartialReportRefused, write_report
 from scenarios._runner import SweepSummary, code_fingerprint, run_cases, run_one
 from scenarios._scenario import (
     CASE_SCHEMA,
@@ -27,6 +28,7 @@ from scenarios._store import ResultStore
 __all__ = [
     "CASE_SCHEMA",
     "METHODS",
+    "PartialReportRefused",
     "SCENARIO_DIR",
     "ResultStore",
     "Scenario",

@@ -1,17 +1,26 @@
 """The report: study.md, summary.json, and each study's figures, tables and cases CSVs.
 
 Every figure (PNG) has the CSV table it was drawn from beside it. The numbers come from the
-result store (and the vision study's axes from the default settings of `sim`'s renderer and
-rig), so `rodload report` rebuilds the same report without recomputing a case. The studies
-(`scenarios.studies.STUDIES`, one module each) write their own summaries, tables, figures
-and text; this module composes them in order under a "Paper vs ours" table of the rows
-they contribute, and writes the files.
+result store and the scenario files (the vision study also places the renderer's and the
+rig's default settings on its axes, read from `sim`: see `scenarios.studies.
+vision_sensitivity`), so `rodload report` rebuilds the same report without recomputing a
+case, and the same store gives the same study.md, summary.json and CSVs, byte for byte:
+nothing in them is timed. Speed comes from a benchmark file, ``bench.json`` in the report
+folder, written by ``rodload bench -o`` with the machine it was measured on; the report cites
+it when it is there.
+
+The studies (`scenarios.studies.STUDIES`, one module each) write their own summaries,
+tables, figures and text; this module composes them in order under a "Paper vs ours" table
+of the rows they contribute, and writes the files. A report that would cover less than the
+one already in its folder (cases missing from the store, studies left out, a smoke report
+over a full one) is refused (`PartialReportRefused`) unless asked for (``partial=True``).
 """
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -25,14 +34,21 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     flat_rows,
     fmt,
-    values,
+    point_error_sentence,
+    verdict,
     write_csv,
 )
 
 PAPER_SPEED_HZ = 37.0
-"""The paper's estimation rate (MATLAB, Intel Core i5; REFERENCES.md) [Hz]."""
-SPEED_POINTS = 50
-"""Point count of the estimates whose median time is the estimation rate."""
+"""The paper's estimation rate (MATLAB, Intel Core i5; docs/references.md, "The paper") [Hz]."""
+BENCH_FILE = "bench.json"
+"""The benchmark file the report cites, in the report folder (``rodload bench -o``)."""
+BENCH_SINGLE_SHAPE = "estimate {method}: single shape, n = 50"
+"""The name of a benchmark row with one estimate's CPU time [us] (`rodload_cli.estimate`)."""
+
+
+class PartialReportRefused(ValueError):
+    """The report would replace a larger one in its folder (see `write_report`)."""
 
 
 def load_study(study: Study, store: ResultStore, smoke: bool = False) -> StudyData:
@@ -55,6 +71,8 @@ def _section(study: Study, data: StudyData, summary: dict, out: Path) -> str:
     for stem, table in tables.items():
         write_csv(out / f"{stem}.csv", table)
     links = study.figures(data, tables, out)
+    stereo_failed = summary.get("cases_by_label", {}).get("stereo", {}).get("failed", 0)
+    point_error = point_error_sentence(summary.get("stereo_point_rms_um"), stereo_failed)
     text = [f"## {scenario.title}", "",
             f"*Reproduces:* {scenario.reproduces}. *Scenario:* "
             f"[`scenarios/{name}.toml`](../scenarios/{name}.toml). "
@@ -62,6 +80,8 @@ def _section(study: Study, data: StudyData, summary: dict, out: Path) -> str:
             + (f" ([list]({name}_failed.csv))" if failures else "") +
             f"; every estimate in [{name}_cases.csv]({name}_cases.csv).", "",
             scenario.description, ""]
+    if point_error:
+        text += [point_error, ""]
     text += study.results(data, summary, tables)
     text += links + [""]
     for paragraph in study.discussion(data, summary):
@@ -69,8 +89,45 @@ def _section(study: Study, data: StudyData, summary: dict, out: Path) -> str:
     return "\n".join(text)
 
 
+def coverage(datas: dict[str, StudyData], smoke: bool) -> dict:
+    """What a report covers: its studies, their cases and how many of them are stored.
+
+    ``complete`` is true when every study of `STUDIES` is in and none has a case missing
+    from the store (failed cases are stored results, and count as covered).
+    """
+    cases = sum(len(d.scenario.cases) for d in datas.values())
+    missing = sum(f["status"] == "missing" for d in datas.values() for f in d.failures)
+    left_out = [s.name for s in STUDIES if s.name not in datas]
+    return {"smoke": smoke, "studies": sorted(datas), "left_out": left_out, "cases": cases,
+            "stored": cases - missing, "complete": not missing and not left_out}
+
+
+def _smaller_than_existing(new: dict, out: Path) -> str | None:
+    """Why the report `new` (a `coverage`) covers less than the one in `out`, or None."""
+    study_md, summary_json = out / "study.md", out / "summary.json"
+    if not study_md.exists() and not summary_json.exists():
+        return None
+    try:
+        old = json.loads(summary_json.read_text())["coverage"]
+    except (OSError, ValueError, KeyError, TypeError):
+        old = None
+    if new["smoke"] and (old is None or not old.get("smoke")):
+        return "it is a smoke report and the folder holds a full one"
+    if new["complete"]:
+        return None
+    if old is None or old.get("complete") or old.get("stored", 0) > new["stored"] \
+            or set(old.get("studies", ())) - set(new["studies"]):
+        what = (f"{new['cases'] - new['stored']} of {new['cases']} cases are not in the "
+                "store" if new["stored"] < new["cases"] else "")
+        if new["left_out"]:
+            what += ("; " if what else "") + f"it leaves out {', '.join(new['left_out'])}"
+        return what + " and the folder holds a report that covers more"
+    return None
+
+
 def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: bool = False,
-                 only=None, timing: dict | None = None) -> dict:
+                 only=None, partial: bool = False,
+                 progress: Callable[[int, int, str], None] | None = None) -> dict:
     """Write reports/: study.md, summary.json, a PNG and a CSV per figure, cases CSVs.
 
     Parameters
@@ -81,40 +138,50 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
         Report on the smoke versions of the studies (the test suite).
     only : iterable of str, optional
         Study names to include (default: all).
-    timing : dict, optional
-        Wall times of the `rodload study` run to record (kept in timing.json).
+    partial : bool
+        Write even if the report covers less than the one already in `out_dir`.
+    progress : callable, optional
+        Called as ``progress(i, n, name)`` before the i-th of n studies is written.
 
     Returns
     -------
     dict
         The summary (as written to summary.json).
+
+    Raises
+    ------
+    PartialReportRefused
+        The report would cover less than the one in `out_dir` (cases of its studies missing
+        from the store, studies left out, or a smoke report over a full one) and `partial`
+        is false. Nothing is written.
     """
     out = Path(out_dir)
+    studies = [s for s in STUDIES if not only or s.name in only]
+    datas = {s.name: load_study(s, store, smoke) for s in studies}
+    cover = coverage(datas, smoke)
+    why = None if partial else _smaller_than_existing(cover, out)
+    if why:
+        raise PartialReportRefused(
+            f"not replacing the report in {out}: {why}. Write it elsewhere (--out DIR), "
+            "pass --partial to replace it anyway, or run the missing cases first "
+            "(`rodload study`)")
     out.mkdir(parents=True, exist_ok=True)
-    timing_path = out / "timing.json"
-    previous = json.loads(timing_path.read_text()) if timing_path.exists() else {}
-    if timing is not None:
-        # Keep the last run that computed cases beside the last run (which may reuse all).
-        history = {"last": timing,
-                   "last_computing": timing if timing.get("computed") else
-                   previous.get("last_computing")}
-        timing_path.write_text(json.dumps(history, indent=2, sort_keys=True) + "\n")
-    timing = json.loads(timing_path.read_text()) if timing_path.exists() else None
-    summary, sections, comparison, all_rows = {}, [], [], []
-    for study in STUDIES:
-        if only and study.name not in only:
-            continue
-        data = load_study(study, store, smoke)
-        all_rows += data.rows
+    summary, sections, comparison = {}, [], []
+    for i, study in enumerate(studies):
+        if progress is not None:
+            progress(i + 1, len(studies), study.name)
+        data = datas[study.name]
         summary[study.name] = study.summarise(data)
         sections.append(_section(study, data, summary[study.name], out))
         comparison += study.comparison(summary[study.name])
-    summary["speed"] = _speed(all_rows)
-    comparison += _speed_comparison(summary["speed"])
+    summary["coverage"] = cover
+    bench = _read_bench(out / BENCH_FILE)
+    comparison += _speed_comparison(bench)
     notes = [note for study in STUDIES for note in study.comparison_notes()]
     (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2, sort_keys=True)
                                       + "\n")
-    (out / "study.md").write_text(_study_md(sections, comparison, notes, timing, smoke))
+    (out / "study.md").write_text(_study_md(sections, comparison, notes, bench, cover,
+                                             summary))
     return summary
 
 
@@ -130,52 +197,66 @@ def _clean(value):
     return value
 
 
-def _speed(rows) -> dict:
-    """Median time [s] and rate [Hz] of one estimate at `SPEED_POINTS` points, per method."""
-    out = {}
-    for m in METHOD_ORDER:
-        t = values([r for r in rows if r["method"] == m and r["ok"]
-                    and r["n_points"] == SPEED_POINTS], "time")
-        if t.size:
-            out[m] = {"median_s": float(np.median(t)), "rate_hz": float(1 / np.median(t))}
-    return out
+def _read_bench(path: Path) -> dict | None:
+    """The benchmark file (``{"machine": ..., "rows": [...]}``); None if absent or unreadable."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or not isinstance(record.get("rows"), list):
+        return None
+    return record
 
 
-def _speed_comparison(speed: dict) -> list[dict]:
-    if not speed:
+def _single_shape_rates(bench: dict | None) -> dict[str, float]:
+    """Estimates per second of one 50-point shape, per method, from the benchmark rows [Hz]."""
+    rates = {}
+    for row in (bench or {}).get("rows", []):
+        for m in METHOD_ORDER:
+            if row.get("name") == BENCH_SINGLE_SHAPE.format(method=m) and row.get("value"):
+                rates[m] = 1e6 / float(row["value"])
+    return rates
+
+
+def _speed_comparison(bench: dict | None) -> list[dict]:
+    rates = _single_shape_rates(bench)
+    if not rates:
         return []
-    return [{"what": "estimation rate, 50 points (one process)",
+    return [{"what": f"estimation rate, one 50-point shape, one core ({BENCH_FILE})",
              "paper_value": PAPER_SPEED_HZ, "unit": "Hz",
-             "ours": {m: speed[m]["rate_hz"] if m in speed else None for m in METHOD_ORDER}}]
+             "ours": {m: rates.get(m) for m in METHOD_ORDER}}]
 
 
 def _verdict(row) -> str:
-    paper, ours = row["paper_value"], row["ours"].get(DEFAULT_METHOD)
-    if not isinstance(paper, float | int) or ours is None:
-        return ""
     if row["unit"] == "Hz":
-        return "faster" if ours >= paper else "slower"
-    return "at or below the paper" if ours <= paper else f"above the paper ({ours / paper:.2g}x)"
+        ours = row["ours"].get(DEFAULT_METHOD)
+        return "" if ours is None else ("faster" if ours >= row["paper_value"] else "slower")
+    return verdict(row)
 
 
-def _study_md(sections, comparison, notes, timing, smoke) -> str:
+def _cases_cell(row) -> str:
+    cases, estimated = row.get("cases"), row.get("estimated")
+    if cases is None:
+        return ""
+    return f"{cases}" if estimated is None or estimated == cases else f"{estimated} of {cases}"
+
+
+def _study_md(sections, comparison, notes, bench, cover, summary) -> str:
     lines = ["# rodload validation study", "",
              "Generated by `rodload study` (or `rodload report` from the stored results); do "
-             "not edit by hand. Every number below comes from the result store "
-             "(`.rodload/results.sqlite` by default) and can be regenerated exactly: seeds are "
-             "part of every case (see the `*_cases.csv` tables).", ""]
-    if smoke:
+             "not edit by hand. Every number below is computed from the result store "
+             "(`.rodload/results.sqlite` by default) and the scenario files, where it is "
+             "printed, and can be regenerated exactly: seeds are part of every case (see the "
+             "`*_cases.csv` tables), and nothing here is timed (speed: the benchmark file, "
+             "below).", ""]
+    if cover["smoke"]:
         lines += ["**Smoke version** (the reduced studies of the test suite).", ""]
-    timing = timing or {}
-    for key, what in (("last_computing", "Last `rodload study` run that computed cases"),
-                      ("last", "Last `rodload study` run")):
-        t = timing.get(key)
-        if t and (key == "last_computing" or t != timing.get("last_computing")):
-            lines += [f"{what}: sweep {t.get('seconds', 0):.0f} s wall time, "
-                      f"{t.get('computed', 0)} cases computed, {t.get('reused', 0)} reused "
-                      f"from the store, on {t.get('workers', '?')} worker processes (code "
-                      f"fingerprint `{t.get('code', '?')}`).", ""]
-    header = ["what", "unit", "paper", *(f"ours: {m}" for m in METHOD_ORDER),
+    if not cover["complete"]:
+        lines += [f"**Partial report**: {cover['stored']} of {cover['cases']} cases of its "
+                  "studies are in the store"
+                  + (f"; left out: {', '.join(cover['left_out'])}" if cover["left_out"] else "")
+                  + ".", ""]
+    header = ["what", "unit", "cases", "paper", *(f"ours: {m}" for m in METHOD_ORDER),
               f"{DEFAULT_METHOD} vs paper"]
     lines += ["Methods scored side by side: " + "; ".join(f"`{m}`: {LABELS[m]}"
                                                         for m in METHOD_ORDER) +
@@ -183,18 +264,64 @@ def _study_md(sections, comparison, notes, timing, smoke) -> str:
               "## Paper vs ours", "",
               "| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
     for row in comparison:
-        lines.append(f"| {row['what']} | {row['unit']} | {fmt(row['paper_value'], 3)} | "
+        lines.append(f"| {row['what']} | {row['unit']} | {_cases_cell(row)} | "
+                     f"{fmt(row['paper_value'], 3)} | "
                      + " | ".join(fmt(row["ours"].get(m), 3) for m in METHOD_ORDER)
                      + f" | {_verdict(row)} |")
-    lines += ["", *_comparison_notes(notes), ""]
+    lines += ["", "Cases: those the row rests on; \"7 of 10\" where only 7 have an estimate "
+              f"of `{DEFAULT_METHOD}` (a failed reconstruction or a declined estimate). A row "
+              "with cases lacking an estimate is not called at or below the paper.", ""]
+    lines += [*_comparison_notes(notes, bench), "", *_point_error_table(summary),
+              *_speed_section(bench), ""]
     return "\n".join(lines + sections) + "\n"
 
 
-def _comparison_notes(notes: list[str]) -> list[str]:
-    return ["Notes on the comparison:", "", *notes,
-            "- Speed: the median time of one estimate inside the sweep (a shared 2-core "
-            "machine; `rodload bench` measures it alone) against the paper's MATLAB on an "
-            "Intel Core i5.",
-            "- For scale, later work (REFERENCES.md): Zeng, Sadati and Bergeles (ISMR "
-            "2023, simulation) tip force 10.47 % and moment 2.25 % mean; Xiao and Chen "
-            "(FBG curvature) 5.25 % to 12.87 % of the applied force."]
+def _comparison_notes(notes: list[str], bench: dict | None) -> list[str]:
+    speed = ("- Speed: the CPU time of one estimate on one core, from the benchmark file "
+             f"`{BENCH_FILE}` (section \"Speed\" below, with its machine), against the "
+             "paper's MATLAB on an Intel Core i5." if _single_shape_rates(bench) else
+             f"- Speed: no benchmark file (`{BENCH_FILE}` in this folder; `rodload bench -o "
+             f"reports/{BENCH_FILE}` writes one), so no speed row.")
+    return ["Notes on the comparison:", "", *notes, speed,
+            "- For scale, later work (docs/references.md, \"Later literature the report "
+            "cites for scale\"): Zeng, Sadati and Bergeles (ISMR 2023, simulation) tip force "
+            "10.47 % and moment 2.25 % mean; Xiao and Chen (FBG curvature) 5.25 % to "
+            "12.87 % of the applied force."]
+
+
+def _point_error_table(summary: dict) -> list[str]:
+    """Per study with stereo cases: the measured point error of its reconstructions [um]."""
+    rows = []
+    for name, entry in summary.items():
+        stats = entry.get("stereo_point_rms_um") if isinstance(entry, dict) else None
+        if stats:
+            failed = entry.get("cases_by_label", {}).get("stereo", {}).get("failed", 0)
+            rows.append(f"| {name} | {stats['cases']} | {failed} | {stats['median']:.3g} | "
+                        f"{stats['min']:.3g} | {stats['max']:.3g} |")
+    if not rows:
+        return []
+    return ["## Measured point error of the stereo pipeline", "",
+            "Every statement of the report on the pipeline's accuracy rests on these: the RMS "
+            "distance of each case's reconstructed points to the true centreline, over the "
+            "cases it reconstructed (failed: no reconstruction, so no point error).", "",
+            "| study | stereo cases reconstructed | failed | median [µm] | least [µm] | "
+            "largest [µm] |", "| --- | --- | --- | --- | --- | --- |", *rows, ""]
+
+
+def _speed_section(bench: dict | None) -> list[str]:
+    """The benchmark file's rows and machine, as measured by `rodload bench -o`."""
+    if bench is None:
+        return []
+    m = bench.get("machine") or {}
+    machine = ", ".join(f"{k} {m[k]}" for k in ("processor", "cores", "memory", "system",
+                                                   "python", "numpy", "scipy", "load_average",
+                                                   "date") if m.get(k) is not None)
+    lines = ["## Speed", "",
+             f"From [`{BENCH_FILE}`]({BENCH_FILE}) (`rodload bench -o`), measured on: "
+             f"{machine or 'a machine it does not name'}.", "",
+             "| section | what | value | unit | goal |", "| --- | --- | --- | --- | --- |"]
+    for row in bench["rows"]:
+        lines.append(f"| {row.get('section', '')} | {row.get('name', '')} | "
+                     f"{fmt(row.get('value'), 4)} | {row.get('unit', '')} | "
+                     f"{row.get('goal', '')} |")
+    return lines

@@ -47,10 +47,13 @@ MEASUREMENT_COLUMNS = ("noise", "pixel_noise", "blur", "resolution", "stereo_ang
 CASE_COLUMNS = (
     "study", "case", "load", "shape", "kind", "label", "n_points", *MEASUREMENT_COLUMNS, "seed",
     "method", "window", "ok", "reason", "force_true", "moment_true", "moment_ref", "force_err",
-    "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle", "time", "condition",
+    "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle", "condition",
     "point_rms", "tip_error", "length_error", "dropped_parallel", "dropped_unmatched",
     "deflection_ratio", "chord_deflection_ratio")
-"""Columns of a study's ``<name>_cases.csv`` (one row per case and estimator)."""
+"""Columns of a study's ``<name>_cases.csv`` (one row per case and estimator).
+
+No run time: a time changes with the machine's load, and every file of the report is the same
+for the same store (speed is measured by ``rodload bench``, see `scenarios._report`)."""
 
 
 # ----------------------------------------------------------------------------- study data
@@ -124,7 +127,7 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "force_err": est.get("force_err"), "force_pct": est.get("force_pct"),
                 "force_angle": est.get("force_angle"), "moment_err": est.get("moment_err"),
                 "moment_pct": est.get("moment_pct"), "moment_angle": est.get("moment_angle"),
-                "time": est.get("time"), "condition": est.get("condition"),
+                "condition": est.get("condition"),
                 "point_rms": res["measurement"].get("point_rms"),
                 "tip_error": res["measurement"].get("tip_error"),
                 "length_error": res["measurement"].get("length_error"),
@@ -153,8 +156,6 @@ def headline(rows: list[dict]) -> dict:
         v = values(ok, key)
         out[name % "mean"] = float(v.mean()) if v.size else None
         out[name % "max"] = float(v.max()) if v.size else None
-    t = values(ok, "time")
-    out["time_median_s"] = float(np.median(t)) if t.size else None
     return out
 
 
@@ -171,11 +172,77 @@ def short_reason(reason) -> str:
     return text.split(" (dropped rows")[0]
 
 
+def point_error(rows: list[dict], kind: str = "stereo") -> dict | None:
+    """The measured point error of a study's reconstructions, one value per case.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Flat rows (`flat_rows`); the cases of measurement `kind` count once each.
+    kind : str
+        The measurement kind whose ``point_rms`` is summarised.
+
+    Returns
+    -------
+    dict or None
+        ``cases`` and the ``median``, ``min`` and ``max`` of the per-case RMS distance of the
+        reconstructed points to the true centreline [um]; None without such a case.
+    """
+    per_case = {r["case"]: r["point_rms"] for r in rows
+                if r["kind"] == kind and r.get("point_rms") is not None}
+    if not per_case:
+        return None
+    v = 1e6 * np.array([per_case[k] for k in sorted(per_case)], dtype=float)
+    return {"cases": int(v.size), "median": float(np.median(v)), "min": float(v.min()),
+            "max": float(v.max())}
+
+
+def point_error_sentence(stats: dict | None, failed: int = 0) -> str:
+    """One sentence stating `point_error`'s numbers, or "" without stereo cases."""
+    if not stats:
+        return ""
+    spread = (f"median {stats['median']:.3g} µm, {stats['min']:.3g} to {stats['max']:.3g} µm"
+              if stats["cases"] > 1 else f"{stats['median']:.3g} µm")
+    return (f"Measured point error of the stereo pipeline here (RMS distance of the "
+            f"reconstructed points to the true centreline, per case): {spread} over "
+            f"{stats['cases']} reconstructed case{'s' if stats['cases'] != 1 else ''}"
+            + (f"; {failed} more gave no reconstruction" if failed else "") + ".")
+
+
+def noise_against_stereo(summary: dict, rows: list[dict]) -> list[str]:
+    """How the study's noisy cases' noise compares with its stereo cases' measured point error.
+
+    Independent noise of sigma per coordinate puts a point about sqrt(2) sigma (RMS) from the
+    centreline (two directions across the rod), the quantity `point_error` measures. Without
+    both noisy and stereo cases, no paragraph.
+    """
+    stats = summary.get("stereo_point_rms_um")
+    sigmas = sorted({r["noise"] for r in rows if r["kind"] == "noisy" and r["noise"]})
+    if not stats or not sigmas:
+        return []
+    parts = []
+    for sigma in sigmas:
+        across = np.sqrt(2) * sigma * 1e6
+        where = ("below every" if across < stats["min"] else "above every"
+                 if across > stats["max"] else "within the range of the")
+        parts.append(f"{sigma * 1e6:g} µm per coordinate is about {across:.3g} µm from the "
+                     f"centreline, {where} stereo reconstruction{'s' * (stats['cases'] > 1)}")
+    return ["Noise against the pipeline: " + "; ".join(parts) + f" of this study (median "
+            f"{stats['median']:.3g} µm, {stats['min']:.3g} to {stats['max']:.3g} µm, "
+            f"{stats['cases']} cases). The stereo errors are smooth along the rod, the noise "
+            "independent from point to point, so equal sizes do not mean equal force errors."]
+
+
 def case_counts(data: StudyData) -> dict:
-    """The summary entries every study has: title, case and failure counts, per label too."""
+    """The summary entries every study has: title, case and failure counts, per label too.
+
+    Also ``stereo_point_rms_um`` (`point_error` of its stereo cases, None without any).
+    """
     scenario, rows, failures = data.scenario, data.rows, data.failures
     out = {"title": scenario.title, "reproduces": scenario.reproduces,
-           "cases": len(scenario.cases), "failed_cases": len(failures),
+           "loads": len(scenario.loads), "cases": len(scenario.cases),
+           "failed_cases": len(failures),
+           "missing_cases": sum(f["status"] == "missing" for f in failures),
            "failures": sorted({f"{f['status']}: {short_reason(f['reason'])}"
                                for f in failures})[:10]}
     by_label = defaultdict(lambda: {"cases": 0, "failed": 0})
@@ -185,6 +252,7 @@ def case_counts(data: StudyData) -> dict:
         by_label[f["label"]]["cases"] += 1
         by_label[f["label"]]["failed"] += 1
     out["cases_by_label"] = dict(by_label)
+    out["stereo_point_rms_um"] = point_error(rows)
     return out
 
 
@@ -319,20 +387,69 @@ def failed_note(summary: dict, label: str) -> str:
     return f" ({counts['failed']} of {counts['cases']} cases failed, no estimate)"
 
 
-def comparison_row(what: str, paper_value, ours: dict | None, key: str, unit: str) -> dict:
-    """A "Paper vs ours" row: the paper's value and ``ours[method][key]`` per method."""
+def label_cases(summary: dict, label: str) -> int | None:
+    """How many cases a measurement label has (stored, failed and missing alike)."""
+    counts = summary.get("cases_by_label", {}).get(label)
+    return counts["cases"] if counts else None
+
+
+def comparison_row(what: str, paper_value, ours: dict | None, key: str, unit: str,
+                   cases: int | None = None, estimated: int | None = None) -> dict:
+    """A "Paper vs ours" row: the paper's value and ``ours[method][key]`` per method.
+
+    Parameters
+    ----------
+    what, unit : str
+    paper_value : float
+    ours : dict or None
+        ``ours[method]``: the method's numbers (e.g. `headline`'s).
+    key : str
+        The number of ``ours[method]`` the row shows.
+    cases : int, optional
+        The cases the row is about, failed ones included: the verdict counts a case without
+        an estimate of the default method against "at or below the paper".
+    estimated : int, optional
+        The cases with an estimate of the default method (default: its `headline`
+        ``estimates``).
+    """
     vals = {m: (None if ours is None or m not in ours else ours[m].get(key))
             for m in METHOD_ORDER}
-    return {"what": what, "paper_value": paper_value, "unit": unit, "ours": vals}
+    if estimated is None and ours is not None and DEFAULT_METHOD in ours:
+        estimated = ours[DEFAULT_METHOD].get("estimates")
+    return {"what": what, "paper_value": paper_value, "unit": unit, "ours": vals,
+            "cases": cases, "estimated": estimated}
 
 
 def headline_comparison_rows(label: str, paper: dict, ours: dict, force_unit: tuple,
-                             moment_unit: tuple) -> list[dict]:
-    """Mean and max force and moment error rows; a unit is (key suffix, label)."""
+                             moment_unit: tuple, cases: int | None = None) -> list[dict]:
+    """Mean and max force and moment error rows; a unit is (key suffix, label).
+
+    `cases`: the label's case count, failed ones included (`comparison_row`).
+    """
     return [comparison_row(f"{label}: {what} error {stat}", paper[f"{what}_{stat}{suffix}"],
-                           ours, f"{what}_{stat}{suffix}", unit)
+                           ours, f"{what}_{stat}{suffix}", unit, cases=cases)
             for what, (suffix, unit) in (("force", force_unit), ("moment", moment_unit))
             for stat in ("mean", "max")]
+
+
+def verdict(row: dict) -> str:
+    """The default method against the paper on a "Paper vs ours" row.
+
+    A case without an estimate (failed, missing or declined) counts against "at or below
+    the paper": the row then says how many, and what the estimated ones give.
+    """
+    paper, ours = row["paper_value"], row["ours"].get(DEFAULT_METHOD)
+    if not isinstance(paper, float | int) or ours is None:
+        return ""
+    base = ("at or below the paper" if ours <= paper
+            else f"above the paper ({ours / paper:.2g}x)")
+    cases, estimated = row.get("cases"), row.get("estimated")
+    if cases is None or estimated is None or estimated >= cases:
+        return base
+    lost = f"{cases - estimated} of {cases} cases without an estimate"
+    if ours <= paper:
+        return f"not shown: {lost} (the {estimated} estimated: {base})"
+    return f"{base}; and {lost}"
 
 
 # ----------------------------------------------------------------------------- figures
@@ -354,21 +471,51 @@ def save_figure(fig, path: Path) -> None:
     pyplot().close(fig)
 
 
+def decade_log_axis(ax, data, axis: str = "y") -> None:
+    """Make a log axis spanning whole decades around the data, labelled at powers of ten.
+
+    From the decade below half the data's least positive value to the one above its largest (an
+    axis without positive data stays linear). Whole decades keep every bar inside the axes
+    and give every log axis of the report the same ticks, 10^k.
+    """
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+
+    v = np.asarray([x for x in np.ravel(np.asarray(data, dtype=float))
+                    if np.isfinite(x) and x > 0])
+    if not v.size:
+        return
+    # at least a factor 2 below the least value, so that its bar shows
+    lo, hi = np.floor(np.log10(v.min() / 2)), np.ceil(np.log10(v.max()))
+    hi = max(hi, lo + 1)
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+    (ax.set_ylim if axis == "y" else ax.set_xlim)(10.0**lo, 10.0**hi)
+    target.set_major_locator(LogLocator(base=10.0, numticks=20))
+    target.set_major_formatter(LogFormatterSciNotation(base=10.0))
+    target.set_minor_formatter(NullFormatter())
+
+
 def log_scale(ax) -> None:
-    """A log y axis when the axes hold positive data (an empty panel stays linear)."""
-    data = [np.asarray(line.get_ydata(), float) for line in ax.get_lines()]
+    """`decade_log_axis` on the y data the axes hold (lines and bars)."""
+    data = [np.asarray(line.get_ydata(), float).ravel() for line in ax.get_lines()]
     data += [np.array([p.get_height() for p in ax.patches], float)]
-    data = np.concatenate([v.ravel() for v in data]) if data else np.array([])
-    if np.any(np.isfinite(data) & (data > 0)):
-        ax.set_yscale("log")
+    decade_log_axis(ax, np.concatenate(data) if data else [])
 
 
 def per_load_table(rows: list[dict], xkey: str = "load", kinds=("stereo", "exact")
                    ) -> list[dict]:
     """Mean, standard deviation and count of the % errors per kind, `xkey`, method, quantity.
 
-    Kinds without rows are left out (empty list when none has rows).
+    Kinds without rows are left out (empty list when none has rows). ``n`` counts the
+    estimates, ``cases`` the cases of that kind and `xkey` (failed ones included, when
+    `failures` are given to `per_load_table_with_failures`).
     """
+    return per_load_table_with_failures(rows, [], xkey, kinds)
+
+
+def per_load_table_with_failures(rows: list[dict], failures: list[dict], xkey: str = "load",
+                                 kinds=("stereo", "exact")) -> list[dict]:
+    """`per_load_table`, with ``cases`` counting the failed or missing cases too."""
     kinds = [k for k in kinds if any(r["kind"] == k for r in rows)]
     loads = list(dict.fromkeys(r[xkey] for r in rows))
     table = []
@@ -376,43 +523,79 @@ def per_load_table(rows: list[dict], xkey: str = "load", kinds=("stereo", "exact
         for key in ("force_pct", "moment_pct"):
             for method in METHOD_ORDER:
                 for load in loads:
-                    v = values([r for r in rows if r["kind"] == kind and r["method"] == method
-                                and r[xkey] == load and r["ok"]], key)
+                    cell = [r for r in rows if r["kind"] == kind and r["method"] == method
+                            and r[xkey] == load]
+                    lost = sum(f["kind"] == kind and f[xkey] == load for f in failures)
+                    v = values([r for r in cell if r["ok"]], key)
                     table.append({"kind": kind, xkey: load, "method": method, "quantity": key,
                                   "mean": v.mean() if v.size else np.nan,
-                                  "std": v.std() if v.size > 1 else 0.0, "n": int(v.size)})
+                                  "std": v.std() if v.size > 1 else 0.0, "n": int(v.size),
+                                  "cases": len(cell) + lost})
     return table
+
+
+PER_LOAD_CAPTION = ("Bars: the mean error over the cases of each load, the number above a bar "
+                    "the estimates it rests on (of all cases, where some failed); error bars: "
+                    "one standard deviation over them either side (none for a single case; cut "
+                    "at the axis where the mean minus one deviation is below it).")
 
 
 def per_load_figure(table: list[dict], out: Path, name: str, title: str, xkey: str = "load"
                     ) -> list[str]:
-    """Bars of the mean % errors of `per_load_table` (error bars: one standard deviation)."""
+    """Bars of the mean % errors of `per_load_table`, with their spread and case counts.
+
+    One row of panels per kind, force left and moment right; one legend above the panels.
+    """
     if not table:
         return []
     plt = pyplot()
     kinds = list(dict.fromkeys(t["kind"] for t in table))
     loads = list(dict.fromkeys(t[xkey] for t in table))
-    fig, axes = plt.subplots(len(kinds), 2, figsize=(11, 3.8 * len(kinds)), squeeze=False)
+    fig, axes = plt.subplots(len(kinds), 2, figsize=(11, 3.9 * len(kinds) + 0.6),
+                             squeeze=False)
     width = 0.8 / len(METHOD_ORDER)
     for i, kind in enumerate(kinds):
         for j, key in enumerate(("force_pct", "moment_pct")):
             ax = axes[i, j]
+            tops = []
             for mi, method in enumerate(METHOD_ORDER):
                 cell = {t[xkey]: t for t in table if t["kind"] == kind and t["quantity"] == key
                         and t["method"] == method}
                 x = np.arange(len(loads)) + (mi - (len(METHOD_ORDER) - 1) / 2) * width
-                ax.bar(x, [cell[ld]["mean"] for ld in loads], width,
-                       yerr=[cell[ld]["std"] for ld in loads], color=COLOURS[method],
-                       label=method)
+                mean = np.array([cell[ld]["mean"] for ld in loads], float)
+                std = np.array([cell[ld]["std"] for ld in loads], float)
+                ax.bar(x, mean, width, color=COLOURS[method],
+                       label=method if i == j == 0 else None)
+                spread = np.array([cell[ld]["n"] > 1 for ld in loads])
+                if spread.any():
+                    ax.errorbar(x[spread], mean[spread], yerr=std[spread], fmt="none",
+                                ecolor="black", elinewidth=0.9, capsize=2)
+                tops += list(mean + std) + list(mean)
+                for xi, ld in zip(x, loads, strict=True):
+                    c = cell[ld]
+                    whole = c["n"] == c.get("cases", c["n"])
+                    text = str(c["n"]) if whole else f"{c['n']}/{c['cases']}"
+                    colour = "black" if whole else "red"
+                    if c["n"]:
+                        ax.annotate(text, (xi, c["mean"] + c["std"]), xytext=(0, 2),
+                                    textcoords="offset points", ha="center", va="bottom",
+                                    fontsize=6, color=colour)
+                    else:
+                        ax.text(xi, 0.02, text, transform=ax.get_xaxis_transform(),
+                                ha="center", va="bottom", fontsize=6, color=colour)
             ax.set_xticks(np.arange(len(loads)), loads, rotation=30, fontsize=8)
             ax.set_ylabel(("force" if j == 0 else "moment") + " error [% of applied]")
-            log_scale(ax)
+            finite = [t for t in tops if np.isfinite(t)]
+            # head room for the counts above the bars
+            decade_log_axis(ax, finite + ([3 * max(finite)] if finite else []))
             ax.set_title(f"{kind} points")
-            ax.legend(fontsize=8)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.legend(loc="upper center", ncol=len(METHOD_ORDER), fontsize=8,
+               bbox_to_anchor=(0.5, 0.965), frameon=False)
+    fig.text(0.5, 0.005, PER_LOAD_CAPTION, ha="center", va="bottom", fontsize=7, wrap=True)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.94))
     save_figure(fig, out / f"{name}.png")
-    return [f"![{title}]({name}.png) ([table]({name}.csv))"]
+    return [f"![{title}]({name}.png) ([table]({name}.csv)). {PER_LOAD_CAPTION}"]
 
 
 # ----------------------------------------------------------------------------- shared text
@@ -489,7 +672,7 @@ def exact_frames_paragraph(summary: dict, rows: list[dict]) -> list[str]:
              "of the centreline, but for an isotropic rod the twisting moment is "
              "constant along the rod (the axial part of the tip moment) while the "
              "Frenet torsion varies and is undefined where the curvature vanishes "
-             "(REFERENCES.md, \"A known limit of the paper's moment model\"). On a "
+             "(docs/references.md, \"The limit of Eq. (11) in 3D\"). On a "
              "planar shape the torsion is zero and Eq. (11) is exact; `kirchhoff` "
              "balances only the bending moment EI kappa b, normal to the tangent, and "
              "carries the constant twist in the unknown tip moment.")

@@ -7,17 +7,17 @@ from pathlib import Path
 from scenarios.studies._common import (
     Study,
     StudyData,
-    failed_note,
     headline_comparison_rows,
     headline_sections,
+    label_cases,
     per_load_figure,
-    per_load_table,
+    per_load_table_with_failures,
 )
 
 PAPER = {"force_mean_pct": 2.2, "force_max_pct": 4.4, "moment_mean_pct": 2.7,
          "moment_max_pct": 5.1}
-"""The paper's Fig. 11 errors on its cantilevers (REFERENCES.md, "The paper's headline
-numbers") [% of the applied force and moment]."""
+"""The paper's Fig. 11 errors on its cantilevers (docs/references.md, "The
+paper") [% of the applied force and moment]."""
 KINDS = ("stereo", "exact")
 TITLE = "Fig. 11: tip force and moment errors on the cantilevers"
 
@@ -29,7 +29,7 @@ class Cantilevers(Study):
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
         """fig11_cantilevers: mean and spread of the % errors per kind, load and method."""
-        table = per_load_table(data.rows, kinds=KINDS)
+        table = per_load_table_with_failures(data.rows, data.failures, kinds=KINDS)
         return {self.name: table} if table else {}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
@@ -48,8 +48,9 @@ class Cantilevers(Study):
             ours = summary.get("methods", {}).get(kind)
             if ours is None:
                 continue
-            label = f"Fig. 11, 5 cantilevers, {kind} points" + failed_note(summary, kind)
-            rows += headline_comparison_rows(label, PAPER, ours, ("_pct", "%"), ("_pct", "%"))
+            label = f"Fig. 11, {summary['loads']} cantilevers, {kind} points"
+            rows += headline_comparison_rows(label, PAPER, ours, ("_pct", "%"), ("_pct", "%"),
+                                             cases=label_cases(summary, kind))
         return rows
 
     def comparison_notes(self) -> list[str]:

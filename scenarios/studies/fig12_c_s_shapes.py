@@ -9,8 +9,9 @@ from scenarios.studies._common import (
     StudyData,
     exact_frames_paragraph,
     headline_sections,
+    noise_against_stereo,
     per_load_figure,
-    per_load_table,
+    per_load_table_with_failures,
     stereo_tip_paragraph,
 )
 
@@ -25,7 +26,7 @@ class CSShapes(Study):
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
         """fig12_c_s_shapes: mean and spread of the % errors per kind, load and method."""
-        table = per_load_table(data.rows, kinds=KINDS)
+        table = per_load_table_with_failures(data.rows, data.failures, kinds=KINDS)
         return {self.name: table} if table else {}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
@@ -38,5 +39,6 @@ class CSShapes(Study):
         return headline_sections(summary, summary["methods"])
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
-        """The reconstructions short of the tip; the `paper` method against the default."""
-        return stereo_tip_paragraph(data.rows) + exact_frames_paragraph(summary, data.rows)
+        """Noise against the stereo point error; short reconstructions; `paper` against default."""
+        return (noise_against_stereo(summary, data.rows) + stereo_tip_paragraph(data.rows)
+                + exact_frames_paragraph(summary, data.rows))

@@ -12,9 +12,9 @@ from scenarios.studies._common import (
     Study,
     StudyData,
     exact_frames_paragraph,
-    failed_note,
     headline_comparison_rows,
     headline_table_md,
+    label_cases,
     label_heading,
     pyplot,
     save_figure,
@@ -25,8 +25,8 @@ from scenarios.studies._common import (
 
 PAPER = {"force_mean_N": 0.062, "force_max_N": 0.26, "moment_mean_Nm": 0.0044,
          "moment_max_Nm": 0.0068}
-"""The paper's Fig. 6 errors on its simulated rods (REFERENCES.md, "The paper's headline
-numbers") [N, N m]."""
+"""The paper's Fig. 6 errors on its simulated rods (docs/references.md, "The paper")
+[N, N m]."""
 KINDS = ("exact", "stereo")
 
 
@@ -75,9 +75,11 @@ def _shapes_figure(table: list[dict], out: Path) -> list[str]:
     return ["![Fig. 5 shapes](fig5_shapes.png) ([table](fig5_shapes.csv))"]
 
 
-def _wrench_figure(kinds: list[str], table: list[dict], out: Path) -> list[str]:
+def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path) -> list[str]:
+    """Estimated against true components; `counts[kind]` = (rods estimated, rods in all)."""
     plt = pyplot()
-    fig, axes = plt.subplots(len(kinds), 2, figsize=(10, 4.5 * len(kinds)), squeeze=False)
+    fig, axes = plt.subplots(len(kinds), 2, figsize=(10, 4.6 * len(kinds) + 0.4),
+                             squeeze=False)
     for i, kind in enumerate(kinds):
         for j, (what, unit) in enumerate((("force", "N"), ("moment", "N m"))):
             ax = axes[i, j]
@@ -90,16 +92,23 @@ def _wrench_figure(kinds: list[str], table: list[dict], out: Path) -> list[str]:
                 true = np.array([t["true"] for t in sel])
                 est = np.array([t["est"] for t in sel])
                 lim = max(lim, np.abs(true).max(), np.abs(est).max())
-                ax.scatter(true, est, s=14, color=COLOURS[method], label=method, alpha=0.8)
-            lim *= 1.1
+                ax.scatter(true, est, s=14, color=COLOURS[method],
+                           label=method if i == j == 0 else None, alpha=0.8)
+            lim = 1.1 * lim or 1.0
             ax.plot([-lim, lim], [-lim, lim], color="grey", lw=0.8)
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, lim)
+            ax.set_aspect("equal")
             ax.set_xlabel(f"true {what} component [{unit}]")
-            ax.set_ylabel(f"estimated [{unit}]")
-            ax.set_title(f"{what}, {kind} points")
-            ax.legend(fontsize=8)
-    fig.suptitle("Fig. 6: estimated against true tip wrench components (10 rods)")
+            ax.set_ylabel(f"estimated {what} component [{unit}]")
+            done, total = counts[kind]
+            ax.set_title(f"{what}, {kind} points: {done} of {total} rods"
+                         + (f" ({total - done} failed)" if done < total else ""), fontsize=10)
+    fig.suptitle("Fig. 6: estimated against true tip wrench components (3 per rod; grey: "
+                 "estimate = truth)")
+    fig.legend(loc="upper center", ncol=len(METHOD_ORDER), fontsize=8,
+               bbox_to_anchor=(0.5, 0.96), frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.93), h_pad=2.0, w_pad=2.0)
     save_figure(fig, out / "fig6_wrench.png")
     return ["![Fig. 6 wrench](fig6_wrench.png) ([table](fig6_wrench.csv))"]
 
@@ -107,12 +116,12 @@ def _wrench_figure(kinds: list[str], table: list[dict], out: Path) -> list[str]:
 def per_rod_table_md(data: StudyData, kind: str) -> str:
     """Markdown: per rod, the mean force [N] / moment [N m] error of each method.
 
-    For stereo points also the point RMS error [um] and the reconstructed length error [mm].
+    For stereo points also the point RMS error [µm] and the reconstructed length error [mm].
     """
     rows, failures = data.rows, data.failures
     order = [ld["name"] for ld in data.scenario.loads]
     stereo = kind == "stereo"
-    extra = " points RMS [um] | reconstructed length error [mm] |" if stereo else ""
+    extra = " points RMS [µm] | reconstructed length error [mm] |" if stereo else ""
     lines = ["| load | shape | " + " | ".join(f"{m} force [N] / moment [N m]"
                                              for m in METHOD_ORDER) + " |" + extra,
              "| --- | --- |" + " --- |" * (len(METHOD_ORDER) + (2 if stereo else 0))]
@@ -168,7 +177,12 @@ class SimulatedRods(Study):
             links += _shapes_figure(tables["fig5_shapes"], out)
         if "fig6_wrench" in tables:
             kinds = [k for k in KINDS if any(r["kind"] == k for r in data.rows)]
-            links += _wrench_figure(kinds, tables["fig6_wrench"], out)
+            counts = {}
+            for k in kinds:
+                done = {r["load"] for r in data.rows if r["kind"] == k}
+                lost = {f["load"] for f in data.failures if f["kind"] == k}
+                counts[k] = (len(done), len(done | lost))
+            links += _wrench_figure(kinds, tables["fig6_wrench"], counts, out)
         return links
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
@@ -194,8 +208,9 @@ class SimulatedRods(Study):
             ours = summary.get("methods", {}).get(kind)
             if ours is None:
                 continue
-            label = f"Fig. 6, 10 rods, {kind} points" + failed_note(summary, kind)
-            rows += headline_comparison_rows(label, PAPER, ours, ("_N", "N"), ("_Nm", "N m"))
+            label = f"Fig. 6, {summary['loads']} rods, {kind} points"
+            rows += headline_comparison_rows(label, PAPER, ours, ("_N", "N"), ("_Nm", "N m"),
+                                             cases=label_cases(summary, kind))
         return rows
 
     def comparison_notes(self) -> list[str]:
@@ -209,6 +224,7 @@ class SimulatedRods(Study):
             "list; ours from ten Exudyn shapes with wrenches spanning the same ranges "
             "(scenario file). Our `paper` method is the paper as written: its robust "
             "frames (Eq. 14 torsion, no bias correction) and Eq. (11); its error on the "
-            "twisted 3D rods is the known limit of Eq. (11) (REFERENCES.md): the Frenet "
-            "torsion is not the material twist. Correcting its frames moves that error "
-            "by about half a percent of twenty (docs/estimator.md)."]
+            "twisted 3D rods is the known limit of Eq. (11) (docs/references.md, \"The limit of "
+            "Eq. (11) in 3D\"): the Frenet "
+            "torsion is not the material twist. How much correcting its frames changes "
+            "is measured in docs/estimator.md, \"Literal or corrected frames\"."]

@@ -13,8 +13,11 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
+    comparison_row,
     headline_table_md,
+    label_cases,
     label_heading,
+    noise_against_stereo,
     pyplot,
     save_figure,
 )
@@ -22,7 +25,7 @@ from scenarios.studies._common import (
 PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},
          "bspline": {"mean_mNm": 1.47, "max_mNm": 3.02}}
 """The paper's Fig. 9 internal moment errors, its method and its B-spline baseline
-(REFERENCES.md, "The paper's headline numbers") [mN m]."""
+(docs/references.md, "The paper") [mN m]."""
 
 
 def moment_errors(rows: list[dict]) -> tuple[list[dict], dict]:
@@ -143,12 +146,13 @@ class InternalMoments(Study):
         near = [label for label, per in moments.items() if DEFAULT_METHOD in per
                 and per[DEFAULT_METHOD]["mean_mNm"] <= 2 * PAPER["paper"]["mean_mNm"]]
         if not parts:
-            return []
-        return [
+            return noise_against_stereo(summary, data.rows)
+        return noise_against_stereo(summary, data.rows) + [
             "Mean internal moment errors, robust frames (" + "; ".join(parts) + "). "
             + (f"With {' and with '.join(near)} points the bending moments EI kappa b "
-               "alone come within a factor 2 of the paper's 0.54 mN m; " if near else "")
-            + "the GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
+               f"alone come within a factor 2 of the paper's {PAPER['paper']['mean_mNm']:g} "
+               "mN m. " if near else "")
+            + "The GJ tau t term of Eq. (11) adds the torsion that point noise makes the "
             "frames turn by (the true torsion of this planar rod is zero), and that term "
             "dominates the error of `paper` and `bspline`. The paper does not say whether "
             "its Fig. 9 includes the twisting part."]
@@ -157,24 +161,22 @@ class InternalMoments(Study):
         """Mean and (median-seed) max internal moment errors per measurement [mN m]."""
         rows = []
         for kind, per in summary.get("internal_moments", {}).items():
-            rows.append({"what": f"Fig. 9, internal moment error mean ({kind} points; the "
-                                 f"paper's B-spline: {PAPER['bspline']['mean_mNm']:g})",
-                         "paper_value": PAPER["paper"]["mean_mNm"], "unit": "mN m",
-                         "ours": {m: per[m]["mean_mNm"] if m in per else None
-                                  for m in METHOD_ORDER}})
-            rows.append({"what": f"Fig. 9, internal moment error max ({kind}, median seed; the "
-                                 f"paper's B-spline: {PAPER['bspline']['max_mNm']:g})",
-                         "paper_value": PAPER["paper"]["max_mNm"], "unit": "mN m",
-                         "ours": {m: per[m]["max_mNm_median_seed"] if m in per else None
-                                  for m in METHOD_ORDER}})
+            cases = label_cases(summary, kind)
+            estimated = per[DEFAULT_METHOD]["measurements"] if DEFAULT_METHOD in per else 0
+            for stat, key, what in (("mean", "mean_mNm", f"{kind} points"),
+                                    ("max", "max_mNm_median_seed", f"{kind}, median seed")):
+                rows.append(comparison_row(
+                    f"Fig. 9, internal moment error {stat} ({what}; the paper's B-spline: "
+                    f"{PAPER['bspline'][stat + '_mNm']:g})", PAPER["paper"][stat + "_mNm"],
+                    per, key, "mN m", cases=cases, estimated=estimated))
         return rows
 
     def comparison_notes(self) -> list[str]:
         """Real rods in the paper, simulated ones here (shared with Fig. 11)."""
         return [
             "- Fig. 9 and Fig. 11 in the paper are real images of real rods; ours are "
-            "simulated (Fig. 9: Gaussian point noise of 5 and 20 um, and the rendered stereo "
-            "pipeline; Fig. 11: the rendered stereo pipeline). Simulation has no rod "
+            "simulated (Fig. 9: Gaussian point noise, and the rendered stereo pipeline; "
+            "Fig. 11: the rendered stereo pipeline). Simulation has no rod "
             "straightness error, no unknown material constants and no clamp compliance,"
             " which the paper's experiment had; ours is therefore the error of the "
             "method and the vision pipeline alone."]

@@ -26,9 +26,9 @@ CASE_COLUMNS = ("load", "n_points", "noise", "seed", "method", "window", "ok", "
                 "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle")
 """The columns that vary in this study (its cases table has an estimate per window)."""
 RECOMMEND_NOISE_UM = (5.0, 10.0, 20.0)
-"""Point noise [um] over which the default window is chosen."""
-REPRESENTATIVE_NOISE = 5e-6
-"""[m]: of the order of our stereo pipeline's point error (the vision studies measure it)."""
+"""Point noise sigma per coordinate [um] over which the default window is chosen: a span of
+independent Gaussian noise, a choice of the rule and not a measurement (the report's table of
+the stereo pipeline's measured point errors is beside it)."""
 RECOMMEND_POINTS = 50
 
 
@@ -158,13 +158,26 @@ class NoiseWindow(Study):
         return {"sensitivity_cells": cells, "sensitivity_best_window": best_window_table(cells)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
-        """Mean force error over noise and window, per windowed method and point count."""
+        """Mean force error over noise and window, per windowed method and point count.
+
+        Every panel on one logarithmic colour scale, so that the panels compare.
+        """
+        from matplotlib.colors import LogNorm
+
         table, best = tables["sensitivity_cells"], tables["sensitivity_best_window"]
         plt = pyplot()
         noises = sorted({t["noise_um"] for t in table})
         counts = sorted({t["n_points"] for t in table})
+        errors = [t["force_pct_mean"] for t in table if t["method"] in WINDOWED_METHODS
+                  and t["force_pct_mean"] is not None and t["force_pct_mean"] > 0]
+        if not errors:
+            return []
+        norm = LogNorm(vmin=10.0 ** np.floor(np.log10(min(errors))),
+                       vmax=10.0 ** np.ceil(np.log10(max(errors))))
         fig, axes = plt.subplots(len(WINDOWED_METHODS), len(counts),
-                                 figsize=(4 * len(counts), 7), squeeze=False)
+                                 figsize=(3.3 * len(counts) + 1.5, 3.2 * len(WINDOWED_METHODS)
+                                          + 0.9), squeeze=False, layout="constrained")
+        im, per_cell = None, set()
         for j, n in enumerate(counts):
             for i, method in enumerate(WINDOWED_METHODS):
                 ax = axes[i, j]
@@ -174,19 +187,24 @@ class NoiseWindow(Study):
                     if t["method"] == method and t["n_points"] == n and t["force_pct_mean"]:
                         grid[noises.index(t["noise_um"]), windows.index(t["window"])] = \
                             t["force_pct_mean"]
-                im = ax.imshow(np.log10(grid), aspect="auto", origin="lower", cmap="viridis")
+                        per_cell.add(t["cases"])
+                im = ax.imshow(grid, aspect="auto", origin="lower", cmap="viridis", norm=norm)
                 ax.set_xticks(range(len(windows)), windows)
                 ax.set_yticks(range(len(noises)), [f"{x:g}" for x in noises])
                 for b in best:
                     if b["method"] == method and b["n_points"] == n:
                         ax.plot(windows.index(b["best_window"]), noises.index(b["noise_um"]),
-                                "r*", ms=10)
-                ax.set_title(f"{method}, n = {n}", fontsize=9)
-                ax.set_xlabel("window half-width k")
-                ax.set_ylabel("noise sigma [um]")
-                fig.colorbar(im, ax=ax, label="log10 mean force error [%]")
-        fig.suptitle("Sensitivity: mean force error [% of applied] (red star: best window)")
-        fig.tight_layout()
+                                "r*", ms=9)
+                ax.set_title(f"{method}, {n} points", fontsize=9)
+                if i == len(WINDOWED_METHODS) - 1:
+                    ax.set_xlabel("window half-width k")
+                if j == 0:
+                    ax.set_ylabel("noise sigma per coordinate [µm]")
+        fig.colorbar(im, ax=axes, label="mean force error [% of applied]", shrink=0.9)
+        fig.suptitle("Sensitivity: mean force error [% of applied], one colour scale for every "
+                     "panel; each cell the mean over "
+                     + " or ".join(str(c) for c in sorted(per_cell))
+                     + " cases (red star: best window)", fontsize=10)
         save_figure(fig, out / "sensitivity.png")
         return ["![sensitivity](sensitivity.png) ([cells](sensitivity_cells.csv), "
                 "[best windows](sensitivity_best_window.csv))"]
@@ -195,7 +213,7 @@ class NoiseWindow(Study):
                 ) -> list[str]:
         """The best window per noise level and point count; the recommendation."""
         best, cells = tables["sensitivity_best_window"], tables["sensitivity_cells"]
-        header = ["noise [um]", "n points"]
+        header = ["noise [µm]", "n points", "cases a cell"]
         for m in WINDOWED_METHODS:
             header += [f"{m}: best k", f"{m}: error [%]"]
         header += [f"{m}: error [%]" for m in WINDOWLESS_METHODS]
@@ -206,7 +224,9 @@ class NoiseWindow(Study):
             per = {b["method"]: b for b in best if b["noise_um"] == noise and b["n_points"] == n}
             ref = per.get(DEFAULT_METHOD) or next(
                 (per[m] for m in WINDOWED_METHODS if m in per), None)
-            cells_md = [f"{noise:g}", str(n)]
+            cases = sorted({t["cases"] for t in cells if t["noise_um"] == noise
+                            and t["n_points"] == n})
+            cells_md = [f"{noise:g}", str(n), " or ".join(str(c) for c in cases)]
             for m in WINDOWED_METHODS:
                 b = per.get(m)
                 cells_md += [str(b["best_window"]) if b else "",
@@ -222,22 +242,34 @@ class NoiseWindow(Study):
     def _recommendation(self, summary: dict, cells: list[dict]) -> str:
         rec, default = summary["recommended_window"], summary["default_window"]
         worst = worst_over_noise(cells)
-        noise_label = f"{REPRESENTATIVE_NOISE * 1e6:g} um"
-        at_one = summary["best_window_50_points"].get(noise_label, {}).get(DEFAULT_METHOD)
         levels = ", ".join(f"{v:g}" for v in RECOMMEND_NOISE_UM)
+        lowest = min(RECOMMEND_NOISE_UM)
+        at_one = summary["best_window_50_points"].get(f"{lowest:g} um", {}).get(DEFAULT_METHOD)
+        per_cell = sorted({t["cases"] for t in cells if t["method"] == DEFAULT_METHOD
+                           and t["n_points"] == RECOMMEND_POINTS
+                           and t["noise_um"] in RECOMMEND_NOISE_UM})
         return (
             f"**Recommendation.** The default window is the one whose worst mean force error "
-            f"over point noise of {levels} um (our stereo pipeline's point error is about "
-            f"{noise_label} on the paper's rig, more with noisier or blurred images) is least, "
-            f"at 50 points, for the default method ({DEFAULT_METHOD}): k = {rec} (worst "
+            f"over point noise of {levels} µm per coordinate is least, at "
+            f"{RECOMMEND_POINTS} points, for the default method ({DEFAULT_METHOD}), each mean "
+            f"over {' or '.join(str(c) for c in per_cell)} cases: k = {rec} (worst "
             f"{worst[rec]:.3g} %; k = " + ", k = ".join(
                 f"{k}: {w:.3g} %" for k, w in sorted(worst.items()) if k != rec) + "). "
-            + (f"At {noise_label} alone the best is k = {at_one['window']} "
-               f"({at_one['force_mean_pct']:.3g} %, against "
-               f"{_cells_at(cells, rec).get(REPRESENTATIVE_NOISE * 1e6, float('nan')):.3g} % "
-               f"for k = {rec}). " if at_one else "")
+            + (f"At {lowest:g} µm, the lowest of these levels, the best is k = "
+               f"{at_one['window']} ({at_one['force_mean_pct']:.3g} %, against "
+               f"{_cells_at(cells, rec).get(lowest, float('nan')):.3g} % for k = {rec}). "
+               if at_one else "")
             + f"The estimator's `DEFAULT_WINDOW` is {default}"
-            + (": it comes from this study." if default == rec else
-               f"; this study recommends {rec}.")
-            + " The best window grows with the noise and, roughly in proportion, with the "
-            "point count (table above): pass a larger `window` for noisier or denser points.")
+            + (": it comes from this study. " if default == rec else
+               f"; this study recommends {rec}. ")
+            + "What the rule rests on: these noise levels are a chosen span of independent "
+            "Gaussian point noise, not a measurement. The stereo pipeline's measured point "
+            "errors are in the table \"Measured point error of the stereo pipeline\" at the "
+            "top of this report; they are distances to the true centreline, where independent "
+            f"noise of sigma per coordinate gives about sqrt(2) sigma (so "
+            f"{np.sqrt(2) * min(RECOMMEND_NOISE_UM):.2g} to "
+            f"{np.sqrt(2) * max(RECOMMEND_NOISE_UM):.2g} µm for {levels} µm), and they are "
+            "smooth along the rod rather than independent from point to "
+            "point, which this study does not model. The best window grows with the noise and, "
+            "roughly in proportion, with the point count (table above): pass a larger "
+            "`window` for noisier or denser points.")

@@ -11,9 +11,9 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
+    decade_log_axis,
     fmt,
     headline_table_md,
-    log_scale,
     pyplot,
     save_figure,
     values,
@@ -43,33 +43,53 @@ def values_at_default() -> dict:
             "calibration_error": 0.0}
 
 
-def factor_table(rows: list[dict]) -> list[dict]:
+def factor_table(rows: list[dict], failures: list[dict] = ()) -> list[dict]:
     """Per factor, level and method: cases, mean errors [%] and mean point RMS error [um].
 
-    Of the rows that vary this factor alone (every other factor at its default).
+    Of the cases that vary this factor alone (every other factor at its default). ``cases``
+    counts every case of the level, ``failed`` those without a reconstruction (they have no
+    row), ``no_estimate`` those the method declined; ``failed_loads`` names the loads of the
+    failed ones.
     """
     defaults = {f: d for f, _, d in FACTORS}
     at_default = values_at_default()
     table = []
     for factor, _, default in FACTORS:
-        sel = [r for r in rows if all(r[f] == d for f, d in defaults.items() if f != factor)]
-        levels = sorted({r[factor] for r in sel}, key=lambda v: at_default[factor]
+        def alone(r, factor=factor):
+            return all(r[f] == d for f, d in defaults.items() if f != factor)
+
+        sel = [r for r in rows if alone(r)]
+        lost = [f for f in failures if alone(f)]
+        levels = sorted({r[factor] for r in sel + lost}, key=lambda v: at_default[factor]
                         if v is None else v)
         for method in METHOD_ORDER:
             for lv in levels:
                 cell = [r for r in sel if r[factor] == lv and r["method"] == method]
+                failed = [f for f in lost if f[factor] == lv]
                 ok = [r for r in cell if r["ok"]]
                 f = values(ok, "force_pct")
                 p = values(cell, "point_rms")
                 table.append({"factor": factor,
                               "level": at_default[factor] if lv is None else lv,
                               "default": lv == default, "method": method,
-                              "cases": len(cell), "no_estimate": len(cell) - len(ok),
+                              "cases": len(cell) + len(failed), "failed": len(failed),
+                              "failed_loads": " ".join(sorted({x["load"] for x in failed})),
+                              "no_estimate": len(cell) - len(ok), "estimates": len(ok),
                               "force_pct_mean": f.mean() if f.size else math.nan,
                               "moment_pct_mean": float(values(ok, "moment_pct").mean())
                               if ok else None,
                               "point_rms_um": p.mean() * 1e6 if p.size else math.nan})
     return table
+
+
+def fewer_cases(table: list[dict]) -> list[dict]:
+    """The levels whose estimates (of the default method) are fewer than the most of any level.
+
+    One entry per (factor, level): its table row of the default method.
+    """
+    own = [t for t in table if t["method"] == DEFAULT_METHOD]
+    most = max((t["estimates"] for t in own), default=0)
+    return [t for t in own if t["estimates"] < most]
 
 
 class VisionSensitivity(Study):
@@ -79,57 +99,99 @@ class VisionSensitivity(Study):
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
         """vision_sensitivity (`factor_table`)."""
-        return {self.name: factor_table(data.rows)}
+        return {self.name: factor_table(data.rows, data.failures)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
-        """Per factor: mean force error per method (top) and point RMS error (bottom)."""
+        """Per factor: mean force error per method (top) and point RMS error (bottom).
+
+        Every point is labelled with the estimates it rests on; a level resting on fewer
+        than the most is drawn hollow and labelled "n/cases" in red.
+        """
         table = tables[self.name]
         at_default = values_at_default()
+        most = max((t["estimates"] for t in table), default=0)
         plt = pyplot()
-        fig, axes = plt.subplots(2, len(FACTORS), figsize=(4 * len(FACTORS), 7), squeeze=False)
+        fig, axes = plt.subplots(2, len(FACTORS), figsize=(4 * len(FACTORS), 7.4),
+                                 squeeze=False)
         for j, (factor, label, _) in enumerate(FACTORS):
+            tops = []
             for method in METHOD_ORDER:
                 sel = [t for t in table if t["factor"] == factor and t["method"] == method]
-                x = [t["level"] for t in sel]
-                axes[0, j].plot(x, [t["force_pct_mean"] for t in sel], "o-",
-                                color=COLOURS[method], label=method)
+                panels = [(axes[0, j], "force_pct_mean", COLOURS[method])]
                 if method == DEFAULT_METHOD:
-                    axes[1, j].plot(x, [t["point_rms_um"] for t in sel], "o-", color="black")
-            log_scale(axes[0, j])
+                    panels.append((axes[1, j], "point_rms_um", "black"))
+                for ax, key, colour in panels:
+                    x = [t["level"] for t in sel]
+                    y = [t[key] for t in sel]
+                    ax.plot(x, y, "-", color=colour, label=method if key != "point_rms_um"
+                            else None, lw=1.2)
+                    for t, xi, yi in zip(sel, x, y, strict=True):
+                        whole = t["estimates"] == most
+                        ax.plot(xi, yi, "o", ms=6, color=colour,
+                                markerfacecolor=colour if whole else "white")
+                        if method == DEFAULT_METHOD and math.isfinite(yi):
+                            ax.annotate(str(t["estimates"]) if whole else
+                                        f"{t['estimates']}/{t['cases']}", (xi, yi),
+                                        xytext=(0, 5), textcoords="offset points",
+                                        ha="center", fontsize=7,
+                                        color="black" if whole else "red")
+                    if key == "force_pct_mean":
+                        tops += [v for v in y if math.isfinite(v)]
+            decade_log_axis(axes[0, j], tops + ([3 * max(tops)] if tops else []))
             for ax in axes[:, j]:
                 ax.axvline(at_default[factor], color="grey", ls=":", lw=0.8)
-            axes[0, j].set_xlabel(label)
+                ax.set_xlabel(label)
             axes[0, j].set_ylabel("mean force error [%]")
-            axes[0, j].legend(fontsize=7)
-            axes[1, j].set_xlabel(label)
-            axes[1, j].set_ylabel("point RMS error [um]")
-        fig.suptitle("Vision sensitivity (one factor at a time around the paper's rig; dotted: "
-                     "the default)")
-        fig.tight_layout()
+            axes[1, j].set_ylabel("point RMS error [µm]")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper center", ncol=len(METHOD_ORDER), fontsize=8,
+                   bbox_to_anchor=(0.5, 0.955), frameon=False)
+        fig.suptitle("Vision sensitivity, one factor at a time around the paper's rig (dotted: "
+                     f"the default). Numbers: the {DEFAULT_METHOD} estimates a point rests on; "
+                     "hollow, red n/cases: fewer than the others (failed reconstructions)",
+                     fontsize=10)
+        fig.tight_layout(rect=(0, 0, 1, 0.92))
         save_figure(fig, out / "vision_sensitivity.png")
         return ["![vision sensitivity](vision_sensitivity.png) "
                 "([table](vision_sensitivity.csv))"]
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
-        """Mean errors per factor level; the headline table of all cases per label."""
+        """Mean errors per factor level; the levels on fewer cases; all cases per label."""
         table = tables[self.name]
-        lines = ["| factor | level | cases | "
+        lines = ["| factor | level | cases | failed | "
                  + " | ".join(f"{m}: force [%]" for m in METHOD_ORDER)
-                 + f" | {DEFAULT_METHOD}: moment [%] | point RMS [um] |",
-                 "| --- | --- | --- |" + " --- |" * (len(METHOD_ORDER) + 2)]
+                 + f" | {DEFAULT_METHOD}: moment [%] | point RMS [µm] |",
+                 "| --- | --- | --- | --- |" + " --- |" * (len(METHOD_ORDER) + 2)]
         keys = list(dict.fromkeys((t["factor"], t["level"], t["default"]) for t in table))
         for factor, level, default in keys:
             per = {t["method"]: t for t in table
                    if t["factor"] == factor and t["level"] == level}
             k = per.get(DEFAULT_METHOD, next(iter(per.values())))
+            failed = (f"{k['failed']} ({k['failed_loads']})" if k["failed"] else "0")
             lines.append(f"| {factor} | {level:.3g}{' (default)' if default else ''} | "
-                         f"{k['cases']} | "
+                         f"{k['cases']} | {failed} | "
                          + " | ".join(fmt(per[m]["force_pct_mean"], 3) if m in per else ""
                                       for m in METHOD_ORDER)
                          + f" | {fmt(k['moment_pct_mean'], 3)} | {fmt(k['point_rms_um'], 3)} |")
-        text = ["Mean errors per factor level (every other factor at its default):", "",
-                *lines, ""]
+        at_default = values_at_default()
+        text = ["Mean errors per factor level (every other factor at its default; the errors "
+                "and point RMS are over the cases that were reconstructed):", "", *lines, ""]
+        few = fewer_cases(table)
+        if few:
+            most = max(t["estimates"] for t in table if t["method"] == DEFAULT_METHOD)
+            text += ["**Levels resting on fewer cases than the others** (" + str(most) +
+                     f" estimates of `{DEFAULT_METHOD}` elsewhere): " + "; ".join(
+                         f"{t['factor']} {t['level']:.3g}: {t['estimates']} of {t['cases']}"
+                         + (f" (failed: {t['failed_loads']})" if t["failed"] else "")
+                         for t in few)
+                     + ". Their means are over the cases that survived, so they are not "
+                     "comparable with the other levels: a load whose reconstruction failed "
+                     "drops out of the mean with whatever error it would have had.", ""]
+        text += ["Where the defaults sit on the axes is read from `sim`'s renderer and rig "
+                 "defaults, not from the store (the scenario leaves them to the renderer): "
+                 + ", ".join(f"{label}: {at_default[f]:.3g}"
+                             for f, label, _ in FACTORS) + ".", ""]
         for kind in summary.get("methods", {}):
             text += ["All vision-sensitivity cases together:", "",
                      headline_table_md(summary["methods"][kind]), ""]
