@@ -263,7 +263,7 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
 
     References
     ----------
-    Paper Eqs. (4), (5), (11)-(14); REFERENCES.md, "A known limit of the paper's moment model".
+    Paper Eqs. (4), (5), (11)-(14); docs/references.md, "The limit of Eq. (11) in 3D".
     """
     p = np.asarray(points, dtype=float)
     if p.ndim != 2:

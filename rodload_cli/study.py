@@ -31,7 +31,7 @@ def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
 def _report_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=DEFAULT_OUT,
                    help=f"report folder (default {DEFAULT_OUT})")
-    p.add_argument("--partial", action="store_true",
+    p.add_argument("--allow-partial", action="store_true",
                    help="write the report even if it covers less than the one in the folder "
                         "(cases not in the store, studies left out by --only, a smoke report "
                         "over a full one); without it such a report exits with status 4 and "
@@ -116,7 +116,7 @@ def _write_report(store_path: Path, args, only) -> None:
 
     with ResultStore(store_path) as store:
         try:
-            write_report(store, args.out, smoke=args.smoke, only=only, partial=args.partial,
+            write_report(store, args.out, smoke=args.smoke, only=only, partial=args.allow_partial,
                          progress=None if getattr(args, "no_progress", False) else progress)
         except PartialReportRefused as exc:
             raise CliError(str(exc), status=4) from None

@@ -163,7 +163,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
     if why:
         raise PartialReportRefused(
             f"not replacing the report in {out}: {why}. Write it elsewhere (--out DIR), "
-            "pass --partial to replace it anyway, or run the missing cases first "
+            "pass --allow-partial to replace it anyway, or run the missing cases first "
             "(`rodload study`)")
     out.mkdir(parents=True, exist_ok=True)
     summary, sections, comparison = {}, [], []

@@ -288,7 +288,8 @@ def test_sim_planar_kirchhoff_with_noise(simulated):
 
 def test_sim_3d_paper_shows_the_known_limit(simulated):
     # Eq. (11) takes GJ times the Frenet torsion as the twisting moment: wrong in 3D
-    # (REFERENCES.md, "A known limit"). Measured: about 20 % force error on this set.
+    # (docs/references.md, "The limit of Eq. (11) in 3D"). Measured: about 20 % force error on
+    # this set.
     ef, em = mean_errors(simulated["3d"], "paper", G)
     kf, km = mean_errors(simulated["3d"], "kirchhoff", G)
     assert ef > 0.05 and em > 0.05 and ef > 20 * kf, (ef, em, kf)

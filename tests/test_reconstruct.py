@@ -14,7 +14,7 @@ from rodload.vision import (
 
 sim = pytest.importorskip("sim")
 
-LENGTH, RADIUS = 0.158, 0.5e-3  # the paper's rod (REFERENCES.md)
+LENGTH, RADIUS = 0.158, 0.5e-3  # the paper's rod (docs/references.md)
 
 
 def planar_curve(angle, length=LENGTH, n=2001):

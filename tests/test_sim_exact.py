@@ -1,4 +1,5 @@
-"""Both rod solvers against the exact solutions of REFERENCES.md (inextensible Kirchhoff rod).
+"""Both rod solvers against the exact solutions of docs/references.md (inextensible Kirchhoff
+rod).
 
 The rod is the paper's (L 0.26 m, r 0.5 mm, E 81 GPa, G 32 GPa): slender enough that its
 axial strain under these loads (alpha * r^2 / (4 L^2) < 1e-5) is far below the tolerances.
@@ -127,7 +128,7 @@ def test_kirchhoff_helix(solver):
     p0, f0 = helix(np.array([0.0]))
     p_l, f_l = helix(np.array([rod.length]))
     axis = np.array([0.0, 0.0, 1.0])
-    force, moment_axial = -0.51602, 2.13286  # REFERENCES.md, on the helix axis
+    force, moment_axial = -0.51602, 2.13286  # docs/references.md, on the helix axis
     on_axis = np.array([0.0, 0.0, p_l[0, 2]])
     tip_moment = moment_axial * axis + np.cross(on_axis - p_l[0], force * axis)
     # the helix's own moment EI kappa b + GJ Omega t (Omega = tau) matches that wrench

@@ -53,16 +53,189 @@ def test_report_files_are_written(smoke):
         assert (rep / f"{name}_cases.csv").exists()
 
 
+REPORT_TEXT = ("study.md", "summary.json", "*.csv")
+
+
+def report_files(folder):
+    """The report's text files (study.md, summary.json, every CSV) by name: their bytes."""
+    return {p.name: p.read_bytes() for pattern in REPORT_TEXT for p in folder.glob(pattern)}
+
+
 def test_report_rebuilds_identically_without_recomputing(smoke):
     root = smoke["root"]
     with ResultStore(root / "r.sqlite") as store:
         before = {k: r["written"] for k, r in store.get(store.keys()).items()}
-    first = (root / "rep" / "summary.json").read_text()
+    first = report_files(root / "rep")
     assert main(["report", "--smoke", "--store", str(root / "r.sqlite"), "--out",
                  str(root / "rep")]) == 0
-    assert (root / "rep" / "summary.json").read_text() == first
+    assert report_files(root / "rep") == first
     with ResultStore(root / "r.sqlite") as store:
         assert {k: r["written"] for k, r in store.get(store.keys()).items()} == before
+
+
+def test_study_twice_gives_a_byte_identical_report(smoke, tmp_path):
+    # the second run reuses every case: a report that timed anything would differ
+    root = smoke["root"]
+    assert main(["study", "--smoke", "--store", str(root / "r.sqlite"), "--out",
+                 str(tmp_path / "again"), "--workers", "1", "--cache", str(root / "cache"),
+                 "--no-progress"]) == 0
+    first, again = report_files(root / "rep"), report_files(tmp_path / "again")
+    assert {"study.md", "summary.json"} <= set(first)
+    assert again == first
+    text = first["study.md"].decode()
+    for timed in ("wall time", "Hz", "time_median", "seconds"):
+        assert timed not in text, timed
+
+
+@pytest.mark.slow
+def test_study_from_an_empty_store_gives_the_same_report(smoke, tmp_path):
+    # every case computed again (shapes and calibrations from the cache): the same bytes
+    root = smoke["root"]
+    assert main(["study", "--smoke", "--store", str(tmp_path / "fresh.sqlite"), "--out",
+                 str(tmp_path / "fresh"), "--workers", "1", "--cache", str(root / "cache"),
+                 "--no-progress"]) == 0
+    assert report_files(tmp_path / "fresh") == report_files(root / "rep")
+
+
+def _copy_report(smoke, tmp_path):
+    import shutil
+
+    rep = tmp_path / "rep"
+    shutil.copytree(smoke["root"] / "rep", rep)
+    return rep
+
+
+def _store_without(smoke, tmp_path, study):
+    """A copy of the smoke store without the rows of one study."""
+    import sqlite3
+
+    with ResultStore(smoke["root"] / "r.sqlite") as store:
+        rows = store.get(store.keys())
+    path = tmp_path / "partial.sqlite"
+    with ResultStore(path) as partial:
+        for key, row in rows.items():
+            if row["case"]["study"] != study:
+                partial.put(key, row["case"], row["status"], row["result"], row["reason"],
+                            row["seconds"], row["code"])
+    with sqlite3.connect(path) as db:
+        assert db.execute("SELECT COUNT(*) FROM results WHERE study = ?", (study,)
+                          ).fetchone()[0] == 0
+    return path
+
+
+def test_report_refuses_to_replace_a_report_with_a_partial_one(smoke, tmp_path, capsys):
+    rep = _copy_report(smoke, tmp_path)
+    before = report_files(rep)
+    partial = _store_without(smoke, tmp_path, "fig11_cantilevers")
+    args = ["report", "--smoke", "--store", str(partial), "--out", str(rep)]
+    assert main(args) == 4
+    err = capsys.readouterr().err
+    assert "not replacing the report in" in err and "are not in the store" in err, err
+    assert "--allow-partial" in err and "--out DIR" in err
+    assert report_files(rep) == before
+    # --only leaves studies out: refused too
+    assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
+                 str(rep), "--only", "singular_configurations"]) == 4
+    assert "it leaves out fig5_fig6_simulated_rods" in capsys.readouterr().err
+    assert report_files(rep) == before
+    # into another folder it is written, and says that it is partial
+    assert main(["report", "--smoke", "--store", str(partial), "--out",
+                 str(tmp_path / "elsewhere")]) == 0
+    assert "**Partial report**" in (tmp_path / "elsewhere" / "study.md").read_text()
+    # with --allow-partial it replaces the report, and says so
+    assert main([*args, "--allow-partial"]) == 0
+    summary = json.loads((rep / "summary.json").read_text())
+    assert summary["coverage"]["complete"] is False
+    assert summary["fig11_cantilevers"]["missing_cases"] == summary["fig11_cantilevers"]["cases"]
+    assert "**Partial report**" in (rep / "study.md").read_text()
+
+
+def test_a_smoke_report_does_not_replace_a_full_one(smoke, tmp_path, capsys):
+    rep = _copy_report(smoke, tmp_path)
+    summary = json.loads((rep / "summary.json").read_text())
+    summary["coverage"]["smoke"] = False  # as if the folder held the full study's report
+    (rep / "summary.json").write_text(json.dumps(summary))
+    before = report_files(rep)
+    assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
+                 str(rep)]) == 4
+    assert "it is a smoke report and the folder holds a full one" in capsys.readouterr().err
+    assert report_files(rep) == before
+
+
+def test_study_with_failed_cases_says_so_in_its_verdicts(smoke, tmp_path):
+    # one of the two stereo cantilever cases failed: its rows may not read "at or below"
+    import shutil
+
+    store_path = tmp_path / "failed.sqlite"
+    shutil.copy(smoke["root"] / "r.sqlite", store_path)
+    with ResultStore(store_path) as store:
+        rows = store.get(store.keys())
+        stereo = sorted(k for k, r in rows.items() if r["case"]["study"] == "fig11_cantilevers"
+                        and r["case"]["measurement"]["kind"] == "stereo")
+        assert len(stereo) == 2
+        row = rows[stereo[0]]
+        store.put(stereo[0], row["case"], "failed", None, "vision failure: made for the test",
+                  row["seconds"], row["code"])
+    out = tmp_path / "rep"
+    assert main(["report", "--smoke", "--store", str(store_path), "--out", str(out)]) == 0
+    text = (out / "study.md").read_text()
+    lines = [ln for ln in text.splitlines() if ln.startswith("| Fig. 11")
+             and "stereo points" in ln]
+    assert len(lines) == 4, lines
+    for line in lines:
+        assert "| 1 of 2 |" in line, line
+        assert "at or below the paper |" not in line.replace("estimated: at or below", ""), line
+        assert "not shown: 1 of 2 cases without an estimate" in line or "above the paper" in line
+    exact = [ln for ln in text.splitlines() if ln.startswith("| Fig. 11") and "exact" in ln]
+    assert all(ln.endswith("| at or below the paper |") for ln in exact), exact
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fig11_cantilevers"]["cases_by_label"]["stereo"] == {"cases": 2, "failed": 1}
+    assert "1 of 2 cases failed" in text
+
+
+def test_a_vision_level_on_fewer_cases_says_so():
+    from scenarios.studies.vision_sensitivity import VisionSensitivity, factor_table, fewer_cases
+
+    def row(load, resolution, method, force):
+        return {"load": load, "kind": "stereo", "pixel_noise": None, "blur": None,
+                "resolution": resolution, "stereo_angle": None, "calibration_error": 0.0,
+                "method": method, "ok": True, "force_pct": force, "moment_pct": force,
+                "point_rms": 1e-5}
+
+    rows = [row(load, res, m, 1.0) for load in ("planar-1", "3d-2") for res in (0.5, 1.0)
+            for m in ("paper", "bspline", "kirchhoff")]
+    rows = [r for r in rows if not (r["load"] == "planar-1" and r["resolution"] == 0.5)]
+    failures = [{**row("planar-1", 0.5, None, None), "status": "failed", "reason": "x"}]
+    table = factor_table(rows, failures)
+    few = fewer_cases(table)
+    assert [(t["factor"], t["level"], t["estimates"], t["cases"]) for t in few] == [
+        ("resolution", 0.5, 1, 2)]
+    assert few[0]["failed_loads"] == "planar-1"
+
+    class Data:
+        pass
+
+    text = "\n".join(VisionSensitivity().results(Data(), {}, {"vision_sensitivity": table}))
+    assert "**Levels resting on fewer cases than the others** (2 estimates of `kirchhoff` " \
+           "elsewhere): resolution 0.5: 1 of 2 (failed: planar-1)" in text
+
+
+def test_report_cites_the_benchmark_file_and_times_nothing_itself(smoke, tmp_path):
+    rep = _copy_report(smoke, tmp_path)
+    assert "no benchmark file" in (rep / "study.md").read_text()
+    machine = {"processor": "Test CPU 3000", "cores": 2, "python": "3.12.0", "date": "2026-12-15"}
+    rows = [{"section": "estimate", "name": f"estimate {m}: single shape, n = 50",
+             "value": v, "unit": "us cpu", "goal": "<= 1000 us"}
+            for m, v in (("paper", 500.0), ("bspline", 2000.0), ("kirchhoff", 250.0))]
+    (rep / "bench.json").write_text(json.dumps({"machine": machine, "rows": rows}))
+    assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
+                 str(rep)]) == 0
+    text = (rep / "study.md").read_text()
+    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz against the paper's 37 Hz
+    assert ("| estimation rate, one 50-point shape, one core (bench.json) | Hz |  | 37 | "
+            "2e+03 | 500 | 4e+03 | faster |") in text
+    assert "measured on: processor Test CPU 3000, cores 2, python 3.12.0, date 2026-12-15" \
+        in text
 
 
 def test_fig5_exact_points(smoke):

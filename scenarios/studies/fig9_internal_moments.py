@@ -106,7 +106,8 @@ class InternalMoments(Study):
             ax.set_ylim(0, top)
             ax.set_xlabel("arc length s [mm]")
             ax.set_ylabel("|m(s)| [mN m] (clipped at 1.6 x the largest true moment)")
-            ax.set_title(f"Fig. 9: internal moment, {kind} points (seed {seed})")
+            ax.set_title(f"Fig. 9: internal moment, {kind.replace(' um', ' µm')} points "
+                         f"(one measurement: seed {seed})", fontsize=10)
             ax.legend(fontsize=8)
         save_figure(fig, out / "fig9_moments.png")
         return ["![Fig. 9 moments](fig9_moments.png) ([table](fig9_moments.csv))"]

@@ -51,6 +51,12 @@ def no_estimate_table(rows: list[dict]) -> list[dict]:
     return table
 
 
+def _per_point(cells: list[dict]) -> str:
+    """The case counts the rates of `cells` rest on, e.g. "10 cases" or "1 or 10 cases"."""
+    counts = sorted({t["cases"] for t in cells})
+    return " or ".join(str(c) for c in counts) + (" case" if counts == [1] else " cases")
+
+
 class SingularConfigurations(Study):
     """The "no estimate" rate of each method on nearly straight and compressed rods."""
 
@@ -80,12 +86,14 @@ class SingularConfigurations(Study):
                 if sel:
                     axes[0].plot([t["deflection_ratio_pct"] for t in sel],
                                  [t["no_estimate_rate"] for t in sel], style,
-                                 color=COLOURS[method], label=f"{method}, {kind}")
+                                 color=COLOURS[method],
+                                 label=f"{method}, {kind} ({_per_point(sel)} a point)")
                 comp = [t for t in table if t["kind"] == kind and t["method"] == method
                         and t["shape"] != "nearly straight"]
                 if comp:
                     axes[1].plot(range(len(comp)), [t["no_estimate_rate"] for t in comp], style,
-                                 color=COLOURS[method], label=f"{method}, {kind}")
+                                 color=COLOURS[method],
+                                 label=f"{method}, {kind} ({_per_point(comp)} a point)")
                     axes[1].set_xticks(range(len(comp)), [t["load"] for t in comp],
                                        rotation=40, fontsize=7)
         axes[0].axvline(PAPER_THRESHOLD_PCT, color="grey", ls=":",
@@ -109,9 +117,9 @@ class SingularConfigurations(Study):
         """The rate per configuration, measurement and method."""
         table = tables["singular"]
         lines = ['"No estimate" rate per configuration (1 = the estimator always declined):',
-                 "", "| configuration | measurement | tip deflection [% L] | chord deflection "
-                 "[% L] | " + " | ".join(METHOD_ORDER) + " |",
-                 "| --- | --- | --- | --- |" + " --- |" * len(METHOD_ORDER)]
+                 "", "| configuration | measurement | cases | tip deflection [% L] | chord "
+                 "deflection [% L] | " + " | ".join(METHOD_ORDER) + " |",
+                 "| --- | --- | --- | --- | --- |" + " --- |" * len(METHOD_ORDER)]
         for load in dict.fromkeys(t["load"] for t in table):
             for kind in KINDS:
                 sel = {t["method"]: t for t in table if t["load"] == load and t["kind"] == kind}
@@ -127,7 +135,8 @@ class SingularConfigurations(Study):
                         cells.append(f"{t['no_estimate_rate']:.2f}")
                     else:
                         cells.append(f"{t['no_estimate_rate']:.2f} ({t['force_pct_mean']:.3g} %)")
-                lines.append(f"| {load} | {kind} | {first['deflection_ratio_pct']:.3g} | "
+                lines.append(f"| {load} | {kind} | {first['cases']} | "
+                             f"{first['deflection_ratio_pct']:.3g} | "
                              f"{fmt(first['chord_deflection_pct'], 3)} | "
                              + " | ".join(cells) + " |")
         return lines + [
