@@ -221,8 +221,8 @@ class SimulatedRods(Study):
             "stereo rows (the same rods rendered, calibrated and reconstructed) go "
             "beyond the paper.",
             "- The paper's Fig. 6 numbers come from SOFA shapes of rods it does not "
-            "list; ours from ten Exudyn shapes with wrenches spanning the same ranges "
-            "(scenario file). Our `paper` method is the paper as written: its robust "
+            "list; ours from the scenario file's Exudyn shapes, with wrenches spanning the "
+            "same ranges. Our `paper` method is the paper as written: its robust "
             "frames (Eq. 14 torsion, no bias correction) and Eq. (11); its error on the "
             "twisted 3D rods is the known limit of Eq. (11) (docs/references.md, \"The limit of "
             "Eq. (11) in 3D\"): the Frenet "

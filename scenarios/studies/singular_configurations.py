@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from scenarios.studies._common import (
     COLOURS,
     METHOD_ORDER,
@@ -139,12 +141,21 @@ class SingularConfigurations(Study):
                              f"{first['deflection_ratio_pct']:.3g} | "
                              f"{fmt(first['chord_deflection_pct'], 3)} | "
                              + " | ".join(cells) + " |")
+        straight = [t for t in table if t["shape"] == "nearly straight"
+                    and t["deflection_ratio_pct"] and t["chord_deflection_pct"] is not None]
+        ratio = (float(np.median([t["chord_deflection_pct"] / t["deflection_ratio_pct"]
+                                  for t in straight])) if straight else None)
+        limit = PAPER_THRESHOLD_PCT / ratio if ratio else None
         return lines + [
             "", "In brackets: the mean force error of the estimates that were made. "
             "Tip deflection: the true rod's largest distance from the clamp's axis; "
             "chord deflection: its largest distance from the base-tip chord. The "
             "estimator declines when the chord deflection of the measured points is "
-            "below 0.2 % of the length (the paper's threshold, Section VI); a "
-            "cantilever's chord deflection is 0.19 of its tip deflection at small "
-            "deflection, so tip deflections up to about 1 % get no estimate. Noise "
+            f"below {PAPER_THRESHOLD_PCT:g} % of the length (the paper's threshold, Section "
+            "VI)"
+            + (f"; on these nearly straight rods the chord deflection is {ratio:.2g} of the "
+               f"tip deflection (median over the {len({t['load'] for t in straight})} "
+               "configurations), so tip deflections "
+               f"up to about {limit:.2g} % get no estimate on exact points. " if ratio else
+               ". ") + "Noise "
             "adds apparent deflection and lets estimates through, with large errors.", ""]
