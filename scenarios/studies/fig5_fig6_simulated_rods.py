@@ -60,17 +60,19 @@ def wrench_table(rows: list[dict]) -> list[dict]:
 
 def _shapes_figure(table: list[dict], out: Path) -> list[str]:
     plt = pyplot()
-    fig = plt.figure(figsize=(7, 6))
+    fig = plt.figure(figsize=(8.6, 6))
     ax = fig.add_subplot(projection="3d")
-    for name in dict.fromkeys(t["load"] for t in table):
+    names = list(dict.fromkeys(t["load"] for t in table))
+    for name in names:
         sel = [t for t in table if t["load"] == name]
         p = np.array([[t["x"], t["y"], t["z"]] for t in sel])
         ax.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, p[:, 2] * 1e3, label=f"{name} ({sel[0]['shape']})")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
     ax.set_zlabel("z [mm]")
-    ax.set_title("Fig. 5: the ten simulated rods (clamp at the origin)")
-    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(f"Fig. 5: the {len(names)} simulated rods (clamp at the origin)")
+    # beside the axes, where it covers no curve
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.08, 1.0))
     save_figure(fig, out / "fig5_shapes.png")
     return ["![Fig. 5 shapes](fig5_shapes.png) ([table](fig5_shapes.csv))"]
 
