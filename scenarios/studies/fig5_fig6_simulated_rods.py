@@ -79,11 +79,14 @@ def _shapes_figure(table: list[dict], out: Path) -> list[str]:
 
 def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path) -> list[str]:
     """Estimated against true components; `counts[kind]` = (rods estimated, rods in all)."""
+    from matplotlib.ticker import MaxNLocator
+
     plt = pyplot()
     fig, axes = plt.subplots(len(kinds), 2, figsize=(10, 4.6 * len(kinds) + 0.4),
                              squeeze=False)
     for i, kind in enumerate(kinds):
-        for j, (what, unit) in enumerate((("force", "N"), ("moment", "N m"))):
+        for j, (what, unit, scale) in enumerate((("force", "N", 1.0),
+                                                 ("moment", "mN m", 1e3))):
             ax = axes[i, j]
             lim = 0.0
             for method in METHOD_ORDER:
@@ -91,8 +94,8 @@ def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path)
                        and t["quantity"].startswith(what + "_")]
                 if not sel:
                     continue
-                true = np.array([t["true"] for t in sel])
-                est = np.array([t["est"] for t in sel])
+                true = scale * np.array([t["true"] for t in sel])
+                est = scale * np.array([t["est"] for t in sel])
                 lim = max(lim, np.abs(true).max(), np.abs(est).max())
                 ax.scatter(true, est, s=14, color=COLOURS[method],
                            label=method if i == j == 0 else None, alpha=0.8)
@@ -101,6 +104,8 @@ def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path)
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, lim)
             ax.set_aspect("equal")
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=6))
+            ax.yaxis.set_major_locator(MaxNLocator(nbins=6))
             ax.set_xlabel(f"true {what} component [{unit}]")
             ax.set_ylabel(f"estimated {what} component [{unit}]")
             done, total = counts[kind]
