@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from scenarios.studies._common import (
     COLOURS,
     METHOD_ORDER,
@@ -51,6 +53,12 @@ def no_estimate_table(rows: list[dict]) -> list[dict]:
     return table
 
 
+def _per_point(cells: list[dict]) -> str:
+    """The case counts the rates of `cells` rest on, e.g. "10 cases" or "1 or 10 cases"."""
+    counts = sorted({t["cases"] for t in cells})
+    return " or ".join(str(c) for c in counts) + (" case" if counts == [1] else " cases")
+
+
 class SingularConfigurations(Study):
     """The "no estimate" rate of each method on nearly straight and compressed rods."""
 
@@ -80,12 +88,14 @@ class SingularConfigurations(Study):
                 if sel:
                     axes[0].plot([t["deflection_ratio_pct"] for t in sel],
                                  [t["no_estimate_rate"] for t in sel], style,
-                                 color=COLOURS[method], label=f"{method}, {kind}")
+                                 color=COLOURS[method],
+                                 label=f"{method}, {kind} ({_per_point(sel)} a point)")
                 comp = [t for t in table if t["kind"] == kind and t["method"] == method
                         and t["shape"] != "nearly straight"]
                 if comp:
                     axes[1].plot(range(len(comp)), [t["no_estimate_rate"] for t in comp], style,
-                                 color=COLOURS[method], label=f"{method}, {kind}")
+                                 color=COLOURS[method],
+                                 label=f"{method}, {kind} ({_per_point(comp)} a point)")
                     axes[1].set_xticks(range(len(comp)), [t["load"] for t in comp],
                                        rotation=40, fontsize=7)
         axes[0].axvline(PAPER_THRESHOLD_PCT, color="grey", ls=":",
@@ -109,9 +119,9 @@ class SingularConfigurations(Study):
         """The rate per configuration, measurement and method."""
         table = tables["singular"]
         lines = ['"No estimate" rate per configuration (1 = the estimator always declined):',
-                 "", "| configuration | measurement | tip deflection [% L] | chord deflection "
-                 "[% L] | " + " | ".join(METHOD_ORDER) + " |",
-                 "| --- | --- | --- | --- |" + " --- |" * len(METHOD_ORDER)]
+                 "", "| configuration | measurement | cases | tip deflection [% L] | chord "
+                 "deflection [% L] | " + " | ".join(METHOD_ORDER) + " |",
+                 "| --- | --- | --- | --- | --- |" + " --- |" * len(METHOD_ORDER)]
         for load in dict.fromkeys(t["load"] for t in table):
             for kind in KINDS:
                 sel = {t["method"]: t for t in table if t["load"] == load and t["kind"] == kind}
@@ -127,15 +137,25 @@ class SingularConfigurations(Study):
                         cells.append(f"{t['no_estimate_rate']:.2f}")
                     else:
                         cells.append(f"{t['no_estimate_rate']:.2f} ({t['force_pct_mean']:.3g} %)")
-                lines.append(f"| {load} | {kind} | {first['deflection_ratio_pct']:.3g} | "
+                lines.append(f"| {load} | {kind} | {first['cases']} | "
+                             f"{first['deflection_ratio_pct']:.3g} | "
                              f"{fmt(first['chord_deflection_pct'], 3)} | "
                              + " | ".join(cells) + " |")
+        straight = [t for t in table if t["shape"] == "nearly straight"
+                    and t["deflection_ratio_pct"] and t["chord_deflection_pct"] is not None]
+        ratio = (float(np.median([t["chord_deflection_pct"] / t["deflection_ratio_pct"]
+                                  for t in straight])) if straight else None)
+        limit = PAPER_THRESHOLD_PCT / ratio if ratio else None
         return lines + [
             "", "In brackets: the mean force error of the estimates that were made. "
             "Tip deflection: the true rod's largest distance from the clamp's axis; "
             "chord deflection: its largest distance from the base-tip chord. The "
             "estimator declines when the chord deflection of the measured points is "
-            "below 0.2 % of the length (the paper's threshold, Section VI); a "
-            "cantilever's chord deflection is 0.19 of its tip deflection at small "
-            "deflection, so tip deflections up to about 1 % get no estimate. Noise "
+            f"below {PAPER_THRESHOLD_PCT:g} % of the length (the paper's threshold, Section "
+            "VI)"
+            + (f"; on these nearly straight rods the chord deflection is {ratio:.2g} of the "
+               f"tip deflection (median over the {len({t['load'] for t in straight})} "
+               "configurations), so tip deflections "
+               f"up to about {limit:.2g} % get no estimate on exact points. " if ratio else
+               ". ") + "Noise "
             "adds apparent deflection and lets estimates through, with large errors.", ""]
