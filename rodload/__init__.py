@@ -7,12 +7,14 @@ studies in `scenarios`, the command line in `rodload_cli`.
 from rodload._bspline import frames_from_bspline, noise_level
 from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload._estimate import (
+    MAX_RELATIVE_STD,
     METHODS,
     MIN_DEFLECTION,
     SingularEstimate,
     TipWrench,
     estimate_tip_wrench,
     estimate_tip_wrenches,
+    wrench_jacobian,
 )
 from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
 from rodload._points_file import (
@@ -36,6 +38,7 @@ __all__ = [
     "points_to_csv",
     "read_points_file",
     "write_points_file",
+    "MAX_RELATIVE_STD",
     "METHODS",
     "MIN_DEFLECTION",
     "Frames",
@@ -52,6 +55,7 @@ __all__ = [
     "paper_system",
     "selfweight_moments",
     "solve_wrench",
+    "wrench_jacobian",
     "STANDARD_GRAVITY",
     "Rod",
     "load_rod",

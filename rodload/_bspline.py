@@ -215,14 +215,23 @@ def _penalty_weight(Z: np.ndarray, target: np.ndarray, sm: _Smoother) -> np.ndar
     return -y
 
 
-def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
+def _smooth(zall: np.ndarray, noise: float | np.ndarray | None, sm: _Smoother,
+            penalty: np.ndarray | None = None) -> tuple:
     """Smoothed DR coefficients w (B, K, 3) and penalty weights lambda (B,), 0 to inf.
 
-    zall, shape (B, 3 n - 7, 3): zmap times the points of B shapes.
+    zall, shape (B, 3 n - 7, 3): zmap times the points of B shapes; noise: None, one sigma or
+    one a shape (B,) [m]; penalty: lambda (B,) given, instead of chosen from the noise.
     """
     nb, n = len(zall), sm.zmap.shape[1]
     K, m = sm.n_basis, PENALTY_ORDER
     z = zall[:, :K]  # Demmler-Reinsch coefficients
+    if penalty is not None:
+        lam = np.broadcast_to(np.asarray(penalty, dtype=float), (nb,))
+        factor = np.ones((nb, K, 1))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            factor[:, m:] = np.where(np.isinf(lam)[:, None, None], 0.0,
+                                     1.0 / (1.0 + lam[:, None, None] * sm.d[m:]))
+        return z * factor, lam
     rss0 = np.vecdot(zall[:, K:n], zall[:, K:n]).sum(axis=1)  # RSS(0): least-squares residual
     if noise is None:  # as `noise_level`: the median absolute sixth difference
         d6 = np.abs(zall[:, 2 * n - 1:]).reshape(nb, -1)
@@ -234,7 +243,7 @@ def _smooth(zall: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
             med = (part[:, half - 1] + part[:, half]) / 2
         sigma = 1.4826 * med / np.sqrt(924.0)
     else:
-        sigma = float(noise)
+        sigma = np.broadcast_to(np.asarray(noise, dtype=float), (nb,))
     target = 3.0 * n * sigma**2 - rss0  # discrepancy s = 3 n sigma^2, less RSS(0)
     Z = np.vecdot(z[:, m:], z[:, m:])  # (nb, K - m)
     total = Z.sum(axis=1)  # RSS(inf) - RSS(0): the null-space fit
@@ -262,7 +271,8 @@ def _smoothing_fit(points: npt.ArrayLike, noise: float | None = None) -> tuple:
     return _products(sm.fit, w), lam
 
 
-def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Frames:
+def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None, *,
+                        penalty: npt.ArrayLike | None = None) -> Frames:
     """Frenet frames, curvature and torsion from a penalised smoothing B-spline.
 
     A quintic B-spline on fixed knots (parameter u_i = i / (n - 1)) is fitted to every shape
@@ -276,9 +286,13 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     ----------
     points : array_like, shape (..., n, 3)
         Centreline samples ordered along the rod [m]; n >= 7.
-    noise : float, optional
-        Noise standard deviation per coordinate, sigma [m]; estimated per shape as
-        `noise_level` does if None.
+    noise : float or array_like of shape (...), optional
+        Noise standard deviation per coordinate, sigma [m], one value or one a shape;
+        estimated per shape as `noise_level` does if None.
+    penalty : float or array_like of shape (...), optional
+        The penalty weight lambda itself (one value or one a shape), instead of choosing it
+        from the noise: the spline is then linear in the points (`TipWrench.covariance`
+        propagates the noise through it).
 
     Returns
     -------
@@ -304,6 +318,11 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     C. H. Reinsch, "Smoothing by spline functions", Numerische Mathematik 10, 1967 (the
     discrepancy condition sum |p(u_i) - p_i|^2 = s and the Demmler-Reinsch basis).
     """
+    return _bspline_frames(points, noise, penalty)[0]
+
+
+def _bspline_frames(points, noise=None, penalty=None) -> tuple:
+    """`frames_from_bspline` and the penalty weights lambda it used, shape (...)."""
     p = np.asarray(points, dtype=float)
     n = p.shape[-2]
     if n < SPLINE_DEGREE + 2:
@@ -313,29 +332,39 @@ def frames_from_bspline(points: npt.ArrayLike, noise: float | None = None) -> Fr
     flat = p.reshape(-1, n, 3)
     nb = len(flat)
     sm = _smoother(n)
+    if noise is not None:
+        noise = np.broadcast_to(np.asarray(noise, dtype=float), shape[:-2]).reshape(nb)
+    if penalty is not None:
+        penalty = np.broadcast_to(np.asarray(penalty, dtype=float), shape[:-2]).reshape(nb)
+
+    def part(a, i):
+        return None if a is None else a[i:i + _CHUNK]
+
     if nb <= _CHUNK:
-        res = _frames_chunk(flat, noise, sm)
+        res = _frames_chunk(flat, noise, sm, penalty)
     else:  # in chunks that keep the temporaries in cache; shapes are independent
-        res = tuple(np.empty((nb,) + a.shape[1:]) for a in _frames_chunk(flat[:1], noise, sm))
+        res = tuple(np.empty((nb,) + a.shape[1:]) for a in _frames_chunk(
+            flat[:1], part(noise, 0), sm, part(penalty, 0)))
         for i in range(0, nb, _CHUNK):
-            for whole, part in zip(res, _frames_chunk(flat[i:i + _CHUNK], noise, sm),
-                                   strict=True):
-                whole[i:i + _CHUNK] = part
-    s, t, nrm, b, kappa, tau = res
+            for whole, part_res in zip(res, _frames_chunk(flat[i:i + _CHUNK], part(noise, i), sm,
+                                                          part(penalty, i)), strict=True):
+                whole[i:i + _CHUNK] = part_res
+    s, t, nrm, b, kappa, tau, lam = res
     vec, sca = shape[:-2] + (n, 3), shape[:-2] + (n,)
     return Frames(s=s.reshape(sca), tangent=t.reshape(vec), normal=nrm.reshape(vec),
                   binormal=b.reshape(vec), curvature=kappa.reshape(sca),
-                  torsion=tau.reshape(sca), used=np.arange(n))
+                  torsion=tau.reshape(sca), used=np.arange(n)), lam.reshape(shape[:-2])
 
 
-def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple:
-    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau."""
+def _frames_chunk(flat: np.ndarray, noise: np.ndarray | None, sm: _Smoother,
+                  penalty: np.ndarray | None = None) -> tuple:
+    """`frames_from_bspline` of shapes flat (B, n, 3): s, t, n, b, kappa, tau, lambda."""
     nb, n = flat.shape[:2]
     zall = _products(sm.zmap, flat)  # (nb, 3 n - 7, 3)
     s = np.zeros((nb, n))  # chord arc length, as `arc_length`
     np.cumsum(np.sqrt(np.vecdot(zall[:, n:2 * n - 1], zall[:, n:2 * n - 1])), axis=1,
               out=s[:, 1:])
-    w = _smooth(zall, noise, sm)[0]
+    w, lam = _smooth(zall, noise, sm, penalty)
     # d^r p / du^r at the points, r = 1, 2, 3, each (nb, n, 3)
     w2 = w.transpose(1, 0, 2).reshape(sm.n_basis, 3 * nb)
     d1, d2, d3 = (sm.deriv @ w2).reshape(3, n, nb, 3).transpose(0, 2, 1, 3)
@@ -355,4 +384,4 @@ def _frames_chunk(flat: np.ndarray, noise: float | None, sm: _Smoother) -> tuple
         nrm /= (cn * speed)[..., None]
         tau = np.vecdot(c, d3) / c2  # Eq. (10)
     kappa = cn / (speed2 * speed)  # Eq. (9)
-    return s, t, nrm, b, kappa, tau
+    return s, t, nrm, b, kappa, tau, lam

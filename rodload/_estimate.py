@@ -12,12 +12,13 @@ Methods (paper Section III and docs/estimator.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 
-from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
+from rodload._bspline import SPLINE_DEGREE, _bspline_frames, _smoothing_fit, noise_level
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf
@@ -28,6 +29,31 @@ CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
 straight (singular, paper VI: 0.2 %)."""
+
+
+Z95 = 1.959963984540054
+"""Half-width of a two-sided 95 % interval of a normal variable, in standard deviations."""
+
+BOOTSTRAP_REPLICATES = 256
+"""Noisy shapes of the "bspline" covariance's parametric bootstrap (relative error of a
+variance about sqrt(2 / 256) = 9 %)."""
+BOOTSTRAP_SEED = 0
+
+MAX_RELATIVE_STD = 0.1
+"""An estimate is flagged unreliable when a force component's standard deviation exceeds this
+fraction of the rod's characteristic force EI/L^2, or a moment component's exceeds it of the
+characteristic moment EI/L (docs/estimator.md, "Uncertainty and the unreliable flag")."""
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What the propagation of point noise needs of one estimate (internal)."""
+
+    points: np.ndarray  # (n, 3) the measured points [m]
+    rod: Rod
+    gravity: np.ndarray  # (3,)
+    literal_frames: bool
+    penalty: float | None  # the B-spline's lambda (None for the other methods)
 
 
 @dataclass(frozen=True)
@@ -45,8 +71,10 @@ class TipWrench:
     condition : float
         2-norm condition number of the system with its force columns divided by the rod
         length (see `WrenchSolution`).
-    covariance : ndarray, shape (6, 6)
-        Covariance of (force, moment) from the residual [SI units squared].
+    residual_covariance : ndarray, shape (6, 6)
+        sigma^2 (A^T A)^-1 from the residual of the system (5) [SI units squared]. Not a
+        calibrated uncertainty: the rows of neighbouring windows share points, so their
+        residuals are correlated; see `covariance`.
     curvature, torsion : ndarray, shape (m,)
         Curvature and torsion at the points used [1/m].
     moments : ndarray, shape (m, 3)
@@ -59,13 +87,23 @@ class TipWrench:
         Half-width k of the sliding window (None for "bspline").
     frames : str or None
         "literal" (the paper's robust frames) or "corrected" (None for "bspline").
+    noise : float, ndarray of shape (n_points,), or None
+        The point noise standard deviation per coordinate given to the estimate [m]; None:
+        estimated from the points when `covariance` is first read (`noise_level`).
+
+    Notes
+    -----
+    `covariance`, `std`, `interval95`, `flags` and `reliable` are computed when first read
+    (a finite-difference Jacobian through the vectorised estimator: 6 n perturbed shapes,
+    about ten times the estimate itself), so an estimate that is not asked for its uncertainty
+    costs nothing more.
     """
 
     force: np.ndarray
     moment: np.ndarray
     residual: float
     condition: float
-    covariance: np.ndarray
+    residual_covariance: np.ndarray
     curvature: np.ndarray
     torsion: np.ndarray
     moments: np.ndarray
@@ -73,6 +111,8 @@ class TipWrench:
     method: str
     window: int | None
     frames: str | None = None
+    noise: float | np.ndarray | None = None
+    _problem: _Problem | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return True
@@ -81,6 +121,131 @@ class TipWrench:
     def wrench(self) -> np.ndarray:
         """(fx, fy, fz, mx, my, mz), shape (6,)."""
         return np.concatenate([self.force, self.moment])
+
+    @cached_property
+    def point_noise(self) -> np.ndarray:
+        """Noise standard deviation per coordinate of each point, shape (n_points,) [m].
+
+        The given `noise`, or `noise_level` of the points (median absolute sixth difference).
+        """
+        pb = self._need_problem()
+        n = len(pb.points)
+        if self.noise is None:
+            return np.full(n, float(noise_level(pb.points)))
+        return np.broadcast_to(np.asarray(self.noise, dtype=float), (n,)).copy()
+
+    @cached_property
+    def jacobian(self) -> np.ndarray:
+        """Derivative of (force, moment) with respect to the points, shape (6, n_points, 3).
+
+        Central differences through the vectorised estimator [N/m, N].
+        """
+        pb = self._need_problem()
+        return wrench_jacobian(pb.points, pb.rod, pb.gravity, self.method, self.window,
+                               literal_frames=pb.literal_frames, penalty=pb.penalty)
+
+    @cached_property
+    def covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from independent Gaussian point noise, shape (6, 6).
+
+        "kirchhoff", "paper": J diag(sigma_i^2) J^T (the delta method), with J the `jacobian`
+        and sigma_i the `point_noise` of each coordinate of point i. "bspline": a parametric
+        bootstrap (`BOOTSTRAP_REPLICATES` shapes: the fitted spline at the points plus seeded
+        noise of `point_noise`, estimated as the points were), because its smoothing weight,
+        chosen from each shape's residual, varies with the noise in a way no linearisation
+        follows (docs/estimator.md). [N^2, N^2 m, N^2 m^2]
+
+        It holds for independent noise small against the window's scale (measured by coverage
+        on seeded noise: tests/test_uncertainty.py, scenarios/coverage_noise.toml). The
+        estimator's bias on exact points (discretisation, the method's model) is not in it,
+        and correlated errors (a stereo reconstruction's) are not independent noise.
+        """
+        if self.method == "bspline":
+            return self._bootstrap_covariance()
+        J = self.jacobian.reshape(6, -1)
+        Js = J * np.repeat(self.point_noise, 3)[None, :]
+        return Js @ Js.T
+
+    def _bootstrap_covariance(self) -> np.ndarray:
+        pb = self._need_problem()
+        sigma = self.point_noise
+        fit = _smoothing_fit(pb.points, None if self.noise is None else float(
+            np.sqrt(np.mean(sigma**2))))[0][0]
+        rng = np.random.default_rng(BOOTSTRAP_SEED)
+        shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        P = shapes.transpose(2, 0, 1).copy()
+        spline_noise = _spline_noise(self.method, [self.noise] * BOOTSTRAP_REPLICATES)
+        wrenches = []
+        for start in range(0, BOOTSTRAP_REPLICATES, CHUNK):
+            part = None if spline_noise is None else spline_noise[start:start + CHUNK]
+            wrenches.append(_solve_chunk(_checked(P[:, start:start + CHUNK]), pb.rod,
+                                         pb.gravity, self.method, None, False, part)[1].wrench)
+        w = np.concatenate(wrenches)
+        w = w[np.isfinite(w).all(axis=1)]
+        return np.cov(w, rowvar=False)
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard deviation of (fx, fy, fz, mx, my, mz), shape (6,) [N, N m]."""
+        return np.sqrt(np.diagonal(self.covariance))
+
+    @property
+    def interval95(self) -> np.ndarray:
+        """95 % interval of each component, shape (6, 2): (lower, upper) [N, N m].
+
+        wrench -/+ 1.96 std (normal approximation, from `covariance`).
+        """
+        half = Z95 * self.std
+        return np.stack([self.wrench - half, self.wrench + half], axis=-1)
+
+    @cached_property
+    def flags(self) -> tuple[str, ...]:
+        """Why the estimate is unreliable, one sentence a reason; empty when reliable.
+
+        A force component whose standard deviation exceeds `MAX_RELATIVE_STD` of EI/L^2, a
+        moment component whose standard deviation exceeds it of EI/L, or an estimate that does
+        not respond to the points at all (zero standard deviation under nonzero noise).
+        """
+        rod = self._need_problem().rod
+        scales = np.array([rod.bending_stiffness / rod.length**2] * 3
+                          + [rod.bending_stiffness / rod.length] * 3)
+        std = self.std
+        rel = std / scales
+        out = []
+        if not (std > 0).all() and (self.point_noise > 0).any():
+            # A smoothing B-spline of nearly straight noisy points can smooth them into a
+            # straight line: zero moments whatever the points, a zero Jacobian, no information.
+            out.append("insensitive: the estimate does not change with the points (zero "
+                       "standard deviation); its covariance says nothing")
+        for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
+                                                                    "EI/L")):
+            worst = float(np.max(rel[part]))
+            if not worst <= MAX_RELATIVE_STD:
+                out.append(f"uncertain {name}: standard deviation {worst:.3g} {unit}, above "
+                           f"{MAX_RELATIVE_STD:g} {unit}")
+        return tuple(out)
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether `covariance` is calibrated for independent Gaussian point noise.
+
+        True for "kirchhoff" and "paper" (the spread of seeded-noise estimates matches it to
+        about 20 %, tests/test_uncertainty.py); False for "bspline", whose bootstrap
+        covariance understates the spread by a factor of up to about 2.5 in variance.
+        Neither includes the method's bias on exact points.
+        """
+        return self.method != "bspline"
+
+    @property
+    def reliable(self) -> bool:
+        """Whether no flag was raised (see `flags`)."""
+        return not self.flags
+
+    def _need_problem(self) -> _Problem:
+        if self._problem is None:
+            raise ValueError("TipWrench: this estimate carries no points to propagate the "
+                             "noise from (it was not made by estimate_tip_wrench)")
+        return self._problem
 
 
 @dataclass(frozen=True)
@@ -160,11 +325,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
             raise ValueError(f"points: too few points for the window: k = {k} needs at least "
                              f"2k+3 = {2 * k + 3} points (3 with a full window), got {n}")
     # Component-first (3, B, n) from here, as the kernels take them.
-    P = p.reshape(-1, n, 3).transpose(2, 0, 1).copy()
+    c = _checked(p.reshape(-1, n, 3).transpose(2, 0, 1).copy())
+    P, ds, rel2 = c.P, c.ds, c.rel2
     seg = P[..., 1:] - P[..., :-1]
-    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
-    rel = P - P[..., :1]
-    rel2 = np.add.reduce(rel * rel, axis=0)
     tiny = 1e-9 * max(float(np.sqrt(rel2.max())), 1e-300)
     if (ds <= tiny).any():
         i = np.argwhere(ds <= tiny)[0][-1]
@@ -176,7 +339,107 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
                          f"points out of order: the path turns back by more than 90 degrees at "
                          f"index {i + 1}")
-    return _Checked(P, ds, rel, rel2), g, k
+    return c, g, k
+
+
+def _checked(P: np.ndarray) -> _Checked:
+    """The `_Checked` of component-first points (3, B, n), without the checks."""
+    seg = P[..., 1:] - P[..., :-1]
+    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
+    rel = P - P[..., :1]
+    return _Checked(P, ds, rel, np.add.reduce(rel * rel, axis=0))
+
+
+def _spline_noise(method: str, noise: list) -> np.ndarray | None:
+    """The B-spline's smoothing noise of a chunk: None (estimated) unless every shape has one.
+
+    A per-point noise enters as its root mean square (the discrepancy principle's sigma).
+    """
+    if method != "bspline" or any(sigma is None for sigma in noise):
+        return None
+    return np.array([np.sqrt(np.mean(np.square(sigma))) for sigma in noise])
+
+
+def _noise_per_shape(noise, shape: tuple) -> list:
+    """The `noise` argument, checked, as one value per shape (None, a float or an (n,) array).
+
+    `shape` is (n_shapes, n_points); noise may be a number, one a point (n_points,), or, for a
+    batch, one a point of each shape (n_shapes, n_points).
+    """
+    B, n = shape
+    if noise is None:
+        return [None] * B
+    a = np.asarray(noise, dtype=float)
+    allowed = [(), (n,)] + ([(B, n)] if B > 1 else [])
+    if a.shape not in allowed:
+        raise ValueError(f"noise: expected a standard deviation per coordinate [m] of shape "
+                         f"{' or '.join(str(x) for x in allowed)}, got shape {a.shape}")
+    if not (np.isfinite(a).all() and (a >= 0).all()):
+        raise ValueError(f"noise: expected finite values >= 0 [m], got {noise!r}")
+    if a.ndim == 0:
+        return [float(a)] * B
+    if a.ndim == 1:
+        return [a.copy()] * B
+    return list(a.copy())
+
+
+def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
+                    method: str = "kirchhoff", window: int | None = None, *,
+                    frames: str | None = None, penalty: float | None = None,
+                    literal_frames: bool | None = None, step: float | None = None
+                    ) -> np.ndarray:
+    """Derivative of the estimated tip wrench with respect to the measured points.
+
+    Central differences through the vectorised estimator: the 6 n shapes with one coordinate
+    moved by +-`step` go through one batched estimate.
+
+    Parameters
+    ----------
+    points : array_like, shape (n_points, 3)
+        Centreline, clamp to tip [m].
+    rod, gravity, method, window, frames
+        As in `estimate_tip_wrench`.
+    penalty : float, optional
+        "bspline" only: the smoothing spline's penalty weight lambda, held fixed (the
+        estimate's own: the spline is then a linear smoother of the points). Without it the
+        derivative also follows lambda's choice by the discrepancy principle, whose
+        linearisation overstates the scatter by an order of magnitude (measured on seeded
+        noise, tests/test_uncertainty.py).
+    literal_frames : bool, optional
+        Overrides `frames` (internal use: the flag the estimate ran with).
+    step : float, optional
+        Finite-difference step [m]; default 1e-7 of the rod length (the wrench is smooth in
+        the points on that scale; rounding stays below 1e-8 of the derivative).
+
+    Returns
+    -------
+    ndarray, shape (6, n_points, 3)
+        d(fx, fy, fz, mx, my, mz) / d(point i, coordinate j) [N/m, N m/m].
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2:
+        raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
+    _, g, k = _check_inputs(p, rod, gravity, method, window, 0.0)
+    literal = _literal(method, frames) if literal_frames is None else literal_frames
+    if penalty is not None and method != "bspline":
+        raise ValueError(f"penalty: only the bspline method has one, got {penalty!r} for "
+                         f"{method}")
+    h = 1e-7 * rod.length if step is None else float(step)
+    n = len(p)
+    moves = np.zeros((2, 3 * n, n, 3))
+    idx = np.arange(3 * n)
+    moves[0].reshape(3 * n, 3 * n)[idx, idx] = h
+    moves[1] = -moves[0]
+    shapes = p + moves.reshape(-1, n, 3)
+    P = shapes.transpose(2, 0, 1).copy()
+    wrenches = np.empty((len(shapes), 6))
+    for start in range(0, len(shapes), CHUNK):
+        c = _checked(P[:, start:start + CHUNK])
+        pen = None if penalty is None else np.full(c.P.shape[1], float(penalty))
+        wrenches[start:start + CHUNK] = _solve_chunk(c, rod, g, method, k, literal,
+                                                     penalty=pen)[1].wrench
+    plus, minus = wrenches.reshape(2, 3 * n, 6)
+    return ((plus - minus) / (2 * h)).T.reshape(6, n, 3)
 
 
 def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
@@ -191,7 +454,8 @@ def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
-                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None
+                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                          noise: npt.ArrayLike | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -201,6 +465,9 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         Centrelines ordered from the clamp to the tip, in one frame [m].
     rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
+    noise : float or array_like, optional
+        Point noise standard deviation per coordinate [m]: one value, one a point
+        (n_points,), or one a shape (n_shapes, n_points); None estimates it per shape.
 
     Returns
     -------
@@ -212,17 +479,18 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     literal = _literal(method, frames)
+    sigmas = _noise_per_shape(noise, p.shape[:2])
     out = []
     for start in range(0, len(p), CHUNK):
         out.extend(_estimate_chunk(checked.chunk(start, start + CHUNK), rod, g, method, k,
-                                   min_deflection, literal))
+                                   min_deflection, literal, sigmas[start:start + CHUNK]))
     return out
 
 
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                         method: str = "kirchhoff", window: int | None = None, *,
-                        min_deflection: float = MIN_DEFLECTION,
-                        frames: str | None = None) -> TipWrench | SingularEstimate:
+                        min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                        noise: npt.ArrayLike | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -247,12 +515,18 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
         the method's own: "literal" for "paper" (the paper as written), "corrected" for
         "kirchhoff". Must be None for "bspline".
+    noise : float or array_like of shape (n_points,), optional
+        Standard deviation of the independent Gaussian noise of each point coordinate [m]
+        (a points file's per-point std), for `TipWrench.covariance`; None estimates it from
+        the points when the covariance is first read (`noise_level`). The "bspline" method
+        also chooses its smoothing for it (its root mean square; None: estimated per shape).
 
     Returns
     -------
     TipWrench or SingularEstimate
-        The tip wrench (force, moment about p(l), in the points' frame) with its quality, or a
-        falsy `SingularEstimate` for a straight rod or a rank-deficient system.
+        The tip wrench (force, moment about p(l), in the points' frame) with its quality (its
+        `covariance`, `interval95` and `flags` computed when first read), or a falsy
+        `SingularEstimate` for a straight rod or a rank-deficient system.
 
     Raises
     ------
@@ -270,7 +544,7 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames))[0]
+                           _literal(method, frames), _noise_per_shape(noise, (1, len(p))))[0]
 
 
 FRAMES = ("literal", "corrected")
@@ -286,17 +560,27 @@ def _literal(method: str, frames: str | None) -> bool:
     return frames == "literal"
 
 
-def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
-    """One vectorised pass over checked shapes; component-first arrays (3, B, ...) inside."""
+def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None, penalty=None):
+    """The frames, moments and solved system of checked shapes (component-first inside).
+
+    `spline_noise` (None or one sigma a shape, (B,) [m]) is the noise the B-spline's
+    smoothing is chosen for (`frames_from_bspline`); None estimates it per shape. `penalty`
+    (B,) gives the B-spline's lambda instead.
+
+    Returns (deflection ratios (B,), WrenchSolution of the batch, curvature (B, m),
+    torsion (B, m), internal moments (3, B, m), used point indices (m,), the B-spline's
+    lambda (B,) or None).
+    """
     P = c.P
     ratio = _deflection_ratio(c, rod.length)
     if method == "bspline":
-        frames = frames_from_bspline(P.transpose(1, 2, 0))
+        frames, lam = _bspline_frames(P.transpose(1, 2, 0), spline_noise, penalty)
         s, used = frames.s, frames.used
         t, nrm, b = (a.transpose(2, 0, 1) for a in (frames.tangent, frames.normal,
                                                     frames.binormal))
         kappa, tau = frames.curvature, frames.torsion
     else:
+        lam = None
         raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)
         s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
         kappa, tau = raw.curvature, raw.torsion
@@ -311,13 +595,20 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
     else:
         moments = bend * b + (rod.torsional_stiffness * tau) * t  # Eq. (11)
         Ay = _paper_system_cf(pu, P[..., -1], moments, w)
-    sol = _solve_augmented(Ay, rod.length)
+    return ratio, _solve_augmented(Ay, rod.length), kappa, tau, moments, used, lam
+
+
+def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, noise):
+    """One vectorised pass over checked shapes, as results (one per shape)."""
+    ratio, sol, kappa, tau, moments, used, lam = _solve_chunk(
+        c, rod, g, method, k, literal_frames, _spline_noise(method, noise))
+    lams = [None] * len(ratio) if lam is None else lam.tolist()
     frames_name = None if method == "bspline" else "literal" if literal_frames else "corrected"
     out = []
     rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench[:, :3],
                sol.wrench[:, 3:], sol.covariance, kappa, tau, moments.transpose(1, 2, 0),
-               strict=True)
-    for r, cond, res, force, moment, cov, kap, ta, mom in rows:
+               c.P.transpose(1, 2, 0), noise, lams, strict=True)
+    for r, cond, res, force, moment, cov, kap, ta, mom, pts, sigma, pen in rows:
         if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
@@ -329,9 +620,10 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
                        f"{MAX_CONDITION:.0e}", deflection_ratio=r, method=method, window=k))
         else:
             out.append(_frozen(TipWrench, force=force, moment=moment, residual=res,
-                               condition=cond, covariance=cov, curvature=kap, torsion=ta,
-                               moments=mom, used=used, method=method, window=k,
-                               frames=frames_name))
+                               condition=cond, residual_covariance=cov, curvature=kap,
+                               torsion=ta, moments=mom, used=used, method=method, window=k,
+                               frames=frames_name, noise=sigma,
+                               _problem=_Problem(pts, rod, g, literal_frames, pen)))
     return out
 
 

@@ -29,6 +29,9 @@ def register(sub) -> None:
     p.add_argument("--frames", choices=("literal", "corrected"), default=None,
                    help="robust frames as the paper writes them (literal: the paper method's "
                         "default) or with this project's corrections (kirchhoff's default)")
+    p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
+                   help="point noise standard deviation per coordinate [m] for the "
+                        "uncertainty (default: estimated from the points)")
     p.add_argument("--json", action="store_true", help="print one JSON object (the default "
                    "output is the same object; the flag is accepted for scripts)")
     p.set_defaults(func=run)
@@ -67,12 +70,17 @@ def run(args) -> int:
     import numpy as np
 
     import rodload
+    from rodload import ExitStatus
 
     points = read_points(args.points)
     rod = rodload.load_rod(args.rod)
     kwargs = {}
     if args.min_deflection is not None:
         kwargs["min_deflection"] = args.min_deflection
+    if args.noise is not None:
+        if not (math.isfinite(args.noise) and args.noise >= 0):
+            raise CliError(f"--noise: expected a standard deviation >= 0 [m], got {args.noise}")
+        kwargs["noise"] = args.noise
     try:
         result = rodload.estimate_tip_wrench(points, rod, tuple(args.gravity), method=args.method,
                                              window=args.window,
@@ -94,15 +102,23 @@ def run(args) -> int:
         "frames": args.frames or {"paper": "literal", "kirchhoff": "corrected"}.get(args.method),
         "residual": result.residual,
         "condition": result.condition,
-        "force_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[:3]],
-        "moment_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[3:]],
+        "force_std": [float(v) for v in result.std[:3]],
+        "moment_std": [float(v) for v in result.std[3:]],
+        "force_interval95": result.interval95[:3].tolist(),
+        "moment_interval95": result.interval95[3:].tolist(),
+        "noise": float(np.median(result.point_noise)),
+        "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
+                       "the method's bias on exact points is not included",
+        "reliable": result.reliable,
+        "flags": list(result.flags),
         "points": int(len(points)),
         "used": [int(result.used[0]), int(result.used[-1])],
-        "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m"},
+        "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m",
+                  "noise": "m"},
     }
     print(json.dumps(out))
     sys.stdout.flush()
-    return 0
+    return int(ExitStatus.DONE if result.reliable else ExitStatus.UNRELIABLE)
 
 
 def bench(quick: bool) -> list[dict]:
