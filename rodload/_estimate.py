@@ -202,21 +202,21 @@ class TipWrench:
     def flags(self) -> tuple[str, ...]:
         """Why the estimate is unreliable, one sentence a reason; empty when reliable.
 
-        A force component whose standard deviation exceeds `MAX_RELATIVE_STD` of EI/L^2, a
-        moment component whose standard deviation exceeds it of EI/L, or an estimate that does
-        not respond to the points at all (zero standard deviation under nonzero noise).
+        A force component whose standard deviation exceeds `MAX_RELATIVE_STD` of EI/L^2, or a
+        moment component whose standard deviation exceeds it of EI/L: an uncertainty of a
+        tenth of the load that bends the rod by about a radian (a tip force EI/L^2 turns a
+        cantilever's tip by 1/2 rad, a tip moment EI/L by 1 rad), whatever the load's own
+        size, so that a small force or a pure moment is not flagged for being small; and every
+        estimate whose covariance is not `calibrated` ("bspline").
         """
         rod = self._need_problem().rod
         scales = np.array([rod.bending_stiffness / rod.length**2] * 3
                           + [rod.bending_stiffness / rod.length] * 3)
-        std = self.std
-        rel = std / scales
+        rel = self.std / scales
         out = []
-        if not (std > 0).all() and (self.point_noise > 0).any():
-            # A smoothing B-spline of nearly straight noisy points can smooth them into a
-            # straight line: zero moments whatever the points, a zero Jacobian, no information.
-            out.append("insensitive: the estimate does not change with the points (zero "
-                       "standard deviation); its covariance says nothing")
+        if not self.calibrated:
+            out.append(f"uncalibrated: the {self.method} method's covariance understates its "
+                       f"errors (its smoothing's bias and its smoothing weight's variation)")
         for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
                                                                     "EI/L")):
             worst = float(np.max(rel[part]))

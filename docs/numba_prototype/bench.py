@@ -49,7 +49,8 @@ for method, kir in (("paper", False), ("kirchhoff", True)):
         if st < 0:
             raise ValueError("bad points")
         return _frozen(TipWrench, force=wr[:3], moment=wr[3:], residual=res, condition=cond,
-                       residual_covariance=cov, curvature=None, torsion=None, moments=None, used=None,
+                       residual_covariance=cov, curvature=None, torsion=None, moments=None,
+                       used=None,
                        method=method, window=4, frames="literal" if not kir else "corrected")
     kw = best_of(lambda: wrapped(single), 2000)
     print(f"{method:9s}: numba single incl. Python wrapper building a TipWrench: {kw*1e6:.1f} us")

@@ -41,7 +41,8 @@ for method, kir in (("paper", False), ("kirchhoff", True)):
         assert st == 0 and bool(ref), (st, ref)
         worst_f = max(worst_f, np.abs(wr[:3] - ref.force).max() / np.abs(ref.force).max())
         worst_m = max(worst_m, np.abs(wr[3:] - ref.moment).max() / np.abs(ref.moment).max())
-        worst_c = max(worst_c, np.abs(cov - ref.residual_covariance).max() / np.abs(ref.residual_covariance).max())
+        ref_cov = ref.residual_covariance
+        worst_c = max(worst_c, np.abs(cov - ref_cov).max() / np.abs(ref_cov).max())
         worst_cond = max(worst_cond, abs(cond / ref.condition - 1))
         worst_res = max(worst_res, abs(res / ref.residual - 1))
     print(f"{method}: worst rel diff force {worst_f:.2e} moment {worst_m:.2e} cov {worst_c:.2e} "
