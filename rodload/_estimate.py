@@ -292,6 +292,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     if method not in METHODS:
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    if any(rod.natural_curvature):
+        raise ValueError(f"rod: the {method} method models a rod that is straight when "
+                         f"unloaded, got natural_curvature = {list(rod.natural_curvature)} 1/m")
     p = np.asarray(points, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")

@@ -10,6 +10,7 @@ from pathlib import Path
 STANDARD_GRAVITY = 9.80665  # [m/s^2], only for `weight_per_length`
 
 _ROD_KEYS = ("length", "radius", "young_modulus", "shear_modulus", "density")
+_OPTIONAL_KEYS = ("natural_curvature",)  # may be left out of a rod file
 
 
 @dataclass(frozen=True)
@@ -28,6 +29,12 @@ class Rod:
         Shear modulus G [Pa].
     density : float
         Volumetric mass density rho [kg/m^3].
+    natural_curvature : tuple of 2 floats
+        Curvature of the unloaded rod about its material axes d2 and d3 at the clamp [1/m];
+        (0, 0), the default, is a straight rod. A rod with a natural curvature is, unloaded,
+        the circular arc of that curvature in the plane of d1 and the curvature's normal
+        (ground truth of the model-mismatch study; the curvature methods model straight
+        rods and refuse it).
 
     Raises
     ------
@@ -40,9 +47,13 @@ class Rod:
     young_modulus: float
     shear_modulus: float
     density: float
+    natural_curvature: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
+        _check_natural_curvature(self)
         for f in fields(self):
+            if f.name not in _ROD_KEYS:
+                continue
             value = getattr(self, f.name)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"Rod.{f.name}: expected a number, got {value!r}")
@@ -95,9 +106,26 @@ class Rod:
         """Rho A g0 [N/m] under standard gravity g0 = 9.80665 m/s^2."""
         return self.mass_per_length * STANDARD_GRAVITY
 
-    def as_dict(self) -> dict[str, float]:
-        """The five defining values, keyed as in a rod file."""
-        return asdict(self)
+    def as_dict(self) -> dict:
+        """The defining values, keyed as in a rod file (a zero natural curvature left out)."""
+        values = asdict(self)
+        if not any(self.natural_curvature):
+            del values["natural_curvature"]
+        else:
+            values["natural_curvature"] = list(self.natural_curvature)
+        return values
+
+
+def _check_natural_curvature(rod: Rod) -> None:
+    """Validate `Rod.natural_curvature` and store it as a tuple of 2 floats."""
+    value = rod.natural_curvature
+    ok = isinstance(value, list | tuple) and len(value) == 2 and all(
+        not isinstance(v, bool) and isinstance(v, int | float) and math.isfinite(v)
+        for v in value)
+    if not ok:
+        raise ValueError(f"Rod.natural_curvature: expected 2 finite numbers [1/m] (about d2 "
+                         f"and d3), got {value!r}")
+    object.__setattr__(rod, "natural_curvature", (float(value[0]), float(value[1])))
 
 
 def rod_from_dict(values: dict, source: str = "rod") -> Rod:
@@ -108,14 +136,15 @@ def rod_from_dict(values: dict, source: str = "rod") -> Rod:
     ValueError
         On a missing or unknown key (named in the message) or a bad value.
     """
-    unknown = sorted(set(values) - set(_ROD_KEYS))
+    unknown = sorted(set(values) - set(_ROD_KEYS) - set(_OPTIONAL_KEYS))
     missing = [k for k in _ROD_KEYS if k not in values]
     if unknown:
-        raise ValueError(f"{source}: unknown key(s) {unknown}; expected exactly {list(_ROD_KEYS)}")
+        raise ValueError(f"{source}: unknown key(s) {unknown}; expected exactly "
+                         f"{list(_ROD_KEYS)} (optionally {list(_OPTIONAL_KEYS)})")
     if missing:
         raise ValueError(f"{source}: missing key(s) {missing}; expected exactly {list(_ROD_KEYS)}")
     try:
-        return Rod(**{k: values[k] for k in _ROD_KEYS})
+        return Rod(**{k: values[k] for k in (*_ROD_KEYS, *_OPTIONAL_KEYS) if k in values})
     except ValueError as exc:
         raise ValueError(f"{source}: {exc}") from None
 
@@ -124,7 +153,8 @@ def load_rod(path: str | Path) -> Rod:
     """Read a rod file.
 
     A rod file is TOML with exactly the keys `length`, `radius`, `young_modulus`,
-    `shear_modulus` and `density`, in SI units.
+    `shear_modulus` and `density`, in SI units, and optionally `natural_curvature`
+    (two numbers [1/m]).
     """
     path = Path(path)
     try:

@@ -276,6 +276,11 @@ class RodEquilibrium:
         tail = self._tail_p_integral()[j + 1] + part
         w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p, self.gravity)
         moments = self.moment + np.cross(self.tip_position - p, self.force) + w
+        mid = self.settings.get("imperfections", {}).get("mid_force")
+        if mid is not None and any(mid):  # a point force at L/2 acts on the part before it
+            p_mid = self.poses(np.array([0.5 * length]))[0][0]
+            before = (s < 0.5 * length)[:, None]
+            moments = moments + before * np.cross(p_mid - p, np.asarray(mid, dtype=float))
         return RodSamples(s=s, positions=p, frames=frames, curvature=self._curvature(s),
                           moments=moments)
 
@@ -312,7 +317,8 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
               gravity: npt.ArrayLike = (0, 0, -9.81), *, solver: str = "exudyn",
               elements: int | None = None, clamp_position: npt.ArrayLike = (0, 0, 0),
               clamp_rotation: npt.ArrayLike | None = None, cache=None,
-              richardson: bool = True) -> RodEquilibrium:
+              richardson: bool = True, mid_force: npt.ArrayLike = (0, 0, 0),
+              clamp_stiffness: float | None = None) -> RodEquilibrium:
     """Static equilibrium of a clamped rod under a dead tip wrench and self-weight.
 
     Parameters
@@ -341,6 +347,14 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
         Exudyn only: Richardson-extrapolate the `elements` and `elements` / 2 meshes (both
         solved anyway, the coarse one as the fine one's start), removing the 1/N^2 error
         term; False gives the plain element solution (used for the convergence study).
+    mid_force : array_like, shape (3,)
+        Exudyn only: a dead point force at mid-length s = L/2, world frame [N] (an unmodelled
+        load of the model-mismatch study).
+    clamp_stiffness : float, optional
+        Exudyn only: a compliant clamp, a rotational spring of this stiffness about every
+        axis [N m/rad] (the clamp point stays fixed); None is rigid.
+
+    A rod with a `natural_curvature` (Exudyn only) is, unloaded, its natural arc.
 
     Returns
     -------
@@ -365,15 +379,33 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
     if elements is not None and (isinstance(elements, bool)
                                  or not isinstance(elements, int | np.integer) or elements < 1):
         raise ValueError(f"elements: expected a whole number >= 1, got {elements!r}")
+    mid_force = _vector3(mid_force, "mid_force")
+    if clamp_stiffness is not None and (isinstance(clamp_stiffness, bool) or not isinstance(
+            clamp_stiffness, int | float) or not np.isfinite(clamp_stiffness)
+            or clamp_stiffness <= 0):
+        raise ValueError(f"clamp_stiffness: expected a finite number > 0 [N m/rad] or None, "
+                         f"got {clamp_stiffness!r}")
+    imperfect = any(rod.natural_curvature) or mid_force.any() or clamp_stiffness is not None
+    if imperfect and solver != "exudyn":
+        raise ValueError(f"solver: a natural curvature, a mid-length force or a compliant "
+                         f"clamp needs the exudyn solver, got {solver!r}")
     if solver == "exudyn":
-        from sim._exudyn_rod import DEFAULT_ELEMENTS, exudyn_settings, solve_exudyn
+        from sim._exudyn_rod import (
+            DEFAULT_ELEMENTS,
+            Imperfections,
+            exudyn_settings,
+            solve_exudyn,
+        )
 
         n = DEFAULT_ELEMENTS if elements is None else int(elements)
-        settings = exudyn_settings(n, richardson)
+        imperfections = Imperfections(
+            natural_curvature=rod.natural_curvature, mid_force=tuple(mid_force.tolist()),
+            clamp_stiffness=None if clamp_stiffness is None else float(clamp_stiffness))
+        settings = exudyn_settings(n, richardson, imperfections)
 
         def compute() -> RodEquilibrium:
             return solve_exudyn(rod, force, moment, gravity, n, clamp_position, clamp_rotation,
-                                richardson)
+                                richardson, imperfections)
     else:
         from sim._kirchhoff import DEFAULT_KNOTS, kirchhoff_settings, solve_kirchhoff
 

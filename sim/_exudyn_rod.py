@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -110,11 +111,48 @@ def _matrix_from_ep(q: np.ndarray) -> np.ndarray:
     ], axis=1)
 
 
+@dataclass(frozen=True)
+class Imperfections:
+    """What a laboratory's rod model leaves out (all off by default; the model-mismatch study).
+
+    Attributes
+    ----------
+    natural_curvature : tuple of 2 floats
+        Curvature of the unloaded rod about its material axes d2 and d3 [1/m]: the stress-free
+        rod is the circular arc from the clamp with material curvature (0, k2, k3) and no twist.
+        In the Exudyn model it is the elements' reference configuration (the initial nodes).
+    mid_force : tuple of 3 floats
+        A dead point force at mid-length (s = L/2), world frame [N].
+    clamp_stiffness : float or None
+        Rotational stiffness of the clamp [N m/rad], the same about every axis (a spring
+        between the clamp frame and the rod's first node, whose position stays fixed); None
+        is a rigid clamp.
+    """
+
+    natural_curvature: tuple = (0.0, 0.0)
+    mid_force: tuple = (0.0, 0.0, 0.0)
+    clamp_stiffness: float | None = None
+
+    @property
+    def any(self) -> bool:
+        """Whether any imperfection is on."""
+        return (any(self.natural_curvature) or any(self.mid_force)
+                or self.clamp_stiffness is not None)
+
+    def reference_strains(self, elements: int) -> np.ndarray:
+        """Material curvature of every element of the unloaded rod, shape (elements, 3)."""
+        return np.tile([0.0, *self.natural_curvature], (elements, 1))
+
+
+PERFECT = Imperfections()
+
+
 class _Model:
     """An Exudyn rod model whose loads and Newton start are set before each static solve."""
 
     def __init__(self, rod: Rod, elements: int, clamp_position: np.ndarray,
-                 clamp_rotation: np.ndarray, weight: bool) -> None:
+                 clamp_rotation: np.ndarray, weight: bool,
+                 imperfections: Imperfections = PERFECT) -> None:
         import exudyn as exu
         import exudyn.itemInterface as eii
 
@@ -123,12 +161,19 @@ class _Model:
         self.sc = exu.SystemContainer()
         mbs = self.mbs = self.sc.AddSystem()
         self.s = np.linspace(0.0, rod.length, elements + 1)
-        self.ref_pos = clamp_position + self.s[:, None] * clamp_rotation[:, 0]
-        self.ep_ref = _ep_from_matrix(clamp_rotation[None])[0]
+        # the stress-free configuration: straight along d1, or the natural arc
+        self.kappa0 = imperfections.reference_strains(elements)
+        self.ref_pos, ref_frames = knots_from_strains(self.s, clamp_position, clamp_rotation,
+                                                      self.kappa0,
+                                                      np.tile([1.0, 0.0, 0.0], (elements, 1)))
+        self.ep_ref = _ep_from_matrix(ref_frames)
+        for i in range(1, len(self.ep_ref)):  # continuous signs along the rod
+            if self.ep_ref[i] @ self.ep_ref[i - 1] < 0:
+                self.ep_ref[i] *= -1
         section = _section(rod)
         le = rod.length / elements
-        nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(self.ep_ref)))
-                 for p in self.ref_pos]
+        nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(e)))
+                 for p, e in zip(self.ref_pos, self.ep_ref, strict=True)]
         elems = [mbs.AddObject(eii.ObjectBeamGeometricallyExact(
             nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section))
             for i in range(elements)]
@@ -138,13 +183,31 @@ class _Model:
         m_ground = mbs.AddMarker(eii.MarkerBodyRigid(bodyNumber=ground, localHT=exu.HT(
             rotation=clamp_rotation, translation=clamp_position)))
         m_clamp = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[0]))
-        mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp],
-                                       constrainedAxes=[1] * 6))
+        if imperfections.clamp_stiffness is None:
+            mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp],
+                                           constrainedAxes=[1] * 6))
+        else:  # the position fixed, the rotation held by a spring of equal axes
+            k = float(imperfections.clamp_stiffness)
+            mbs.AddObject(eii.GenericJoint(markerNumbers=[m_ground, m_clamp],
+                                           constrainedAxes=[1, 1, 1, 0, 0, 0]))
+            mbs.AddObject(eii.ObjectConnectorRigidBodySpringDamper(
+                markerNumbers=[m_ground, m_clamp],
+                stiffness=np.diag([0.0, 0.0, 0.0, k, k, k]).tolist(),
+                damping=np.zeros((6, 6)).tolist()))
         m_tip = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[-1]))
         # dead loads in the global frame; their vectors are set per solve
         self.force = mbs.AddLoad(eii.LoadForceVector(markerNumber=m_tip, loadVector=[0, 0, 0]))
         self.torque = mbs.AddLoad(eii.LoadTorqueVector(markerNumber=m_tip,
                                                        loadVector=[0, 0, 0]))
+        self.mid_force = None
+        if any(imperfections.mid_force):
+            if elements % 2:
+                raise ValueError(f"mid_force: expected an even element count (a node at "
+                                 f"L/2), got {elements} elements")
+            m_mid = mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=nodes[elements // 2]))
+            self.mid_force = mbs.AddLoad(eii.LoadForceVector(markerNumber=m_mid,
+                                                             loadVector=[0, 0, 0]))
+        self.imperfections = imperfections
         self.weights = []
         if weight:
             for e in elems:
@@ -171,15 +234,22 @@ class _Model:
         self.iterations = 0
         self.solves = 0
 
-    def solve(self, force, moment, gravity, positions, frames) -> bool:
-        """Static solve under these loads from the node poses (k, 3), (k, 3, 3)."""
+    def solve(self, force, moment, gravity, positions, frames, fraction: float = 1.0) -> bool:
+        """Static solve under these loads from the node poses (k, 3), (k, 3, 3).
+
+        `fraction` scales the imperfections' mid-length force with the tip loads (the load
+        path's parameter).
+        """
         mbs, exu = self.mbs, self.exu
         mbs.SetLoadParameter(self.force, "loadVector", list(force))
         mbs.SetLoadParameter(self.torque, "loadVector", list(moment))
+        if self.mid_force is not None:
+            mbs.SetLoadParameter(self.mid_force, "loadVector",
+                                 [fraction * f for f in self.imperfections.mid_force])
         for load in self.weights:
             mbs.SetLoadParameter(load, "loadVector", list(gravity))
         ep = _ep_from_matrix(frames)
-        ep[ep @ self.ep_ref < 0] *= -1  # either sign is the same rotation
+        ep[np.einsum("ij,ij->i", ep, self.ep_ref) < 0] *= -1  # either sign: the same rotation
         q = np.hstack([positions - self.ref_pos, ep - self.ep_ref]).ravel()
         mbs.systemData.SetODE2Coordinates(q.tolist(), configuration=exu.ConfigurationType.Initial)
         self.solves += 1
@@ -202,15 +272,16 @@ _MAX_MODELS = 8
 
 
 def _model(rod: Rod, elements: int, clamp_position: np.ndarray, clamp_rotation: np.ndarray,
-           weight: bool) -> _Model:
+           weight: bool, imperfections: Imperfections = PERFECT) -> _Model:
     """A built model for these fixed inputs, reused when the same rod is solved again."""
     models = getattr(_MODELS, "models", None)
     if models is None:
         models = _MODELS.models = {}
-    key = (rod, elements, tuple(clamp_position), tuple(clamp_rotation.ravel()), weight)
+    key = (rod, elements, tuple(clamp_position), tuple(clamp_rotation.ravel()), weight,
+           imperfections)
     model = models.pop(key, None)
     if model is None:
-        model = _Model(rod, elements, clamp_position, clamp_rotation, weight)
+        model = _Model(rod, elements, clamp_position, clamp_rotation, weight, imperfections)
     models[key] = model  # most recently used last
     while len(models) > _MAX_MODELS:
         models.pop(next(iter(models)))
@@ -221,9 +292,9 @@ def _model(rod: Rod, elements: int, clamp_position: np.ndarray, clamp_rotation: 
 def _continuation(model: _Model, size: float, force, moment, gravity):
     """Follow the load path from the straight rod; returns the final node poses."""
     s = model.s
-    straight = (np.zeros((len(s) - 1, 3)), np.tile([1.0, 0.0, 0.0], (len(s) - 1, 1)))
+    straight = (model.kappa0, np.tile([1.0, 0.0, 0.0], (len(s) - 1, 1)))  # the unloaded rod
     history = [(0.0, *straight)]
-    position0, frame0 = model.ref_pos[0], _matrix_from_ep(model.ep_ref[None])[0]
+    position0, frame0 = model.ref_pos[0], _matrix_from_ep(model.ep_ref[:1])[0]
     lam, step = 0.0, min(1.0, _FIRST_STEP / max(size, 1e-300))
     while lam < 1.0:
         target = min(1.0, lam + step)
@@ -235,7 +306,8 @@ def _continuation(model: _Model, size: float, force, moment, gravity):
             kappa, stretch = straight
         start = knots_from_strains(s, position0, frame0, kappa, stretch)
         before = model.iterations
-        if model.solve(target * force, target * moment, target * gravity, *start):
+        if model.solve(target * force, target * moment, target * gravity, *start,
+                       fraction=target):
             p, r = model.state()
             history = [history[-1], (target, *arc_strains(s, p, r))]
             lam = target
@@ -252,7 +324,8 @@ def _continuation(model: _Model, size: float, force, moment, gravity):
 
 def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray,
                  elements: int, clamp_position: np.ndarray, clamp_rotation: np.ndarray,
-                 richardson: bool = False) -> RodEquilibrium:
+                 richardson: bool = False,
+                 imperfections: Imperfections = PERFECT) -> RodEquilibrium:
     """Solve the static equilibrium with `elements` Exudyn beam elements.
 
     The load path is followed on the coarsest mesh of the halving sequence `elements`,
@@ -262,6 +335,7 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
 
     Parameters are as for `sim.solve_rod` (validated there): world frame, SI units;
     `clamp_rotation` (3, 3) maps the rod's reference frame (undeformed along +x) to the world.
+    `imperfections` adds what a laboratory's model leaves out (`Imperfections`).
 
     Raises
     ------
@@ -273,14 +347,14 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     while levels[-1] % 2 == 0 and levels[-1] // 2 >= _COARSEST:
         levels.append(levels[-1] // 2)
     levels = levels[::-1]
-    size = load_size(rod, force, moment, gravity)
+    size = load_size(rod, force + np.asarray(imperfections.mid_force), moment, gravity)
     weight = bool(np.any(gravity))
     coarse = eq = None
     iterations = solves = 0
     seconds = []
     for n in levels:
         t_level = time.perf_counter()
-        model = _model(rod, n, clamp_position, clamp_rotation, weight)
+        model = _model(rod, n, clamp_position, clamp_rotation, weight, imperfections)
         if eq is not None:
             warm = model.solve(force, moment, gravity, *eq.poses(model.s))
         if eq is None or not warm:
@@ -300,7 +374,7 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     return RodEquilibrium(
         rod=rod, force=force, moment=moment, gravity=gravity, solver="exudyn",
         knot_s=eq.knot_s, knot_positions=knots_p, knot_frames=knots_r,
-        settings=exudyn_settings(elements, richardson), info=info)
+        settings=exudyn_settings(elements, richardson, imperfections), info=info)
 
 
 def _richardson(fine: RodEquilibrium, coarse: RodEquilibrium) -> tuple[np.ndarray, np.ndarray]:
@@ -321,12 +395,21 @@ def _richardson(fine: RodEquilibrium, coarse: RodEquilibrium) -> tuple[np.ndarra
     return fine.knot_positions + corr_p, fine.knot_frames @ step
 
 
-def exudyn_settings(elements: int, richardson: bool = False) -> dict:
-    """The settings that define an Exudyn solve (part of the cache key)."""
+def exudyn_settings(elements: int, richardson: bool = False,
+                    imperfections: Imperfections = PERFECT) -> dict:
+    """The settings that define an Exudyn solve (part of the cache key).
+
+    The mid-length force and the clamp's stiffness appear only when one is on, so that the
+    keys of solves without them stay as they were (the natural curvature is the rod's).
+    """
     extrapolate = richardson and elements % 2 == 0 and elements // 2 >= _COARSEST
     return {"elements": int(elements), "richardson": bool(extrapolate),
             "newton_tolerance": _NEWTON_TOLERANCE, "max_newton": _MAX_NEWTON,
             "minimum_step": _MIN_STEP, "first_step": _FIRST_STEP, "coarsest": _COARSEST,
             "node": "NodeRigidBodyEP", "element": "ObjectBeamGeometricallyExact",
             "linear_solver": f"EigenDense up to {_DENSE_UP_TO} elements, EigenSparse above",
-            "load_path": "strain-space continuation"}
+            "load_path": "strain-space continuation",
+            **({"imperfections": {"mid_force": list(imperfections.mid_force),
+                                  "clamp_stiffness": imperfections.clamp_stiffness}}
+               if any(imperfections.mid_force) or imperfections.clamp_stiffness is not None
+               else {})}
