@@ -347,6 +347,24 @@ def score(force_est, moment_est, force_true, moment_true, moment_ref: float) -> 
     }
 
 
+def uncertainty(est) -> dict:
+    """What an estimate says of its own uncertainty, for coverage and the unreliable counts.
+
+    Returns
+    -------
+    dict
+        covariance (6 x 6 list, [N^2, N^2 m, N^2 m^2]; point noise estimated from the points,
+        as a user's estimate would), std (6,), noise_estimate [m] (median over the points),
+        calibrated, reliable, flags (list of str), time_uncertainty [s].
+    """
+    start = time.perf_counter()
+    cov = np.asarray(est.covariance, dtype=float)
+    return {"covariance": cov.tolist(), "std": np.asarray(est.std).tolist(),
+            "noise_estimate": float(np.median(est.point_noise)),
+            "calibrated": bool(est.calibrated), "reliable": bool(est.reliable),
+            "flags": list(est.flags), "time_uncertainty": time.perf_counter() - start}
+
+
 def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) -> dict:
     start = time.perf_counter()
     try:
@@ -367,6 +385,7 @@ def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) 
                moment=np.asarray(est.moment).tolist(), window=_plain(est.window),
                condition=float(est.condition),
                **score(est.force, est.moment, force_true, moment_true, moment_ref))
+    row.update(uncertainty(est))
     if "moments" in record:
         used = np.asarray(est.used, dtype=int)
         row["used"] = used.tolist()

@@ -46,10 +46,11 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import rodload
 from rodload import load_rod, rod_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parent
-METHODS = ("paper", "bspline", "kirchhoff")
+METHODS = tuple(rodload.METHODS)  # every estimator rodload has; a scenario's default
 KINDS = ("exact", "noisy", "stereo")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).

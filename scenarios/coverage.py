@@ -1,0 +1,226 @@
+"""Coverage of the estimators' 95 % intervals: the summary, table and figure of a study.
+
+Takes the flat rows of a study (`scenarios._report.flat_rows`: one row per case and
+estimator, each with its stored estimate ``_est`` and truth ``_truth``) and counts, per method
+and wrench component, the estimates whose 95 % interval (wrench -/+ 1.96 std, the
+`TipWrench.interval95` stored by `scenarios._measure.uncertainty`) holds the applied wrench.
+
+Coverage means something only where the interval claims to hold: independent Gaussian point
+noise. Exact points are left out (their error is the method's bias alone); stereo
+reconstructions are reported apart (their point errors are correlated along the rod).
+Methods come from the rows, in the order of `rodload.METHODS`, so a new estimator appears
+without a change here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+import rodload
+from rodload._estimate import Z95
+
+COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
+GROUPS = ("independent noise", "stereo")
+NOMINAL = 0.95
+
+
+def _group(row: dict) -> str | None:
+    if row["kind"] == "noisy" and (row.get("noise") or 0) > 0:
+        return "independent noise"
+    if row["kind"] == "stereo":
+        return "stereo"
+    return None  # exact points: no noise for an interval to cover
+
+
+def estimate_rows(rows: list[dict]) -> list[dict]:
+    """One row per scored estimate with an uncertainty: where it lies against its interval.
+
+    Returns
+    -------
+    list of dict
+        group, method, load, noise, seed, reliable, calibrated, inside (6 bools: the 95 %
+        interval holds the true component), z (6: error / std).
+    """
+    out = []
+    for r in rows:
+        est, group = r.get("_est") or {}, _group(r)
+        if group is None or not r["ok"] or est.get("std") is None:
+            continue
+        truth = np.r_[r["_truth"]["force"], r["_truth"]["moment"]]
+        wrench = np.r_[est["force"], est["moment"]]
+        std = np.asarray(est["std"], dtype=float)
+        err = wrench - truth
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(std > 0, err / std, np.inf * np.sign(err))
+        out.append({"group": group, "method": r["method"], "load": r["load"],
+                    "noise": r.get("noise"), "seed": r["seed"],
+                    "reliable": bool(est["reliable"]), "calibrated": bool(est["calibrated"]),
+                    "inside": (np.abs(err) <= Z95 * std).tolist(), "z": z.tolist()})
+    return out
+
+
+def wilson_interval(hits: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95 % by default)."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = hits / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (centre - half, centre + half)
+
+
+def _methods(rows) -> list[str]:
+    present = {r["method"] for r in rows}
+    return [m for m in rodload.METHODS if m in present] + sorted(present - set(rodload.METHODS))
+
+
+def coverage_table(rows: list[dict], by_noise: bool = False) -> list[dict]:
+    """Coverage per group, method (and noise level) and component, from `estimate_rows`.
+
+    Returns
+    -------
+    list of dict
+        group, method, noise (None unless `by_noise`), component, estimates, covered,
+        coverage, coverage_low / coverage_high (Wilson 95 %), median_abs_z, unflagged,
+        coverage_unflagged, calibrated (all of the method's estimates say so).
+    """
+    cells = defaultdict(list)
+    for r in rows:
+        cells[(r["group"], r["method"], r["noise"] if by_noise else None)].append(r)
+    order = {m: i for i, m in enumerate(_methods(rows))}
+    table = []
+    for (group, method, noise) in sorted(cells, key=lambda k: (GROUPS.index(k[0]),
+                                                              order[k[1]], k[2] or 0)):
+        sel = cells[(group, method, noise)]
+        inside = np.array([r["inside"] for r in sel], dtype=bool)
+        z = np.abs(np.array([r["z"] for r in sel], dtype=float))
+        reliable = np.array([r["reliable"] for r in sel], dtype=bool)
+        for c, name in enumerate(COMPONENTS):
+            hits, n = int(inside[:, c].sum()), len(sel)
+            lo, hi = wilson_interval(hits, n)
+            un = inside[reliable, c]
+            table.append({
+                "group": group, "method": method, "noise": noise, "component": name,
+                "estimates": n, "covered": hits, "coverage": hits / n,
+                "coverage_low": lo, "coverage_high": hi,
+                "median_abs_z": float(np.median(z[:, c])),
+                "unflagged": int(reliable.sum()),
+                "coverage_unflagged": float(un.mean()) if un.size else None,
+                "calibrated": all(r["calibrated"] for r in sel)})
+    return table
+
+
+def coverage_summary(rows: list[dict]) -> dict:
+    """JSON-able coverage of a study's flat rows: per group and method, per component.
+
+    ``{group: {method: {"estimates": n, "unflagged": k, "calibrated": bool,
+    "coverage": {component: fraction}, "coverage_unflagged": {...},
+    "by_noise": {"5 um": {component: fraction}, ...}}}}``
+    """
+    est = estimate_rows(rows)
+    out: dict = {}
+    for t in coverage_table(est):
+        cell = out.setdefault(t["group"], {}).setdefault(t["method"], {
+            "estimates": t["estimates"], "unflagged": t["unflagged"],
+            "calibrated": t["calibrated"], "coverage": {}, "coverage_unflagged": {},
+            "median_abs_z": {}, "by_noise": {}})
+        cell["coverage"][t["component"]] = t["coverage"]
+        cell["coverage_unflagged"][t["component"]] = t["coverage_unflagged"]
+        cell["median_abs_z"][t["component"]] = t["median_abs_z"]
+    for t in coverage_table(est, by_noise=True):
+        if t["noise"] is None:
+            continue
+        label = f"{t['noise'] * 1e6:g} um"
+        out[t["group"]][t["method"]]["by_noise"].setdefault(label, {})[t["component"]] = \
+            t["coverage"]
+    return out
+
+
+def coverage_figure(table: list[dict], path: Path) -> None:
+    """Bars of coverage per component and method (independent noise), with Wilson intervals.
+
+    The dashed line is the nominal 95 %; the shaded band is where a calibrated method's
+    coverage falls 95 % of the time with this many estimates.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [t for t in table if t["group"] == "independent noise" and t["noise"] is None]
+    methods = _methods(rows)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    width = 0.8 / max(len(methods), 1)
+    x = np.arange(len(COMPONENTS))
+    for i, m in enumerate(methods):
+        sel = {t["component"]: t for t in rows if t["method"] == m}
+        cov = np.array([sel[c]["coverage"] for c in COMPONENTS])
+        err = np.array([[sel[c]["coverage"] - sel[c]["coverage_low"] for c in COMPONENTS],
+                        [sel[c]["coverage_high"] - sel[c]["coverage"] for c in COMPONENTS]])
+        n = sel[COMPONENTS[0]]["estimates"]
+        ax.bar(x + (i - (len(methods) - 1) / 2) * width, cov, width, yerr=err, capsize=2,
+               label=f"{m} ({n} estimates)")
+    if rows:
+        n = min(t["estimates"] for t in rows)
+        half = 1.96 * math.sqrt(NOMINAL * (1 - NOMINAL) / n)
+        ax.axhspan(NOMINAL - half, NOMINAL + half, color="0.85", zorder=0)
+    ax.axhline(NOMINAL, ls="--", color="k", lw=1)
+    ax.set_xticks(x, COMPONENTS)
+    ax.set_ylim(0, 1.02)
+    ax.set_ylabel("fraction of 95 % intervals holding the truth")
+    ax.set_title("Coverage, independent Gaussian point noise")
+    ax.legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def coverage_markdown(summary: dict) -> str:
+    """A table of the coverage per method and component, and what it says."""
+    lines = ["| group | method | estimates | unflagged | " + " | ".join(COMPONENTS) + " |",
+             "| --- | --- | --- | --- | " + " | ".join("---" for _ in COMPONENTS) + " |"]
+    for group in GROUPS:
+        for method, cell in summary.get(group, {}).items():
+            mark = "" if cell["calibrated"] else " (not calibrated)"
+            lines.append(f"| {group} | {method}{mark} | {cell['estimates']} | "
+                         f"{cell['unflagged']} | " + " | ".join(
+                             f"{100 * cell['coverage'][c]:.1f} %" for c in COMPONENTS) + " |")
+    lines += ["", "Coverage is the fraction of estimates whose 95 % interval (wrench -/+ 1.96 "
+              "standard deviations, the point noise estimated from each shape's own points) "
+              "holds the applied component. A calibrated interval covers 95 %; below it, the "
+              "method's bias on exact points (its discretisation, its model) is comparable "
+              "to the noise-driven spread. Stereo rows are not independent noise."]
+    return "\n".join(lines) + "\n"
+
+
+def write_coverage(rows: list[dict], out_dir: str | Path, name: str = "coverage") -> tuple:
+    """Write `name`.csv (per method, noise level and component) and `name`.png.
+
+    Returns
+    -------
+    (dict, str)
+        The summary (`coverage_summary`) and its markdown section body.
+    """
+    import csv
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    est = estimate_rows(rows)
+    table = coverage_table(est) + coverage_table(est, by_noise=True)
+    columns = ["group", "method", "noise", "component", "estimates", "covered", "coverage",
+               "coverage_low", "coverage_high", "median_abs_z", "unflagged",
+               "coverage_unflagged", "calibrated"]
+    with (out / f"{name}.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(columns)
+        for t in table:
+            w.writerow(["" if t[c] is None else f"{t[c]:.6g}" if isinstance(t[c], float)
+                        else t[c] for c in columns])
+    coverage_figure(table, out / f"{name}.png")
+    summary = coverage_summary(rows)
+    return summary, coverage_markdown(summary) + f"\n![coverage]({name}.png)\n"
