@@ -42,11 +42,43 @@ def _key(value) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
 
+_IMPERFECTIONS = ("natural_curvature", "mid_force", "clamp_stiffness")
+
+
 def shape_key(case: dict) -> str:
-    """The identity of a case's ground-truth shape (rod, loads, gravity, elements)."""
+    """The identity of a case's ground-truth shape.
+
+    Rod, loads, gravity, elements, and the load's imperfections when it has any.
+    """
     load = case["load"]
+    extra = {k: load[k] for k in _IMPERFECTIONS if k in load}
     return _key([case["rod"], load["force"], load["moment"], case["gravity"],
-                 case.get("elements")])
+                 case.get("elements")] + ([extra] if extra else []))
+
+
+def truth_rod(case: dict) -> Rod:
+    """The true rod of a case: the scenario's, with the load's natural curvature if any."""
+    values = dict(case["rod"])
+    if "natural_curvature" in case["load"]:
+        values["natural_curvature"] = case["load"]["natural_curvature"]
+    return Rod(**values)
+
+
+def model_rod(case: dict, model: dict | None) -> tuple[Rod, list]:
+    """The rod and gravity an estimator is given under a `[[model]]` table (None: the truth's).
+
+    The model's rod is straight (a laboratory's model has no natural curvature), its Young's
+    modulus scaled (the shear modulus with it: the same Poisson's ratio), and without
+    self-weight its gravity is zero.
+    """
+    rod = Rod(**case["rod"])
+    if model is None:
+        return rod, list(case["gravity"])
+    scale = model["young_modulus_scale"]
+    values = {**rod.as_dict(), "young_modulus": rod.young_modulus * scale,
+              "shear_modulus": rod.shear_modulus * scale}
+    gravity = list(case["gravity"]) if model["self_weight"] else [0.0, 0.0, 0.0]
+    return Rod(**values), gravity
 
 
 def _shape_cache(cache_dir):
@@ -69,9 +101,11 @@ def ground_truth(case: dict, cache_dir=DEFAULT_CACHE):
     key = shape_key(case)
     if key not in _SHAPES:
         load = case["load"]
-        _SHAPES[key] = sim.solve_rod(Rod(**case["rod"]), load["force"], load["moment"],
+        _SHAPES[key] = sim.solve_rod(truth_rod(case), load["force"], load["moment"],
                                      case["gravity"], elements=case.get("elements"),
-                                     cache=_shape_cache(cache_dir))
+                                     cache=_shape_cache(cache_dir),
+                                     mid_force=load.get("mid_force", (0.0, 0.0, 0.0)),
+                                     clamp_stiffness=load.get("clamp_stiffness"))
     return _SHAPES[key]
 
 
@@ -405,7 +439,7 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     """
     import sim
 
-    rod = Rod(**case["rod"])
+    rod = truth_rod(case)
     try:
         eq = ground_truth(case, cache_dir)
     except sim.SolverDidNotConverge as exc:
@@ -434,15 +468,26 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
                 "result": None}
     record = case.get("record", [])
     truth = (force_true, moment_true, moment_ref)
-    estimates = [_estimate(points, rod, case["gravity"], method, window, s, truth, record)
-                 for method, window in case["estimators"]]
+    estimates = []
+    for model in case.get("models", [None]):
+        model_rod_, model_gravity = model_rod(case, model)
+        for method, window in case["estimators"]:
+            row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
+                            record)
+            if model is not None:
+                # the curvature methods take no clamp pose: its errors do not reach them
+                row["model"] = model["name"]
+            estimates.append(row)
     result = {
         "truth": {"force": force_true.tolist(), "moment": moment_true.tolist(),
                   "moment_ref": moment_ref,
                   "moment_ref_kind": "tip moment" if m_norm > 0 else "clamp moment of the load",
                   "tip": tip.tolist(), "length": rod.length, "deflection": deflection,
                   "deflection_ratio": deflection / rod.length,
-                  "chord_deflection_ratio": chord_deflection / rod.length},
+                  "chord_deflection_ratio": chord_deflection / rod.length,
+                  **({"imperfections": {k: case["load"][k] for k in _IMPERFECTIONS
+                                        if k in case["load"]}}
+                     if any(k in case["load"] for k in _IMPERFECTIONS) else {})},
         "measurement": info,
         "estimates": estimates,
     }

@@ -22,6 +22,17 @@ The format (every key checked; an error names the file, the key and what was exp
     force = [0.0, 0.5, 0.0]           # tip force [N], world frame
     moment = [0.0, 0.0, 0.01]         # tip moment about the tip [N m]
     mass = 0.0128                     # optional hanging mass [kg]: adds mass * gravity
+    # optional, what a laboratory's model leaves out (the ground truth only; Exudyn):
+    natural_curvature = [0.5, 0.0]    # the rod's, about d2, d3 [1/m] (`rodload.Rod`)
+    mid_force = [0.0, 0.05, 0.0]      # a dead point force at L/2 [N], world frame
+    clamp_stiffness = 0.3             # a compliant clamp [N m/rad]
+
+    [[model]]                         # optional: the rod model the estimators are given
+    name = "E +10 %"                  # (default: one, the truth's rod with self-weight)
+    young_modulus_scale = 1.1         # the estimator's E / the true E
+    self_weight = true                # false: density unknown, gravity not modelled
+    clamp_angle = 0.0                 # error of the clamp direction [deg] and position [m]:
+    clamp_offset = 0.0                # for estimators given the clamp pose
 
     [[measurement]]
     kind = "exact" | "noisy" | "stereo"
@@ -57,9 +68,12 @@ RECORDS = ("moments", "points")
 CASE_SCHEMA = 1
 
 _TOP_KEYS = {"title", "reproduces", "description", "rod", "gravity", "methods", "windows",
-             "seeds", "record", "load", "measurement", "smoke", "elements"}
-_LOAD_KEYS = {"name", "shape", "force", "moment", "mass"}
-_SMOKE_KEYS = {"loads", "seeds", "windows", "methods", "measurement"}
+             "seeds", "record", "load", "measurement", "smoke", "elements", "model"}
+_LOAD_KEYS = {"name", "shape", "force", "moment", "mass", "natural_curvature", "mid_force",
+              "clamp_stiffness"}
+_MODEL_KEYS = {"name": None, "young_modulus_scale": 1.0, "self_weight": True,
+               "clamp_angle": 0.0, "clamp_offset": 0.0}
+_SMOKE_KEYS = {"loads", "seeds", "windows", "methods", "measurement", "models"}
 # Per kind: key -> (default, checker name). A list value of a scalar key is a sweep axis.
 _MEASUREMENT_KEYS = {
     "exact": {"n_points": 50},
@@ -98,6 +112,8 @@ class Scenario:
         scenario's).
     elements : int or None
         Simulator elements (None: the simulator's default).
+    models : tuple of dict
+        The rod models given to the estimators (`[[model]]` tables); empty: the truth's own.
     smoke : bool
         Whether the `[smoke]` reduction was applied.
     """
@@ -116,6 +132,7 @@ class Scenario:
     loads: tuple
     measurements: tuple
     elements: int | None = None
+    models: tuple = ()
     smoke: bool = False
     cases: list = field(default_factory=list, compare=False, repr=False)
 
@@ -203,8 +220,43 @@ def _load(path, i: int, table, gravity) -> dict:
     mass = _number(path, f"{where}.mass", table.get("mass", 0.0), minimum=0.0)
     if mass:
         force = tuple(f + mass * g for f, g in zip(force, gravity, strict=True))
-    return {"name": name, "shape": shape, "force": list(force), "moment": list(moment),
-            "mass": mass}
+    out = {"name": name, "shape": shape, "force": list(force), "moment": list(moment),
+           "mass": mass}
+    # the ground truth's imperfections, only when given (a load's dict, hence its cases'
+    # hashes, stays as it was without them)
+    if "natural_curvature" in table:
+        value = table["natural_curvature"]
+        if not isinstance(value, list) or len(value) != 2:
+            raise _fail(path, f"{where}.natural_curvature", "a list of 2 numbers [1/m]", value)
+        out["natural_curvature"] = [_number(path, f"{where}.natural_curvature[{i}]", v)
+                                    for i, v in enumerate(value)]
+    if "mid_force" in table:
+        out["mid_force"] = list(_vector(path, f"{where}.mid_force", table["mid_force"]))
+    if "clamp_stiffness" in table:
+        out["clamp_stiffness"] = _number(path, f"{where}.clamp_stiffness",
+                                         table["clamp_stiffness"], positive=True)
+    return out
+
+
+def _model(path, i: int, table) -> dict:
+    where = f"model[{i}]"
+    if not isinstance(table, dict):
+        raise _fail(path, where, "a table", table)
+    _unknown(path, where, table, _MODEL_KEYS)
+    if "name" not in table:
+        raise ScenarioError(f"{path}: {where}.name: missing; expected a name for the model")
+    out = {"name": _string(path, f"{where}.name", table["name"])}
+    out["young_modulus_scale"] = _number(path, f"{where}.young_modulus_scale",
+                                         table.get("young_modulus_scale", 1.0), positive=True)
+    weight = table.get("self_weight", True)
+    if not isinstance(weight, bool):
+        raise _fail(path, f"{where}.self_weight", "true or false", weight)
+    out["self_weight"] = weight
+    out["clamp_angle"] = _number(path, f"{where}.clamp_angle", table.get("clamp_angle", 0.0),
+                                 minimum=0.0)
+    out["clamp_offset"] = _number(path, f"{where}.clamp_offset",
+                                  table.get("clamp_offset", 0.0), minimum=0.0)
+    return out
 
 
 def _measurement_value(path, key, name, value):
@@ -323,6 +375,14 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
         if names.index(n) != i:
             raise _fail(path, f"load[{i}].name", "a name not used by another load", n)
     measurements = _measurements(path, "measurement", data.get("measurement"))
+    models_raw = data.get("model", [])
+    if not isinstance(models_raw, list):
+        raise _fail(path, "model", "[[model]] tables", models_raw)
+    models = tuple(_model(path, i, t) for i, t in enumerate(models_raw))
+    model_names = [m["name"] for m in models]
+    for i, n in enumerate(model_names):
+        if model_names.index(n) != i:
+            raise _fail(path, f"model[{i}].name", "a name not used by another model", n)
 
     smoke_table = data.get("smoke", {})
     if not isinstance(smoke_table, dict):
@@ -347,18 +407,28 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
     if "measurement" in smoke_table:
         reduced["measurements"] = _measurements(path, "smoke.measurement",
                                                 smoke_table["measurement"])
+    if "models" in smoke_table:
+        keep = smoke_table["models"]
+        if not isinstance(keep, list) or not keep:
+            raise _fail(path, "smoke.models", "a non-empty list of model names", keep)
+        for i, n in enumerate(keep):
+            if n not in model_names:
+                raise _fail(path, f"smoke.models[{i}]", f"one of the model names {model_names}",
+                            n)
+        reduced["models"] = tuple(m for m in models if m["name"] in keep)
     if smoke:
         loads = reduced.get("loads", loads)
         seeds = reduced.get("seeds", seeds)
         windows = reduced.get("windows", windows)
         methods = reduced.get("methods", methods)
         measurements = reduced.get("measurements", measurements)
+        models = reduced.get("models", models)
 
     scenario = Scenario(name=path.stem, path=path, title=title, reproduces=reproduces,
                         description=description.strip(), rod=rod, gravity=gravity,
                         methods=methods, windows=windows, seeds=seeds, record=tuple(record),
                         loads=loads, measurements=measurements, elements=elements,
-                        smoke=smoke)
+                        models=models, smoke=smoke)
     scenario.cases.extend(expand_cases(scenario))
     return scenario
 
@@ -376,7 +446,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     A deterministic measurement (exact points, or zero noise) gets only the first seed.
     Each case carries: study, rod, gravity, elements, load, measurement, seed, estimators
     (a list of [method, window]; window None is the estimator's default, and the only one of
-    "bspline"), record, schema.
+    "bspline"), record, schema; and models (the `[[model]]` tables) when the scenario has
+    them, every estimator running with every model on the same points.
     """
     # The B-spline baseline has no window: it is run once, with None.
     estimators = [[m, None] if m == "bspline" else [m, w]
@@ -400,6 +471,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
                     "estimators": [list(e) for e in estimators],
                     "record": list(scenario.record),
                 })
+                if scenario.models:
+                    cases[-1]["models"] = [dict(m) for m in scenario.models]
     return cases
 
 
