@@ -61,7 +61,9 @@ import rodload
 from rodload import load_rod, rod_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parent
-METHODS = tuple(rodload.METHODS)  # every estimator rodload has; a scenario's default
+# every estimator rodload has (a scenario's default), the paper's and the baseline first
+METHODS = ("paper", "bspline", "kirchhoff") + tuple(
+    m for m in rodload.METHODS if m not in ("paper", "bspline", "kirchhoff"))
 KINDS = ("exact", "noisy", "stereo")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
