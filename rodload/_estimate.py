@@ -94,9 +94,9 @@ class TipWrench:
     Notes
     -----
     `covariance`, `std`, `interval95`, `flags` and `reliable` are computed when first read
-    (a finite-difference Jacobian through the vectorised estimator: 6 n perturbed shapes,
-    about ten times the estimate itself), so an estimate that is not asked for its uncertainty
-    costs nothing more.
+    (a finite-difference Jacobian through the vectorised estimator: 3 n + 1 shapes in one
+    batched call, or a bootstrap of 256 for "bspline"), so an estimate that is not asked for
+    its uncertainty costs nothing more.
     """
 
     force: np.ndarray
@@ -138,7 +138,7 @@ class TipWrench:
     def jacobian(self) -> np.ndarray:
         """Derivative of (force, moment) with respect to the points, shape (6, n_points, 3).
 
-        Central differences through the vectorised estimator [N/m, N].
+        Forward differences through the vectorised estimator (`wrench_jacobian`) [N/m, N].
         """
         pb = self._need_problem()
         return wrench_jacobian(pb.points, pb.rod, pb.gravity, self.method, self.window,
@@ -393,8 +393,8 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
                     ) -> np.ndarray:
     """Derivative of the estimated tip wrench with respect to the measured points.
 
-    Central differences through the vectorised estimator: the 6 n shapes with one coordinate
-    moved by +-`step` go through one batched estimate.
+    Forward differences through the vectorised estimator: the shape and the 3 n shapes with
+    one coordinate moved by `step` go through one batched estimate.
 
     Parameters
     ----------
@@ -411,8 +411,9 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
     literal_frames : bool, optional
         Overrides `frames` (internal use: the flag the estimate ran with).
     step : float, optional
-        Finite-difference step [m]; default 1e-7 of the rod length (the wrench is smooth in
-        the points on that scale; rounding stays below 1e-8 of the derivative).
+        Finite-difference step [m]; default 1e-7 of the rod length (on the paper's rods the
+        derivative agrees with central differences of ten times the step to about 1e-6
+        relative: the truncation error, of order step / point spacing).
 
     Returns
     -------
@@ -429,20 +430,17 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
                          f"{method}")
     h = 1e-7 * rod.length if step is None else float(step)
     n = len(p)
-    moves = np.zeros((2, 3 * n, n, 3))
-    idx = np.arange(3 * n)
-    moves[0].reshape(3 * n, 3 * n)[idx, idx] = h
-    moves[1] = -moves[0]
-    shapes = p + moves.reshape(-1, n, 3)
-    P = shapes.transpose(2, 0, 1).copy()
-    wrenches = np.empty((len(shapes), 6))
-    for start in range(0, len(shapes), CHUNK):
+    # forward differences: the shape itself, then the 3 n shapes with one coordinate moved
+    moves = np.zeros((3 * n + 1, 3 * n))
+    moves[1:] = h * np.eye(3 * n)
+    P = (p + moves.reshape(-1, n, 3)).transpose(2, 0, 1).copy()
+    wrenches = np.empty((3 * n + 1, 6))
+    for start in range(0, 3 * n + 1, CHUNK):
         c = _checked(P[:, start:start + CHUNK])
         pen = None if penalty is None else np.full(c.P.shape[1], float(penalty))
         wrenches[start:start + CHUNK] = _solve_chunk(c, rod, g, method, k, literal,
                                                      penalty=pen)[1].wrench
-    plus, minus = wrenches.reshape(2, 3 * n, 6)
-    return ((plus - minus) / (2 * h)).T.reshape(6, n, 3)
+    return ((wrenches[1:] - wrenches[0]) / h).T.reshape(6, n, 3)
 
 
 def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:

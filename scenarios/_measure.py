@@ -388,15 +388,20 @@ def uncertainty(est) -> dict:
     -------
     dict
         covariance (6 x 6 list, [N^2, N^2 m, N^2 m^2]; point noise estimated from the points,
-        as a user's estimate would), std (6,), noise_estimate [m] (median over the points),
-        calibrated, reliable, flags (list of str), time_uncertainty [s].
+        as a user's estimate would), std (6,), noise_estimate [m] (median over the points;
+        None if the estimator has none), calibrated (None if the estimator does not say),
+        reliable, flags (list of str), time_uncertainty [s]. An estimator's result needs
+        `covariance`, `reliable` and `flags`.
     """
     start = time.perf_counter()
     cov = np.asarray(est.covariance, dtype=float)
-    return {"covariance": cov.tolist(), "std": np.asarray(est.std).tolist(),
-            "noise_estimate": float(np.median(est.point_noise)),
-            "calibrated": bool(est.calibrated), "reliable": bool(est.reliable),
-            "flags": list(est.flags), "time_uncertainty": time.perf_counter() - start}
+    noise = getattr(est, "point_noise", None)  # an estimator may not estimate it
+    calibrated = getattr(est, "calibrated", None)  # None: the estimator does not say
+    return {"covariance": cov.tolist(), "std": np.sqrt(np.diagonal(cov)).tolist(),
+            "noise_estimate": None if noise is None else float(np.median(noise)),
+            "calibrated": None if calibrated is None else bool(calibrated),
+            "reliable": bool(est.reliable), "flags": list(est.flags),
+            "time_uncertainty": time.perf_counter() - start}
 
 
 def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) -> dict:

@@ -58,7 +58,7 @@ def estimate_rows(rows: list[dict]) -> list[dict]:
             z = np.where(std > 0, err / std, np.inf * np.sign(err))
         out.append({"group": group, "method": r["method"], "load": r["load"],
                     "noise": r.get("noise"), "seed": r["seed"],
-                    "reliable": bool(est["reliable"]), "calibrated": bool(est["calibrated"]),
+                    "reliable": bool(est["reliable"]), "calibrated": est.get("calibrated"),
                     "inside": (np.abs(err) <= Z95 * std).tolist(), "z": z.tolist()})
     return out
 
@@ -86,7 +86,8 @@ def coverage_table(rows: list[dict], by_noise: bool = False) -> list[dict]:
     list of dict
         group, method, noise (None unless `by_noise`), component, estimates, covered,
         coverage, coverage_low / coverage_high (Wilson 95 %), median_abs_z, unflagged,
-        coverage_unflagged, calibrated (all of the method's estimates say so).
+        coverage_unflagged, calibrated (all of the method's estimates say so; False if
+        one does not say).
     """
     cells = defaultdict(list)
     for r in rows:
@@ -110,7 +111,7 @@ def coverage_table(rows: list[dict], by_noise: bool = False) -> list[dict]:
                 "median_abs_z": float(np.median(z[:, c])),
                 "unflagged": int(reliable.sum()),
                 "coverage_unflagged": float(un.mean()) if un.size else None,
-                "calibrated": all(r["calibrated"] for r in sel)})
+                "calibrated": all(r["calibrated"] is True for r in sel)})
     return table
 
 

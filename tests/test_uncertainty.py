@@ -82,9 +82,10 @@ def test_jacobian_matches_single_calls():
             moved[0][i, j] += h
             moved[1][i, j] -= h
             plus, minus = (estimate_tip_wrench(p, ROD, method=method).wrench for p in moved)
-            # central differences: O(h^2) apart (measured 1e-8 relative)
+            # the Jacobian's forward differences are O(step / spacing) off: measured 1.1e-5
+            # (kirchhoff) and 2.2e-6 (paper) of the largest entry
             np.testing.assert_allclose(J[:, i, j], (plus - minus) / (2 * h),
-                                       rtol=1e-5, atol=1e-5 * np.abs(J).max())
+                                       rtol=0, atol=3e-5 * np.abs(J).max())
 
 
 @pytest.mark.parametrize("method", ["kirchhoff", "paper"])
