@@ -12,6 +12,7 @@ Methods (paper Section III and docs/estimator.md):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -88,8 +89,12 @@ class TipWrench:
     frames : str or None
         "literal" (the paper's robust frames) or "corrected" (None for "bspline").
     noise : float, ndarray of shape (n_points,), or None
-        The point noise standard deviation per coordinate given to the estimate [m]; None:
-        estimated from the points when `covariance` is first read (`noise_level`).
+        The point noise standard deviation per coordinate given to the estimate (`noise`, or
+        `point_std` per point) [m]; None: estimated from the points when `covariance` is
+        first read (`noise_level`).
+    method_flags : tuple of str
+        Reasons for doubt that the method itself found (none for the curvature methods: a
+        fit's failed residual test would go here); part of `flags`.
 
     Notes
     -----
@@ -112,6 +117,7 @@ class TipWrench:
     window: int | None
     frames: str | None = None
     noise: float | np.ndarray | None = None
+    method_flags: tuple = ()
     _problem: _Problem | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
@@ -210,10 +216,10 @@ class TipWrench:
         estimate whose covariance is not `calibrated` ("bspline").
         """
         rod = self._need_problem().rod
+        out = list(self.method_flags)
         scales = np.array([rod.bending_stiffness / rod.length**2] * 3
                           + [rod.bending_stiffness / rod.length] * 3)
         rel = self.std / scales
-        out = []
         if not self.calibrated:
             out.append(f"uncalibrated: the {self.method} method's covariance understates its "
                        f"errors (its smoothing's bias and its smoothing weight's variation)")
@@ -363,27 +369,32 @@ def _spline_noise(method: str, noise: list) -> np.ndarray | None:
     return np.array([np.sqrt(np.mean(np.square(sigma))) for sigma in noise])
 
 
-def _noise_per_shape(noise, shape: tuple) -> list:
-    """The `noise` argument, checked, as one value per shape (None, a float or an (n,) array).
+def _noise_per_shape(noise, point_std, shape: tuple) -> list:
+    """The `noise` / `point_std` arguments, checked, as one value per shape.
 
-    `shape` is (n_shapes, n_points); noise may be a number, one a point (n_points,), or, for a
-    batch, one a point of each shape (n_shapes, n_points).
+    `shape` is (n_shapes, n_points). `noise` is one standard deviation for every coordinate;
+    `point_std` one a point (n_points,) or, for a batch, one a point of each shape
+    (n_shapes, n_points). Each shape gets None (estimate it), a float or an (n_points,) array.
     """
     B, n = shape
-    if noise is None:
+    if noise is not None and point_std is not None:
+        raise ValueError("noise, point_std: expected one of them (one sigma for all points, or "
+                         "one a point), got both")
+    if noise is not None:
+        if isinstance(noise, bool) or not isinstance(noise, int | float | np.floating) or not (
+                math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"noise: expected one standard deviation >= 0 [m], got {noise!r}")
+        return [float(noise)] * B
+    if point_std is None:
         return [None] * B
-    a = np.asarray(noise, dtype=float)
-    allowed = [(), (n,)] + ([(B, n)] if B > 1 else [])
+    a = np.asarray(point_std, dtype=float)
+    allowed = [(n,)] + ([(B, n)] if B > 1 else [])
     if a.shape not in allowed:
-        raise ValueError(f"noise: expected a standard deviation per coordinate [m] of shape "
+        raise ValueError(f"point_std: expected a standard deviation per point [m] of shape "
                          f"{' or '.join(str(x) for x in allowed)}, got shape {a.shape}")
     if not (np.isfinite(a).all() and (a >= 0).all()):
-        raise ValueError(f"noise: expected finite values >= 0 [m], got {noise!r}")
-    if a.ndim == 0:
-        return [float(a)] * B
-    if a.ndim == 1:
-        return [a.copy()] * B
-    return list(a.copy())
+        raise ValueError(f"point_std: expected finite values >= 0 [m], got {point_std!r}")
+    return [a.copy()] * B if a.ndim == 1 else list(a.copy())
 
 
 def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
@@ -456,7 +467,7 @@ def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
                           min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
-                          noise: npt.ArrayLike | None = None
+                          point_std: npt.ArrayLike | None = None, noise: float | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -466,9 +477,12 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         Centrelines ordered from the clamp to the tip, in one frame [m].
     rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
-    noise : float or array_like, optional
-        Point noise standard deviation per coordinate [m]: one value, one a point
-        (n_points,), or one a shape (n_shapes, n_points); None estimates it per shape.
+    point_std : array_like, shape (n_points,) or (n_shapes, n_points), optional
+        Each point's noise standard deviation per coordinate [m], the same for every shape or
+        one row a shape.
+    noise : float, optional
+        One standard deviation for every coordinate of every shape [m]. With neither, each
+        shape's is estimated from its points.
 
     Returns
     -------
@@ -480,7 +494,7 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     literal = _literal(method, frames)
-    sigmas = _noise_per_shape(noise, p.shape[:2])
+    sigmas = _noise_per_shape(noise, point_std, p.shape[:2])
     out = []
     for start in range(0, len(p), CHUNK):
         out.extend(_estimate_chunk(checked.chunk(start, start + CHUNK), rod, g, method, k,
@@ -491,7 +505,8 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                         method: str = "kirchhoff", window: int | None = None, *,
                         min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
-                        noise: npt.ArrayLike | None = None) -> TipWrench | SingularEstimate:
+                        point_std: npt.ArrayLike | None = None,
+                        noise: float | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -516,11 +531,14 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
         the method's own: "literal" for "paper" (the paper as written), "corrected" for
         "kirchhoff". Must be None for "bspline".
-    noise : float or array_like of shape (n_points,), optional
-        Standard deviation of the independent Gaussian noise of each point coordinate [m]
-        (a points file's per-point std), for `TipWrench.covariance`; None estimates it from
-        the points when the covariance is first read (`noise_level`). The "bspline" method
-        also chooses its smoothing for it (its root mean square; None: estimated per shape).
+    point_std : array_like, shape (n_points,), optional
+        Each point's standard deviation per coordinate [m] (a points file's std) of its
+        independent Gaussian noise, for `TipWrench.covariance`.
+    noise : float, optional
+        One standard deviation for every coordinate [m], instead. With neither, it is
+        estimated from the points when the covariance is first read (`noise_level`). The
+        "bspline" method also chooses its smoothing for it (for `point_std`, its root mean
+        square; with neither, estimated per shape).
 
     Returns
     -------
@@ -545,7 +563,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames), _noise_per_shape(noise, (1, len(p))))[0]
+                           _literal(method, frames),
+                           _noise_per_shape(noise, point_std, (1, len(p))))[0]
 
 
 FRAMES = ("literal", "corrected")

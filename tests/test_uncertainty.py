@@ -151,7 +151,7 @@ def test_noise_estimated_or_given():
                                * est.covariance, rtol=1e-10)
     per_point = np.full(50, SIGMA)
     per_point[:25] = 0.0  # noise-free clamp half: only the tip half contributes
-    half = estimate_tip_wrench(points, ROD, noise=per_point).covariance
+    half = estimate_tip_wrench(points, ROD, point_std=per_point).covariance
     J = est.jacobian.reshape(6, 50, 3)[:, 25:].reshape(6, -1)
     np.testing.assert_allclose(half, SIGMA**2 * J @ J.T, rtol=1e-10)
 
@@ -237,15 +237,28 @@ def test_hand_made_estimate_has_no_points_to_propagate():
         _ = est.covariance
 
 
-@pytest.mark.parametrize("noise, message", [
-    (-1e-5, r"noise: expected finite values >= 0 \[m\]"),
-    (np.full(7, 1e-5), r"noise: expected a standard deviation per coordinate \[m\] of shape "
-                       r"\(\) or \(50,\), got shape \(7,\)"),
-    (np.nan, "noise: expected finite values"),
+@pytest.mark.parametrize("kwargs, message", [
+    ({"noise": -1e-5}, r"noise: expected one standard deviation >= 0 \[m\], got -1e-05"),
+    ({"noise": np.nan}, r"noise: expected one standard deviation >= 0 \[m\], got nan"),
+    ({"noise": [1e-5]}, r"noise: expected one standard deviation >= 0 \[m\], got \[1e-05\]"),
+    ({"point_std": np.full(7, 1e-5)}, r"point_std: expected a standard deviation per point "
+                                      r"\[m\] of shape \(50,\), got shape \(7,\)"),
+    ({"point_std": np.full(50, -1.0)}, r"point_std: expected finite values >= 0 \[m\]"),
+    ({"noise": 1e-5, "point_std": np.full(50, 1e-5)}, "noise, point_std: expected one of them"),
 ])
-def test_bad_noise(noise, message):
+def test_bad_noise(kwargs, message):
     with pytest.raises(ValueError, match=message):
-        estimate_tip_wrench(SHAPE_3D[0], ROD, noise=noise)
+        estimate_tip_wrench(SHAPE_3D[0], ROD, **kwargs)
+
+
+def test_batch_point_std_per_shape():
+    shapes = noisy(SHAPE_3D[0], SIGMA, 2, seed=7)
+    stds = np.stack([np.full(50, SIGMA), np.full(50, 2 * SIGMA)])
+    a, b = estimate_tip_wrenches(shapes, ROD, point_std=stds)
+    np.testing.assert_allclose(a.point_noise, SIGMA)
+    np.testing.assert_allclose(b.point_noise, 2 * SIGMA)
+    one = estimate_tip_wrench(shapes[1], ROD, noise=2 * SIGMA)
+    np.testing.assert_allclose(b.covariance, one.covariance, rtol=1e-6)
 
 
 def write_csv(path, points):
