@@ -187,7 +187,9 @@ class TipWrench:
             wrenches.append(_solve_chunk(_checked(P[:, start:start + CHUNK]), pb.rod,
                                          pb.gravity, self.method, None, False, part)[1].wrench)
         w = np.concatenate(wrenches)
-        w = w[np.isfinite(w).all(axis=1)]
+        w = w[np.isfinite(w).all(axis=1)]  # a replicate may be rank-deficient
+        if len(w) < BOOTSTRAP_REPLICATES // 2:  # no spread to speak of: unknown
+            return np.full((6, 6), np.nan)
         return np.cov(w, rowvar=False)
 
     @property
@@ -226,7 +228,10 @@ class TipWrench:
         for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
                                                                     "EI/L")):
             worst = float(np.max(rel[part]))
-            if not worst <= MAX_RELATIVE_STD:
+            if not np.isfinite(worst):
+                out.append(f"uncertain {name}: standard deviation unknown (the propagation "
+                           f"met rank-deficient systems)")
+            elif worst > MAX_RELATIVE_STD:
                 out.append(f"uncertain {name}: standard deviation {worst:.3g} {unit}, above "
                            f"{MAX_RELATIVE_STD:g} {unit}")
         return tuple(out)

@@ -229,6 +229,14 @@ def test_unflagged_estimates_of_nearly_straight_rods_hold_within_3_std(method):
         assert inside / (6 * unflagged) >= 0.99
 
 
+def test_unknown_standard_deviation_is_flagged():
+    est = estimate_tip_wrench(noisy(SHAPE_3D[0], 5e-6, 1)[0], ROD)
+    est.__dict__["covariance"] = np.full((6, 6), np.nan)  # as from rank-deficient systems
+    assert est.flags == ("uncertain force: standard deviation unknown (the propagation met "
+                         "rank-deficient systems)", "uncertain moment: standard deviation "
+                         "unknown (the propagation met rank-deficient systems)")
+
+
 def test_hand_made_estimate_has_no_points_to_propagate():
     est = TipWrench(force=np.zeros(3), moment=np.zeros(3), residual=0.0, condition=1.0,
                     residual_covariance=np.eye(6), curvature=np.zeros(3), torsion=np.zeros(3),
