@@ -40,10 +40,14 @@ BOOTSTRAP_REPLICATES = 256
 variance about sqrt(2 / 256) = 9 %)."""
 BOOTSTRAP_SEED = 0
 
-MAX_RELATIVE_STD = 0.1
+MAX_RELATIVE_STD = 0.25
 """An estimate is flagged unreliable when a force component's standard deviation exceeds this
 fraction of the rod's characteristic force EI/L^2, or a moment component's exceeds it of the
-characteristic moment EI/L (docs/estimator.md, "Uncertainty and the unreliable flag")."""
+characteristic moment EI/L (docs/estimator.md, "Uncertainty and the unreliable flag"). Set
+where every noisy estimate of the singular study (20 um) is flagged and every unflagged one of
+nearly straight rods holds the truth within 3 standard deviations (tests/test_uncertainty.py);
+0.1 also meets that, but flags estimates of 1 % relative error on the paper's strongly bent
+rods."""
 
 
 @dataclass(frozen=True)
@@ -212,7 +216,7 @@ class TipWrench:
 
         A force component whose standard deviation exceeds `MAX_RELATIVE_STD` of EI/L^2, or a
         moment component whose standard deviation exceeds it of EI/L: an uncertainty of a
-        tenth of the load that bends the rod by about a radian (a tip force EI/L^2 turns a
+        quarter of the load that bends the rod by about a radian (a tip force EI/L^2 turns a
         cantilever's tip by 1/2 rad, a tip moment EI/L by 1 rad), whatever the load's own
         size, so that a small force or a pure moment is not flagged for being small; and every
         estimate whose covariance is not `calibrated` ("bspline").

@@ -222,9 +222,9 @@ def test_unflagged_estimates_of_nearly_straight_rods_hold_within_3_std(method):
                     unflagged += 1
                     inside += int(np.sum(np.abs(est.wrench - truth) <= 3 * est.std))
     assert total == 160
-    # measured: kirchhoff 44 unflagged (2 um, 5 % to 20 %), paper 21, bspline none (flagged
-    # as uncalibrated; without that flag 15 of its 2 um, 20 % estimates were 83 % inside)
-    assert unflagged >= {"kirchhoff": 22, "paper": 10, "bspline": 0}[method]  # half of it
+    # measured: kirchhoff 64 unflagged, paper 45, bspline none (flagged as uncalibrated;
+    # without that flag 15 of its 2 um, 20 % estimates were 83 % inside)
+    assert unflagged >= {"kirchhoff": 32, "paper": 22, "bspline": 0}[method]  # half of it
     if unflagged:
         assert inside / (6 * unflagged) >= 0.99
 
