@@ -12,12 +12,15 @@ Methods (paper Section III and docs/estimator.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 
-from rodload._bspline import SPLINE_DEGREE, frames_from_bspline
+from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline, noise_level
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import Rod
@@ -29,6 +32,37 @@ CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
 straight (singular, paper VI: 0.2 %)."""
+
+
+Z95 = 1.959963984540054
+"""Half-width of a two-sided 95 % interval of a normal variable, in standard deviations."""
+
+BOOTSTRAP_REPLICATES = 256
+"""Noisy shapes of the "bspline" covariance's parametric bootstrap (relative error of a
+variance about sqrt(2 / 256) = 9 %)."""
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_TRIM = 5.0
+"""Replicates of the bootstrap further than this many robust standard deviations from the
+median in a component are left out of its covariance (`TipWrench.covariance`)."""
+
+MAX_RELATIVE_STD = 0.25
+"""An estimate is flagged unreliable when a force component's standard deviation exceeds this
+fraction of the rod's characteristic force EI/L^2, or a moment component's exceeds it of the
+characteristic moment EI/L (docs/estimator.md, "Uncertainty and the unreliable flag"). Set
+where every noisy estimate of the singular study (20 um) is flagged and every unflagged one of
+nearly straight rods holds the truth within 3 standard deviations (tests/test_uncertainty.py);
+0.1 also meets that, but flags estimates of 1 % relative error on the paper's strongly bent
+rods."""
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What the propagation of point noise needs of one estimate (internal)."""
+
+    points: np.ndarray  # (n, 3) the measured points [m]
+    rod: Rod
+    gravity: np.ndarray  # (3,)
+    literal_frames: bool
 
 
 @dataclass(frozen=True)
@@ -46,8 +80,10 @@ class TipWrench:
     condition : float
         2-norm condition number of the system with its force columns divided by the rod
         length (see `WrenchSolution`).
-    covariance : ndarray, shape (6, 6)
-        Covariance of (force, moment) from the residual [SI units squared].
+    residual_covariance : ndarray, shape (6, 6)
+        sigma^2 (A^T A)^-1 from the residual of the system (5) [SI units squared]. Not a
+        calibrated uncertainty: the rows of neighbouring windows share points, so their
+        residuals are correlated; see `covariance`.
     curvature, torsion : ndarray, shape (m,)
         Curvature and torsion at the points used [1/m].
     moments : ndarray, shape (m, 3)
@@ -68,13 +104,27 @@ class TipWrench:
         True: `force` and `moment` are the tip's. False (a partial shape, allowed): they are
         the internal force and moment at the last point (about it), which equal the tip's
         only if the tip is there.
+    noise : float, ndarray of shape (n_points,), or None
+        The point noise standard deviation per coordinate given to the estimate (`noise`, or
+        `point_std` per point) [m]; None: estimated from the points when `covariance` is
+        first read (`noise_level`).
+    method_flags : tuple of str
+        Reasons for doubt that the method itself found (none for the curvature methods: a
+        fit's failed residual test would go here); part of `flags`.
+
+    Notes
+    -----
+    `covariance`, `std`, `interval95`, `flags` and `reliable` are computed when first read
+    (a finite-difference Jacobian through the vectorised estimator: 3 n + 1 shapes in one
+    batched call, or a bootstrap of 256 for "bspline"), so an estimate that is not asked for
+    its uncertainty costs nothing more.
     """
 
     force: np.ndarray
     moment: np.ndarray
     residual: float
     condition: float
-    covariance: np.ndarray
+    residual_covariance: np.ndarray
     curvature: np.ndarray
     torsion: np.ndarray
     moments: np.ndarray
@@ -84,6 +134,9 @@ class TipWrench:
     frames: str | None = None
     s_start: float = 0.0
     at_tip: bool = True
+    noise: float | np.ndarray | None = None
+    method_flags: tuple = ()
+    _problem: _Problem | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return True
@@ -92,6 +145,146 @@ class TipWrench:
     def wrench(self) -> np.ndarray:
         """(fx, fy, fz, mx, my, mz), shape (6,)."""
         return np.concatenate([self.force, self.moment])
+
+    @cached_property
+    def point_noise(self) -> np.ndarray:
+        """Noise standard deviation per coordinate of each point, shape (n_points,) [m].
+
+        The given `noise`, or `noise_level` of the points (median absolute sixth difference).
+        """
+        pb = self._need_problem()
+        n = len(pb.points)
+        if self.noise is None:
+            return np.full(n, float(noise_level(pb.points)))
+        return np.broadcast_to(np.asarray(self.noise, dtype=float), (n,)).copy()
+
+    @cached_property
+    def jacobian(self) -> np.ndarray:
+        """Derivative of (force, moment) with respect to the points, shape (6, n_points, 3).
+
+        Forward differences through the vectorised estimator (`wrench_jacobian`) [N/m, N].
+        """
+        pb = self._need_problem()
+        return wrench_jacobian(pb.points, pb.rod, pb.gravity, self.method, self.window,
+                               literal_frames=pb.literal_frames)
+
+    @cached_property
+    def covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from independent Gaussian point noise, shape (6, 6).
+
+        "kirchhoff", "paper": J diag(sigma_i^2) J^T (the delta method), with J the `jacobian`
+        and sigma_i the `point_noise` of each coordinate of point i. "bspline": a parametric
+        bootstrap (`BOOTSTRAP_REPLICATES` shapes: the fitted spline at the points plus seeded
+        noise of `point_noise`, each smoothed as the points were: lambda by generalised
+        cross-validation, or by the unbiased risk for a given noise), because its smoothing
+        weight, chosen per shape, varies with the noise in a way no linearisation follows
+        (docs/estimator.md). [N^2, N^2 m, N^2 m^2]
+
+        It holds for independent noise small against the window's scale (measured by coverage
+        on seeded noise: tests/test_uncertainty.py, scenarios/coverage_noise.toml). The
+        estimator's bias on exact points (discretisation, the method's model) is not in it,
+        and correlated errors (a stereo reconstruction's) are not independent noise.
+        """
+        if self.method == "bspline":
+            return self._bootstrap_covariance()
+        J = self.jacobian.reshape(6, -1)
+        Js = J * np.repeat(self.point_noise, 3)[None, :]
+        return Js @ Js.T
+
+    def _bootstrap_covariance(self) -> np.ndarray:
+        pb = self._need_problem()
+        sigma = self.point_noise
+        fit = _smoothing_fit(pb.points, None if self.noise is None else float(
+            np.sqrt(np.mean(sigma**2))))[0][0]
+        rng = np.random.default_rng(BOOTSTRAP_SEED)
+        shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        P = shapes.transpose(2, 0, 1).copy()
+        spline_noise = _spline_noise(self.method, [self.noise] * BOOTSTRAP_REPLICATES)
+        wrenches = []
+        for start in range(0, BOOTSTRAP_REPLICATES, CHUNK):
+            part = None if spline_noise is None else spline_noise[start:start + CHUNK]
+            wrenches.append(_solve_chunk(_checked(P[:, start:start + CHUNK]), pb.rod,
+                                         pb.gravity, self.method, None, False, part)[1].wrench)
+        w = np.concatenate(wrenches)
+        w = w[np.isfinite(w).all(axis=1)]  # a replicate may be rank-deficient
+        if len(w) < BOOTSTRAP_REPLICATES // 2:  # no spread to speak of: unknown
+            return np.full((6, 6), np.nan)
+        # Generalised cross-validation now and then all but interpolates a replicate (about
+        # one in 256), whose wrench lies tens of standard deviations out and would dominate
+        # the sample covariance; replicates beyond BOOTSTRAP_TRIM robust standard deviations
+        # (1.4826 median absolute deviations) in a component are left out, which removes
+        # about 6e-7 of a normal sample a component.
+        centre = np.median(w, axis=0)
+        scale = 1.4826 * np.median(np.abs(w - centre), axis=0)
+        w = w[(np.abs(w - centre) <= BOOTSTRAP_TRIM * scale).all(axis=1)]
+        return np.cov(w, rowvar=False)
+
+    @property
+    def std(self) -> np.ndarray:
+        """Standard deviation of (fx, fy, fz, mx, my, mz), shape (6,) [N, N m]."""
+        return np.sqrt(np.diagonal(self.covariance))
+
+    @property
+    def interval95(self) -> np.ndarray:
+        """95 % interval of each component, shape (6, 2): (lower, upper) [N, N m].
+
+        wrench -/+ 1.96 std (normal approximation, from `covariance`).
+        """
+        half = Z95 * self.std
+        return np.stack([self.wrench - half, self.wrench + half], axis=-1)
+
+    @cached_property
+    def flags(self) -> tuple[str, ...]:
+        """Why the estimate is unreliable, one sentence a reason; empty when reliable.
+
+        A force component whose standard deviation exceeds `MAX_RELATIVE_STD` of EI/L^2, or a
+        moment component whose standard deviation exceeds it of EI/L: an uncertainty of a
+        quarter of the load that bends the rod by about a radian (a tip force EI/L^2 turns a
+        cantilever's tip by 1/2 rad, a tip moment EI/L by 1 rad), whatever the load's own
+        size, so that a small force or a pure moment is not flagged for being small; and every
+        estimate whose covariance is not `calibrated` ("bspline").
+        """
+        rod = self._need_problem().rod
+        out = list(self.method_flags)
+        scales = np.array([rod.bending_stiffness / rod.length**2] * 3
+                          + [rod.bending_stiffness / rod.length] * 3)
+        rel = self.std / scales
+        if not self.calibrated:
+            out.append(f"uncalibrated: the {self.method} method's covariance understates its "
+                       f"errors (its smoothing's bias and its smoothing weight's variation)")
+        for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
+                                                                    "EI/L")):
+            worst = float(np.max(rel[part]))
+            if not np.isfinite(worst):
+                out.append(f"uncertain {name}: standard deviation unknown (the propagation "
+                           f"met rank-deficient systems)")
+            elif worst > MAX_RELATIVE_STD:
+                out.append(f"uncertain {name}: standard deviation {worst:.3g} {unit}, above "
+                           f"{MAX_RELATIVE_STD:g} {unit}")
+        return tuple(out)
+
+    @property
+    def calibrated(self) -> bool:
+        """Whether `covariance` is calibrated for independent Gaussian point noise.
+
+        True for "kirchhoff" and "paper" (the spread of seeded-noise estimates matches it to
+        about 20 %, tests/test_uncertainty.py); False for "bspline", whose bootstrap
+        covariance understates the spread of some components by a factor of up to about 1.9
+        in variance (measured on two 3D shapes at 5 to 50 um, tests/test_uncertainty.py).
+        Neither includes the method's bias on exact points.
+        """
+        return self.method != "bspline"
+
+    @property
+    def reliable(self) -> bool:
+        """Whether no flag was raised (see `flags`)."""
+        return not self.flags
+
+    def _need_problem(self) -> _Problem:
+        if self._problem is None:
+            raise ValueError("TipWrench: this estimate carries no points to propagate the "
+                             "noise from (it was not made by estimate_tip_wrench)")
+        return self._problem
 
 
 @dataclass(frozen=True)
@@ -138,6 +331,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     if method not in METHODS:
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    if any(rod.natural_curvature):
+        raise ValueError(f"rod: the {method} method models a rod that is straight when "
+                         f"unloaded, got natural_curvature = {list(rod.natural_curvature)} 1/m")
     p = np.asarray(points, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
@@ -175,11 +371,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
     if not check_points:
         return None, g, k
     # Component-first (3, B, n) from here, as the kernels take them.
-    P = p.reshape(-1, n, 3).transpose(2, 0, 1).copy()
+    c = _checked(p.reshape(-1, n, 3).transpose(2, 0, 1).copy())
+    P, ds, rel2 = c.P, c.ds, c.rel2
     seg = P[..., 1:] - P[..., :-1]
-    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
-    rel = P - P[..., :1]
-    rel2 = np.add.reduce(rel * rel, axis=0)
     tiny = 1e-9 * max(float(np.sqrt(rel2.max())), 1e-300)
     if (ds <= tiny).any():
         i = np.argwhere(ds <= tiny)[0][-1]
@@ -191,7 +385,101 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
                          f"points out of order: the path turns back by more than 90 degrees at "
                          f"index {i + 1}")
-    return _Checked(P, ds, rel, rel2), g, k
+    return c, g, k
+
+
+def _checked(P: np.ndarray) -> _Checked:
+    """The `_Checked` of component-first points (3, B, n), without the checks."""
+    seg = P[..., 1:] - P[..., :-1]
+    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
+    rel = P - P[..., :1]
+    return _Checked(P, ds, rel, np.add.reduce(rel * rel, axis=0))
+
+
+def _spline_noise(method: str, noise: list) -> np.ndarray | None:
+    """The B-spline's smoothing noise of a chunk: None (estimated) unless every shape has one.
+
+    A per-point noise enters as its root mean square (the discrepancy principle's sigma).
+    """
+    if method != "bspline" or any(sigma is None for sigma in noise):
+        return None
+    return np.array([np.sqrt(np.mean(np.square(sigma))) for sigma in noise])
+
+
+def _noise_per_shape(noise, point_std, shape: tuple) -> list:
+    """The `noise` / `point_std` arguments, checked, as one value per shape.
+
+    `shape` is (n_shapes, n_points). `noise` is one standard deviation for every coordinate;
+    `point_std` one a point (n_points,) or, for a batch, one a point of each shape
+    (n_shapes, n_points). Each shape gets None (estimate it), a float or an (n_points,) array.
+    """
+    B, n = shape
+    if noise is not None and point_std is not None:
+        raise ValueError("noise, point_std: expected one of them (one sigma for all points, or "
+                         "one a point), got both")
+    if noise is not None:
+        if isinstance(noise, bool) or not isinstance(noise, int | float | np.floating) or not (
+                math.isfinite(noise) and noise >= 0):
+            raise ValueError(f"noise: expected one standard deviation >= 0 [m], got {noise!r}")
+        return [float(noise)] * B
+    if point_std is None:
+        return [None] * B
+    a = np.asarray(point_std, dtype=float)
+    allowed = [(n,)] + ([(B, n)] if B > 1 else [])
+    if a.shape not in allowed:
+        raise ValueError(f"point_std: expected a standard deviation per point [m] of shape "
+                         f"{' or '.join(str(x) for x in allowed)}, got shape {a.shape}")
+    if not (np.isfinite(a).all() and (a >= 0).all()):
+        raise ValueError(f"point_std: expected finite values >= 0 [m], got {point_std!r}")
+    return [a.copy()] * B if a.ndim == 1 else list(a.copy())
+
+
+def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
+                    method: str = "kirchhoff", window: int | None = None, *,
+                    frames: str | None = None,
+                    literal_frames: bool | None = None, step: float | None = None
+                    ) -> np.ndarray:
+    """Derivative of the estimated tip wrench with respect to the measured points.
+
+    Forward differences through the vectorised estimator: the shape and the 3 n shapes with
+    one coordinate moved by `step` go through one batched estimate.
+
+    Parameters
+    ----------
+    points : array_like, shape (n_points, 3)
+        Centreline, clamp to tip [m].
+    rod, gravity, method, window, frames
+        As in `estimate_tip_wrench`. For "bspline" the derivative also follows the choice of
+        the smoothing weight by generalised cross-validation (`TipWrench.covariance` uses a
+        bootstrap instead).
+    literal_frames : bool, optional
+        Overrides `frames` (internal use: the flag the estimate ran with).
+    step : float, optional
+        Finite-difference step [m]; default 1e-7 of the rod length (on the paper's rods the
+        derivative agrees with central differences of ten times the step to about 1e-6
+        relative: the truncation error, of order step / point spacing).
+
+    Returns
+    -------
+    ndarray, shape (6, n_points, 3)
+        d(fx, fy, fz, mx, my, mz) / d(point i, coordinate j) [N/m, N m/m].
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2:
+        raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
+    _, g, k = _check_inputs(p, rod, gravity, method, window, 0.0)
+    literal = _literal(method, frames) if literal_frames is None else literal_frames
+    h = 1e-7 * rod.length if step is None else float(step)
+    n = len(p)
+    # forward differences: the shape itself, then the 3 n shapes with one coordinate moved
+    moves = np.zeros((3 * n + 1, 3 * n))
+    moves[1:] = h * np.eye(3 * n)
+    P = (p + moves.reshape(-1, n, 3)).transpose(2, 0, 1).copy()
+    wrenches = np.empty((3 * n + 1, 6))
+    for start in range(0, 3 * n + 1, CHUNK):
+        c = _checked(P[:, start:start + CHUNK])
+        wrenches[start:start + CHUNK] = _solve_chunk(c, rod, g, method, k, literal)[1].wrench
+    return ((wrenches[1:] - wrenches[0]) / h).T.reshape(6, n, 3)
 
 
 def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
@@ -207,7 +495,8 @@ def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
                           min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
-                          clamp_position=None, clamp_direction=None, allow_partial: bool = False
+                          clamp_position=None, clamp_direction=None, allow_partial: bool = False,
+                          point_std: npt.ArrayLike | None = None, noise: float | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -220,6 +509,12 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     clamp_position, clamp_direction, allow_partial
         As in `estimate_tip_wrench`, the same for every shape; an implausible shape raises
         for the whole batch, its index in the message.
+    point_std : array_like, shape (n_points,) or (n_shapes, n_points), optional
+        Each point's noise standard deviation per coordinate [m], the same for every shape or
+        one row a shape.
+    noise : float, optional
+        One standard deviation for every coordinate of every shape [m]. With neither, each
+        shape's is estimated from its points.
 
     Returns
     -------
@@ -237,11 +532,12 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
     literal = _literal(method, frames)
+    sigmas = _noise_per_shape(noise, point_std, p.shape[:2])
     out = []
     for start in range(0, len(p), CHUNK):
         out.extend(_estimate_chunk(checked.chunk(start, start + CHUNK), rod, g, method, k,
                                    min_deflection, literal, cover.s_start[start:start + CHUNK],
-                                   cover.at_tip[start:start + CHUNK]))
+                                   cover.at_tip[start:start + CHUNK], sigmas[start:start + CHUNK]))
     return out
 
 
@@ -249,7 +545,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
                         method: str = "kirchhoff", window: int | None = None, *,
                         min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
                         clamp_position=None, clamp_direction=None,
-                        allow_partial: bool = False) -> TipWrench | SingularEstimate:
+                        allow_partial: bool = False, point_std: npt.ArrayLike | None = None,
+                        noise: float | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -283,12 +580,21 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     allow_partial : bool
         Accept points that lack the tip (or may, the clamp unknown): the result's `at_tip`
         is then False and its wrench the internal wrench at the last point.
+    point_std : array_like, shape (n_points,), optional
+        Each point's standard deviation per coordinate [m] (a points file's std) of its
+        independent Gaussian noise, for `TipWrench.covariance`.
+    noise : float, optional
+        One standard deviation for every coordinate [m], instead. With neither, it is
+        estimated from the points when the covariance is first read (`noise_level`). The
+        "bspline" method also chooses its smoothing for it (for `point_std`, its root mean
+        square; with neither, estimated per shape).
 
     Returns
     -------
     TipWrench or SingularEstimate
-        The tip wrench (force, moment about p(l), in the points' frame) with its quality, or a
-        falsy `SingularEstimate` for a straight rod or a rank-deficient system.
+        The tip wrench (force, moment about p(l), in the points' frame) with its quality (its
+        `covariance`, `interval95` and `flags` computed when first read), or a falsy
+        `SingularEstimate` for a straight rod or a rank-deficient system.
 
     Raises
     ------
@@ -312,7 +618,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames), cover.s_start, cover.at_tip)[0]
+                           _literal(method, frames), cover.s_start, cover.at_tip,
+                           _noise_per_shape(noise, point_std, (1, len(p))))[0]
 
 
 FRAMES = ("literal", "corrected")
@@ -328,12 +635,20 @@ def _literal(method: str, frames: str | None) -> bool:
     return frames == "literal"
 
 
-def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_start, at_tip):
-    """One vectorised pass over checked shapes; component-first arrays (3, B, ...) inside."""
+def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None):
+    """The frames, moments and solved system of checked shapes (component-first inside).
+
+    `spline_noise` (None or one sigma a shape, (B,) [m]) is the noise the B-spline's
+    smoothing is chosen for (`frames_from_bspline`: the unbiased risk estimate); None chooses
+    it by generalised cross-validation.
+
+    Returns (deflection ratios (B,), WrenchSolution of the batch, curvature (B, m),
+    torsion (B, m), internal moments (3, B, m), used point indices (m,)).
+    """
     P = c.P
     ratio = _deflection_ratio(c, rod.length)
     if method == "bspline":
-        frames = frames_from_bspline(P.transpose(1, 2, 0))
+        frames = _bspline_frames(P.transpose(1, 2, 0), spline_noise)
         s, used = frames.s, frames.used
         t, nrm, b = (a.transpose(2, 0, 1) for a in (frames.tangent, frames.normal,
                                                     frames.binormal))
@@ -353,13 +668,40 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_star
     else:
         moments = bend * b + (rod.torsional_stiffness * tau) * t  # Eq. (11)
         Ay = _paper_system_cf(pu, P[..., -1], moments, w)
-    sol = _solve_augmented(Ay, rod.length)
+    return ratio, _solve_augmented(Ay, rod.length), kappa, tau, moments, used
+
+
+def _bspline_frames(points: np.ndarray, noise: np.ndarray | None):
+    """`frames_from_bspline` of shapes (B, n, 3), each smoothed for its own noise (B,) or None.
+
+    The smoother takes one noise level a call: the shapes are grouped by theirs.
+    """
+    if noise is None:
+        return frames_from_bspline(points)
+    levels, group = np.unique(noise, return_inverse=True)
+    if len(levels) == 1:
+        return frames_from_bspline(points, float(levels[0]))
+    parts = [frames_from_bspline(points[group == i], float(v)) for i, v in enumerate(levels)]
+    whole = {}
+    for name in ("s", "tangent", "normal", "binormal", "curvature", "torsion"):
+        a = np.empty((len(points),) + getattr(parts[0], name).shape[1:])
+        for i, part in enumerate(parts):
+            a[group == i] = getattr(part, name)
+        whole[name] = a
+    return dataclasses.replace(parts[0], **whole)
+
+
+def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_start, at_tip,
+                    noise):
+    """One vectorised pass over checked shapes, as results (one per shape)."""
+    ratio, sol, kappa, tau, moments, used = _solve_chunk(
+        c, rod, g, method, k, literal_frames, _spline_noise(method, noise))
     frames_name = None if method == "bspline" else "literal" if literal_frames else "corrected"
     out = []
     rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench[:, :3],
                sol.wrench[:, 3:], sol.covariance, kappa, tau, moments.transpose(1, 2, 0),
-               s_start.tolist(), at_tip.tolist(), strict=True)
-    for r, cond, res, force, moment, cov, kap, ta, mom, s0, tip in rows:
+               c.P.transpose(1, 2, 0), noise, s_start.tolist(), at_tip.tolist(), strict=True)
+    for r, cond, res, force, moment, cov, kap, ta, mom, pts, sigma, s0, tip in rows:
         if r < min_deflection:
             out.append(SingularEstimate(
                 reason=f"straight rod: largest deflection from the base-tip chord is "
@@ -371,9 +713,10 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_star
                        f"{MAX_CONDITION:.0e}", deflection_ratio=r, method=method, window=k))
         else:
             out.append(_frozen(TipWrench, force=force, moment=moment, residual=res,
-                               condition=cond, covariance=cov, curvature=kap, torsion=ta,
-                               moments=mom, used=used, method=method, window=k,
-                               frames=frames_name, s_start=s0, at_tip=tip))
+                               condition=cond, residual_covariance=cov, curvature=kap,
+                               torsion=ta, moments=mom, used=used, method=method, window=k,
+                               frames=frames_name, s_start=s0, at_tip=tip, noise=sigma,
+                               _problem=_Problem(pts, rod, g, literal_frames)))
     return out
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 STANDARD_GRAVITY = 9.80665  # [m/s^2], only for `weight_per_length`
 
 _ROD_KEYS = ("length", "radius", "young_modulus", "shear_modulus", "density")
-_OPTIONAL_KEYS = ("inner_radius",)
+_OPTIONAL_KEYS = ("inner_radius", "natural_curvature")  # may be left out of a rod file
 
 MAX_RADIUS_RATIO = 0.05
 """Largest radius over length of a rod the model (inextensible, unshearable: Kirchhoff) holds
@@ -57,6 +57,12 @@ class Rod:
         Volumetric mass density rho [kg/m^3].
     inner_radius : float
         Inner radius r_i of a tube [m], 0 <= r_i < r; 0 (the default) for a solid rod.
+    natural_curvature : tuple of 2 floats
+        Curvature of the unloaded rod about its material axes d2 and d3 at the clamp [1/m];
+        (0, 0), the default, is a straight rod. A rod with a natural curvature is, unloaded,
+        the circular arc of that curvature in the plane of d1 and the curvature's normal
+        (ground truth of the model-mismatch study; the curvature methods model straight
+        rods and refuse it).
 
     Values may be any real numbers (Python or numpy scalars); they are stored as float.
 
@@ -75,9 +81,13 @@ class Rod:
     shear_modulus: float
     density: float
     inner_radius: float = 0.0
+    natural_curvature: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
+        _check_natural_curvature(self)
         for f in fields(self):
+            if f.name == "natural_curvature":  # a pair, checked above
+                continue
             value = getattr(self, f.name)
             if (isinstance(value, bool) or not isinstance(value, numbers.Real)
                     or type(value).__name__ == "bool_"):
@@ -158,12 +168,29 @@ class Rod:
         """Rho A g0 [N/m] under standard gravity g0 = 9.80665 m/s^2."""
         return self.mass_per_length * STANDARD_GRAVITY
 
-    def as_dict(self) -> dict[str, float]:
-        """The defining values, keyed as in a rod file (`inner_radius` only for a tube)."""
+    def as_dict(self) -> dict:
+        """The defining values, keyed as in a rod file (no zero inner radius or curvature)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
         if out["inner_radius"] == 0:
             del out["inner_radius"]
+        if not any(self.natural_curvature):
+            del out["natural_curvature"]
+        else:
+            out["natural_curvature"] = list(self.natural_curvature)
         return out
+
+
+def _check_natural_curvature(rod: Rod) -> None:
+    """Validate `Rod.natural_curvature` and store it as a tuple of 2 floats."""
+    value = rod.natural_curvature
+    ok = isinstance(value, list | tuple) and len(value) == 2 and all(
+        not isinstance(v, bool) and type(v).__name__ != "bool_" and isinstance(v, numbers.Real)
+        and math.isfinite(v)
+        for v in value)
+    if not ok:
+        raise ValueError(f"Rod.natural_curvature: expected 2 finite numbers [1/m] (about d2 "
+                         f"and d3), got {value!r}")
+    object.__setattr__(rod, "natural_curvature", (float(value[0]), float(value[1])))
 
 
 def rod_from_dict(values: dict, source: str = "rod") -> Rod:
@@ -192,7 +219,8 @@ def load_rod(path: str | Path) -> Rod:
     """Read a rod file.
 
     A rod file is UTF-8 TOML with the keys `length`, `radius`, `young_modulus`,
-    `shear_modulus` and `density`, and optionally `inner_radius` (a tube), in SI units.
+    `shear_modulus` and `density`, and optionally `inner_radius` (a tube) and
+    `natural_curvature` (two numbers [1/m]), in SI units.
     """
     path = Path(path)
     if path.is_dir():

@@ -42,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--frames", choices=("literal", "corrected"), default=None,
                    help="robust frames as the paper writes them (literal: the paper method's "
                         "default) or with this project's corrections (kirchhoff's default)")
+    p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
+                   help="point noise standard deviation per coordinate [m] for the "
+                        "uncertainty (default: estimated from the points)")
     add_vector(p, "--clamp-position", None, "clamp position in the points' frame [m] (default: "
                "the points file's, else the origin of docs/conventions.md)")
     add_vector(p, "--clamp-direction", None, "rod's tangent at the clamp (default: the points "
@@ -87,6 +90,7 @@ def run(args) -> int:
     import numpy as np
 
     import rodload
+    from rodload import ExitStatus
 
     pf = read_points(args.points)
     rod = rodload.load_rod(args.rod)
@@ -105,6 +109,10 @@ def run(args) -> int:
     kwargs = {}
     if args.min_deflection is not None:
         kwargs["min_deflection"] = args.min_deflection
+    if args.noise is not None:
+        if not (math.isfinite(args.noise) and args.noise >= 0):
+            raise CliError(f"--noise: expected a standard deviation >= 0 [m], got {args.noise}")
+        kwargs["noise"] = args.noise
     try:
         result = rodload.estimate_tip_wrench(
             points, rod, tuple(args.gravity), method=args.method, window=args.window,
@@ -136,12 +144,19 @@ def run(args) -> int:
         "frames": result.frames,
         "residual": result.residual,
         "condition": result.condition,
-        "force_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[:3]],
-        "moment_std": [float(math.sqrt(v)) for v in np.diag(result.covariance)[3:]],
+        "force_std": [float(v) for v in result.std[:3]],
+        "moment_std": [float(v) for v in result.std[3:]],
+        "force_interval95": result.interval95[:3].tolist(),
+        "moment_interval95": result.interval95[3:].tolist(),
+        "noise": float(np.median(result.point_noise)),
+        "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
+                       "the method's bias on exact points is not included",
+        "reliable": result.reliable,
+        "flags": list(result.flags),
         "points": int(len(points)),
         "used": [int(result.used[0]), int(result.used[-1])],
         "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m",
-                  "s_start": "m"},
+                  "s_start": "m", "noise": "m"},
     }
     if not at_tip:
         out["units"]["moment"] = "N m (about the last point)"
@@ -150,7 +165,7 @@ def run(args) -> int:
     else:
         print(_summary(out))
     sys.stdout.flush()
-    return 0
+    return int(ExitStatus.DONE if result.reliable else ExitStatus.UNRELIABLE)
 
 
 def _summary(out: dict) -> str:
@@ -169,7 +184,8 @@ def _summary(out: dict) -> str:
         f"moment ({where}): {vec(out['moment'], out['moment_std'], 'N m')}",
         f"method {out['method']}{window}{frames}; points {out['points']} from {start}, "
         f"used {out['used'][0]} to {out['used'][1]}; residual {out['residual']:.3g} N m, "
-        f"condition {out['condition']:.3g}",
+        f"condition {out['condition']:.3g}; noise {out['noise']:.3g} m",
+        "reliable" if out["reliable"] else "UNRELIABLE: " + ", ".join(out["flags"]),
     ])
 
 

@@ -276,6 +276,11 @@ class RodEquilibrium:
         tail = self._tail_p_integral()[j + 1] + part
         w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p, self.gravity)
         moments = self.moment + np.cross(self.tip_position - p, self.force) + w
+        mid = self.settings.get("imperfections", {}).get("mid_force")
+        if mid is not None and any(mid):  # a point force at L/2 acts on the part before it
+            p_mid = self.poses(np.array([0.5 * length]))[0][0]
+            before = (s < 0.5 * length)[:, None]
+            moments = moments + before * np.cross(p_mid - p, np.asarray(mid, dtype=float))
         return RodSamples(s=s, positions=p, frames=frames, curvature=self._curvature(s),
                           moments=moments)
 

@@ -16,10 +16,12 @@ from scenarios.studies._common import (
     StudyData,
     flat_rows,
 )
+from scenarios.studies.coverage_noise import CoverageNoise
 from scenarios.studies.fig5_fig6_simulated_rods import SimulatedRods
 from scenarios.studies.fig9_internal_moments import InternalMoments
 from scenarios.studies.fig11_cantilevers import Cantilevers
 from scenarios.studies.fig12_c_s_shapes import CSShapes
+from scenarios.studies.model_mismatch import ModelMismatch
 from scenarios.studies.sensitivity_noise_window import NoiseWindow
 from scenarios.studies.singular_configurations import SingularConfigurations
 from scenarios.studies.vision_sensitivity import VisionSensitivity
@@ -32,6 +34,8 @@ STUDIES: tuple[Study, ...] = (
     NoiseWindow(),
     VisionSensitivity(),
     SingularConfigurations(),
+    CoverageNoise(),
+    ModelMismatch(),
 )
 """The report's studies, in the order of its sections."""
 
