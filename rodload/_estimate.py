@@ -716,7 +716,8 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_star
                                condition=cond, residual_covariance=cov, curvature=kap,
                                torsion=ta, moments=mom, used=used, method=method, window=k,
                                frames=frames_name, s_start=s0, at_tip=tip, noise=sigma,
-                               _problem=_Problem(pts, rod, g, literal_frames)))
+                               _problem=_frozen(_Problem, points=pts, rod=rod, gravity=g,
+                                                literal_frames=literal_frames)))
     return out
 
 

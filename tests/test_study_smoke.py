@@ -45,7 +45,8 @@ def test_report_files_are_written(smoke):
     text = (rep / "study.md").read_text()
     assert "## Paper vs ours" in text
     for png in ("fig5_shapes", "fig6_wrench", "fig9_moments", "fig11_cantilevers",
-                "fig12_c_s_shapes", "sensitivity", "vision_sensitivity", "singular"):
+                "fig12_c_s_shapes", "sensitivity", "vision_sensitivity", "singular", "coverage",
+                "model_mismatch"):
         assert (rep / f"{png}.png").stat().st_size > 10_000, png
         assert (rep / f"{png}.csv").exists() or png == "sensitivity", png
         assert f"({png}.png)" in text
