@@ -9,7 +9,10 @@ points"): longer than the rod (units?), reversed, or the tip missing are refused
 Exit status: 0 done, 2 bad input, 3 singular (no estimate; the reason is printed),
 4 partial shape refused (the tip missing, or a points file that says `complete: false`;
 --allow-partial accepts it and the output says the wrench is the internal one at the last
-point).
+point), 6 done but flagged unreliable (the flags are printed).
+
+The uncertainty propagates the point noise: --noise if given, else the points file's std
+column, else the noise estimated from the points.
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ def register(sub) -> None:
                         "default) or with this project's corrections (kirchhoff's default)")
     p.add_argument("--noise", type=float, default=None, metavar="SIGMA",
                    help="point noise standard deviation per coordinate [m] for the "
-                        "uncertainty (default: estimated from the points)")
+                        "uncertainty (default: the points file's std column, else estimated "
+                        "from the points)")
     add_vector(p, "--clamp-position", None, "clamp position in the points' frame [m] (default: "
                "the points file's, else the origin of docs/conventions.md)")
     add_vector(p, "--clamp-direction", None, "rod's tangent at the clamp (default: the points "
@@ -113,6 +117,8 @@ def run(args) -> int:
         if not (math.isfinite(args.noise) and args.noise >= 0):
             raise CliError(f"--noise: expected a standard deviation >= 0 [m], got {args.noise}")
         kwargs["noise"] = args.noise
+    elif pf.std is not None:
+        kwargs["point_std"] = pf.std
     try:
         result = rodload.estimate_tip_wrench(
             points, rod, tuple(args.gravity), method=args.method, window=args.window,

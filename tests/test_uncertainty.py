@@ -324,3 +324,21 @@ def test_cli_bad_noise_exits_2(tmp_path, capsys):
     status = main(["estimate", "--points", csv, "--rod", str(ROD_FILE), "--noise", "-1"])
     assert status == 2
     assert "--noise: expected a standard deviation >= 0 [m], got -1.0" in capsys.readouterr().err
+
+
+def test_cli_takes_the_points_files_std(tmp_path, capsys):
+    from rodload import PointsFile, write_points_file
+
+    points = noisy(SHAPE_3D[0], SIGMA, 1)[0]
+    std = np.linspace(1e-5, 4e-5, len(points))  # larger towards the tip
+    write_points_file(tmp_path / "p.csv", PointsFile(points=points, std=std))
+    assert main(["estimate", "--points", str(tmp_path / "p.csv"), "--rod", str(ROD_FILE),
+                 "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    ref = estimate_tip_wrench(points, ROD, point_std=std)
+    np.testing.assert_allclose(data["force_std"], ref.std[:3], rtol=1e-9)
+    assert data["noise"] == pytest.approx(float(np.median(std)))
+    # --noise overrides the file's column
+    main(["estimate", "--points", str(tmp_path / "p.csv"), "--rod", str(ROD_FILE), "--json",
+          "--noise", "1e-5"])
+    assert json.loads(capsys.readouterr().out)["noise"] == 1e-5
