@@ -78,7 +78,7 @@ def test_smoke_study_coverage(tmp_path):
         "kirchhoff": 16, "paper": 16, "bspline": 16}
     # measured on this smoke set: kirchhoff 81 % to 88 % per component (the full study: 87 %
     # to 94 %, 1,260 estimates), paper 0 % except mz 50 % (its bias on 3D shapes), bspline 0 %
-    # to 25 %. With 16 estimates a binomial 95 % has a standard deviation of 5 %: the bounds
+    # to 6 %. With 16 estimates a binomial 95 % has a standard deviation of 5 %: the bounds
     # say that kirchhoff's intervals hold most true values and paper's most do not
     assert min(cells["kirchhoff"]["coverage"].values()) >= 0.7
     assert max(cells["paper"]["coverage"].values()) <= 0.6
