@@ -124,8 +124,9 @@ _EXPECTED_VIEWS = ("expected DIR/CAMERA_KK.png (view KK of the board seen by eac
 def _board_views(directory: Path, info, board_check=lambda: None):
     """Camera names (in order) and, per camera, its board views (None where missing).
 
-    `board_check` runs once the views are found and before any image is read, so that an
-    empty folder says what it lacks and a bad board value is reported before the images.
+    `board_check` runs once the views are found and before any image is read, so that a
+    folder without views says what it lacks and a bad board value is reported before the
+    images.
     """
     import re
 
@@ -137,7 +138,6 @@ def _board_views(directory: Path, info, board_check=lambda: None):
             found.setdefault(match["camera"], {})[match["view"]] = path
     if not found:
         raise CliError(f"board views in {directory}: {_EXPECTED_VIEWS}; found no CAMERA_KK.png")
-    board_check()
     listed = info.get("cameras") if isinstance(info, dict) else None
     if listed is not None:
         if (not isinstance(listed, list) or len(listed) < 2
@@ -155,6 +155,7 @@ def _board_views(directory: Path, info, board_check=lambda: None):
     if len(names) < 2:
         raise CliError(f"board views in {directory}: expected the views of two or more cameras,"
                        f" found only {names[0]}_KK.png")
+    board_check()
     keys = sorted({k for n in names for k in found[n]}, key=int)
     views = {n: [read_image(found[n][k]) if k in found[n] else None for k in keys]
              for n in names}
