@@ -1,0 +1,354 @@
+"""The Kirchhoff rod as an initial-value problem from the clamp, with its sensitivities.
+
+An inextensible, unshearable, isotropic rod, straight when unloaded, under its own weight and
+dead loads at the tip. In the world frame, with the material arc length s from the clamp and
+' = d/ds (docs/conventions.md)::
+
+    p' = d,   d' = u x d,   m' = -p' x n = n x d,   n(s) = n(0) - q s
+
+where d is the tangent (the material frame's d1), n(s) the force and m(s) the moment about
+p(s) of every load on the distal part [s, L] (paper Eq. (4) differentiated: the internal
+moment of docs/conventions.md), q = rho A g the weight per length and u the Darboux vector.
+For an isotropic rod u = m / EI + (1 / GJ - 1 / EI) (m . d) d; the twisting part is along d
+and drops out of u x d, so the centreline needs only EI and the states (p, d, m). The
+material frame's d2 (only for a caller who wants the frames) obeys d2' = u x d2.
+
+Given the clamp pose and the clamp wrench (n(0), m(0)) the shape is an initial-value problem:
+no shooting. The tip wrench is its end: f(L) = n(L), m(L). The first-order sensitivities of
+(p, d, m) to the clamp wrench and to the clamp direction follow the variational equations::
+
+    dp' = dd,   dd' = m x dd - d x dm,   dm' = n x dd - d x dn
+
+integrated alongside by `scipy.integrate.solve_ivp` (DOP853, dense output for any s). The
+states are made dimensionless with L, EI / L and EI / L^2, so one tolerance fits them all.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import integrate
+
+from rodload._rod import Rod
+
+RTOL = 1e-10
+"""Relative and absolute tolerance of DOP853 on the dimensionless states."""
+
+_BASE = 9  # p, d, m
+
+
+def _hat(v: np.ndarray) -> np.ndarray:
+    """Skew matrix of a 3-vector: _hat(a) @ b = a x b."""
+    x, y, z = v
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def _unit(v: npt.ArrayLike, name: str) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    if v.shape != (3,) or not np.isfinite(v).all() or not np.linalg.norm(v) > 0:
+        raise ValueError(f"{name}: expected 3 finite numbers, not all zero, got {v!r}")
+    return v / np.linalg.norm(v)
+
+
+def _vector3(v: npt.ArrayLike, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.isfinite(a).all():
+        raise ValueError(f"{name}: expected 3 finite numbers, got {v!r}")
+    return a
+
+
+def perpendicular_axes(direction: np.ndarray) -> np.ndarray:
+    """Two unit vectors completing the unit `direction` to a right-handed frame, shape (2, 3).
+
+    The frame is the rotation of the world's (x, y, z) that takes x onto `direction` by the
+    shortest turn (the identity for +x), so the default clamp gives the world's y and z.
+    """
+    x = np.array([1.0, 0.0, 0.0])
+    c = float(direction @ x)
+    if c < -1 + 1e-12:  # opposite to x: turn about z
+        r = np.diag([-1.0, -1.0, 1.0])
+    else:
+        k = np.cross(x, direction)
+        kh = _hat(k)
+        r = np.eye(3) + kh + kh @ kh / (1 + c)  # Rodrigues, axis k with |k| = sin
+    return r[:, 1:].T.copy()
+
+
+# Flat indices in A(s) of: m x . (rows 3-5, columns 3-5), -d x . (rows 3-5, columns 6-8),
+# n x . (rows 6-8, columns 3-5), in the order `_Rhs.__call__` writes them.
+_A_INDEX = np.array([3 * 9 + 4, 3 * 9 + 5, 3 * 9 + 7, 3 * 9 + 8,
+                     4 * 9 + 3, 4 * 9 + 5, 4 * 9 + 6, 4 * 9 + 8,
+                     5 * 9 + 3, 5 * 9 + 4, 5 * 9 + 6, 5 * 9 + 7,
+                     6 * 9 + 4, 6 * 9 + 5, 7 * 9 + 3, 7 * 9 + 5, 8 * 9 + 3, 8 * 9 + 4])
+
+
+class _Rhs:
+    """Right-hand side of the dimensionless states and their sensitivities (internal).
+
+    y = (Y, [d2]) with Y, shape (9, 1 + k), column 0 the states (p, d, m) and columns 1..k
+    their sensitivities to k parameters whose effect on n(0) is the constant columns `dn`.
+    Every column obeys Y' = A(s) Y with one matrix: A (p, d, m) = (d, m x d - d x m, n x d)
+    is the variational operator applied to the states themselves, twice m x d in its middle
+    rows (halved afterwards), so a single 9 x 9 product gives all of them.
+    """
+
+    def __init__(self, n0: np.ndarray, q: np.ndarray, dn: np.ndarray | None, frames: bool,
+                 twist_factor: float) -> None:
+        self.n0, self.q = n0, q
+        self.k = 0 if dn is None else dn.shape[1]
+        self.dn = np.zeros((3, 0)) if dn is None else dn
+        # the force columns (n(0)'s sensitivities) are the first three when present
+        self.force_cols = self.k >= 3 and bool(np.any(self.dn[:, 0:3]))
+        self.frames = frames
+        self.twist_factor = twist_factor  # EI / GJ - 1
+        self.size = 9 * (1 + self.k)
+        self.a = np.zeros((9, 9))  # the operator A(s), its constant entries set once
+        self.a[0:3, 3:6] = np.eye(3)
+
+    def __call__(self, s: float, y: np.ndarray) -> np.ndarray:
+        Y = y[:self.size].reshape(9, 1 + self.k)
+        dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
+        nx, ny, nz = (self.n0 - self.q * s).tolist()
+        a = self.a
+        a.flat[_A_INDEX] = (-mz, my, dz, -dy, mz, -mx, -dz, dx, -my, mx, dy, -dx,
+                            -nz, ny, nz, -nx, -ny, nx)
+        out = np.empty_like(y)
+        dY = out[:self.size].reshape(9, 1 + self.k)
+        np.matmul(a, Y, out=dY)
+        dY[3:6, 0] *= 0.5
+        if self.force_cols:
+            dY[6:9, 1:4] += a[3:6, 6:9]  # - d x dn with dn = I
+        if self.frames:
+            d, m = Y[3:6, 0], Y[6:9, 0]
+            u = m + self.twist_factor * float(m @ d) * d
+            out[self.size:] = _hat(u) @ y[self.size:]
+        return out
+
+
+@dataclass(frozen=True)
+class KirchhoffShape:
+    """The equilibrium of a clamped Kirchhoff rod integrated from its clamp wrench.
+
+    Evaluate it at any material arc lengths in [0, L] (dense output of DOP853). World frame,
+    SI units. Build it with `kirchhoff_shape`.
+
+    Attributes
+    ----------
+    rod : Rod
+    gravity : ndarray, shape (3,)
+        [m/s^2].
+    clamp_position, clamp_direction : ndarray, shape (3,)
+        p(0) [m] and the unit tangent d(0).
+    clamp_force, clamp_moment : ndarray, shape (3,)
+        n(0) [N] and m(0) [N m]: the force and the moment about p(0) that the rod exerts on
+        the clamp's side, i.e. all the loads on [0, L] (paper Eq. (4) at s = 0).
+    parameters : tuple of str
+        Names of the sensitivity columns: "force0_x".. (n(0)), "moment0_x".. (m(0)),
+        "direction_a", "direction_b" (d(0) tilted about `perpendicular_axes`), or ().
+    """
+
+    rod: Rod
+    gravity: np.ndarray
+    clamp_position: np.ndarray
+    clamp_direction: np.ndarray
+    clamp_force: np.ndarray
+    clamp_moment: np.ndarray
+    parameters: tuple
+    _solution: object
+    _rhs: _Rhs
+    _scales: np.ndarray  # (k,) SI value of one dimensionless unit of each parameter
+
+    @property
+    def length(self) -> float:
+        """L [m]."""
+        return self.rod.length
+
+    def _states(self, s: npt.ArrayLike) -> np.ndarray:
+        """Dimensionless states at s, shape (9 (1 + k) [+ 3], m)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return self._solution(s / self.rod.length)
+
+    def _column0(self, s: npt.ArrayLike) -> np.ndarray:
+        """The states (p, d, m) at s, dimensionless, shape (9, m)."""
+        return self._states(s)[0:9 * (1 + len(self.parameters)):1 + len(self.parameters)]
+
+    def positions(self, s: npt.ArrayLike) -> np.ndarray:
+        """p(s), shape (m, 3) [m]."""
+        y = self._column0(s)
+        return self.clamp_position + self.rod.length * y[0:3].T
+
+    def tangents(self, s: npt.ArrayLike) -> np.ndarray:
+        """d(s), shape (m, 3) (unit to the tolerance)."""
+        return self._column0(s)[3:6].T.copy()
+
+    def moments(self, s: npt.ArrayLike) -> np.ndarray:
+        """Internal moment m(s) about p(s), shape (m, 3) [N m]."""
+        return self._column0(s)[6:9].T * (self.rod.bending_stiffness / self.rod.length)
+
+    def forces(self, s: npt.ArrayLike) -> np.ndarray:
+        """Internal force n(s), shape (m, 3) [N]."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        return self.clamp_force - self.rod.mass_per_length * np.outer(s, self.gravity)
+
+    def frames(self, s: npt.ArrayLike) -> np.ndarray:
+        """Material frames, columns (d1, d2, d3), shape (m, 3, 3) (orthonormalised).
+
+        Only for a shape built with ``frames=True``.
+        """
+        if not self._rhs.frames:
+            raise ValueError("frames: this shape was integrated without frames; build it with "
+                             "kirchhoff_shape(..., frames=True)")
+        y = self._states(s)
+        k1 = 1 + len(self.parameters)
+        d1 = y[3 * k1:6 * k1:k1].T
+        d1 = d1 / np.linalg.norm(d1, axis=1, keepdims=True)
+        d2 = y[9 * k1:].T
+        d2 = d2 - np.sum(d2 * d1, axis=1, keepdims=True) * d1
+        d2 = d2 / np.linalg.norm(d2, axis=1, keepdims=True)
+        return np.stack([d1, d2, np.cross(d1, d2)], axis=-1)
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """p(L), shape (3,) [m]."""
+        return self.positions(self.rod.length)[0]
+
+    @property
+    def tip_force(self) -> np.ndarray:
+        """f(L) = n(L), the applied tip force, shape (3,) [N]."""
+        return self.forces(self.rod.length)[0]
+
+    @property
+    def tip_moment(self) -> np.ndarray:
+        """m(L), the applied tip moment about p(L), shape (3,) [N m]."""
+        return self.moments(self.rod.length)[0]
+
+    def _sensitivities(self, s: npt.ArrayLike) -> np.ndarray:
+        """Dimensionless d(p, d, m)/d(parameter), shape (m, 9, k)."""
+        if not self.parameters:
+            raise ValueError("sensitivities: this shape was integrated without them; build it "
+                             "with kirchhoff_shape(..., sensitivities=...)")
+        k1 = 1 + len(self.parameters)
+        y = self._states(s)[:9 * k1]
+        return y.T.reshape(-1, 9, k1)[:, :, 1:]
+
+    def position_jacobian(self, s: npt.ArrayLike) -> np.ndarray:
+        """dp(s)/d(parameters), shape (m, 3, k) [m per SI unit of each parameter]."""
+        return self._sensitivities(s)[:, 0:3] * (self.rod.length / self._scales)
+
+    def tip_wrench_jacobian(self) -> np.ndarray:
+        """d(f(L), m(L))/d(parameters), shape (6, k) [SI]."""
+        S = self._sensitivities(self.rod.length)[0]
+        out = np.zeros((6, len(self.parameters)))
+        out[0:3] = self._rhs.dn * (self.rod.bending_stiffness / self.rod.length**2)
+        out[3:6] = S[6:9] * (self.rod.bending_stiffness / self.rod.length)
+        return out / self._scales
+
+
+SENSITIVITIES = ("wrench", "wrench+direction", "moment")
+
+
+def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.ArrayLike,
+                    gravity: npt.ArrayLike = (0, 0, -9.81), *,
+                    clamp_position: npt.ArrayLike = (0, 0, 0),
+                    clamp_direction: npt.ArrayLike = (1, 0, 0),
+                    clamp_rotation: npt.ArrayLike | None = None,
+                    sensitivities: str | None = None, frames: bool = False) -> KirchhoffShape:
+    """Integrate the Kirchhoff rod from its clamp wrench (an initial-value problem).
+
+    Parameters
+    ----------
+    rod : Rod
+        Geometry and material (EI; GJ only for the frames; rho A for the weight).
+    clamp_force : array_like, shape (3,)
+        n(0): the sum of all loads on the rod (tip force plus weight) [N], world frame.
+    clamp_moment : array_like, shape (3,)
+        m(0): their moment about the clamp point p(0) [N m], world frame.
+    gravity : array_like, shape (3,)
+        [m/s^2], world frame.
+    clamp_position : array_like, shape (3,)
+        p(0) [m]; default the origin (docs/conventions.md).
+    clamp_direction : array_like, shape (3,)
+        The tangent d(0) at the clamp (normalised here); default +x.
+    clamp_rotation : array_like, shape (3, 3), optional
+        The clamp's material frame (columns d1, d2, d3); its first column replaces
+        `clamp_direction`. Only the frames depend on d2, d3.
+    sensitivities : {None, "wrench", "wrench+direction", "moment"}
+        Integrate the sensitivities to (n(0), m(0)) (6 columns), to those and the clamp
+        direction (8), or to m(0) only (3), for `KirchhoffShape.position_jacobian` and
+        `tip_wrench_jacobian`.
+    frames : bool
+        Integrate d2 too, for `KirchhoffShape.frames`.
+
+    Returns
+    -------
+    KirchhoffShape
+
+    Raises
+    ------
+    ValueError
+        On bad input, or if the integration fails (the message says where it stopped).
+
+    References
+    ----------
+    Paper Eq. (4); docs/conventions.md (internal moment); Antman, Nonlinear Problems of
+    Elasticity (2005), ch. 8 (the Kirchhoff rod's equilibrium equations).
+    """
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    n0 = _vector3(clamp_force, "clamp_force")
+    m0 = _vector3(clamp_moment, "clamp_moment")
+    g = _vector3(gravity, "gravity")
+    p0 = _vector3(clamp_position, "clamp_position")
+    if clamp_rotation is not None:
+        r0 = np.asarray(clamp_rotation, dtype=float)
+        if r0.shape != (3, 3) or not np.isfinite(r0).all():
+            raise ValueError(f"clamp_rotation: expected a (3, 3) rotation matrix, got shape "
+                             f"{r0.shape}")
+        d0, d20 = _unit(r0[:, 0], "clamp_rotation[:, 0]"), r0[:, 1]
+    else:
+        d0 = _unit(clamp_direction, "clamp_direction")
+        d20 = perpendicular_axes(d0)[0]
+    if sensitivities not in (None, *SENSITIVITIES):
+        raise ValueError(f"sensitivities: expected None or one of {list(SENSITIVITIES)}, got "
+                         f"{sensitivities!r}")
+    length, ei = rod.length, rod.bending_stiffness
+    force_unit, moment_unit = ei / length**2, ei / length
+    q = rod.mass_per_length * g / force_unit * length  # dimensionless q L^3 / EI
+    base = np.concatenate([np.zeros(3), d0, m0 / moment_unit])
+    names: tuple = ()
+    dn = None
+    scales = np.zeros(0)
+    if sensitivities is not None:
+        axes = ["x", "y", "z"]
+        force_cols = sensitivities != "moment"
+        k = {"wrench": 6, "wrench+direction": 8, "moment": 3}[sensitivities]
+        S0 = np.zeros((9, k))
+        dn = np.zeros((3, k))
+        names_list = []
+        c = 0
+        if force_cols:
+            dn[:, 0:3] = np.eye(3)
+            names_list += [f"force0_{a}" for a in axes]
+            c = 3
+        S0[6:9, c:c + 3] = np.eye(3)
+        names_list += [f"moment0_{a}" for a in axes]
+        scales_list = [force_unit] * c + [moment_unit] * 3
+        if sensitivities == "wrench+direction":
+            # d(0) = (d + a e_a + b e_b) / |...| about the current d: dd(0)/da = e_a at a = 0
+            S0[3:6, 6:8] = perpendicular_axes(d0).T
+            names_list += ["direction_a", "direction_b"]
+            scales_list += [1.0, 1.0]
+        names, scales = tuple(names_list), np.array(scales_list)
+        base = np.column_stack([base, S0])
+    y0 = np.concatenate([base.ravel()] + ([d20] if frames else []))
+    rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0)
+    sol = integrate.solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853",
+                              rtol=RTOL, atol=RTOL, dense_output=True)
+    if not sol.success:
+        raise ValueError(f"kirchhoff_shape: the integration failed at s = "
+                         f"{sol.t[-1] * length:.6g} m of {length:.6g} m ({sol.message})")
+    return KirchhoffShape(rod=rod, gravity=g, clamp_position=p0, clamp_direction=d0,
+                          clamp_force=n0, clamp_moment=m0, parameters=names,
+                          _solution=sol.sol, _rhs=rhs, _scales=scales)
