@@ -41,11 +41,9 @@ def run(args) -> int:
     if args.points < 2:
         raise CliError(f"--points: expected a whole number >= 2, got {args.points}")
     rod = load_rod(args.rod)
-    try:
-        eq = sim.solve_rod(rod, args.force, args.moment, args.gravity, solver=args.solver,
-                           elements=args.elements)
-    except sim.SolverDidNotConverge as exc:
-        raise CliError(str(exc), 1) from None
+    # sim.SolverDidNotConverge is a rodload.DidNotConverge: main() exits 5 with its message
+    eq = sim.solve_rod(rod, args.force, args.moment, args.gravity, solver=args.solver,
+                       elements=args.elements)
     smp = eq.sample(args.points)
     table = np.column_stack([smp.s, smp.positions, smp.moments, smp.curvature,
                              smp.frames[:, :, 0], smp.frames[:, :, 1], smp.frames[:, :, 2]])

@@ -98,3 +98,15 @@ def test_unwritable_output_exits_2(tmp_path, rod_file, capsys):
                    "0", "--solver", "kirchhoff", "-o", str(tmp_path / "no" / "dir.csv")])
     assert status == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_a_load_beyond_the_kirchhoff_bound_exits_5_at_once(tmp_path, rod_file, capsys):
+    import time
+
+    t0 = time.perf_counter()
+    status = main(["simulate", "--rod", rod_file, "--solver", "kirchhoff", "--force", "0", "0",
+                   "0", "--moment", "1e3", "0", "0", "-o", str(tmp_path / "x.csv")])
+    assert status == 5
+    assert "did not converge" in capsys.readouterr().err
+    assert time.perf_counter() - t0 < 5.0  # refused before integrating (it took minutes)
+    assert not (tmp_path / "x.csv").exists()
