@@ -59,6 +59,11 @@ class TipWrench:
         Half-width k of the sliding window (None for "bspline").
     frames : str or None
         "literal" (the paper's robust frames) or "corrected" (None for "bspline").
+    flags : tuple of str
+        Why the estimate is unreliable, one sentence a reason; empty when it is not flagged.
+    fit : ModelFit or None
+        The fit behind a "model" estimate (clamp wrench, arc lengths, chi-square); None for
+        the curvature methods.
     """
 
     force: np.ndarray
@@ -73,9 +78,16 @@ class TipWrench:
     method: str
     window: int | None
     frames: str | None = None
+    flags: tuple = ()
+    fit: object | None = None
 
     def __bool__(self) -> bool:
         return True
+
+    @property
+    def reliable(self) -> bool:
+        """Whether no flag was raised (see `flags`)."""
+        return not self.flags
 
     @property
     def wrench(self) -> np.ndarray:
@@ -331,7 +343,7 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames):
             out.append(_frozen(TipWrench, force=force, moment=moment, residual=res,
                                condition=cond, covariance=cov, curvature=kap, torsion=ta,
                                moments=mom, used=used, method=method, window=k,
-                               frames=frames_name))
+                               frames=frames_name, flags=(), fit=None))
     return out
 
 
