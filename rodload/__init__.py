@@ -4,6 +4,7 @@ The estimator a robot would run (numpy, SciPy, OpenCV only). Ground truth lives 
 studies in `scenarios`, the command line in `rodload_cli`.
 """
 
+from rodload._bound import WrenchBound, tip_wrench_bound
 from rodload._bspline import frames_from_bspline, noise_level
 from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload._estimate import (
@@ -15,6 +16,9 @@ from rodload._estimate import (
     estimate_tip_wrenches,
 )
 from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
+from rodload._kirchhoff_model import KirchhoffShape, kirchhoff_shape
+from rodload._kirchhoff_shooting import kirchhoff_shape_from_tip_wrench
+from rodload._model_fit import ModelFit, fit_rod_model
 from rodload._points_file import (
     PointsFile,
     points_from_csv,
@@ -47,6 +51,13 @@ __all__ = [
     "estimate_tip_wrenches",
     "frames_from_bspline",
     "frames_from_centerline",
+    "fit_rod_model",
+    "kirchhoff_shape",
+    "kirchhoff_shape_from_tip_wrench",
+    "KirchhoffShape",
+    "ModelFit",
+    "tip_wrench_bound",
+    "WrenchBound",
     "kirchhoff_system",
     "noise_level",
     "paper_system",

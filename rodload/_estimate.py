@@ -8,6 +8,8 @@ Methods (paper Section III and docs/estimator.md):
   axial part of the tip moment.
 - ``"paper"``: robust frames and the full balance (5) with Eq. (11), m = EI kappa b + GJ tau t.
 - ``"bspline"``: smoothing B-spline frames (`frames_from_bspline`) and Eq. (11).
+- ``"model"``: the Kirchhoff rod model fitted to the points by least squares
+  (`rodload.fit_rod_model`); no frames, no window, a chi-square test on the residual.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
-METHODS = ("kirchhoff", "paper", "bspline")
+METHODS = ("kirchhoff", "paper", "bspline", "model")
 CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
@@ -41,17 +43,20 @@ class TipWrench:
     moment : ndarray, shape (3,)
         Tip moment m(l) about the tip point p(l), in the points' frame [N m].
     residual : float
-        Root mean square residual of the moment balance equations [N m].
+        Root mean square residual of the moment balance equations [N m]; for "model", root
+        mean square distance of the points from the fitted model [m].
     condition : float
         2-norm condition number of the system with its force columns divided by the rod
-        length (see `WrenchSolution`).
+        length (see `WrenchSolution`); for "model", of the fit's dimensionless Jacobian
+        (`ModelFit.condition`).
     covariance : ndarray, shape (6, 6)
         Covariance of (force, moment) from the residual [SI units squared].
     curvature, torsion : ndarray, shape (m,)
         Curvature and torsion at the points used [1/m].
     moments : ndarray, shape (m, 3)
         Internal moments at the points used, as the method models them [N m]: EI kappa b for
-        "kirchhoff", EI kappa b + GJ tau t for "paper" and "bspline".
+        "kirchhoff", EI kappa b + GJ tau t for "paper" and "bspline", the fitted model's m(s)
+        for "model".
     used : ndarray of int, shape (m,)
         Indices of the points that entered the system (the others were trimmed).
     method : str
@@ -152,7 +157,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection):
     if not (np.isfinite(min_deflection) and 0 <= min_deflection < 1):
         raise ValueError(f"min_deflection: expected a number in [0, 1), got {min_deflection!r}")
     n = p.shape[-2]
-    if method == "bspline":
+    if method == "model":  # its window and frames are checked by the fit
+        k = None
+    elif method == "bspline":
         if window is not None:
             raise ValueError(f"window: the bspline method has no window, got {window!r}")
         k = None
@@ -203,7 +210,10 @@ def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
 
 def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                           method: str = "kirchhoff", window: int | None = None, *,
-                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None
+                          min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                          clamp_position: npt.ArrayLike | None = None,
+                          clamp_direction: npt.ArrayLike | None = None, fit_clamp: bool = False,
+                          point_std: npt.ArrayLike | None = None, noise: float | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
 
@@ -213,6 +223,10 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         Centrelines ordered from the clamp to the tip, in one frame [m].
     rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
+    clamp_position, clamp_direction, fit_clamp, noise
+        As in `estimate_tip_wrench` ("model" only), the same for every shape.
+    point_std : array_like, shape (n_points,) or (n_shapes, n_points), optional
+        As in `estimate_tip_wrench`, one row for all shapes or one a shape.
 
     Returns
     -------
@@ -223,6 +237,16 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     if p.ndim != 3:
         raise ValueError(f"points: expected shape (n_shapes, n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    if method == "model":  # one fit a shape (rodload._model_fit)
+        from rodload._model_fit import model_estimate
+
+        std = None if point_std is None else np.asarray(point_std, dtype=float)
+        if std is not None and std.ndim == 1:
+            std = np.broadcast_to(std, p.shape[:2])
+        return [model_estimate(p[i], rod, g, window=window, frames=frames,
+                               clamp_position=clamp_position, clamp_direction=clamp_direction,
+                               fit_clamp=fit_clamp, point_std=None if std is None else std[i],
+                               noise=noise) for i in range(len(p))]
     literal = _literal(method, frames)
     out = []
     for start in range(0, len(p), CHUNK):
@@ -233,8 +257,11 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
 
 def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                         method: str = "kirchhoff", window: int | None = None, *,
-                        min_deflection: float = MIN_DEFLECTION,
-                        frames: str | None = None) -> TipWrench | SingularEstimate:
+                        min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
+                        clamp_position: npt.ArrayLike | None = None,
+                        clamp_direction: npt.ArrayLike | None = None, fit_clamp: bool = False,
+                        point_std: npt.ArrayLike | None = None,
+                        noise: float | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -245,7 +272,7 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         Rod geometry and material (EI, GJ, rho a).
     gravity : array_like, shape (3,)
         Acceleration of gravity in the points' frame [m/s^2].
-    method : {"kirchhoff", "paper", "bspline"}
+    method : {"kirchhoff", "paper", "bspline", "model"}
         See the module docstring and docs/estimator.md.
     window : int, optional
         Half-width k of the sliding window (2k+1 points); `DEFAULT_WINDOW` if None. Not used by
@@ -258,13 +285,25 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         (Eq. (13) axes, Taubin curvature, Eq. (14) torsion), "corrected" with this project's
         corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
         the method's own: "literal" for "paper" (the paper as written), "corrected" for
-        "kirchhoff". Must be None for "bspline".
+        "kirchhoff". Must be None for "bspline" and "model".
+    clamp_position, clamp_direction : array_like, shape (3,), optional
+        "model" only: the clamp point p(0) [m] and the rod's tangent there, in the points'
+        frame; default the frame of docs/conventions.md (the origin, +x).
+    fit_clamp : bool
+        "model" only: fit the clamp's position and direction too, from the given ones.
+    point_std : array_like, shape (n_points,), optional
+        "model" only: each point's standard deviation per coordinate [m] (the points file's
+        std); it weights the fit and its chi-square test.
+    noise : float, optional
+        "model" only: one known standard deviation per coordinate for all points [m]. With
+        neither this nor `point_std`, the model estimates it from its residual.
 
     Returns
     -------
     TipWrench or SingularEstimate
         The tip wrench (force, moment about p(l), in the points' frame) with its quality, or a
-        falsy `SingularEstimate` for a straight rod or a rank-deficient system.
+        falsy `SingularEstimate` for a straight rod or a rank-deficient system. A "model"
+        estimate whose residual fails its chi-square test carries `flags`.
 
     Raises
     ------
@@ -272,6 +311,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         On bad input: the message says what was expected and what came (non-finite values, too
         few points for the window, repeated points, points out of order, window wider than the
         rod, unknown method).
+    DidNotConverge
+        "model" only: the fit did not converge from any start.
 
     References
     ----------
@@ -281,6 +322,12 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     if p.ndim != 2:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
+    if method == "model":  # a least-squares fit of the rod model (rodload._model_fit)
+        from rodload._model_fit import model_estimate
+
+        return model_estimate(p, rod, g, window=window, frames=frames,
+                              clamp_position=clamp_position, clamp_direction=clamp_direction,
+                              fit_clamp=fit_clamp, point_std=point_std, noise=noise)
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
                            _literal(method, frames))[0]
 

@@ -254,7 +254,8 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
                     clamp_position: npt.ArrayLike = (0, 0, 0),
                     clamp_direction: npt.ArrayLike = (1, 0, 0),
                     clamp_rotation: npt.ArrayLike | None = None,
-                    sensitivities: str | None = None, frames: bool = False) -> KirchhoffShape:
+                    sensitivities: str | None = None, frames: bool = False,
+                    rtol: float = RTOL) -> KirchhoffShape:
     """Integrate the Kirchhoff rod from its clamp wrench (an initial-value problem).
 
     Parameters
@@ -280,6 +281,8 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         `tip_wrench_jacobian`.
     frames : bool
         Integrate d2 too, for `KirchhoffShape.frames`.
+    rtol : float
+        Relative and absolute tolerance of DOP853 on the dimensionless states.
 
     Returns
     -------
@@ -345,7 +348,7 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
     y0 = np.concatenate([base.ravel()] + ([d20] if frames else []))
     rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0)
     sol = integrate.solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853",
-                              rtol=RTOL, atol=RTOL, dense_output=True)
+                              rtol=rtol, atol=rtol, dense_output=True)
     if not sol.success:
         raise ValueError(f"kirchhoff_shape: the integration failed at s = "
                          f"{sol.t[-1] * length:.6g} m of {length:.6g} m ({sol.message})")
