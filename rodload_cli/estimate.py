@@ -19,8 +19,13 @@ def register(sub) -> None:
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", (0.0, 0.0, -9.81),
                "gravity in the points' frame [m/s^2] (default 0 0 -9.81)")
-    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline"), default="kirchhoff",
-                   help="kirchhoff (default), paper (Eq. 11 as written) or bspline (baseline)")
+    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline", "model"),
+                   default="kirchhoff",
+                   help="kirchhoff (default), paper (Eq. 11 as written), bspline (baseline) or "
+                        "model (the Kirchhoff rod fitted to the points; it takes the points "
+                        "file's std and clamp pose when given)")
+    p.add_argument("--fit-clamp", action="store_true",
+                   help="model only: fit the clamp's position and direction too")
     p.add_argument("--window", type=int, default=None, metavar="K",
                    help="half-width k of the sliding window (2k+1 points); default "
                         "rodload.DEFAULT_WINDOW; not for bspline")
@@ -68,9 +73,17 @@ def run(args) -> int:
 
     import rodload
 
-    points = read_points(args.points)
-    rod = rodload.load_rod(args.rod)
     kwargs = {}
+    if args.method == "model":  # the points file's std and clamp pose weight and anchor the fit
+        pf = rodload.read_points_file(args.points)
+        points = pf.points
+        kwargs.update(point_std=pf.std, clamp_position=pf.clamp_position,
+                      clamp_direction=pf.clamp_direction, fit_clamp=args.fit_clamp)
+    elif args.fit_clamp:
+        raise CliError(f"--fit-clamp: only for --method model, got --method {args.method}")
+    else:
+        points = read_points(args.points)
+    rod = rodload.load_rod(args.rod)
     if args.min_deflection is not None:
         kwargs["min_deflection"] = args.min_deflection
     try:
@@ -100,9 +113,19 @@ def run(args) -> int:
         "used": [int(result.used[0]), int(result.used[-1])],
         "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m"},
     }
+    if result.method == "model":
+        fit = result.fit
+        out["units"]["residual"] = "m"
+        out["flags"] = list(result.flags)
+        out["model_fit"] = {
+            "chi2": fit.chi2, "dof": fit.dof, "p_value": fit.p_value,
+            "noise_given": fit.p_value is not None, "start": fit.start, "evaluations": fit.nfev,
+            "clamp_force": fit.clamp_force.tolist(), "clamp_moment": fit.clamp_moment.tolist(),
+            "clamp_position": fit.clamp_position.tolist(),
+            "clamp_direction": fit.clamp_direction.tolist()}
     print(json.dumps(out))
     sys.stdout.flush()
-    return 0
+    return int(rodload.ExitStatus.UNRELIABLE if result.flags else rodload.ExitStatus.DONE)
 
 
 def bench(quick: bool) -> list[dict]:
@@ -129,6 +152,9 @@ def bench(quick: bool) -> list[dict]:
     shapes = base + rng.normal(0, 20e-6, (batch_size, 50, 3))
     rows = []
     for method in rodload.METHODS:
+        if method == "model":
+            rows.extend(_bench_model(rod, quick))
+            continue
         single = shapes[0]
         rodload.estimate_tip_wrench(single, rod, method=method)
         reps = 50 if quick else 300
@@ -151,3 +177,32 @@ def bench(quick: bool) -> list[dict]:
         rows.append({"name": f"estimate {method}: batched, n = 50", "value": rate,
                      "unit": "shapes/s cpu", "goal": "> 20000 shapes/s"})
     return rows
+
+
+def _bench_model(rod, quick: bool) -> list[dict]:
+    """Time of one "model" fit, 50 points, one core: CPU time, the median of a few shapes.
+
+    The shapes are the Kirchhoff rod's own under a 3D tip wrench (the one of the Monte-Carlo
+    test, F = (0.3, -0.2, 0.5) N, M = (0.01, 0.02, -0.01) N m) with 20 um Gaussian noise of a
+    known sigma, so the fit is the ordinary one (the kirchhoff start, no fall-back).
+    """
+    import time
+
+    import numpy as np
+
+    import rodload
+
+    shape = rodload.kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01))
+    points = shape.positions(np.linspace(0, rod.length, 50))
+    rng = np.random.default_rng(0)
+    times, evaluations = [], []
+    for _ in range(5 if quick else 20):
+        noisy = points + rng.normal(0, 20e-6, points.shape)
+        t0 = time.process_time()
+        est = rodload.estimate_tip_wrench(noisy, rod, method="model", noise=20e-6)
+        times.append(time.process_time() - t0)
+        evaluations.append(est.fit.nfev)
+    return [{"name": "estimate model: single shape, n = 50 (median)",
+             "value": 1e3 * float(np.median(times)), "unit": "ms cpu", "goal": "<= 50 ms"},
+            {"name": "estimate model: model evaluations a fit (median)",
+             "value": float(np.median(evaluations)), "unit": "", "goal": ""}]
