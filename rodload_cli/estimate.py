@@ -205,4 +205,4 @@ def _bench_model(rod, quick: bool) -> list[dict]:
     return [{"name": "estimate model: single shape, n = 50 (median)",
              "value": 1e3 * float(np.median(times)), "unit": "ms cpu", "goal": "<= 50 ms"},
             {"name": "estimate model: model evaluations a fit (median)",
-             "value": float(np.median(evaluations)), "unit": "", "goal": ""}]
+             "value": float(np.median(evaluations)), "unit": "evaluations", "goal": ""}]

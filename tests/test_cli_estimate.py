@@ -127,9 +127,10 @@ def test_bench_rows():
 
     rows = bench(quick=True)
     names = [r["name"] for r in rows]
-    assert len(rows) == 6 and all(r["value"] > 0 for r in rows)
+    assert len(rows) == 8 and all(r["value"] > 0 for r in rows)
     assert "estimate kirchhoff: single shape, n = 50" in names
-    assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu"}
+    assert "estimate model: single shape, n = 50 (median)" in names
+    assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu", "ms cpu", "evaluations"}
 
 
 @pytest.mark.parametrize("method, frames, expected", [("paper", None, "literal"),
@@ -146,3 +147,31 @@ def test_frames_option(tmp_path, capsys, method, frames, expected):
     lib = estimate_tip_wrench(points, load_rod(ROD_FILE), method=method, frames=frames)
     assert result["frames"] == expected == lib.frames
     np.testing.assert_allclose(result["force"], lib.force, rtol=1e-12)
+
+
+def test_model_method_reads_the_points_files_std_and_flags_with_exit_6(tmp_path, capsys):
+    from rodload import PointsFile, kirchhoff_shape_from_tip_wrench, write_points_file
+
+    rod = load_rod(ROD_FILE)
+    shape = kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01))
+    points = shape.positions(np.linspace(0, rod.length, 50))
+    noisy = points + np.random.default_rng(1).normal(0, 2e-5, points.shape)
+    for std, status_expected in ((2e-5, 0), (2e-6, 6)):  # the right sigma, then 10x too small
+        path = tmp_path / f"p{std}.csv"
+        write_points_file(path, PointsFile(points=noisy, std=np.full(50, std), complete=True,
+                                           clamp_position=np.zeros(3),
+                                           clamp_direction=np.array([1.0, 0, 0])))
+        status, out, _ = run(capsys, "--points", str(path), "--rod", str(ROD_FILE),
+                             "--method", "model")
+        result = json.loads(out)
+        assert status == status_expected
+        assert result["method"] == "model" and result["model_fit"]["noise_given"]
+        want = estimate_tip_wrench(noisy, rod, method="model", point_std=np.full(50, std))
+        np.testing.assert_allclose(result["force"], want.force, rtol=1e-12)
+        assert bool(result["flags"]) == (status == 6)
+
+
+def test_fit_clamp_is_for_the_model_only(tmp_path, capsys):
+    csv = write_csv(tmp_path / "p.csv", bent_points())
+    status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--fit-clamp")
+    assert status == 2 and "--fit-clamp: only for --method model" in err
