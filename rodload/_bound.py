@@ -73,7 +73,7 @@ def tip_wrench_bound(rod: Rod, noise: npt.ArrayLike, force: npt.ArrayLike | None
                      clamp_moment: npt.ArrayLike | None = None,
                      clamp_position: npt.ArrayLike = (0, 0, 0),
                      clamp_direction: npt.ArrayLike = (1, 0, 0),
-                     fit_clamp: bool = False) -> WrenchBound:
+                     fit_clamp: bool = False, extensible: bool = True) -> WrenchBound:
     """Cramer-Rao bound of the tip wrench estimated from noisy points of a Kirchhoff rod.
 
     Parameters
@@ -97,6 +97,9 @@ def tip_wrench_bound(rod: Rod, noise: npt.ArrayLike, force: npt.ArrayLike | None
         The clamp pose; default the frame of docs/conventions.md.
     fit_clamp : bool
         The bound for an estimator that does not know the clamp pose (it fits it too).
+    extensible : bool
+        The bound for the extensible, shearable rod model (as in `kirchhoff_shape`), the one
+        `fit_rod_model` fits by default; False for the inextensible Kirchhoff rod.
 
     Returns
     -------
@@ -144,15 +147,16 @@ def tip_wrench_bound(rod: Rod, noise: npt.ArrayLike, force: npt.ArrayLike | None
         zero = np.zeros(3)
         shape = kirchhoff_shape_from_tip_wrench(
             rod, zero if force is None else force, zero if moment is None else moment, g,
-            clamp_position=p0, clamp_direction=d0)
+            clamp_position=p0, clamp_direction=d0, extensible=extensible)
         n0, m0 = shape.clamp_force, shape.clamp_moment
     else:
         zero = np.zeros(3)
         n0 = _vector3(zero if clamp_force is None else clamp_force, "clamp_force")
         m0 = _vector3(zero if clamp_moment is None else clamp_moment, "clamp_moment")
-        shape = kirchhoff_shape(rod, n0, m0, g, clamp_position=p0, clamp_direction=d0)
+        shape = kirchhoff_shape(rod, n0, m0, g, clamp_position=p0, clamp_direction=d0,
+                                extensible=extensible)
     points = shape.positions(s)
-    pb = _Problem(points, sigma, rod, g, p0, d0, fit_clamp)
+    pb = _Problem(points, sigma, rod, g, p0, d0, fit_clamp, extensible)
     theta = np.zeros(pb.k)
     theta[0:3], theta[3:6] = n0 / pb.force_unit, m0 / pb.moment_unit
     _, J, sh, tilt = pb.evaluate(np.concatenate([theta, s[:-1] / rod.length]))

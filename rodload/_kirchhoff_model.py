@@ -84,6 +84,13 @@ _A_INDEX = np.array([3 * 9 + 4, 3 * 9 + 5, 3 * 9 + 7, 3 * 9 + 8,
                      6 * 9 + 4, 6 * 9 + 5, 7 * 9 + 3, 7 * 9 + 5, 8 * 9 + 3, 8 * 9 + 4])
 
 
+# The same with the extensible rod's Pd (rows 0-2, columns 3-5) first and all nine entries of
+# e hat(n) + c w n^T (rows 6-8, columns 3-5) last.
+_A_INDEX_EXTENSIBLE = np.concatenate([
+    [r * 9 + col for r in range(3) for col in range(3, 6)], _A_INDEX[:12],
+    [r * 9 + col for r in range(6, 9) for col in range(3, 6)]])
+
+
 class _Rhs:
     """Right-hand side of the dimensionless states and their sensitivities (internal).
 
@@ -95,8 +102,9 @@ class _Rhs:
     """
 
     def __init__(self, n0: np.ndarray, q: np.ndarray, dn: np.ndarray | None, frames: bool,
-                 twist_factor: float) -> None:
+                 twist_factor: float, compliance: tuple[float, float] | None = None) -> None:
         self.n0, self.q = n0, q
+        self.compliance = compliance  # (EI / (EA L^2), EI / (GA L^2)) or None: inextensible
         self.k = 0 if dn is None else dn.shape[1]
         self.dn = np.zeros((3, 0)) if dn is None else dn
         # the force columns (n(0)'s sensitivities) are the first three when present
@@ -108,6 +116,8 @@ class _Rhs:
         self.a[0:3, 3:6] = np.eye(3)
 
     def __call__(self, s: float, y: np.ndarray) -> np.ndarray:
+        if self.compliance is not None:
+            return self._extensible(s, y)
         Y = y[:self.size].reshape(9, 1 + self.k)
         dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
         nx, ny, nz = (self.n0 - self.q * s).tolist()
@@ -120,6 +130,49 @@ class _Rhs:
         dY[3:6, 0] *= 0.5
         if self.force_cols:
             dY[6:9, 1:4] += a[3:6, 6:9]  # - d x dn with dn = I
+        if self.frames:
+            d, m = Y[3:6, 0], Y[6:9, 0]
+            u = m + self.twist_factor * float(m @ d) * d
+            out[self.size:] = _hat(u) @ y[self.size:]
+        return out
+
+    def _extensible(self, s: float, y: np.ndarray) -> np.ndarray:
+        """The same for the extensible, shearable rod: p' = d + n / GA + c (n . d) d.
+
+        c = 1 / EA - 1 / GA (dimensionless here), e = 1 + c n . d, w = n x d. Then
+        m' = n x p' = e w, and the variations dp' = Pd dd + Pn dn with Pd = e I + c d n^T,
+        Pn = I / GA + c d d^T, dm' = n x dp' - p' x dn = (e hat(n) + c w n^T) dd
+        + (c w d^T - e hat(d)) dn.
+        """
+        ea, ga = self.compliance
+        c = ea - ga
+        Y = y[:self.size].reshape(9, 1 + self.k)
+        dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
+        nx, ny, nz = (self.n0 - self.q * s).tolist()
+        e = 1.0 + c * (nx * dx + ny * dy + nz * dz)
+        wx, wy, wz = ny * dz - nz * dy, nz * dx - nx * dz, nx * dy - ny * dx
+        a = self.a
+        a.flat[_A_INDEX_EXTENSIBLE] = (
+            e + c * dx * nx, c * dx * ny, c * dx * nz,  # Pd
+            c * dy * nx, e + c * dy * ny, c * dy * nz,
+            c * dz * nx, c * dz * ny, e + c * dz * nz,
+            -mz, my, dz, -dy, mz, -mx, -dz, dx, -my, mx, dy, -dx,  # m x ., -d x .
+            c * wx * nx, -e * nz + c * wx * ny, e * ny + c * wx * nz,  # e hat(n) + c w n^T
+            e * nz + c * wy * nx, c * wy * ny, -e * nx + c * wy * nz,
+            -e * ny + c * wz * nx, e * nx + c * wz * ny, c * wz * nz)
+        out = np.empty_like(y)
+        dY = out[:self.size].reshape(9, 1 + self.k)
+        np.matmul(a, Y, out=dY)
+        dY[0:3, 0] = (e * dx + ga * nx, e * dy + ga * ny, e * dz + ga * nz)
+        dY[3:6, 0] *= 0.5
+        dY[6:9, 0] = (e * wx, e * wy, e * wz)
+        if self.force_cols:
+            dY[0:3, 1:4] += np.array([[ga + c * dx * dx, c * dx * dy, c * dx * dz],
+                                      [c * dy * dx, ga + c * dy * dy, c * dy * dz],
+                                      [c * dz * dx, c * dz * dy, ga + c * dz * dz]])
+            dY[6:9, 1:4] += np.array([[c * wx * dx, c * wx * dy + e * dz, c * wx * dz - e * dy],
+                                      [c * wy * dx - e * dz, c * wy * dy, c * wy * dz + e * dx],
+                                      [c * wz * dx + e * dy, c * wz * dy - e * dx, c * wz * dz]])
         if self.frames:
             d, m = Y[3:6, 0], Y[6:9, 0]
             u = m + self.twist_factor * float(m @ d) * d
@@ -255,7 +308,7 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
                     clamp_direction: npt.ArrayLike = (1, 0, 0),
                     clamp_rotation: npt.ArrayLike | None = None,
                     sensitivities: str | None = None, frames: bool = False,
-                    rtol: float = RTOL) -> KirchhoffShape:
+                    rtol: float = RTOL, extensible: bool = False) -> KirchhoffShape:
     """Integrate the Kirchhoff rod from its clamp wrench (an initial-value problem).
 
     Parameters
@@ -283,6 +336,11 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         Integrate d2 too, for `KirchhoffShape.frames`.
     rtol : float
         Relative and absolute tolerance of DOP853 on the dimensionless states.
+    extensible : bool
+        The extensible, shearable rod instead (the Simo-Reissner rod of Exudyn's beam):
+        p' = d + n / GA + (1 / EA - 1 / GA) (n . d) d with EA, GA of `rod`, m' = n x p'. Its
+        shape differs from the Kirchhoff rod's by the strains |n| / EA, |n| / GA (about 1e-5
+        for the paper's rod at 1 N).
 
     Returns
     -------
@@ -346,7 +404,9 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         names, scales = tuple(names_list), np.array(scales_list)
         base = np.column_stack([base, S0])
     y0 = np.concatenate([base.ravel()] + ([d20] if frames else []))
-    rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0)
+    compliance = ((ei / (rod.axial_stiffness * length**2),
+                   ei / (rod.shear_stiffness * length**2)) if extensible else None)
+    rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0, compliance)
     sol = integrate.solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853",
                               rtol=rtol, atol=rtol, dense_output=True)
     if not sol.success:

@@ -48,8 +48,9 @@ def load_size(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarr
 class _Shot:
     """The tip-moment mismatch at one load fraction, dimensionless (internal)."""
 
-    def __init__(self, rod, force, moment, gravity, position, direction):
+    def __init__(self, rod, force, moment, gravity, position, direction, extensible):
         self.rod, self.force, self.moment, self.gravity = rod, force, moment, gravity
+        self.extensible = extensible
         self.position, self.direction = position, direction
         self.unit = rod.bending_stiffness / rod.length  # [N m]
         self.fraction = 1.0
@@ -64,7 +65,8 @@ class _Shot:
         self.shots += 1
         return kirchhoff_shape(self.rod, self.clamp_force(), x * self.unit,
                                self.fraction * self.gravity, clamp_position=self.position,
-                               clamp_direction=self.direction, sensitivities=sensitivities)
+                               clamp_direction=self.direction, sensitivities=sensitivities,
+                               extensible=self.extensible)
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mismatch (3,) and its Jacobian (3, 3) at the scaled clamp moment x."""
@@ -113,7 +115,8 @@ def kirchhoff_shape_from_tip_wrench(rod: Rod, force: npt.ArrayLike, moment: npt.
                                     clamp_direction: npt.ArrayLike = (1, 0, 0),
                                     clamp_rotation: npt.ArrayLike | None = None,
                                     sensitivities: str | None = None,
-                                    frames: bool = False) -> KirchhoffShape:
+                                    frames: bool = False,
+                                    extensible: bool = False) -> KirchhoffShape:
     """The clamped Kirchhoff rod's equilibrium under a dead tip wrench and self-weight.
 
     Parameters
@@ -129,8 +132,8 @@ def kirchhoff_shape_from_tip_wrench(rod: Rod, force: npt.ArrayLike, moment: npt.
         p(0) [m] and the tangent d(0); default the frame of docs/conventions.md.
     clamp_rotation : array_like, shape (3, 3), optional
         The clamp's material frame; its first column replaces `clamp_direction`.
-    sensitivities, frames
-        As in `kirchhoff_shape`, for the returned shape.
+    sensitivities, frames, extensible
+        As in `kirchhoff_shape`, for the returned shape (`extensible` for the shooting too).
 
     Returns
     -------
@@ -163,7 +166,7 @@ def kirchhoff_shape_from_tip_wrench(rod: Rod, force: npt.ArrayLike, moment: npt.
                              f"turns of the rod)")
         exc.load_fraction = 0.0
         raise exc
-    shot = _Shot(rod, f, m, g, p0, d0)
+    shot = _Shot(rod, f, m, g, p0, d0, extensible)
     steps = max(1, math.ceil(size / CONTINUATION_STEP))
     history: list[np.ndarray] = []
     reached = 0.0
@@ -190,4 +193,4 @@ def kirchhoff_shape_from_tip_wrench(rod: Rod, force: npt.ArrayLike, moment: npt.
         reached = shot.fraction
     return kirchhoff_shape(rod, shot.clamp_force(), history[-1] * shot.unit, g,
                            clamp_position=p0, clamp_direction=d0, clamp_rotation=clamp_rotation,
-                           sensitivities=sensitivities, frames=frames)
+                           sensitivities=sensitivities, frames=frames, extensible=extensible)

@@ -1,4 +1,8 @@
-"""The "model" estimator: the Kirchhoff rod fitted to the measured points by least squares.
+"""The "model" estimator: the rod model fitted to the measured points by least squares.
+
+The model is the forward model of `rodload._kirchhoff_model`, by default with the rod's
+axial and shear compliance (the extensible, shearable rod; ``extensible=False``: the
+inextensible, unshearable Kirchhoff rod).
 
 Unknowns: the clamp wrench (n(0), m(0)) (six numbers; optionally the clamp's position and
 direction, five more) and the arc length s_i of every point but the last (a reconstruction's
@@ -156,7 +160,7 @@ class _Problem:
     Residuals are (P_i - p(s_i)) / sigma_i, flattened.
     """
 
-    def __init__(self, points, sigma, rod, gravity, p_ref, d_ref, fit_clamp):
+    def __init__(self, points, sigma, rod, gravity, p_ref, d_ref, fit_clamp, extensible=False):
         self.P, self.sigma = points, sigma
         self.rod, self.g = rod, gravity
         self.L = rod.length
@@ -165,6 +169,7 @@ class _Problem:
         self.p_ref, self.d_ref = p_ref, d_ref
         self.axes = perpendicular_axes(d_ref)
         self.fit_clamp = fit_clamp
+        self.extensible = extensible
         self.k = 11 if fit_clamp else 6
         self.names = (("force0_x", "force0_y", "force0_z", "moment0_x", "moment0_y",
                        "moment0_z")
@@ -210,7 +215,7 @@ class _Problem:
                                clamp_direction=d0,
                                sensitivities=(("wrench+direction" if self.fit_clamp
                                                else "wrench") if sensitivities else None),
-                               rtol=FIT_RTOL)
+                               rtol=FIT_RTOL, extensible=self.extensible)
 
     def evaluate(self, x: np.ndarray):
         """Residuals (3 m,) and Jacobian (3 m, k + m - 1) at x; cached on x.
@@ -350,7 +355,7 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
                   clamp_position: npt.ArrayLike | None = None,
                   clamp_direction: npt.ArrayLike | None = None, fit_clamp: bool = False,
                   point_std: npt.ArrayLike | None = None, noise: float | None = None,
-                  start: npt.ArrayLike | None = None) -> ModelFit:
+                  start: npt.ArrayLike | None = None, extensible: bool = True) -> ModelFit:
     """Fit the Kirchhoff rod model to measured points: the clamp wrench, hence the tip wrench.
 
     Parameters
@@ -373,6 +378,13 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
         `point_std` and `noise`; with neither, sigma is estimated from the residual.
     start : array_like, shape (6,), optional
         A first guess of the tip wrench (force, moment); default the `kirchhoff` estimate.
+    extensible : bool
+        Fit the extensible, shearable rod (`kirchhoff_shape(..., extensible=True)`, with the
+        rod's EA and GA), the default; False fits the inextensible, unshearable Kirchhoff
+        rod. The strains |n| / EA, |n| / GA are about 1e-5 at 1 N on the paper's rod: against
+        Exudyn's shapes (which have them) the inextensible fit's bias on exact points was 10 %
+        to 140 % of the Cramer-Rao bound's expected error at 5 um noise, the extensible fit's
+        0.2 % to 4 % (docs/estimator.md, "The model estimator").
 
     Returns
     -------
@@ -395,7 +407,7 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
                                  fit_clamp, point_std, noise)
     known = sigma is not None
     sig = sigma if known else np.full(len(P), _UNIT_SIGMA * rod.length)
-    pb = _Problem(P, sig, rod, g, p0, d0, fit_clamp)
+    pb = _Problem(P, sig, rod, g, p0, d0, fit_clamp, extensible)
     starts = []
     if start is not None:
         w = np.asarray(start, dtype=float)

@@ -192,7 +192,8 @@ def _bench_model(rod, quick: bool) -> list[dict]:
 
     import rodload
 
-    shape = rodload.kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01))
+    shape = rodload.kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01),
+                                                     extensible=True)
     points = shape.positions(np.linspace(0, rod.length, 50))
     rng = np.random.default_rng(0)
     times, evaluations = [], []

@@ -153,7 +153,8 @@ def test_model_method_reads_the_points_files_std_and_flags_with_exit_6(tmp_path,
     from rodload import PointsFile, kirchhoff_shape_from_tip_wrench, write_points_file
 
     rod = load_rod(ROD_FILE)
-    shape = kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01))
+    shape = kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01),
+                                            extensible=True)
     points = shape.positions(np.linspace(0, rod.length, 50))
     noisy = points + np.random.default_rng(1).normal(0, 2e-5, points.shape)
     for std, status_expected in ((2e-5, 0), (2e-6, 6)):  # the right sigma, then 10x too small

@@ -161,3 +161,18 @@ def test_bad_input_is_named():
         kirchhoff_shape(ROD, (0, 0, 0), (0, 0, 0), sensitivities="all")
     with pytest.raises(ValueError, match="integrated without frames"):
         kirchhoff_shape(ROD, (0, 0, 0), (0, 0, 0)).frames([0.0])
+
+
+def test_extensible_rod_stretches_and_shears_as_timoshenko():
+    # axial force on the straight rod: p(L) = L (1 + F / EA), exactly
+    f = 5.0
+    shape = kirchhoff_shape(ROD, (f, 0, 0), (0, 0, 0), NO_GRAVITY, extensible=True)
+    assert shape.tip_position[0] == pytest.approx(L * (1 + f / ROD.axial_stiffness), rel=1e-12)
+    # small transverse tip force: Timoshenko's P L^3 / (3 EI) + P L / GA (shear coefficient 1,
+    # as the rod's shear_stiffness); the nonlinear terms are 1e-10 relative at alpha = 1e-5
+    p = 1e-5 * EI / L**2
+    shape = kirchhoff_shape_from_tip_wrench(ROD, (0, 0, -p), (0, 0, 0), NO_GRAVITY,
+                                            extensible=True)
+    want = p * L**3 / (3 * EI) + p * L / ROD.shear_stiffness
+    assert -shape.tip_position[2] == pytest.approx(want, rel=1e-8)
+    assert want - p * L**3 / (3 * EI) > 1e-6 * want  # the shear term is resolved

@@ -27,7 +27,9 @@ WRENCHES = [
 
 
 def model_points(force, moment, s=S50, **kw):
-    return kirchhoff_shape_from_tip_wrench(ROD, force, moment, **kw).positions(s)
+    """Points of the estimator's own model (extensible, shearable) under a tip wrench."""
+    return kirchhoff_shape_from_tip_wrench(ROD, force, moment, extensible=True,
+                                           **kw).positions(s)
 
 
 def relative(a, b):
@@ -65,13 +67,17 @@ def test_round_trip_with_the_clamp_elsewhere_and_the_pose_fitted():
 
 @pytest.mark.parametrize(("force", "moment"), WRENCHES[:2])
 def test_round_trip_on_exudyn_shapes(force, moment):
-    # Exudyn's beam (extensible, shearable, 32 elements with Richardson) differs from the
-    # Kirchhoff model by 1e-5 to 4e-5 of L at these loads; the fit's error from it was
-    # measured at 0.9e-4 to 2.8e-4 (force) and 0.5e-4 to 2.6e-4 (moment) on four wrenches.
+    # Exudyn's beam (extensible, shearable; 32 elements with Richardson) differs from the
+    # fit's extensible rod model by 3e-6 to 1e-5 of L (its discretisation) and from the
+    # inextensible Kirchhoff rod by 1.4e-5 to 3.7e-5 of L. Measured errors on these two
+    # wrenches: extensible 1.3e-5 and 3.7e-6 (force), 8.1e-6 and 1.6e-5 (moment);
+    # inextensible 2.7e-4 and 1.5e-4 (force).
     P = sim.solve_rod(ROD, force, moment).sample(50).positions
     est = estimate_tip_wrench(P, ROD, method="model")
-    assert relative(est.force, force) < 6e-4
-    assert relative(est.moment, moment) < 6e-4
+    assert relative(est.force, force) < 3e-5
+    assert relative(est.moment, moment) < 3e-5
+    inextensible = fit_rod_model(P, ROD, extensible=False)
+    assert relative(inextensible.tip_force, force) > 5 * relative(est.force, force)
 
 
 @pytest.mark.slow
@@ -130,7 +136,8 @@ def test_a_residual_inconsistent_with_the_noise_is_flagged():
     # nominal one under a proportionally smaller load, but for the weight, so no residual
     # shows it.)
     longer = Rod(1.01 * L, 0.0005, 81e9, 32e9, 2000.0)
-    Pl = kirchhoff_shape_from_tip_wrench(longer, force, moment).positions(1.01 * S50)
+    Pl = kirchhoff_shape_from_tip_wrench(longer, force, moment,
+                                         extensible=True).positions(1.01 * S50)
     wrong = estimate_tip_wrench(Pl + rng.normal(0, 2e-5, P.shape), ROD, method="model",
                                 noise=2e-5)
     assert wrong.flags and "chi-square" in wrong.flags[0]
@@ -191,7 +198,7 @@ def test_bound_scales_with_the_noise_and_takes_either_wrench():
     a = tip_wrench_bound(ROD, 1e-5, force, moment)
     b = tip_wrench_bound(ROD, 2e-5, force, moment)
     assert b.force_error == pytest.approx(2 * a.force_error, rel=1e-9)
-    shape = kirchhoff_shape_from_tip_wrench(ROD, force, moment)
+    shape = kirchhoff_shape_from_tip_wrench(ROD, force, moment, extensible=True)
     c = tip_wrench_bound(ROD, 1e-5, clamp_force=shape.clamp_force,
                          clamp_moment=shape.clamp_moment)
     np.testing.assert_allclose(c.covariance, a.covariance, rtol=1e-6, atol=1e-18)
