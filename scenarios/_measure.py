@@ -347,14 +347,20 @@ def score(force_est, moment_est, force_true, moment_true, moment_ref: float) -> 
     }
 
 
-def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) -> dict:
+def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record,
+              noise=None) -> dict:
     start = time.perf_counter()
+    # the model fit is given the noise of a noisy case, as a points file's std would give it
+    kwargs = {"noise": noise} if method == "model" and noise else {}
     try:
         est = rodload.estimate_tip_wrench(points, rod, gravity=gravity, method=method,
-                                          window=window)
+                                          window=window, **kwargs)
     except ValueError as exc:
         return {"method": method, "window": window, "ok": False,
                 "reason": f"rejected: {exc}", "time": time.perf_counter() - start}
+    except rodload.DidNotConverge as exc:
+        return {"method": method, "window": window, "ok": False,
+                "reason": f"did not converge: {exc}", "time": time.perf_counter() - start}
     elapsed = time.perf_counter() - start
     row = {"method": method, "window": window, "time": elapsed}
     if not est:
@@ -367,6 +373,8 @@ def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) 
                moment=np.asarray(est.moment).tolist(), window=_plain(est.window),
                condition=float(est.condition),
                **score(est.force, est.moment, force_true, moment_true, moment_ref))
+    if method == "model":
+        row["flags"] = list(est.flags)
     if "moments" in record:
         used = np.asarray(est.used, dtype=int)
         row["used"] = used.tolist()
@@ -415,7 +423,10 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
                 "result": None}
     record = case.get("record", [])
     truth = (force_true, moment_true, moment_ref)
-    estimates = [_estimate(points, rod, case["gravity"], method, window, s, truth, record)
+    m = case["measurement"]
+    noise = m.get("noise") if m["kind"] == "noisy" else None
+    estimates = [_estimate(points, rod, case["gravity"], method, window, s, truth, record,
+                           noise)
                  for method, window in case["estimators"]]
     result = {
         "truth": {"force": force_true.tolist(), "moment": moment_true.tolist(),

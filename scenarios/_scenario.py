@@ -50,6 +50,10 @@ from rodload import load_rod, rod_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 METHODS = ("paper", "bspline", "kirchhoff")
+ESTIMATORS = METHODS + ("model",)
+"""What a study file may list under `methods`: the curvature methods every study runs, and
+"model" (the least-squares fit of the rod model, 20 to 50 ms a case at 50 points against the
+curvature methods' under 1 ms)."""
 KINDS = ("exact", "noisy", "stereo")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
@@ -160,10 +164,10 @@ def _unknown(path, where: str, table: dict, allowed) -> None:
 
 def _methods(path, key, value) -> tuple:
     if not isinstance(value, list) or not value:
-        raise _fail(path, key, f"a non-empty list of methods from {list(METHODS)}", value)
+        raise _fail(path, key, f"a non-empty list of methods from {list(ESTIMATORS)}", value)
     for i, m in enumerate(value):
-        if m not in METHODS:
-            raise _fail(path, f"{key}[{i}]", f"one of {list(METHODS)}", m)
+        if m not in ESTIMATORS:
+            raise _fail(path, f"{key}[{i}]", f"one of {list(ESTIMATORS)}", m)
     return tuple(value)
 
 
@@ -377,8 +381,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     (a list of [method, window]; window None is the estimator's default, and the only one of
     "bspline"), record, schema.
     """
-    # The B-spline baseline has no window: it is run once, with None.
-    estimators = [[m, None] if m == "bspline" else [m, w]
+    # The B-spline baseline and the model fit have no window: each is run once, with None.
+    estimators = [[m, None] if m in ("bspline", "model") else [m, w]
                   for m in scenario.methods for w in scenario.windows]
     estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]
     cases = []

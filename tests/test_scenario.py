@@ -99,7 +99,7 @@ def test_case_hash_is_stable_and_content_addressed(tmp_path):
     (('title = "t"', ""), r"title: missing"),
     (('seeds = 3', 'seeds = 3\ncolour = "red"'), r"top level: unknown key\(s\) \['colour'\]"),
     (('methods = ["paper", "kirchhoff"]', 'methods = ["paper", "magic"]'),
-     r"methods\[1\]: expected one of \['paper', 'bspline', 'kirchhoff'\], got 'magic'"),
+     r"methods\[1\]: expected one of \['paper', 'bspline', 'kirchhoff', 'model'\], got 'magic'"),
     (("force = [0.0, 0.1, 0.0]", "force = [0.0, 0.1]"),
      r"load\[0\]\.force: expected a list of 3 numbers, got \[0\.0, 0\.1\]"),
     (('kind = "exact"', 'kind = "lidar"'),
@@ -150,3 +150,19 @@ def test_sensitivity_study_has_the_asked_cells():
         cell = [c for c in s.cases if c["measurement"]["noise"] == noise
                 and c["measurement"]["n_points"] == 50 and c["load"]["name"] == "3d-2"]
         assert len(cell) >= 20
+
+
+def test_a_study_may_list_the_model_method_once_without_a_window(tmp_path):
+    from scenarios._scenario import SCENARIO_DIR
+    from scenarios._scenario import load_scenario as load
+
+    src = (SCENARIO_DIR / "fig9_internal_moments.toml").read_text()
+    path = tmp_path / "fig9_internal_moments.toml"
+    path.write_text(src.replace('methods = ["paper", "bspline", "kirchhoff"]',
+                                'methods = ["kirchhoff", "model"]'))
+    (tmp_path / "rods").mkdir()
+    for rod in (SCENARIO_DIR / "rods").glob("*.toml"):
+        (tmp_path / "rods" / rod.name).write_text(rod.read_text())
+    scenario = load(path)
+    assert ["model", None] in scenario.cases[0]["estimators"]
+    assert sum(e[0] == "model" for e in scenario.cases[0]["estimators"]) == 1
