@@ -4,6 +4,7 @@ The estimator a robot would run (numpy, SciPy, OpenCV only). Ground truth lives 
 studies in `scenarios`, the command line in `rodload_cli`.
 """
 
+from rodload._bound import WrenchBound, tip_wrench_bound
 from rodload._bspline import frames_from_bspline, noise_level
 from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload._estimate import (
@@ -17,6 +18,9 @@ from rodload._estimate import (
     wrench_jacobian,
 )
 from rodload._frames import DEFAULT_WINDOW, Frames, arc_length, frames_from_centerline
+from rodload._kirchhoff_model import KirchhoffShape, kirchhoff_shape
+from rodload._kirchhoff_shooting import kirchhoff_shape_from_tip_wrench
+from rodload._model_fit import ModelFit, fit_rod_model
 from rodload._plausibility import LENGTH_TOLERANCE, Clamp, Coverage, clamp_pose, coverage_of_points
 from rodload._plausibility import UNKNOWN as CLAMP_UNKNOWN
 from rodload._points_file import (
@@ -68,6 +72,13 @@ __all__ = [
     "estimate_tip_wrenches",
     "frames_from_bspline",
     "frames_from_centerline",
+    "fit_rod_model",
+    "kirchhoff_shape",
+    "kirchhoff_shape_from_tip_wrench",
+    "KirchhoffShape",
+    "ModelFit",
+    "tip_wrench_bound",
+    "WrenchBound",
     "kirchhoff_system",
     "noise_level",
     "paper_system",

@@ -8,6 +8,8 @@ Methods (paper Section III and docs/estimator.md):
   axial part of the tip moment.
 - ``"paper"``: robust frames and the full balance (5) with Eq. (11), m = EI kappa b + GJ tau t.
 - ``"bspline"``: smoothing B-spline frames (`frames_from_bspline`) and Eq. (11).
+- ``"model"``: the Kirchhoff rod model fitted to the points by least squares
+  (`rodload.fit_rod_model`); no frames, no window, a chi-square test on the residual.
 """
 
 from __future__ import annotations
@@ -21,13 +23,14 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline, noise_level
+from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
-METHODS = ("kirchhoff", "paper", "bspline")
+METHODS = ("kirchhoff", "paper", "bspline", "model")
 CHUNK = 128  # shapes per vectorised pass (keeps the temporaries in cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
@@ -76,10 +79,12 @@ class TipWrench:
     moment : ndarray, shape (3,)
         Tip moment m(l) about the tip point p(l), in the points' frame [N m].
     residual : float
-        Root mean square residual of the moment balance equations [N m].
+        Root mean square residual of the moment balance equations [N m]; for "model", root
+        mean square distance of the points from the fitted model [m].
     condition : float
         2-norm condition number of the system with its force columns divided by the rod
-        length (see `WrenchSolution`).
+        length (see `WrenchSolution`); for "model", of the fit's dimensionless Jacobian
+        (`ModelFit.condition`).
     residual_covariance : ndarray, shape (6, 6)
         sigma^2 (A^T A)^-1 from the residual of the system (5) [SI units squared]. Not a
         calibrated uncertainty: the rows of neighbouring windows share points, so their
@@ -88,7 +93,8 @@ class TipWrench:
         Curvature and torsion at the points used [1/m].
     moments : ndarray, shape (m, 3)
         Internal moments at the points used, as the method models them [N m]: EI kappa b for
-        "kirchhoff", EI kappa b + GJ tau t for "paper" and "bspline".
+        "kirchhoff", EI kappa b + GJ tau t for "paper" and "bspline", the fitted model's m(s)
+        for "model".
     used : ndarray of int, shape (m,)
         Indices of the points that entered the system (the others were trimmed).
     method : str
@@ -111,13 +117,17 @@ class TipWrench:
     method_flags : tuple of str
         Reasons for doubt that the method itself found (none for the curvature methods: a
         fit's failed residual test would go here); part of `flags`.
+    fit : ModelFit or None
+        The fit behind a "model" estimate (clamp wrench, arc lengths, chi-square); None for
+        the curvature methods.
 
     Notes
     -----
     `covariance`, `std`, `interval95`, `flags` and `reliable` are computed when first read
     (a finite-difference Jacobian through the vectorised estimator: 3 n + 1 shapes in one
     batched call, or a bootstrap of 256 for "bspline"), so an estimate that is not asked for
-    its uncertainty costs nothing more.
+    its uncertainty costs nothing more. A "model" estimate carries its covariance from the
+    fit (delta method) and its chi-square test's verdict in `method_flags`.
     """
 
     force: np.ndarray
@@ -137,6 +147,7 @@ class TipWrench:
     noise: float | np.ndarray | None = None
     method_flags: tuple = ()
     _problem: _Problem | None = field(default=None, repr=False, compare=False)
+    fit: object | None = None
 
     def __bool__(self) -> bool:
         return True
@@ -349,7 +360,9 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
     n = p.shape[-2]
     if n == 0:
         raise ValueError("points: expected points along the rod, got none (0 rows)")
-    if method == "bspline":
+    if method == "model":  # its window and frames are checked by the fit
+        k = None
+    elif method == "bspline":
         if window is not None:
             raise ValueError(f"window: the bspline method has no window, got {window!r}")
         k = None
@@ -496,6 +509,7 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
                           method: str = "kirchhoff", window: int | None = None, *,
                           min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
                           clamp_position=None, clamp_direction=None, allow_partial: bool = False,
+                          fit_clamp: bool = False,
                           point_std: npt.ArrayLike | None = None, noise: float | None = None
                           ) -> list[TipWrench | SingularEstimate]:
     """Tip force and moment of a batch of rod shapes (vectorised).
@@ -506,7 +520,7 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         Centrelines ordered from the clamp to the tip, in one frame [m].
     rod, gravity, method, window, min_deflection, frames
         As in `estimate_tip_wrench`.
-    clamp_position, clamp_direction, allow_partial
+    clamp_position, clamp_direction, allow_partial, fit_clamp
         As in `estimate_tip_wrench`, the same for every shape; an implausible shape raises
         for the whole batch, its index in the message.
     point_std : array_like, shape (n_points,) or (n_shapes, n_points), optional
@@ -531,6 +545,16 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
+    if method == "model":  # one fit a shape (rodload._model_fit)
+        _model_needs_tip(cover, clamp_position, clamp_direction)
+        std = None if point_std is None else np.asarray(point_std, dtype=float)
+        if std is not None and std.ndim == 1:
+            std = np.broadcast_to(std, p.shape[:2])
+        return [_model_estimate(p[i], rod, g, window=window, frames=frames,
+                               clamp_position=clamp_position, clamp_direction=clamp_direction,
+                               fit_clamp=fit_clamp, point_std=None if std is None else std[i],
+                               noise=noise, s_start=float(cover.s_start[i]))
+                for i in range(len(p))]
     literal = _literal(method, frames)
     sigmas = _noise_per_shape(noise, point_std, p.shape[:2])
     out = []
@@ -545,7 +569,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
                         method: str = "kirchhoff", window: int | None = None, *,
                         min_deflection: float = MIN_DEFLECTION, frames: str | None = None,
                         clamp_position=None, clamp_direction=None,
-                        allow_partial: bool = False, point_std: npt.ArrayLike | None = None,
+                        allow_partial: bool = False, fit_clamp: bool = False,
+                        point_std: npt.ArrayLike | None = None,
                         noise: float | None = None) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
@@ -557,7 +582,7 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         Rod geometry and material (EI, GJ, rho a).
     gravity : array_like, shape (3,)
         Acceleration of gravity in the points' frame [m/s^2].
-    method : {"kirchhoff", "paper", "bspline"}
+    method : {"kirchhoff", "paper", "bspline", "model"}
         See the module docstring and docs/estimator.md.
     window : int, optional
         Half-width k of the sliding window (2k+1 points); `DEFAULT_WINDOW` if None. Not used by
@@ -570,7 +595,7 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         (Eq. (13) axes, Taubin curvature, Eq. (14) torsion), "corrected" with this project's
         corrections of the window's bias and an exact torsion (docs/estimator.md). None takes
         the method's own: "literal" for "paper" (the paper as written), "corrected" for
-        "kirchhoff". Must be None for "bspline".
+        "kirchhoff". Must be None for "bspline" and "model".
     clamp_position : array_like, shape (3,), "unknown" or None
         Clamp position in the points' frame [m]; None: the origin (docs/conventions.md);
         "unknown" (`rodload.CLAMP_UNKNOWN`): not known. With it the points are checked for
@@ -580,6 +605,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     allow_partial : bool
         Accept points that lack the tip (or may, the clamp unknown): the result's `at_tip`
         is then False and its wrench the internal wrench at the last point.
+    fit_clamp : bool
+        "model" only: fit the clamp's position and direction too, from the given ones.
     point_std : array_like, shape (n_points,), optional
         Each point's standard deviation per coordinate [m] (a points file's std) of its
         independent Gaussian noise, for `TipWrench.covariance`.
@@ -587,7 +614,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         One standard deviation for every coordinate [m], instead. With neither, it is
         estimated from the points when the covariance is first read (`noise_level`). The
         "bspline" method also chooses its smoothing for it (for `point_std`, its root mean
-        square; with neither, estimated per shape).
+        square; with neither, estimated per shape). "model" weights its fit and its
+        chi-square test with them; with neither, it estimates the noise from its residual.
 
     Returns
     -------
@@ -606,6 +634,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     PartialShapeError
         The tip missing (the points end short of the rod's length from the clamp), or, the
         clamp unknown, a shape shorter than the rod; unless `allow_partial`.
+    DidNotConverge
+        "model" only: the fit did not converge from any start.
 
     References
     ----------
@@ -617,9 +647,26 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
+    if method == "model":  # a least-squares fit of the rod model (rodload._model_fit)
+        _model_needs_tip(cover, clamp_position, clamp_direction)
+        return _model_estimate(p, rod, g, window=window, frames=frames,
+                               clamp_position=clamp_position, clamp_direction=clamp_direction,
+                               fit_clamp=fit_clamp, point_std=point_std, noise=noise,
+                               s_start=float(cover.s_start[0]))
     return _estimate_chunk(checked, rod, g, method, k, min_deflection,
                            _literal(method, frames), cover.s_start, cover.at_tip,
                            _noise_per_shape(noise, point_std, (1, len(p))))[0]
+
+
+def _model_needs_tip(cover, clamp_position, clamp_direction) -> None:
+    """The model fit anchors the rod at its clamp and its last point at s = L: it needs both."""
+    if not np.all(cover.at_tip):
+        raise PartialShapeError("the model method needs the points up to the tip (it fits the "
+                                "rod from its clamp to s = L); the tip may be missing")
+    for name, value in (("clamp_position", clamp_position), ("clamp_direction", clamp_direction)):
+        if isinstance(value, str):
+            raise ValueError(f"{name}: the model method needs the clamp's pose (give it, and "
+                             f"fit_clamp=True to refine it), got {value!r}")
 
 
 FRAMES = ("literal", "corrected")
@@ -730,3 +777,70 @@ def _frozen(cls, **fields):
     obj = object.__new__(cls)
     obj.__dict__.update(fields)
     return obj
+
+
+def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, window=None,
+                    frames=None, clamp_position=None, clamp_direction=None, fit_clamp=False,
+                    point_std=None, noise=None, s_start=0.0):
+    """`estimate_tip_wrench(..., method="model")`: the fit as a `TipWrench`.
+
+    A rank-deficient fit (condition above `MAX_CONDITION`) is a `SingularEstimate`; a fit
+    that fails the chi-square test is a `TipWrench` with that reason in its `method_flags`
+    (and so in `flags`, beside the uncertainty checks every estimate gets). `s_start` is the
+    arc length the points start at, from the plausibility check. The fit starts from this
+    module's `kirchhoff` estimate when it gives one (`rodload._model_fit` itself knows only
+    the continuation from no load).
+    """
+    from rodload._model_fit import MAX_CONDITION as FIT_MAX_CONDITION
+    from rodload._model_fit import fit_rod_model
+
+    if window is not None or frames is not None:
+        raise ValueError(f"window, frames: the model method has neither, got window={window!r}, "
+                         f"frames={frames!r}")
+    start = None
+    try:
+        est = estimate_tip_wrench(points, rod, gravity, method="kirchhoff",
+                                  clamp_position=clamp_position,
+                                  clamp_direction=clamp_direction, allow_partial=True)
+        if est:
+            start = est.wrench
+    except ValueError:  # too few points for its window, a shape it rejects: no start
+        pass
+    fit = fit_rod_model(points, rod, gravity, clamp_position=clamp_position,
+                        clamp_direction=clamp_direction, fit_clamp=fit_clamp,
+                        point_std=point_std, noise=noise, start=start,
+                        start_name="kirchhoff")
+    P = np.asarray(points, dtype=float)
+    chord = P[-1] - P[0]
+    unit = chord / max(float(np.linalg.norm(chord)), 1e-300)
+    rel = P - P[0]
+    off = np.linalg.norm(rel - np.outer(rel @ unit, unit), axis=1).max() / rod.length
+    if not fit.condition < FIT_MAX_CONDITION:
+        return SingularEstimate(reason=f"rank-deficient fit: condition number "
+                                       f"{fit.condition:.3g} above {FIT_MAX_CONDITION:.0e}",
+                                deflection_ratio=float(off), method="model", window=None)
+    sh = fit.shape
+    sc = np.clip(fit.s, 0.0, rod.length)
+    d, m, n = sh.tangents(sc), sh.moments(sc), sh.forces(sc)
+    ei = rod.bending_stiffness
+    # Frenet curvature and torsion of the model: p' = d, p'' = m x d / EI,
+    # p''' = ((n x d) x d + m x p'') / EI
+    p2 = np.cross(m, d) / ei
+    p3 = (np.cross(np.cross(n, d), d) + np.cross(m, p2)) / ei
+    b = np.cross(d, p2)
+    b2 = np.sum(b * b, axis=1)
+    kappa = np.sqrt(b2)
+    bent = b2 > (1e-12 / rod.length) ** 2
+    torsion = np.where(bent, np.sum(b * p3, axis=1) / np.where(bent, b2, 1.0), 0.0)
+    given = None if noise is None and point_std is None else (
+        float(noise) if point_std is None else np.asarray(point_std, dtype=float))
+    return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
+                   residual=float(np.sqrt(np.mean(np.sum(fit.residuals**2, axis=1)))),
+                   condition=fit.condition, covariance=fit.covariance,
+                   residual_covariance=fit.covariance, curvature=kappa,
+                   torsion=torsion, moments=m, used=np.arange(len(P)), method="model",
+                   window=None, frames=None, s_start=float(s_start), at_tip=True,
+                   noise=given, method_flags=tuple(fit.flags), fit=fit,
+                   _problem=_frozen(_Problem, points=P, rod=rod,
+                                    gravity=np.asarray(gravity, dtype=float),
+                                    literal_frames=False))

@@ -34,8 +34,13 @@ def register(sub) -> None:
                         "columns ignored)")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", (0.0, 0.0, -9.81), "gravity in the points' frame [m/s^2]")
-    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline"), default="kirchhoff",
-                   help="kirchhoff, paper (Eq. 11 as written) or bspline (baseline)")
+    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline", "model"),
+                   default="kirchhoff",
+                   help="kirchhoff, paper (Eq. 11 as written), bspline (baseline) or model (the "
+                        "Kirchhoff rod fitted to the points; it takes the points file's std and "
+                        "clamp pose when given)")
+    p.add_argument("--fit-clamp", action="store_true",
+                   help="model only: fit the clamp's position and direction too")
     p.add_argument("--window", type=int, default=None, metavar="K",
                    help=f"half-width k of the sliding window (2k+1 points); default "
                         f"{DEFAULT_WINDOW}; not for bspline")
@@ -111,6 +116,10 @@ def run(args) -> int:
     position, direction = _clamp(args, pf)
     points = pf.points
     kwargs = {}
+    if args.method == "model":  # the clamp pose anchors the fit (fitted too with --fit-clamp)
+        kwargs["fit_clamp"] = args.fit_clamp
+    elif args.fit_clamp:
+        raise CliError(f"--fit-clamp: only for --method model, got --method {args.method}")
     if args.min_deflection is not None:
         kwargs["min_deflection"] = args.min_deflection
     if args.noise is not None:
@@ -166,6 +175,15 @@ def run(args) -> int:
     }
     if not at_tip:
         out["units"]["moment"] = "N m (about the last point)"
+    if result.method == "model":
+        fit = result.fit
+        out["units"]["residual"] = "m"
+        out["model_fit"] = {
+            "chi2": fit.chi2, "dof": fit.dof, "p_value": fit.p_value,
+            "noise_given": fit.p_value is not None, "start": fit.start, "evaluations": fit.nfev,
+            "clamp_force": fit.clamp_force.tolist(), "clamp_moment": fit.clamp_moment.tolist(),
+            "clamp_position": fit.clamp_position.tolist(),
+            "clamp_direction": fit.clamp_direction.tolist()}
     if args.json:
         print(json.dumps(out))
     else:
@@ -219,6 +237,9 @@ def bench(quick: bool) -> list[dict]:
     shapes = base + rng.normal(0, 20e-6, (batch_size, 50, 3))
     rows = []
     for method in rodload.METHODS:
+        if method == "model":
+            rows.extend(_bench_model(rod, quick))
+            continue
         single = shapes[0]
         rodload.estimate_tip_wrench(single, rod, method=method)
         reps = 50 if quick else 300
@@ -253,3 +274,33 @@ def bench(quick: bool) -> list[dict]:
         rows.append({"name": f"estimate bspline: one shape, n = {n_long}, {label}",
                      "value": time.process_time() - t0, "unit": "s cpu", "goal": "< 5 s"})
     return rows
+
+
+def _bench_model(rod, quick: bool) -> list[dict]:
+    """Time of one "model" fit, 50 points, one core: CPU time, the median of a few shapes.
+
+    The shapes are the Kirchhoff rod's own under a 3D tip wrench (the one of the Monte-Carlo
+    test, F = (0.3, -0.2, 0.5) N, M = (0.01, 0.02, -0.01) N m) with 20 um Gaussian noise of a
+    known sigma, so the fit is the ordinary one (the kirchhoff start, no fall-back).
+    """
+    import time
+
+    import numpy as np
+
+    import rodload
+
+    shape = rodload.kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01),
+                                                     extensible=True)
+    points = shape.positions(np.linspace(0, rod.length, 50))
+    rng = np.random.default_rng(0)
+    times, evaluations = [], []
+    for _ in range(5 if quick else 20):
+        noisy = points + rng.normal(0, 20e-6, points.shape)
+        t0 = time.process_time()
+        est = rodload.estimate_tip_wrench(noisy, rod, method="model", noise=20e-6)
+        times.append(time.process_time() - t0)
+        evaluations.append(est.fit.nfev)
+    return [{"name": "estimate model: single shape, n = 50 (median)",
+             "value": 1e3 * float(np.median(times)), "unit": "ms cpu", "goal": "<= 50 ms"},
+            {"name": "estimate model: model evaluations a fit (median)",
+             "value": float(np.median(evaluations)), "unit": "evaluations", "goal": ""}]

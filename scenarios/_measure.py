@@ -460,14 +460,35 @@ def uncertainty(est) -> dict:
             "time_uncertainty": time.perf_counter() - start}
 
 
-def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record) -> dict:
+def model_clamp(model: dict | None) -> dict:
+    """The clamp pose an estimator is given under a `[[model]]` table (None: the true one).
+
+    `clamp_angle` [deg] tilts the clamp's direction about the world z axis, `clamp_offset`
+    [m] moves its position along the world y axis (docs/study.md, the model-mismatch study).
+    """
+    if model is None or not (model.get("clamp_angle") or model.get("clamp_offset")):
+        return {}
+    a = math.radians(model.get("clamp_angle", 0.0))
+    return {"clamp_position": (0.0, float(model.get("clamp_offset", 0.0)), 0.0),
+            "clamp_direction": (math.cos(a), math.sin(a), 0.0)}
+
+
+def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record,
+              noise=None, clamp=None) -> dict:
     start = time.perf_counter()
+    # the model fit is given the noise of a noisy case, as a points file's std would give it
+    kwargs = dict(clamp or {})
+    if method == "model" and noise:
+        kwargs["noise"] = noise
     try:
         est = rodload.estimate_tip_wrench(points, rod, gravity=gravity, method=method,
-                                          window=window)
+                                          window=window, **kwargs)
     except ValueError as exc:
         return {"method": method, "window": window, "ok": False,
                 "reason": f"rejected: {exc}", "time": time.perf_counter() - start}
+    except rodload.DidNotConverge as exc:
+        return {"method": method, "window": window, "ok": False,
+                "reason": f"did not converge: {exc}", "time": time.perf_counter() - start}
     elapsed = time.perf_counter() - start
     row = {"method": method, "window": window, "time": elapsed}
     if not est:
@@ -530,13 +551,14 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     record = case.get("record", [])
     truth = (force_true, moment_true, moment_ref)
     estimates = []
+    m = case["measurement"]
+    noise = m.get("noise") if m["kind"] == "noisy" else None
     for model in case.get("models", [None]):
         model_rod_, model_gravity = model_rod(case, model)
         for method, window in case["estimators"]:
             row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
-                            record)
+                            record, noise, model_clamp(model))
             if model is not None:
-                # the curvature methods take no clamp pose: its errors do not reach them
                 row["model"] = model["name"]
             estimates.append(row)
     result = {

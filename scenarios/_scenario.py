@@ -65,7 +65,11 @@ SCENARIO_DIR = Path(__file__).resolve().parent
 # every estimator rodload has (a scenario's default), the paper's and the baseline first
 METHODS = ("paper", "bspline", "kirchhoff") + tuple(
     m for m in rodload.METHODS if m not in ("paper", "bspline", "kirchhoff"))
-WINDOWLESS_METHODS = ("bspline",)  # estimators without a sliding window (run with None)
+ESTIMATORS = METHODS
+"""What a study file may list under `methods` (by default it runs them all). "model", the
+least-squares fit of the rod model, costs 20 to 50 ms a case at 50 points against the
+curvature methods' under 1 ms."""
+WINDOWLESS_METHODS = ("bspline", "model")  # estimators without a sliding window (run with None)
 KINDS = ("exact", "noisy", "stereo")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
@@ -182,10 +186,10 @@ def _unknown(path, where: str, table: dict, allowed) -> None:
 
 def _methods(path, key, value) -> tuple:
     if not isinstance(value, list) or not value:
-        raise _fail(path, key, f"a non-empty list of methods from {list(METHODS)}", value)
+        raise _fail(path, key, f"a non-empty list of methods from {list(ESTIMATORS)}", value)
     for i, m in enumerate(value):
-        if m not in METHODS:
-            raise _fail(path, f"{key}[{i}]", f"one of {list(METHODS)}", m)
+        if m not in ESTIMATORS:
+            raise _fail(path, f"{key}[{i}]", f"one of {list(ESTIMATORS)}", m)
     return tuple(value)
 
 
@@ -472,7 +476,7 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     "bspline"), record, schema; and models (the `[[model]]` tables) when the scenario has
     them, every estimator running with every model on the same points.
     """
-    # A method without a window (the B-spline baseline) is run once, with None.
+    # A method without a window (the B-spline baseline, the model fit) is run once, with None.
     estimators = [[m, None] if m in WINDOWLESS_METHODS else [m, w]
                   for m in scenario.methods for w in scenario.windows]
     estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]

@@ -201,7 +201,7 @@ def test_zero_force_component_is_not_flagged_for_being_small():
 
 def test_pure_moment_helix_is_flagged():
     """A pure tip moment bends the rod into a helix, which an axial force with another moment
-    also gives (REFERENCES.md, the Kirchhoff helix): the shape cannot tell them apart."""
+    also gives (docs/references.md, the Kirchhoff helix): the shape cannot tell them apart."""
     points, truth = integrate_rod(np.zeros(3), np.array([0.8, 0.0, 1.2]) * EI / L,
                                   gravity=np.zeros(3))
     est = estimate_tip_wrench(noisy(points, 5e-6, 1)[0], ROD, gravity=(0, 0, 0))
