@@ -36,10 +36,11 @@ METHOD_ORDER = METHODS
 WINDOWED_METHODS = tuple(m for m in METHOD_ORDER if m not in WINDOWLESS_METHODS)
 DEFAULT_METHOD = "kirchhoff"
 COLOURS = {"paper": "tab:orange", "bspline": "tab:green", "kirchhoff": "tab:blue",
-           "truth": "black"}
+           "model": "tab:purple", "truth": "black"}
 LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
           "bspline": "bspline (B-spline + Eq. 11)",
-          "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)"}
+          "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)",
+          "model": "model (the rod model fitted to the points by least squares)"}
 
 MEASUREMENT_COLUMNS = ("noise", "rig", "pixel_noise", "blur", "resolution", "stereo_angle",
                        "calibration_error")
