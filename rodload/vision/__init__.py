@@ -1,8 +1,10 @@
-"""Stereo vision of the rod (paper Section II): calibration, rectification, matching, 3D points.
+"""Vision of the rod: calibration, and its 3D centreline from two or more views.
 
-What a lab runs on real images: calibration from checkerboard views, rectification
-(Section II-A3), ZNCC matching along the epipolar lines (Eq. (3)), triangulation by SVD of the
-stacked projection equations (Section II-B), and the rod's ordered, resampled centreline.
+What a lab runs on real images: calibration from checkerboard views; the curve method
+(`reconstruct_curve`, the default of `reconstruct`): one inextensible curve fitted to the
+rod's sub-pixel centreline in every view at once; and the paper's pipeline (Section II,
+`reconstruct_rod`, ``method="epipolar"``): rectification (Section II-A3), ZNCC matching along
+the epipolar lines (Eq. (3)), triangulation by SVD (Section II-B).
 """
 
 from rodload.vision._calibration import (
@@ -20,6 +22,8 @@ from rodload.vision._cameras import (
     load_calibration,
     save_calibration,
 )
+from rodload.vision._centreline import Centreline2D, centreline_from_image
+from rodload.vision._curve import CurveReconstruction, CurveState
 from rodload.vision._matching import (
     Crossings,
     find_crossings,
@@ -30,11 +34,19 @@ from rodload.vision._matching import (
     symmetric_centres,
     zncc_scores,
 )
+from rodload.vision._multiview import METHODS, reconstruct, reconstruct_curve
 from rodload.vision._reconstruct import Reconstruction, reconstruct_rod, rectifier_for
 from rodload.vision._rectify import Rectifier
 from rodload.vision._triangulation import projection_matrix, triangulate_points
 
 __all__ = [
+    "METHODS",
+    "Centreline2D",
+    "CurveReconstruction",
+    "CurveState",
+    "centreline_from_image",
+    "reconstruct",
+    "reconstruct_curve",
     "CameraModel",
     "CameraSet",
     "calibration_from_dict",

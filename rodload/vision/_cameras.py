@@ -118,6 +118,37 @@ class CameraModel:
         K = self.K
         return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
 
+    def project_jacobian(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels of world points and their derivatives by the points.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            World points [m].
+
+        Returns
+        -------
+        pixels : ndarray, shape (n, 2)
+            As `project` [px].
+        jacobian : ndarray, shape (n, 2, 3)
+            d pixel / d point [px/m], OpenCV's distortion model differentiated.
+        """
+        pc = self.to_camera(np.asarray(points, dtype=float).reshape(-1, 3))
+        inv_z = 1.0 / pc[:, 2]
+        x, y = pc[:, 0] * inv_z, pc[:, 1] * inv_z
+        (xd, yd), jd = distort_jacobian(x, y, self.dist)
+        K = self.K
+        pixels = np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
+        # d(x, y)/d p_cam, then through the distortion and K, then d p_cam / d p_world = R
+        dn = np.zeros((len(pc), 2, 3))
+        dn[:, 0, 0] = inv_z
+        dn[:, 1, 1] = inv_z
+        dn[:, 0, 2] = -x * inv_z
+        dn[:, 1, 2] = -y * inv_z
+        kk = K[:2, :2]
+        jac = np.einsum("ij,njk,nkl,lm->nim", kk, jd, dn, self.R)
+        return pixels, jac
+
     def to_dict(self) -> dict:
         """The camera's entry of a version-2 calibration file."""
         out = {"name": self.name, "image_size": list(self.image_size), "K": self.K.tolist(),
@@ -138,6 +169,29 @@ def distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray,
     xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
     return xd, yd
+
+
+def distort_jacobian(x: np.ndarray, y: np.ndarray, dist: np.ndarray):
+    """`distort` and its Jacobian d(xd, yd)/d(x, y), shape (n, 2, 2)."""
+    k = np.zeros(8)
+    k[: len(dist)] = dist
+    k1, k2, p1, p2, k3, k4, k5, k6 = k
+    r2 = x * x + y * y
+    a = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    b = 1 + r2 * (k4 + r2 * (k5 + r2 * k6))
+    da = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+    db = k4 + r2 * (2 * k5 + 3 * k6 * r2)
+    radial = a / b
+    dradial = (da * b - a * db) / (b * b)  # d radial / d r2
+    xy = x * y
+    xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
+    jac = np.empty((len(x), 2, 2))
+    jac[:, 0, 0] = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x
+    jac[:, 0, 1] = 2 * xy * dradial + 2 * p1 * x + 2 * p2 * y
+    jac[:, 1, 0] = 2 * xy * dradial + 2 * p1 * x + 2 * p2 * y
+    jac[:, 1, 1] = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x
+    return (xd, yd), jac
 
 
 @dataclass(frozen=True)

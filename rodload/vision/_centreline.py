@@ -1,0 +1,231 @@
+"""The rod's centreline in one image: sub-pixel samples with their direction across the rod.
+
+The rod is a bright (or dark) line a few pixels wide on a smooth background. Its pixels are
+found as in the epipolar pipeline (`rod_polarity_and_threshold` on a reduced copy), and the
+centre of each cross-section by Steger's ridge detector: the image smoothed by a Gaussian,
+at each rod pixel the Hessian's eigenvector of the most negative eigenvalue (the normal
+across the rod) and the sub-pixel offset along it where the first derivative vanishes. The
+centre of a symmetric profile (the shaded cylinder, its blur, a binary silhouette once
+smoothed) is found without bias.
+
+The smoothed derivatives are computed only at the rod's pixels, from patches of the image
+(a few thousand pixels of a 5-megapixel image).
+
+References
+----------
+C. Steger, "An unbiased detector of curvilinear structures", IEEE Trans. Pattern Anal.
+Mach. Intell. 20(2), 113-125, 1998.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from rodload.vision._matching import rod_polarity_and_threshold
+
+COARSE = 4  # reduction of the copy on which the rod's pixels are found
+DETECT_NOISE = 6.0  # rod pixels (coarse): this many times the pixel noise above background
+DETECT_MIN = 5.0  # [grey levels] and at least this
+MIN_CONTRAST_NOISE = 8.0  # no rod when the contrast is below this many noise levels
+SIGMA_FIRST = 1.5  # [px] smoothing of the first pass; kept when the rod is narrow enough
+SIGMA_PER_HALF_WIDTH = 0.6  # Steger's condition for a bar profile: sigma >= w / sqrt(3)
+MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
+
+
+@dataclass(frozen=True)
+class Centreline2D:
+    """The rod's centreline samples in one image.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 2)
+        Sub-pixel centre points (x, y) [px] (docs/conventions.md pixel coordinates), in no
+        particular order.
+    normals : ndarray, shape (n, 2)
+        Unit normal across the rod at each point.
+    strength : ndarray, shape (n,)
+        Ridge strength (minus the second derivative across the rod) [grey levels / px^2].
+    half_width : float
+        Apparent half-width of the rod [px] (pixels above half its contrast).
+    sigma : float
+        Gaussian smoothing used [px].
+    coarse_mask : ndarray of bool, shape (height // COARSE, width // COARSE)
+        Rod pixels on the reduced copy.
+    border : ndarray, shape (m, 2)
+        Rod pixels that touch the image border (x, y) [px]; empty when none does.
+    image_size : tuple of int
+        (width, height) [px].
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    strength: np.ndarray
+    half_width: float
+    sigma: float
+    coarse_mask: np.ndarray
+    border: np.ndarray
+    image_size: tuple[int, int]
+
+    @property
+    def coarse(self) -> int:
+        """Reduction of `coarse_mask` against the image."""
+        return COARSE
+
+
+def gray_image(image: npt.ArrayLike, view: str) -> np.ndarray:
+    """An image as 8-bit grey levels, shape (height, width); ValueError names the view."""
+    image = np.asarray(image)
+    if image.ndim == 3 and image.shape[2] in (3, 4):
+        image = cv2.cvtColor(np.ascontiguousarray(image[..., :3]), cv2.COLOR_BGR2GRAY)
+    if image.ndim != 2:
+        raise ValueError(f"view {view!r}: expected a grey-level image (height, width), got shape "
+                         f"{image.shape}")
+    if image.dtype == bool:
+        image = image.astype(np.uint8) * 255
+    elif image.dtype != np.uint8:
+        image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return image
+
+
+def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = None,
+                          view: str = "image") -> Centreline2D:
+    """The rod's sub-pixel centreline samples in one grey or binary image.
+
+    Parameters
+    ----------
+    image : array_like, shape (height, width)
+        8-bit grey levels (a binary silhouette as 0/255 or bool).
+    mask : array_like of bool, shape (height, width), optional
+        Region of interest: only pixels where it is true can be rod.
+    view : str
+        Name of the view, for messages.
+
+    Returns
+    -------
+    Centreline2D
+
+    Raises
+    ------
+    ValueError
+        No rod visible (its contrast is not above the noise), or a mask of the wrong shape.
+    """
+    img = gray_image(image, view)
+    h, w = img.shape
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != img.shape:
+            raise ValueError(f"view {view!r}: expected a mask of the image's shape {img.shape}, "
+                             f"got {mask.shape}")
+    hc, wc = h // COARSE, w // COARSE
+    small = cv2.resize(img[: hc * COARSE, : wc * COARSE], (wc, hc), interpolation=cv2.INTER_AREA)
+    background, sign, half_contrast, noise = rod_polarity_and_threshold(small, min_pixels=20)
+    if 2 * half_contrast < max(MIN_CONTRAST_NOISE * noise, 6.0):
+        raise ValueError(f"view {view!r}: no rod visible (no contrast): the brightest and "
+                         f"darkest parts differ from the background ({background:.0f}) by "
+                         f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f}")
+    level = sign * (small.astype(np.float32) - np.float32(background))
+    detect = min(max(DETECT_NOISE * noise, DETECT_MIN), 0.6 * half_contrast)
+    coarse_mask = level > detect
+    if mask is not None:
+        m = cv2.resize(mask[: hc * COARSE, : wc * COARSE].astype(np.uint8), (wc, hc),
+                       interpolation=cv2.INTER_NEAREST).astype(bool)
+        coarse_mask &= m
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(coarse_mask.astype(np.uint8), 8)
+    keep = np.zeros(n_lab, dtype=bool)
+    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= MIN_SPECK
+    coarse_mask = keep[labels]
+    ys, xs = np.nonzero(coarse_mask)
+    if len(ys) == 0:
+        raise ValueError(f"view {view!r}: no rod visible (no pixels above the background)")
+    edge = (ys == 0) | (xs == 0) | (ys == hc - 1) | (xs == wc - 1)
+    border = np.column_stack([xs[edge], ys[edge]]).astype(float) * COARSE + 0.5 * (COARSE - 1)
+
+    # the full-resolution pixels of the coarse rod, grown by one coarse pixel
+    grown = cv2.dilate(coarse_mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    cy, cx = np.nonzero(grown)
+    d = np.arange(COARSE)
+    py = (cy[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
+    px = (cx[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
+    values = sign * (img[py, px].astype(np.float32) - np.float32(background))
+    # the rod's peak level: the brightest pixel of each coarse rod pixel, median over them
+    block_max = values.reshape(len(cy), -1).max(axis=1)
+    inside = coarse_mask[cy, cx]
+    peak = float(np.median(block_max[inside])) if np.any(inside) else float(block_max.max())
+    half = 0.5 * peak
+    above = values > half
+    if mask is not None:
+        above &= mask[py, px]
+    n_half = int(np.count_nonzero(above))
+    cand = values > max(0.3 * peak, detect)
+    if mask is not None:
+        cand &= mask[py, px]
+    py, px = py[cand], px[cand]
+
+    sigma = SIGMA_FIRST
+    pts, nrm, strength = _steger(img, sign, py, px, sigma)
+    length = float(np.sum(np.max(np.abs(nrm), axis=1))) if len(pts) else 0.0
+    half_width = 0.5 * n_half / length if length > 0 else float("nan")
+    want = SIGMA_PER_HALF_WIDTH * half_width
+    if np.isfinite(want) and want > 1.15 * sigma:
+        sigma = float(want)
+        pts, nrm, strength = _steger(img, sign, py, px, sigma)
+    if len(pts) < 4:
+        raise ValueError(f"view {view!r}: no rod centreline found ({len(pts)} ridge points)")
+    return Centreline2D(points=pts, normals=nrm, strength=strength, half_width=half_width,
+                        sigma=sigma, coarse_mask=coarse_mask, border=border,
+                        image_size=(w, h))
+
+
+def _kernels(sigma: float) -> tuple[int, np.ndarray]:
+    """Gaussian derivative kernels (gx, gy, gxx, gxy, gyy) as patch weights, shape (k*k, 5)."""
+    r = int(np.ceil(3.0 * sigma))
+    x = np.arange(-r, r + 1, dtype=float)
+    g = np.exp(-0.5 * (x / sigma) ** 2)
+    g /= g.sum()
+    g1 = x / sigma**2 * g  # correlation weights of d/dx: the patch is I(x + u)
+    g2 = (x**2 / sigma**4 - 1 / sigma**2) * g
+    g1 -= g1.mean()  # no response to a constant (the sampled kernel's small offset)
+    g2 -= g2.mean()
+    # patch[row, col]: the y offset runs along rows, the x offset along columns
+    k = np.stack([np.outer(g, g1), np.outer(g1, g), np.outer(g, g2), np.outer(g1, g1),
+                  np.outer(g2, g)], axis=-1)
+    return r, k.reshape(-1, 5).astype(np.float32)
+
+
+def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma: float):
+    """Ridge points among the pixels (py, px): sub-pixel centres, normals and strengths."""
+    r, k = _kernels(sigma)
+    h, w = img.shape
+    off = np.arange(-r, r + 1)
+    rows = np.clip(py[:, None] + off[None, :], 0, h - 1)
+    cols = np.clip(px[:, None] + off[None, :], 0, w - 1)
+    patches = img[rows[:, :, None], cols[:, None, :]].reshape(len(py), -1).astype(np.float32)
+    gx, gy, gxx, gxy, gyy = (sign * (patches @ k)).T
+    # Hessian eigen-decomposition: the most negative eigenvalue is across the rod
+    tr = 0.5 * (gxx + gyy)
+    det_root = np.sqrt(0.25 * (gxx - gyy) ** 2 + gxy**2)
+    lam = tr - det_root
+    nx = gxy
+    ny = lam - gxx
+    swap = np.abs(gxx - lam) < np.abs(gyy - lam)  # better-conditioned of the two forms
+    nx = np.where(swap, lam - gyy, nx)
+    ny = np.where(swap, gxy, ny)
+    norm = np.hypot(nx, ny)
+    ok = (lam < 0) & (norm > 0)
+    nx = np.where(ok, nx / np.where(norm > 0, norm, 1), 0)
+    ny = np.where(ok, ny / np.where(norm > 0, norm, 1), 0)
+    # second derivative across and offset to the ridge centre (Steger 1998, Eq. (16))
+    dnn = nx * nx * gxx + 2 * nx * ny * gxy + ny * ny * gyy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(nx * gx + ny * gy) / dnn
+    ok &= (dnn < 0) & (np.abs(t * nx) <= 0.5) & (np.abs(t * ny) <= 0.5)
+    # the ridge must be clearly curved: a tenth of the strongest, against noise and flat areas
+    if np.any(ok):
+        ok &= -dnn > 0.1 * np.percentile(-dnn[ok], 90)
+    pts = np.column_stack([px[ok] + t[ok] * nx[ok], py[ok] + t[ok] * ny[ok]])
+    nrm = np.column_stack([nx[ok], ny[ok]])
+    return pts, nrm, -dnn[ok]

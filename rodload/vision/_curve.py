@@ -1,0 +1,462 @@
+"""The rod as one inextensible 3D curve fitted to its centreline in every view at once.
+
+The curve is parametrised by arc length s in [0, L]: its unit tangent is t(s) = v(s) / |v(s)|,
+v a cubic B-spline of 3D coefficients, and its points p(s) = p0 + integral of t from 0 to s
+(midpoint rule on `n_nodes` segments). Every such curve has length L exactly, and with the
+clamp's pose known it starts at the clamp (p0) along the clamp's direction (v(0)).
+
+The fit (`scipy.optimize.least_squares`, soft-L1 loss) minimises, in pixels,
+
+- data to curve: for each centreline sample q of each view, the distance along the
+  sample's normal from q to the curve's projection (the projection through OpenCV's lens
+  model, `CameraModel.project_jacobian`); beyond either end of the curve the distance along
+  the rod as well, so that the curve does not stop short;
+- curve to data: for each node of the curve in each view, how far its projection lies
+  beyond COVER_PX of the nearest centreline sample, so that the curve does not run off the
+  rod (where the length is free, it does not overshoot);
+- a weak smoothness term (third differences of the tangent coefficients, i.e. of the
+  curvature's rate of change) and the gauge |v| = 1 of the coefficients.
+
+Each point's standard deviation comes from the fit's Jacobian (Gauss-Newton covariance
+scaled by the residuals): where the views constrain a stretch weakly (it lies in an epipolar
+plane of a two-camera rig) the smoothness term holds it and the deviation grows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import BSpline
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+
+from rodload.vision._cameras import CameraSet
+from rodload.vision._centreline import Centreline2D
+
+KNOT_SPACING = 0.012  # [m] between the knots of the tangent spline
+NODE_PIXELS = 3.0  # [px] between the curve's nodes in the view of finest scale
+MIN_NODES, MAX_NODES = 64, 600
+LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
+COVER_PX = 2.0  # [px] plus the rod's half-width: a node this near a sample is on the rod
+SMOOTH_WEIGHT = 2.0  # [px] per unit third difference of the tangent coefficients
+GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
+GROW_STEP_PX = 12.0  # [px] growth step of the starting curve in the view of finest scale
+GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
+GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
+GROW_MAX_PREDICTED = np.radians(10.0)  # largest turn carried to the next step's prediction
+GROW_TURN_DEG = 10.0  # [deg] a turn beyond the predicted one that costs as 1 px^2 off the rod
+UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
+GAP_PX = 6.0  # [px] of the curve in a view with no rod beyond this (plus width): missing
+MIN_GAP_FRACTION = 0.02  # uncovered stretches shorter than this fraction of L are ignored
+OFF_CURVE_PX = 4.0  # [px] centreline samples farther than this from the curve are off it
+MIN_OFF_CURVE_PX = 15.0  # [px] of rod off the curve (in one place) that make it incomplete
+
+
+@dataclass(frozen=True)
+class CurveState:
+    """The fitted curve's parameters, for warm-starting the next frame.
+
+    Attributes
+    ----------
+    coefficients : ndarray, shape (n_coefficients, 3)
+        Tangent spline coefficients (world frame).
+    p0 : ndarray, shape (3,)
+        Start of the curve (the clamp) [m].
+    length : float
+        Curve length [m].
+    """
+
+    coefficients: np.ndarray
+    p0: np.ndarray
+    length: float
+
+
+@dataclass(frozen=True)
+class CurveReconstruction:
+    """The rod's centreline reconstructed from two or more views.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n_points, 3)
+        Centreline in the calibration's world frame [m], clamp to tip, equally spaced in
+        arc length.
+    s : ndarray, shape (n_points,)
+        Arc length of the points from the clamp [m].
+    std : ndarray, shape (n_points,) or None
+        Standard deviation of each point per coordinate [m] from the fit's Jacobian.
+    view_rms : dict of str to float
+        Reprojection RMS of each view's centreline samples from the curve [px].
+    complete : bool
+        True if the curve covers the rod from clamp to tip in every view.
+    missing : tuple of str
+        What is missing and where, one sentence each (empty when complete).
+    reliable : bool
+        False if the fit does not fit the images as it should (reprojection RMS above
+        UNRELIABLE_RMS_PX: the calibration is inconsistent with them) or did not converge.
+    flags : tuple of str
+        Why it is not reliable, one sentence each.
+    clamp_position, clamp_direction : ndarray, shape (3,)
+        Start and start tangent of the curve (given, or found in the images).
+    clamp_given : bool
+        Whether the clamp's pose was given (else the clamp end was found by the rule of
+        `reconstruct_curve`).
+    method : str
+        "curve" or "epipolar".
+    state : CurveState or None
+        The fitted parameters (to warm-start the next frame).
+    n_samples : dict of str to int
+        Centreline samples of each view.
+    """
+
+    points: np.ndarray
+    s: np.ndarray
+    std: np.ndarray | None
+    view_rms: dict
+    complete: bool
+    missing: tuple = ()
+    reliable: bool = True
+    flags: tuple = ()
+    clamp_position: np.ndarray | None = None
+    clamp_direction: np.ndarray | None = None
+    clamp_given: bool = False
+    method: str = "curve"
+    state: CurveState | None = None
+    n_samples: dict = field(default_factory=dict)
+
+    @property
+    def length(self) -> float:
+        """Length of the reconstructed curve [m]."""
+        return float(self.s[-1] - self.s[0])
+
+
+class _Model:
+    """The inextensible curve: nodes and their derivatives by the parameters."""
+
+    def __init__(self, length: float, n_nodes: int, n_intervals: int, fix_start: bool,
+                 fix_direction: bool, fix_length: bool, p0: np.ndarray, d0: np.ndarray):
+        self.n_nodes = n_nodes
+        k = 3
+        knots = np.concatenate([np.zeros(k), np.linspace(0, 1, n_intervals + 1), np.ones(k)])
+        self.n_coef = n_intervals + k
+        u_mid = (np.arange(n_nodes) + 0.5) / n_nodes
+        self.basis = BSpline.design_matrix(u_mid, knots, k).toarray()  # (M, n_coef)
+        self.knots = knots
+        self.fix_start, self.fix_direction, self.fix_length = fix_start, fix_direction, fix_length
+        self.p0, self.d0, self.length = p0, d0, length
+        self.first = 1 if fix_direction else 0  # coefficient 0 is v(0) = d0 when fixed
+        self.n_par = 3 * (self.n_coef - self.first) + (0 if fix_start else 3) + (
+            0 if fix_length else 1)
+
+    def pack(self, state: CurveState) -> np.ndarray:
+        parts = [state.coefficients[self.first:].ravel()]
+        if not self.fix_start:
+            parts.append(state.p0)
+        if not self.fix_length:
+            parts.append([state.length])
+        return np.concatenate(parts)
+
+    def unpack(self, x: np.ndarray) -> CurveState:
+        nc = 3 * (self.n_coef - self.first)
+        coef = x[:nc].reshape(-1, 3)
+        if self.fix_direction:
+            coef = np.vstack([self.d0, coef])
+        i = nc
+        p0 = self.p0
+        if not self.fix_start:
+            p0 = x[i:i + 3]
+            i += 3
+        length = self.length if self.fix_length else float(x[i])
+        return CurveState(coef, np.asarray(p0, dtype=float), length)
+
+    def nodes(self, x: np.ndarray, jacobian: bool = True):
+        """Nodes (M + 1, 3) [m] and d nodes / d x, shape (M + 1, 3, n_par)."""
+        st = self.unpack(x)
+        v = self.basis @ st.coefficients  # (M, 3)
+        norm = np.linalg.norm(v, axis=1)
+        t = v / norm[:, None]
+        h = st.length / self.n_nodes
+        nodes = st.p0 + np.vstack([np.zeros(3), np.cumsum(t, axis=0) * h])
+        if not jacobian:
+            return nodes, None, st
+        # d t / d v = (I - t t^T) / |v|; d v / d coefficient_k = basis[:, k]
+        proj = (np.eye(3)[None] - t[:, :, None] * t[:, None, :]) / norm[:, None, None]
+        b = self.basis[:, self.first:]  # (M, n_free)
+        dt = proj[:, :, :, None] * b[:, None, None, :]  # (M, 3, 3, n_free)
+        dt = dt.transpose(0, 1, 3, 2).reshape(self.n_nodes, 3, -1)  # (M, 3, n_free * 3)
+        jac = np.zeros((self.n_nodes + 1, 3, self.n_par))
+        jac[1:, :, : dt.shape[2]] = np.cumsum(dt, axis=0) * h
+        i = dt.shape[2]
+        if not self.fix_start:
+            jac[:, :, i:i + 3] = np.eye(3)[None]
+            i += 3
+        if not self.fix_length:
+            jac[1:, :, i] = np.cumsum(t, axis=0) / self.n_nodes
+        return nodes, jac, st
+
+    def regulariser(self, x: np.ndarray):
+        """Smoothness and gauge residuals and their Jacobian."""
+        st = self.unpack(x)
+        c = st.coefficients
+        n = self.n_coef
+        d3 = np.zeros((max(n - 3, 0), n))
+        for i in range(n - 3):
+            d3[i, i:i + 4] = (-1, 3, -3, 1)
+        smooth = SMOOTH_WEIGHT * (d3 @ c)  # (n - 3, 3)
+        norm = np.linalg.norm(c, axis=1)
+        gauge = GAUGE_WEIGHT * (norm - 1.0)
+        res = np.concatenate([smooth.ravel(), gauge])
+        jac = np.zeros((len(res), self.n_par))
+        free = slice(self.first, n)
+        # smooth: d (d3 @ c)[i, a] / d c[k, a] = d3[i, k]
+        js = SMOOTH_WEIGHT * np.einsum("ik,ab->iakb", d3[:, free], np.eye(3))
+        jac[: smooth.size, : 3 * (n - self.first)] = js.reshape(smooth.size, -1)
+        jg = np.zeros((n, n, 3))
+        jg[np.arange(n), np.arange(n)] = GAUGE_WEIGHT * c / norm[:, None]
+        jac[smooth.size:, : 3 * (n - self.first)] = jg[:, free].reshape(n, -1)
+        return res, jac
+
+
+class _View:
+    """One view's centreline samples and the residuals of the curve against them."""
+
+    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool):
+        self.camera = camera
+        self.fixed_length = fixed_length
+        self.c = centreline
+        self.q = centreline.points
+        self.n = centreline.normals
+        self.tree = cKDTree(self.q)
+        self.cover = COVER_PX + (centreline.half_width if np.isfinite(centreline.half_width)
+                                 else 2.0)
+
+    def n_residuals(self, n_nodes: int) -> int:
+        return 2 * len(self.q) + n_nodes + 1
+
+    def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
+        u, J = self.camera.project_jacobian(nodes)  # (N, 2), (N, 2, 3)
+        m = len(u) - 1
+        # foot of each sample on the projected polyline: nearest node, then its segments
+        _, j = cKDTree(u).query(self.q)
+        a = np.clip(j - 1, 0, m - 1)
+        cand = np.stack([a, np.clip(j, 0, m - 1)], 1)  # segment starts
+        best_d = np.full(len(self.q), np.inf)
+        seg = np.zeros(len(self.q), dtype=int)
+        alpha = np.zeros(len(self.q))
+        for c in range(2):
+            s0 = cand[:, c]
+            p, e = u[s0], u[s0 + 1] - u[s0]
+            al = np.einsum("ij,ij->i", self.q - p, e) / np.maximum(np.einsum("ij,ij->i", e, e),
+                                                                   1e-12)
+            al = np.clip(al, 0.0, 1.0)
+            d = np.linalg.norm(p + al[:, None] * e - self.q, axis=1)
+            better = d < best_d
+            best_d[better], seg[better], alpha[better] = d[better], s0[better], al[better]
+        foot = (1 - alpha)[:, None] * u[seg] + alpha[:, None] * u[seg + 1]
+        diff = foot - self.q
+        at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
+        # beyond the ends of a curve of known length lie only the samples of the rod's
+        # rounded ends, whose normals turn along the rod: left out. For a curve of free
+        # length they pull it along the rod, so that it does not stop short.
+        e = u[seg + 1] - u[seg]
+        e /= np.maximum(np.linalg.norm(e, axis=1), 1e-12)[:, None]
+        use_n = ~at_end if self.fixed_length else np.ones(len(at_end), dtype=bool)
+        use_t = np.zeros(len(at_end), dtype=bool) if self.fixed_length else at_end
+        r_n = np.einsum("ij,ij->i", self.n, diff) * use_n
+        r_t = np.einsum("ij,ij->i", e, diff) * use_t
+        # curve to data: nodes farther than `cover` from every sample
+        dist, k = self.tree.query(u)
+        over = np.maximum(dist - self.cover, 0.0)
+        res = np.concatenate([r_n, r_t, over])
+        if dnodes is None:
+            return res, None, (u, r_n, dist)
+        # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
+        du = np.einsum("nij,njp->nip", J, dnodes)
+        dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
+        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * use_n[:, None]
+        jt = np.einsum("ij,ijp->ip", e, dfoot) * use_t[:, None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dirn = (u - self.q[k]) / np.maximum(dist, 1e-12)[:, None]
+        jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
+        return res, np.vstack([jn, jt, jo]), (u, r_n, dist)
+
+
+def node_count(cameras: CameraSet, length: float, where: np.ndarray) -> int:
+    """Nodes so that consecutive ones are about NODE_PIXELS apart in the finest view."""
+    return int(np.clip(np.ceil(length / metres_per_pixel(cameras, where) / NODE_PIXELS),
+                       MIN_NODES, MAX_NODES))
+
+
+def metres_per_pixel(cameras: CameraSet, where: np.ndarray) -> float:
+    """The smallest size of one pixel at `where` over the views [m]."""
+    sizes = []
+    for cam in cameras:
+        z = float(cam.to_camera(where)[2])
+        sizes.append(abs(z) / cam.K[0, 0] if z > 0 else np.inf)
+    return float(min(sizes))
+
+
+def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveState, *,
+              fix_start: bool, fix_direction: bool, fix_length: bool,
+              max_nfev: int = 60):
+    """Least-squares fit of the curve to every view's centreline samples (module docstring).
+
+    Returns
+    -------
+    state : CurveState
+    model : _Model
+    result : scipy.optimize.OptimizeResult
+    views : list of _View
+    """
+    n_nodes = node_count(cameras, start.length, start.p0)
+    n_int = int(np.clip(round(start.length / KNOT_SPACING), 4, 40))
+    model = _Model(start.length, n_nodes, n_int, fix_start, fix_direction, fix_length,
+                   start.p0, start.coefficients[0] / np.linalg.norm(start.coefficients[0]))
+    start = resample_state(start, model)
+    views = [_View(cam, c, fix_length) for cam, c in zip(cameras, centrelines, strict=True)]
+    cache = {}
+
+    def evaluate(x):
+        key = x.tobytes()
+        if key not in cache:
+            nodes, dnodes, _ = model.nodes(x)
+            parts, jacs = [], []
+            for v in views:
+                r, j, _ = v.residuals(nodes, dnodes)
+                parts.append(r)
+                jacs.append(j)
+            r, j = model.regulariser(x)
+            parts.append(r)
+            jacs.append(j)
+            cache.clear()
+            cache[key] = (np.concatenate(parts), np.vstack(jacs))
+        return cache[key]
+
+    x0 = model.pack(start)
+    result = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
+                           loss="soft_l1", f_scale=LOSS_SCALE, method="trf", x_scale="jac",
+                           max_nfev=max_nfev, xtol=1e-10, ftol=1e-8, gtol=1e-8)
+    return model.unpack(result.x), model, result, views
+
+
+def resample_state(state: CurveState, model: _Model) -> CurveState:
+    """`state` on `model`'s spline: the same tangent, refitted (coefficients count differs)."""
+    if len(state.coefficients) == model.n_coef:
+        return state
+    n = len(state.coefficients)
+    k = 3
+    knots = np.concatenate([np.zeros(k), np.linspace(0, 1, n - k + 1), np.ones(k)])
+    u = np.linspace(0, 1, 4 * model.n_coef)
+    tangent = BSpline(knots, state.coefficients, k)(u)
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    b = BSpline.design_matrix(u, model.knots, k).toarray()
+    coef = np.linalg.lstsq(b, tangent, rcond=None)[0]
+    return CurveState(coef, state.p0, state.length)
+
+
+def state_from_polyline(polyline: np.ndarray, n_coefficients: int) -> CurveState:
+    """Tangent coefficients that follow a polyline (clamp first) [m]."""
+    seg = np.diff(polyline, axis=0)
+    ds = np.linalg.norm(seg, axis=1)
+    keep = ds > 0
+    seg, ds = seg[keep], ds[keep]
+    s_mid = (np.cumsum(ds) - 0.5 * ds) / ds.sum()
+    tangent = seg / ds[:, None]
+    k = 3
+    knots = np.concatenate([np.zeros(k), np.linspace(0, 1, n_coefficients - k + 1), np.ones(k)])
+    u = np.linspace(0, 1, 4 * n_coefficients)
+    t = np.column_stack([np.interp(u, s_mid, tangent[:, a]) for a in range(3)])
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    b = BSpline.design_matrix(u, knots, k).toarray()
+    coef = np.linalg.lstsq(b, t, rcond=None)[0]
+    return CurveState(coef, polyline[0].copy(), float(ds.sum()))
+
+
+def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray,
+                 clip: float = 20.0) -> np.ndarray:
+    """Squared distance [px^2] of world points' projections from the nearest samples.
+
+    Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
+    """
+    shape = points.shape[:-1]
+    flat = points.reshape(-1, 3)
+    cost = np.zeros(len(flat))
+    for cam, tree in zip(cameras, trees, strict=True):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = cam.project(flat)
+        w, h = cam.image_size
+        inside = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
+        inside &= cam.to_camera(flat)[:, 2] > 0
+        d = np.full(len(flat), clip)
+        if np.any(inside):
+            d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0], clip)
+        cost += d**2
+    return cost.reshape(shape)
+
+
+def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,
+               d0: np.ndarray,
+               length: float | None, cone: float = np.radians(40.0)) -> np.ndarray:
+    """A polyline grown from the clamp along the rod in every view at once [m].
+
+    From (p0, d0), each step of GROW_STEP_PX (in the finest view) takes the direction, within
+    `cone` of the one predicted by the last step's turn, whose points lie nearest the rod in
+    all views together (distance to the views' centreline samples); a self-crossing in one
+    view or a stretch along the epipolar lines is passed by the other views and the
+    continuity of the turn. The growth stops at `length`, or, when it is None, where the
+    rod ends in the views.
+    """
+    trees = [cKDTree(c.points) for c in centrelines]
+    step = GROW_STEP_PX * metres_per_pixel(cameras, p0)
+    max_len = length if length is not None else 20.0 * np.max(
+        [np.hypot(*c.image_size) for c in cameras]) * step / GROW_STEP_PX
+    pts = [np.asarray(p0, dtype=float)]
+    d = np.asarray(d0, dtype=float) / np.linalg.norm(d0)
+    turn = np.eye(3)
+    grid1 = np.tan(np.linspace(-cone, cone, 9))
+    grid2 = np.tan(np.linspace(-np.radians(6), np.radians(6), 5))
+    done = 0.0
+    bad = 0
+    frac = np.array([0.5, 1.0])
+    while done < max_len - 1e-12:
+        h = min(step, max_len - done)
+        pred = turn @ d
+        pred /= np.linalg.norm(pred)
+        best = pred
+        for grid in (grid1, grid2):
+            e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
+            e1 /= np.linalg.norm(e1)
+            e2 = np.cross(best, e1)
+            a, b = np.meshgrid(grid, grid, indexing="ij")
+            cand = best + a[..., None] * e1 + b[..., None] * e2
+            cand /= np.linalg.norm(cand, axis=-1)[..., None]
+            cand = cand.reshape(-1, 3)
+            p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
+            cost = _sample_cost(cameras, trees, p).sum(axis=1)
+            dev = np.arccos(np.clip(cand @ pred, -1, 1))
+            cost = cost + (dev / np.radians(GROW_TURN_DEG)) ** 2
+            cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
+            best = cand[int(np.argmin(cost))]
+        mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None]).sum()
+                         / len(cameras))
+        if length is None:
+            bad = bad + 1 if mean_d > GROW_END_PX else 0
+            if bad >= 2:
+                pts = pts[:-1]
+                break
+        new = pts[-1] + h * best
+        # the turn of this step, applied again next (constant curvature prediction)
+        axis = np.cross(d, best)
+        sin, cos = np.linalg.norm(axis), float(d @ best)
+        angle = min(np.arctan2(sin, cos), GROW_MAX_PREDICTED)
+        sin, cos = np.sin(angle), np.cos(angle)
+        if sin > 1e-12:
+            k = axis / np.linalg.norm(axis)
+            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+            turn = np.eye(3) + sin * kx + (1 - cos) * kx @ kx
+        else:
+            turn = np.eye(3)
+        d = best
+        pts.append(new)
+        done += h
+    return np.array(pts)

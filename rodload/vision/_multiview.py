@@ -1,0 +1,354 @@
+"""The rod's centreline from two or more calibrated views, by the curve or epipolar method.
+
+`reconstruct_curve` runs: the centreline samples of each view (`centreline_from_image`), the
+clamp (given, or the rod's ends found in the images), a starting curve grown from the clamp
+through every view at once (`grow_curve`) or the previous frame's curve, the fit
+(`fit_curve`), then the checks that decide ``complete`` and ``reliable``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components, dijkstra
+
+from rodload._errors import PartialShapeError
+from rodload.vision._cameras import CameraSet
+from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_image
+from rodload.vision._curve import (
+    GAP_PX,
+    MIN_GAP_FRACTION,
+    MIN_OFF_CURVE_PX,
+    OFF_CURVE_PX,
+    UNRELIABLE_RMS_PX,
+    CurveReconstruction,
+    CurveState,
+    fit_curve,
+    grow_curve,
+    state_from_polyline,
+)
+
+METHODS = ("curve", "epipolar")
+IMAGE_MARGIN = 1.0  # [px] a curve point nearer the border than this is not seen
+
+
+def reconstruct(images, cameras: CameraSet, method: str = "curve", *, length=None,
+                clamp_position=None, clamp_direction=None, masks=None, n_points: int = 50,
+                initial: CurveReconstruction | None = None) -> CurveReconstruction:
+    """The rod's centreline from one image per camera, by `method`.
+
+    Parameters
+    ----------
+    images : sequence of array_like, shape (height, width)
+        One 8-bit grey (or binary) image per camera, in the calibration's camera order.
+    cameras : CameraSet
+        The calibrated cameras (`load_calibration`).
+    method : {"curve", "epipolar"}
+        "curve": `reconstruct_curve` (any number of views). "epipolar": the paper's Section
+        II pipeline `reconstruct_rod` on the first two cameras.
+    length, clamp_position, clamp_direction, masks, n_points, initial
+        As in `reconstruct_curve` (the epipolar method uses `length` and `n_points`).
+
+    Returns
+    -------
+    CurveReconstruction
+    """
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    if method == "curve":
+        return reconstruct_curve(images, cameras, length=length, clamp_position=clamp_position,
+                                 clamp_direction=clamp_direction, masks=masks,
+                                 n_points=n_points, initial=initial)
+    from rodload.vision._reconstruct import reconstruct_rod
+
+    images = list(images)
+    if len(images) != 2:
+        raise ValueError(f"method 'epipolar': expected two images (a stereo pair), got "
+                         f"{len(images)}")
+    rec = reconstruct_rod(images[0], images[1], cameras.stereo_pair(0, 1), n_points=n_points,
+                          length=length)
+    return CurveReconstruction(points=rec.points, s=rec.s, std=None, view_rms={},
+                               complete=rec.complete, missing=tuple(rec.missing),
+                               method="epipolar")
+
+
+def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None,
+                      clamp_position: npt.ArrayLike | None = None,
+                      clamp_direction: npt.ArrayLike | None = None,
+                      masks=None, n_points: int = 50,
+                      initial: CurveReconstruction | CurveState | None = None,
+                      clamp_near: npt.ArrayLike = (0.0, 0.0, 0.0)) -> CurveReconstruction:
+    """The rod's centreline as one inextensible curve fitted to every view at once.
+
+    Parameters
+    ----------
+    images : sequence of array_like, shape (height, width)
+        One 8-bit grey image or binary silhouette per camera, in `cameras`' order.
+    cameras : CameraSet
+        Two or more calibrated cameras in one world frame.
+    length : float, optional
+        The rod's length [m]: the curve has exactly this length. None: the length is fitted
+        (the tip is where the rod ends in the views).
+    clamp_position : array_like, shape (3,), optional
+        The clamp (s = 0) in the world frame [m]; the curve starts there.
+    clamp_direction : array_like, shape (3,), optional
+        The rod's tangent at the clamp, world frame (needs `clamp_position`).
+    masks : sequence of (array_like of bool or None), optional
+        Per view, the region where the rod may be (True); None for the whole image.
+    n_points : int
+        Points of the result (>= 4).
+    initial : CurveReconstruction or CurveState, optional
+        A previous frame's curve to start from (no growth).
+    clamp_near : array_like, shape (3,)
+        Without `clamp_position`: the rod's two ends are found in the images and
+        triangulated, and the clamp is the end nearer this point [m] (default the world
+        origin, where the testbench's frame puts the clamp).
+
+    Returns
+    -------
+    CurveReconstruction
+
+    Raises
+    ------
+    ValueError
+        Wrong number or size of images, no rod in a view, bad clamp pose or length.
+    """
+    images = list(images)
+    if not isinstance(cameras, CameraSet):
+        raise ValueError(f"cameras: expected a CameraSet, got {type(cameras).__name__}")
+    if len(images) != len(cameras):
+        raise ValueError(f"images: expected one per camera ({len(cameras)}: "
+                         f"{', '.join(cameras.names)}), got {len(images)}")
+    if not isinstance(n_points, int | np.integer) or n_points < 4:
+        raise ValueError(f"n_points: expected a whole number >= 4, got {n_points!r}")
+    if length is not None and not (np.isscalar(length) and np.isfinite(length) and length > 0):
+        raise ValueError(f"length: expected a positive number of metres, got {length!r}")
+    if masks is None:
+        masks = [None] * len(images)
+    if len(masks) != len(images):
+        raise ValueError(f"masks: expected one per view ({len(images)}), got {len(masks)}")
+    p0, d0 = _clamp_pose(clamp_position, clamp_direction)
+    lines = []
+    for cam, image, mask in zip(cameras, images, masks, strict=True):
+        shape = np.shape(image)[:2]
+        if (shape[1], shape[0]) != cam.image_size:
+            raise ValueError(f"view {cam.name!r}: expected an image of {cam.image_size[0]} x "
+                             f"{cam.image_size[1]} px (the calibration's), got {shape[1]} x "
+                             f"{shape[0]} px")
+        lines.append(centreline_from_image(image, mask, view=cam.name))
+
+    # the starting curve
+    if isinstance(initial, CurveReconstruction):
+        initial = initial.state
+    if initial is not None:
+        start = initial
+        if p0 is not None:
+            start = CurveState(start.coefficients, p0, start.length)
+        if length is not None:
+            start = CurveState(start.coefficients, start.p0, float(length))
+        if d0 is not None:
+            c = start.coefficients.copy()
+            c[0] = d0
+            start = CurveState(c, start.p0, start.length)
+    else:
+        if p0 is None:
+            p0, guess = _clamp_from_images(cameras, lines, np.asarray(clamp_near, float))
+            cone = np.radians(60.0)
+        else:
+            guess = d0 if d0 is not None else _direction_guess(cameras, lines, p0)
+            cone = np.radians(40.0) if d0 is not None else np.radians(80.0)
+        poly = grow_curve(cameras, lines, p0, guess if d0 is None else d0, length, cone=cone)
+        if len(poly) < 3:
+            raise PartialShapeError("no curve could be grown from the clamp along the rod in "
+                                    "the views (the clamp is not on the rod in the images)")
+        start = state_from_polyline(poly, 8)
+        if d0 is not None:
+            start.coefficients[0] = d0
+        if length is not None:
+            start = CurveState(start.coefficients, start.p0, float(length))
+    state, model, result, views = fit_curve(
+        cameras, lines, start, fix_start=clamp_position is not None,
+        fix_direction=clamp_direction is not None, fix_length=length is not None)
+    return _result(cameras, lines, state, model, result, views, n_points,
+                   clamp_given=clamp_position is not None)
+
+
+def _clamp_pose(position, direction):
+    if position is None:
+        if direction is not None:
+            raise ValueError("clamp_direction: given without clamp_position; expected both or "
+                             "clamp_position alone")
+        return None, None
+    p = np.asarray(position, dtype=float)
+    if p.shape != (3,) or not np.isfinite(p).all():
+        raise ValueError(f"clamp_position: expected 3 finite numbers [m], got {position!r}")
+    if direction is None:
+        return p, None
+    d = np.asarray(direction, dtype=float)
+    if d.shape != (3,) or not np.isfinite(d).all() or np.linalg.norm(d) == 0:
+        raise ValueError(f"clamp_direction: expected 3 finite numbers, not all 0, got "
+                         f"{direction!r}")
+    return p, d / np.linalg.norm(d)
+
+
+def image_ends(centreline: Centreline2D) -> np.ndarray:
+    """The rod's two ends in one view (x, y) [px], from its coarse pixels.
+
+    The ends are the two pixels farthest apart along the rod (geodesic distance through
+    the rod's largest connected region: a self-crossing does not shorten it much).
+    """
+    mask = centreline.coarse_mask
+    ys, xs = np.nonzero(mask)
+    index = -np.ones(mask.shape, dtype=int)
+    index[ys, xs] = np.arange(len(ys))
+    rows, cols, w = [], [], []
+    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        y2, x2 = ys + dy, xs + dx
+        ok = (y2 < mask.shape[0]) & (x2 >= 0) & (x2 < mask.shape[1])
+        ok[ok] &= mask[y2[ok], x2[ok]]
+        rows.append(np.nonzero(ok)[0])
+        cols.append(index[y2[ok], x2[ok]])
+        w.append(np.full(int(ok.sum()), np.hypot(dy, dx)))
+    graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(len(ys), len(ys))).tocsr()
+    _, label = connected_components(graph, directed=False)
+    main = np.argmax(np.bincount(label))
+    seed = int(np.nonzero(label == main)[0][0])
+    d = dijkstra(graph, directed=False, indices=seed)
+    a = int(np.argmax(np.where(np.isfinite(d), d, -1)))
+    d = dijkstra(graph, directed=False, indices=a)
+    b = int(np.argmax(np.where(np.isfinite(d), d, -1)))
+    pix = np.column_stack([xs, ys]).astype(float) * COARSE + 0.5 * (COARSE - 1)
+    return pix[[a, b]]
+
+
+def triangulate(cameras, pixels: list[np.ndarray]) -> tuple[np.ndarray, float]:
+    """A world point from its pixel in each view, and its RMS reprojection error [px].
+
+    Linear triangulation (distortion removed by `cv2.undistortPoints`).
+    """
+    import cv2
+
+    rows = []
+    for cam, px in zip(cameras, pixels, strict=True):
+        xn = cv2.undistortPoints(np.asarray(px, float).reshape(1, 1, 2), cam.K, cam.dist)[0, 0]
+        P = np.hstack([cam.R, cam.t[:, None]])
+        rows.append(xn[0] * P[2] - P[0])
+        rows.append(xn[1] * P[2] - P[1])
+    a = np.array(rows)
+    x = np.linalg.svd(a)[2][-1]
+    p = x[:3] / x[3]
+    err = [np.linalg.norm(cam.project(p) - px) for cam, px in zip(cameras, pixels, strict=True)]
+    return p, float(np.sqrt(np.mean(np.square(err))))
+
+
+def _clamp_from_images(cameras, lines, near):
+    """Clamp (the end nearer `near`) and the direction to the other end, from image ends."""
+    ends = [image_ends(c) for c in lines]
+    best = None
+    n = len(cameras)
+    for code in range(2 ** (n - 1)):
+        flip = [0] + [(code >> i) & 1 for i in range(n - 1)]
+        a, ea = triangulate(cameras, [ends[v][flip[v]] for v in range(n)])
+        b, eb = triangulate(cameras, [ends[v][1 - flip[v]] for v in range(n)])
+        if best is None or ea + eb < best[0]:
+            best = (ea + eb, a, b)
+    _, a, b = best
+    if np.linalg.norm(b - near) < np.linalg.norm(a - near):
+        a, b = b, a
+    return a, (b - a) / np.linalg.norm(b - a)
+
+
+def _direction_guess(cameras, lines, p0):
+    """Direction from a given clamp to the rod's farther image end (triangulated)."""
+    ends = [image_ends(c) for c in lines]
+    best = None
+    for code in range(2 ** len(cameras)):
+        pick = [(code >> i) & 1 for i in range(len(cameras))]
+        p, err = triangulate(cameras, [ends[v][pick[v]] for v in range(len(cameras))])
+        if np.linalg.norm(p - p0) > 0 and (best is None or err < best[0]):
+            far = np.linalg.norm(p - p0)
+            if best is None or far > 0:
+                best = (err, p)
+    d = best[1] - p0
+    return d / np.linalg.norm(d)
+
+
+def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
+    """Start and end (inclusive) indices of the runs of True."""
+    f = np.concatenate([[False], flag, [False]]).astype(int)
+    edges = np.diff(f)
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0] - 1, strict=True))
+
+
+def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
+    nodes, dnodes, _ = model.nodes(result.x)
+    s_nodes = np.linspace(0.0, state.length, model.n_nodes + 1)
+    mm = 1e3
+    missing, flags, view_rms, n_samples = [], [], {}, {}
+    for cam, line, view in zip(cameras, lines, views, strict=True):
+        _, _, (u, r_n, dist) = view.residuals(nodes, None)
+        name = cam.name
+        n_samples[name] = len(line.points)
+        w, h = cam.image_size
+        with np.errstate(invalid="ignore"):
+            inside = ((u[:, 0] >= IMAGE_MARGIN) & (u[:, 1] >= IMAGE_MARGIN)
+                      & (u[:, 0] <= w - 1 - IMAGE_MARGIN) & (u[:, 1] <= h - 1 - IMAGE_MARGIN)
+                      & (cam.to_camera(nodes)[:, 2] > 0))
+        for a, b in _runs(~inside):
+            missing.append(f"view {name!r}: s = {s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} "
+                           f"mm of the curve lie outside the image")
+        if len(line.border) and inside.all():
+            k = np.argmin(np.linalg.norm(u[:, None] - line.border[None], axis=2).min(axis=1))
+            x, y = line.border.mean(axis=0)
+            missing.append(f"view {name!r}: the rod runs off the image near pixel "
+                           f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
+        bare = inside & (dist > view.cover + GAP_PX)
+        for a, b in _runs(bare):
+            if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length:
+                missing.append(f"view {name!r}: no rod in the image along s = "
+                               f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} mm of the curve")
+        # samples off the curve: the foot distance
+        foot = np.abs(r_n)
+        off = foot > OFF_CURVE_PX
+        if np.count_nonzero(off) >= MIN_OFF_CURVE_PX:
+            x, y = np.median(line.points[off], axis=0)
+            missing.append(f"view {name!r}: {int(off.sum())} px of the rod's centreline lie "
+                           f"off the curve, around pixel ({x:.0f}, {y:.0f})")
+        inl = r_n[~off]
+        view_rms[name] = float(np.sqrt(np.mean(inl**2))) if len(inl) else float("nan")
+        if not view_rms[name] <= UNRELIABLE_RMS_PX:
+            flags.append(f"view {name!r}: reprojection RMS {view_rms[name]:.2f} px (above "
+                         f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")
+    if result.status == 0:
+        flags.append(f"the fit stopped after {result.nfev} evaluations without converging")
+    # points equally spaced in arc length, and their standard deviations
+    s_out = np.linspace(0.0, state.length, n_points)
+    pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
+    std = _point_std(result, dnodes, s_nodes, s_out)
+    t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
+    return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
+                               complete=not missing, missing=tuple(missing),
+                               reliable=not flags, flags=tuple(flags),
+                               clamp_position=nodes[0].copy(), clamp_direction=t0,
+                               clamp_given=clamp_given, method="curve", state=state,
+                               n_samples=n_samples)
+
+
+def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
+    """Per-point standard deviation per coordinate [m]: Gauss-Newton covariance of the fit."""
+    J = result.jac
+    r = result.fun
+    n_par = J.shape[1]
+    dof = max(len(r) - n_par, 1)
+    # scale from the residuals of the samples (robust: MAD of the non-zero ones)
+    nz = r[np.abs(r) > 0]
+    sigma = 1.4826 * np.median(np.abs(nz)) if len(nz) else np.sqrt(2 * result.cost / dof)
+    jtj = J.T @ J
+    cov = sigma**2 * np.linalg.pinv(jtj, rcond=1e-12, hermitian=True)
+    idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
+    a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
+    d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)
+    var = np.einsum("nip,pq,niq->n", d, cov, d) / 3.0
+    return np.sqrt(np.maximum(var, 0.0))
