@@ -15,9 +15,10 @@ Version 1 (docs/conventions.md, "Points file")::
     ...
 
 Header lines are ``# key: value``; ``frame`` and ``complete`` are required, the others
-optional. Columns: x, y, z [m] required; s [m] (arc length from the first point) and std [m]
-(the point's standard deviation per coordinate) optional; other columns are ignored. Rows run
-from the clamp to the tip.
+optional; ``reliable`` (true or false) with ``flags`` (why not, in words) marks a shape
+that is whole but doubtful (exit status 6). Columns: x, y, z [m] required; s [m] (arc length
+from the first point) and std [m] (the point's standard deviation per coordinate) optional;
+other columns are ignored. Rows run from the clamp to the tip.
 
 A plain CSV (no ``# rodload points`` line) is read as x, y, z with or without a header row, in
 the world frame, with nothing else known: `PointsFile.complete` is None (not stated).
@@ -37,7 +38,7 @@ import numpy.typing as npt
 FORMAT_LINE = "# rodload points"
 VERSION = 1
 _HEADER_KEYS = ("frame", "complete", "clamp_position", "clamp_direction", "length", "missing",
-                "source")
+                "reliable", "flags", "source")
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ class PointsFile:
         What is missing from an incomplete shape, in words.
     source : str or None
         What produced the file.
+    reliable : bool or None
+        False: whole but doubtful (`flags` says why); None: not stated.
+    flags : str or None
+        Why the shape is not reliable, in words.
     """
 
     points: np.ndarray
@@ -76,6 +81,8 @@ class PointsFile:
     length: float | None = None
     missing: str | None = None
     source: str | None = None
+    reliable: bool | None = None
+    flags: str | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.points, dtype=float)
@@ -111,7 +118,9 @@ def points_to_csv(pf: PointsFile) -> str:
             head.append(f"# {name}: " + " ".join(repr(float(v)) for v in value))
     if pf.length is not None:
         head.append(f"# length: {float(pf.length)!r}")
-    for name in ("missing", "source"):
+    if pf.reliable is not None:
+        head.append(f"# reliable: {str(pf.reliable).lower()}")
+    for name in ("missing", "flags", "source"):
         value = getattr(pf, name)
         if value:
             head.append(f"# {name}: " + " ".join(str(value).split()))
@@ -222,6 +231,8 @@ def points_from_csv(text: str) -> PointsFile:
         length=_number(header, "length"),
         missing=header.get("missing") or None,
         source=header.get("source") or None,
+        reliable=_boolean(header["reliable"], "reliable") if "reliable" in header else None,
+        flags=header.get("flags") or None,
     )
 
 
@@ -233,13 +244,13 @@ def _is_number(text: str) -> bool:
     return True
 
 
-def _boolean(text: str) -> bool | None:
+def _boolean(text: str, key: str = "complete") -> bool | None:
     value = text.strip().lower()
     if value in ("true", "false"):
         return value == "true"
     if value == "unknown":
         return None
-    raise ValueError(f"complete: expected true, false or unknown, got {text!r}")
+    raise ValueError(f"{key}: expected true, false or unknown, got {text!r}")
 
 
 def _vector(header: dict, key: str) -> npt.NDArray | None:

@@ -4,8 +4,9 @@
 (DIR/left_KK.png, DIR/right_KK.png, DIR/world_left.png, DIR/world_right.png and the board
 geometry DIR/board.json; --columns/--rows/--square override or replace board.json) and writes
 the calibration with its RMS reprojection errors. `reconstruct --calib CALIB.json --left L.png
---right R.png -o POINTS.csv` writes the rod's centreline (columns s, x, y, z [m], clamp to tip,
-world frame) that `rodload estimate` reads.
+--right R.png -o POINTS.csv` (or `--image` per camera) writes the rod's centreline as a points
+file (docs/conventions.md: s, x, y, z, std [m], clamp to tip, world frame) that `rodload
+estimate` reads.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import json
 import sys
 from pathlib import Path
 
+from rodload._errors import ExitStatus
 from rodload_cli._common import CliError, positive_int
 
 
@@ -33,16 +35,28 @@ def register(sub) -> None:
                    help="fewest views with the board found in both images (default 3)")
     p.set_defaults(func=run_calibrate)
 
-    q = sub.add_parser("reconstruct", help="the rod's 3D centreline from a stereo pair")
+    q = sub.add_parser("reconstruct", help="the rod's 3D centreline from two or more views",
+                       description=RECONSTRUCT_DESCRIPTION)
     q.add_argument("--calib", required=True, metavar="CALIB.json", help="calibration file")
-    q.add_argument("--left", required=True, metavar="L.png", help="left image")
-    q.add_argument("--right", required=True, metavar="R.png", help="right image")
+    q.add_argument("--left", default=None, metavar="L.png", help="image of the first camera")
+    q.add_argument("--right", default=None, metavar="R.png", help="image of the second camera")
+    q.add_argument("--image", action="append", default=None, metavar="PATH",
+                   help="image of the next camera, in the calibration's order (repeat)")
+    q.add_argument("--method", choices=("curve", "epipolar"), default="curve",
+                   help="curve: one curve fitted to every view (default); epipolar: the "
+                   "paper's rectified matching (two cameras)")
     q.add_argument("--points", type=positive_int, default=50, metavar="N",
                    help="number of points, equally spaced in arc length (default 50)")
     q.add_argument("--rod", default=None, metavar="ROD.toml",
-                   help="rod file: its length lets the reconstruction tell a rod cut short")
+                   help="rod file: the curve gets its length (else the length is fitted)")
+    q.add_argument("--clamp-position", default=None, metavar="X,Y,Z",
+                   help="clamp position in the calibration's world frame [m]")
+    q.add_argument("--clamp-direction", default=None, metavar="X,Y,Z",
+                   help="rod direction at the clamp, world frame")
+    q.add_argument("--allow-partial", action="store_true",
+                   help="write an incomplete shape (marked complete: false) instead of exit 4")
     q.add_argument("-o", "--output", required=True, metavar="POINTS.csv",
-                   help="CSV to write: columns s, x, y, z [m], clamp to tip")
+                   help="points file to write (docs/conventions.md): s, x, y, z, std")
     q.set_defaults(func=run_reconstruct)
 
 
@@ -129,43 +143,114 @@ def run_calibrate(args) -> int:
     return 0
 
 
+RECONSTRUCT_DESCRIPTION = """\
+The rod's centreline from one image per camera (--left/--right, or --image repeated, in the
+calibration's camera order). Without --clamp-position the clamp is the origin of the world
+frame along +x (docs/conventions.md) when the calibration is in that frame (a two-camera file
+whose world pose came from the world board, i.e. with rms_world; a version-2 file with
+"world": "clamp"), else the rod's ends are found in the images and the clamp is the end
+nearer the world origin. Exit 4 if the reconstruction is incomplete (unless
+--allow-partial), 6 if it is complete but unreliable (the file is written with the flag).\
+"""
+
+
 def read_calibration(path: str | Path):
-    from rodload.vision import StereoCalibration
+    """A calibration file as a `CameraSet` (version 2 or the two-camera JSON)."""
+    from rodload.vision import load_calibration
 
     path = Path(path)
     if not path.is_file():
         raise CliError(f"calibration: {path} does not exist")
+    return load_calibration(path)
+
+
+def _vector(text: str | None, option: str):
+    import numpy as np
+
+    if text is None:
+        return None
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise CliError(f"calibration {path}: expected JSON, got {exc}") from None
-    return StereoCalibration.from_dict(data)
+        v = np.array([float(x) for x in text.replace(",", " ").split()])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise CliError(f"{option}: expected three numbers X,Y,Z, got {text!r}")
+    return v
+
+
+def clamp_pose(args, cameras):
+    """The clamp pose of `reconstruct`: given, the conventions' frame, or None.
+
+    The conventions' frame when the calibration is in it (`in_clamp_frame`); None: the
+    reconstruction finds the clamp in the images.
+    """
+    import numpy as np
+
+    position = _vector(args.clamp_position, "--clamp-position")
+    direction = _vector(args.clamp_direction, "--clamp-direction")
+    if direction is not None and position is None:
+        raise CliError("--clamp-direction: expected with --clamp-position, got it alone")
+    if position is None and in_clamp_frame(args.calib):
+        return np.zeros(3), np.array([1.0, 0.0, 0.0])
+    return position, direction
+
+
+def in_clamp_frame(path) -> bool:
+    """Whether a calibration's world frame is docs/conventions.md's (clamp at the origin).
+
+    A two-camera file whose world pose came from the world board (``rms_world`` given), or
+    a version-2 file with ``"world": "clamp"``.
+    """
+    import math
+
+    data = json.loads(Path(path).read_bytes().decode("utf-8-sig"))
+    if "K_left" in data and "cameras" not in data:
+        rms = data.get("rms_world")
+        return isinstance(rms, int | float) and math.isfinite(rms)
+    return data.get("world") == "clamp"
 
 
 def run_reconstruct(args) -> int:
-    import numpy as np
-
-    from rodload.vision import reconstruct_rod
+    from rodload import PartialShapeError, PointsFile, write_points_file
+    from rodload.vision import reconstruct
 
     if args.points < 4:
         raise CliError(f"--points: expected at least 4, got {args.points}")
-    calibration = read_calibration(args.calib)
-    left, right = read_image(args.left), read_image(args.right)
+    cameras = read_calibration(args.calib)
+    paths = [p for p in (args.left, args.right) if p is not None] + list(args.image or [])
+    if (args.left is None) != (args.right is None):
+        raise CliError("--left/--right: expected both (or --image per camera), got one")
+    if len(paths) != len(cameras):
+        raise CliError(f"images: expected {len(cameras)} (one per camera of {args.calib}: "
+                       f"{', '.join(cameras.names)}), got {len(paths)}")
+    images = [read_image(p) for p in paths]
     length = None
     if args.rod is not None:
         from rodload import load_rod
 
         length = load_rod(args.rod).length
-    rec = reconstruct_rod(left, right, calibration, n_points=args.points, length=length)
-    table = np.column_stack([rec.s, rec.points])
-    np.savetxt(args.output, table, delimiter=",", header="s,x,y,z", comments="", fmt="%.9e")
-    dropped = ", ".join(f"{k} {v}" for k, v in rec.dropped.items() if v) or "none"
-    print(f"{len(rec.dense_points)} rows triangulated, length {rec.length * 1e3:.2f} mm, "
-          f"{'complete' if rec.complete else 'INCOMPLETE'}; "
-          f"dropped: {dropped}; gaps bridged: {len(rec.gaps)}", file=sys.stderr)
+    position, direction = clamp_pose(args, cameras)
+    rec = reconstruct(images, cameras, args.method, length=length, clamp_position=position,
+                      clamp_direction=direction, n_points=args.points)
+    where = "; ".join(rec.missing)
+    if not rec.complete and not args.allow_partial:
+        raise PartialShapeError(f"reconstruction incomplete, nothing written: {where} "
+                                "(--allow-partial writes it marked complete: false)")
+    source = f"rodload reconstruct --method {args.method}"
+    pf = PointsFile(points=rec.points, std=rec.std, frame="world", complete=rec.complete,
+                    clamp_position=rec.clamp_position, clamp_direction=rec.clamp_direction,
+                    length=rec.length, missing=where or None,
+                    reliable=rec.reliable, flags="; ".join(rec.flags) or None, source=source)
+    write_points_file(args.output, pf)
+    rms = ", ".join(f"{k} {v:.3f} px" for k, v in rec.view_rms.items()) or "not measured"
+    print(f"wrote {args.output}: {len(rec.points)} points, length {rec.length * 1e3:.2f} mm, "
+          f"{'complete' if rec.complete else 'INCOMPLETE'}, method {args.method}; "
+          f"reprojection RMS {rms}", file=sys.stderr)
     for reason in rec.missing:
         print(f"incomplete: {reason}", file=sys.stderr)
-    return 0
+    for flag in rec.flags:
+        print(f"unreliable: {flag}", file=sys.stderr)
+    return int(ExitStatus.UNRELIABLE) if not rec.reliable else 0
 
 
 def bench(quick: bool) -> list[dict]:
