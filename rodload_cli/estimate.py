@@ -45,6 +45,15 @@ def read_points(path: str):
         raise CliError(f"{path}: cannot read points ({exc.strerror})") from None
     if not rows:
         raise CliError(f"{path}: expected a header row with columns x, y, z, got an empty file")
+    if rows[0] and rows[0][0].strip().lower().startswith("# rodload points"):
+        from rodload import read_points_file
+
+        pf = read_points_file(path)  # a ValueError names the file and line: exit 2
+        if pf.complete is False:
+            why = pf.missing or "no reason given"
+            raise CliError(f"{path}: the points are marked incomplete ({why}); the estimate "
+                           "needs the whole rod", status=4)
+        return pf.points
     header = [h.strip().lower() for h in rows[0]]
     missing = [c for c in ("x", "y", "z") if c not in header]
     if missing:

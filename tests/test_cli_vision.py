@@ -56,10 +56,15 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     assert main(["reconstruct", "--calib", str(root / "calib.json"), "--left",
                  str(root / "left.png"), "--right", str(root / "right.png"), "--points", "40",
                  "-o", str(out)]) == 0
-    assert out.read_text().splitlines()[0] == "s,x,y,z"
-    table = np.loadtxt(out, delimiter=",", skiprows=1)
-    assert table.shape == (40, 4)
-    assert rms_to_curve(table[:, 1:], curve) < 50e-6
+    from rodload import read_points_file
+
+    assert out.read_text().splitlines()[0] == "# rodload points 1"
+    pf = read_points_file(out)
+    assert pf.points.shape == (40, 3) and pf.complete and pf.reliable
+    assert pf.std[0] == 0 and np.all(pf.std[1:] > 0)  # the clamp is given: exact
+    # the calibration's world frame is the clamp's (world board): the curve starts there
+    np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
+    assert rms_to_curve(pf.points, curve) < 50e-6
     capsys.readouterr()
     rod = root / "rod.toml"
     rod.write_text("length = 0.158\nradius = 0.0005\nyoung_modulus = 60e9\n"
@@ -84,11 +89,11 @@ def test_bad_images_exit_2_and_say_which(files, tmp_path, capsys):
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), np.zeros((960, 1280), np.uint8))
     assert _reconstruct(root, good, small, tmp_path) == 2
-    assert "images of the wrong size" in capsys.readouterr().err
+    assert "view 'right': expected an image of 2560 x 1920 px" in capsys.readouterr().err
     blank = tmp_path / "blank.png"
     cv2.imwrite(str(blank), np.full((1920, 2560), 30, np.uint8))
     assert _reconstruct(root, blank, blank, tmp_path) == 2
-    assert "no rod visible in the left image (no contrast)" in capsys.readouterr().err
+    assert "view 'left': no rod visible (no contrast)" in capsys.readouterr().err
 
 
 def test_too_few_boards_exit_2(files, tmp_path, capsys):
@@ -114,11 +119,23 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
     length = float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
     args = ["reconstruct", "--calib", str(root / "calib.json"), "--left", str(root / "left.png"),
             "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv"), "--rod"]
-    for rod_length, word in ((length, "complete;"), (length + 0.05, "INCOMPLETE;")):
-        rod = tmp_path / "rod.toml"
-        rod.write_text(f"length = {rod_length!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
-                       "shear_modulus = 24e9\ndensity = 3032.0\n")
-        assert main([*args, str(rod)]) == 0
-        err = capsys.readouterr().err
-        assert word in err
-        assert ("incomplete: " in err) == (word == "INCOMPLETE;"), err
+    rod = tmp_path / "rod.toml"
+    rod.write_text(f"length = {length!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    assert main([*args, str(rod)]) == 0
+    assert "complete," in capsys.readouterr().err
+    # a rod 50 mm longer than the one in the images: refused (exit 4), the view and the
+    # stretch named, nothing written; with --allow-partial written and marked
+    rod.write_text(f"length = {length + 0.05!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    out = tmp_path / "partial.csv"
+    args[args.index("-o") + 1] = str(out)
+    assert main([*args, str(rod)]) == 4
+    err = capsys.readouterr().err
+    assert "reconstruction incomplete, nothing written: view 'left'" in err
+    assert "mm of the curve" in err and not out.exists()
+    assert main([*args, str(rod), "--allow-partial"]) == 0
+    from rodload import read_points_file
+
+    pf = read_points_file(out)
+    assert pf.complete is False and "view" in pf.missing

@@ -26,6 +26,7 @@ from rodload.vision._curve import (
     CurveState,
     fit_curve,
     grow_curve,
+    metres_per_pixel,
     state_from_polyline,
 )
 
@@ -167,9 +168,19 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
             start.coefficients[0] = d0
         if length is not None:
             start = CurveState(start.coefficients, start.p0, float(length))
-    state, model, result, views = fit_curve(
-        cameras, lines, start, fix_start=clamp_position is not None,
-        fix_direction=clamp_direction is not None, fix_length=length is not None)
+    fixed = {"fix_start": clamp_position is not None,
+             "fix_direction": clamp_direction is not None}
+    state, model, result, views = fit_curve(cameras, lines, start, fix_length=length is not None,
+                                            **fixed)
+    if length is None:
+        # the samples run on over the rod's rounded tip: the rod ends one apparent radius
+        # before their end; refitted at that length
+        tip = model.nodes(result.x, jacobian=False)[0][-1]
+        radius = np.mean([c.half_width * metres_per_pixel(cameras.cameras[i:i + 1], tip)
+                          for i, c in enumerate(lines)])
+        state = CurveState(state.coefficients, state.p0, state.length - float(radius))
+        state, model, result, views = fit_curve(cameras, lines, state, fix_length=True,
+                                                **fixed)
     return _result(cameras, lines, state, model, result, views, n_points,
                    clamp_given=clamp_position is not None)
 
