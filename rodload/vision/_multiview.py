@@ -130,14 +130,14 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
     if len(masks) != len(images):
         raise ValueError(f"masks: expected one per view ({len(images)}), got {len(masks)}")
     p0, d0 = _clamp_pose(clamp_position, clamp_direction)
-    lines = []
-    for cam, image, mask in zip(cameras, images, masks, strict=True):
+    for cam, image in zip(cameras, images, strict=True):
         shape = np.shape(image)[:2]
-        if (shape[1], shape[0]) != cam.image_size:
+        if len(shape) < 2 or (shape[1], shape[0]) != cam.image_size:
             raise ValueError(f"view {cam.name!r}: expected an image of {cam.image_size[0]} x "
-                             f"{cam.image_size[1]} px (the calibration's), got {shape[1]} x "
-                             f"{shape[0]} px")
-        lines.append(centreline_from_image(image, mask, view=cam.name))
+                             f"{cam.image_size[1]} px (the calibration's), got shape "
+                             f"{np.shape(image)}")
+    lines = [centreline_from_image(image, mask, view=cam.name)
+             for cam, image, mask in zip(cameras, images, masks, strict=True)]
 
     # the starting curve
     if isinstance(initial, CurveReconstruction):
