@@ -2,9 +2,9 @@
 
 Shapes of the Kirchhoff solver (sim.solve_rod) are rendered by `sim.render_rod` on ad-hoc rigs
 of 2 or 3 cameras (small images, the rod a few pixels wide, as on the paper's rig) and on the
-paper's rig (full size), grey and binary (the grey image thresholded at half its contrast:
-the renderer makes grey images only). The curve is fitted with the true cameras; the bounds
-are about twice the point RMS measured on these seeds.
+paper's rig (full size), grey and binary. The renderer makes grey images only: a binary
+silhouette is a flat-shaded rod without blur or noise, thresholded at half its contrast. The
+curve is fitted with the true cameras; the bounds are about twice what these seeds measure.
 """
 
 import numpy as np
@@ -27,7 +27,7 @@ LOADS = {  # tip force [N] and moment [N m]: planar, C, S and two twisted 3D sha
 TARGET = np.array([0.07, 0.0, -0.02])
 
 
-def camera(position, size=(800, 600), f=1100.0, down=(1.0, 0.0, 0.0)):
+def camera(position, size=(1024, 768), f=1100.0, down=(1.0, 0.0, 0.0)):
     R, t = look_at(position, TARGET, down)
     K = [[f, 0, size[0] / 2 - 0.5], [0, f, size[1] / 2 - 0.5], [0, 0, 1]]
     return sim.Camera(size, np.array(K), np.array([-0.05, 0.01, 0.0, 0.0, 0.0]), R, t)
@@ -53,9 +53,13 @@ def camera_set(cams, names=None):
                            for n, c in zip(names, cams, strict=True)))
 
 
-def silhouette(image):
-    lo, hi = np.percentile(image, 50), image.max()
-    return np.where(image > 0.5 * (lo + hi), 255, 0).astype(np.uint8)
+FLAT = sim.RenderOptions(ambient=1.0, specular=0.0, noise=False, blur_sigma=0.0)
+
+
+def silhouette(camera, dense):
+    """A binary silhouette: the rod flat-shaded, no blur or noise, thresholded at half."""
+    image = sim.render_rod(camera, dense, ROD.radius, FLAT)
+    return np.where(image > 0.5 * (image.min() + image.max()), 255, 0).astype(np.uint8)
 
 
 def shape(name, rod=ROD):
@@ -73,30 +77,38 @@ def errors(rec, eq):
 def render(cams, eq, binary=False, seed=0):
     rng = np.random.default_rng(seed)
     dense = eq.sample(401).positions
-    imgs = [sim.render_rod(c, dense, ROD.radius, rng=rng) for c in cams]
-    return [silhouette(i) for i in imgs] if binary else imgs
+    if binary:
+        return [silhouette(c, dense) for c in cams]
+    return [sim.render_rod(c, dense, ROD.radius, rng=rng) for c in cams]
 
 
 CLAMP = {"length": ROD.length, "clamp_position": (0, 0, 0), "clamp_direction": (1, 0, 0)}
 
 
-# point RMS to the true centreline [m]: about twice what these seeds measure
-# (stereo planar 3.6 um, twisted 7.5 um; biplane planar 35 um, twisted 3.9 um; three
-# cameras planar 20 um, twisted 3.5 um)
-CASES = [("stereo", "planar", 8e-6), ("stereo", "twisted", 15e-6),
-         ("biplane", "planar", 70e-6), ("biplane", "twisted", 8e-6),
-         ("three", "planar", 40e-6), ("three", "twisted", 8e-6)]
+# Point RMS to the true centreline [m] measured on these seeds, grey and binary; the bounds
+# are twice the larger of each rig's shapes (the 30-degree pair's tip is its weakest part)
+MEASURED = {
+    ("stereo", False): {"planar": 7.8, "S": 8.6, "twisted": 9.4, "twisted2": 4.3},
+    ("stereo", True): {"planar": 40.2, "S": 12.4, "twisted": 30.4, "twisted2": 23.0},
+    ("biplane", False): {"planar": 3.3, "C": 2.8, "S": 2.6, "twisted": 4.2, "twisted2": 2.7},
+    ("biplane", True): {"planar": 9.3, "C": 9.0, "S": 10.3, "twisted": 8.9, "twisted2": 13.7},
+    ("three", False): {"planar": 3.7, "C": 2.6, "S": 2.5, "twisted": 3.5, "twisted2": 2.6},
+    ("three", True): {"planar": 8.5, "C": 6.2, "S": 8.7, "twisted": 7.3, "twisted2": 10.9},
+}
+CASES = [(kind, binary, name, 2e-6 * max(values.values()))
+         for (kind, binary), values in MEASURED.items() for name in values]
 
 
-@pytest.mark.parametrize(("kind", "name", "bound"), CASES)
-def test_round_trip_grey(kind, name, bound):
+@pytest.mark.parametrize(("kind", "binary", "name", "bound"), CASES)
+def test_round_trip(kind, binary, name, bound):
     cams = rig(kind)
     eq = shape(name)
-    rec = reconstruct_curve(render(cams, eq), camera_set(cams), **CLAMP)
+    rec = reconstruct_curve(render(cams, eq, binary), camera_set(cams), **CLAMP)
     rms, _ = errors(rec, eq)
     assert rec.complete and rec.reliable, rec.missing + rec.flags
     assert rms < bound
-    assert all(v < 0.2 for v in rec.view_rms.values())  # measured 0.013 to 0.12 px
+    # reprojection RMS measured 0.026 to 0.044 px (grey), 0.029 to 0.144 px (binary)
+    assert all(v < (0.3 if binary else 0.1) for v in rec.view_rms.values())
     np.testing.assert_allclose(rec.s[-1], ROD.length)
     np.testing.assert_allclose(np.linalg.norm(np.diff(rec.points, axis=0), axis=1).sum(),
                                ROD.length, rtol=1e-3)
@@ -104,7 +116,7 @@ def test_round_trip_grey(kind, name, bound):
 
 def test_tip_leaving_the_image_is_incomplete_and_named():
     cams = rig("stereo")
-    eq = shape("C")  # its tip leaves the first camera's image
+    eq = shape("C")  # its tip leaves the first camera's image (at its right border)
     rec = reconstruct_curve(render(cams, eq), camera_set(cams, ["top", "side"]), **CLAMP)
     assert not rec.complete
     assert any(m.startswith("view 'top': ") and " mm" in m for m in rec.missing), rec.missing
@@ -142,10 +154,10 @@ def test_without_clamp_pose_the_clamp_is_the_end_nearer_the_origin():
 def test_bad_input_is_named():
     cams = rig("stereo")
     cs = camera_set(cams)
-    img = np.zeros((600, 800), np.uint8)
+    img = np.zeros((768, 1024), np.uint8)
     with pytest.raises(ValueError, match=r"images: expected one per camera \(2"):
         reconstruct_curve([img], cs)
-    with pytest.raises(ValueError, match="view 'cam1': expected an image of 800 x 600 px"):
+    with pytest.raises(ValueError, match="view 'cam1': expected an image of 1024 x 768 px"):
         reconstruct_curve([img, img[:10]], cs)
     with pytest.raises(ValueError, match="view 'cam0': no rod visible"):
         reconstruct_curve([img, img], cs)

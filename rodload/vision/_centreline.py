@@ -33,6 +33,7 @@ DETECT_MIN = 5.0  # [grey levels] and at least this
 MIN_CONTRAST_NOISE = 8.0  # no rod when the contrast is below this many noise levels
 SIGMA_FIRST = 1.5  # [px] smoothing of the first pass; kept when the rod is narrow enough
 SIGMA_PER_HALF_WIDTH = 0.6  # Steger's condition for a bar profile: sigma >= w / sqrt(3)
+PIXEL_REACH = 0.6  # [px] a ridge centre this near a pixel's centre (per axis) is its sample
 MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
 
 
@@ -222,7 +223,9 @@ def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma:
     dnn = nx * nx * gxx + 2 * nx * ny * gxy + ny * ny * gyy
     with np.errstate(divide="ignore", invalid="ignore"):
         t = -(nx * gx + ny * gy) / dnn
-    ok &= (dnn < 0) & (np.abs(t * nx) <= 0.5) & (np.abs(t * ny) <= 0.5)
+    # the centre within this pixel (a little more: a centre on a pixel border, as of a
+    # straight binary bar of even width, is kept from both sides rather than from neither)
+    ok &= (dnn < 0) & (np.abs(t * nx) <= PIXEL_REACH) & (np.abs(t * ny) <= PIXEL_REACH)
     # the ridge must be clearly curved: a tenth of the strongest, against noise and flat areas
     if np.any(ok):
         ok &= -dnn > 0.1 * np.percentile(-dnn[ok], 90)

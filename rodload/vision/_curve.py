@@ -38,7 +38,7 @@ KNOT_SPACING = 0.012  # [m] between the knots of the tangent spline
 NODE_PIXELS = 3.0  # [px] between the curve's nodes in the view of finest scale
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
-COVER_PX = 2.0  # [px] plus the rod's half-width: a node this near a sample is on the rod
+COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 SMOOTH_WEIGHT = 2.0  # [px] per unit third difference of the tangent coefficients
 GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 12.0  # [px] growth step of the starting curve in the view of finest scale
@@ -227,8 +227,9 @@ class _View:
         self.q = centreline.points
         self.n = centreline.normals
         self.tree = cKDTree(self.q)
-        self.cover = COVER_PX + (centreline.half_width if np.isfinite(centreline.half_width)
-                                 else 2.0)
+        half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
+        self.cover = COVER_PX
+        self.end_allowance = half + 1.0
 
     def n_residuals(self, n_nodes: int) -> int:
         return 2 * len(self.q) + n_nodes + 1
@@ -256,11 +257,16 @@ class _View:
         diff = foot - self.q
         at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
         # beyond the ends of a curve of known length lie only the samples of the rod's
-        # rounded ends, whose normals turn along the rod: left out. For a curve of free
-        # length they pull it along the rod, so that it does not stop short.
+        # rounded ends (within its half-width and a pixel): those farther are left out.
+        # For a curve of free length they pull it along the rod, so that it does not stop
+        # short.
         e = u[seg + 1] - u[seg]
         e /= np.maximum(np.linalg.norm(e, axis=1), 1e-12)[:, None]
-        use_n = ~at_end if self.fixed_length else np.ones(len(at_end), dtype=bool)
+        if self.fixed_length:
+            beyond = np.abs(np.einsum("ij,ij->i", e, diff))
+            use_n = ~at_end | (beyond < self.end_allowance)
+        else:
+            use_n = np.ones(len(at_end), dtype=bool)
         use_t = np.zeros(len(at_end), dtype=bool) if self.fixed_length else at_end
         r_n = np.einsum("ij,ij->i", self.n, diff) * use_n
         r_t = np.einsum("ij,ij->i", e, diff) * use_t

@@ -315,7 +315,9 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
             x, y = line.border.mean(axis=0)
             missing.append(f"view {name!r}: the rod runs off the image near pixel "
                            f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
-        bare = inside & (dist > view.cover + GAP_PX)
+        # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
+        # rod pixels without centreline samples (a self-crossing) still count as rod
+        bare = inside & ~_on_rod(line, u)
         for a, b in _runs(bare):
             if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length:
                 missing.append(f"view {name!r}: no rod in the image along s = "
@@ -345,6 +347,21 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                                clamp_position=nodes[0].copy(), clamp_direction=t0,
                                clamp_given=clamp_given, method="curve", state=state,
                                n_samples=n_samples)
+
+
+def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
+    """Whether pixels (n, 2) lie within GAP_PX of the view's rod pixels."""
+    import cv2
+
+    grow = int(np.ceil(GAP_PX / COARSE))
+    mask = cv2.dilate(line.coarse_mask.astype(np.uint8),
+                      np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).astype(bool)
+    with np.errstate(invalid="ignore"):
+        c = np.floor(u / COARSE).astype(int)
+    ok = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < mask.shape[1]) & (c[:, 1] < mask.shape[0])
+    out = np.zeros(len(u), dtype=bool)
+    out[ok] = mask[c[ok, 1], c[ok, 0]]
+    return out
 
 
 def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
