@@ -36,6 +36,8 @@ from rodload.vision._centreline import Centreline2D
 
 KNOT_SPACING = 0.012  # [m] between the knots of the tangent spline
 NODE_PIXELS = 3.0  # [px] between the curve's nodes in the view of finest scale
+COARSE_NODE_PIXELS = 8.0  # [px] the same, in the quick first pass from a distant start
+COARSE_STRIDE = 4  # every this many centreline samples in the quick first pass
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
@@ -220,19 +222,16 @@ class _Model:
 class _View:
     """One view's centreline samples and the residuals of the curve against them."""
 
-    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool):
+    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool, stride: int = 1):
         self.camera = camera
         self.fixed_length = fixed_length
         self.c = centreline
-        self.q = centreline.points
-        self.n = centreline.normals
+        self.q = centreline.points[::stride]
+        self.n = centreline.normals[::stride]
         self.tree = cKDTree(self.q)
         half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
         self.cover = COVER_PX
         self.end_allowance = half + 1.0
-
-    def n_residuals(self, n_nodes: int) -> int:
-        return 2 * len(self.q) + n_nodes + 1
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
         u, J = self.camera.project_jacobian(nodes)  # (N, 2), (N, 2, 3)
@@ -267,29 +266,33 @@ class _View:
             use_n = ~at_end | (beyond < self.end_allowance)
         else:
             use_n = np.ones(len(at_end), dtype=bool)
-        use_t = np.zeros(len(at_end), dtype=bool) if self.fixed_length else at_end
         r_n = np.einsum("ij,ij->i", self.n, diff) * use_n
-        r_t = np.einsum("ij,ij->i", e, diff) * use_t
+        # (rows for every sample: least_squares needs a fixed number of residuals)
+        r_t = np.zeros(0) if self.fixed_length else np.einsum("ij,ij->i", e, diff) * at_end
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
         over = np.maximum(dist - self.cover, 0.0)
         res = np.concatenate([r_n, r_t, over])
         if dnodes is None:
-            return res, None, (u, r_n, dist)
+            return res, None, (u, r_n, dist, (seg + alpha) / m)
         # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
         du = np.einsum("nij,njp->nip", J, dnodes)
         dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
         jn = np.einsum("ij,ijp->ip", self.n, dfoot) * use_n[:, None]
-        jt = np.einsum("ij,ijp->ip", e, dfoot) * use_t[:, None]
+        if self.fixed_length:
+            jt = np.zeros((0, dfoot.shape[2]))
+        else:
+            jt = np.einsum("ij,ijp->ip", e, dfoot) * at_end[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
             dirn = (u - self.q[k]) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
-        return res, np.vstack([jn, jt, jo]), (u, r_n, dist)
+        return res, np.vstack([jn, jt, jo]), (u, r_n, dist, (seg + alpha) / m)
 
 
-def node_count(cameras: CameraSet, length: float, where: np.ndarray) -> int:
-    """Nodes so that consecutive ones are about NODE_PIXELS apart in the finest view."""
-    return int(np.clip(np.ceil(length / metres_per_pixel(cameras, where) / NODE_PIXELS),
+def node_count(cameras: CameraSet, length: float, where: np.ndarray,
+               pixels: float = 3.0) -> int:
+    """Nodes so that consecutive ones are about `pixels` apart in the finest view."""
+    return int(np.clip(np.ceil(length / metres_per_pixel(cameras, where) / pixels),
                        MIN_NODES, MAX_NODES))
 
 
@@ -304,8 +307,11 @@ def metres_per_pixel(cameras: CameraSet, where: np.ndarray) -> float:
 
 def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveState, *,
               fix_start: bool, fix_direction: bool, fix_length: bool,
-              max_nfev: int = 60):
+              max_nfev: int = 60, coarse: bool = False):
     """Least-squares fit of the curve to every view's centreline samples (module docstring).
+
+    ``coarse``: a quick first pass from a distant start (every COARSE_STRIDE-th sample,
+    nodes COARSE_NODE_PIXELS apart, looser tolerances); the full fit then starts from it.
 
     Returns
     -------
@@ -314,12 +320,15 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     result : scipy.optimize.OptimizeResult
     views : list of _View
     """
-    n_nodes = node_count(cameras, start.length, start.p0)
+    n_nodes = node_count(cameras, start.length, start.p0,
+                         COARSE_NODE_PIXELS if coarse else NODE_PIXELS)
     n_int = int(np.clip(round(start.length / KNOT_SPACING), 4, 40))
     model = _Model(start.length, n_nodes, n_int, fix_start, fix_direction, fix_length,
                    start.p0, start.coefficients[0] / np.linalg.norm(start.coefficients[0]))
     start = resample_state(start, model)
-    views = [_View(cam, c, fix_length) for cam, c in zip(cameras, centrelines, strict=True)]
+    stride = COARSE_STRIDE if coarse else 1
+    views = [_View(cam, c, fix_length, stride) for cam, c in zip(cameras, centrelines,
+                                                                  strict=True)]
     cache = {}
 
     def evaluate(x):
@@ -341,7 +350,8 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     x0 = model.pack(start)
     result = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
                            loss="soft_l1", f_scale=LOSS_SCALE, method="trf", x_scale="jac",
-                           max_nfev=max_nfev, xtol=1e-10, ftol=1e-8, gtol=1e-8)
+                           max_nfev=max_nfev, xtol=1e-3 if coarse else 1e-8,
+                           ftol=1e-3 if coarse else 1e-8, gtol=1e-8)
     return model.unpack(result.x), model, result, views
 
 
@@ -358,6 +368,18 @@ def resample_state(state: CurveState, model: _Model) -> CurveState:
     b = BSpline.design_matrix(u, model.knots, k).toarray()
     coef = np.linalg.lstsq(b, tangent, rcond=None)[0]
     return CurveState(coef, state.p0, state.length)
+
+
+def truncated_state(state: CurveState, length: float) -> CurveState:
+    """The curve of `state` cut (or run on along its spline) at arc length `length` [m]."""
+    n = len(state.coefficients)
+    k = 3
+    knots = np.concatenate([np.zeros(k), np.linspace(0, 1, n - k + 1), np.ones(k)])
+    u = np.linspace(0, 1, 4 * n)
+    tangent = BSpline(knots, state.coefficients, k, extrapolate=True)(u * length / state.length)
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    b = BSpline.design_matrix(u, knots, k).toarray()
+    return CurveState(np.linalg.lstsq(b, tangent, rcond=None)[0], state.p0, float(length))
 
 
 def state_from_polyline(polyline: np.ndarray, n_coefficients: int) -> CurveState:

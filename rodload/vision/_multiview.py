@@ -28,9 +28,12 @@ from rodload.vision._curve import (
     grow_curve,
     metres_per_pixel,
     state_from_polyline,
+    truncated_state,
 )
 
 METHODS = ("curve", "epipolar")
+FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
+FOLD_LENGTH = 0.002  # [m] ... within this arc length is a fold, not the rod
 IMAGE_MARGIN = 1.0  # [px] a curve point nearer the border than this is not seen
 
 
@@ -170,15 +173,22 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
             start = CurveState(start.coefficients, start.p0, float(length))
     fixed = {"fix_start": clamp_position is not None,
              "fix_direction": clamp_direction is not None}
+    if initial is None:  # a quick pass from the grown curve, then the full fit
+        start = fit_curve(cameras, lines, start, fix_length=length is not None, coarse=True,
+                          **fixed)[0]
     state, model, result, views = fit_curve(cameras, lines, start, fix_length=length is not None,
                                             **fixed)
     if length is None:
-        # the samples run on over the rod's rounded tip: the rod ends one apparent radius
-        # before their end; refitted at that length
-        tip = model.nodes(result.x, jacobian=False)[0][-1]
+        # a curve of free length may run on past the rod's end and fold back over the rod
+        # (covering the same samples): it is cut where it turns back (FOLD_ANGLE within
+        # FOLD_LENGTH, which no elastic rod does). The samples run on over the rod's
+        # rounded tip: the rod ends one apparent radius before them. Refitted there.
+        nodes = model.nodes(result.x, jacobian=False)[0]
+        end = _fold(nodes, state.length)
+        tip = nodes[end]
         radius = np.mean([c.half_width * metres_per_pixel(cameras.cameras[i:i + 1], tip)
                           for i, c in enumerate(lines)])
-        state = CurveState(state.coefficients, state.p0, state.length - float(radius))
+        state = truncated_state(state, end / model.n_nodes * state.length - float(radius))
         state, model, result, views = fit_curve(cameras, lines, state, fix_length=True,
                                                 **fixed)
     return _result(cameras, lines, state, model, result, views, n_points,
@@ -286,6 +296,18 @@ def _direction_guess(cameras, lines, p0):
     return d / np.linalg.norm(d)
 
 
+def _fold(nodes: np.ndarray, length: float) -> int:
+    """Index of the node where the curve first turns back (or the last node)."""
+    h = length / (len(nodes) - 1)
+    k = max(int(round(FOLD_LENGTH / h)), 1)
+    t = np.diff(nodes, axis=0)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    if len(t) <= k:
+        return len(nodes) - 1
+    turned = np.einsum("ij,ij->i", t[:-k], t[k:]) < np.cos(FOLD_ANGLE)
+    return int(np.argmax(turned) + k // 2 + 1) if np.any(turned) else len(nodes) - 1
+
+
 def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
     """Start and end (inclusive) indices of the runs of True."""
     f = np.concatenate([[False], flag, [False]]).astype(int)
@@ -299,7 +321,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     mm = 1e3
     missing, flags, view_rms, n_samples = [], [], {}, {}
     for cam, line, view in zip(cameras, lines, views, strict=True):
-        _, _, (u, r_n, dist) = view.residuals(nodes, None)
+        _, _, (u, r_n, dist, _) = view.residuals(nodes, None)
         name = cam.name
         n_samples[name] = len(line.points)
         w, h = cam.image_size
