@@ -124,18 +124,18 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
                    "shear_modulus = 24e9\ndensity = 3032.0\n")
     assert main([*args, str(rod)]) == 0
     assert "complete," in capsys.readouterr().err
-    # a rod 50 mm longer than the one in the images: refused (exit 4), the view and the
-    # stretch named, nothing written; with --allow-partial written and marked
+    # a rod 50 mm longer than the one in the images: refused (exit 4), where the curve
+    # stops matching the rod named, nothing written; with --allow-partial written and marked
     rod.write_text(f"length = {length + 0.05!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
                    "shear_modulus = 24e9\ndensity = 3032.0\n")
     out = tmp_path / "partial.csv"
     args[args.index("-o") + 1] = str(out)
     assert main([*args, str(rod)]) == 4
     err = capsys.readouterr().err
-    assert "reconstruction incomplete, nothing written: view 'left'" in err
-    assert "mm of the curve" in err and not out.exists()
+    assert "reconstruction incomplete, nothing written: " in err
+    assert "the curve folds back at s = " in err and not out.exists()
     assert main([*args, str(rod), "--allow-partial"]) == 0
     from rodload import read_points_file
 
     pf = read_points_file(out)
-    assert pf.complete is False and "view" in pf.missing
+    assert pf.complete is False and "folds back" in pf.missing

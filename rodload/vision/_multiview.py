@@ -356,6 +356,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
             flags.append(f"view {name!r}: reprojection RMS {view_rms[name]:.2f} px (above "
                          f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")
+    fold = _fold(nodes, state.length)
+    if fold < model.n_nodes:
+        missing.append(f"the curve folds back at s = {s_nodes[fold] * mm:.1f} mm of "
+                       f"{state.length * mm:.1f} mm: the rod seen in the views is shorter than "
+                       f"that (its tip hidden or out of view, or the length given too long)")
     if result.status == 0:
         flags.append(f"the fit stopped after {result.nfev} evaluations without converging")
     # points equally spaced in arc length, and their standard deviations
