@@ -134,7 +134,8 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "reconstruction incomplete, nothing written: " in err
     assert "the curve folds back at s = " in err and not out.exists()
-    assert main([*args, str(rod), "--allow-partial"]) == 0
+    # written (0, or 6 where the fit of the too-long curve also stopped unconverged)
+    assert main([*args, str(rod), "--allow-partial"]) in (0, 6)
     from rodload import read_points_file
 
     pf = read_points_file(out)
