@@ -8,7 +8,9 @@ measurements solves each shape once. A measurement is one of
 - ``noisy``: the same points plus seeded Gaussian noise, sigma per coordinate [m];
 - ``stereo``: the full pipeline: the rig renders the rod (`sim.render_stereo`), the rig is
   calibrated once from rendered board views (`rodload.vision.calibrate_stereo`, kept on disk
-  and in memory), and `rodload.vision.reconstruct_rod` gives the points.
+  and in memory), and the points come from `rodload.vision.reconstruct_curve` (the
+  measurement's ``reconstruction = "curve"``, the default) or the paper's
+  `rodload.vision.reconstruct_rod` (``"epipolar"``).
 
 Every (method, window) of the case is scored against the applied tip wrench: absolute
 error [N, N m], error relative to the applied load [%] and direction angle [deg], with its
@@ -234,7 +236,9 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     s : ndarray, shape (n,)
         Arc length of each point on the true shape [m] (the reconstruction's own for stereo).
     info : dict
-        For stereo: RMS and max distance to the true centreline [m], dropped counts.
+        For stereo: RMS and max distance to the true centreline [m], the reconstruction
+        method and its diagnostics (epipolar: dropped counts; curve: view RMS [px],
+        reliable, flags, per-point std [m]).
     """
     m = case["measurement"]
     n = m["n_points"]
@@ -255,12 +259,27 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     dense_in_view = [_in_view(cam, dense) for cam in (rig.left, rig.right)]
     # The rod's length is known (it is part of the rod model): the pipeline checks the
     # reconstructed curve against it.
-    rec = vision.reconstruct_rod(left, right, calib, n_points=n, length=case["rod"]["length"])
+    method = m.get("reconstruction", "epipolar")  # no key: a stereo case of the paper's kind
+    if method == "epipolar":
+        rec = vision.reconstruct_rod(left, right, calib, n_points=n,
+                                     length=case["rod"]["length"])
+        extra = {"dropped": _plain(rec.dropped)}
+    else:
+        # the rig's world frame is docs/conventions.md's (the world board): the clamp at the
+        # origin along +x
+        rec = vision.reconstruct_curve([left, right], vision.cameras_from_stereo(calib),
+                                       n_points=n, length=case["rod"]["length"],
+                                       clamp_position=(0.0, 0.0, 0.0),
+                                       clamp_direction=(1.0, 0.0, 0.0))
+        extra = {"view_rms": _plain(rec.view_rms), "reliable": bool(rec.reliable),
+                 "flags": list(rec.flags),
+                 "std_median": float(np.median(rec.std)), "std_max": float(np.max(rec.std))}
     if not rec.complete:
         missing = "; ".join(str(m) for m in getattr(rec, "missing", ())) or "no reason given"
-        raise VisionFailure(f"reconstruction incomplete: {missing} (dropped rows "
-                            f"{_plain(rec.dropped)}; true rod in view: left "
-                            f"{dense_in_view[0]:.0%}, right {dense_in_view[1]:.0%})")
+        detail = (f"dropped rows {extra['dropped']}" if method == "epipolar"
+                  else f"curve, view RMS {extra['view_rms']} px")
+        raise VisionFailure(f"reconstruction incomplete: {missing} ({detail}; true rod in "
+                            f"view: left {dense_in_view[0]:.0%}, right {dense_in_view[1]:.0%})")
     s = np.clip(np.asarray(rec.s, dtype=float), 0.0, equilibrium.length)
     points = np.asarray(rec.points, dtype=float)
     # Shape error: distance of each point to the true centreline (nearest of a dense sample);
@@ -272,7 +291,7 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
             "length_error": float(s[-1] - s[0] - equilibrium.length),
             "tip_error": float(np.linalg.norm(points[-1] - equilibrium.tip_position)),
             "base_error": float(np.linalg.norm(points[0] - equilibrium.at([0.0]).positions[0])),
-            "complete": bool(rec.complete), "dropped": _plain(rec.dropped),
+            "complete": bool(rec.complete), "reconstruction": method, **extra,
             "in_view": dense_in_view}
     return points, s, info
 

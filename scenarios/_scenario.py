@@ -28,7 +28,8 @@ The format (every key checked; an error names the file, the key and what was exp
     n_points = 50                     # or a list (an axis)
     noise = [0.0, 1e-5]               # noisy: Gaussian sigma per coordinate [m]
     # stereo: rig, pixel_noise [grey levels], blur [px], resolution (scale),
-    #         stereo_angle [deg], calibration_error [px]
+    #         stereo_angle [deg], calibration_error [px],
+    #         reconstruction = "curve" (default) | "epipolar" (the paper's Section II)
     seeds = 2                         # optional: this table's own seeds (not an axis)
 
     [smoke]                           # a small version for the test suite
@@ -51,6 +52,9 @@ from rodload import load_rod, rod_from_dict
 SCENARIO_DIR = Path(__file__).resolve().parent
 METHODS = ("paper", "bspline", "kirchhoff")
 KINDS = ("exact", "noisy", "stereo")
+# rodload.vision.METHODS; a case without the key is "epipolar" (what a stereo case meant
+# before the curve method: its stored results keep their hash)
+RECONSTRUCTIONS = ("curve", "epipolar")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
 CASE_SCHEMA = 1
@@ -64,7 +68,8 @@ _MEASUREMENT_KEYS = {
     "exact": {"n_points": 50},
     "noisy": {"n_points": 50, "noise": 0.0},
     "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
-               "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0},
+               "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0,
+               "reconstruction": "curve"},
 }
 
 
@@ -211,6 +216,10 @@ def _measurement_value(path, key, name, value):
         return _integer(path, key, value, minimum=5)
     if name == "rig":
         return _string(path, key, value)
+    if name == "reconstruction":
+        if value not in RECONSTRUCTIONS:
+            raise _fail(path, key, f"one of {list(RECONSTRUCTIONS)}", value)
+        return value
     if value is None:
         return None
     if name == "resolution":
@@ -241,6 +250,8 @@ def _measurements(path, where: str, tables) -> tuple:
             axes[name] = [_measurement_value(path, f"{w}.{name}", name, v) for v in values]
         for combo in itertools.product(*axes.values()):
             setting = {"kind": kind, **dict(zip(axes, combo, strict=True))}
+            if setting.get("reconstruction") == "epipolar":
+                del setting["reconstruction"]  # the stereo case as it was: same hash
             out.append((setting, seeds))
     return tuple(out)
 
