@@ -85,18 +85,18 @@ def render(cams, eq, binary=False, seed=0):
 CLAMP = {"length": ROD.length, "clamp_position": (0, 0, 0), "clamp_direction": (1, 0, 0)}
 
 
-# Point RMS to the true centreline [m] measured on these seeds, grey and binary; the bounds
-# are twice the larger of each rig's shapes (the 30-degree pair's tip is its weakest part)
+# Point RMS to the true centreline [um] measured on these seeds, grey and binary; each
+# case's bound is twice its own figure
 MEASURED = {
-    ("stereo", False): {"planar": 7.8, "S": 8.6, "twisted": 9.4, "twisted2": 4.3},
-    ("stereo", True): {"planar": 40.2, "S": 12.4, "twisted": 30.4, "twisted2": 23.0},
-    ("biplane", False): {"planar": 3.3, "C": 2.8, "S": 2.6, "twisted": 4.2, "twisted2": 2.7},
-    ("biplane", True): {"planar": 9.3, "C": 9.0, "S": 10.3, "twisted": 8.9, "twisted2": 13.7},
-    ("three", False): {"planar": 3.7, "C": 2.6, "S": 2.5, "twisted": 3.5, "twisted2": 2.6},
-    ("three", True): {"planar": 8.5, "C": 6.2, "S": 8.7, "twisted": 7.3, "twisted2": 10.9},
+    ("stereo", False): {"planar": 4.0, "S": 3.2, "twisted": 8.3, "twisted2": 2.7},
+    ("stereo", True): {"planar": 30.8, "S": 10.0, "twisted": 25.8, "twisted2": 23.0},
+    ("biplane", False): {"planar": 3.1, "C": 13.9, "S": 2.6, "twisted": 4.0, "twisted2": 2.6},
+    ("biplane", True): {"planar": 8.5, "C": 13.0, "S": 8.7, "twisted": 8.8, "twisted2": 12.8},
+    ("three", False): {"planar": 2.9, "C": 6.0, "S": 2.5, "twisted": 3.7, "twisted2": 2.6},
+    ("three", True): {"planar": 8.0, "C": 6.9, "S": 6.7, "twisted": 6.9, "twisted2": 10.4},
 }
-CASES = [(kind, binary, name, 2e-6 * max(values.values()))
-         for (kind, binary), values in MEASURED.items() for name in values]
+CASES = [(kind, binary, name, 2e-6 * um)
+         for (kind, binary), values in MEASURED.items() for name, um in values.items()]
 
 
 @pytest.mark.parametrize(("kind", "binary", "name", "bound"), CASES)
@@ -107,8 +107,8 @@ def test_round_trip(kind, binary, name, bound):
     rms, _ = errors(rec, eq)
     assert rec.complete and rec.reliable, rec.missing + rec.flags
     assert rms < bound
-    # reprojection RMS measured 0.026 to 0.044 px (grey), 0.029 to 0.144 px (binary)
-    assert all(v < (0.3 if binary else 0.1) for v in rec.view_rms.values())
+    # reprojection RMS measured 0.018 to 0.039 px (grey), 0.023 to 0.139 px (binary)
+    assert all(v < (0.28 if binary else 0.08) for v in rec.view_rms.values())
     np.testing.assert_allclose(rec.s[-1], ROD.length)
     np.testing.assert_allclose(np.linalg.norm(np.diff(rec.points, axis=0), axis=1).sum(),
                                ROD.length, rtol=1e-3)

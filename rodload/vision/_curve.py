@@ -46,9 +46,12 @@ GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 12.0  # [px] growth step of the starting curve in the view of finest scale
 GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
 GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
-GROW_MAX_PREDICTED = np.radians(10.0)  # largest turn carried to the next step's prediction
-GROW_TURN_DEG = 10.0  # [deg] a turn beyond the predicted one that costs as 1 px^2 off the rod
+GROW_MEMORY = 3  # growth steps after which the samples passed are used up
+GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
+GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
 UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
+MISFIT_PX = 1.0  # [px] samples this far from the curve (about 10 times the noise) ...
+MISFIT_FRACTION = 0.02  # ... making more than this fraction of a view: unreliable
 GAP_PX = 6.0  # [px] of the curve in a view with no rod beyond this (plus width): missing
 MIN_GAP_FRACTION = 0.02  # uncovered stretches shorter than this fraction of L are ignored
 OFF_CURVE_PX = 4.0  # [px] centreline samples farther than this from the curve are off it
@@ -255,20 +258,19 @@ class _View:
         foot = (1 - alpha)[:, None] * u[seg] + alpha[:, None] * u[seg + 1]
         diff = foot - self.q
         at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
-        # beyond the ends of a curve of known length lie only the samples of the rod's
-        # rounded ends (within its half-width and a pixel): those farther are left out.
-        # For a curve of free length they pull it along the rod, so that it does not stop
-        # short.
+        # beyond the ends of the curve lie the samples of the rod's rounded ends, whose
+        # normals turn along the rod: their distance across the rod is left out, and their
+        # distance along it beyond the curve's end pulls the end out to them (less the
+        # rounded end, END_ALLOWANCE: half-width and a pixel, for a curve of known length),
+        # so that the curve neither stops short nor, where a view sees a stretch along its
+        # epipolar lines, ends anywhere but at the rod's image end
         e = u[seg + 1] - u[seg]
         e /= np.maximum(np.linalg.norm(e, axis=1), 1e-12)[:, None]
-        if self.fixed_length:
-            beyond = np.abs(np.einsum("ij,ij->i", e, diff))
-            use_n = ~at_end | (beyond < self.end_allowance)
-        else:
-            use_n = np.ones(len(at_end), dtype=bool)
-        r_n = np.einsum("ij,ij->i", self.n, diff) * use_n
-        # (rows for every sample: least_squares needs a fixed number of residuals)
-        r_t = np.zeros(0) if self.fixed_length else np.einsum("ij,ij->i", e, diff) * at_end
+        along = np.einsum("ij,ij->i", e, diff)
+        allowance = self.end_allowance if self.fixed_length else 0.0
+        pull = at_end & (np.abs(along) > allowance)
+        r_n = np.einsum("ij,ij->i", self.n, diff) * ~at_end
+        r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
         over = np.maximum(dist - self.cover, 0.0)
@@ -278,11 +280,8 @@ class _View:
         # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
         du = np.einsum("nij,njp->nip", J, dnodes)
         dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
-        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * use_n[:, None]
-        if self.fixed_length:
-            jt = np.zeros((0, dfoot.shape[2]))
-        else:
-            jt = np.einsum("ij,ijp->ip", e, dfoot) * at_end[:, None]
+        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * ~at_end[:, None]
+        jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
             dirn = (u - self.q[k]) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
@@ -400,16 +399,19 @@ def state_from_polyline(polyline: np.ndarray, n_coefficients: int) -> CurveState
     return CurveState(coef, polyline[0].copy(), float(ds.sum()))
 
 
-def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray,
-                 clip: float = 20.0) -> np.ndarray:
+def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list | None = None,
+                 step: int = 0, clip: float = 60.0) -> np.ndarray:
     """Squared distance [px^2] of world points' projections from the nearest samples.
 
     Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
+    With `used` (per view, the growth step at which each sample was passed), samples passed
+    more than GROW_MEMORY steps before `step` do not count (the rod does not run along
+    itself; where it crosses itself, such a sample costs GROW_USED_PX instead).
     """
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
     cost = np.zeros(len(flat))
-    for cam, tree in zip(cameras, trees, strict=True):
+    for v, (cam, tree) in enumerate(zip(cameras, trees, strict=True)):
         with np.errstate(invalid="ignore", divide="ignore"):
             u = cam.project(flat)
         w, h = cam.image_size
@@ -417,7 +419,20 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray,
         inside &= cam.to_camera(flat)[:, 2] > 0
         d = np.full(len(flat), clip)
         if np.any(inside):
-            d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0], clip)
+            if used is None:
+                d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0],
+                                       clip)
+            else:
+                dk, ik = tree.query(u[inside], k=8, distance_upper_bound=clip)
+                ok = ik < tree.n
+                old = np.zeros_like(ok)
+                old[ok] = used[v][ik[ok]] < step - GROW_MEMORY
+                free = ok & ~old
+                first = np.where(free.any(axis=1), np.where(free, dk, np.inf).min(axis=1), clip)
+                passed = np.where((ok & old).any(axis=1),
+                                  np.maximum(np.where(ok & old, dk, np.inf).min(axis=1),
+                                             GROW_USED_PX), clip)
+                d[inside] = np.minimum(np.minimum(first, passed), clip)
         cost += d**2
     return cost.reshape(shape)
 
@@ -427,20 +442,24 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                length: float | None, cone: float = np.radians(40.0)) -> np.ndarray:
     """A polyline grown from the clamp along the rod in every view at once [m].
 
-    From (p0, d0), each step of GROW_STEP_PX (in the finest view) takes the direction, within
-    `cone` of the one predicted by the last step's turn, whose points lie nearest the rod in
-    all views together (distance to the views' centreline samples); a self-crossing in one
-    view or a stretch along the epipolar lines is passed by the other views and the
-    continuity of the turn. The growth stops at `length`, or, when it is None, where the
-    rod ends in the views.
+    From (p0, d0), each step of GROW_STEP_PX (in the finest view) takes the direction within
+    `cone` of the last step's whose points lie nearest the rod in all views together
+    (distance to the views' centreline samples), a turn of GROW_TURN_DEG costing as 1 px^2.
+    A self-crossing in one view is passed by the other views; a stretch along the epipolar
+    lines (the views leave the direction in that plane open) goes straight on, which the fit
+    then bends. The growth stops at `length`, or, when it is None, where the rod ends in
+    the views.
     """
     trees = [cKDTree(c.points) for c in centrelines]
+    used = [np.full(len(c.points), np.iinfo(np.int64).max) for c in centrelines]
+    reach = [max(2.0, 1.5 * (c.half_width if np.isfinite(c.half_width) else 2.0))
+             for c in centrelines]
+    n_step = 0
     step = GROW_STEP_PX * metres_per_pixel(cameras, p0)
     max_len = length if length is not None else 20.0 * np.max(
         [np.hypot(*c.image_size) for c in cameras]) * step / GROW_STEP_PX
     pts = [np.asarray(p0, dtype=float)]
     d = np.asarray(d0, dtype=float) / np.linalg.norm(d0)
-    turn = np.eye(3)
     grid1 = np.tan(np.linspace(-cone, cone, 9))
     grid2 = np.tan(np.linspace(-np.radians(6), np.radians(6), 5))
     done = 0.0
@@ -448,8 +467,8 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
     frac = np.array([0.5, 1.0])
     while done < max_len - 1e-12:
         h = min(step, max_len - done)
-        pred = turn @ d
-        pred /= np.linalg.norm(pred)
+        pred = d  # straight on: where the views leave the direction open (a stretch in an
+        # epipolar plane) the rod goes straight, not on along a guessed curvature
         best = pred
         for grid in (grid1, grid2):
             e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
@@ -460,30 +479,24 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
             cand /= np.linalg.norm(cand, axis=-1)[..., None]
             cand = cand.reshape(-1, 3)
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
-            cost = _sample_cost(cameras, trees, p).sum(axis=1)
+            cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
             cost = cost + (dev / np.radians(GROW_TURN_DEG)) ** 2
             cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
-        mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None]).sum()
-                         / len(cameras))
+        mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
+                                      n_step).sum() / len(cameras))
         if length is None:
             bad = bad + 1 if mean_d > GROW_END_PX else 0
             if bad >= 2:
                 pts = pts[:-1]
                 break
         new = pts[-1] + h * best
-        # the turn of this step, applied again next (constant curvature prediction)
-        axis = np.cross(d, best)
-        sin, cos = np.linalg.norm(axis), float(d @ best)
-        angle = min(np.arctan2(sin, cos), GROW_MAX_PREDICTED)
-        sin, cos = np.sin(angle), np.cos(angle)
-        if sin > 1e-12:
-            k = axis / np.linalg.norm(axis)
-            kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-            turn = np.eye(3) + sin * kx + (1 - cos) * kx @ kx
-        else:
-            turn = np.eye(3)
+        for v, cam in enumerate(cameras):  # the samples this step passes
+            for q in (0.5 * (pts[-1] + new), new):
+                near = trees[v].query_ball_point(cam.project(q), reach[v])
+                used[v][near] = np.minimum(used[v][near], n_step)
+        n_step += 1
         d = best
         pts.append(new)
         done += h

@@ -20,6 +20,8 @@ from rodload.vision._curve import (
     GAP_PX,
     MIN_GAP_FRACTION,
     MIN_OFF_CURVE_PX,
+    MISFIT_FRACTION,
+    MISFIT_PX,
     OFF_CURVE_PX,
     UNRELIABLE_RMS_PX,
     CurveReconstruction,
@@ -351,6 +353,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
             x, y = np.median(line.points[off], axis=0)
             missing.append(f"view {name!r}: {int(off.sum())} px of the rod's centreline lie "
                            f"off the curve, around pixel ({x:.0f}, {y:.0f})")
+        misfit = float(np.mean(foot > MISFIT_PX))
+        if misfit > MISFIT_FRACTION:
+            flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
+                         f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
+                         f"rod there: a shape the views leave ambiguous)")
         inl = r_n[~off]
         view_rms[name] = float(np.sqrt(np.mean(inl**2))) if len(inl) else float("nan")
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
