@@ -163,3 +163,63 @@ def test_bad_input_is_named():
         reconstruct_curve([img, img], cs)
     with pytest.raises(ValueError, match="clamp_direction: given without clamp_position"):
         reconstruct_curve([img, img], cs, clamp_direction=(1, 0, 0))
+
+
+class _Polyline:
+    """A given centreline with the `sample` interface of `sim.RodEquilibrium` (for `render`)."""
+
+    def __init__(self, points):
+        self.points = points
+
+    def sample(self, n):
+        from types import SimpleNamespace
+
+        idx = np.linspace(0, len(self.points) - 1, n).round().astype(int)
+        return SimpleNamespace(positions=self.points[idx])
+
+
+def _reconstruct_given(cams, points, binary):
+    length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    d0 = (points[1] - points[0]) / np.linalg.norm(points[1] - points[0])
+    rec = reconstruct_curve(render(cams, _Polyline(points), binary), camera_set(cams),
+                            length=length, clamp_position=points[0], clamp_direction=d0)
+    from scipy.spatial import cKDTree
+
+    return rec, cKDTree(points).query(rec.points)[0]
+
+
+def test_a_shape_crossing_itself_in_one_view():
+    """A trochoid: seen from above (the biplane's second camera) it loops over itself."""
+    t = np.linspace(0, 1, 2001)
+    r, v, w = 0.02, 0.08, 0.03
+    points = np.column_stack([r * np.sin(2 * np.pi * t) + v * t, r * (1 - np.cos(2 * np.pi * t)),
+                              w * t])
+    rec, d = _reconstruct_given(rig("biplane"), points, binary=True)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    assert np.sqrt(np.mean(d**2)) < 52e-6  # measured 26 um
+
+
+def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
+    """Straight along x, a bend, then a third of the rod along the pair's baseline (0, 1, 1):
+    that stretch lies in an epipolar plane, where two views do not fix its depth."""
+    a, radius, b = 0.10, 0.02, 0.06
+    d1, d2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 1.0]) / np.sqrt(2)
+    angle = np.arccos(d1 @ d2)
+    n = np.cross(np.cross(d1, d2), d1)
+    n /= np.linalg.norm(n)
+    s = np.linspace(0, a + radius * angle + b, 2001)
+    th = np.clip((s - a) / radius, 0, angle)[:, None]
+    bend = a * d1 + radius * np.sin(th) * d1 + radius * (1 - np.cos(th)) * n
+    points = np.where((s <= a)[:, None], s[:, None] * d1, bend)
+    points = points + np.clip(s - a - radius * angle, 0, None)[:, None] * d2
+    rec, d = _reconstruct_given(rig("stereo"), points, binary=False)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    start = a + radius * angle
+    on = rec.s > start + 0.01
+    off = (rec.s < start - 0.01) & (rec.s > 0.02)
+    # measured: std 49 um on the stretch, 2.2 um elsewhere
+    assert np.median(rec.std[on]) > 10 * np.median(rec.std[off])
+    # measured RMS 40 um off the stretch, 1.7 mm on it: the two views leave its depth to the
+    # tip's image end, whose rounded end blurs it (the std does not yet say how much)
+    assert np.sqrt(np.mean(d[off] ** 2)) < 80e-6
+    assert np.sqrt(np.mean(d[on] ** 2)) < 3.5e-3
