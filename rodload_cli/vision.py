@@ -253,8 +253,8 @@ def run_reconstruct(args) -> int:
     return int(ExitStatus.UNRELIABLE) if not rec.reliable else 0
 
 
-def bench(quick: bool) -> list[dict]:
-    """Reconstruction frames per second from a rendered 2560 x 1920 pair, one core."""
+def _bench_epipolar(quick: bool) -> list[dict]:
+    """The epipolar method's frames per second from a rendered 2560 x 1920 pair, one core."""
     import time
 
     import cv2
@@ -291,11 +291,67 @@ def bench(quick: bool) -> list[dict]:
         reconstruct_rod(left, right, rectifier)
     per_frame = (time.process_time() - t0) / repeats
     return [
-        {"name": "reconstruction from a 2560x1920 pair (one core, CPU time)",
+        {"name": "epipolar reconstruction from a 2560x1920 pair (one core, CPU time)",
          "value": 1.0 / per_frame,
          "unit": "fps", "goal": ">= 15 (stretch 37)"},
-        {"name": "reconstruction time per pair", "value": per_frame * 1e3, "unit": "ms",
+        {"name": "epipolar reconstruction time per pair", "value": per_frame * 1e3, "unit": "ms",
          "goal": "<= 66.7 (stretch 27)"},
         {"name": "rectification maps (once per calibration)", "value": t_maps, "unit": "s",
          "goal": ""},
     ]
+
+
+def _bent_cantilever(length: float, bend: float, n: int = 400):
+    """A planar bent cantilever [m] whose tip angle grows with `bend` (a tip load's shape)."""
+    import numpy as np
+
+    s = np.linspace(0.0, length, n)
+    angle = -bend * (s - 0.5 * s**2 / length)
+    mid = 0.5 * (angle[1:] + angle[:-1])
+    return np.column_stack([
+        np.concatenate([[0.0], np.cumsum(np.cos(mid) * np.diff(s))]), np.zeros(n),
+        np.concatenate([[0.0], np.cumsum(np.sin(mid) * np.diff(s))]),
+    ])
+
+
+def _bench_curve(quick: bool) -> list[dict]:
+    """The curve method on the paper's rig: cold frames, and a warm-started sequence."""
+    import time
+
+    import cv2
+
+    import sim
+    from rodload.vision import CameraModel, CameraSet, reconstruct_curve
+
+    cv2.setNumThreads(1)
+    rig = sim.load_rig("paper")
+    cams = CameraSet(tuple(CameraModel(name, c.image_size, c.K, c.dist, c.R, c.t)
+                           for name, c in (("left", rig.left), ("right", rig.right))))
+    length = 0.158
+    pose = {"length": length, "clamp_position": (0.0, 0.0, 0.0),
+            "clamp_direction": (1.0, 0.0, 0.0)}
+    n_frames = 5 if quick else 30
+    # a slowly ramping tip load: the bend grows by a tenth over the sequence
+    frames = [sim.render_stereo(rig, _bent_cantilever(length, 6.0 * (1 + 0.1 * k / n_frames)),
+                                0.5e-3, seed=k) for k in range(n_frames)]
+    reconstruct_curve(frames[0], cams, **pose)  # warm-up (imports, first calls)
+    repeats = 3 if quick else 10
+    t0 = time.process_time()
+    for _ in range(repeats):
+        rec = reconstruct_curve(frames[0], cams, **pose)
+    cold = (time.process_time() - t0) / repeats
+    t0 = time.process_time()
+    for images in frames:
+        rec = reconstruct_curve(images, cams, initial=rec, **pose)
+    warm = (time.process_time() - t0) / n_frames
+    return [
+        {"name": "curve reconstruction, 2560x1920 pair, cold (one core, CPU time)",
+         "value": 1.0 / cold, "unit": "fps", "goal": ">= 10"},
+        {"name": f"curve reconstruction, warm-started, {n_frames} frames of a ramping load",
+         "value": 1.0 / warm, "unit": "fps", "goal": ">= 15"},
+    ]
+
+
+def bench(quick: bool) -> list[dict]:
+    """Reconstruction frames per second from rendered 2560 x 1920 pairs, one core."""
+    return _bench_curve(quick) + _bench_epipolar(quick)
