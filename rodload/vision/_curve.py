@@ -38,6 +38,8 @@ KNOT_SPACING = 0.012  # [m] between the knots of the tangent spline
 NODE_PIXELS = 3.0  # [px] between the curve's nodes in the view of finest scale
 COARSE_NODE_PIXELS = 8.0  # [px] the same, in the quick first pass from a distant start
 COARSE_STRIDE = 4  # every this many centreline samples in the quick first pass
+FIT_XTOL = 1e-6  # least_squares tolerances of the full fit: a step of 1e-6 in the tangent
+FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
@@ -349,8 +351,8 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     x0 = model.pack(start)
     result = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
                            loss="soft_l1", f_scale=LOSS_SCALE, method="trf", x_scale="jac",
-                           max_nfev=max_nfev, xtol=1e-3 if coarse else 1e-8,
-                           ftol=1e-3 if coarse else 1e-8, gtol=1e-8)
+                           max_nfev=max_nfev, xtol=1e-3 if coarse else FIT_XTOL,
+                           ftol=1e-3 if coarse else FIT_FTOL, gtol=1e-8)
     return model.unpack(result.x), model, result, views
 
 
