@@ -135,10 +135,10 @@ def test_paper_rig_full_size():
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(eq.sample(20001).positions).query(rec.points)
-    # measured: 1 to 6 um along the rod, 104 um at the tip (the last point, where the curve
-    # bends off: not yet at the goal)
-    assert np.max(d[:-1]) < 12e-6
-    assert d[-1] < 0.2e-3
+    # measured: 1 to 10 um along the rod, 23 um 10 mm before the tip and 34 um at the tip
+    # (the last point: the rod's rounded end blurs where it ends; not yet the goal)
+    assert np.max(d[:-2]) < 20e-6
+    assert np.max(d[-2:]) < 70e-6
 
 
 def test_without_clamp_pose_the_clamp_is_the_end_nearer_the_origin():

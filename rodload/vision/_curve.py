@@ -35,9 +35,10 @@ from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import Centreline2D
 
 KNOT_SPACING = 0.012  # [m] between the knots of the tangent spline
-NODE_PIXELS = 3.0  # [px] between the curve's nodes in the view of finest scale
+NODE_PIXELS = 4.0  # [px] between the curve's nodes in the view of finest scale
 COARSE_NODE_PIXELS = 8.0  # [px] the same, in the quick first pass from a distant start
 COARSE_STRIDE = 4  # every this many centreline samples in the quick first pass
+FIT_STRIDE = 2  # every this many centreline samples in the full fit
 FIT_XTOL = 1e-6  # least_squares tolerances of the full fit: a step of 1e-6 in the tangent
 FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
@@ -45,7 +46,9 @@ LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 SMOOTH_WEIGHT = 2.0  # [px] per unit third difference of the tangent coefficients
 GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
-GROW_STEP_PX = 12.0  # [px] growth step of the starting curve in the view of finest scale
+GROW_STEP_PX = 16.0  # [px] growth step of the starting curve in the view of finest scale
+GROW_GRID = (7, 5)  # directions per axis: over the cone, then around the best one
+GROW_FINE = np.radians(8.0)  # half-width of the second, finer set of directions
 GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
 GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
@@ -327,7 +330,7 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     model = _Model(start.length, n_nodes, n_int, fix_start, fix_direction, fix_length,
                    start.p0, start.coefficients[0] / np.linalg.norm(start.coefficients[0]))
     start = resample_state(start, model)
-    stride = COARSE_STRIDE if coarse else 1
+    stride = COARSE_STRIDE if coarse else FIT_STRIDE
     views = [_View(cam, c, fix_length, stride) for cam, c in zip(cameras, centrelines,
                                                                   strict=True)]
     cache = {}
@@ -462,8 +465,8 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
         [np.hypot(*c.image_size) for c in cameras]) * step / GROW_STEP_PX
     pts = [np.asarray(p0, dtype=float)]
     d = np.asarray(d0, dtype=float) / np.linalg.norm(d0)
-    grid1 = np.tan(np.linspace(-cone, cone, 9))
-    grid2 = np.tan(np.linspace(-np.radians(6), np.radians(6), 5))
+    grid1 = np.tan(np.linspace(-cone, cone, GROW_GRID[0]))
+    grid2 = np.tan(np.linspace(-GROW_FINE, GROW_FINE, GROW_GRID[1]))
     done = 0.0
     bad = 0
     frac = np.array([0.5, 1.0])
