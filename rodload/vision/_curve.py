@@ -234,6 +234,7 @@ class _View:
         self.camera = camera
         self.fixed_length = fixed_length
         self.c = centreline
+        self.stride = stride
         self.q = centreline.points[::stride]
         self.n = centreline.normals[::stride]
         self.tree = cKDTree(self.q)

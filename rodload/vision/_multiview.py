@@ -349,9 +349,10 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         # samples off the curve: the foot distance
         foot = np.abs(r_n)
         off = foot > OFF_CURVE_PX
-        if np.count_nonzero(off) >= MIN_OFF_CURVE_PX:
-            x, y = np.median(line.points[off], axis=0)
-            missing.append(f"view {name!r}: {int(off.sum())} px of the rod's centreline lie "
+        n_off = int(off.sum()) * view.stride  # samples are about one per pixel of rod
+        if n_off >= MIN_OFF_CURVE_PX:
+            x, y = np.median(view.q[off], axis=0)
+            missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
                            f"off the curve, around pixel ({x:.0f}, {y:.0f})")
         misfit = float(np.mean(foot > MISFIT_PX))
         if misfit > MISFIT_FRACTION:
