@@ -57,6 +57,7 @@ GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the ro
 UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
 MISFIT_PX = 1.0  # [px] samples this far from the curve (about 10 times the noise) ...
 MISFIT_FRACTION = 0.02  # ... making more than this fraction of a view: unreliable
+ASTRAY_FRACTION = 0.03  # curve nodes beyond COVER_PX of the rod in a view: unreliable above
 GAP_PX = 6.0  # [px] of the curve in a view with no rod beyond this (plus width): missing
 MIN_GAP_FRACTION = 0.02  # uncovered stretches shorter than this fraction of L are ignored
 OFF_CURVE_PX = 4.0  # [px] centreline samples farther than this from the curve are off it

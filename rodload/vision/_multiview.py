@@ -17,6 +17,7 @@ from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_image
 from rodload.vision._curve import (
+    ASTRAY_FRACTION,
     GAP_PX,
     MIN_GAP_FRACTION,
     MIN_OFF_CURVE_PX,
@@ -359,6 +360,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
             flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
                          f"rod there: a shape the views leave ambiguous)")
+        astray = float(np.mean(inside & (dist > view.cover)))
+        if astray > ASTRAY_FRACTION:
+            flags.append(f"view {name!r}: {100 * astray:.1f} % of the curve's nodes lie more "
+                         f"than {view.cover} px from the rod's centreline (it does not follow "
+                         f"the rod there: a shape the views leave ambiguous)")
         inl = r_n[~off]
         view_rms[name] = float(np.sqrt(np.mean(inl**2))) if len(inl) else float("nan")
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
