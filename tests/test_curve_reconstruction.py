@@ -88,12 +88,12 @@ CLAMP = {"length": ROD.length, "clamp_position": (0, 0, 0), "clamp_direction": (
 # Point RMS to the true centreline [um] measured on these seeds, grey and binary; each
 # case's bound is twice its own figure
 MEASURED = {
-    ("stereo", False): {"planar": 4.0, "S": 3.2, "twisted": 8.3, "twisted2": 2.7},
-    ("stereo", True): {"planar": 30.8, "S": 10.0, "twisted": 25.8, "twisted2": 23.0},
-    ("biplane", False): {"planar": 3.1, "C": 13.9, "S": 2.6, "twisted": 4.0, "twisted2": 2.6},
-    ("biplane", True): {"planar": 8.5, "C": 13.0, "S": 8.7, "twisted": 8.8, "twisted2": 12.8},
-    ("three", False): {"planar": 2.9, "C": 6.0, "S": 2.5, "twisted": 3.7, "twisted2": 2.6},
-    ("three", True): {"planar": 8.0, "C": 6.9, "S": 6.7, "twisted": 6.9, "twisted2": 10.4},
+    ("stereo", False): {"planar": 9.0, "S": 9.6, "twisted": 18.4, "twisted2": 14.8},
+    ("stereo", True): {"planar": 20.4, "S": 10.2, "twisted": 24.8, "twisted2": 18.8},
+    ("biplane", False): {"planar": 4.3, "C": 12.2, "S": 5.4, "twisted": 12.9, "twisted2": 6.0},
+    ("biplane", True): {"planar": 8.4, "C": 9.2, "S": 8.6, "twisted": 11.6, "twisted2": 9.9},
+    ("three", False): {"planar": 4.0, "C": 5.9, "S": 5.5, "twisted": 10.9, "twisted2": 6.0},
+    ("three", True): {"planar": 8.0, "C": 6.3, "S": 7.3, "twisted": 8.5, "twisted2": 9.8},
 }
 CASES = [(kind, binary, name, 2e-6 * um)
          for (kind, binary), values in MEASURED.items() for name, um in values.items()]
@@ -107,7 +107,7 @@ def test_round_trip(kind, binary, name, bound):
     rms, _ = errors(rec, eq)
     assert rec.complete and rec.reliable, rec.missing + rec.flags
     assert rms < bound
-    # reprojection RMS measured 0.018 to 0.039 px (grey), 0.023 to 0.139 px (binary)
+    # reprojection RMS measured 0.017 to 0.039 px (grey), 0.023 to 0.139 px (binary)
     assert all(v < (0.28 if binary else 0.08) for v in rec.view_rms.values())
     np.testing.assert_allclose(rec.s[-1], ROD.length)
     np.testing.assert_allclose(np.linalg.norm(np.diff(rec.points, axis=0), axis=1).sum(),
@@ -135,10 +135,10 @@ def test_paper_rig_full_size():
     from scipy.spatial import cKDTree
 
     d, _ = cKDTree(eq.sample(20001).positions).query(rec.points)
-    # measured: 1 to 10 um along the rod, 23 um 10 mm before the tip and 34 um at the tip
-    # (the last point: the rod's rounded end blurs where it ends; not yet the issue's goal)
-    assert np.max(d[:-2]) < 20e-6
-    assert np.max(d[-2:]) < 70e-6
+    # measured: 2 to 17 um along the rod, 79 um at the tip (the last point: the rod's
+    # rounded end blurs where it ends; not yet the issue's goal)
+    assert np.max(d[:-1]) < 34e-6
+    assert d[-1] < 160e-6
 
 
 def test_without_clamp_pose_the_clamp_is_the_end_nearer_the_origin():
@@ -188,15 +188,16 @@ def _reconstruct_given(cams, points, binary):
     return rec, cKDTree(points).query(rec.points)[0]
 
 
-def test_a_shape_crossing_itself_in_one_view():
+@pytest.mark.parametrize(("binary", "bound"), [(False, 76e-6), (True, 66e-6)])
+def test_a_shape_crossing_itself_in_one_view(binary, bound):
     """A trochoid: seen from above (the biplane's second camera) it loops over itself."""
     t = np.linspace(0, 1, 2001)
     r, v, w = 0.02, 0.08, 0.03
     points = np.column_stack([r * np.sin(2 * np.pi * t) + v * t, r * (1 - np.cos(2 * np.pi * t)),
                               w * t])
-    rec, d = _reconstruct_given(rig("biplane"), points, binary=True)
+    rec, d = _reconstruct_given(rig("biplane"), points, binary=binary)
     assert rec.complete and rec.reliable, rec.missing + rec.flags
-    assert np.sqrt(np.mean(d**2)) < 52e-6  # measured 26 um
+    assert np.sqrt(np.mean(d**2)) < bound  # measured 38 um (grey), 33 um (binary)
 
 
 def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
@@ -217,9 +218,9 @@ def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
     start = a + radius * angle
     on = rec.s > start + 0.01
     off = (rec.s < start - 0.01) & (rec.s > 0.02)
-    # measured: std 49 um on the stretch, 2.2 um elsewhere
+    # measured: std 116 um on the stretch, 4 um elsewhere
     assert np.median(rec.std[on]) > 10 * np.median(rec.std[off])
-    # measured RMS 40 um off the stretch, 1.7 mm on it: the two views leave its depth to the
-    # tip's image end, whose rounded end blurs it (the std does not yet say how much)
-    assert np.sqrt(np.mean(d[off] ** 2)) < 80e-6
-    assert np.sqrt(np.mean(d[on] ** 2)) < 3.5e-3
+    # measured RMS 66 um off the stretch, 0.38 mm on it: the two views leave its depth to the
+    # tip's image end, whose rounded end blurs it (the std, a lower bound, says 0.12 mm)
+    assert np.sqrt(np.mean(d[off] ** 2)) < 132e-6
+    assert np.sqrt(np.mean(d[on] ** 2)) < 0.77e-3

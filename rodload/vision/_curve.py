@@ -44,7 +44,9 @@ FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
-SMOOTH_WEIGHT = 2.0  # [px] per unit third difference of the tangent coefficients
+END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
+END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
+SMOOTH_WEIGHT = 20.0  # [px] per unit third difference of the tangent coefficients
 GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 16.0  # [px] growth step of the starting curve in the view of finest scale
 GROW_GRID = (7, 5)  # directions per axis: over the cone, then around the best one
@@ -241,7 +243,7 @@ class _View:
         self.tree = cKDTree(self.q)
         half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
         self.cover = COVER_PX
-        self.end_allowance = half + 1.0
+        self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
         u, J = self.camera.project_jacobian(nodes)  # (N, 2), (N, 2, 3)
