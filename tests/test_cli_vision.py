@@ -140,3 +140,32 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
 
     pf = read_points_file(out)
     assert pf.complete is False and "folds back" in pf.missing
+
+
+def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
+    """The README chain on the calibrated paper rig: a simulated rod under a tip load,
+    rendered, reconstructed (curve method, --rod) and estimated; errors against the load."""
+    root, _ = files
+    rod = tmp_path / "rod.toml"
+    rod.write_text("length = 0.26\nradius = 0.0005\nyoung_modulus = 81e9\n"
+                   "shear_modulus = 32e9\ndensity = 2000.0\n")
+    from rodload import load_rod
+
+    force, moment = np.array([0.0, 0.1, 0.45]), np.zeros(3)  # the C shape of issue 10
+    eq = sim.solve_rod(load_rod(rod), force=force, moment=moment, solver="kirchhoff")
+    left, right = sim.render_stereo(sim.load_rig("paper"), eq.sample(401).positions, 0.0005,
+                                    seed=3)
+    cv2.imwrite(str(tmp_path / "l.png"), left)
+    cv2.imwrite(str(tmp_path / "r.png"), right)
+    out = tmp_path / "points.csv"
+    assert main(["reconstruct", "--calib", str(root / "calib.json"), "--left",
+                 str(tmp_path / "l.png"), "--right", str(tmp_path / "r.png"), "--rod", str(rod),
+                 "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["estimate", "--points", str(out), "--rod", str(rod)]) == 0
+    est = json.loads(capsys.readouterr().out)
+    f_err = np.linalg.norm(np.array(est["force"]) - force) / np.linalg.norm(force)
+    m_err = np.linalg.norm(np.array(est["moment"]) - moment)
+    print(f"force error {100 * f_err:.2f} %, moment error {m_err:.2e} N m")
+    assert f_err < 0.0035  # measured 0.17 %
+    assert m_err < 2.4e-4  # measured 1.2e-4 N m
