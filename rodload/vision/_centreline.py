@@ -122,7 +122,10 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
             raise ValueError(f"view {view!r}: expected a mask of the image's shape {img.shape}, "
                              f"got {mask.shape}")
     hc, wc = h // COARSE, w // COARSE
-    small = cv2.resize(img[: hc * COARSE, : wc * COARSE], (wc, hc), interpolation=cv2.INTER_AREA)
+    # every COARSE-th row, averaged over COARSE columns (a quarter of a 2-D area average's
+    # work; the rod, wider than COARSE pixels, is met by the kept rows at any angle)
+    small = cv2.resize(img[COARSE // 2: hc * COARSE: COARSE, : wc * COARSE], (wc, hc),
+                       interpolation=cv2.INTER_AREA)
     background, sign, half_contrast, noise = rod_polarity_and_threshold(small, min_pixels=20)
     if 2 * half_contrast < max(MIN_CONTRAST_NOISE * noise, 6.0):
         raise ValueError(f"view {view!r}: no rod visible (no contrast): the brightest and "
