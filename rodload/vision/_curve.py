@@ -46,6 +46,7 @@ LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
 END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
+SMOOTH_ORDER = 3  # differences of this order of the tangent coefficients are penalised
 SMOOTH_WEIGHT = 20.0  # [px] per unit third difference of the tangent coefficients
 GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 16.0  # [px] growth step of the starting curve in the view of finest scale
@@ -212,9 +213,11 @@ class _Model:
         st = self.unpack(x)
         c = st.coefficients
         n = self.n_coef
-        d3 = np.zeros((max(n - 3, 0), n))
-        for i in range(n - 3):
-            d3[i, i:i + 4] = (-1, 3, -3, 1)
+        k = SMOOTH_ORDER
+        stencil = np.diff(np.eye(k + 1), n=k, axis=0)[0]  # (-1)^k binomial coefficients
+        d3 = np.zeros((max(n - k, 0), n))
+        for i in range(n - k):
+            d3[i, i:i + k + 1] = stencil
         smooth = SMOOTH_WEIGHT * (d3 @ c)  # (n - 3, 3)
         norm = np.linalg.norm(c, axis=1)
         gauge = GAUGE_WEIGHT * (norm - 1.0)
