@@ -224,3 +224,56 @@ def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
     # tip's image end, whose rounded end blurs it (the std, a lower bound, says 0.12 mm)
     assert np.sqrt(np.mean(d[off] ** 2)) < 132e-6
     assert np.sqrt(np.mean(d[on] ** 2)) < 0.77e-3
+
+
+def test_inconsistent_calibration_is_whole_but_unreliable():
+    cams = rig("three")
+    eq = shape("planar")
+    images = render(cams, eq)
+    good = camera_set(cams)
+    # the third camera's principal point 5 px off: the views no longer meet in one curve
+    bad = list(good)
+    K = bad[2].K.copy()
+    K[0, 2] += 5.0
+    bad[2] = CameraModel(bad[2].name, bad[2].image_size, K, bad[2].dist, bad[2].R, bad[2].t)
+    rec = reconstruct_curve(images, CameraSet(tuple(bad)), **CLAMP)
+    assert rec.complete and not rec.reliable
+    assert any(f.startswith("view 'cam") for f in rec.flags), rec.flags
+    assert reconstruct_curve(images, good, **CLAMP).reliable
+
+
+def test_cli_three_cameras_version_2_file_exit_6_when_unreliable(tmp_path, capsys):
+    """`rodload reconstruct --image` x 3 with a version-2 calibration in the clamp's frame
+    ("world": "clamp": the clamp pose is the conventions'); a camera 5 px off: exit 6, the
+    points file written with reliable: false."""
+    import cv2
+
+    from rodload import read_points_file
+    from rodload.vision import save_calibration
+    from rodload_cli.main import main
+
+    cams = rig("three")
+    images = render(cams, shape("planar"))
+    paths = []
+    for i, image in enumerate(images):
+        paths += ["--image", str(tmp_path / f"v{i}.png")]
+        cv2.imwrite(paths[-1], image)
+    rod = tmp_path / "rod.toml"
+    rod.write_text("length = 0.158\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    good = camera_set(cams)
+    K = good[2].K.copy()
+    K[0, 2] += 5.0
+    bad = CameraModel(good[2].name, good[2].image_size, K, good[2].dist, good[2].R, good[2].t)
+    for name, cameras, status in (("good", good, 0),
+                                  ("bad", CameraSet((good[0], good[1], bad)), 6)):
+        calib = tmp_path / f"{name}.json"
+        save_calibration(calib, CameraSet(cameras.cameras, {"world": "clamp"}))
+        out = tmp_path / f"{name}.csv"
+        assert main(["reconstruct", "--calib", str(calib), *paths, "--rod", str(rod),
+                     "-o", str(out)]) == status
+        err = capsys.readouterr().err
+        pf = read_points_file(out)
+        assert pf.complete and pf.reliable == (status == 0)
+        np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
+        assert ("unreliable: view 'cam2'" in err) == (status == 6), err

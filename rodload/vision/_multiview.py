@@ -349,7 +349,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                                f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} mm of the curve")
         # samples off the curve: the foot distance
         foot = np.abs(r_n)
-        off = foot > OFF_CURVE_PX
+        # off the curve: beyond OFF_CURVE_PX, or three times the view's typical distance
+        # where the whole view is off (a calibration that does not fit: unreliable, below,
+        # rather than a stretch of rod missing from the curve)
+        typical = 1.4826 * float(np.median(foot)) if len(foot) else 0.0
+        off = foot > max(OFF_CURVE_PX, 3.0 * typical)
         n_off = int(off.sum()) * view.stride  # samples are about one per pixel of rod
         if n_off >= MIN_OFF_CURVE_PX:
             x, y = np.median(view.q[off], axis=0)
@@ -359,12 +363,14 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         if misfit > MISFIT_FRACTION:
             flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
-                         f"rod there: a shape the views leave ambiguous)")
+                         f"rod: the calibration does not fit the images, or the views leave "
+                         f"the shape ambiguous)")
         astray = float(np.mean(inside & (dist > view.cover)))
         if astray > ASTRAY_FRACTION:
             flags.append(f"view {name!r}: {100 * astray:.1f} % of the curve's nodes lie more "
                          f"than {view.cover} px from the rod's centreline (it does not follow "
-                         f"the rod there: a shape the views leave ambiguous)")
+                         f"the rod: the calibration does not fit the images, or the views "
+                         f"leave the shape ambiguous)")
         inl = r_n[~off]
         view_rms[name] = float(np.sqrt(np.mean(inl**2))) if len(inl) else float("nan")
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
