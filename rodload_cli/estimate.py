@@ -166,8 +166,10 @@ def run(args) -> int:
         "noise": float(np.median(result.point_noise)),
         "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
                        "the method's bias on exact points is not included",
-        "reliable": result.reliable,
-        "flags": list(result.flags),
+        "reliable": result.reliable and pf.reliable is not False,
+        "flags": list(result.flags) + ([f"the points are flagged unreliable: "
+                                         f"{pf.flags or 'no reason given'}"]
+                                        if pf.reliable is False else []),
         "points": int(len(points)),
         "used": [int(result.used[0]), int(result.used[-1])],
         "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m",
@@ -189,7 +191,7 @@ def run(args) -> int:
     else:
         print(_summary(out))
     sys.stdout.flush()
-    return int(ExitStatus.DONE if result.reliable else ExitStatus.UNRELIABLE)
+    return int(ExitStatus.DONE if out["reliable"] else ExitStatus.UNRELIABLE)
 
 
 def _summary(out: dict) -> str:

@@ -6,8 +6,9 @@ DIR/world_CAMERA.png: the board lying at its known place in the world; the board
 DIR/board.json, whose "cameras" list gives the cameras' order; --columns/--rows/--square
 override or replace board.json) and writes the calibration file (version 2: every camera's
 intrinsics, world pose and RMS reprojection error). `reconstruct --calib CALIB.json --left L.png
---right R.png -o POINTS.csv` writes the rod's centreline (columns s, x, y, z [m], clamp to tip,
-world frame) that `rodload estimate` reads.
+--right R.png -o POINTS.csv` (or `--image` per camera) writes the rod's centreline as a points
+file (docs/conventions.md: s, x, y, z, std [m], clamp to tip, world frame) that `rodload
+estimate` reads.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+from rodload._errors import ExitStatus
 from rodload_cli._common import CliError, check_output_file, positive_int, say, write_output
 
 CALIBRATE_DESCRIPTION = """Calibrate two or more cameras from checkerboard views; write CALIB.json.
@@ -46,16 +48,28 @@ def register(sub) -> None:
                         " cameras")
     p.set_defaults(func=run_calibrate)
 
-    q = sub.add_parser("reconstruct", help="the rod's 3D centreline from a stereo pair")
+    q = sub.add_parser("reconstruct", help="the rod's 3D centreline from two or more views",
+                       description=RECONSTRUCT_DESCRIPTION)
     q.add_argument("--calib", required=True, metavar="CALIB.json", help="calibration file")
-    q.add_argument("--left", required=True, metavar="L.png", help="left image")
-    q.add_argument("--right", required=True, metavar="R.png", help="right image")
+    q.add_argument("--left", default=None, metavar="L.png", help="image of the first camera")
+    q.add_argument("--right", default=None, metavar="R.png", help="image of the second camera")
+    q.add_argument("--image", action="append", default=None, metavar="PATH",
+                   help="image of the next camera, in the calibration's order (repeat)")
+    q.add_argument("--method", choices=("curve", "epipolar"), default="curve",
+                   help="curve: one curve fitted to every view (default); epipolar: the "
+                   "paper's rectified matching (two cameras)")
     q.add_argument("--points", type=positive_int, default=50, metavar="N",
                    help="number of points, equally spaced in arc length (default 50)")
     q.add_argument("--rod", default=None, metavar="ROD.toml",
-                   help="rod file: its length lets the reconstruction tell a rod cut short")
+                   help="rod file: the curve gets its length (else the length is fitted)")
+    q.add_argument("--clamp-position", default=None, metavar="X,Y,Z",
+                   help="clamp position in the calibration's world frame [m]")
+    q.add_argument("--clamp-direction", default=None, metavar="X,Y,Z",
+                   help="rod direction at the clamp, world frame")
+    q.add_argument("--allow-partial", action="store_true",
+                   help="write an incomplete shape (marked complete: false) instead of exit 4")
     q.add_argument("-o", "--output", required=True, metavar="POINTS.csv",
-                   help="CSV to write: columns s, x, y, z [m], clamp to tip")
+                   help="points file to write (docs/conventions.md): s, x, y, z, std")
     q.set_defaults(func=run_reconstruct)
 
 
@@ -189,6 +203,8 @@ def run_calibrate(args) -> int:
                                 min_views=args.min_views)
     cameras.notes["board"] = {"columns": board.columns, "rows": board.rows,
                               "square": board.square}
+    if cameras.notes.get("rms_world") is not None:  # the world board set the frame: the
+        cameras.notes["world"] = "clamp"  # clamp's frame of docs/conventions.md
     write_output(output, json.dumps(cameras.to_dict(), indent=1) + "\n")
     per_camera = ", ".join(f"{c.name} {c.rms:.4f} px ({cameras.notes['n_views'][c.name]} of "
                            f"{len(keys)} views)" for c in cameras)
@@ -205,44 +221,122 @@ def run_calibrate(args) -> int:
     return 0
 
 
+RECONSTRUCT_DESCRIPTION = """\
+The rod's centreline from one image per camera (--left/--right, or --image repeated, in the
+calibration's camera order). Without --clamp-position the clamp is the origin of the world
+frame along +x (docs/conventions.md) when the calibration is in that frame (a two-camera file
+whose world pose came from the world board, i.e. with rms_world; a version-2 file with
+"world": "clamp"), else the rod's ends are found in the images and the clamp is the end
+nearer the world origin. Exit 4 if the reconstruction is incomplete (unless
+--allow-partial), 6 if it is complete but unreliable (the file is written with the flag).\
+"""
+
+
 def read_calibration(path: str | Path):
-    """The first two cameras of a calibration file (version 2 or two-camera JSON)."""
+    """A calibration file as a `CameraSet` (version 2 or the two-camera JSON)."""
     from rodload.vision import load_calibration
 
     path = Path(path)
     if not path.is_file():
         raise CliError(f"calibration: {path} does not exist")
-    return load_calibration(path).stereo_pair(0, 1)
+    return load_calibration(path)
+
+
+def _vector(text: str | None, option: str):
+    import numpy as np
+
+    if text is None:
+        return None
+    try:
+        v = np.array([float(x) for x in text.replace(",", " ").split()])
+    except ValueError:
+        v = np.zeros(0)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise CliError(f"{option}: expected three numbers X,Y,Z, got {text!r}")
+    return v
+
+
+def clamp_pose(args, cameras):
+    """The clamp pose of `reconstruct`: given, the conventions' frame, or None.
+
+    The conventions' frame when the calibration is in it (`in_clamp_frame`); None: the
+    reconstruction finds the clamp in the images.
+    """
+    import numpy as np
+
+    position = _vector(args.clamp_position, "--clamp-position")
+    direction = _vector(args.clamp_direction, "--clamp-direction")
+    if direction is not None and position is None:
+        raise CliError("--clamp-direction: expected with --clamp-position, got it alone")
+    if position is None and in_clamp_frame(args.calib):
+        return np.zeros(3), np.array([1.0, 0.0, 0.0])
+    return position, direction
+
+
+def in_clamp_frame(path) -> bool:
+    """Whether a calibration's world frame is docs/conventions.md's (clamp at the origin).
+
+    A two-camera file whose world pose came from the world board (``rms_world`` given), or
+    a version-2 file with ``"world": "clamp"``.
+    """
+    import math
+
+    data = json.loads(Path(path).read_bytes().decode("utf-8-sig"))
+    if "K_left" in data and "cameras" not in data:
+        rms = data.get("rms_world")
+        return isinstance(rms, int | float) and math.isfinite(rms)
+    return data.get("world") == "clamp"
 
 
 def run_reconstruct(args) -> int:
-    import numpy as np
-
-    from rodload.vision import reconstruct_rod
+    from rodload import PartialShapeError, PointsFile, points_to_csv
+    from rodload.vision import reconstruct
 
     if args.points < 4:
         raise CliError(f"--points: expected at least 4, got {args.points}")
-    calibration = read_calibration(args.calib)
-    left, right = read_image(args.left), read_image(args.right)
+    paths = [p for p in (args.left, args.right) if p is not None] + list(args.image or [])
+    output = check_output_file(args.output, "-o", inputs=[("--calib", args.calib),
+                                                          ("--rod", args.rod),
+                                                          *(("image", p) for p in paths)])
+    cameras = read_calibration(args.calib)
+    if (args.left is None) != (args.right is None):
+        raise CliError("--left/--right: expected both (or --image per camera), got one")
+    if len(paths) != len(cameras):
+        raise CliError(f"images: expected {len(cameras)} (one per camera of {args.calib}: "
+                       f"{', '.join(cameras.names)}), got {len(paths)}")
+    images = [read_image(p) for p in paths]
     length = None
     if args.rod is not None:
         from rodload import load_rod
 
         length = load_rod(args.rod).length
-    rec = reconstruct_rod(left, right, calibration, n_points=args.points, length=length)
-    table = np.column_stack([rec.s, rec.points])
-    np.savetxt(args.output, table, delimiter=",", header="s,x,y,z", comments="", fmt="%.9e")
-    dropped = ", ".join(f"{k} {v}" for k, v in rec.dropped.items() if v) or "none"
-    print(f"{len(rec.dense_points)} rows triangulated, length {rec.length * 1e3:.2f} mm, "
-          f"{'complete' if rec.complete else 'INCOMPLETE'}; "
-          f"dropped: {dropped}; gaps bridged: {len(rec.gaps)}", file=sys.stderr)
+    position, direction = clamp_pose(args, cameras)
+    say("reconstruct", f"fitting the rod's curve to {len(images)} views ({args.method}) ...")
+    rec = reconstruct(images, cameras, args.method, length=length, clamp_position=position,
+                      clamp_direction=direction, n_points=args.points)
+    where = "; ".join(rec.missing)
+    if not rec.complete and not args.allow_partial:
+        raise PartialShapeError(f"reconstruction incomplete, nothing written: {where} "
+                                "(--allow-partial writes it marked complete: false)")
+    source = f"rodload reconstruct --method {args.method}"
+    pf = PointsFile(points=rec.points, std=rec.std, frame="world", complete=rec.complete,
+                    clamp_position=rec.clamp_position, clamp_direction=rec.clamp_direction,
+                    length=rec.length, missing=where or None,
+                    reliable=rec.reliable, flags="; ".join(rec.flags) or None, source=source)
+    write_output(output, points_to_csv(pf))
+    rms = ", ".join(f"{k} {v:.3f} px" for k, v in rec.view_rms.items()) or "not measured"
+    say("reconstruct", f"wrote {output}: {len(rec.points)} points, length "
+                       f"{rec.length * 1e3:.2f} mm, {'complete' if rec.complete else 'INCOMPLETE'}"
+                       f", method {args.method}; reprojection RMS {rms}")
     for reason in rec.missing:
         print(f"incomplete: {reason}", file=sys.stderr)
-    return 0
+    for flag in rec.flags:
+        print(f"unreliable: {flag}", file=sys.stderr)
+    return int(ExitStatus.UNRELIABLE) if not rec.reliable else 0
 
 
-def bench(quick: bool) -> list[dict]:
-    """Reconstruction frames per second from a rendered 2560 x 1920 pair, one core."""
+def _bench_epipolar(quick: bool) -> list[dict]:
+    """The epipolar method's frames per second from a rendered 2560 x 1920 pair, one core."""
     import time
 
     import cv2
@@ -279,11 +373,67 @@ def bench(quick: bool) -> list[dict]:
         reconstruct_rod(left, right, rectifier)
     per_frame = (time.process_time() - t0) / repeats
     return [
-        {"name": "reconstruction from a 2560x1920 pair (one core, CPU time)",
+        {"name": "epipolar reconstruction from a 2560x1920 pair (one core, CPU time)",
          "value": 1.0 / per_frame,
          "unit": "fps", "goal": ">= 15 (stretch 37)"},
-        {"name": "reconstruction time per pair", "value": per_frame * 1e3, "unit": "ms",
+        {"name": "epipolar reconstruction time per pair", "value": per_frame * 1e3, "unit": "ms",
          "goal": "<= 66.7 (stretch 27)"},
         {"name": "rectification maps (once per calibration)", "value": t_maps, "unit": "s",
          "goal": ""},
     ]
+
+
+def _bent_cantilever(length: float, bend: float, n: int = 400):
+    """A planar bent cantilever [m] whose tip angle grows with `bend` (a tip load's shape)."""
+    import numpy as np
+
+    s = np.linspace(0.0, length, n)
+    angle = -bend * (s - 0.5 * s**2 / length)
+    mid = 0.5 * (angle[1:] + angle[:-1])
+    return np.column_stack([
+        np.concatenate([[0.0], np.cumsum(np.cos(mid) * np.diff(s))]), np.zeros(n),
+        np.concatenate([[0.0], np.cumsum(np.sin(mid) * np.diff(s))]),
+    ])
+
+
+def _bench_curve(quick: bool) -> list[dict]:
+    """The curve method on the paper's rig: cold frames, and a warm-started sequence."""
+    import time
+
+    import cv2
+
+    import sim
+    from rodload.vision import CameraModel, CameraSet, reconstruct_curve
+
+    cv2.setNumThreads(1)
+    rig = sim.load_rig("paper")
+    cams = CameraSet(tuple(CameraModel(name, c.image_size, c.K, c.dist, c.R, c.t)
+                           for name, c in (("left", rig.left), ("right", rig.right))))
+    length = 0.158
+    pose = {"length": length, "clamp_position": (0.0, 0.0, 0.0),
+            "clamp_direction": (1.0, 0.0, 0.0)}
+    n_frames = 5 if quick else 30
+    # a slowly ramping tip load: the bend grows by a tenth over the sequence
+    frames = [sim.render_stereo(rig, _bent_cantilever(length, 6.0 * (1 + 0.1 * k / n_frames)),
+                                0.5e-3, seed=k) for k in range(n_frames)]
+    reconstruct_curve(frames[0], cams, **pose)  # warm-up (imports, first calls)
+    repeats = 3 if quick else 10
+    t0 = time.process_time()
+    for _ in range(repeats):
+        rec = reconstruct_curve(frames[0], cams, **pose)
+    cold = (time.process_time() - t0) / repeats
+    t0 = time.process_time()
+    for images in frames:
+        rec = reconstruct_curve(images, cams, initial=rec, **pose)
+    warm = (time.process_time() - t0) / n_frames
+    return [
+        {"name": "curve reconstruction, 2560x1920 pair, cold (one core, CPU time)",
+         "value": 1.0 / cold, "unit": "fps", "goal": ">= 10"},
+        {"name": f"curve reconstruction, warm-started, {n_frames} frames of a ramping load",
+         "value": 1.0 / warm, "unit": "fps", "goal": ">= 15"},
+    ]
+
+
+def bench(quick: bool) -> list[dict]:
+    """Reconstruction frames per second from rendered 2560 x 1920 pairs, one core."""
+    return _bench_curve(quick) + _bench_epipolar(quick)

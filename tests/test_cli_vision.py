@@ -80,10 +80,15 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     assert main(["reconstruct", "--calib", str(root / "calib.json"), "--left",
                  str(root / "left.png"), "--right", str(root / "right.png"), "--points", "40",
                  "-o", str(out)]) == 0
-    assert out.read_text().splitlines()[0] == "s,x,y,z"
-    table = np.loadtxt(out, delimiter=",", skiprows=1)
-    assert table.shape == (40, 4)
-    assert rms_to_curve(table[:, 1:], curve) < 50e-6
+    from rodload import read_points_file
+
+    assert out.read_text().splitlines()[0] == "# rodload points 1"
+    pf = read_points_file(out)
+    assert pf.points.shape == (40, 3) and pf.complete and pf.reliable
+    assert pf.std[0] == 0 and np.all(pf.std[1:] > 0)  # the clamp is given: exact
+    # the calibration's world frame is the clamp's (world board): the curve starts there
+    np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
+    assert rms_to_curve(pf.points, curve) < 50e-6
     capsys.readouterr()
     rod = root / "rod.toml"
     rod.write_text("length = 0.158\nradius = 0.0005\nyoung_modulus = 60e9\n"
@@ -108,11 +113,11 @@ def test_bad_images_exit_2_and_say_which(files, tmp_path, capsys):
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), np.zeros((960, 1280), np.uint8))
     assert _reconstruct(root, good, small, tmp_path) == 2
-    assert "images of the wrong size" in capsys.readouterr().err
+    assert "view 'right': expected an image of 2560 x 1920 px" in capsys.readouterr().err
     blank = tmp_path / "blank.png"
     cv2.imwrite(str(blank), np.full((1920, 2560), 30, np.uint8))
     assert _reconstruct(root, blank, blank, tmp_path) == 2
-    assert "no rod visible in the left image (no contrast)" in capsys.readouterr().err
+    assert "view 'left': no rod visible (no contrast)" in capsys.readouterr().err
 
 
 def test_too_few_boards_exit_2(files, tmp_path, capsys):
@@ -138,11 +143,53 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
     length = float(np.sum(np.linalg.norm(np.diff(curve, axis=0), axis=1)))
     args = ["reconstruct", "--calib", str(root / "calib.json"), "--left", str(root / "left.png"),
             "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv"), "--rod"]
-    for rod_length, word in ((length, "complete;"), (length + 0.05, "INCOMPLETE;")):
-        rod = tmp_path / "rod.toml"
-        rod.write_text(f"length = {rod_length!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
-                       "shear_modulus = 24e9\ndensity = 3032.0\n")
-        assert main([*args, str(rod)]) == 0
-        err = capsys.readouterr().err
-        assert word in err
-        assert ("incomplete: " in err) == (word == "INCOMPLETE;"), err
+    rod = tmp_path / "rod.toml"
+    rod.write_text(f"length = {length!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    assert main([*args, str(rod)]) == 0
+    assert "complete," in capsys.readouterr().err
+    # a rod 50 mm longer than the one in the images: refused (exit 4), where the curve
+    # stops matching the rod named, nothing written; with --allow-partial written and marked
+    rod.write_text(f"length = {length + 0.05!r}\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    out = tmp_path / "partial.csv"
+    args[args.index("-o") + 1] = str(out)
+    assert main([*args, str(rod)]) == 4
+    err = capsys.readouterr().err
+    assert "reconstruction incomplete, nothing written: " in err
+    assert "the curve folds back at s = " in err and not out.exists()
+    # written (0, or 6 where the fit of the too-long curve also stopped unconverged)
+    assert main([*args, str(rod), "--allow-partial"]) in (0, 6)
+    from rodload import read_points_file
+
+    pf = read_points_file(out)
+    assert pf.complete is False and "folds back" in pf.missing
+
+
+def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
+    """The README chain on the calibrated paper rig: a simulated rod under a tip load,
+    rendered, reconstructed (curve method, --rod) and estimated; errors against the load."""
+    root, _ = files
+    rod = tmp_path / "rod.toml"
+    rod.write_text("length = 0.26\nradius = 0.0005\nyoung_modulus = 81e9\n"
+                   "shear_modulus = 32e9\ndensity = 2000.0\n")
+    from rodload import load_rod
+
+    force, moment = np.array([0.0, 0.1, 0.45]), np.zeros(3)  # the C shape of issue 10
+    eq = sim.solve_rod(load_rod(rod), force=force, moment=moment, solver="kirchhoff")
+    left, right = sim.render_stereo(sim.load_rig("paper"), eq.sample(401).positions, 0.0005,
+                                    seed=3)
+    cv2.imwrite(str(tmp_path / "l.png"), left)
+    cv2.imwrite(str(tmp_path / "r.png"), right)
+    out = tmp_path / "points.csv"
+    assert main(["reconstruct", "--calib", str(root / "calib.json"), "--left",
+                 str(tmp_path / "l.png"), "--right", str(tmp_path / "r.png"), "--rod", str(rod),
+                 "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["estimate", "--points", str(out), "--rod", str(rod)]) == 0
+    est = json.loads(capsys.readouterr().out)
+    f_err = np.linalg.norm(np.array(est["force"]) - force) / np.linalg.norm(force)
+    m_err = np.linalg.norm(np.array(est["moment"]) - moment)
+    print(f"force error {100 * f_err:.2f} %, moment error {m_err:.2e} N m")
+    assert f_err < 0.0035  # measured 0.17 %
+    assert m_err < 2.4e-4  # measured 1.2e-4 N m

@@ -1,0 +1,279 @@
+"""The curve method (`rodload.vision.reconstruct_curve`): round trips through the renderer.
+
+Shapes of the Kirchhoff solver (sim.solve_rod) are rendered by `sim.render_rod` on ad-hoc rigs
+of 2 or 3 cameras (small images, the rod a few pixels wide, as on the paper's rig) and on the
+paper's rig (full size), grey and binary. The renderer makes grey images only: a binary
+silhouette is a flat-shaded rod without blur or noise, thresholded at half its contrast. The
+curve is fitted with the true cameras; the bounds are about twice what these seeds measure.
+"""
+
+import numpy as np
+import pytest
+
+from rodload import load_rod
+from rodload.vision import CameraModel, CameraSet, reconstruct_curve
+
+sim = pytest.importorskip("sim")
+from sim._camera import look_at  # noqa: E402
+
+ROD = load_rod("scenarios/rods/paper_cantilever.toml")  # 158 mm, radius 0.5 mm
+LOADS = {  # tip force [N] and moment [N m]: planar, C, S and two twisted 3D shapes
+    "planar": ((0.0, 0.0, -0.3), (0.0, 0.0, 0.0)),
+    "C": ((-0.15, 0.0, 0.3), (0.0, 0.0, 0.0)),
+    "S": ((0.0, 0.0, 0.3), (0.0, 0.03, 0.0)),
+    "twisted": ((0.0, 0.25, -0.3), (0.03, 0.0, 0.0)),
+    "twisted2": ((0.1, -0.3, 0.25), (0.02, 0.02, 0.02)),
+}
+TARGET = np.array([0.07, 0.0, -0.02])
+
+
+def camera(position, size=(1024, 768), f=1100.0, down=(1.0, 0.0, 0.0)):
+    R, t = look_at(position, TARGET, down)
+    K = [[f, 0, size[0] / 2 - 0.5], [0, f, size[1] / 2 - 0.5], [0, 0, 1]]
+    return sim.Camera(size, np.array(K), np.array([-0.05, 0.01, 0.0, 0.0, 0.0]), R, t)
+
+
+def rig(kind):
+    """Small-image rigs: a 30-degree pair, a 90-degree biplane pair, three cameras."""
+    d = 0.3
+    up = np.array([0.0, -np.sin(np.radians(60)), np.cos(np.radians(60))])
+    if kind == "stereo":
+        dirs = [up, np.array([0.0, -np.sin(np.radians(30)), np.cos(np.radians(30))])]
+    elif kind == "biplane":
+        dirs = [np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+    else:
+        dirs = [np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0]),
+                np.array([0.3, -0.6, 0.7]) / np.linalg.norm([0.3, -0.6, 0.7])]
+    return [camera(TARGET + d * u) for u in dirs]
+
+
+def camera_set(cams, names=None):
+    names = names or [f"cam{i}" for i in range(len(cams))]
+    return CameraSet(tuple(CameraModel(n, c.image_size, c.K, c.dist, c.R, c.t)
+                           for n, c in zip(names, cams, strict=True)))
+
+
+FLAT = sim.RenderOptions(ambient=1.0, specular=0.0, noise=False, blur_sigma=0.0)
+
+
+def silhouette(camera, dense):
+    """A binary silhouette: the rod flat-shaded, no blur or noise, thresholded at half."""
+    image = sim.render_rod(camera, dense, ROD.radius, FLAT)
+    return np.where(image > 0.5 * (image.min() + image.max()), 255, 0).astype(np.uint8)
+
+
+def shape(name, rod=ROD):
+    force, moment = LOADS[name]
+    return sim.solve_rod(rod, force=force, moment=moment, gravity=(0, 0, 0), solver="kirchhoff")
+
+
+def errors(rec, eq):
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(eq.sample(20001).positions).query(rec.points)
+    return float(np.sqrt(np.mean(d**2))), float(d.max())
+
+
+def render(cams, eq, binary=False, seed=0):
+    rng = np.random.default_rng(seed)
+    dense = eq.sample(401).positions
+    if binary:
+        return [silhouette(c, dense) for c in cams]
+    return [sim.render_rod(c, dense, ROD.radius, rng=rng) for c in cams]
+
+
+CLAMP = {"length": ROD.length, "clamp_position": (0, 0, 0), "clamp_direction": (1, 0, 0)}
+
+
+# Point RMS to the true centreline [um] measured on these seeds, grey and binary; each
+# case's bound is twice its own figure
+MEASURED = {
+    ("stereo", False): {"planar": 9.0, "S": 9.6, "twisted": 18.4, "twisted2": 14.8},
+    ("stereo", True): {"planar": 20.4, "S": 10.2, "twisted": 24.8, "twisted2": 18.8},
+    ("biplane", False): {"planar": 4.3, "C": 12.2, "S": 5.4, "twisted": 12.9, "twisted2": 6.0},
+    ("biplane", True): {"planar": 8.4, "C": 9.2, "S": 8.6, "twisted": 11.6, "twisted2": 9.9},
+    ("three", False): {"planar": 4.0, "C": 5.9, "S": 5.5, "twisted": 10.9, "twisted2": 6.0},
+    ("three", True): {"planar": 8.0, "C": 6.3, "S": 7.3, "twisted": 8.5, "twisted2": 9.8},
+}
+CASES = [(kind, binary, name, 2e-6 * um)
+         for (kind, binary), values in MEASURED.items() for name, um in values.items()]
+
+
+@pytest.mark.parametrize(("kind", "binary", "name", "bound"), CASES)
+def test_round_trip(kind, binary, name, bound):
+    cams = rig(kind)
+    eq = shape(name)
+    rec = reconstruct_curve(render(cams, eq, binary), camera_set(cams), **CLAMP)
+    rms, _ = errors(rec, eq)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    assert rms < bound
+    # reprojection RMS measured 0.017 to 0.039 px (grey), 0.023 to 0.139 px (binary)
+    assert all(v < (0.28 if binary else 0.08) for v in rec.view_rms.values())
+    np.testing.assert_allclose(rec.s[-1], ROD.length)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(rec.points, axis=0), axis=1).sum(),
+                               ROD.length, rtol=1e-3)
+
+
+def test_tip_leaving_the_image_is_incomplete_and_named():
+    cams = rig("stereo")
+    eq = shape("C")  # its tip leaves the first camera's image (at its right border)
+    rec = reconstruct_curve(render(cams, eq), camera_set(cams, ["top", "side"]), **CLAMP)
+    assert not rec.complete
+    assert any(m.startswith("view 'top': ") and " mm" in m for m in rec.missing), rec.missing
+
+
+def test_paper_rig_full_size():
+    """The paper's rig (2560 x 1920) and simulated rod (260 mm) under a C-shaping load."""
+    paper = sim.load_rig("paper")
+    rod = load_rod("scenarios/rods/paper_sim.toml")
+    eq = sim.solve_rod(rod, force=(0, 0.1, 0.45), solver="kirchhoff")
+    imgs = sim.render_stereo(paper, eq.sample(401).positions, rod.radius, seed=0)
+    cs = camera_set([paper.left, paper.right], ["left", "right"])
+    rec = reconstruct_curve(imgs, cs, length=rod.length, clamp_position=(0, 0, 0),
+                            clamp_direction=(1, 0, 0), n_points=27)
+    assert rec.complete and rec.reliable
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(eq.sample(20001).positions).query(rec.points)
+    # measured: 2 to 17 um along the rod, 79 um at the tip (the last point: the rod's
+    # rounded end blurs where it ends; not yet the issue's goal)
+    assert np.max(d[:-1]) < 34e-6
+    assert d[-1] < 160e-6
+
+
+def test_without_clamp_pose_the_clamp_is_the_end_nearer_the_origin():
+    cams = rig("three")
+    eq = shape("twisted")
+    rec = reconstruct_curve(render(cams, eq), camera_set(cams), length=ROD.length)
+    rms, _ = errors(rec, eq)
+    assert rec.complete and not rec.clamp_given
+    assert np.linalg.norm(rec.points[0]) < 1e-3  # measured 0.2 mm
+    assert rms < 30e-6
+
+
+def test_bad_input_is_named():
+    cams = rig("stereo")
+    cs = camera_set(cams)
+    img = np.zeros((768, 1024), np.uint8)
+    with pytest.raises(ValueError, match=r"images: expected one per camera \(2"):
+        reconstruct_curve([img], cs)
+    with pytest.raises(ValueError, match="view 'cam1': expected an image of 1024 x 768 px"):
+        reconstruct_curve([img, img[:10]], cs)
+    with pytest.raises(ValueError, match="view 'cam0': no rod visible"):
+        reconstruct_curve([img, img], cs)
+    with pytest.raises(ValueError, match="clamp_direction: given without clamp_position"):
+        reconstruct_curve([img, img], cs, clamp_direction=(1, 0, 0))
+
+
+class _Polyline:
+    """A given centreline with the `sample` interface of `sim.RodEquilibrium` (for `render`)."""
+
+    def __init__(self, points):
+        self.points = points
+
+    def sample(self, n):
+        from types import SimpleNamespace
+
+        idx = np.linspace(0, len(self.points) - 1, n).round().astype(int)
+        return SimpleNamespace(positions=self.points[idx])
+
+
+def _reconstruct_given(cams, points, binary):
+    length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+    d0 = (points[1] - points[0]) / np.linalg.norm(points[1] - points[0])
+    rec = reconstruct_curve(render(cams, _Polyline(points), binary), camera_set(cams),
+                            length=length, clamp_position=points[0], clamp_direction=d0)
+    from scipy.spatial import cKDTree
+
+    return rec, cKDTree(points).query(rec.points)[0]
+
+
+@pytest.mark.parametrize(("binary", "bound"), [(False, 76e-6), (True, 66e-6)])
+def test_a_shape_crossing_itself_in_one_view(binary, bound):
+    """A trochoid: seen from above (the biplane's second camera) it loops over itself."""
+    t = np.linspace(0, 1, 2001)
+    r, v, w = 0.02, 0.08, 0.03
+    points = np.column_stack([r * np.sin(2 * np.pi * t) + v * t, r * (1 - np.cos(2 * np.pi * t)),
+                              w * t])
+    rec, d = _reconstruct_given(rig("biplane"), points, binary=binary)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    assert np.sqrt(np.mean(d**2)) < bound  # measured 38 um (grey), 33 um (binary)
+
+
+def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
+    """Straight along x, a bend, then a third of the rod along the pair's baseline (0, 1, 1):
+    that stretch lies in an epipolar plane, where two views do not fix its depth."""
+    a, radius, b = 0.10, 0.02, 0.06
+    d1, d2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 1.0]) / np.sqrt(2)
+    angle = np.arccos(d1 @ d2)
+    n = np.cross(np.cross(d1, d2), d1)
+    n /= np.linalg.norm(n)
+    s = np.linspace(0, a + radius * angle + b, 2001)
+    th = np.clip((s - a) / radius, 0, angle)[:, None]
+    bend = a * d1 + radius * np.sin(th) * d1 + radius * (1 - np.cos(th)) * n
+    points = np.where((s <= a)[:, None], s[:, None] * d1, bend)
+    points = points + np.clip(s - a - radius * angle, 0, None)[:, None] * d2
+    rec, d = _reconstruct_given(rig("stereo"), points, binary=False)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    start = a + radius * angle
+    on = rec.s > start + 0.01
+    off = (rec.s < start - 0.01) & (rec.s > 0.02)
+    # measured: std 116 um on the stretch, 4 um elsewhere
+    assert np.median(rec.std[on]) > 10 * np.median(rec.std[off])
+    # measured RMS 66 um off the stretch, 0.38 mm on it: the two views leave its depth to the
+    # tip's image end, whose rounded end blurs it (the std, a lower bound, says 0.12 mm)
+    assert np.sqrt(np.mean(d[off] ** 2)) < 132e-6
+    assert np.sqrt(np.mean(d[on] ** 2)) < 0.77e-3
+
+
+def test_inconsistent_calibration_is_whole_but_unreliable():
+    cams = rig("three")
+    eq = shape("planar")
+    images = render(cams, eq)
+    good = camera_set(cams)
+    # the third camera's principal point 5 px off: the views no longer meet in one curve
+    bad = list(good)
+    K = bad[2].K.copy()
+    K[0, 2] += 5.0
+    bad[2] = CameraModel(bad[2].name, bad[2].image_size, K, bad[2].dist, bad[2].R, bad[2].t)
+    rec = reconstruct_curve(images, CameraSet(tuple(bad)), **CLAMP)
+    assert rec.complete and not rec.reliable
+    assert any(f.startswith("view 'cam") for f in rec.flags), rec.flags
+    assert reconstruct_curve(images, good, **CLAMP).reliable
+
+
+def test_cli_three_cameras_version_2_file_exit_6_when_unreliable(tmp_path, capsys):
+    """`rodload reconstruct --image` x 3 with a version-2 calibration in the clamp's frame
+    ("world": "clamp": the clamp pose is the conventions'); a camera 5 px off: exit 6, the
+    points file written with reliable: false."""
+    import cv2
+
+    from rodload import read_points_file
+    from rodload.vision import save_calibration
+    from rodload_cli.main import main
+
+    cams = rig("three")
+    images = render(cams, shape("planar"))
+    paths = []
+    for i, image in enumerate(images):
+        paths += ["--image", str(tmp_path / f"v{i}.png")]
+        cv2.imwrite(paths[-1], image)
+    rod = tmp_path / "rod.toml"
+    rod.write_text("length = 0.158\nradius = 0.0005\nyoung_modulus = 60e9\n"
+                   "shear_modulus = 24e9\ndensity = 3032.0\n")
+    good = camera_set(cams)
+    K = good[2].K.copy()
+    K[0, 2] += 5.0
+    bad = CameraModel(good[2].name, good[2].image_size, K, good[2].dist, good[2].R, good[2].t)
+    for name, cameras, status in (("good", good, 0),
+                                  ("bad", CameraSet((good[0], good[1], bad)), 6)):
+        calib = tmp_path / f"{name}.json"
+        save_calibration(calib, CameraSet(cameras.cameras, {"world": "clamp"}))
+        out = tmp_path / f"{name}.csv"
+        assert main(["reconstruct", "--calib", str(calib), *paths, "--rod", str(rod),
+                     "-o", str(out)]) == status
+        err = capsys.readouterr().err
+        pf = read_points_file(out)
+        assert pf.complete and pf.reliable == (status == 0)
+        np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
+        assert ("unreliable: view 'cam2'" in err) == (status == 6), err
