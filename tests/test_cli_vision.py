@@ -169,7 +169,7 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
 def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
     """The README chain on the calibrated paper rig: a simulated rod under a tip load,
     rendered, reconstructed (curve method, --rod) and estimated; errors against the load."""
-    root, _ = files
+    root, _, _ = files
     rod = tmp_path / "rod.toml"
     rod.write_text("length = 0.26\nradius = 0.0005\nyoung_modulus = 81e9\n"
                    "shear_modulus = 32e9\ndensity = 2000.0\n")
@@ -186,7 +186,7 @@ def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
                  str(tmp_path / "l.png"), "--right", str(tmp_path / "r.png"), "--rod", str(rod),
                  "-o", str(out)]) == 0
     capsys.readouterr()
-    assert main(["estimate", "--points", str(out), "--rod", str(rod)]) == 0
+    assert main(["estimate", "--points", str(out), "--rod", str(rod), "--json"]) == 0
     est = json.loads(capsys.readouterr().out)
     f_err = np.linalg.norm(np.array(est["force"]) - force) / np.linalg.norm(force)
     m_err = np.linalg.norm(np.array(est["moment"]) - moment)
