@@ -13,7 +13,9 @@ measurements solves each shape once. A measurement is one of
 
 Every (method, window) of the case is scored against the applied tip wrench: absolute
 error [N, N m], error relative to the applied load [%] and direction angle [deg], with its
-run time. A failure (the solver did not converge, the vision pipeline failed) makes the case
+run time; a case with independent Gaussian noise also stores the Cramer-Rao bound of its tip
+wrench (`wrench_bound`, once per case, not per estimator), the error no unbiased estimator
+can beat. A failure (the solver did not converge, the vision pipeline failed) makes the case
 "failed" with its reason; a singular estimate is a per-estimator "no estimate" with its
 reason and deflection ratio. What is not a property of the case (a rig that cannot be loaded,
 an unwritable cache) raises `InfrastructureError` or `OSError`, which the runner never stores;
@@ -39,6 +41,7 @@ DEFAULT_CACHE = Path(os.environ.get("RODLOAD_CACHE", Path.home() / ".cache" / "r
 DENSE_POINTS = 401  # centreline points given to the renderer
 
 _SHAPES: dict[str, object] = {}
+_BOUNDS: dict[str, dict] = {}
 _CALIBRATIONS: dict[str, object] = {}
 _RIGS: dict[str, object] = {}
 
@@ -112,6 +115,63 @@ def ground_truth(case: dict, cache_dir=DEFAULT_CACHE):
                                      mid_force=load.get("mid_force", (0.0, 0.0, 0.0)),
                                      clamp_stiffness=load.get("clamp_stiffness"))
     return _SHAPES[key]
+
+
+BOUND_UNIT_NOISE = 1e-6
+"""The noise [m] the bound is computed at once per shape and point count (it scales with it)."""
+
+
+def wrench_bound(case: dict) -> dict | None:
+    """The Cramer-Rao bound of a noisy case's tip wrench (`rodload.tip_wrench_bound`).
+
+    For cases with independent Gaussian point noise (kind ``noisy``, sigma > 0) whose truth
+    the estimators' model describes (no imperfection of the load, the true rod and clamp):
+    the bound of an estimator that knows the clamp and fits the points' arc lengths, for the
+    true tip wrench, `n_points` equally spaced points and the case's sigma. Its covariance is
+    proportional to sigma^2 (the Fisher information is J^T J / sigma^2), so it is computed
+    once per shape and point count, at `BOUND_UNIT_NOISE`, and scaled.
+
+    Returns
+    -------
+    dict or None
+        force_error [N] and moment_error [N m] (the least root mean square error of any
+        unbiased estimate), std (6,) [N, N m], relative_force_error and
+        relative_moment_error [-] (None for a zero force or moment), condition; or
+        ``{"reason": ...}`` when the bound cannot be computed (the shooting for the shape did
+        not converge, a straight rod's Fisher information is singular); None without
+        independent noise or when the model does not describe the truth.
+    """
+    m = case["measurement"]
+    if m["kind"] != "noisy" or not m.get("noise") or case.get("models") \
+            or any(k in case["load"] for k in _IMPERFECTIONS):
+        return None
+    key = _key([shape_key(case), m["n_points"]])
+    if key not in _BOUNDS:
+        load = case["load"]
+        try:
+            b = rodload.tip_wrench_bound(truth_rod(case), BOUND_UNIT_NOISE, force=load["force"],
+                                         moment=load["moment"], gravity=case["gravity"],
+                                         n_points=m["n_points"])
+        except (ValueError, rodload.DidNotConverge, np.linalg.LinAlgError) as exc:
+            _BOUNDS[key] = {"reason": f"{type(exc).__name__}: {exc}"}
+        else:
+            finite = all(math.isfinite(v) for v in (b.force_error, b.moment_error))
+            _BOUNDS[key] = ({"force_error": b.force_error, "moment_error": b.moment_error,
+                             "std": b.std.tolist(), "condition": float(b.condition),
+                             "force_norm": float(np.linalg.norm(b.tip_force)),
+                             "moment_norm": float(np.linalg.norm(b.tip_moment))}
+                            if finite else {"reason": "the bound is not finite (the Fisher "
+                                                      "information is singular)"})
+    unit = _BOUNDS[key]
+    if "reason" in unit:
+        return dict(unit)
+    scale = m["noise"] / BOUND_UNIT_NOISE
+    f, mo = scale * unit["force_error"], scale * unit["moment_error"]
+    return {"noise": m["noise"], "n_points": m["n_points"], "force_error": f,
+            "moment_error": mo, "std": [scale * v for v in unit["std"]],
+            "relative_force_error": f / unit["force_norm"] if unit["force_norm"] > 0 else None,
+            "relative_moment_error": mo / unit["moment_norm"] if unit["moment_norm"] > 0
+            else None, "condition": unit["condition"]}
 
 
 def _rig_key(measurement: dict) -> str:
@@ -516,8 +576,9 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     -------
     dict
         ``{"status": "ok" | "failed", "reason": str | None, "result": dict}``; the result
-        has ``truth`` (force, moment, moment_ref, tip, deflection), ``measurement`` (info)
-        and ``estimates`` (one row per method and window).
+        has ``truth`` (force, moment, moment_ref, tip, deflection), ``measurement`` (info),
+        ``estimates`` (one row per method and window) and, for a case with independent
+        noise, ``bound`` (`wrench_bound`).
     """
     import sim
 
@@ -574,6 +635,9 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
         "measurement": info,
         "estimates": estimates,
     }
+    bound = wrench_bound(case)
+    if bound is not None:
+        result["bound"] = bound
     if "points" in record:
         result["truth"]["points"] = np.round(eq.sample(case["measurement"]["n_points"])
                                              .positions, 9).tolist()

@@ -49,8 +49,9 @@ CASE_COLUMNS = (
     "study", "case", "load", "shape", "kind", "label", "n_points", *MEASUREMENT_COLUMNS, "seed",
     "method", "window", "ok", "reason", "force_true", "moment_true", "moment_ref", "force_err",
     "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle", "condition",
-    "point_rms", "tip_error", "length_error", "dropped_parallel", "dropped_unmatched",
-    "deflection_ratio", "chord_deflection_ratio")
+    "reliable", "flags", "bound_force_err", "bound_moment_err", "point_rms", "tip_error",
+    "length_error", "dropped_parallel", "dropped_unmatched", "deflection_ratio",
+    "chord_deflection_ratio")
 """Columns of a study's ``<name>_cases.csv`` (one row per case and estimator).
 
 No run time: a time changes with the machine's load, and every file of the report is the same
@@ -98,7 +99,11 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
     -------
     rows : list of dict
         Columns `CASE_COLUMNS` [SI: N, N m, m, s], plus ``rod_length`` [m] and the stored
-        ``_est``, ``_truth`` and ``_measurement`` dicts of the case.
+        ``_est``, ``_truth``, ``_measurement`` and ``_bound`` (None without one) dicts of the
+        case. ``reliable`` is the
+        estimate's own verdict (None without an estimate), ``flags`` its flags joined by
+        "; "; ``bound_force_err`` and ``bound_moment_err`` the case's Cramer-Rao bound
+        (`scenarios._measure.wrench_bound`; None where the case has none).
     failures : list of dict
         The case's settings with ``status`` ("missing", "failed", "error") and ``reason``.
     """
@@ -118,6 +123,7 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
             continue
         res = row["result"]
         truth = res["truth"]
+        bound = res.get("bound") or {}
         for est in res["estimates"]:
             rows.append({
                 **base, "method": est["method"], "window": est.get("window"),
@@ -129,6 +135,11 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "force_angle": est.get("force_angle"), "moment_err": est.get("moment_err"),
                 "moment_pct": est.get("moment_pct"), "moment_angle": est.get("moment_angle"),
                 "condition": est.get("condition"),
+                "reliable": (bool(est["reliable"]) if est.get("ok") and "reliable" in est
+                             else None),
+                "flags": "; ".join(est.get("flags") or ()) or None,
+                "bound_force_err": bound.get("force_error"),
+                "bound_moment_err": bound.get("moment_error"),
                 "point_rms": res["measurement"].get("point_rms"),
                 "tip_error": res["measurement"].get("tip_error"),
                 "length_error": res["measurement"].get("length_error"),
@@ -137,7 +148,8 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "deflection_ratio": truth["deflection_ratio"],
                 "chord_deflection_ratio": truth.get("chord_deflection_ratio"),
                 "rod_length": case["rod"]["length"],
-                "_est": est, "_truth": truth, "_measurement": res["measurement"]})
+                "_est": est, "_truth": truth, "_measurement": res["measurement"],
+                "_bound": res.get("bound")})
     return rows, failures
 
 
@@ -146,18 +158,128 @@ def values(rows: list[dict], key: str) -> np.ndarray:
     return np.array([r[key] for r in rows if r.get(key) is not None], dtype=float)
 
 
+HEADLINE_ERRORS = (("force_err", "force_%s_N"), ("force_pct", "force_%s_pct"),
+                   ("moment_err", "moment_%s_Nm"), ("moment_pct", "moment_%s_pct"),
+                   ("force_angle", "force_angle_%s_deg"),
+                   ("moment_angle", "moment_angle_%s_deg"))
+"""(column, summary key) of the errors `headline` takes the mean and max of."""
+
+
+def flagged(row: dict) -> bool:
+    """An estimate that says of itself that it is unreliable (its ``reliable`` is False)."""
+    return bool(row["ok"]) and row.get("reliable") is False
+
+
 def headline(rows: list[dict]) -> dict:
-    """Mean and max errors of the estimated rows (ok only), and the no-estimate count."""
+    """Mean and max errors of the estimated rows, over all of them and over the unflagged.
+
+    Returns
+    -------
+    dict
+        ``estimates`` (rows with an estimate, flagged ones included), ``flagged`` (those
+        whose estimate is flagged unreliable, `flagged`), ``no_estimate``; the mean and max
+        of every error of `HEADLINE_ERRORS` over all estimates (e.g. ``force_mean_pct``)
+        and over the unflagged ones (``force_mean_pct_unflagged``; None when every estimate
+        is flagged).
+    """
     ok = [r for r in rows if r["ok"]]
-    out = {"estimates": len(ok), "no_estimate": len(rows) - len(ok)}
-    for key, name in (("force_err", "force_%s_N"), ("force_pct", "force_%s_pct"),
-                      ("moment_err", "moment_%s_Nm"), ("moment_pct", "moment_%s_pct"),
-                      ("force_angle", "force_angle_%s_deg"),
-                      ("moment_angle", "moment_angle_%s_deg")):
-        v = values(ok, key)
-        out[name % "mean"] = float(v.mean()) if v.size else None
-        out[name % "max"] = float(v.max()) if v.size else None
+    unflagged = [r for r in ok if not flagged(r)]
+    out = {"estimates": len(ok), "flagged": len(ok) - len(unflagged),
+           "no_estimate": len(rows) - len(ok)}
+    for subset, suffix in ((ok, ""), (unflagged, "_unflagged")):
+        for key, name in HEADLINE_ERRORS:
+            v = values(subset, key)
+            out[name % "mean" + suffix] = float(v.mean()) if v.size else None
+            out[name % "max" + suffix] = float(v.max()) if v.size else None
     return out
+
+
+def rms(v: np.ndarray) -> float | None:
+    """Root mean square of the values, None for none."""
+    return float(np.sqrt(np.mean(np.square(v)))) if v.size else None
+
+
+def efficiency(rows: list[dict]) -> dict:
+    """A method's errors against the Cramer-Rao bound, over the rows that have a bound.
+
+    The bound of a case (`scenarios._measure.wrench_bound`) is the least root mean square
+    error of any unbiased estimate there; over several cases the comparison is of the root
+    mean squares: efficiency = sqrt(sum err^2 / sum bound^2) over the cases estimated
+    (flagged estimates included: leaving them out would pick the lucky ones), 1 for an
+    efficient estimator.
+
+    Returns
+    -------
+    dict
+        ``cases`` (rows with a bound), ``estimates``, ``flagged``; for force and moment: the
+        RMS error (``force_rms_N``, ``moment_rms_Nm``), the RMS bound of the same cases
+        (``force_bound_N``, ``moment_bound_Nm``) and their ratio (``force_efficiency``,
+        ``moment_efficiency``; None without an estimate).
+    """
+    sel = [r for r in rows if r.get("bound_force_err") is not None]
+    ok = [r for r in sel if r["ok"]]
+    out = {"cases": len(sel), "estimates": len(ok), "flagged": sum(map(flagged, ok))}
+    for what, unit in (("force", "N"), ("moment", "Nm")):
+        err = rms(values(ok, f"{what}_err"))
+        bound = rms(values(ok, f"bound_{what}_err"))
+        out[f"{what}_rms_{unit}"] = err
+        out[f"{what}_bound_{unit}"] = bound
+        out[f"{what}_efficiency"] = err / bound if err is not None and bound else None
+    return out
+
+
+def efficiency_by_method(rows: list[dict], **where) -> dict:
+    """`efficiency` per method of the rows matching `where` that have a bound."""
+    sel = [r for r in rows if all(r.get(k) == v for k, v in where.items())
+           and r.get("bound_force_err") is not None]
+    return {m: efficiency([r for r in sel if r["method"] == m])
+            for m in METHOD_ORDER if any(r["method"] == m for r in sel)}
+
+
+def efficiency_cell(e: dict | None, what: str = "force") -> str:
+    """A table cell "RMS error (ratio x)" of `efficiency` ("" without one)."""
+    unit = "N" if what == "force" else "Nm"
+    if not e or e[f"{what}_rms_{unit}"] is None:
+        return ""
+    return f"{e[f'{what}_rms_{unit}']:.3g} ({e[f'{what}_efficiency']:.3g}x)"
+
+
+def efficiency_table_md(per_key: dict, key_header: str) -> list[str]:
+    """Markdown lines: per row key, the bound and each method's RMS error and efficiency.
+
+    Parameters
+    ----------
+    per_key : dict
+        ``{row label: {method: efficiency}}`` (`efficiency_by_method`).
+    key_header : str
+        The header of the row label's column.
+    """
+    methods = [m for m in METHOD_ORDER if any(m in v for v in per_key.values())]
+    head = [key_header, "cases", "bound: force [N]", "bound: moment [N m]"]
+    head += [f"{m}: force RMS [N] (x bound)" for m in methods]
+    head += [f"{m}: moment RMS [N m] (x bound)" for m in methods]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for label, per in per_key.items():
+        if not per:
+            continue
+        first = next(iter(per.values()))
+        bound_f = next((e["force_bound_N"] for e in per.values() if e["force_bound_N"]), None)
+        bound_m = next((e["moment_bound_Nm"] for e in per.values() if e["moment_bound_Nm"]),
+                       None)
+        cells = [str(label), str(first["cases"]), fmt(bound_f, 3), fmt(bound_m, 3)]
+        cells += [efficiency_cell(per.get(m), "force") for m in methods]
+        cells += [efficiency_cell(per.get(m), "moment") for m in methods]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+EFFICIENCY_NOTE = (
+    "Bound: the Cramér-Rao bound of the tip wrench (`rodload.tip_wrench_bound`: the true rod "
+    "and clamp, the points' arc lengths unknown), the least root mean square error |f_est - "
+    "f| of any unbiased estimator with that noise and point count; RMS over the cases of the "
+    "row (each method over the cases it estimated, flagged estimates included); in brackets "
+    "the ratio to the bound (the efficiency: 1 is the best possible, below 1 only for a "
+    "biased estimator or by chance over few cases).")
 
 
 def by_method(rows: list[dict], **where) -> dict:
@@ -335,10 +457,23 @@ def write_csv(path: Path, rows: list[dict], columns: list[str] | tuple | None = 
             w.writerow([fmt(row.get(c), digits) for c in columns])
 
 
+HEADLINE_SUBSET_NOTE = (
+    "Estimates: cases with an estimate; flagged: those of them whose estimate says it is "
+    "unreliable (its standard deviation is large against the rod's own scale, or its fit is "
+    "inconsistent with the noise: docs/estimator.md); the mean and max errors are over every "
+    "estimate, the flagged ones included, the columns \"unflagged\" over the others only.")
+
+
 def headline_table_md(per_method: dict, pct: bool = True) -> str:
-    """A markdown table of `headline` numbers per method (N and N m; in % with `pct`)."""
-    head = "| method | estimates | no estimate | force mean [N] | force max [N] |"
-    sep = "| --- | --- | --- | --- | --- |"
+    """A markdown table of `headline` numbers per method (N and N m; in % with `pct`).
+
+    The errors are over every estimate (flagged ones included), beside the largest force
+    and moment errors of the unflagged; a sentence under the table says so.
+    """
+    unit_f, unit_m = ("%", "%") if pct else ("N", "N m")
+    key_f, key_m = ("pct", "pct") if pct else ("N", "Nm")
+    head = "| method | estimates | flagged | no estimate | force mean [N] | force max [N] |"
+    sep = "| --- | --- | --- | --- | --- | --- |"
     if pct:
         head += " force mean [%] | force max [%] |"
         sep += " --- | --- |"
@@ -347,17 +482,21 @@ def headline_table_md(per_method: dict, pct: bool = True) -> str:
     if pct:
         head += " moment mean [%] | moment max [%] |"
         sep += " --- | --- |"
+    head += (f" unflagged: force max [{unit_f}] | unflagged: moment max [{unit_m}] |")
+    sep += " --- | --- |"
     lines = [head, sep]
     for method, h in per_method.items():
-        cells = [method, str(h["estimates"]), str(h["no_estimate"]),
+        cells = [method, str(h["estimates"]), str(h.get("flagged", "")), str(h["no_estimate"]),
                  fmt(h["force_mean_N"]), fmt(h["force_max_N"])]
         if pct:
             cells += [fmt(h["force_mean_pct"], 3), fmt(h["force_max_pct"], 3)]
         cells += [fmt(h["moment_mean_Nm"]), fmt(h["moment_max_Nm"])]
         if pct:
             cells += [fmt(h["moment_mean_pct"], 3), fmt(h["moment_max_pct"], 3)]
+        cells += [fmt(h.get(f"force_max_{key_f}_unflagged"), 3),
+                  fmt(h.get(f"moment_max_{key_m}_unflagged"), 3)]
         lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n\n" + HEADLINE_SUBSET_NOTE
 
 
 def label_heading(summary: dict, label: str) -> str:

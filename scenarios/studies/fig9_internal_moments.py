@@ -10,10 +10,13 @@ import numpy as np
 from scenarios.studies._common import (
     COLOURS,
     DEFAULT_METHOD,
+    EFFICIENCY_NOTE,
     METHOD_ORDER,
     Study,
     StudyData,
     comparison_row,
+    efficiency_by_method,
+    efficiency_table_md,
     headline_table_md,
     label_cases,
     label_heading,
@@ -26,6 +29,9 @@ PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},
          "bspline": {"mean_mNm": 1.47, "max_mNm": 3.02}}
 """The paper's Fig. 9 internal moment errors, its method and its B-spline baseline
 (docs/references.md, "The paper") [mN m]."""
+MODEL_TARGET = {20e-6: 1.5}
+"""Issue #13's target for `model` per noise level [m]: its RMS tip-force error within this
+factor of the Cramer-Rao bound (a goal set for the method, not a measurement)."""
 
 
 def moment_errors(rows: list[dict]) -> tuple[list[dict], dict]:
@@ -66,6 +72,78 @@ def moment_errors(rows: list[dict]) -> tuple[list[dict], dict]:
     return table, dict(summary)
 
 
+def bound_summary(rows: list[dict]) -> dict:
+    """The tip wrench against the Cramer-Rao bound per noise level, and `model`'s target.
+
+    Returns
+    -------
+    dict
+        ``efficiency[label][method]`` (`efficiency_by_method`); ``bound[label]``: the
+        bound's force error [N] and its share of |f| [-], the force components' bounds on
+        the standard deviation along and across the clamp's axis [N], the moment error [N m]
+        and the tip deflection [-] of the case; ``model_target[label]`` where `MODEL_TARGET`
+        has the label's noise. Empty without cases with a bound.
+    """
+    bounded = [r for r in rows if r.get("_bound") and "force_error" in r["_bound"]]
+    if not bounded:
+        return {}
+    out = {"efficiency": {}, "bound": {}, "model_target": {}}
+    for label in dict.fromkeys(r["label"] for r in bounded):
+        sel = [r for r in bounded if r["label"] == label]
+        out["efficiency"][label] = efficiency_by_method(sel)
+        b, truth = sel[0]["_bound"], sel[0]["_truth"]
+        std = np.asarray(b["std"][:3])
+        force = np.asarray(truth["force"], float)
+        # the clamp's axis is x (docs/conventions.md); across: the largest of y and z
+        out["bound"][label] = {"cases": len({r["case"] for r in sel}),
+                               "force_error_N": b["force_error"],
+                               "relative_force_error": b["relative_force_error"],
+                               "force_std_axial_N": float(std[0]),
+                               "force_std_across_N": float(std[1:].max()),
+                               "moment_error_Nm": b["moment_error"],
+                               "force_N": float(np.linalg.norm(force)),
+                               "deflection_ratio": truth["deflection_ratio"]}
+        target = MODEL_TARGET.get(sel[0]["noise"])
+        e = out["efficiency"][label].get("model")
+        if target is not None and e and e["force_efficiency"] is not None:
+            out["model_target"][label] = {"target": target,
+                                          "force_efficiency": e["force_efficiency"],
+                                          "estimates": e["estimates"],
+                                          "met": e["force_efficiency"] <= target}
+    return out
+
+
+def bound_lines(summary: dict) -> list[str]:
+    """The tip wrench against the bound, the target of `model`, and why the bound is large."""
+    if not summary.get("efficiency"):
+        return []
+    lines = ["Tip wrench against the Cramér-Rao bound, per measurement:", "",
+             *efficiency_table_md(summary["efficiency"], "measurement"), "", EFFICIENCY_NOTE,
+             ""]
+    for label, t in summary["model_target"].items():
+        lines += [f"**Target** (`model`'s RMS force error within {t['target']:g} times the "
+                  f"bound, {label}): {'met' if t['met'] else 'not met'}, "
+                  f"{t['force_efficiency']:.3g} times over {t['estimates']} estimates.", ""]
+    parts = []
+    for label, b in summary["bound"].items():
+        parts.append(f"{label}: {b['force_error_N']:.3g} N, {100 * b['relative_force_error']:.3g}"
+                     f" % of the {b['force_N']:.3g} N force (standard deviation "
+                     f"{b['force_std_axial_N']:.3g} N along the clamp's axis against "
+                     f"{b['force_std_across_N']:.3g} N across it)")
+    first = next(iter(summary["bound"].values()))
+    ratio = first["force_std_axial_N"] / first["force_std_across_N"]
+    lines += ["Why the bound is large here: the best any unbiased estimator can do with the "
+              "force is " + "; ".join(parts) + ". It is the force along the clamp's axis that "
+              "the points barely tell. That force bends the rod only through its lever arm, "
+              "the rod's transverse deflection (at most "
+              f"{100 * first['deflection_ratio']:.2g} % of the length here, at the tip), where "
+              "the transverse force's lever arm is the distance along the rod; the ratio of the "
+              f"two standard deviations is {ratio:.2g}, that of the lever arms about "
+              f"{1 / first['deflection_ratio']:.2g}. The less a cantilever deflects, the less "
+              "its points tell of the axial force.", ""]
+    return lines
+
+
 class InternalMoments(Study):
     """Fig. 9: internal moment errors along the rod, and the tip wrench, per measurement."""
 
@@ -76,6 +154,7 @@ class InternalMoments(Study):
         out = super().summarise(data)
         if data.rows:
             out["internal_moments"] = moment_errors(data.rows)[1]
+        out.update(bound_summary(data.rows))
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
@@ -134,7 +213,7 @@ class InternalMoments(Study):
         for kind in summary.get("methods", {}):
             text += ["Tip wrench, " + label_heading(summary, kind) + ":", "",
                      headline_table_md(summary["methods"][kind]), ""]
-        return text
+        return text + bound_lines(summary)
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """The default method's bending-only moments against Eq. (11)'s, and why."""

@@ -9,12 +9,16 @@ import numpy as np
 
 from scenarios.studies._common import (
     DEFAULT_METHOD,
+    EFFICIENCY_NOTE,
     METHOD_ORDER,
     WINDOWED_METHODS,
     WINDOWLESS_METHODS,
     Study,
     StudyData,
     case_counts,
+    efficiency_by_method,
+    efficiency_table_md,
+    flagged,
     fmt,
     headline,
     pyplot,
@@ -22,14 +26,18 @@ from scenarios.studies._common import (
     values,
 )
 
-CASE_COLUMNS = ("load", "n_points", "noise", "seed", "method", "window", "ok", "force_err",
-                "force_pct", "force_angle", "moment_err", "moment_pct", "moment_angle")
+CASE_COLUMNS = ("load", "n_points", "noise", "seed", "method", "window", "ok", "reliable",
+                "force_err", "force_pct", "force_angle", "moment_err", "moment_pct",
+                "moment_angle", "bound_force_err", "bound_moment_err")
 """The columns that vary in this study (its cases table has an estimate per window)."""
 RECOMMEND_NOISE_UM = (5.0, 10.0, 20.0)
 """Point noise sigma per coordinate [um] over which the default window is chosen: a span of
 independent Gaussian noise, a choice of the rule and not a measurement (the report's table of
 the stereo pipeline's measured point errors is beside it)."""
 RECOMMEND_POINTS = 50
+MODEL_TARGET = 1.3
+"""Issue #13's target for `model`: its RMS force error within this factor of the Cramer-Rao
+bound in every sensitivity cell with noise (a goal set for the method, not a measurement)."""
 
 
 def estimator_default_window() -> int | None:
@@ -46,7 +54,10 @@ def estimator_default_window() -> int | None:
 
 
 def cells_table(rows: list[dict]) -> list[dict]:
-    """Per noise level, point count, method and window: cases and mean errors."""
+    """Per noise level, point count, method and window: cases, flagged and mean errors.
+
+    The means are over every estimate, flagged ones included (``flagged`` counts those).
+    """
     cells = defaultdict(list)
     for r in rows:
         cells[(r["noise"], r["n_points"], r["method"], r["window"])].append(r)
@@ -58,6 +69,7 @@ def cells_table(rows: list[dict]) -> list[dict]:
         mo = values(ok, "moment_err")
         table.append({"noise_um": noise * 1e6, "n_points": n, "method": method,
                       "window": window, "cases": len(sel), "no_estimate": len(sel) - len(ok),
+                      "flagged": sum(map(flagged, ok)),
                       "force_pct_mean": f.mean() if f.size else None,
                       "force_pct_median": float(np.median(f)) if f.size else None,
                       "moment_Nm_mean": mo.mean() if mo.size else None})
@@ -106,6 +118,52 @@ def worst_over_noise(cells: list[dict]) -> dict[int, float]:
             if len(v) == len(RECOMMEND_NOISE_UM)}
 
 
+def efficiency_window(rows: list[dict]) -> int | None:
+    """The window the windowed methods are scored against the bound at.
+
+    The estimator's default (`estimator_default_window`) when the study ran it, else the
+    window run nearest to it (the larger of two as near); None without windowed rows.
+    """
+    run = sorted({int(r["window"]) for r in rows if r["method"] in WINDOWED_METHODS
+                  and r["window"] is not None})
+    if not run:
+        return None
+    default = estimator_default_window()
+    if default is None or default in run:
+        return default if default is not None else run[0]
+    return min(run, key=lambda k: (abs(k - default), -k))
+
+
+def efficiency_table(rows: list[dict], window: int | None) -> list[dict]:
+    """Per noise level, point count and method: RMS errors against the bound.
+
+    The windowed methods at `window` (the default), the windowless ones as run; the cases
+    with a bound only (noise > 0). Columns of `scenarios.studies._common.efficiency`.
+    """
+    table = []
+    for noise, n in sorted({(r["noise"], r["n_points"]) for r in rows
+                            if r.get("bound_force_err") is not None}):
+        sel = [r for r in rows if r["noise"] == noise and r["n_points"] == n
+               and (r["window"] is None or r["window"] == window)]
+        for method, e in efficiency_by_method(sel).items():
+            table.append({"noise_um": noise * 1e6, "n_points": n, "method": method,
+                          "window": window if method in WINDOWED_METHODS else None, **e})
+    return table
+
+
+def model_target(table: list[dict]) -> dict | None:
+    """The `MODEL_TARGET` check on `efficiency_table`: `model`'s worst force efficiency."""
+    own = [t for t in table if t["method"] == "model" and t["force_efficiency"] is not None]
+    if not own:
+        return None
+    worst = max(own, key=lambda t: t["force_efficiency"])
+    return {"target": MODEL_TARGET, "cells": len(own),
+            "cells_met": sum(t["force_efficiency"] <= MODEL_TARGET for t in own),
+            "worst_force_efficiency": worst["force_efficiency"],
+            "worst_noise_um": worst["noise_um"], "worst_n_points": worst["n_points"],
+            "met": all(t["force_efficiency"] <= MODEL_TARGET for t in own)}
+
+
 def _cells_at(cells: list[dict], window: int) -> dict[float, float]:
     return {t["noise_um"]: t["force_pct_mean"] for t in cells
             if t["method"] == DEFAULT_METHOD and t["n_points"] == RECOMMEND_POINTS
@@ -150,12 +208,25 @@ class NoiseWindow(Study):
             out["recommended_window"] = rec
             out["recommended_window_worst_force_pct"] = worst[rec]
             out["default_window"] = estimator_default_window()
+        window = efficiency_window(rows)
+        eff = efficiency_table(rows, window)
+        out["efficiency_window"] = window
+        out["efficiency"] = [{k: t[k] for k in ("noise_um", "n_points", "method", "cases",
+                                                "estimates", "flagged", "force_efficiency",
+                                                "moment_efficiency")} for t in eff]
+        out["model_target"] = model_target(eff)
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
-        """sensitivity_cells (`cells_table`) and sensitivity_best_window (`best_window_table`)."""
+        """The cells, best windows and efficiency tables.
+
+        sensitivity_cells (`cells_table`), sensitivity_best_window (`best_window_table`),
+        sensitivity_efficiency (`efficiency_table` at `efficiency_window`).
+        """
         cells = cells_table(data.rows)
-        return {"sensitivity_cells": cells, "sensitivity_best_window": best_window_table(cells)}
+        return {"sensitivity_cells": cells, "sensitivity_best_window": best_window_table(cells),
+                "sensitivity_efficiency": efficiency_table(data.rows,
+                                                           efficiency_window(data.rows))}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
         """Mean force error over noise and window, per windowed method and point count.
@@ -237,7 +308,30 @@ class NoiseWindow(Study):
         lines.append("")
         if "recommended_window" in summary:
             lines.append(self._recommendation(summary, cells))
-        return lines + [""]
+        return lines + [""] + self._efficiency(summary, tables["sensitivity_efficiency"])
+
+    def _efficiency(self, summary: dict, table: list[dict]) -> list[str]:
+        """Each method's RMS errors beside the bound per cell; the target of `model`."""
+        if not table:
+            return []
+        window, default = summary.get("efficiency_window"), estimator_default_window()
+        at = (f"the default window k = {window}" if window == default else
+              f"k = {window}, the window run nearest to the default k = {default}")
+        per = {}
+        for t in table:
+            per.setdefault(f"{t['noise_um']:g} µm, {t['n_points']} points", {})[t["method"]] = t
+        lines = [f"Against the Cramér-Rao bound, per noise level and point count (the windowed "
+                 f"methods at {at}; cells with noise only):", "",
+                 *efficiency_table_md(per, "cell"), "", EFFICIENCY_NOTE, ""]
+        target = summary.get("model_target")
+        if target:
+            verdict = "met" if target["met"] else "not met"
+            lines += [f"**Target** (`model`'s RMS force error within {target['target']:g} "
+                      f"times the bound in every cell with noise): {verdict}, in "
+                      f"{target['cells_met']} of {target['cells']} cells; the largest ratio "
+                      f"is {target['worst_force_efficiency']:.3g} ({target['worst_noise_um']:g} "
+                      f"µm, {target['worst_n_points']} points).", ""]
+        return lines
 
     def _recommendation(self, summary: dict, cells: list[dict]) -> str:
         rec, default = summary["recommended_window"], summary["default_window"]
