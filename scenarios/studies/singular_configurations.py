@@ -11,6 +11,7 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
+    flagged,
     fmt,
     pyplot,
     save_figure,
@@ -20,14 +21,22 @@ from scenarios.studies._common import (
 PAPER_THRESHOLD_PCT = 0.2
 """The paper's deflection threshold below which it gives no estimate (Section VI) [% of L]."""
 KINDS = ("exact", "noisy")
-SUMMARY_KEYS = ("load", "kind", "method", "deflection_ratio_pct", "no_estimate_rate")
+SUMMARY_KEYS = ("load", "kind", "method", "deflection_ratio_pct", "no_estimate_rate",
+                "flagged_rate")
+WITHIN_SIGMAS = 3.0
+WITHIN_TARGET = 0.99
+"""Issue #13's target: at least this fraction of the unflagged estimates on the noisy cases
+within `WITHIN_SIGMAS` of their own standard deviations (a goal, not a measurement); a
+calibrated Gaussian error is within 3 sigma 99.73 % of the time, per component."""
+COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 
 
 def no_estimate_table(rows: list[dict]) -> list[dict]:
-    """Per configuration (load), kind and method: the "no estimate" rate.
+    """Per configuration (load), kind and method: the "no estimate" and flagged rates.
 
-    Also the tip and chord deflections [% L], the mean force error of the estimates made
-    [%] and the reasons given for the others.
+    Flagged: estimates made but flagged unreliable by the estimator (`flagged`), as a
+    fraction of the cases. Also the tip and chord deflections [% L], the mean force error
+    of the estimates made [%] and the reasons given for the others.
     """
     table = []
     groups = list(dict.fromkeys((r["shape"], r["load"]) for r in rows))
@@ -39,6 +48,7 @@ def no_estimate_table(rows: list[dict]) -> list[dict]:
                 if not cell:
                     continue
                 ok = [r for r in cell if r["ok"]]
+                n_flagged = sum(map(flagged, ok))
                 f = values(ok, "force_pct")
                 table.append({"shape": shape, "load": load, "kind": kind, "method": method,
                               "deflection_ratio_pct": 100 * cell[0]["deflection_ratio"],
@@ -47,10 +57,70 @@ def no_estimate_table(rows: list[dict]) -> list[dict]:
                               else 100 * cell[0]["chord_deflection_ratio"],
                               "cases": len(cell),
                               "no_estimate_rate": 1 - len(ok) / len(cell),
+                              "flagged": n_flagged, "flagged_rate": n_flagged / len(cell),
                               "force_pct_mean": f.mean() if f.size else None,
                               "reasons": "; ".join(sorted({str(r["reason"]) for r in cell
                                                            if not r["ok"]}))[:200]})
     return table
+
+
+def within_sigmas(rows: list[dict]) -> dict:
+    """Per method, over the unflagged estimates of the noisy cases: errors within 3 std.
+
+    An estimate's component is within when |estimate - truth| <= `WITHIN_SIGMAS` times the
+    standard deviation the estimate gives itself. The target holds when every component's
+    fraction is at least `WITHIN_TARGET`.
+
+    Returns
+    -------
+    dict
+        ``{method: {cases, estimates, flagged, unflagged, within (per component, of the
+        unflagged), all_within (estimates with every component within), worst_fraction,
+        met}}``; ``met`` and ``worst_fraction`` None without an unflagged estimate.
+    """
+    out = {}
+    for method in METHOD_ORDER:
+        cell = [r for r in rows if r["kind"] == "noisy" and r["method"] == method]
+        if not cell:
+            continue
+        ok = [r for r in cell if r["ok"]]
+        good = [r for r in ok if not flagged(r) and r["_est"].get("std") is not None]
+        inside = np.zeros((len(good), 6), dtype=bool)
+        for i, r in enumerate(good):
+            err = np.abs(np.r_[r["_est"]["force"], r["_est"]["moment"]]
+                         - np.r_[r["_truth"]["force"], r["_truth"]["moment"]])
+            inside[i] = err <= WITHIN_SIGMAS * np.asarray(r["_est"]["std"], dtype=float)
+        counts = inside.sum(axis=0)
+        worst = float(counts.min() / len(good)) if good else None
+        out[method] = {"cases": len(cell), "estimates": len(ok),
+                       "flagged": sum(map(flagged, ok)), "unflagged": len(good),
+                       "within": dict(zip(COMPONENTS, map(int, counts), strict=True)),
+                       "all_within": int(inside.all(axis=1).sum()),
+                       "worst_fraction": worst,
+                       "met": None if worst is None else worst >= WITHIN_TARGET}
+    return out
+
+
+def within_lines(summary: dict) -> list[str]:
+    """The table of `within_sigmas` and the target's verdict per method."""
+    per = summary.get("within_3_std")
+    if not per:
+        return []
+    lines = [f"**Target** (at least {100 * WITHIN_TARGET:g} % of the unflagged estimates on "
+             f"the noisy cases within {WITHIN_SIGMAS:g} standard deviations, their own, in "
+             "every component):", "",
+             "| method | noisy cases | estimates | flagged | unflagged | within 3 std, worst "
+             "component | every component within | target |", "| --- |" + " --- |" * 7]
+    for m, w in per.items():
+        worst = min(w["within"], key=w["within"].get) if w["unflagged"] else None
+        lines.append(
+            f"| {m} | {w['cases']} | {w['estimates']} | {w['flagged']} | {w['unflagged']} | "
+            + (f"{w['within'][worst]} of {w['unflagged']} ({worst}) | "
+               f"{w['all_within']} of {w['unflagged']} | "
+               f"{'met' if w['met'] else 'not met'} |" if worst else "| | none to check |"))
+    return lines + ["", "The standard deviations are the estimate's own (`TipWrench.std`); "
+                    "\"every component within\" counts the estimates whose six components "
+                    "all are (a calibrated Gaussian error does so 98.4 % of the time).", ""]
 
 
 def _per_point(cells: list[dict]) -> str:
@@ -65,11 +135,16 @@ class SingularConfigurations(Study):
     name = "singular_configurations"
 
     def summarise(self, data: StudyData) -> dict:
-        """The default summary and ``no_estimate_rates`` (`no_estimate_table`'s main columns)."""
+        """Return the default summary, the rates and the 3-sigma counts.
+
+        ``no_estimate_rates`` (`no_estimate_table`'s main columns) and ``within_3_std``
+        (`within_sigmas`).
+        """
         out = super().summarise(data)
         if data.rows:
             out["no_estimate_rates"] = [{k: t[k] for k in SUMMARY_KEYS}
                                         for t in no_estimate_table(data.rows)]
+            out["within_3_std"] = within_sigmas(data.rows)
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
@@ -77,10 +152,10 @@ class SingularConfigurations(Study):
         return {"singular": no_estimate_table(data.rows)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
-        """The rate against the deflection (straight rods) and per compression level."""
+        """The rate against the deflection (straight rods), per compression level; flagged."""
         table = tables["singular"]
         plt = pyplot()
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+        fig, axes = plt.subplots(1, 3, figsize=(17, 4.4), width_ratios=(1, 1, 1.1))
         for kind, style in (("exact", "o-"), ("noisy", "s--")):
             for method in METHOD_ORDER:
                 sel = [t for t in table if t["kind"] == kind and t["method"] == method
@@ -105,8 +180,24 @@ class SingularConfigurations(Study):
         axes[0].set_ylabel('"no estimate" rate')
         axes[0].set_title("nearly straight rods")
         axes[0].legend(fontsize=7)
+        loads = list(dict.fromkeys(t["load"] for t in table))
+        width = 0.8 / len(METHOD_ORDER)
+        for mi, method in enumerate(METHOD_ORDER):
+            cell = {t["load"]: t for t in table if t["kind"] == "noisy" and t["method"] == method}
+            if not cell:
+                continue
+            x = np.arange(len(loads)) + (mi - (len(METHOD_ORDER) - 1) / 2) * width
+            axes[2].bar(x, [cell[ld]["flagged_rate"] if ld in cell else np.nan for ld in loads],
+                        width, color=COLOURS[method],
+                        label=f"{method} ({_per_point(list(cell.values()))} a configuration)")
+        axes[2].set_xticks(range(len(loads)), loads, rotation=40, fontsize=7)
+        axes[2].set_ylabel("flagged rate (estimates flagged unreliable / cases)")
+        axes[2].set_title("noisy points: estimates made but flagged unreliable")
         for ax in axes:
             ax.set_ylim(-0.05, 1.05)
+        axes[2].set_ylim(0.0, 1.4)  # head room for the legend above the bars
+        axes[2].set_yticks(np.linspace(0.0, 1.0, 6))
+        axes[2].legend(fontsize=7, loc="upper center", ncol=2)
         axes[1].set_ylabel('"no estimate" rate')
         axes[1].set_title("axial compression (fraction of the Euler load)")
         axes[1].legend(fontsize=7)
@@ -133,10 +224,13 @@ class SingularConfigurations(Study):
                     t = sel.get(m)
                     if t is None:
                         cells.append("")
-                    elif t["force_pct_mean"] is None:
-                        cells.append(f"{t['no_estimate_rate']:.2f}")
                     else:
-                        cells.append(f"{t['no_estimate_rate']:.2f} ({t['force_pct_mean']:.3g} %)")
+                        text = f"{t['no_estimate_rate']:.2f}"
+                        if t["force_pct_mean"] is not None:
+                            text += f" ({t['force_pct_mean']:.3g} %)"
+                        if t["flagged"]:
+                            text += f"; {t['flagged']} flagged"
+                        cells.append(text)
                 lines.append(f"| {load} | {kind} | {first['cases']} | "
                              f"{first['deflection_ratio_pct']:.3g} | "
                              f"{fmt(first['chord_deflection_pct'], 3)} | "
@@ -147,7 +241,9 @@ class SingularConfigurations(Study):
                                   for t in straight])) if straight else None)
         limit = PAPER_THRESHOLD_PCT / ratio if ratio else None
         return lines + [
-            "", "In brackets: the mean force error of the estimates that were made. "
+            "", "In brackets: the mean force error of the estimates that were made (the "
+            "flagged ones included); \"k flagged\": k of those estimates are flagged "
+            "unreliable by the estimator. "
             "Tip deflection: the true rod's largest distance from the clamp's axis; "
             "chord deflection: its largest distance from the base-tip chord. The "
             "estimator declines when the chord deflection of the measured points is "
@@ -158,4 +254,5 @@ class SingularConfigurations(Study):
                "configurations), so tip deflections "
                f"up to about {limit:.2g} % get no estimate on exact points. " if ratio else
                ". ") + "Noise "
-            "adds apparent deflection and lets estimates through, with large errors.", ""]
+            "adds apparent deflection and lets estimates through, with large errors.", "",
+            *within_lines(summary)]
