@@ -401,11 +401,18 @@ class Study:
         """Return the study's entry of summary.json.
 
         The default: `case_counts` and, per measurement label, the `headline` numbers of
-        each method (``methods[label][method]``).
+        each method (``methods[label][method]``) and, for the labels whose cases have a
+        Cramer-Rao bound, each method's `efficiency` (``efficiency[label][method]``).
         """
         out = case_counts(data)
         labels = list(dict.fromkeys(r["label"] for r in data.rows))
         out["methods"] = {label: by_method(data.rows, label=label) for label in labels}
+        bounded = [label for label in labels if any(r["label"] == label
+                                                    and r.get("bound_force_err") is not None
+                                                    for r in data.rows)]
+        if bounded:
+            out["efficiency"] = {label: efficiency_by_method(data.rows, label=label)
+                                 for label in bounded}
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
@@ -517,6 +524,15 @@ def headline_sections(summary: dict, labels) -> list[str]:
             text += [label_heading(summary, label), "",
                      headline_table_md(summary["methods"][label]), ""]
     return text
+
+
+def efficiency_sections(summary: dict) -> list[str]:
+    """The default summary's ``efficiency``: a table against the bound per label, or none."""
+    if not summary.get("efficiency"):
+        return []
+    return ["Tip wrench against the Cramér-Rao bound, per measurement:", "",
+            *efficiency_table_md(summary["efficiency"], "measurement"), "", EFFICIENCY_NOTE,
+            ""]
 
 
 def failed_note(summary: dict, label: str) -> str:

@@ -24,6 +24,7 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
+    efficiency_sections,
     pyplot,
     save_figure,
 )
@@ -223,5 +224,5 @@ class CoverageNoise(Study):
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
-        """The coverage table (`coverage_markdown`)."""
-        return coverage_markdown(summary["coverage"])
+        """The coverage table (`coverage_markdown`); the errors against the bound."""
+        return coverage_markdown(summary["coverage"]) + efficiency_sections(summary)

@@ -7,6 +7,7 @@ from pathlib import Path
 from scenarios.studies._common import (
     Study,
     StudyData,
+    efficiency_sections,
     exact_frames_paragraph,
     headline_sections,
     noise_against_stereo,
@@ -35,8 +36,9 @@ class CSShapes(Study):
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
-        """The headline table per measurement label."""
-        return headline_sections(summary, summary["methods"])
+        """The headline table per measurement label; the errors against the bound."""
+        return (headline_sections(summary, summary["methods"])
+                + efficiency_sections(summary))
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """Noise against the stereo point error; short reconstructions; `paper` against default."""

@@ -10,13 +10,12 @@ import numpy as np
 from scenarios.studies._common import (
     COLOURS,
     DEFAULT_METHOD,
-    EFFICIENCY_NOTE,
     METHOD_ORDER,
     Study,
     StudyData,
     comparison_row,
     efficiency_by_method,
-    efficiency_table_md,
+    efficiency_sections,
     headline_table_md,
     label_cases,
     label_heading,
@@ -117,9 +116,7 @@ def bound_lines(summary: dict) -> list[str]:
     """The tip wrench against the bound, the target of `model`, and why the bound is large."""
     if not summary.get("efficiency"):
         return []
-    lines = ["Tip wrench against the Cramér-Rao bound, per measurement:", "",
-             *efficiency_table_md(summary["efficiency"], "measurement"), "", EFFICIENCY_NOTE,
-             ""]
+    lines = efficiency_sections(summary)
     for label, t in summary["model_target"].items():
         lines += [f"**Target** (`model`'s RMS force error within {t['target']:g} times the "
                   f"bound, {label}): {'met' if t['met'] else 'not met'}, "

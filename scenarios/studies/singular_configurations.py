@@ -8,9 +8,12 @@ import numpy as np
 
 from scenarios.studies._common import (
     COLOURS,
+    EFFICIENCY_NOTE,
     METHOD_ORDER,
     Study,
     StudyData,
+    efficiency_by_method,
+    efficiency_table_md,
     flagged,
     fmt,
     pyplot,
@@ -137,14 +140,18 @@ class SingularConfigurations(Study):
     def summarise(self, data: StudyData) -> dict:
         """Return the default summary, the rates and the 3-sigma counts.
 
-        ``no_estimate_rates`` (`no_estimate_table`'s main columns) and ``within_3_std``
-        (`within_sigmas`).
+        ``no_estimate_rates`` (`no_estimate_table`'s main columns), ``within_3_std``
+        (`within_sigmas`) and ``efficiency`` per configuration (the noisy cases against
+        their Cramer-Rao bound; a configuration's cases share one).
         """
         out = super().summarise(data)
         if data.rows:
             out["no_estimate_rates"] = [{k: t[k] for k in SUMMARY_KEYS}
                                         for t in no_estimate_table(data.rows)]
             out["within_3_std"] = within_sigmas(data.rows)
+            per_load = {r["load"]: efficiency_by_method(data.rows, load=r["load"])
+                        for r in data.rows if r.get("bound_force_err") is not None}
+            out["efficiency"] = {load: e for load, e in per_load.items() if e}
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
@@ -255,4 +262,13 @@ class SingularConfigurations(Study):
                f"up to about {limit:.2g} % get no estimate on exact points. " if ratio else
                ". ") + "Noise "
             "adds apparent deflection and lets estimates through, with large errors.", "",
-            *within_lines(summary)]
+            *within_lines(summary), *self._bound_lines(summary)]
+
+    def _bound_lines(self, summary: dict) -> list[str]:
+        """The noisy cases' errors against the bound, per configuration."""
+        if not summary.get("efficiency"):
+            return []
+        return ["Noisy points against the Cramér-Rao bound, per configuration (a bound "
+                "beyond the load itself says that no estimator can tell the load from these "
+                "points):", "", *efficiency_table_md(summary["efficiency"], "configuration"),
+                "", EFFICIENCY_NOTE, ""]
