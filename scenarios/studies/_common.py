@@ -663,7 +663,8 @@ def per_load_table(rows: list[dict], xkey: str = "load", kinds=("stereo", "exact
     """Mean, standard deviation and count of the % errors per kind, `xkey`, method, quantity.
 
     Kinds without rows are left out (empty list when none has rows). ``n`` counts the
-    estimates, ``cases`` the cases of that kind and `xkey` (failed ones included, when
+    estimates (flagged ones included), ``flagged`` those of them flagged unreliable,
+    ``cases`` the cases of that kind and `xkey` (failed ones included, when
     `failures` are given to `per_load_table_with_failures`).
     """
     return per_load_table_with_failures(rows, [], xkey, kinds)
@@ -682,16 +683,20 @@ def per_load_table_with_failures(rows: list[dict], failures: list[dict], xkey: s
                     cell = [r for r in rows if r["kind"] == kind and r["method"] == method
                             and r[xkey] == load]
                     lost = sum(f["kind"] == kind and f[xkey] == load for f in failures)
-                    v = values([r for r in cell if r["ok"]], key)
+                    ok = [r for r in cell if r["ok"]]
+                    v = values(ok, key)
                     table.append({"kind": kind, xkey: load, "method": method, "quantity": key,
                                   "mean": v.mean() if v.size else np.nan,
                                   "std": v.std() if v.size > 1 else 0.0, "n": int(v.size),
+                                  "flagged": sum(flagged(r) for r in ok
+                                                 if r.get(key) is not None),
                                   "cases": len(cell) + lost})
     return table
 
 
 PER_LOAD_CAPTION = ("Bars: the mean error over the cases of each load, the number above a bar "
-                    "the estimates it rests on (of all cases, where some failed); error bars: "
+                    "the estimates it rests on (of all cases, where some failed; \"k f\": k of "
+                    "them flagged unreliable, in the mean too); error bars: "
                     "one standard deviation over them either side (none for a single case; cut "
                     "at the axis where the mean minus one deviation is below it).")
 
@@ -731,6 +736,8 @@ def per_load_figure(table: list[dict], out: Path, name: str, title: str, xkey: s
                     c = cell[ld]
                     whole = c["n"] == c.get("cases", c["n"])
                     text = str(c["n"]) if whole else f"{c['n']}/{c['cases']}"
+                    if c.get("flagged"):
+                        text += f", {c['flagged']} f"
                     colour = "black" if whole else "red"
                     if c["n"]:
                         ax.annotate(text, (xi, c["mean"] + c["std"]), xytext=(0, 2),
