@@ -227,14 +227,15 @@ def test_report_cites_the_benchmark_file_and_times_nothing_itself(smoke, tmp_pat
     machine = {"processor": "Test CPU 3000", "cores": 2, "python": "3.12.0", "date": "2026-12-15"}
     rows = [{"section": "estimate", "name": f"estimate {m}: single shape, n = 50",
              "value": v, "unit": "us cpu", "goal": "<= 1000 us"}
-            for m, v in (("paper", 500.0), ("bspline", 2000.0), ("kirchhoff", 250.0))]
+            for m, v in (("paper", 500.0), ("bspline", 2000.0), ("kirchhoff", 250.0),
+                         ("model", 20000.0))]
     (rep / "bench.json").write_text(json.dumps({"machine": machine, "rows": rows}))
     assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
                  str(rep)]) == 0
     text = (rep / "study.md").read_text()
-    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz against the paper's 37 Hz
+    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz, 50 Hz against the paper's 37 Hz
     assert ("| estimation rate, one 50-point shape, one core (bench.json) | Hz |  | 37 | "
-            "2e+03 | 500 | 4e+03 | faster |") in text
+            "2e+03 | 500 | 4e+03 | 50 | faster |") in text
     assert "measured on: processor Test CPU 3000, cores 2, python 3.12.0, date 2026-12-15" \
         in text
 
@@ -305,12 +306,19 @@ def test_vision_sensitivity(smoke):
 def test_singular_configurations_are_no_estimates(smoke):
     rates = {(r["load"], r["kind"], r["method"]): r["no_estimate_rate"]
              for r in smoke["summary"]["singular_configurations"]["no_estimate_rates"]}
-    assert len(rates) == 3 * 2 * 3, "a singular case did not run (see the first test)"
+    assert len(rates) == 3 * 2 * 4, "a singular case did not run (see the first test)"
     for method in ("paper", "bspline", "kirchhoff"):
         for kind in ("exact", "noisy"):
             assert rates[("straight-0.025%", kind, method)] == 1.0
             assert rates[("compression-0.5", kind, method)] == 1.0
             assert rates[("straight-2%", kind, method)] == 0.0
+    # the model fit has no singular check: it estimates, and flags what its uncertainty
+    # does not support (measured: every noisy estimate of the three configurations flagged)
+    flagged = {(r["load"], r["kind"], r["method"]): r["flagged_rate"]
+               for r in smoke["summary"]["singular_configurations"]["no_estimate_rates"]}
+    for load in ("straight-0.025%", "straight-2%", "compression-0.5"):
+        assert rates[(load, "noisy", "model")] == 0.0
+        assert flagged[(load, "noisy", "model")] == 1.0
 
 
 def test_cli_rejects_bad_input_with_status_2(tmp_path, capsys):
@@ -373,3 +381,121 @@ def test_every_scenario_has_one_study_and_every_method_its_style():
 
     assert sorted(study.name for study in REGISTRY) == sorted(STUDIES)
     assert set(METHODS) <= set(COLOURS) and set(METHODS) <= set(LABELS)
+
+
+def _stored_estimates(smoke, study):
+    with ResultStore(smoke["root"] / "r.sqlite") as store:
+        rows = store.get(store.keys())
+    return [(row["case"], row["result"], est) for row in rows.values()
+            if row["case"]["study"] == study for est in row["result"]["estimates"]]
+
+
+@pytest.mark.parametrize("study", STUDIES)
+def test_flagged_counts_are_the_stored_flags(smoke, study):
+    # the summary's flagged counts, per label and method, are the stored estimates whose
+    # own verdict is "unreliable"; the unflagged errors leave exactly those out
+    from scenarios.studies._common import case_label
+
+    stored = _stored_estimates(smoke, study)
+    summary = smoke["summary"][study]
+    if study == "sensitivity_noise_window":  # per cell (noise, points, method, window)
+        import csv
+
+        with (smoke["root"] / "rep" / "sensitivity_cells.csv").open() as f:
+            cells = list(csv.DictReader(f))
+        assert cells
+        for c in cells:
+            sel = [est for case, _, est in stored if est["ok"] and est["method"] == c["method"]
+                   and str(est["window"] if est["window"] is not None else "") == c["window"]
+                   and case["measurement"]["n_points"] == int(c["n_points"])
+                   and case["measurement"]["noise"] * 1e6 == pytest.approx(float(c["noise_um"]))]
+            assert int(c["flagged"]) == sum(not est["reliable"] for est in sel), c
+        return
+    for label, per in summary["methods"].items():
+        for method, h in per.items():
+            sel = [est for case, _, est in stored if case_label(case["measurement"]) == label
+                   and est["method"] == method and est["ok"]]
+            assert h["estimates"] == len(sel), (label, method)
+            assert h["flagged"] == sum(not est["reliable"] for est in sel), (label, method)
+            unflagged = [est["force_err"] for est in sel if est["reliable"]]
+            if unflagged:
+                assert h["force_max_N_unflagged"] == pytest.approx(max(unflagged), rel=1e-5)
+            else:
+                assert h["force_max_N_unflagged"] is None
+
+
+def test_the_stored_bound_is_the_direct_one(smoke):
+    # the bound is computed once per shape and point count at 1 um and scaled with sigma:
+    # every stored one equals a direct tip_wrench_bound call at the case's own sigma
+    import rodload
+    from scenarios._measure import truth_rod
+
+    seen = 0
+    for study in ("fig9_internal_moments", "coverage_noise", "sensitivity_noise_window"):
+        for case, result, _ in _stored_estimates(smoke, study)[::7]:
+            m = case["measurement"]
+            if m["kind"] != "noisy" or not m["noise"]:
+                assert "bound" not in result
+                continue
+            b = rodload.tip_wrench_bound(truth_rod(case), m["noise"], force=case["load"]["force"],
+                                         moment=case["load"]["moment"],
+                                         gravity=case["gravity"], n_points=m["n_points"])
+            assert result["bound"]["force_error"] == pytest.approx(b.force_error, rel=1e-6)
+            assert result["bound"]["moment_error"] == pytest.approx(b.moment_error, rel=1e-6)
+            seen += 1
+    assert seen >= 3
+
+
+def test_efficiency_against_the_bound(smoke):
+    s = smoke["summary"]
+    cells = {t["method"]: t for t in s["sensitivity_noise_window"]["efficiency"]}
+    assert set(cells) == {"paper", "bspline", "kirchhoff", "model"}
+    assert all(t["cases"] == 3 and t["estimates"] == 3 for t in cells.values())
+    # set at model 1.22 (force) / 1.08 (moment), kirchhoff 3.05 at k = 5, 20 um, 50 points, 3
+    # seeds: the RMS of 3 seeds scatters by about 20 % about the efficiency itself
+    assert cells["model"]["force_efficiency"] < 2.0
+    assert cells["model"]["moment_efficiency"] < 2.0
+    assert cells["kirchhoff"]["force_efficiency"] < 6.0
+    # no unbiased estimator beats the bound by much; 3 seeds may by chance (to about 0.6)
+    assert cells["model"]["force_efficiency"] > 0.6
+    target = s["sensitivity_noise_window"]["model_target"]
+    assert target["cells"] == 1 and target["met"] == (target["worst_force_efficiency"] <= 1.3)
+    # Fig. 9, 20 um: the bound is 22 % of the force, mostly along the clamp's axis
+    fig9 = s["fig9_internal_moments"]
+    bound = fig9["bound"]["noisy 20 um"]
+    assert bound["relative_force_error"] == pytest.approx(0.218, rel=0.01)
+    assert bound["force_std_axial_N"] > 4 * bound["force_std_across_N"]
+    # set at model 1.34 (3 seeds)
+    assert fig9["efficiency"]["noisy 20 um"]["model"]["force_efficiency"] < 2.2
+    text = (smoke["root"] / "rep" / "study.md").read_text()
+    assert "Why the bound is large here" in text
+    # a table each in fig9, fig12, sensitivity, singular and coverage: 4 methods x 2 columns
+    assert text.count("(x bound)") == 5 * 4 * 2
+
+
+def test_singular_within_three_sigma_counts(smoke):
+    per = smoke["summary"]["singular_configurations"]["within_3_std"]
+    assert set(per) == {"paper", "bspline", "kirchhoff", "model"}
+    for method, w in per.items():
+        assert w["cases"] == 6, method  # 3 configurations, 2 seeds
+        assert w["flagged"] + w["unflagged"] == w["estimates"], method
+        assert all(0 <= v <= w["unflagged"] for v in w["within"].values()), method
+        assert (w["met"] is None) == (w["unflagged"] == 0), method
+
+
+def test_efficiency_is_the_rms_ratio():
+    from scenarios.studies._common import efficiency
+
+    rows = [{"ok": True, "reliable": True, "force_err": 3.0, "moment_err": 0.3,
+             "bound_force_err": 1.0, "bound_moment_err": 0.1},
+            {"ok": True, "reliable": False, "force_err": 4.0, "moment_err": 0.4,
+             "bound_force_err": 1.0, "bound_moment_err": 0.1},
+            {"ok": False, "reliable": None, "force_err": None, "moment_err": None,
+             "bound_force_err": 1.0, "bound_moment_err": 0.1},
+            {"ok": True, "reliable": True, "force_err": 9.0, "moment_err": 0.9,
+             "bound_force_err": None, "bound_moment_err": None}]
+    e = efficiency(rows)
+    assert (e["cases"], e["estimates"], e["flagged"]) == (3, 2, 1)
+    assert e["force_rms_N"] == pytest.approx((12.5) ** 0.5)
+    assert e["force_efficiency"] == pytest.approx(12.5 ** 0.5)
+    assert e["moment_efficiency"] == pytest.approx(12.5 ** 0.5)
