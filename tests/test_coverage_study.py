@@ -75,16 +75,19 @@ def test_smoke_study_coverage(tmp_path):
     cells = summary["coverage"]["independent noise"]
     # 2 loads x 2 noise levels x 4 seeds, every method of rodload on the same points
     assert {m: c["estimates"] for m, c in cells.items()} == {
-        "kirchhoff": 16, "paper": 16, "bspline": 16}
+        "kirchhoff": 16, "paper": 16, "bspline": 16, "model": 16}
     # measured on this smoke set: kirchhoff 81 % to 88 % per component (the full study: 87 %
     # to 94 %, 1,260 estimates), paper 0 % except mz 50 % (its bias on 3D shapes), bspline 0 %
     # to 6 %. With 16 estimates a binomial 95 % has a standard deviation of 5 %: the bounds
     # say that kirchhoff's intervals hold most true values and paper's most do not
     assert min(cells["kirchhoff"]["coverage"].values()) >= 0.7
+    # model: measured 75 % to 100 % per component (fy 75 %, 12 of 16)
+    assert min(cells["model"]["coverage"].values()) >= 0.6
     assert max(cells["paper"]["coverage"].values()) <= 0.6
     assert not cells["bspline"]["calibrated"] and cells["bspline"]["unflagged"] == 0
     assert (tmp_path / "coverage.png").stat().st_size > 10_000
     lines = (tmp_path / "coverage.csv").read_text().splitlines()
     assert lines[0].startswith("group,method,noise,component,estimates,covered,coverage")
-    assert len(lines) == 1 + 3 * len(COMPONENTS) * 3  # overall and two noise levels
+    assert len(lines) == 1 + 4 * len(COMPONENTS) * 3  # 4 methods, overall and two noise levels
     assert "| independent noise | kirchhoff | 16 |" in text
+    assert "| independent noise | model | 16 |" in text

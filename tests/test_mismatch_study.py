@@ -109,15 +109,15 @@ def moment(smoke, label, method="kirchhoff"):
 
 
 def test_smoke_every_method_on_the_same_shapes(smoke):
-    # 4 ground truths x 3 models x 3 methods, every method on each case's one set of points
-    assert len(smoke["rows"]) == 36
+    # 4 ground truths x 3 models x 4 methods, every method on each case's one set of points
+    assert len(smoke["rows"]) == 48
     cells = smoke["summary"]["kinds"]["exact"]
     assert len(cells) == 6  # the nominal pair and five single mismatches
-    assert all(set(v) == {"kirchhoff", "paper", "bspline"} for v in cells.values())
+    assert all(set(v) == {"kirchhoff", "paper", "bspline", "model"} for v in cells.values())
     assert (smoke["out"] / "model_mismatch.png").stat().st_size > 10_000
     # the columns in the report's method order
     assert "| mismatch | paper force / moment [%] | bspline force / moment [%] | kirchhoff " \
-        "force / moment [%] |" in smoke["text"]
+        "force / moment [%] | model force / moment [%] |" in smoke["text"]
 
 
 def test_smoke_nominal_and_youngs_modulus(smoke):
@@ -151,4 +151,9 @@ def test_smoke_compliant_clamp_does_not_reach_the_curvature_methods(smoke):
     for method in ("paper", "bspline"):
         nominal = force(smoke, "no mismatch", method)
         assert abs(force(smoke, "clamp spring 2 N m/rad", method) - nominal) < 0.05 * nominal
-    assert smoke["summary"]["trust"]["no mismatch"]["method"] == "kirchhoff"
+    # the model fit does use the clamp: a turned base is a misfit of the whole rod (measured
+    # 32.5 % force error against 0.0013 % without the spring), and on the nominal pair it is
+    # the most accurate method (its forward model is the truth's, up to Exudyn's 1e-5 of L)
+    assert force(smoke, "clamp spring 2 N m/rad", "model") > 15
+    assert force(smoke, "no mismatch", "model") < 0.01
+    assert smoke["summary"]["trust"]["no mismatch"]["method"] == "model"
