@@ -277,8 +277,11 @@ class NoiseWindow(Study):
                      + " or ".join(str(c) for c in sorted(per_cell))
                      + " cases (red star: best window)", fontsize=10)
         save_figure(fig, out / "sensitivity.png")
+        windowless = ", ".join(f"`{m}`" for m in WINDOWLESS_METHODS)
         return ["![sensitivity](sensitivity.png) ([cells](sensitivity_cells.csv), "
-                "[best windows](sensitivity_best_window.csv))"]
+                "[best windows](sensitivity_best_window.csv), "
+                "[against the bound](sensitivity_efficiency.csv)). The panels are the windowed "
+                f"methods; {windowless} take no window, their errors are in the tables."]
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
