@@ -552,8 +552,22 @@ def model_clamp(model: dict | None) -> dict:
             "clamp_direction": (math.cos(a), math.sin(a), 0.0)}
 
 
+def uncertain_window(estimators) -> int | None:
+    """The one window of a case whose estimates get their uncertainty (covariance and flags).
+
+    The default window when the case runs it, else the case's window nearest to it (the
+    larger of two as near): the estimate a user gets. A window sweep's other windows are
+    scored by their errors only, which keeps the sweep's cost that of the estimates (the
+    propagated covariance costs 3 n + 1 estimates). Windowless methods always get theirs.
+    """
+    windows = sorted({w for _, w in estimators if w is not None})
+    if not windows:
+        return None
+    return min(windows, key=lambda w: (abs(w - rodload.DEFAULT_WINDOW), -w))
+
+
 def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record,
-              noise=None, clamp=None) -> dict:
+              noise=None, clamp=None, with_uncertainty: bool = True) -> dict:
     start = time.perf_counter()
     # the model fit is given the noise of a noisy case, as a points file's std would give it
     kwargs = dict(clamp or {})
@@ -580,7 +594,8 @@ def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record,
                moment=np.asarray(est.moment).tolist(), window=_plain(est.window),
                condition=float(est.condition),
                **score(est.force, est.moment, force_true, moment_true, moment_ref))
-    row.update(uncertainty(est))
+    if with_uncertainty:
+        row.update(uncertainty(est))
     if "moments" in record:
         used = np.asarray(est.used, dtype=int)
         row["used"] = used.tolist()
@@ -633,11 +648,13 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     estimates = []
     m = case["measurement"]
     noise = m.get("noise") if m["kind"] == "noisy" else None
+    keep = uncertain_window(case["estimators"])
     for model in case.get("models", [None]):
         model_rod_, model_gravity = model_rod(case, model)
         for method, window in case["estimators"]:
             row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
-                            record, noise, model_clamp(model))
+                            record, noise, model_clamp(model),
+                            with_uncertainty=window is None or window == keep)
             if model is not None:
                 row["model"] = model["name"]
             estimates.append(row)

@@ -187,3 +187,14 @@ def test_a_study_may_list_the_model_method_once_without_a_window(tmp_path):
     scenario = load(path)
     assert ["model", None] in scenario.cases[0]["estimators"]
     assert sum(e[0] == "model" for e in scenario.cases[0]["estimators"]) == 1
+
+
+def test_the_uncertain_window_is_the_default_or_the_nearest_run():
+    from rodload import DEFAULT_WINDOW
+    from scenarios._measure import uncertain_window
+
+    k = DEFAULT_WINDOW
+    assert uncertain_window([["paper", w] for w in range(1, 11)] + [["model", None]]) == k
+    assert uncertain_window([["kirchhoff", k - 2], ["kirchhoff", k + 1]]) == k + 1
+    assert uncertain_window([["kirchhoff", k - 1], ["kirchhoff", k + 1]]) == k + 1  # a tie
+    assert uncertain_window([["bspline", None], ["model", None]]) is None

@@ -409,7 +409,9 @@ def test_flagged_counts_are_the_stored_flags(smoke, study):
                    and str(est["window"] if est["window"] is not None else "") == c["window"]
                    and case["measurement"]["n_points"] == int(c["n_points"])
                    and case["measurement"]["noise"] * 1e6 == pytest.approx(float(c["noise_um"]))]
-            assert int(c["flagged"]) == sum(not est["reliable"] for est in sel), c
+            # a window without its uncertainty (not the case's `uncertain_window`) has no
+            # verdict and counts as not flagged
+            assert int(c["flagged"]) == sum(est.get("reliable") is False for est in sel), c
         return
     for label, per in summary["methods"].items():
         for method, h in per.items():
