@@ -25,8 +25,7 @@ Both limits are candidates: lambda = 0 (T = K) and lambda -> infinity, the least
 quadratic (the penalty's null space, T = m). Why this smoother and not
 `scipy.interpolate.make_smoothing_spline` (cubic, natural: p'' = 0, hence zero curvature, at
 the clamp, and a piecewise-constant p''' for the torsion) or FITPACK's `make_splprep` (the
-smoothing condition RSS = s from the noise level): docs/estimator.md, "B-spline baseline",
-measured on the sensitivity study's shapes and on Figs. 9 and 11.
+smoothing condition RSS = s from the noise level): docs/estimator.md, "B-spline baseline".
 
 Computation
 -----------

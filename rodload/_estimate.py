@@ -278,10 +278,10 @@ class TipWrench:
     def calibrated(self) -> bool:
         """Whether `covariance` is calibrated for independent Gaussian point noise.
 
-        True for "kirchhoff" and "paper" (the spread of seeded-noise estimates matches it to
-        about 20 %, tests/test_uncertainty.py); False for "bspline", whose bootstrap
-        covariance understates the spread of some components by a factor of up to about 1.9
-        in variance (measured on two 3D shapes at 5 to 50 um, tests/test_uncertainty.py).
+        True for "kirchhoff" and "paper" (the spread of seeded-noise estimates matches it,
+        tests/test_uncertainty.py); False for "bspline", whose bootstrap covariance
+        understates the spread of some components (by up to 1.64 times in variance over 150
+        seeded estimates of each of two 3D shapes at 20 um, tests/test_uncertainty.py).
         Neither includes the method's bias on exact points.
         """
         return self.method != "bspline"

@@ -25,8 +25,9 @@ CONTINUATION_STEP = 3.0
 """Dimensionless load [rad] per continuation step."""
 
 MAX_LOAD = 200.0
-"""Largest dimensionless load (|f| L^2 + |m| L + rho A |g| L^3) / EI tried, about 32 turns of
-the rod; beyond it the integration alone would take minutes, so the shooting stops at once."""
+"""Largest dimensionless load (|f| L^2 + |m| L + rho A |g| L^3) / EI attempted, about 32 turns
+of the rod; the adaptive integration's step count grows with the load, so beyond it the
+shooting stops at once."""
 
 MAX_NEWTON = 15
 """Newton iterations per continuation step."""

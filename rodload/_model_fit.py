@@ -71,9 +71,9 @@ the arc lengths eliminated, the fit is rank-deficient (singular)."""
 
 _TOL = 1e-10  # ftol, xtol, gtol of the fit
 FIT_RTOL = 1e-9
-"""DOP853 tolerance of the model inside the fit: its position error is about 2e-9 of L (the
-forward model's own default, 1e-10, takes half as many steps again for a tenth of that), a
-thousand times below 5 um point noise on a 0.26 m rod."""
+"""DOP853 tolerance of the model inside the fit: a position error of the order of 1e-9 of L,
+far below micrometres of point noise on a 0.26 m rod, in fewer steps than the forward model's
+own default (1e-10)."""
 _UNIT_SIGMA = 1e-6  # residual unit, as a fraction of L, when the noise is unknown
 
 
@@ -375,9 +375,9 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
         Fit the extensible, shearable rod (`kirchhoff_shape(..., extensible=True)`, with the
         rod's EA and GA), the default; False fits the inextensible, unshearable Kirchhoff
         rod. The strains |n| / EA, |n| / GA are about 1e-5 at 1 N on the paper's rod: against
-        Exudyn's shapes (which have them) the inextensible fit's bias on exact points was 10 %
-        to 140 % of the Cramer-Rao bound's expected error at 5 um noise, the extensible fit's
-        0.2 % to 4 % (docs/estimator.md, "The model estimator").
+        Exudyn's shapes (which have them) the inextensible fit is biased by about the
+        Cramer-Rao bound at a few micrometres of noise (docs/estimator.md, "The model
+        estimator").
 
     Returns
     -------

@@ -68,8 +68,8 @@ METHODS = ("paper", "bspline", "kirchhoff") + tuple(
     m for m in rodload.METHODS if m not in ("paper", "bspline", "kirchhoff"))
 ESTIMATORS = METHODS
 """What a study file may list under `methods` (by default it runs them all). "model", the
-least-squares fit of the rod model, costs 20 to 50 ms a case at 50 points against the
-curvature methods' under 1 ms."""
+least-squares fit of the rod model, costs far more a case than the curvature methods
+(`rodload bench --only estimate` times both)."""
 WINDOWLESS_METHODS = ("bspline", "model")  # estimators without a sliding window (run with None)
 KINDS = ("exact", "noisy", "stereo")
 # rodload.vision.METHODS; a case without the key is "epipolar" (what a stereo case meant
