@@ -29,7 +29,7 @@ PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},
 """The paper's Fig. 9 internal moment errors, its method and its B-spline baseline
 (docs/references.md, "The paper") [mN m]."""
 MODEL_TARGET = {20e-6: 1.5}
-"""Issue #13's target for `model` per noise level [m]: its RMS tip-force error within this
+"""The target for `model` per noise level [m]: its RMS tip-force error within this
 factor of the Cramer-Rao bound (a goal set for the method, not a measurement)."""
 
 

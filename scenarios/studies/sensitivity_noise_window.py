@@ -36,7 +36,7 @@ independent Gaussian noise, a choice of the rule and not a measurement (the repo
 the stereo pipeline's measured point errors is beside it)."""
 RECOMMEND_POINTS = 50
 MODEL_TARGET = 1.3
-"""Issue #13's target for `model`: its RMS force error within this factor of the Cramer-Rao
+"""The target for `model`: its RMS force error within this factor of the Cramer-Rao
 bound in every sensitivity cell with noise (a goal set for the method, not a measurement)."""
 
 

@@ -28,7 +28,7 @@ SUMMARY_KEYS = ("load", "kind", "method", "deflection_ratio_pct", "no_estimate_r
                 "flagged_rate")
 WITHIN_SIGMAS = 3.0
 WITHIN_TARGET = 0.99
-"""Issue #13's target: at least this fraction of the unflagged estimates on the noisy cases
+"""The target: at least this fraction of the unflagged estimates on the noisy cases
 within `WITHIN_SIGMAS` of their own standard deviations (a goal, not a measurement); a
 calibrated Gaussian error is within 3 sigma 99.73 % of the time, per component."""
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
