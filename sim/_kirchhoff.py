@@ -1,9 +1,10 @@
-"""Independent cross-check: the inextensible, unshearable Kirchhoff rod, by shooting.
+"""The second solver: the inextensible, unshearable Kirchhoff rod, by shooting.
 
 The equations, their integration and the shooting on the clamp moment are rodload's forward
 model (`rodload._kirchhoff_model`, `rodload._kirchhoff_shooting`): the same model the
-`"model"` estimator fits, so the simulator and the estimator share one copy of it. Exudyn
-(`sim._exudyn_rod`) stays the ground truth and the independent check of both. Here the
+`"model"` estimator fits, so the simulator and the estimator share one copy of it. It is
+independent of Exudyn but not of the `"model"` estimator; Exudyn (`sim._exudyn_rod`) is the
+ground truth and the independent check of both. Here the
 solved shape is sampled at dense knots with its material frames for a `RodEquilibrium`.
 """
 
