@@ -19,7 +19,7 @@ Mach. Intell. 20(2), 113-125, 1998.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -34,6 +34,7 @@ MIN_CONTRAST_NOISE = 8.0  # no rod when the contrast is below this many noise le
 SIGMA_FIRST = 1.5  # [px] smoothing of the first pass; kept when the rod is narrow enough
 SIGMA_PER_HALF_WIDTH = 0.6  # Steger's condition for a bar profile: sigma >= w / sqrt(3)
 PIXEL_REACH = 0.6  # [px] a ridge centre this near a pixel's centre (per axis) is its sample
+LOCAL_PEAK = 3  # [coarse px] reach of the local peak contrast
 MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
 
 
@@ -58,6 +59,10 @@ class Centreline2D:
         Rod pixels on the reduced copy.
     border : ndarray, shape (m, 2)
         Rod pixels that touch the image border (x, y) [px]; empty when none does.
+    rod_pixels : ndarray, shape (k, 2)
+        Full-resolution pixels brighter than half the rod's peak contrast (x, y) [px]: the
+        rod's body, including where it has no ridge samples (a self-crossing, a stretch
+        that runs along itself in the view).
     image_size : tuple of int
         (width, height) [px].
     """
@@ -70,6 +75,7 @@ class Centreline2D:
     coarse_mask: np.ndarray
     border: np.ndarray
     image_size: tuple[int, int]
+    rod_pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def coarse(self) -> int:
@@ -159,29 +165,38 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     block_max = values.reshape(len(cy), -1).max(axis=1)
     inside = coarse_mask[cy, cx]
     peak = float(np.median(block_max[inside])) if np.any(inside) else float(block_max.max())
-    half = 0.5 * peak
+    # the rod's brightness varies along it (its shading turns with its direction: a stretch
+    # seen end-on, along the line of sight, can be half as bright): the thresholds below
+    # follow the local peak, the brightest pixel within LOCAL_PEAK coarse pixels
+    grid = np.zeros((hc, wc), np.float32)
+    grid[cy, cx] = block_max
+    size = 2 * LOCAL_PEAK + 1
+    local = cv2.dilate(grid, np.ones((size, size), np.uint8))[cy, cx]
+    local = np.repeat(np.minimum(local, peak), COARSE * COARSE)
+    half = 0.5 * local
     above = values > half
     if mask is not None:
         above &= mask[py, px]
     n_half = int(np.count_nonzero(above))
-    cand = values > max(0.3 * peak, detect)
+    rod_pixels = np.column_stack([px[above], py[above]]).astype(float)
+    cand = values > np.maximum(0.3 * local, detect)
     if mask is not None:
         cand &= mask[py, px]
-    py, px = py[cand], px[cand]
+    py, px, rel = py[cand], px[cand], local[cand] / peak
 
     sigma = SIGMA_FIRST
-    pts, nrm, strength = _steger(img, sign, py, px, sigma)
+    pts, nrm, strength = _steger(img, sign, py, px, sigma, rel)
     length = float(np.sum(np.max(np.abs(nrm), axis=1))) if len(pts) else 0.0
     half_width = 0.5 * n_half / length if length > 0 else float("nan")
     want = SIGMA_PER_HALF_WIDTH * half_width
     if np.isfinite(want) and want > 1.15 * sigma:
         sigma = float(want)
-        pts, nrm, strength = _steger(img, sign, py, px, sigma)
+        pts, nrm, strength = _steger(img, sign, py, px, sigma, rel)
     if len(pts) < 4:
         raise ValueError(f"view {view!r}: no rod centreline found ({len(pts)} ridge points)")
     return Centreline2D(points=pts, normals=nrm, strength=strength, half_width=half_width,
                         sigma=sigma, coarse_mask=coarse_mask, border=border,
-                        image_size=(w, h))
+                        image_size=(w, h), rod_pixels=rod_pixels)
 
 
 def _kernels(sigma: float) -> tuple[int, np.ndarray]:
@@ -200,8 +215,13 @@ def _kernels(sigma: float) -> tuple[int, np.ndarray]:
     return r, k.reshape(-1, 5).astype(np.float32)
 
 
-def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma: float):
-    """Ridge points among the pixels (py, px): sub-pixel centres, normals and strengths."""
+def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma: float,
+            rel: np.ndarray):
+    """Ridge points among the pixels (py, px): sub-pixel centres, normals and strengths.
+
+    ``rel``: each pixel's local peak contrast relative to the rod's (the strength needed
+    scales with it).
+    """
     r, k = _kernels(sigma)
     h, w = img.shape
     off = np.arange(-r, r + 1)
@@ -231,7 +251,7 @@ def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma:
     ok &= (dnn < 0) & (np.abs(t * nx) <= PIXEL_REACH) & (np.abs(t * ny) <= PIXEL_REACH)
     # the ridge must be clearly curved: a tenth of the strongest, against noise and flat areas
     if np.any(ok):
-        ok &= -dnn > 0.1 * np.percentile(-dnn[ok], 90)
+        ok &= -dnn > 0.1 * np.percentile(-dnn[ok] / rel[ok], 90) * rel
     pts = np.column_stack([px[ok] + t[ok] * nx[ok], py[ok] + t[ok] * ny[ok]])
     nrm = np.column_stack([nx[ok], ny[ok]])
     return pts, nrm, -dnn[ok]

@@ -243,8 +243,15 @@ class _View:
         self.stride = stride
         self.q = centreline.points[::stride]
         self.n = centreline.normals[::stride]
-        self.tree = cKDTree(self.q)
         half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
+        # the curve is on the rod where it is near a sample, or over the rod's body where
+        # the ridge detector gives none (a self-crossing, a stretch running along itself in
+        # this view, where two ridges merge): those rod pixels count as cover too
+        body = centreline.rod_pixels
+        if len(body):
+            far = cKDTree(centreline.points).query(body)[0] > half + COVER_PX
+            body = body[far]
+        self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
         self.cover = COVER_PX
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
 
@@ -295,7 +302,7 @@ class _View:
         jn = np.einsum("ij,ijp->ip", self.n, dfoot) * ~at_end[:, None]
         jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dirn = (u - self.q[k]) / np.maximum(dist, 1e-12)[:, None]
+            dirn = (u - self.tree.data[k]) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
         return res, np.vstack([jn, jt, jo]), (u, r_n, dist, (seg + alpha) / m)
 
