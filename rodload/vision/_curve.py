@@ -43,6 +43,8 @@ FIT_XTOL = 1e-6  # least_squares tolerances of the full fit: a step of 1e-6 in t
 FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
+OVERLAP_PATH = 3.0  # image path between two near nodes longer than this many times
+#   their reach: two stretches of the curve (it left the reach and came back)
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
 END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
@@ -249,10 +251,12 @@ class _View:
         # this view, where two ridges merge): those rod pixels count as cover too
         body = centreline.rod_pixels
         if len(body):
-            far = cKDTree(centreline.points).query(body)[0] > half + COVER_PX
-            body = body[far]
+            body = body[cKDTree(centreline.points).query(body)[0] > half + COVER_PX]
         self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
         self.cover = COVER_PX
+        # two stretches of the curve nearer than this in the view make one merged profile
+        # whose ridge is the centre of neither: the rod's width and the ridge smoothing
+        self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
@@ -288,7 +292,11 @@ class _View:
         along = np.einsum("ij,ij->i", e, diff)
         allowance = self.end_allowance if self.fixed_length else 0.0
         pull = at_end & (np.abs(along) > allowance)
-        r_n = np.einsum("ij,ij->i", self.n, diff) * ~at_end
+        # where the curve's projection runs along or across itself (two stretches within
+        # overlap_px), the samples there are of the merged profile: their distance across
+        # the rod is left out (the curve is held by the cover term and the other views)
+        free = ~at_end & ~self.overlapped(u)[seg]
+        r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
@@ -299,12 +307,26 @@ class _View:
         # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
         du = np.einsum("nij,njp->nip", J, dnodes)
         dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
-        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * ~at_end[:, None]
+        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * free[:, None]
         jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
             dirn = (u - self.tree.data[k]) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
         return res, np.vstack([jn, jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+
+
+    def overlapped(self, u: np.ndarray) -> np.ndarray:
+        """Whether each projected node (N, 2) [px] lies within `overlap_px` of another
+        stretch of the projected curve: a node that the curve's image path between them
+        (longer than OVERLAP_PATH times that distance) leaves and returns to."""
+        pairs = cKDTree(u).query_pairs(self.overlap_px, output_type="ndarray")
+        out = np.zeros(len(u), dtype=bool)
+        if len(pairs):
+            path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(u, axis=0),
+                                                                   axis=1))])
+            far = np.abs(path[pairs[:, 1]] - path[pairs[:, 0]]) > OVERLAP_PATH * self.overlap_px
+            out[pairs[far].ravel()] = True
+        return out
 
 
 def node_count(cameras: CameraSet, length: float, where: np.ndarray,
