@@ -277,3 +277,39 @@ def test_cli_three_cameras_version_2_file_exit_6_when_unreliable(tmp_path, capsy
         assert pf.complete and pf.reliable == (status == 0)
         np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
         assert ("unreliable: view 'cam2'" in err) == (status == 6), err
+
+
+PAPER_LOADS = {  # scenarios: fig12 C-3d-2 and fig5_fig6 3d-1 (paper_sim rod, self-weight)
+    "C-3d-2": ((-0.1, 0.05, 0.15), (-0.02, -0.03, -0.04)),
+    "3d-1": ((-0.6, 0.5, -0.4), (0.06, 0.03, -0.04)),
+}
+
+
+def paper_case(name, seed=0):
+    paper = sim.load_rig("paper")
+    rod = load_rod("scenarios/rods/paper_sim.toml")
+    force, moment = PAPER_LOADS[name]
+    eq = sim.solve_rod(rod, force=force, moment=moment, gravity=(0, 0, -9.81),
+                       solver="kirchhoff")
+    imgs = sim.render_stereo(paper, eq.sample(401).positions, rod.radius, seed=seed)
+    rec = reconstruct_curve(imgs, camera_set([paper.left, paper.right], ["left", "right"]),
+                            length=rod.length, clamp_position=(0, 0, 0),
+                            clamp_direction=(1, 0, 0))
+    return rec, eq
+
+
+# measured point RMS [um] on the paper rig with its true cameras (seed 0): each bound twice
+# that. 3d-1 is complete but not yet accurate: its stretch seen end-on in the left view and
+# its tip stretch along the epipolar lines leave 0.1 to 0.4 mm, and it is flagged unreliable
+PAPER_MEASURED = {"C-3d-2": 7.7, "3d-1": 90.0}
+
+
+@pytest.mark.parametrize("name", list(PAPER_MEASURED))
+def test_a_stretch_seen_end_on_is_followed(name):
+    """A stretch of rod along a camera's line of sight is dim (its shading) and short in that
+    view: the centreline's thresholds follow the rod's local contrast, so it keeps its
+    samples and the curve follows it (C-3d-2, 3d-1 of the studies were incomplete)."""
+    rec, eq = paper_case(name)
+    rms, _ = errors(rec, eq)
+    assert rec.complete, rec.missing
+    assert rms < 2e-6 * PAPER_MEASURED[name]

@@ -60,9 +60,9 @@ class Centreline2D:
     border : ndarray, shape (m, 2)
         Rod pixels that touch the image border (x, y) [px]; empty when none does.
     rod_pixels : ndarray, shape (k, 2)
-        Full-resolution pixels brighter than half the rod's peak contrast (x, y) [px]: the
-        rod's body, including where it has no ridge samples (a self-crossing, a stretch
-        that runs along itself in the view).
+        Full-resolution pixels of the rod (above 0.3 of its local peak contrast and the
+        detection threshold) (x, y) [px]: the rod's body, including where it has no ridge
+        samples (a self-crossing, a stretch that runs along itself in the view).
     image_size : tuple of int
         (width, height) [px].
     """
@@ -178,10 +178,10 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     if mask is not None:
         above &= mask[py, px]
     n_half = int(np.count_nonzero(above))
-    rod_pixels = np.column_stack([px[above], py[above]]).astype(float)
     cand = values > np.maximum(0.3 * local, detect)
     if mask is not None:
         cand &= mask[py, px]
+    rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
     py, px, rel = py[cand], px[cand], local[cand] / peak
 
     sigma = SIGMA_FIRST

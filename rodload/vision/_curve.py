@@ -316,9 +316,11 @@ class _View:
 
 
     def overlapped(self, u: np.ndarray) -> np.ndarray:
-        """Whether each projected node (N, 2) [px] lies within `overlap_px` of another
-        stretch of the projected curve: a node that the curve's image path between them
-        (longer than OVERLAP_PATH times that distance) leaves and returns to."""
+        """Whether each projected node (N, 2) [px] lies near another stretch of the curve.
+
+        Two nodes within `overlap_px` are of two stretches when the curve's image path
+        between them is longer than OVERLAP_PATH times that reach (it left and came back).
+        """
         pairs = cKDTree(u).query_pairs(self.overlap_px, output_type="ndarray")
         out = np.zeros(len(u), dtype=bool)
         if len(pairs):
