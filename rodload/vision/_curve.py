@@ -301,7 +301,8 @@ class _View:
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
         over = np.maximum(dist - self.cover, 0.0)
-        res = np.concatenate([r_n, r_t, over])
+        # r_n is zero at the ends and r_t elsewhere: one residual per sample
+        res = np.concatenate([r_n + r_t, over])
         if dnodes is None:
             return res, None, (u, r_n, dist, (seg + alpha) / m)
         # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
@@ -312,7 +313,7 @@ class _View:
         with np.errstate(invalid="ignore", divide="ignore"):
             dirn = (u - self.tree.data[k]) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
-        return res, np.vstack([jn, jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+        return res, np.vstack([jn + jt, jo]), (u, r_n, dist, (seg + alpha) / m)
 
 
     def overlapped(self, u: np.ndarray) -> np.ndarray:
