@@ -10,10 +10,13 @@ The fit (`scipy.optimize.least_squares`, soft-L1 loss) minimises, in pixels,
 - data to curve: for each centreline sample q of each view, the distance along the
   sample's normal from q to the curve's projection (the projection through OpenCV's lens
   model, `CameraModel.project_jacobian`); beyond either end of the curve the distance along
-  the rod as well, so that the curve does not stop short;
+  the rod as well, so that the curve does not stop short; where the projection runs along
+  or across itself (`_View.overlapped`) the samples are of a merged profile and their
+  distance across the rod is left out;
 - curve to data: for each node of the curve in each view, how far its projection lies
-  beyond COVER_PX of the nearest centreline sample, so that the curve does not run off the
-  rod (where the length is free, it does not overshoot);
+  beyond COVER_PX of the nearest centreline sample, or of a rod pixel without samples near
+  it (a crossing, an end-on blob), so that the curve does not run off the rod (where the
+  length is free, it does not overshoot);
 - a weak smoothness term (third differences of the tangent coefficients, i.e. of the
   curvature's rate of change) and the gauge |v| = 1 of the coefficients.
 
