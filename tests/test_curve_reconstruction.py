@@ -282,6 +282,7 @@ def test_cli_three_cameras_version_2_file_exit_6_when_unreliable(tmp_path, capsy
 PAPER_LOADS = {  # scenarios: fig12 C-3d-2 and fig5_fig6 3d-1 (paper_sim rod, self-weight)
     "C-3d-2": ((-0.1, 0.05, 0.15), (-0.02, -0.03, -0.04)),
     "3d-1": ((-0.6, 0.5, -0.4), (0.06, 0.03, -0.04)),
+    "3d-4": ((-0.2, 1.2, -1.3), (-0.065, -0.02, 0.03)),
 }
 
 
@@ -304,7 +305,7 @@ def paper_case(name, seed=0):
 PAPER_MEASURED = {"C-3d-2": 7.7, "3d-1": 90.0}
 
 
-@pytest.mark.parametrize("name", list(PAPER_MEASURED))
+@pytest.mark.parametrize("name", ["C-3d-2", "3d-1"])
 def test_a_stretch_seen_end_on_is_followed(name):
     """A stretch of rod along a camera's line of sight is dim (its shading) and short in that
     view: the centreline's thresholds follow the rod's local contrast, so it keeps its
@@ -313,3 +314,19 @@ def test_a_stretch_seen_end_on_is_followed(name):
     rms, _ = errors(rec, eq)
     assert rec.complete, rec.missing
     assert rms < 2e-6 * PAPER_MEASURED[name]
+
+
+def test_a_hook_along_the_epipolar_lines_is_held_by_the_prior():
+    """3d-4 of the studies: its last 150 mm run along the epipolar lines in the left view and
+    back along themselves (a hook) in the right one. The samples of the merged profile are
+    left out, the cover there is the rod's body, and a second, compliant growth finds the
+    hook: complete. Its depth is left to the smoothness prior, so the shape there is not
+    fixed by the images; the per-point std says the stretch is weak."""
+    rec, eq = paper_case("3d-4")
+    rms, _ = errors(rec, eq)
+    assert rec.complete, rec.missing
+    # measured: 1.0 mm RMS (the stiff growth alone: 7.9 mm, flagged); std 1.4 um before the
+    # hook (s < 110 mm), 16 to 47 um on it (s > 150 mm), a lower bound of the error there
+    assert rms < 2.0e-3
+    assert np.median(rec.std[rec.s > 0.15]) > 5 * np.median(rec.std[(rec.s > 0.01)
+                                                                     & (rec.s < 0.11)])

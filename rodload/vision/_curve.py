@@ -62,6 +62,7 @@ GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
 GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
 GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
+GROW_TURN_COMPLIANT_DEG = 30.0  # [deg] the same, of the second growth (`reconstruct_curve`)
 UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
 MISFIT_PX = 1.0  # [px] samples this far from the curve (about 10 times the noise) ...
 MISFIT_FRACTION = 0.02  # ... making more than this fraction of a view: unreliable
@@ -256,6 +257,10 @@ class _View:
         if len(body):
             body = body[cKDTree(centreline.points).query(body)[0] > half + COVER_PX]
         self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
+        # where two stretches of the curve overlap in this view, their cover is the rod's
+        # body (the merged ridge lies between them)
+        pixels = centreline.rod_pixels
+        self.body_tree = cKDTree(pixels) if len(pixels) else None
         self.cover = COVER_PX
         # two stretches of the curve nearer than this in the view make one merged profile
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
@@ -298,11 +303,16 @@ class _View:
         # where the curve's projection runs along or across itself (two stretches within
         # overlap_px), the samples there are of the merged profile: their distance across
         # the rod is left out (the curve is held by the cover term and the other views)
-        free = ~at_end & ~self.overlapped(u)[seg]
+        overlap = self.overlapped(u)
+        free = ~at_end & ~overlap[seg]
         r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
+        target = self.tree.data[k]
+        if self.body_tree is not None and np.any(overlap):
+            dist[overlap], kb = self.body_tree.query(u[overlap])
+            target[overlap] = self.body_tree.data[kb]
         over = np.maximum(dist - self.cover, 0.0)
         # r_n is zero at the ends and r_t elsewhere: one residual per sample
         res = np.concatenate([r_n + r_t, over])
@@ -314,7 +324,7 @@ class _View:
         jn = np.einsum("ij,ijp->ip", self.n, dfoot) * free[:, None]
         jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dirn = (u - self.tree.data[k]) / np.maximum(dist, 1e-12)[:, None]
+            dirn = (u - target) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
         return res, np.vstack([jn + jt, jo]), (u, r_n, dist, (seg + alpha) / m)
 
@@ -486,12 +496,13 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
 
 def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,
                d0: np.ndarray,
-               length: float | None, cone: float = np.radians(40.0)) -> np.ndarray:
+               length: float | None, cone: float = np.radians(40.0),
+               turn_deg: float = GROW_TURN_DEG) -> np.ndarray:
     """A polyline grown from the clamp along the rod in every view at once [m].
 
     From (p0, d0), each step of GROW_STEP_PX (in the finest view) takes the direction within
     `cone` of the last step's whose points lie nearest the rod in all views together
-    (distance to the views' centreline samples), a turn of GROW_TURN_DEG costing as 1 px^2.
+    (distance to the views' centreline samples), a turn of `turn_deg` costing as 1 px^2.
     A self-crossing in one view is passed by the other views; a stretch along the epipolar
     lines (the views leave the direction in that plane open) goes straight on, which the fit
     then bends. The growth stops at `length`, or, when it is None, where the rod ends in
@@ -528,7 +539,7 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
             cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
-            cost = cost + (dev / np.radians(GROW_TURN_DEG)) ** 2
+            cost = cost + (dev / np.radians(turn_deg)) ** 2
             cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
         mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,

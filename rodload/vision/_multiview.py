@@ -19,6 +19,8 @@ from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_ima
 from rodload.vision._curve import (
     ASTRAY_FRACTION,
     GAP_PX,
+    GROW_TURN_COMPLIANT_DEG,
+    GROW_TURN_DEG,
     MIN_GAP_FRACTION,
     MIN_OFF_CURVE_PX,
     MISFIT_FRACTION,
@@ -145,9 +147,34 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
     lines = [centreline_from_image(image, mask, view=cam.name)
              for cam, image, mask in zip(cameras, images, masks, strict=True)]
 
-    # the starting curve
     if isinstance(initial, CurveReconstruction):
         initial = initial.state
+    fixed = {"fix_start": clamp_position is not None,
+             "fix_direction": clamp_direction is not None}
+    args = (cameras, lines, p0, d0, length, fixed, clamp_near)
+    fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
+    rec = _result(cameras, lines, *fit, n_points, clamp_given=clamp_position is not None)
+    if initial is None and not (rec.complete and rec.reliable):
+        # the growth is greedy: where the rod turns sharply in 3D (a hook that runs along
+        # itself in one view), the stiff growth may take another branch; a growth whose
+        # turns cost GROW_TURN_COMPLIANT_DEG per px^2 is fitted too. It is kept if it is
+        # complete where the first is not, or reliable where the first is not, or, both
+        # complete and as reliable, if its cost (the same objective) is lower; an
+        # incomplete first stays (its message says what is missing)
+        other = _fit_from(*args, initial=None, turn_deg=GROW_TURN_COMPLIANT_DEG)
+        alt = _result(cameras, lines, *other, n_points, clamp_given=clamp_position is not None)
+        status, alt_status = (rec.complete, rec.reliable), (alt.complete, alt.reliable)
+        if alt_status > status or (alt_status == status and rec.complete
+                                   and other[2].cost < fit[2].cost):
+            rec = alt
+    return rec
+
+
+def _fit_from(cameras, lines, p0, d0, length, fixed, clamp_near, initial, turn_deg):
+    """The fitted curve from `initial` or from a curve grown with `turn_deg`.
+
+    Returns (state, model, result, views) of `fit_curve`.
+    """
     if initial is not None:
         start = initial
         if p0 is not None:
@@ -165,7 +192,8 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
         else:
             guess = d0 if d0 is not None else _direction_guess(cameras, lines, p0)
             cone = np.radians(40.0) if d0 is not None else np.radians(80.0)
-        poly = grow_curve(cameras, lines, p0, guess if d0 is None else d0, length, cone=cone)
+        poly = grow_curve(cameras, lines, p0, guess if d0 is None else d0, length, cone=cone,
+                          turn_deg=turn_deg)
         if len(poly) < 3:
             raise PartialShapeError("no curve could be grown from the clamp along the rod in "
                                     "the views (the clamp is not on the rod in the images)")
@@ -174,8 +202,6 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
             start.coefficients[0] = d0
         if length is not None:
             start = CurveState(start.coefficients, start.p0, float(length))
-    fixed = {"fix_start": clamp_position is not None,
-             "fix_direction": clamp_direction is not None}
     if initial is None:  # a quick pass from the grown curve, then the full fit
         start = fit_curve(cameras, lines, start, fix_length=length is not None, coarse=True,
                           **fixed)[0]
@@ -194,8 +220,7 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
         state = truncated_state(state, end / model.n_nodes * state.length - float(radius))
         state, model, result, views = fit_curve(cameras, lines, state, fix_length=True,
                                                 **fixed)
-    return _result(cameras, lines, state, model, result, views, n_points,
-                   clamp_given=clamp_position is not None)
+    return state, model, result, views
 
 
 def _clamp_pose(position, direction):
