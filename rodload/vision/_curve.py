@@ -542,9 +542,9 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
             cost = cost + (dev / np.radians(turn_deg)) ** 2
             cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
-        mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
-                                      n_step).sum() / len(cameras))
-        if length is None:
+        if length is None:  # a growth of free length stops where the rod ends
+            mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
+                                          n_step).sum() / len(cameras))
             bad = bad + 1 if mean_d > GROW_END_PX else 0
             if bad >= 2:
                 pts = pts[:-1]
