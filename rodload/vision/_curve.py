@@ -10,10 +10,13 @@ The fit (`scipy.optimize.least_squares`, soft-L1 loss) minimises, in pixels,
 - data to curve: for each centreline sample q of each view, the distance along the
   sample's normal from q to the curve's projection (the projection through OpenCV's lens
   model, `CameraModel.project_jacobian`); beyond either end of the curve the distance along
-  the rod as well, so that the curve does not stop short;
+  the rod as well, so that the curve does not stop short; where the projection runs along
+  or across itself (`_View.overlapped`) the samples are of a merged profile and their
+  distance across the rod is left out;
 - curve to data: for each node of the curve in each view, how far its projection lies
-  beyond COVER_PX of the nearest centreline sample, so that the curve does not run off the
-  rod (where the length is free, it does not overshoot);
+  beyond COVER_PX of the nearest centreline sample, or of a rod pixel without samples near
+  it (a crossing, an end-on blob), so that the curve does not run off the rod (where the
+  length is free, it does not overshoot);
 - a weak smoothness term (third differences of the tangent coefficients, i.e. of the
   curvature's rate of change) and the gauge |v| = 1 of the coefficients.
 
@@ -43,6 +46,8 @@ FIT_XTOL = 1e-6  # least_squares tolerances of the full fit: a step of 1e-6 in t
 FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
 LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
+OVERLAP_PATH = 3.0  # image path between two near nodes longer than this many times
+#   their reach: two stretches of the curve (it left the reach and came back)
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
 END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
@@ -57,6 +62,7 @@ GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
 GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
 GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
+GROW_TURN_COMPLIANT_DEG = 30.0  # [deg] the same, of the second growth (`reconstruct_curve`)
 UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
 MISFIT_PX = 1.0  # [px] samples this far from the curve (about 10 times the noise) ...
 MISFIT_FRACTION = 0.02  # ... making more than this fraction of a view: unreliable
@@ -243,9 +249,22 @@ class _View:
         self.stride = stride
         self.q = centreline.points[::stride]
         self.n = centreline.normals[::stride]
-        self.tree = cKDTree(self.q)
         half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
+        # the curve is on the rod where it is near a sample, or over the rod's body where
+        # the ridge detector gives none (a self-crossing, a stretch running along itself in
+        # this view, where two ridges merge): those rod pixels count as cover too
+        body = centreline.rod_pixels
+        if len(body):
+            body = body[cKDTree(centreline.points).query(body)[0] > half + COVER_PX]
+        self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
+        # where two stretches of the curve overlap in this view, their cover is the rod's
+        # body (the merged ridge lies between them)
+        pixels = centreline.rod_pixels
+        self.body_tree = cKDTree(pixels) if len(pixels) else None
         self.cover = COVER_PX
+        # two stretches of the curve nearer than this in the view make one merged profile
+        # whose ridge is the centre of neither: the rod's width and the ridge smoothing
+        self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
@@ -281,23 +300,49 @@ class _View:
         along = np.einsum("ij,ij->i", e, diff)
         allowance = self.end_allowance if self.fixed_length else 0.0
         pull = at_end & (np.abs(along) > allowance)
-        r_n = np.einsum("ij,ij->i", self.n, diff) * ~at_end
+        # where the curve's projection runs along or across itself (two stretches within
+        # overlap_px), the samples there are of the merged profile: their distance across
+        # the rod is left out (the curve is held by the cover term and the other views)
+        overlap = self.overlapped(u)
+        free = ~at_end & ~overlap[seg]
+        r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
+        target = self.tree.data[k]
+        if self.body_tree is not None and np.any(overlap):
+            dist[overlap], kb = self.body_tree.query(u[overlap])
+            target[overlap] = self.body_tree.data[kb]
         over = np.maximum(dist - self.cover, 0.0)
-        res = np.concatenate([r_n, r_t, over])
+        # r_n is zero at the ends and r_t elsewhere: one residual per sample
+        res = np.concatenate([r_n + r_t, over])
         if dnodes is None:
             return res, None, (u, r_n, dist, (seg + alpha) / m)
         # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
         du = np.einsum("nij,njp->nip", J, dnodes)
         dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
-        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * ~at_end[:, None]
+        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * free[:, None]
         jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dirn = (u - self.q[k]) / np.maximum(dist, 1e-12)[:, None]
+            dirn = (u - target) / np.maximum(dist, 1e-12)[:, None]
         jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
-        return res, np.vstack([jn, jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+        return res, np.vstack([jn + jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+
+
+    def overlapped(self, u: np.ndarray) -> np.ndarray:
+        """Whether each projected node (N, 2) [px] lies near another stretch of the curve.
+
+        Two nodes within `overlap_px` are of two stretches when the curve's image path
+        between them is longer than OVERLAP_PATH times that reach (it left and came back).
+        """
+        pairs = cKDTree(u).query_pairs(self.overlap_px, output_type="ndarray")
+        out = np.zeros(len(u), dtype=bool)
+        if len(pairs):
+            path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(u, axis=0),
+                                                                   axis=1))])
+            far = np.abs(path[pairs[:, 1]] - path[pairs[:, 0]]) > OVERLAP_PATH * self.overlap_px
+            out[pairs[far].ravel()] = True
+        return out
 
 
 def node_count(cameras: CameraSet, length: float, where: np.ndarray,
@@ -451,12 +496,13 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
 
 def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,
                d0: np.ndarray,
-               length: float | None, cone: float = np.radians(40.0)) -> np.ndarray:
+               length: float | None, cone: float = np.radians(40.0),
+               turn_deg: float = GROW_TURN_DEG) -> np.ndarray:
     """A polyline grown from the clamp along the rod in every view at once [m].
 
     From (p0, d0), each step of GROW_STEP_PX (in the finest view) takes the direction within
     `cone` of the last step's whose points lie nearest the rod in all views together
-    (distance to the views' centreline samples), a turn of GROW_TURN_DEG costing as 1 px^2.
+    (distance to the views' centreline samples), a turn of `turn_deg` costing as 1 px^2.
     A self-crossing in one view is passed by the other views; a stretch along the epipolar
     lines (the views leave the direction in that plane open) goes straight on, which the fit
     then bends. The growth stops at `length`, or, when it is None, where the rod ends in
@@ -493,12 +539,12 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
             cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
-            cost = cost + (dev / np.radians(GROW_TURN_DEG)) ** 2
+            cost = cost + (dev / np.radians(turn_deg)) ** 2
             cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
-        mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
-                                      n_step).sum() / len(cameras))
-        if length is None:
+        if length is None:  # a growth of free length stops where the rod ends
+            mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
+                                          n_step).sum() / len(cameras))
             bad = bad + 1 if mean_d > GROW_END_PX else 0
             if bad >= 2:
                 pts = pts[:-1]
