@@ -36,11 +36,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    import os
-
-    # One core, as the goals are stated (set before numpy/BLAS load in the sections).
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    # One core, as the goals are stated: `rodload_cli.main` sets the threads to 1 before
+    # numpy loads (`ONE_CORE_COMMANDS`); a caller that loaded numpy first keeps its own.
     rows = []
     for section in args.only or SECTIONS:
         try:

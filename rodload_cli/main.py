@@ -8,10 +8,16 @@ Each command module defines ``register(subparsers)``, which adds its parser and 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
-from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 from rodload_cli._common import CliError, Parser
+
+ONE_CORE = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+ONE_CORE_COMMANDS = ("bench",)
+"""Commands whose figures are per core: the thread variables `ONE_CORE` are set to 1 for them
+before anything (the parser included: it shows rodload's defaults) imports numpy and its
+BLAS."""
 
 # Sub-command modules, in the order `rodload --help` lists them.
 COMMAND_MODULES = (
@@ -45,12 +51,18 @@ def build_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] and argv[0] in ONE_CORE_COMMANDS:
+        for var in ONE_CORE:
+            os.environ.setdefault(var, "1")
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
     except KeyboardInterrupt:
         print("rodload: interrupted", file=sys.stderr)
         return 130
+    from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
+
     try:
         status = args.func(args)
     except CliError as exc:

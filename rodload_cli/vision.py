@@ -17,7 +17,6 @@ import json
 import sys
 from pathlib import Path
 
-from rodload._errors import ExitStatus
 from rodload_cli._common import CliError, check_output_file, positive_int, say, write_output
 
 CALIBRATE_DESCRIPTION = """Calibrate two or more cameras from checkerboard views; write CALIB.json.
@@ -332,7 +331,9 @@ def run_reconstruct(args) -> int:
         print(f"incomplete: {reason}", file=sys.stderr)
     for flag in rec.flags:
         print(f"unreliable: {flag}", file=sys.stderr)
-    return int(ExitStatus.UNRELIABLE) if not rec.reliable else 0
+    from rodload import ExitStatus
+
+    return int(ExitStatus.UNRELIABLE) if not rec.reliable else int(ExitStatus.DONE)
 
 
 def _bench_epipolar(quick: bool) -> list[dict]:

@@ -163,6 +163,36 @@ def test_a_smoke_report_does_not_replace_a_full_one(smoke, tmp_path, capsys):
     assert report_files(rep) == before
 
 
+def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, tmp_path):
+    # a stereo case whose reconstruction said "unreliable": every estimate on its points is
+    # counted flagged (as `rodload estimate` exits 6 on such a points file), with the reason
+    import shutil
+
+    store_path = tmp_path / "flagged.sqlite"
+    shutil.copy(smoke["root"] / "r.sqlite", store_path)
+    with ResultStore(store_path) as store:
+        rows = store.get(store.keys())
+        key = sorted(k for k, r in rows.items() if r["case"]["study"] == "fig11_cantilevers"
+                     and r["case"]["measurement"]["kind"] == "stereo")[0]
+        row = rows[key]
+        result = row["result"]
+        result["measurement"] = {**result["measurement"], "reliable": False,
+                                 "flags": ["view right: reprojection RMS 3 px"]}
+        store.put(key, row["case"], "ok", result, None, row["seconds"], row["code"])
+    out = tmp_path / "rep"
+    assert main(["report", "--smoke", "--store", str(store_path), "--out", str(out)]) == 0
+    before = smoke["summary"]["fig11_cantilevers"]["methods"]["stereo"]
+    after = json.loads((out / "summary.json").read_text())["fig11_cantilevers"]["methods"]
+    for method, h in after["stereo"].items():  # the case's estimate is flagged now
+        assert h["flagged"] >= max(1, before[method]["flagged"]), method
+    assert sum(h["flagged"] for h in after["stereo"].values()) > sum(
+        h["flagged"] for h in before.values()) or all(
+        h["flagged"] == h["estimates"] for h in before.values())
+    text = (out / "fig11_cantilevers_cases.csv").read_text()
+    assert "the points are flagged unreliable by the reconstruction: view right: " \
+           "reprojection RMS 3 px" in text
+
+
 def test_study_with_failed_cases_says_so_in_its_verdicts(smoke, tmp_path):
     # one of the two stereo cantilever cases failed: its rows may not read "at or below"
     import shutil

@@ -100,9 +100,10 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
     rows : list of dict
         Columns `CASE_COLUMNS` [SI: N, N m, m, s], plus ``rod_length`` [m] and the stored
         ``_est``, ``_truth``, ``_measurement`` and ``_bound`` (None without one) dicts of the
-        case. ``reliable`` is the
-        estimate's own verdict (None without an estimate), ``flags`` its flags joined by
-        "; "; ``bound_force_err`` and ``bound_moment_err`` the case's Cramer-Rao bound
+        case. ``reliable`` is the estimate's own verdict, False too when the reconstruction
+        behind it flagged its points unreliable (as `rodload estimate` does with such a points
+        file; None without an estimate); ``flags`` its flags and the points' joined by "; ";
+        ``bound_force_err`` and ``bound_moment_err`` the case's Cramer-Rao bound
         (`scenarios._measure.wrench_bound`; None where the case has none).
     failures : list of dict
         The case's settings with ``status`` ("missing", "failed", "error") and ``reason``.
@@ -124,7 +125,11 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
         res = row["result"]
         truth = res["truth"]
         bound = res.get("bound") or {}
+        points_flag = _points_flag(res["measurement"])
         for est in res["estimates"]:
+            est_flags = [*(est.get("flags") or ()), *([points_flag] if points_flag else [])]
+            reliable = (bool(est["reliable"]) and not points_flag if est.get("ok")
+                        and "reliable" in est else None)
             rows.append({
                 **base, "method": est["method"], "window": est.get("window"),
                 "ok": bool(est.get("ok")), "reason": est.get("reason"),
@@ -135,9 +140,8 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "force_angle": est.get("force_angle"), "moment_err": est.get("moment_err"),
                 "moment_pct": est.get("moment_pct"), "moment_angle": est.get("moment_angle"),
                 "condition": est.get("condition"),
-                "reliable": (bool(est["reliable"]) if est.get("ok") and "reliable" in est
-                             else None),
-                "flags": "; ".join(est.get("flags") or ()) or None,
+                "reliable": reliable,
+                "flags": "; ".join(est_flags) or None,
                 "bound_force_err": bound.get("force_error"),
                 "bound_moment_err": bound.get("moment_error"),
                 "point_rms": res["measurement"].get("point_rms"),
@@ -163,6 +167,14 @@ HEADLINE_ERRORS = (("force_err", "force_%s_N"), ("force_pct", "force_%s_pct"),
                    ("force_angle", "force_angle_%s_deg"),
                    ("moment_angle", "moment_angle_%s_deg"))
 """(column, summary key) of the errors `headline` takes the mean and max of."""
+
+
+def _points_flag(measurement: dict) -> str | None:
+    """The reconstruction's own verdict on its points, as an estimate's flag (None: none)."""
+    if measurement.get("reliable") is not False:
+        return None
+    why = "; ".join(measurement.get("flags") or ()) or "no reason given"
+    return f"the points are flagged unreliable by the reconstruction: {why}"
 
 
 def flagged(row: dict) -> bool:

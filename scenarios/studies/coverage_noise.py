@@ -71,7 +71,8 @@ def estimate_rows(rows: list[dict]) -> list[dict]:
             z = np.where(std > 0, err / std, np.inf * np.sign(err))
         out.append({"group": group, "method": r["method"], "load": r["load"],
                     "noise": r.get("noise"), "seed": r["seed"],
-                    "reliable": bool(est["reliable"]), "calibrated": est.get("calibrated"),
+                    "reliable": bool(r.get("reliable", est.get("reliable"))),
+                    "calibrated": est.get("calibrated"),
                     "inside": (np.abs(err) <= Z95 * std).tolist(), "z": z.tolist()})
     return out
 

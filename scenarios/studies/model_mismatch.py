@@ -67,7 +67,7 @@ def mismatch_rows(rows: list[dict]) -> list[dict]:
                     "model": est.get("model", NOMINAL_MODEL), "method": r["method"],
                     "kind": r["kind"], "seed": r["seed"], "ok": bool(r["ok"]),
                     "force_pct": r.get("force_pct"), "moment_pct": r.get("moment_pct"),
-                    "reliable": est.get("reliable"), "inside": inside})
+                    "reliable": r.get("reliable", est.get("reliable")), "inside": inside})
     return out
 
 
