@@ -72,8 +72,8 @@ least-squares fit of the rod model, costs far more a case than the curvature met
 (`rodload bench --only estimate` times both)."""
 WINDOWLESS_METHODS = ("bspline", "model")  # estimators without a sliding window (run with None)
 KINDS = ("exact", "noisy", "stereo")
-# rodload.vision.METHODS; a case without the key is "epipolar" (what a stereo case meant
-# before the curve method: its stored results keep their hash)
+# rodload.vision.METHODS; a stereo case without the key is "epipolar", so that an epipolar
+# case's hash does not depend on the key
 RECONSTRUCTIONS = ("curve", "epipolar")
 RECORDS = ("moments", "points")
 # The bump of this number invalidates every stored result (a change of the case layout).
@@ -331,7 +331,7 @@ def _measurements(path, where: str, tables) -> tuple:
         for combo in itertools.product(*axes.values()):
             setting = {"kind": kind, **dict(zip(axes, combo, strict=True))}
             if setting.get("reconstruction") == "epipolar":
-                del setting["reconstruction"]  # the stereo case as it was: same hash
+                del setting["reconstruction"]  # the key's absence means epipolar
             out.append((setting, seeds))
     return tuple(out)
 

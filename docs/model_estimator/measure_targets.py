@@ -1,4 +1,4 @@
-"""Issue #13's targets for the "model" estimator, measured over the API (not the study).
+"""The "model" estimator's targets (docs/estimator.md), measured over the API (not the study).
 
 Cases: the noise-window sensitivity shapes (scenarios/sensitivity_noise_window.toml: the
 paper's simulated rod, loads planar-2 and 3d-2, 25 to 200 points, independent Gaussian noise
