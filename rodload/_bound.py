@@ -19,7 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from rodload._kirchhoff_model import _unit, _vector3, kirchhoff_shape
+from rodload._inputs import unit_vector3 as _unit
+from rodload._inputs import vector3 as _vector3
+from rodload._kirchhoff_model import kirchhoff_shape
 from rodload._kirchhoff_shooting import kirchhoff_shape_from_tip_wrench
 from rodload._model_fit import _covariances, _Problem
 from rodload._rod import Rod

@@ -31,6 +31,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import integrate
 
+from rodload._inputs import unit_vector3 as _unit
+from rodload._inputs import vector3 as _vector3
 from rodload._rod import Rod
 
 RTOL = 1e-10
@@ -43,20 +45,6 @@ def _hat(v: np.ndarray) -> np.ndarray:
     """Skew matrix of a 3-vector: _hat(a) @ b = a x b."""
     x, y, z = v
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
-def _unit(v: npt.ArrayLike, name: str) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    if v.shape != (3,) or not np.isfinite(v).all() or not np.linalg.norm(v) > 0:
-        raise ValueError(f"{name}: expected 3 finite numbers, not all zero, got {v!r}")
-    return v / np.linalg.norm(v)
-
-
-def _vector3(v: npt.ArrayLike, name: str) -> np.ndarray:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.isfinite(a).all():
-        raise ValueError(f"{name}: expected 3 finite numbers, got {v!r}")
-    return a
 
 
 def perpendicular_axes(direction: np.ndarray) -> np.ndarray:

@@ -18,7 +18,9 @@ import numpy.typing as npt
 from scipy import optimize
 
 from rodload._errors import DidNotConverge
-from rodload._kirchhoff_model import KirchhoffShape, _unit, _vector3, kirchhoff_shape
+from rodload._inputs import unit_vector3 as _unit
+from rodload._inputs import vector3 as _vector3
+from rodload._kirchhoff_model import KirchhoffShape, kirchhoff_shape
 from rodload._rod import Rod
 
 CONTINUATION_STEP = 3.0

@@ -29,6 +29,7 @@ import numpy.typing as npt
 
 from rodload._bspline import noise_level
 from rodload._errors import PartialShapeError
+from rodload._inputs import vector3
 
 UNKNOWN = "unknown"
 """Value of `clamp_position` (or `clamp_direction`) that says the clamp's pose is not known."""
@@ -113,28 +114,19 @@ def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
     if isinstance(clamp_direction, str) and clamp_direction != UNKNOWN:
         raise ValueError(f"clamp_direction: expected 3 numbers, None or {UNKNOWN!r}, got "
                          f"{clamp_direction!r}")
-    position = None if position_unknown else _vector(
-        "clamp_position", DEFAULT_CLAMP_POSITION if clamp_position is None else clamp_position)
+    position = None if position_unknown else vector3(
+        DEFAULT_CLAMP_POSITION if clamp_position is None else clamp_position, "clamp_position",
+        " [m]")
     if isinstance(clamp_direction, str) or (clamp_direction is None and position_unknown):
         direction = None
     else:
-        direction = _vector("clamp_direction", DEFAULT_CLAMP_DIRECTION
-                            if clamp_direction is None else clamp_direction)
+        direction = vector3(DEFAULT_CLAMP_DIRECTION if clamp_direction is None
+                            else clamp_direction, "clamp_direction", " [m]")
         norm = float(np.linalg.norm(direction))
         if norm == 0:
             raise ValueError("clamp_direction: expected a non-zero vector, got 0 0 0")
         direction = direction / norm
     return Clamp(position, direction)
-
-
-def _vector(name: str, value) -> np.ndarray:
-    try:
-        v = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        v = np.full(1, np.nan)
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise ValueError(f"{name}: expected 3 finite numbers [m], got {value!r}")
-    return v
 
 
 def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndarray:

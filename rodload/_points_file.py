@@ -35,6 +35,8 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
+from rodload._inputs import read_text
+
 FORMAT_LINE = "# rodload points"
 VERSION = 1
 _HEADER_KEYS = ("frame", "complete", "clamp_position", "clamp_direction", "length", "missing",
@@ -150,17 +152,7 @@ def read_points_file(path: str | Path) -> PointsFile:
         Unreadable, not text, or not of the format; the message names the file, the line and
         what was expected.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: expected a points file, got a directory")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read points ({exc.strerror})") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: expected a CSV text file of points, got binary data") from None
+    text = read_text(path, "a points file", "a CSV text file of points", "points")
     try:
         return points_from_csv(text)
     except ValueError as exc:

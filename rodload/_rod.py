@@ -13,6 +13,8 @@ import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+from rodload._inputs import read_text
+
 STANDARD_GRAVITY = 9.80665  # [m/s^2], only for `weight_per_length`
 
 _ROD_KEYS = ("length", "radius", "young_modulus", "shear_modulus", "density")
@@ -222,17 +224,7 @@ def load_rod(path: str | Path) -> Rod:
     `shear_modulus` and `density`, and optionally `inner_radius` (a tube) and
     `natural_curvature` (two numbers [1/m]), in SI units.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise ValueError(f"{path}: expected a rod file (TOML), got a directory")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read rod file ({exc.strerror})") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ValueError(f"{path}: expected a rod file (TOML text), got binary data") from None
+    text = read_text(path, "a rod file (TOML)", "a rod file (TOML text)", "rod file")
     try:
         values = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

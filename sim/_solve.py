@@ -10,16 +10,10 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload import Rod
+from rodload._inputs import vector3 as _vector3
 from sim._equilibrium import RodEquilibrium
 
 SOLVERS = ("exudyn", "kirchhoff")
-
-
-def _vector3(value: npt.ArrayLike, name: str) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{name}: expected 3 finite numbers, got {value!r}")
-    return v
 
 
 def _rotation(value: npt.ArrayLike | None) -> np.ndarray:
