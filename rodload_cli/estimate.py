@@ -220,7 +220,7 @@ def bench(quick: bool) -> list[dict]:
 
     Times are CPU time of this process (`time.process_time`, one BLAS thread): on a shared
     machine the wall clock also counts other processes' turns. Each figure is the best of three
-    runs.
+    runs (five for the batched rates, which vary most from run to run on a shared machine).
     """
     import time
     from pathlib import Path
@@ -257,7 +257,7 @@ def bench(quick: bool) -> list[dict]:
                      "unit": "us cpu", "goal": "<= 1000 us"})
         n_batch = batch_size if method != "bspline" else batch_size // 10
         rate = 0.0
-        for _ in range(3):  # the best of three, as for the single shape
+        for _ in range(5):  # the best of five (see the docstring)
             t0 = time.process_time()
             rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
             rate = max(rate, n_batch / (time.process_time() - t0))
