@@ -31,7 +31,7 @@ from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
 METHODS = ("kirchhoff", "paper", "bspline", "model")
-CHUNK = 256
+CHUNK = 256  # shapes per vectorised pass (the temporaries stay within the cache)
 MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
 straight (singular, paper VI: 0.2 %)."""
