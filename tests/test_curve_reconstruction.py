@@ -7,6 +7,8 @@ silhouette is a flat-shaded rod without blur or noise, thresholded at half its c
 curve is fitted with the true cameras; the bounds are about twice what these seeds measure.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -151,6 +153,23 @@ def test_without_clamp_pose_the_clamp_is_the_end_nearer_the_origin():
     assert rms < 30e-6
 
 
+@pytest.mark.parametrize("kind", ["biplane", "three"])
+@pytest.mark.parametrize("name", ["C", "S", "twisted"])
+def test_clamp_position_without_its_direction(kind, name):
+    """The clamp's place known, its direction not: the direction is searched over the whole
+    sphere (a C-shaped rod's tip lies about 90 degrees off its clamp's direction, so the
+    chord to the tip is no guess)."""
+    cams = rig(kind)
+    eq = shape(name)
+    rec = reconstruct_curve(render(cams, eq), camera_set(cams), length=ROD.length,
+                            clamp_position=(0, 0, 0))
+    rms, _ = errors(rec, eq)
+    assert rec.complete and rec.reliable, rec.missing + rec.flags
+    # measured 5.7 to 13.4 um over the six cases: twice the largest
+    assert rms < 27e-6
+    assert rec.clamp_direction @ np.array([1.0, 0, 0]) > np.cos(np.radians(1.0))
+
+
 def test_bad_input_is_named():
     cams = rig("stereo")
     cs = camera_set(cams)
@@ -214,8 +233,16 @@ def test_a_stretch_along_the_epipolar_lines_has_a_larger_std():
     points = np.where((s <= a)[:, None], s[:, None] * d1, bend)
     points = points + np.clip(s - a - radius * angle, 0, None)[:, None] * d2
     rec, d = _reconstruct_given(rig("stereo"), points, binary=False)
-    assert rec.complete and rec.reliable, rec.missing + rec.flags
     start = a + radius * angle
+    # complete, but flagged: the stretch's position is the smoothness prior's (prior_share),
+    # and the flag names it, from where it starts (131 mm) to the tip (191 mm); the curve's
+    # misfit there is systematic too
+    assert rec.complete, rec.missing
+    held = [f for f in rec.flags if "mm: the views fix less than 50% of the curve's " in f]
+    assert len(held) == 1, rec.flags
+    stretches = [(float(a), float(b)) for a, b in re.findall(r"([\d.]+) to ([\d.]+)", held[0])]
+    assert any(abs(a - 1e3 * start) < 5 and b == round(1e3 * rec.s[-1], 1)
+               for a, b in stretches), held
     on = rec.s > start + 0.01
     off = (rec.s < start - 0.01) & (rec.s > 0.02)
     # measured: std 116 um on the stretch, 4 um elsewhere
@@ -325,6 +352,10 @@ def test_a_hook_along_the_epipolar_lines_is_held_by_the_prior():
     rec, eq = paper_case("3d-4")
     rms, _ = errors(rec, eq)
     assert rec.complete, rec.missing
+    # and it says so: the stretch the views leave to the prior is named, the result unreliable
+    assert not rec.reliable
+    assert any(re.match(r"s = [\d., to]+ mm: the views fix less than 50%", f)
+               for f in rec.flags), rec.flags
     # measured: 1.0 mm RMS (the stiff growth alone: 7.9 mm, flagged); std 1.4 um before the
     # hook (s < 110 mm), 16 to 47 um on it (s > 150 mm), a lower bound of the error there
     assert rms < 2.0e-3

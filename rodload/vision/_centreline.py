@@ -63,6 +63,9 @@ class Centreline2D:
         Full-resolution pixels of the rod (above 0.3 of its local peak contrast and the
         detection threshold) (x, y) [px]: the rod's body, including where it has no ridge
         samples (a self-crossing, a stretch that runs along itself in the view).
+    binary : bool
+        The image is a silhouette (two grey levels about the rod): its samples' errors are
+        the edge quantisation's, which vary along the rod, not noise.
     image_size : tuple of int
         (width, height) [px].
     """
@@ -76,6 +79,7 @@ class Centreline2D:
     border: np.ndarray
     image_size: tuple[int, int]
     rod_pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    binary: bool = False
 
     @property
     def coarse(self) -> int:
@@ -196,7 +200,8 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         raise ValueError(f"view {view!r}: no rod centreline found ({len(pts)} ridge points)")
     return Centreline2D(points=pts, normals=nrm, strength=strength, half_width=half_width,
                         sigma=sigma, coarse_mask=coarse_mask, border=border,
-                        image_size=(w, h), rod_pixels=rod_pixels)
+                        image_size=(w, h), rod_pixels=rod_pixels,
+                        binary=bool(len(np.unique(values)) <= 2))
 
 
 def _kernels(sigma: float) -> tuple[int, np.ndarray]:

@@ -57,12 +57,18 @@ GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 16.0  # [px] growth step of the starting curve in the view of finest scale
 GROW_GRID = (7, 5)  # directions per axis: over the cone, then around the best one
 GROW_FINE = np.radians(8.0)  # half-width of the second, finer set of directions
+INITIAL_DIRECTIONS = 1600  # directions over the sphere for the rod's direction at a clamp
+INITIAL_STEPS = 3  # growth steps along which a direction at the clamp is scored
 GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
 GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
 GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
 GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
 GROW_TURN_COMPLIANT_DEG = 30.0  # [deg] the same, of the second growth (`reconstruct_curve`)
+PRIOR_HELD_SHARE = 0.5  # nodes whose position owes more than this to the smoothness prior ...
+PRIOR_HELD_FRACTION = 0.2  # ... over more than this fraction of the curve: unreliable
+MISFIT_WINDOW = 41  # samples (80 px of rod at FIT_STRIDE 2) the systematic misfit averages
+SYSTEMATIC_MISFIT = 5.0  # a view whose averaged residuals exceed this many times the noise's
 UNRELIABLE_RMS_PX = 1.0  # [px] a view's reprojection RMS above this: calibration suspect
 MISFIT_PX = 1.0  # [px] samples this far from the curve (about 10 times the noise) ...
 MISFIT_FRACTION = 0.02  # ... making more than this fraction of a view: unreliable
@@ -213,6 +219,10 @@ class _Model:
         if not self.fix_length:
             jac[1:, :, i] = np.cumsum(t, axis=0) / self.n_nodes
         return nodes, jac, st
+
+    def n_smooth_rows(self) -> int:
+        """Rows of the smoothness residual, the first of `regulariser`'s."""
+        return 3 * max(self.n_coef - SMOOTH_ORDER, 0)
 
     def regulariser(self, x: np.ndarray):
         """Smoothness and gauge residuals and their Jacobian."""
@@ -492,6 +502,38 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
                 d[inside] = np.minimum(np.minimum(first, passed), clip)
         cost += d**2
     return cost.reshape(shape)
+
+
+def initial_direction(cameras: CameraSet, centrelines: list[Centreline2D],
+                      p0: np.ndarray) -> np.ndarray:
+    """The rod's direction at a clamp p0 [m] on it: the unit vector whose short segment from
+    p0 lies nearest the rod in every view.
+
+    Directions of a Fibonacci sphere (INITIAL_DIRECTIONS of them, about 5 degrees apart) are
+    scored by the views' squared distances of points 1 to INITIAL_STEPS growth steps along
+    them (`_sample_cost`), the best refined on a finer grid around it. No chord or guess
+    enters: a C-shaped rod's tip may lie 90 degrees or more off its clamp's direction.
+    """
+    step = GROW_STEP_PX * metres_per_pixel(cameras, p0)
+    trees = [cKDTree(c.points) for c in centrelines]
+    k = np.arange(INITIAL_DIRECTIONS) + 0.5
+    z = 1.0 - 2.0 * k / INITIAL_DIRECTIONS
+    phi = np.pi * (1.0 + np.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z * z)
+    cand = np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+    reach = step * np.arange(1, INITIAL_STEPS + 1)
+    for _ in range(2):
+        points = p0 + reach[None, :, None] * cand[:, None, :]
+        best = cand[int(np.argmin(_sample_cost(cameras, trees, points).sum(axis=1)))]
+        e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(best, e1)
+        a, b = np.meshgrid(*[np.tan(np.linspace(-GROW_FINE, GROW_FINE, 2 * GROW_GRID[1]))] * 2,
+                           indexing="ij")
+        cand = best + a.reshape(-1, 1) * e1 + b.reshape(-1, 1) * e2
+        cand /= np.linalg.norm(cand, axis=1)[:, None]
+    points = p0 + reach[None, :, None] * cand[:, None, :]
+    return cand[int(np.argmin(_sample_cost(cameras, trees, points).sum(axis=1)))]
 
 
 def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,

@@ -25,13 +25,18 @@ from rodload.vision._curve import (
     MIN_OFF_CURVE_PX,
     MISFIT_FRACTION,
     MISFIT_PX,
+    MISFIT_WINDOW,
     OFF_CURVE_PX,
+    PRIOR_HELD_FRACTION,
+    PRIOR_HELD_SHARE,
     UNRELIABLE_RMS_PX,
     CurveReconstruction,
     CurveState,
     fit_curve,
     grow_curve,
+    initial_direction,
     metres_per_pixel,
+    SYSTEMATIC_MISFIT,
     state_from_polyline,
     truncated_state,
 )
@@ -187,12 +192,9 @@ def _fit_from(cameras, lines, p0, d0, length, fixed, clamp_near, initial, turn_d
             start = CurveState(c, start.p0, start.length)
     else:
         if p0 is None:
-            p0, guess = _clamp_from_images(cameras, lines, np.asarray(clamp_near, float))
-            cone = np.radians(60.0)
-        else:
-            guess = d0 if d0 is not None else _direction_guess(cameras, lines, p0)
-            cone = np.radians(40.0) if d0 is not None else np.radians(80.0)
-        poly = grow_curve(cameras, lines, p0, guess if d0 is None else d0, length, cone=cone,
+            p0 = _clamp_from_images(cameras, lines, np.asarray(clamp_near, float))
+        guess = d0 if d0 is not None else initial_direction(cameras, lines, p0)
+        poly = grow_curve(cameras, lines, p0, guess, length, cone=np.radians(40.0),
                           turn_deg=turn_deg)
         if len(poly) < 3:
             raise PartialShapeError("no curve could be grown from the clamp along the rod in "
@@ -293,7 +295,7 @@ def triangulate(cameras, pixels: list[np.ndarray]) -> tuple[np.ndarray, float]:
 
 
 def _clamp_from_images(cameras, lines, near):
-    """Clamp (the end nearer `near`) and the direction to the other end, from image ends."""
+    """Clamp: of the rod's two ends found in the images, the one nearer `near` [m]."""
     ends = [image_ends(c) for c in lines]
     best = None
     n = len(cameras)
@@ -304,24 +306,7 @@ def _clamp_from_images(cameras, lines, near):
         if best is None or ea + eb < best[0]:
             best = (ea + eb, a, b)
     _, a, b = best
-    if np.linalg.norm(b - near) < np.linalg.norm(a - near):
-        a, b = b, a
-    return a, (b - a) / np.linalg.norm(b - a)
-
-
-def _direction_guess(cameras, lines, p0):
-    """Direction from a given clamp to the rod's farther image end (triangulated)."""
-    ends = [image_ends(c) for c in lines]
-    best = None
-    for code in range(2 ** len(cameras)):
-        pick = [(code >> i) & 1 for i in range(len(cameras))]
-        p, err = triangulate(cameras, [ends[v][pick[v]] for v in range(len(cameras))])
-        if np.linalg.norm(p - p0) > 0 and (best is None or err < best[0]):
-            far = np.linalg.norm(p - p0)
-            if best is None or far > 0:
-                best = (err, p)
-    d = best[1] - p0
-    return d / np.linalg.norm(d)
+    return b if np.linalg.norm(b - near) < np.linalg.norm(a - near) else a
 
 
 def _fold(nodes: np.ndarray, length: float) -> int:
@@ -349,7 +334,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     mm = 1e3
     missing, flags, view_rms, n_samples = [], [], {}, {}
     for cam, line, view in zip(cameras, lines, views, strict=True):
-        _, _, (u, r_n, dist, _) = view.residuals(nodes, None)
+        _, _, (u, r_n, dist, where) = view.residuals(nodes, None)
         name = cam.name
         n_samples[name] = len(line.points)
         w, h = cam.image_size
@@ -398,6 +383,14 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                          f"leave the shape ambiguous)")
         inl = r_n[~off]
         view_rms[name] = float(np.sqrt(np.mean(inl**2))) if len(inl) else float("nan")
+        # (a silhouette's samples err by the edge quantisation, which is no noise to test by)
+        systematic = 0.0 if line.binary else systematic_misfit(r_n[~off & (r_n != 0)],
+                                                                where[~off & (r_n != 0)])
+        if systematic > SYSTEMATIC_MISFIT:
+            flags.append(f"view {name!r}: the curve's misfit is systematic (its residuals "
+                         f"averaged over {MISFIT_WINDOW} samples along the rod are "
+                         f"{systematic:.1f} times what the samples' noise gives, above "
+                         f"{SYSTEMATIC_MISFIT:g}): the calibration does not fit the images")
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
             flags.append(f"view {name!r}: reprojection RMS {view_rms[name]:.2f} px (above "
                          f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")
@@ -408,6 +401,17 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                        f"that (its tip hidden or out of view, or the length given too long)")
     if result.status == 0:
         flags.append(f"the fit stopped after {result.nfev} evaluations without converging")
+    # stretches whose position the views leave open, held by the smoothness prior instead
+    held = prior_share(result, model, dnodes) > PRIOR_HELD_SHARE
+    if np.mean(held) > PRIOR_HELD_FRACTION:
+        where = ", ".join(f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f}"
+                          for a, b in _runs(held)
+                          if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length)
+        flags.append(f"s = {where} mm: the views fix less than {PRIOR_HELD_SHARE:.0%} of the "
+                     f"curve's position there ({100 * np.mean(held):.0f} % of its length), the "
+                     f"smoothness prior the rest (a stretch in an epipolar plane of the "
+                     f"cameras, or running along itself in a view): its shape is a guess and "
+                     f"its standard deviation a lower bound")
     # points equally spaced in arc length, and their standard deviations
     s_out = np.linspace(0.0, state.length, n_points)
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
@@ -434,6 +438,59 @@ def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
     out = np.zeros(len(u), dtype=bool)
     out[ok] = mask[c[ok, 1], c[ok, 0]]
     return out
+
+
+def systematic_misfit(residuals: np.ndarray, where: np.ndarray) -> float:
+    """How far a view's residuals are from noise: their running mean along the rod against
+    the noise's.
+
+    The residuals (n,) [px] are put in order along the curve (`where`, (n,), the feet's
+    curve parameter) and averaged over MISFIT_WINDOW consecutive samples; the RMS of those
+    means is divided by sigma / sqrt(MISFIT_WINDOW), sigma the samples' own noise from
+    differences 8 samples apart (beyond the ridge filter's correlation; median absolute,
+    so a few outliers do not count). About 1 for residuals that are noise, growing with a
+    systematic misfit, such as the curve a calibration that does not fit the views leaves:
+    2 to 3 on the studies' consistent rigs, 8 to 11 where a principal point is 0.5 px off.
+    0 when the view has too few samples to say.
+    """
+    n = MISFIT_WINDOW
+    if len(residuals) < 2 * n:
+        return 0.0
+    r = residuals[np.argsort(where, kind="stable")]
+    sigma = 1.4826 * np.median(np.abs(r[8:] - r[:-8])) / np.sqrt(2.0)
+    if not sigma > 0:
+        return 0.0
+    mean = np.convolve(r, np.full(n, 1.0 / n), mode="valid")
+    return float(np.sqrt(np.mean(mean**2)) * np.sqrt(n) / sigma)
+
+
+def prior_share(result, model, dnodes) -> np.ndarray:
+    """Fraction of each node's positional information that the smoothness prior gives.
+
+    With the views' information I_v and the prior's I_p (from the fit's Jacobian: the
+    smoothness rows and the others), a node's variance is about 1 / (I_v + I_p); weakening
+    the prior ten times makes it 1 / (I_v + I_p / 10), so the share I_p / (I_v + I_p) is
+    (1 - var / var_weak) / 0.9, taken on the trace of each node's 3 x 3 covariance. 0: the
+    views alone fix the node; 1: the prior alone does (a stretch in an epipolar plane of two
+    cameras, where the views constrain nothing but the ends).
+
+    Returns
+    -------
+    ndarray, shape (n_nodes + 1,)
+    """
+    J = result.jac
+    n_reg = model.n_smooth_rows() + model.n_coef  # smoothness, then gauge rows, at the end
+    smooth = np.zeros(len(J), dtype=bool)
+    smooth[len(J) - n_reg:len(J) - n_reg + model.n_smooth_rows()] = True
+    h_prior = J[smooth].T @ J[smooth]
+    h_views = J[~smooth].T @ J[~smooth]
+    var = []
+    for weight in (1.0, 0.1):
+        cov = np.linalg.pinv(h_views + weight * h_prior, rcond=1e-12, hermitian=True)
+        var.append(np.einsum("nip,pq,niq->n", dnodes, cov, dnodes))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = (1.0 - var[0] / var[1]) / 0.9
+    return np.clip(np.nan_to_num(share, nan=0.0), 0.0, 1.0)
 
 
 def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
