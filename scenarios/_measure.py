@@ -436,7 +436,13 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     # and the error at the same arc length (which adds any offset along the rod).
     nearest = distance_to_polyline(points, equilibrium.sample(2001).positions)
     along = np.linalg.norm(points - equilibrium.at(s).positions, axis=1)
+    # the same after the best rigid motion of the points onto the truth at their arc lengths:
+    # what is left is the shape's error, without the world frame's (the world board's
+    # registration moves and turns the whole reconstruction a little)
+    shape = distance_to_polyline(rigidly_aligned(points, equilibrium.at(s).positions),
+                                 equilibrium.sample(2001).positions)
     info = {"point_rms": float(np.sqrt(np.mean(nearest**2))), "point_max": float(nearest.max()),
+            "shape_rms": float(np.sqrt(np.mean(shape**2))),
             "point_rms_same_s": float(np.sqrt(np.mean(along**2))),
             "length_error": float(s[-1] - s[0] - equilibrium.length),
             "tip_error": float(np.linalg.norm(points[-1] - equilibrium.tip_position)),
@@ -444,6 +450,16 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
             "complete": bool(rec.complete), "reconstruction": method, **extra,
             "in_view": dense_in_view}
     return points, s, info
+
+
+def rigidly_aligned(points: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """`points` (n, 3) moved by the rotation and translation that bring them nearest, in
+    least squares, to `target` (n, 3), point for point (Kabsch's SVD solution) [m]."""
+    from scipy.spatial.transform import Rotation
+
+    centre, target_centre = points.mean(axis=0), target.mean(axis=0)
+    rotation, _ = Rotation.align_vectors(target - target_centre, points - centre)
+    return rotation.apply(points - centre) + target_centre
 
 
 def distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:

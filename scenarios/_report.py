@@ -296,16 +296,25 @@ def _point_error_table(summary: dict) -> list[str]:
         stats = entry.get("stereo_point_rms_um") if isinstance(entry, dict) else None
         if stats:
             failed = entry.get("cases_by_label", {}).get("stereo", {}).get("failed", 0)
-            rows.append(f"| {name} | {stats['cases']} | {failed} | {stats['median']:.3g} | "
-                        f"{stats['min']:.3g} | {stats['max']:.3g} |")
+            shape = ("" if stats.get("shape_median") is None else
+                     f"{stats['shape_median']:.3g} | {stats['shape_max']:.3g}")
+            rows.append(f"| {name} | {stats['cases']} | {failed} | {stats.get('flagged', 0)} | "
+                        f"{stats['median']:.3g} | {stats['min']:.3g} | {stats['max']:.3g} | "
+                        f"{shape or ' | '} |")
     if not rows:
         return []
     return ["## Measured point error of the stereo pipeline", "",
             "Every statement of the report on the pipeline's accuracy rests on these: the RMS "
             "distance of each case's reconstructed points to the true centreline, over the "
-            "cases it reconstructed (failed: no reconstruction, so no point error).", "",
-            "| study | stereo cases reconstructed | failed | median [µm] | least [µm] | "
-            "largest [µm] |", "| --- | --- | --- | --- | --- | --- |", *rows, ""]
+            "cases it reconstructed (failed: no reconstruction, so no point error; flagged: "
+            "complete, but the reconstruction flagged its points unreliable, counted in the "
+            "figures too). The shape columns: the same distance after the best rigid motion "
+            "of the points onto the true centreline, the shape's error without the world "
+            "frame's, which the calibration's world board sets (docs/vision.md, "
+            "\"Accuracy\").", "",
+            "| study | stereo cases reconstructed | failed | flagged | median [µm] | least [µm] | "
+            "largest [µm] | shape: median [µm] | shape: largest [µm] |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
 
 
 def _speed_section(bench: dict | None) -> list[str]:

@@ -449,8 +449,8 @@ def systematic_misfit(residuals: np.ndarray, where: np.ndarray) -> float:
     means is divided by sigma / sqrt(MISFIT_WINDOW), sigma the samples' own noise from
     differences 8 samples apart (beyond the ridge filter's correlation; median absolute,
     so a few outliers do not count). About 1 for residuals that are noise, growing with a
-    systematic misfit, such as the curve a calibration that does not fit the views leaves:
-    2 to 3 on the studies' consistent rigs, 8 to 11 where a principal point is 0.5 px off.
+    systematic misfit, such as the curve a calibration that does not fit the views leaves
+    (docs/vision.md, "Checks", has the measured values).
     0 when the view has too few samples to say.
     """
     n = MISFIT_WINDOW

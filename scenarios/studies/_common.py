@@ -145,6 +145,8 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "bound_force_err": bound.get("force_error"),
                 "bound_moment_err": bound.get("moment_error"),
                 "point_rms": res["measurement"].get("point_rms"),
+                "shape_rms": res["measurement"].get("shape_rms"),
+                "points_reliable": res["measurement"].get("reliable"),
                 "tip_error": res["measurement"].get("tip_error"),
                 "length_error": res["measurement"].get("length_error"),
                 "dropped_parallel": res["measurement"].get("dropped", {}).get("parallel"),
@@ -321,15 +323,23 @@ def point_error(rows: list[dict], kind: str = "stereo") -> dict | None:
     -------
     dict or None
         ``cases`` and the ``median``, ``min`` and ``max`` of the per-case RMS distance of the
-        reconstructed points to the true centreline [um]; None without such a case.
+        reconstructed points to the true centreline [um]; ``shape_median`` and ``shape_max``
+        of the same after the best rigid motion of the points onto the truth (the shape's
+        error without the world frame's); ``flagged``, the cases whose reconstruction
+        flagged its points unreliable. None without such a case.
     """
-    per_case = {r["case"]: r["point_rms"] for r in rows
+    per_case = {r["case"]: r for r in rows
                 if r["kind"] == kind and r.get("point_rms") is not None}
     if not per_case:
         return None
-    v = 1e6 * np.array([per_case[k] for k in sorted(per_case)], dtype=float)
+    cases = [per_case[k] for k in sorted(per_case)]
+    v = 1e6 * np.array([r["point_rms"] for r in cases], dtype=float)
+    shape = 1e6 * np.array([r["shape_rms"] for r in cases if r.get("shape_rms") is not None])
     return {"cases": int(v.size), "median": float(np.median(v)), "min": float(v.min()),
-            "max": float(v.max())}
+            "max": float(v.max()),
+            "shape_median": float(np.median(shape)) if shape.size else None,
+            "shape_max": float(shape.max()) if shape.size else None,
+            "flagged": sum(r.get("points_reliable") is False for r in cases)}
 
 
 def point_error_sentence(stats: dict | None, failed: int = 0) -> str:
