@@ -73,9 +73,9 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 from scipy import sparse
-from scipy.ndimage import correlate1d
 from scipy.interpolate import BSpline
 from scipy.linalg import solve_triangular
+from scipy.ndimage import correlate1d
 
 from rodload._frames import Frames
 

@@ -453,8 +453,11 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
 
 
 def rigidly_aligned(points: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """`points` (n, 3) moved by the rotation and translation that bring them nearest, in
-    least squares, to `target` (n, 3), point for point (Kabsch's SVD solution) [m]."""
+    """`points` (n, 3) [m] moved rigidly nearest to `target` (n, 3), point for point.
+
+    The rotation and translation of least squares (`Rotation.align_vectors`, Kabsch's
+    solution).
+    """
     from scipy.spatial.transform import Rotation
 
     centre, target_centre = points.mean(axis=0), target.mean(axis=0)

@@ -506,8 +506,9 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
 
 def initial_direction(cameras: CameraSet, centrelines: list[Centreline2D],
                       p0: np.ndarray) -> np.ndarray:
-    """The rod's direction at a clamp p0 [m] on it: the unit vector whose short segment from
-    p0 lies nearest the rod in every view.
+    """The rod's unit direction at a clamp p0 [m] on it, from the views alone.
+
+    It is the direction whose short segment from p0 lies nearest the rod in every view.
 
     Directions of a Fibonacci sphere (INITIAL_DIRECTIONS of them, about 5 degrees apart) are
     scored by the views' squared distances of points 1 to INITIAL_STEPS growth steps along

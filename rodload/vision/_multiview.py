@@ -29,6 +29,7 @@ from rodload.vision._curve import (
     OFF_CURVE_PX,
     PRIOR_HELD_FRACTION,
     PRIOR_HELD_SHARE,
+    SYSTEMATIC_MISFIT,
     UNRELIABLE_RMS_PX,
     CurveReconstruction,
     CurveState,
@@ -36,7 +37,6 @@ from rodload.vision._curve import (
     grow_curve,
     initial_direction,
     metres_per_pixel,
-    SYSTEMATIC_MISFIT,
     state_from_polyline,
     truncated_state,
 )
@@ -441,8 +441,7 @@ def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
 
 
 def systematic_misfit(residuals: np.ndarray, where: np.ndarray) -> float:
-    """How far a view's residuals are from noise: their running mean along the rod against
-    the noise's.
+    """How far a view's residuals are from noise: their running mean against the noise's.
 
     The residuals (n,) [px] are put in order along the curve (`where`, (n,), the feet's
     curve parameter) and averaged over MISFIT_WINDOW consecutive samples; the RMS of those
