@@ -26,6 +26,7 @@ MEASUREMENT = {"kind": "stereo", "rig": "paper", "resolution": 1.0, "stereo_angl
 
 
 def main() -> None:
+    """Print the two measurements of the module docstring."""
     rig = sim.load_rig("paper")
     true, calibrated = rig.camera_set(), M.calibration(MEASUREMENT)
     points = np.random.default_rng(1).uniform([0, -0.15, -0.15], [0.26, 0.15, 0.15], (300, 3))
