@@ -253,14 +253,10 @@ class _View:
         # the curve is on the rod where it is near a sample, or over the rod's body where
         # the ridge detector gives none (a self-crossing, a stretch running along itself in
         # this view, where two ridges merge): those rod pixels count as cover too
-        body = centreline.rod_pixels
-        if len(body):
-            body = body[cKDTree(centreline.points).query(body)[0] > half + COVER_PX]
-        self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
+        bare, self.body_tree = _body_cover(centreline, half + COVER_PX)
+        self.tree = cKDTree(np.vstack([self.q, bare]) if len(bare) else self.q)
         # where two stretches of the curve overlap in this view, their cover is the rod's
-        # body (the merged ridge lies between them)
-        pixels = centreline.rod_pixels
-        self.body_tree = cKDTree(pixels) if len(pixels) else None
+        # body (the merged ridge lies between them): `body_tree`, of all rod pixels
         self.cover = COVER_PX
         # two stretches of the curve nearer than this in the view make one merged profile
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
@@ -268,10 +264,23 @@ class _View:
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
-        u, J = self.camera.project_jacobian(nodes)  # (N, 2), (N, 2, 3)
+        """Residuals [px] of the curve's nodes (N, 3) [m] against this view's samples.
+
+        Returns the residuals (one per sample, then one per node), their Jacobian by the
+        parameters when `dnodes` (d nodes / d x, shape (N, 3, n_par)) is given (else None),
+        and (u, r_n, dist, foot position along the curve in [0, 1]).
+        """
+        g = self.geometry(nodes)
+        jac = None if dnodes is None else self.jacobian(g, nodes, dnodes)
+        return g["res"], jac, (g["u"], g["r_n"], g["dist"], (g["seg"] + g["alpha"]) / g["m"])
+
+    def geometry(self, nodes: np.ndarray) -> dict:
+        """The residuals of the nodes (N, 3) [m] and what their Jacobian needs."""
+        u = self.camera.project(nodes)  # (N, 2)
         m = len(u) - 1
         # foot of each sample on the projected polyline: nearest node, then its segments
-        _, j = cKDTree(u).query(self.q)
+        node_tree = cKDTree(u)
+        _, j = node_tree.query(self.q)
         a = np.clip(j - 1, 0, m - 1)
         cand = np.stack([a, np.clip(j, 0, m - 1)], 1)  # segment starts
         best_d = np.full(len(self.q), np.inf)
@@ -303,7 +312,7 @@ class _View:
         # where the curve's projection runs along or across itself (two stretches within
         # overlap_px), the samples there are of the merged profile: their distance across
         # the rod is left out (the curve is held by the cover term and the other views)
-        overlap = self.overlapped(u)
+        overlap = self.overlapped(u, node_tree)
         free = ~at_end & ~overlap[seg]
         r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
@@ -316,26 +325,34 @@ class _View:
         over = np.maximum(dist - self.cover, 0.0)
         # r_n is zero at the ends and r_t elsewhere: one residual per sample
         res = np.concatenate([r_n + r_t, over])
-        if dnodes is None:
-            return res, None, (u, r_n, dist, (seg + alpha) / m)
-        # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
-        du = np.einsum("nij,njp->nip", J, dnodes)
-        dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
-        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * free[:, None]
-        jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
+        return {"res": res, "u": u, "m": m, "seg": seg, "alpha": alpha, "e": e,
+                "free": free, "pull": pull, "r_n": r_n, "dist": dist, "target": target,
+                "over": over}
+
+    def jacobian(self, g: dict, nodes: np.ndarray, dnodes: np.ndarray) -> np.ndarray:
+        """The Jacobian of `geometry`'s residuals by the parameters, (n_samples + N, n_par)."""
+        _, J = self.camera.project_jacobian(nodes)  # (N, 2, 3)
+        du = J @ dnodes  # pixel derivatives of the nodes, (N, 2, n_par)
+        # each sample's residual is w . foot (w the normal where free, the curve's direction
+        # where pulled at an end, else 0), foot = (1 - alpha) u[seg] + alpha u[seg + 1]
+        w = self.n * g["free"][:, None] + g["e"] * g["pull"][:, None]
+        alpha, seg = g["alpha"][:, None], g["seg"]
+        js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dirn = (u - target) / np.maximum(dist, 1e-12)[:, None]
-        jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
-        return res, np.vstack([jn + jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+            dirn = (g["u"] - g["target"]) / np.maximum(g["dist"], 1e-12)[:, None]
+        dirn *= (g["over"] > 0)[:, None]
+        jo = dirn[:, None, :] @ du
+        return np.vstack([js[:, 0], jo[:, 0]])
 
-
-    def overlapped(self, u: np.ndarray) -> np.ndarray:
+    def overlapped(self, u: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
         """Whether each projected node (N, 2) [px] lies near another stretch of the curve.
 
         Two nodes within `overlap_px` are of two stretches when the curve's image path
         between them is longer than OVERLAP_PATH times that reach (it left and came back).
+        `tree`: a cKDTree of `u`, when one is at hand.
         """
-        pairs = cKDTree(u).query_pairs(self.overlap_px, output_type="ndarray")
+        tree = cKDTree(u) if tree is None else tree
+        pairs = tree.query_pairs(self.overlap_px, output_type="ndarray")
         out = np.zeros(len(u), dtype=bool)
         if len(pairs):
             path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(u, axis=0),
@@ -343,6 +360,33 @@ class _View:
             far = np.abs(path[pairs[:, 1]] - path[pairs[:, 0]]) > OVERLAP_PATH * self.overlap_px
             out[pairs[far].ravel()] = True
         return out
+
+
+_COVERS: list = []  # (centreline, bare rod pixels, tree of all rod pixels), latest last
+_N_COVERS = 8  # the views of the last few reconstructions (each fit reuses them)
+
+
+def _body_cover(centreline: Centreline2D, reach: float):
+    """Rod pixels farther than `reach` [px] from every sample, and a tree of all rod pixels.
+
+    Both depend on the centreline alone: they are kept for the last few centrelines, so
+    that the fits of one reconstruction (quick pass, full fit, a second growth) build them
+    once.
+    """
+    for c, r, bare, tree in _COVERS:
+        if c is centreline and r == reach:
+            return bare, tree
+    pixels = centreline.rod_pixels
+    if len(pixels):
+        # the nearest sample within `reach`: none found (distance inf) is a bare pixel
+        near = cKDTree(centreline.points).query(pixels, distance_upper_bound=reach)[0]
+        bare = pixels[near > reach]
+        tree = cKDTree(pixels)
+    else:
+        bare, tree = pixels, None
+    _COVERS.append((centreline, reach, bare, tree))
+    del _COVERS[:-_N_COVERS]
+    return bare, tree
 
 
 def node_count(cameras: CameraSet, length: float, where: np.ndarray,
@@ -385,26 +429,30 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     stride = COARSE_STRIDE if coarse else FIT_STRIDE
     views = [_View(cam, c, fix_length, stride) for cam, c in zip(cameras, centrelines,
                                                                   strict=True)]
-    cache = {}
+    # least_squares asks for the residuals at a trial point, then, if it takes the step,
+    # for their Jacobian there: the residuals' geometry is kept for it, and the Jacobian is
+    # not computed at trial points it rejects
+    last = {}
 
-    def evaluate(x):
+    def residuals(x):
         key = x.tobytes()
-        if key not in cache:
-            nodes, dnodes, _ = model.nodes(x)
-            parts, jacs = [], []
-            for v in views:
-                r, j, _ = v.residuals(nodes, dnodes)
-                parts.append(r)
-                jacs.append(j)
-            r, j = model.regulariser(x)
-            parts.append(r)
-            jacs.append(j)
-            cache.clear()
-            cache[key] = (np.concatenate(parts), np.vstack(jacs))
-        return cache[key]
+        if last.get("key") != key:
+            nodes = model.nodes(x, jacobian=False)[0]
+            geometry = [v.geometry(nodes) for v in views]
+            last.update(key=key, nodes=nodes, geometry=geometry,
+                        res=np.concatenate([g["res"] for g in geometry]
+                                           + [model.regulariser(x)[0]]))
+        return last["res"].copy()  # least_squares scales its copy in place
+
+    def jacobian(x):
+        residuals(x)
+        dnodes = model.nodes(x)[1]
+        jacs = [v.jacobian(g, last["nodes"], dnodes)
+                for v, g in zip(views, last["geometry"], strict=True)]
+        return np.vstack(jacs + [model.regulariser(x)[1]])
 
     x0 = model.pack(start)
-    result = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
+    result = least_squares(residuals, x0, jac=jacobian,
                            loss="soft_l1", f_scale=LOSS_SCALE, method="trf", x_scale="jac",
                            max_nfev=max_nfev, xtol=1e-3 if coarse else FIT_XTOL,
                            ftol=1e-3 if coarse else FIT_FTOL, gtol=1e-8)
@@ -480,15 +528,12 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
                 d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0],
                                        clip)
             else:
+                # the 8 nearest samples within `clip` (missing ones: distance inf); the
+                # nearest not used up, and the nearest used up (counted as GROW_USED_PX)
                 dk, ik = tree.query(u[inside], k=8, distance_upper_bound=clip)
-                ok = ik < tree.n
-                old = np.zeros_like(ok)
-                old[ok] = used[v][ik[ok]] < step - GROW_MEMORY
-                free = ok & ~old
-                first = np.where(free.any(axis=1), np.where(free, dk, np.inf).min(axis=1), clip)
-                passed = np.where((ok & old).any(axis=1),
-                                  np.maximum(np.where(ok & old, dk, np.inf).min(axis=1),
-                                             GROW_USED_PX), clip)
+                old = (used[v][np.minimum(ik, tree.n - 1)] < step - GROW_MEMORY) & (ik < tree.n)
+                first = np.where(old, np.inf, dk).min(axis=1)
+                passed = np.maximum(np.where(old, dk, np.inf).min(axis=1), GROW_USED_PX)
                 d[inside] = np.minimum(np.minimum(first, passed), clip)
         cost += d**2
     return cost.reshape(shape)
@@ -518,29 +563,32 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
         [np.hypot(*c.image_size) for c in cameras]) * step / GROW_STEP_PX
     pts = [np.asarray(p0, dtype=float)]
     d = np.asarray(d0, dtype=float) / np.linalg.norm(d0)
-    grid1 = np.tan(np.linspace(-cone, cone, GROW_GRID[0]))
-    grid2 = np.tan(np.linspace(-GROW_FINE, GROW_FINE, GROW_GRID[1]))
+    # the candidate directions' offsets (a, b) along two normals of the current direction
+    offsets = []
+    for n_grid, half in ((GROW_GRID[0], cone), (GROW_GRID[1], GROW_FINE)):
+        g = np.tan(np.linspace(-half, half, n_grid))
+        a, b = np.meshgrid(g, g, indexing="ij")
+        offsets.append(np.column_stack([a.ravel(), b.ravel()]))
     done = 0.0
     bad = 0
     frac = np.array([0.5, 1.0])
+    cos_max_turn = np.cos(GROW_MAX_TURN)
     while done < max_len - 1e-12:
         h = min(step, max_len - done)
         pred = d  # straight on: where the views leave the direction open (a stretch in an
         # epipolar plane) the rod goes straight, not on along a guessed curvature
         best = pred
-        for grid in (grid1, grid2):
+        for ab in offsets:
             e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
             e1 /= np.linalg.norm(e1)
             e2 = np.cross(best, e1)
-            a, b = np.meshgrid(grid, grid, indexing="ij")
-            cand = best + a[..., None] * e1 + b[..., None] * e2
-            cand /= np.linalg.norm(cand, axis=-1)[..., None]
-            cand = cand.reshape(-1, 3)
+            cand = best + ab @ np.stack([e1, e2])
+            cand /= np.linalg.norm(cand, axis=-1)[:, None]
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
             cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
             cost = cost + (dev / np.radians(turn_deg)) ** 2
-            cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
+            cost[cand @ d < cos_max_turn] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
         if length is None:  # a growth of free length stops where the rod ends
             mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
@@ -550,9 +598,9 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                 pts = pts[:-1]
                 break
         new = pts[-1] + h * best
+        passed = np.stack([0.5 * (pts[-1] + new), new])
         for v, cam in enumerate(cameras):  # the samples this step passes
-            for q in (0.5 * (pts[-1] + new), new):
-                near = trees[v].query_ball_point(cam.project(q), reach[v])
+            for near in trees[v].query_ball_point(cam.project(passed), reach[v]):
                 used[v][near] = np.minimum(used[v][near], n_step)
         n_step += 1
         d = best
