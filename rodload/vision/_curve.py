@@ -539,6 +539,19 @@ def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list
     return cost.reshape(shape)
 
 
+def _normals(d: np.ndarray) -> np.ndarray:
+    """Two unit vectors normal to the unit vector d and to each other, shape (2, 3).
+
+    The first is d x (1, 0, 0), or d x (0, 1, 0) when d is near the x axis; the second is d
+    times the first (written out: numpy's `cross` costs more than the product itself).
+    """
+    x, y, z = (float(c) for c in d)
+    e1 = np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])
+    e1 /= np.linalg.norm(e1)
+    a, b, c = e1
+    return np.array([e1, [y * c - z * b, z * a - x * c, x * b - y * a]])
+
+
 def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,
                d0: np.ndarray,
                length: float | None, cone: float = np.radians(40.0),
@@ -579,10 +592,7 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
         # epipolar plane) the rod goes straight, not on along a guessed curvature
         best = pred
         for ab in offsets:
-            e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
-            e1 /= np.linalg.norm(e1)
-            e2 = np.cross(best, e1)
-            cand = best + ab @ np.stack([e1, e2])
+            cand = best + ab @ _normals(best)
             cand /= np.linalg.norm(cand, axis=-1)[:, None]
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
             cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
