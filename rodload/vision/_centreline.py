@@ -144,31 +144,44 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         m = cv2.resize(mask[: hc * COARSE, : wc * COARSE].astype(np.uint8), (wc, hc),
                        interpolation=cv2.INTER_NEAREST).astype(bool)
         coarse_mask &= m
-    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(coarse_mask.astype(np.uint8), 8)
+    # the work below is on the rod's bounding box on the reduced copy, with a margin that
+    # holds the dilations (the grown mask, the local peak): the same as on the whole copy
+    rows = np.flatnonzero(coarse_mask.any(axis=1))
+    cols = np.flatnonzero(coarse_mask.any(axis=0))
+    if len(rows) == 0:
+        raise ValueError(f"view {view!r}: no rod visible (no pixels above the background)")
+    pad = LOCAL_PEAK + 2
+    y0, y1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, hc)
+    x0, x1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, wc)
+    box = coarse_mask[y0:y1, x0:x1]
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(box.astype(np.uint8), 8)
     keep = np.zeros(n_lab, dtype=bool)
     keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= MIN_SPECK
-    coarse_mask = keep[labels]
-    ys, xs = np.nonzero(coarse_mask)
+    box = keep[labels]
+    coarse_mask = np.zeros((hc, wc), dtype=bool)
+    coarse_mask[y0:y1, x0:x1] = box
+    ys, xs = np.nonzero(box)
     if len(ys) == 0:
         raise ValueError(f"view {view!r}: no rod visible (no pixels above the background)")
+    ys, xs = ys + y0, xs + x0
     edge = (ys == 0) | (xs == 0) | (ys == hc - 1) | (xs == wc - 1)
     border = np.column_stack([xs[edge], ys[edge]]).astype(float) * COARSE + 0.5 * (COARSE - 1)
 
     # the full-resolution pixels of the coarse rod, grown by one coarse pixel
-    grown = cv2.dilate(coarse_mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    grown = cv2.dilate(box.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     cy, cx = np.nonzero(grown)
     d = np.arange(COARSE)
-    py = (cy[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
-    px = (cx[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
+    py = ((cy + y0)[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
+    px = ((cx + x0)[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
     values = sign * (img[py, px].astype(np.float32) - np.float32(background))
     # the rod's peak level: the brightest pixel of each coarse rod pixel, median over them
     block_max = values.reshape(len(cy), -1).max(axis=1)
-    inside = coarse_mask[cy, cx]
+    inside = box[cy, cx]
     peak = float(np.median(block_max[inside])) if np.any(inside) else float(block_max.max())
     # the rod's brightness varies along it (its shading turns with its direction: a stretch
     # seen end-on, along the line of sight, can be half as bright): the thresholds below
     # follow the local peak, the brightest pixel within LOCAL_PEAK coarse pixels
-    grid = np.zeros((hc, wc), np.float32)
+    grid = np.zeros(box.shape, np.float32)
     grid[cy, cx] = block_max
     size = 2 * LOCAL_PEAK + 1
     local = cv2.dilate(grid, np.ones((size, size), np.uint8))[cy, cx]
