@@ -281,20 +281,19 @@ class _View:
         # foot of each sample on the projected polyline: nearest node, then its segments
         node_tree = cKDTree(u)
         _, j = node_tree.query(self.q)
-        a = np.clip(j - 1, 0, m - 1)
-        cand = np.stack([a, np.clip(j, 0, m - 1)], 1)  # segment starts
-        best_d = np.full(len(self.q), np.inf)
-        seg = np.zeros(len(self.q), dtype=int)
-        alpha = np.zeros(len(self.q))
-        for c in range(2):
-            s0 = cand[:, c]
-            p, e = u[s0], u[s0 + 1] - u[s0]
-            al = np.einsum("ij,ij->i", self.q - p, e) / np.maximum(np.einsum("ij,ij->i", e, e),
-                                                                   1e-12)
-            al = np.clip(al, 0.0, 1.0)
-            d = np.linalg.norm(p + al[:, None] * e - self.q, axis=1)
-            better = d < best_d
-            best_d[better], seg[better], alpha[better] = d[better], s0[better], al[better]
+        # the two segments at the nearest node (j in [0, m]): starts j - 1 and j, within
+        # [0, m - 1]; the foot on each, and the nearer of the two (the first on a tie)
+        s0 = np.stack([np.maximum(j - 1, 0), np.minimum(j, m - 1)], 1)  # (n, 2)
+        p, e = u[s0], u[s0 + 1] - u[s0]  # (n, 2, 2): candidate, coordinate
+        q = self.q[:, None, :]
+        al = np.einsum("ncj,ncj->nc", q - p, e) / np.maximum(np.einsum("ncj,ncj->nc", e, e),
+                                                               1e-12)
+        al = np.clip(al, 0.0, 1.0)
+        d = np.linalg.norm(p + al[:, :, None] * e - q, axis=2)
+        second = d[:, 1] < np.where(d[:, 0] < np.inf, d[:, 0], np.inf)
+        first_ok = d[:, 0] < np.inf
+        seg = np.where(second, s0[:, 1], np.where(first_ok, s0[:, 0], 0))
+        alpha = np.where(second, al[:, 1], np.where(first_ok, al[:, 0], 0.0))
         foot = (1 - alpha)[:, None] * u[seg] + alpha[:, None] * u[seg + 1]
         diff = foot - self.q
         at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
