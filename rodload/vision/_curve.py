@@ -262,6 +262,7 @@ class _View:
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
         self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
+        self._last = None  # (nodes' bytes, geometry) of the last call
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
         """Residuals [px] of the curve's nodes (N, 3) [m] against this view's samples.
@@ -275,7 +276,18 @@ class _View:
         return g["res"], jac, (g["u"], g["r_n"], g["dist"], (g["seg"] + g["alpha"]) / g["m"])
 
     def geometry(self, nodes: np.ndarray) -> dict:
-        """The residuals of the nodes (N, 3) [m] and what their Jacobian needs."""
+        """The residuals of the nodes (N, 3) [m] and what their Jacobian needs.
+
+        The last result is kept: the checks of the fitted curve ask again for its nodes.
+        """
+        key = nodes.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        g = self._geometry(nodes)
+        self._last = (key, g)
+        return g
+
+    def _geometry(self, nodes: np.ndarray) -> dict:
         u = self.camera.project(nodes)  # (N, 2)
         m = len(u) - 1
         # foot of each sample on the projected polyline: nearest node, then its segments

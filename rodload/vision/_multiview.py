@@ -450,5 +450,5 @@ def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
     idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
     a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
     d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)
-    var = np.einsum("nip,pq,niq->n", d, cov, d) / 3.0
+    var = np.sum((d @ cov) * d, axis=(1, 2)) / 3.0  # d cov d^T, traced
     return np.sqrt(np.maximum(var, 0.0))
