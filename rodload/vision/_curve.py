@@ -515,38 +515,62 @@ def state_from_polyline(polyline: np.ndarray, n_coefficients: int) -> CurveState
     return CurveState(coef, polyline[0].copy(), float(ds.sum()))
 
 
-def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list | None = None,
+VIEW_SEPARATION = 1e7  # [px] the views' samples in one tree: view v at height v times this
+
+
+def _samples_tree(centrelines: list[Centreline2D]) -> cKDTree:
+    """One tree of every view's samples, (x, y, v * VIEW_SEPARATION) for view v.
+
+    A query point (x, y, v * VIEW_SEPARATION) finds the samples of view v only (the other
+    views are farther than any distance asked for), at their distances in the image.
+    """
+    return cKDTree(np.vstack([np.column_stack([c.points, np.full(len(c.points),
+                                                                 v * VIEW_SEPARATION)])
+                              for v, c in enumerate(centrelines)]))
+
+
+def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np.ndarray,
                  step: int = 0, clip: float = 60.0) -> np.ndarray:
     """Squared distance [px^2] of world points' projections from the nearest samples.
 
     Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
-    With `used` (per view, the growth step at which each sample was passed), samples passed
-    more than GROW_MEMORY steps before `step` do not count (the rod does not run along
-    itself; where it crosses itself, such a sample costs GROW_USED_PX instead).
+    `tree` holds every view's samples (`_samples_tree`), `used` the growth step at which
+    each was passed: samples passed more than GROW_MEMORY steps before `step` do not count
+    (the rod does not run along itself; where it crosses itself, such a sample costs
+    GROW_USED_PX instead).
     """
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
-    cost = np.zeros(len(flat))
-    for v, (cam, tree) in enumerate(zip(cameras, trees, strict=True)):
+    inside, queries = [], []
+    for v, cam in enumerate(cameras):
         with np.errstate(invalid="ignore", divide="ignore"):
             u = cam.project(flat)
         w, h = cam.image_size
-        inside = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
-        inside &= cam.to_camera(flat)[:, 2] > 0
-        d = np.full(len(flat), clip)
-        if np.any(inside):
-            if used is None:
-                d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0],
-                                       clip)
-            else:
-                # the 8 nearest samples within `clip` (missing ones: distance inf); the
-                # nearest not used up, and the nearest used up (counted as GROW_USED_PX)
-                dk, ik = tree.query(u[inside], k=8, distance_upper_bound=clip)
-                old = (used[v][np.minimum(ik, tree.n - 1)] < step - GROW_MEMORY) & (ik < tree.n)
-                first = np.where(old, np.inf, dk).min(axis=1)
-                passed = np.maximum(np.where(old, dk, np.inf).min(axis=1), GROW_USED_PX)
-                d[inside] = np.minimum(np.minimum(first, passed), clip)
-        cost += d**2
+        ins = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
+        ins &= cam.to_camera(flat)[:, 2] > 0
+        inside.append(ins)
+        queries.append(np.column_stack([u[ins], np.full(int(ins.sum()), v * VIEW_SEPARATION)]))
+    q = np.vstack(queries)
+    n = tree.n
+    # the nearest sample within `clip` (none: distance inf); where it is used up, the 8
+    # nearest: the nearest of them not used up, and the nearest used up (as GROW_USED_PX)
+    d, i = tree.query(q, distance_upper_bound=clip)
+    old = (used[np.minimum(i, n - 1)] < step - GROW_MEMORY) & (i < n)
+    d = np.minimum(d, clip)
+    if np.any(old):
+        dk, ik = tree.query(q[old], k=8, distance_upper_bound=clip)
+        old_k = (used[np.minimum(ik, n - 1)] < step - GROW_MEMORY) & (ik < n)
+        first = np.where(old_k, np.inf, dk).min(axis=1)
+        passed = np.maximum(np.where(old_k, dk, np.inf).min(axis=1), GROW_USED_PX)
+        d[old] = np.minimum(np.minimum(first, passed), clip)
+    cost = np.zeros(len(flat))
+    start = 0
+    for ins in inside:
+        dv = np.full(len(flat), clip)
+        k = int(np.count_nonzero(ins))
+        dv[ins] = d[start:start + k]
+        start += k
+        cost += dv**2
     return cost.reshape(shape)
 
 
@@ -577,8 +601,8 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
     then bends. The growth stops at `length`, or, when it is None, where the rod ends in
     the views.
     """
-    trees = [cKDTree(c.points) for c in centrelines]
-    used = [np.full(len(c.points), np.iinfo(np.int64).max) for c in centrelines]
+    tree = _samples_tree(centrelines)
+    used = np.full(tree.n, np.iinfo(np.int64).max)
     reach = [max(2.0, 1.5 * (c.half_width if np.isfinite(c.half_width) else 2.0))
              for c in centrelines]
     n_step = 0
@@ -606,13 +630,13 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
             cand = best + ab @ _normals(best)
             cand /= np.linalg.norm(cand, axis=-1)[:, None]
             p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
-            cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
+            cost = _sample_cost(cameras, tree, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
             cost = cost + (dev / np.radians(turn_deg)) ** 2
             cost[cand @ d < cos_max_turn] = np.inf  # no folding back
             best = cand[int(np.argmin(cost))]
         if length is None:  # a growth of free length stops where the rod ends
-            mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
+            mean_d = np.sqrt(_sample_cost(cameras, tree, pts[-1] + h * best[None], used,
                                           n_step).sum() / len(cameras))
             bad = bad + 1 if mean_d > GROW_END_PX else 0
             if bad >= 2:
@@ -620,9 +644,11 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                 break
         new = pts[-1] + h * best
         passed = np.stack([0.5 * (pts[-1] + new), new])
-        for v, cam in enumerate(cameras):  # the samples this step passes
-            for near in trees[v].query_ball_point(cam.project(passed), reach[v]):
-                used[v][near] = np.minimum(used[v][near], n_step)
+        # the samples this step passes
+        around = np.vstack([np.column_stack([cam.project(passed), np.full(2, v * VIEW_SEPARATION)])
+                            for v, cam in enumerate(cameras)])
+        for near in tree.query_ball_point(around, np.repeat(reach, 2)):
+            used[near] = np.minimum(used[near], n_step)
         n_step += 1
         d = best
         pts.append(new)
