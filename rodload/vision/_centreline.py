@@ -237,10 +237,19 @@ def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma:
     """
     r, k = _kernels(sigma)
     h, w = img.shape
-    off = np.arange(-r, r + 1)
-    rows = np.clip(py[:, None] + off[None, :], 0, h - 1)
-    cols = np.clip(px[:, None] + off[None, :], 0, w - 1)
-    patches = img[rows[:, :, None], cols[:, None, :]].reshape(len(py), -1).astype(np.float32)
+    # each pixel's (2r + 1)^2 patch: a window of the image where it lies r pixels or more
+    # inside, else gathered with the rows and columns clipped to the image (edge pixels
+    # repeated)
+    size = 2 * r + 1
+    patches = np.empty((len(py), size * size), np.float32)
+    inner = (py >= r) & (py < h - r) & (px >= r) & (px < w - r)
+    windows = np.lib.stride_tricks.sliding_window_view(img, (size, size))
+    patches[inner] = windows[py[inner] - r, px[inner] - r].reshape(-1, size * size)
+    if not inner.all():
+        off = np.arange(-r, r + 1)
+        rows = np.clip(py[~inner, None] + off[None, :], 0, h - 1)
+        cols = np.clip(px[~inner, None] + off[None, :], 0, w - 1)
+        patches[~inner] = img[rows[:, :, None], cols[:, None, :]].reshape(-1, size * size)
     gx, gy, gxx, gxy, gyy = (sign * (patches @ k)).T
     # Hessian eigen-decomposition: the most negative eigenvalue is across the rod
     tr = 0.5 * (gxx + gyy)

@@ -253,16 +253,24 @@ class _View:
         # the curve is on the rod where it is near a sample, or over the rod's body where
         # the ridge detector gives none (a self-crossing, a stretch running along itself in
         # this view, where two ridges merge): those rod pixels count as cover too
-        bare, self.body_tree = _body_cover(centreline, half + COVER_PX)
+        bare = _bare_body(centreline, half + COVER_PX)
         self.tree = cKDTree(np.vstack([self.q, bare]) if len(bare) else self.q)
         # where two stretches of the curve overlap in this view, their cover is the rod's
         # body (the merged ridge lies between them): `body_tree`, of all rod pixels
+        self._body_tree = None
         self.cover = COVER_PX
         # two stretches of the curve nearer than this in the view make one merged profile
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
         self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
         self._last = None  # (nodes' bytes, geometry) of the last call
+
+    @property
+    def body_tree(self) -> cKDTree | None:
+        """A tree of all the rod's pixels (built when first asked for), None without any."""
+        if self._body_tree is None and len(self.c.rod_pixels):
+            self._body_tree = cKDTree(self.c.rod_pixels)
+        return self._body_tree
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
         """Residuals [px] of the curve's nodes (N, 3) [m] against this view's samples.
@@ -330,7 +338,7 @@ class _View:
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
         target = self.tree.data[k]
-        if self.body_tree is not None and np.any(overlap):
+        if np.any(overlap) and self.body_tree is not None:
             dist[overlap], kb = self.body_tree.query(u[overlap])
             target[overlap] = self.body_tree.data[kb]
         over = np.maximum(dist - self.cover, 0.0)
@@ -373,31 +381,27 @@ class _View:
         return out
 
 
-_COVERS: list = []  # (centreline, bare rod pixels, tree of all rod pixels), latest last
-_N_COVERS = 8  # the views of the last few reconstructions (each fit reuses them)
+_BARE: list = []  # (centreline, reach, its bare rod pixels) of the last few, latest last
+_N_BARE = 8  # the views of the last few reconstructions (each fit reuses them)
 
 
-def _body_cover(centreline: Centreline2D, reach: float):
-    """Rod pixels farther than `reach` [px] from every sample, and a tree of all rod pixels.
+def _bare_body(centreline: Centreline2D, reach: float) -> np.ndarray:
+    """The rod pixels farther than `reach` [px] from every centreline sample, (k, 2) [px].
 
-    Both depend on the centreline alone: they are kept for the last few centrelines, so
-    that the fits of one reconstruction (quick pass, full fit, a second growth) build them
-    once.
+    They depend on the centreline alone and are kept for the last few centrelines, so that
+    the fits of one reconstruction (quick pass, full fit, a second growth) find them once.
     """
-    for c, r, bare, tree in _COVERS:
+    for c, r, bare in _BARE:
         if c is centreline and r == reach:
-            return bare, tree
+            return bare
     pixels = centreline.rod_pixels
     if len(pixels):
         # the nearest sample within `reach`: none found (distance inf) is a bare pixel
         near = cKDTree(centreline.points).query(pixels, distance_upper_bound=reach)[0]
-        bare = pixels[near > reach]
-        tree = cKDTree(pixels)
-    else:
-        bare, tree = pixels, None
-    _COVERS.append((centreline, reach, bare, tree))
-    del _COVERS[:-_N_COVERS]
-    return bare, tree
+        pixels = pixels[near > reach]
+    _BARE.append((centreline, reach, pixels))
+    del _BARE[:-_N_BARE]
+    return pixels
 
 
 def node_count(cameras: CameraSet, length: float, where: np.ndarray,
