@@ -59,6 +59,7 @@ GROW_GRID = (7, 5)  # directions per axis: over the cone, then around the best o
 GROW_FINE = np.radians(8.0)  # half-width of the second, finer set of directions
 GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
 GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
+GROW_FIRST = 9  # candidate directions of least turn whose cost is found first
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
 GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
 GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
@@ -633,11 +634,24 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
         for ab in offsets:
             cand = best + ab @ _normals(best)
             cand /= np.linalg.norm(cand, axis=-1)[:, None]
-            p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
-            cost = _sample_cost(cameras, tree, p, used, n_step).sum(axis=1)
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
-            cost = cost + (dev / np.radians(turn_deg)) ** 2
-            cost[cand @ d < cos_max_turn] = np.inf  # no folding back
+            turn = (dev / np.radians(turn_deg)) ** 2
+            allowed = cand @ d >= cos_max_turn  # no folding back
+            # the cost (distance from the rod, plus the turn) of the candidates of least
+            # turn first; of the others, only those whose turn alone costs no more than
+            # the best so far (the rest cannot be the best)
+            cost = np.full(len(cand), np.inf)
+            first = np.argsort(turn, kind="stable")[:GROW_FIRST]
+            for k, sub in enumerate((first, None)):
+                if k:
+                    todo = allowed & (turn <= cost.min())
+                    todo[first] = False
+                    sub = np.flatnonzero(todo)
+                sub = sub[allowed[sub]]
+                if len(sub):
+                    p = pts[-1] + h * frac[None, :, None] * cand[sub][:, None, :]
+                    cost[sub] = (_sample_cost(cameras, tree, p, used, n_step).sum(axis=1)
+                                 + turn[sub])
             best = cand[int(np.argmin(cost))]
         if length is None:  # a growth of free length stops where the rod ends
             mean_d = np.sqrt(_sample_cost(cameras, tree, pts[-1] + h * best[None], used,
