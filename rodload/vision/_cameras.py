@@ -116,7 +116,8 @@ class CameraModel:
         x, y = pc[..., 0] / z, pc[..., 1] / z
         xd, yd = distort(x, y, self.dist)
         K = self.K
-        return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
+        col = K[0, 0] * xd + K[0, 1] * yd + K[0, 2] if K[0, 1] else K[0, 0] * xd + K[0, 2]
+        return np.stack([col, K[1, 1] * yd + K[1, 2]], -1)
 
     def project_jacobian(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Pixels of world points and their derivatives by the points.
@@ -164,7 +165,10 @@ def distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray,
     k[: len(dist)] = dist
     k1, k2, p1, p2, k3, k4, k5, k6 = k
     r2 = x * x + y * y
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    # the terms of zero coefficients left out (for finite points, the same numbers)
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3) if k3 else k1 + r2 * k2)
+    if k4 or k5 or k6:
+        radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
     xy = x * y
     xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
