@@ -455,9 +455,9 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
         if last.get("key") != key:
             nodes = model.nodes(x, jacobian=False)[0]
             geometry = [v.geometry(nodes) for v in views]
-            last.update(key=key, nodes=nodes, geometry=geometry,
-                        res=np.concatenate([g["res"] for g in geometry]
-                                           + [model.regulariser(x)[0]]))
+            regulariser = model.regulariser(x)
+            last.update(key=key, nodes=nodes, geometry=geometry, regulariser=regulariser,
+                        res=np.concatenate([g["res"] for g in geometry] + [regulariser[0]]))
         return last["res"].copy()  # least_squares scales its copy in place
 
     def jacobian(x):
@@ -465,7 +465,7 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
         dnodes = model.nodes(x)[1]
         jacs = [v.jacobian(g, last["nodes"], dnodes)
                 for v, g in zip(views, last["geometry"], strict=True)]
-        return np.vstack(jacs + [model.regulariser(x)[1]])
+        return np.vstack(jacs + [last["regulariser"][1]])
 
     x0 = model.pack(start)
     result = least_squares(residuals, x0, jac=jacobian,
