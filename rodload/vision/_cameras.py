@@ -140,14 +140,24 @@ class CameraModel:
         (xd, yd), jd = distort_jacobian(x, y, self.dist)
         K = self.K
         pixels = np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
-        # d(x, y)/d p_cam, then through the distortion and K, then d p_cam / d p_world = R
-        dn = np.zeros((len(pc), 2, 3))
-        dn[:, 0, 0] = inv_z
-        dn[:, 1, 1] = inv_z
-        dn[:, 0, 2] = -x * inv_z
-        dn[:, 1, 2] = -y * inv_z
-        kk = K[:2, :2]
-        jac = np.einsum("ij,njk,nkl,lm->nim", kk, jd, dn, self.R)
+        # d pixel_i / d p_world = sum over j, k, m of K_ij jd_jk dn_km R[m] (row m): K's block,
+        # the distortion's Jacobian jd, d(x, y)/d p_cam = dn (rows (1/z, 0, -x/z) and
+        # (0, 1/z, -y/z)), d p_cam / d p_world = R; summed term by term (the zero terms of
+        # dn and K left out), a few times faster than the same sum by einsum
+        dn = ((0, inv_z), (2, -x * inv_z)), ((1, inv_z), (2, -y * inv_z))
+        jac = np.zeros((len(pc), 2, 3))
+        for i in range(2):
+            acc = None
+            for j in range(2):
+                if K[i, j] == 0:
+                    continue
+                for k in range(2):
+                    a = K[i, j] * jd[:, j, k]
+                    for m, d in dn[k]:
+                        term = (a * d)[:, None] * self.R[m]
+                        acc = term if acc is None else acc + term
+            if acc is not None:
+                jac[:, i] = acc
         return pixels, jac
 
     def to_dict(self) -> dict:
