@@ -535,21 +535,24 @@ def _samples_tree(centrelines: list[Centreline2D]) -> cKDTree:
 
 
 def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np.ndarray,
-                 step: int = 0, clip: float = 60.0) -> np.ndarray:
+                 step: int = 0, clip: float = 60.0, pixels: list | None = None) -> np.ndarray:
     """Squared distance [px^2] of world points' projections from the nearest samples.
 
     Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
     `tree` holds every view's samples (`_samples_tree`), `used` the growth step at which
     each was passed: samples passed more than GROW_MEMORY steps before `step` do not count
     (the rod does not run along itself; where it crosses itself, such a sample costs
-    GROW_USED_PX instead).
+    GROW_USED_PX instead). `pixels`: the points' projections in each view, when at hand.
     """
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
     inside, queries = [], []
     for v, cam in enumerate(cameras):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u = cam.project(flat)
+        if pixels is None:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                u = cam.project(flat)
+        else:
+            u = pixels[v]
         w, h = cam.image_size
         ins = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
         ins &= cam.to_camera(flat)[:, 2] > 0
@@ -577,6 +580,21 @@ def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np
         start += k
         cost += dv**2
     return cost.reshape(shape)
+
+
+def _project(cameras: CameraSet, points: np.ndarray) -> list:
+    """Pixels (n, 2) of world points (n, 3) [m] in each view (inf or nan behind a camera)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return [cam.project(points) for cam in cameras]
+
+
+def _mark_used(tree: cKDTree, used: np.ndarray, pixels: list, reach: list, step: int):
+    """Marks the samples within `reach` [px] of each view's pixels as used at `step`."""
+    around = np.vstack([np.column_stack([u, np.full(len(u), v * VIEW_SEPARATION)])
+                        for v, u in enumerate(pixels)])
+    radius = np.concatenate([np.full(len(u), r) for u, r in zip(pixels, reach, strict=True)])
+    for near in tree.query_ball_point(around, radius):
+        used[near] = np.minimum(used[near], step)
 
 
 def _normals(d: np.ndarray) -> np.ndarray:
@@ -626,6 +644,7 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
     bad = 0
     frac = np.array([0.5, 1.0])
     cos_max_turn = np.cos(GROW_MAX_TURN)
+    passed = None  # the points the last step passed: their samples are marked used
     while done < max_len - 1e-12:
         h = min(step, max_len - done)
         pred = d  # straight on: where the views leave the direction open (a stretch in an
@@ -648,10 +667,18 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                     todo[first] = False
                     sub = np.flatnonzero(todo)
                 sub = sub[allowed[sub]]
-                if len(sub):
+                if len(sub) or passed is not None:
                     p = pts[-1] + h * frac[None, :, None] * cand[sub][:, None, :]
-                    cost[sub] = (_sample_cost(cameras, tree, p, used, n_step).sum(axis=1)
-                                 + turn[sub])
+                    pixels = None
+                    if passed is not None:  # projected with the first costed points
+                        pixels = _project(cameras, np.vstack([passed, p.reshape(-1, 3)]))
+                        _mark_used(tree, used, [u[:len(passed)] for u in pixels], reach,
+                                   n_step - 1)
+                        pixels = [u[len(passed):] for u in pixels]
+                        passed = None
+                    if len(sub):
+                        cost[sub] = (_sample_cost(cameras, tree, p, used, n_step,
+                                                  pixels=pixels).sum(axis=1) + turn[sub])
             best = cand[int(np.argmin(cost))]
         if length is None:  # a growth of free length stops where the rod ends
             mean_d = np.sqrt(_sample_cost(cameras, tree, pts[-1] + h * best[None], used,
@@ -661,12 +688,7 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                 pts = pts[:-1]
                 break
         new = pts[-1] + h * best
-        passed = np.stack([0.5 * (pts[-1] + new), new])
-        # the samples this step passes
-        around = np.vstack([np.column_stack([cam.project(passed), np.full(2, v * VIEW_SEPARATION)])
-                            for v, cam in enumerate(cameras)])
-        for near in tree.query_ball_point(around, np.repeat(reach, 2)):
-            used[near] = np.minimum(used[near], n_step)
+        passed = np.stack([0.5 * (pts[-1] + new), new])  # marked at the next step's start
         n_step += 1
         d = best
         pts.append(new)
