@@ -31,6 +31,41 @@ def test_projection_equals_opencv(dist):
     assert cam.project(points.reshape(5, 10, 3)).shape == (5, 10, 2)
 
 
+@pytest.mark.parametrize("dist", [(0.1, -0.05, 1e-3, 2e-3), (0.1, -0.05, 1e-3, 2e-3, 0.01),
+                                  (0.1, -0.05, 1e-3, 2e-3, 0.01, 0.02, 0.01, 3e-3)])
+@pytest.mark.parametrize("skew", [0.0, 2.5])
+def test_projection_jacobian_equals_central_differences(dist, skew):
+    cam = _camera(dist=dist)
+    K = cam.K.copy()
+    K[0, 1] = skew
+    cam = CameraModel("a", cam.image_size, K, cam.dist, cam.R, cam.t)
+    points = np.random.default_rng(2).normal(0, 0.05, (40, 3))
+    pixels, jac = cam.project_jacobian(points)
+    np.testing.assert_array_equal(pixels.shape, (40, 2))
+    np.testing.assert_allclose(pixels, cam.project(points), atol=1e-9)
+    h = 1e-6  # [m]: central differences err by about 3e-11 of the largest derivative here
+    numeric = np.stack([(cam.project(points + h * e) - cam.project(points - h * e)) / (2 * h)
+                        for e in np.eye(3)], -1)
+    assert np.abs(jac - numeric).max() <= 1e-10 * np.abs(jac).max()
+
+
+def test_camera_set_projection_equals_each_camera():
+    # cameras of 4, 5 and 8 distortion coefficients, one with skew: the stacked projection
+    # gives each camera's own numbers
+    skewed = _camera("c", dist=(0.1, -0.05, 1e-3, 2e-3, 0.01, 0.02, 0.01, 3e-3),
+                     rvec=(0.2, 0.1, -0.1))
+    K = skewed.K.copy()
+    K[0, 1] = 1.5
+    cams = CameraSet((_camera("a", dist=(0.1, -0.05, 1e-3, 2e-3)),
+                      _camera("b", rvec=(-0.1, 0.3, 0.0), t=(-0.02, 0.0, 0.6)),
+                      CameraModel("c", skewed.image_size, K, skewed.dist, skewed.R, skewed.t)))
+    points = np.random.default_rng(3).normal(0, 0.05, (30, 3))
+    pixels = cams.project(points)
+    assert pixels.shape == (3, 30, 2)
+    for cam, p in zip(cams, pixels, strict=True):
+        np.testing.assert_array_equal(p, cam.project(points))
+
+
 def test_centre_projects_nowhere_and_axis_is_camera_z():
     cam = _camera()
     np.testing.assert_allclose(cam.to_camera(cam.center), 0, atol=1e-12)

@@ -170,14 +170,19 @@ class CameraModel:
 
 
 def distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV's lens distortion of normalised coordinates (x, y) = (X/Z, Y/Z)."""
-    k = np.zeros(8)
-    k[: len(dist)] = dist
-    k1, k2, p1, p2, k3, k4, k5, k6 = k
+    """OpenCV's lens distortion of normalised coordinates (x, y) = (X/Z, Y/Z).
+
+    ``dist``: the coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]), shape (n_coef,), or
+    one row per camera, shape (n_cameras, n_coef), with x and y of shape (n_cameras, n).
+    """
+    dist = np.asarray(dist, dtype=float)
+    k = np.zeros(dist.shape[:-1] + (8,))
+    k[..., : dist.shape[-1]] = dist
+    k1, k2, p1, p2, k3, k4, k5, k6 = k.T[..., None] if dist.ndim > 1 else k
     r2 = x * x + y * y
     # the terms of zero coefficients left out (for finite points, the same numbers)
-    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3) if k3 else k1 + r2 * k2)
-    if k4 or k5 or k6:
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3) if np.any(k3) else k1 + r2 * k2)
+    if np.any(k4) or np.any(k5) or np.any(k6):
         radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
     xy = x * y
     xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
@@ -231,6 +236,12 @@ class CameraSet:
         if len(set(names)) != len(names):
             raise ValueError(f"cameras: expected distinct camera names, got {names}")
         object.__setattr__(self, "cameras", cams)
+        # the cameras' intrinsics stacked once, for `project`: distortion (n_cameras, 8),
+        # K's entries (n_cameras, 1) in the order K00, K01, K02, K11, K12
+        object.__setattr__(self, "_dist8", np.array([np.pad(c.dist, (0, 8 - len(c.dist)))
+                                                     for c in cams]))
+        object.__setattr__(self, "_k", np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1],
+                                                   c.K[1, 2]] for c in cams]).T[:, :, None])
 
     def __len__(self) -> int:
         return len(self.cameras)
@@ -245,6 +256,25 @@ class CameraSet:
     def names(self) -> list[str]:
         """The cameras' names, in order."""
         return [c.name for c in self.cameras]
+
+    def project(self, points: npt.ArrayLike) -> np.ndarray:
+        """Pixels of world points in every camera, shape (n_cameras, n, 2).
+
+        The same numbers as each camera's `CameraModel.project` for points in front of it,
+        in one pass over the cameras.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            World points [m].
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pc = np.stack([cam.to_camera(pts) for cam in self.cameras])  # (n_cameras, n, 3)
+        z = pc[..., 2]
+        xd, yd = distort(pc[..., 0] / z, pc[..., 1] / z, self._dist8)
+        k00, k01, k02, k11, k12 = self._k
+        col = k00 * xd + k01 * yd + k02 if np.any(k01) else k00 * xd + k02
+        return np.stack([col, k11 * yd + k12], -1)
 
     def to_dict(self) -> dict:
         """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`."""

@@ -547,12 +547,9 @@ def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
     inside, queries = [], []
+    pixels = _project(cameras, flat) if pixels is None else pixels
     for v, cam in enumerate(cameras):
-        if pixels is None:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                u = cam.project(flat)
-        else:
-            u = pixels[v]
+        u = pixels[v]
         w, h = cam.image_size
         ins = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
         ins &= cam.to_camera(flat)[:, 2] > 0
@@ -582,10 +579,10 @@ def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np
     return cost.reshape(shape)
 
 
-def _project(cameras: CameraSet, points: np.ndarray) -> list:
-    """Pixels (n, 2) of world points (n, 3) [m] in each view (inf or nan behind a camera)."""
+def _project(cameras: CameraSet, points: np.ndarray) -> np.ndarray:
+    """Pixels (n_views, n, 2) of world points (n, 3) [m] (inf or nan behind a camera)."""
     with np.errstate(invalid="ignore", divide="ignore"):
-        return [cam.project(points) for cam in cameras]
+        return cameras.project(points)
 
 
 def _mark_used(tree: cKDTree, used: np.ndarray, pixels: list, reach: list, step: int):
@@ -672,9 +669,8 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                     pixels = None
                     if passed is not None:  # projected with the first costed points
                         pixels = _project(cameras, np.vstack([passed, p.reshape(-1, 3)]))
-                        _mark_used(tree, used, [u[:len(passed)] for u in pixels], reach,
-                                   n_step - 1)
-                        pixels = [u[len(passed):] for u in pixels]
+                        _mark_used(tree, used, pixels[:, :len(passed)], reach, n_step - 1)
+                        pixels = pixels[:, len(passed):]
                         passed = None
                     if len(sub):
                         cost[sub] = (_sample_cost(cameras, tree, p, used, n_step,
