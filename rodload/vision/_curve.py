@@ -297,6 +297,7 @@ class _View:
         return g
 
     def _geometry(self, nodes: np.ndarray) -> dict:
+        """`geometry`, computed."""
         u = self.camera.project(nodes)  # (N, 2)
         m = len(u) - 1
         # foot of each sample on the projected polyline: nearest node, then its segments
