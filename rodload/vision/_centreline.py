@@ -137,9 +137,12 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         raise ValueError(f"view {view!r}: no rod visible (no contrast): the brightest and "
                          f"darkest parts differ from the background ({background:.0f}) by "
                          f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f}")
-    level = sign * (small.astype(np.float32) - np.float32(background))
     detect = min(max(DETECT_NOISE * noise, DETECT_MIN), 0.6 * half_contrast)
-    coarse_mask = level > detect
+    # rod pixels: sign * (level - background) > detect; the background is a whole grey
+    # level, so this is a comparison of the 8-bit levels with a whole threshold
+    above = int(np.floor(detect)) + 1  # [grey levels] from the background
+    bg = int(background)  # above >= 1: both thresholds are 8-bit levels
+    coarse_mask = small >= bg + above if sign > 0 else small <= bg - above
     if mask is not None:
         m = cv2.resize(mask[: hc * COARSE, : wc * COARSE].astype(np.uint8), (wc, hc),
                        interpolation=cv2.INTER_NEAREST).astype(bool)

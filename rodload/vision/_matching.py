@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
@@ -88,11 +89,14 @@ def rod_polarity_and_threshold(
         raise ValueError(
             f"expected a grey-level image of shape (height, width), got {image.shape}"
         )
-    if image.dtype == np.uint8:
-        levels = image.ravel()
+    if image.dtype == np.uint8 and image.size < 2**24:
+        # OpenCV's histogram (float32 counts, exact below 2^24 pixels), faster than bincount
+        hist = cv2.calcHist([np.ascontiguousarray(image)], [0], None, [256], [0, 256])
+        counts = np.cumsum(hist.ravel().astype(np.int64))
     else:
-        levels = np.clip(np.rint(image), 0, 255).astype(np.intp).ravel()
-    counts = np.cumsum(np.bincount(levels, minlength=256))
+        levels = image.ravel() if image.dtype == np.uint8 else np.clip(
+            np.rint(image), 0, 255).astype(np.intp).ravel()
+        counts = np.cumsum(np.bincount(levels, minlength=256))
     total = counts[-1]
     background = float(np.searchsorted(counts, 0.5 * total))
     low = float(np.searchsorted(counts, min_pixels))
