@@ -62,8 +62,10 @@ def test_camera_set_projection_equals_each_camera():
     points = np.random.default_rng(3).normal(0, 0.05, (30, 3))
     pixels = cams.project(points)
     assert pixels.shape == (3, 30, 2)
-    for cam, p in zip(cams, pixels, strict=True):
+    _, depth = cams.project(points, depth=True)
+    for cam, p, z in zip(cams, pixels, depth, strict=True):
         np.testing.assert_array_equal(p, cam.project(points))
+        np.testing.assert_array_equal(z, cam.to_camera(points)[:, 2])
 
 
 def test_centre_projects_nowhere_and_axis_is_camera_z():

@@ -257,7 +257,7 @@ class CameraSet:
         """The cameras' names, in order."""
         return [c.name for c in self.cameras]
 
-    def project(self, points: npt.ArrayLike) -> np.ndarray:
+    def project(self, points: npt.ArrayLike, depth: bool = False):
         """Pixels of world points in every camera, shape (n_cameras, n, 2).
 
         The same numbers as each camera's `CameraModel.project` for points in front of it,
@@ -267,6 +267,9 @@ class CameraSet:
         ----------
         points : array_like, shape (n, 3)
             World points [m].
+        depth : bool
+            Also return each point's depth in each camera's frame (its z), shape
+            (n_cameras, n) [m]: positive in front of the camera.
         """
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         pc = np.stack([cam.to_camera(pts) for cam in self.cameras])  # (n_cameras, n, 3)
@@ -274,7 +277,8 @@ class CameraSet:
         xd, yd = distort(pc[..., 0] / z, pc[..., 1] / z, self._dist8)
         k00, k01, k02, k11, k12 = self._k
         col = k00 * xd + k01 * yd + k02 if np.any(k01) else k00 * xd + k02
-        return np.stack([col, k11 * yd + k12], -1)
+        pixels = np.stack([col, k11 * yd + k12], -1)
+        return (pixels, z) if depth else pixels
 
     def to_dict(self) -> dict:
         """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`."""

@@ -543,20 +543,21 @@ def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np
     `tree` holds every view's samples (`_samples_tree`), `used` the growth step at which
     each was passed: samples passed more than GROW_MEMORY steps before `step` do not count
     (the rod does not run along itself; where it crosses itself, such a sample costs
-    GROW_USED_PX instead). `pixels`: the points' projections in each view, when at hand.
+    GROW_USED_PX instead). `pixels`: the points' projections in each view and their depths
+    there (`_project`), when at hand.
     """
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
-    inside, queries = [], []
-    pixels = _project(cameras, flat) if pixels is None else pixels
-    for v, cam in enumerate(cameras):
-        u = pixels[v]
-        w, h = cam.image_size
-        ins = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
-        ins &= cam.to_camera(flat)[:, 2] > 0
-        inside.append(ins)
-        queries.append(np.column_stack([u[ins], np.full(int(ins.sum()), v * VIEW_SEPARATION)]))
-    q = np.vstack(queries)
+    if pixels is None:
+        pixels, z = _project(cameras, flat, depth=True)
+    else:
+        pixels, z = pixels
+    size = np.array([cam.image_size for cam in cameras], dtype=float)[:, None, :] - 1
+    inside = ((pixels >= 0) & (pixels <= size)).all(axis=2) & (z > 0)  # (n_views, n)
+    # query points (x, y, v * VIEW_SEPARATION) of the projections inside each view
+    height = np.broadcast_to((np.arange(len(pixels)) * VIEW_SEPARATION)[:, None, None],
+                             (*pixels.shape[:2], 1))
+    q = np.concatenate([pixels, height], axis=2)[inside]
     n = tree.n
     # the nearest sample within `clip` (none: distance inf); where it is used up, the 8
     # nearest: the nearest of them not used up, and the nearest used up (as GROW_USED_PX)
@@ -569,21 +570,21 @@ def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np
         first = np.where(old_k, np.inf, dk).min(axis=1)
         passed = np.maximum(np.where(old_k, dk, np.inf).min(axis=1), GROW_USED_PX)
         d[old] = np.minimum(np.minimum(first, passed), clip)
-    cost = np.zeros(len(flat))
-    start = 0
-    for ins in inside:
-        dv = np.full(len(flat), clip)
-        k = int(np.count_nonzero(ins))
-        dv[ins] = d[start:start + k]
-        start += k
-        cost += dv**2
+    dv = np.full(inside.shape, clip)
+    dv[inside] = d
+    cost = dv[0] ** 2
+    for v in range(1, len(dv)):  # summed view by view
+        cost = cost + dv[v] ** 2
     return cost.reshape(shape)
 
 
-def _project(cameras: CameraSet, points: np.ndarray) -> np.ndarray:
-    """Pixels (n_views, n, 2) of world points (n, 3) [m] (inf or nan behind a camera)."""
+def _project(cameras: CameraSet, points: np.ndarray, depth: bool = False):
+    """Pixels (n_views, n, 2) of world points (n, 3) [m] (inf or nan behind a camera).
+
+    With `depth`, also the points' depths in the views (n_views, n) [m].
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
-        return cameras.project(points)
+        return cameras.project(points, depth=depth)
 
 
 def _mark_used(tree: cKDTree, used: np.ndarray, pixels: list, reach: list, step: int):
@@ -669,9 +670,10 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
                     p = pts[-1] + h * frac[None, :, None] * cand[sub][:, None, :]
                     pixels = None
                     if passed is not None:  # projected with the first costed points
-                        pixels = _project(cameras, np.vstack([passed, p.reshape(-1, 3)]))
+                        pixels, z = _project(cameras, np.vstack([passed, p.reshape(-1, 3)]),
+                                             depth=True)
                         _mark_used(tree, used, pixels[:, :len(passed)], reach, n_step - 1)
-                        pixels = pixels[:, len(passed):]
+                        pixels = pixels[:, len(passed):], z[:, len(passed):]
                         passed = None
                     if len(sub):
                         cost[sub] = (_sample_cost(cameras, tree, p, used, n_step,
