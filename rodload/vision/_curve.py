@@ -536,7 +536,7 @@ def _samples_tree(centrelines: list[Centreline2D]) -> cKDTree:
 
 
 def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np.ndarray,
-                 step: int = 0, clip: float = 60.0, pixels: list | None = None) -> np.ndarray:
+                 step: int = 0, clip: float = 60.0, pixels: tuple | None = None) -> np.ndarray:
     """Squared distance [px^2] of world points' projections from the nearest samples.
 
     Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
@@ -587,8 +587,11 @@ def _project(cameras: CameraSet, points: np.ndarray, depth: bool = False):
         return cameras.project(points, depth=depth)
 
 
-def _mark_used(tree: cKDTree, used: np.ndarray, pixels: list, reach: list, step: int):
-    """Marks the samples within `reach` [px] of each view's pixels as used at `step`."""
+def _mark_used(tree: cKDTree, used: np.ndarray, pixels: np.ndarray, reach: list, step: int):
+    """Marks, in place, the samples near each view's pixels (n_views, k, 2) as used at `step`.
+
+    Near: within that view's `reach` [px].
+    """
     around = np.vstack([np.column_stack([u, np.full(len(u), v * VIEW_SEPARATION)])
                         for v, u in enumerate(pixels)])
     radius = np.concatenate([np.full(len(u), r) for u, r in zip(pixels, reach, strict=True)])
@@ -599,8 +602,8 @@ def _mark_used(tree: cKDTree, used: np.ndarray, pixels: list, reach: list, step:
 def _normals(d: np.ndarray) -> np.ndarray:
     """Two unit vectors normal to the unit vector d and to each other, shape (2, 3).
 
-    The first is d x (1, 0, 0), or d x (0, 1, 0) when d is near the x axis; the second is d
-    times the first (written out: numpy's `cross` costs more than the product itself).
+    The first is d x (1, 0, 0), or d x (0, 1, 0) when d is near the x axis; the second is
+    d x (the first). The cross products written out: numpy's `cross` costs more on 3-vectors.
     """
     x, y, z = (float(c) for c in d)
     e1 = np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])
