@@ -116,7 +116,8 @@ class CameraModel:
         x, y = pc[..., 0] / z, pc[..., 1] / z
         xd, yd = distort(x, y, self.dist)
         K = self.K
-        return np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
+        col = K[0, 0] * xd + K[0, 1] * yd + K[0, 2] if K[0, 1] else K[0, 0] * xd + K[0, 2]
+        return np.stack([col, K[1, 1] * yd + K[1, 2]], -1)
 
     def project_jacobian(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Pixels of world points and their derivatives by the points.
@@ -139,14 +140,24 @@ class CameraModel:
         (xd, yd), jd = distort_jacobian(x, y, self.dist)
         K = self.K
         pixels = np.stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]], -1)
-        # d(x, y)/d p_cam, then through the distortion and K, then d p_cam / d p_world = R
-        dn = np.zeros((len(pc), 2, 3))
-        dn[:, 0, 0] = inv_z
-        dn[:, 1, 1] = inv_z
-        dn[:, 0, 2] = -x * inv_z
-        dn[:, 1, 2] = -y * inv_z
-        kk = K[:2, :2]
-        jac = np.einsum("ij,njk,nkl,lm->nim", kk, jd, dn, self.R)
+        # d pixel_i / d p_world = sum over j, k, m of K_ij jd_jk dn_km R[m] (row m): K's block,
+        # the distortion's Jacobian jd, d(x, y)/d p_cam = dn (rows (1/z, 0, -x/z) and
+        # (0, 1/z, -y/z)), d p_cam / d p_world = R; summed term by term (the zero terms of
+        # dn and K left out), a few times faster than the same sum by einsum
+        dn = ((0, inv_z), (2, -x * inv_z)), ((1, inv_z), (2, -y * inv_z))
+        jac = np.zeros((len(pc), 2, 3))
+        for i in range(2):
+            acc = None
+            for j in range(2):
+                if K[i, j] == 0:
+                    continue
+                for k in range(2):
+                    a = K[i, j] * jd[:, j, k]
+                    for m, d in dn[k]:
+                        term = (a * d)[:, None] * self.R[m]
+                        acc = term if acc is None else acc + term
+            if acc is not None:
+                jac[:, i] = acc
         return pixels, jac
 
     def to_dict(self) -> dict:
@@ -159,12 +170,20 @@ class CameraModel:
 
 
 def distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV's lens distortion of normalised coordinates (x, y) = (X/Z, Y/Z)."""
-    k = np.zeros(8)
-    k[: len(dist)] = dist
-    k1, k2, p1, p2, k3, k4, k5, k6 = k
+    """OpenCV's lens distortion of normalised coordinates (x, y) = (X/Z, Y/Z).
+
+    ``dist``: the coefficients (k1, k2, p1, p2[, k3[, k4, k5, k6]]), shape (n_coef,), or
+    one row per camera, shape (n_cameras, n_coef), with x and y of shape (n_cameras, n).
+    """
+    dist = np.asarray(dist, dtype=float)
+    k = np.zeros(dist.shape[:-1] + (8,))
+    k[..., : dist.shape[-1]] = dist
+    k1, k2, p1, p2, k3, k4, k5, k6 = k.T[..., None] if dist.ndim > 1 else k
     r2 = x * x + y * y
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    # the terms of zero coefficients left out (for finite points, the same numbers)
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3) if np.any(k3) else k1 + r2 * k2)
+    if np.any(k4) or np.any(k5) or np.any(k6):
+        radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
     xy = x * y
     xd = x * radial + 2 * p1 * xy + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * xy
@@ -217,6 +236,12 @@ class CameraSet:
         if len(set(names)) != len(names):
             raise ValueError(f"cameras: expected distinct camera names, got {names}")
         object.__setattr__(self, "cameras", cams)
+        # the cameras' intrinsics stacked once, for `project`: distortion (n_cameras, 8),
+        # K's entries (n_cameras, 1) in the order K00, K01, K02, K11, K12
+        object.__setattr__(self, "_dist8", np.array([np.pad(c.dist, (0, 8 - len(c.dist)))
+                                                     for c in cams]))
+        object.__setattr__(self, "_k", np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1],
+                                                   c.K[1, 2]] for c in cams]).T[:, :, None])
 
     def __len__(self) -> int:
         return len(self.cameras)
@@ -231,6 +256,29 @@ class CameraSet:
     def names(self) -> list[str]:
         """The cameras' names, in order."""
         return [c.name for c in self.cameras]
+
+    def project(self, points: npt.ArrayLike, depth: bool = False):
+        """Pixels of world points in every camera, shape (n_cameras, n, 2).
+
+        The same numbers as each camera's `CameraModel.project` for points in front of it,
+        in one pass over the cameras.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 3)
+            World points [m].
+        depth : bool
+            Also return each point's depth in each camera's frame (its z), shape
+            (n_cameras, n) [m]: positive in front of the camera.
+        """
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        pc = np.stack([cam.to_camera(pts) for cam in self.cameras])  # (n_cameras, n, 3)
+        z = pc[..., 2]
+        xd, yd = distort(pc[..., 0] / z, pc[..., 1] / z, self._dist8)
+        k00, k01, k02, k11, k12 = self._k
+        col = k00 * xd + k01 * yd + k02 if np.any(k01) else k00 * xd + k02
+        pixels = np.stack([col, k11 * yd + k12], -1)
+        return (pixels, z) if depth else pixels
 
     def to_dict(self) -> dict:
         """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`."""

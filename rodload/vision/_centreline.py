@@ -141,38 +141,54 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         raise ValueError(f"view {view!r}: no rod visible (no contrast): the brightest and "
                          f"darkest parts differ from the background ({background:.0f}) by "
                          f"{2 * half_contrast:.1f} grey levels, noise {noise:.1f}")
-    level = sign * (small.astype(np.float32) - np.float32(background))
     detect = min(max(DETECT_NOISE * noise, DETECT_MIN), 0.6 * half_contrast)
-    coarse_mask = level > detect
+    # rod pixels: sign * (level - background) > detect; the background is a whole grey
+    # level, so this is a comparison of the 8-bit levels with a whole threshold
+    above = int(np.floor(detect)) + 1  # [grey levels] from the background
+    bg = int(background)  # above >= 1: both thresholds are 8-bit levels
+    coarse_mask = small >= bg + above if sign > 0 else small <= bg - above
     if mask is not None:
         m = cv2.resize(mask[: hc * COARSE, : wc * COARSE].astype(np.uint8), (wc, hc),
                        interpolation=cv2.INTER_NEAREST).astype(bool)
         coarse_mask &= m
-    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(coarse_mask.astype(np.uint8), 8)
+    # the work below is on the rod's bounding box on the reduced copy, with a margin that
+    # holds the dilations (the grown mask, the local peak): the same as on the whole copy
+    rows = np.flatnonzero(coarse_mask.any(axis=1))
+    cols = np.flatnonzero(coarse_mask.any(axis=0))
+    if len(rows) == 0:
+        raise ValueError(f"view {view!r}: no rod visible (no pixels above the background)")
+    pad = LOCAL_PEAK + 2
+    y0, y1 = max(rows[0] - pad, 0), min(rows[-1] + pad + 1, hc)
+    x0, x1 = max(cols[0] - pad, 0), min(cols[-1] + pad + 1, wc)
+    box = coarse_mask[y0:y1, x0:x1]
+    n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(box.astype(np.uint8), 8)
     keep = np.zeros(n_lab, dtype=bool)
     keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= MIN_SPECK
-    coarse_mask = keep[labels]
-    ys, xs = np.nonzero(coarse_mask)
+    box = keep[labels]
+    coarse_mask = np.zeros((hc, wc), dtype=bool)
+    coarse_mask[y0:y1, x0:x1] = box
+    ys, xs = np.nonzero(box)
     if len(ys) == 0:
         raise ValueError(f"view {view!r}: no rod visible (no pixels above the background)")
+    ys, xs = ys + y0, xs + x0
     edge = (ys == 0) | (xs == 0) | (ys == hc - 1) | (xs == wc - 1)
     border = np.column_stack([xs[edge], ys[edge]]).astype(float) * COARSE + 0.5 * (COARSE - 1)
 
     # the full-resolution pixels of the coarse rod, grown by one coarse pixel
-    grown = cv2.dilate(coarse_mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    grown = cv2.dilate(box.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     cy, cx = np.nonzero(grown)
     d = np.arange(COARSE)
-    py = (cy[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
-    px = (cx[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
+    py = ((cy + y0)[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
+    px = ((cx + x0)[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
     values = sign * (img[py, px].astype(np.float32) - np.float32(background))
     # the rod's peak level: the brightest pixel of each coarse rod pixel, median over them
     block_max = values.reshape(len(cy), -1).max(axis=1)
-    inside = coarse_mask[cy, cx]
+    inside = box[cy, cx]
     peak = float(np.median(block_max[inside])) if np.any(inside) else float(block_max.max())
     # the rod's brightness varies along it (its shading turns with its direction: a stretch
     # seen end-on, along the line of sight, can be half as bright): the thresholds below
     # follow the local peak, the brightest pixel within LOCAL_PEAK coarse pixels
-    grid = np.zeros((hc, wc), np.float32)
+    grid = np.zeros(box.shape, np.float32)
     grid[cy, cx] = block_max
     size = 2 * LOCAL_PEAK + 1
     local = cv2.dilate(grid, np.ones((size, size), np.uint8))[cy, cx]
@@ -229,10 +245,19 @@ def _steger(img: np.ndarray, sign: float, py: np.ndarray, px: np.ndarray, sigma:
     """
     r, k = _kernels(sigma)
     h, w = img.shape
-    off = np.arange(-r, r + 1)
-    rows = np.clip(py[:, None] + off[None, :], 0, h - 1)
-    cols = np.clip(px[:, None] + off[None, :], 0, w - 1)
-    patches = img[rows[:, :, None], cols[:, None, :]].reshape(len(py), -1).astype(np.float32)
+    # each pixel's (2r + 1)^2 patch: a window of the image where it lies r pixels or more
+    # inside, else gathered with the rows and columns clipped to the image (edge pixels
+    # repeated)
+    size = 2 * r + 1
+    patches = np.empty((len(py), size * size), np.float32)
+    inner = (py >= r) & (py < h - r) & (px >= r) & (px < w - r)
+    windows = np.lib.stride_tricks.sliding_window_view(img, (size, size))
+    patches[inner] = windows[py[inner] - r, px[inner] - r].reshape(-1, size * size)
+    if not inner.all():
+        off = np.arange(-r, r + 1)
+        rows = np.clip(py[~inner, None] + off[None, :], 0, h - 1)
+        cols = np.clip(px[~inner, None] + off[None, :], 0, w - 1)
+        patches[~inner] = img[rows[:, :, None], cols[:, None, :]].reshape(-1, size * size)
     gx, gy, gxx, gxy, gyy = (sign * (patches @ k)).T
     # Hessian eigen-decomposition: the most negative eigenvalue is across the rod
     tr = 0.5 * (gxx + gyy)

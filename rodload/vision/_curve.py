@@ -61,6 +61,7 @@ INITIAL_DIRECTIONS = 1600  # directions over the sphere for the rod's direction 
 INITIAL_STEPS = 3  # growth steps along which a direction at the clamp is scored
 GROW_END_PX = 4.0  # [px] mean distance from the rod that ends a growth of free length
 GROW_MAX_TURN = np.radians(45.0)  # largest turn in one growth step
+GROW_FIRST = 9  # candidate directions of least turn whose cost is found first
 GROW_MEMORY = 3  # growth steps after which the samples passed are used up
 GROW_USED_PX = 3.0  # [px] the distance a used-up sample counts as (a self-crossing)
 GROW_TURN_DEG = 10.0  # [deg] a turn in one step that costs as 1 px^2 off the rod
@@ -263,39 +264,68 @@ class _View:
         # the curve is on the rod where it is near a sample, or over the rod's body where
         # the ridge detector gives none (a self-crossing, a stretch running along itself in
         # this view, where two ridges merge): those rod pixels count as cover too
-        body = centreline.rod_pixels
-        if len(body):
-            body = body[cKDTree(centreline.points).query(body)[0] > half + COVER_PX]
-        self.tree = cKDTree(np.vstack([self.q, body]) if len(body) else self.q)
+        bare = _bare_body(centreline, half + COVER_PX)
+        self.tree = cKDTree(np.vstack([self.q, bare]) if len(bare) else self.q)
         # where two stretches of the curve overlap in this view, their cover is the rod's
-        # body (the merged ridge lies between them)
-        pixels = centreline.rod_pixels
-        self.body_tree = cKDTree(pixels) if len(pixels) else None
+        # body (the merged ridge lies between them): `body_tree`, of all rod pixels
+        self._body_tree = None
         self.cover = COVER_PX
         # two stretches of the curve nearer than this in the view make one merged profile
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
         self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
+        self._last = None  # (nodes' bytes, geometry) of the last call
+
+    @property
+    def body_tree(self) -> cKDTree | None:
+        """A tree of all the rod's pixels (built when first asked for), None without any."""
+        if self._body_tree is None and len(self.c.rod_pixels):
+            self._body_tree = cKDTree(self.c.rod_pixels)
+        return self._body_tree
 
     def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
-        u, J = self.camera.project_jacobian(nodes)  # (N, 2), (N, 2, 3)
+        """Residuals [px] of the curve's nodes (N, 3) [m] against this view's samples.
+
+        Returns the residuals (one per sample, then one per node), their Jacobian by the
+        parameters when `dnodes` (d nodes / d x, shape (N, 3, n_par)) is given (else None),
+        and (u, r_n, dist, foot position along the curve in [0, 1]).
+        """
+        g = self.geometry(nodes)
+        jac = None if dnodes is None else self.jacobian(g, nodes, dnodes)
+        return g["res"], jac, (g["u"], g["r_n"], g["dist"], (g["seg"] + g["alpha"]) / g["m"])
+
+    def geometry(self, nodes: np.ndarray) -> dict:
+        """The residuals of the nodes (N, 3) [m] and what their Jacobian needs.
+
+        The last result is kept: the checks of the fitted curve ask again for its nodes.
+        """
+        key = nodes.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        g = self._geometry(nodes)
+        self._last = (key, g)
+        return g
+
+    def _geometry(self, nodes: np.ndarray) -> dict:
+        """`geometry`, computed."""
+        u = self.camera.project(nodes)  # (N, 2)
         m = len(u) - 1
         # foot of each sample on the projected polyline: nearest node, then its segments
-        _, j = cKDTree(u).query(self.q)
-        a = np.clip(j - 1, 0, m - 1)
-        cand = np.stack([a, np.clip(j, 0, m - 1)], 1)  # segment starts
-        best_d = np.full(len(self.q), np.inf)
-        seg = np.zeros(len(self.q), dtype=int)
-        alpha = np.zeros(len(self.q))
-        for c in range(2):
-            s0 = cand[:, c]
-            p, e = u[s0], u[s0 + 1] - u[s0]
-            al = np.einsum("ij,ij->i", self.q - p, e) / np.maximum(np.einsum("ij,ij->i", e, e),
-                                                                   1e-12)
-            al = np.clip(al, 0.0, 1.0)
-            d = np.linalg.norm(p + al[:, None] * e - self.q, axis=1)
-            better = d < best_d
-            best_d[better], seg[better], alpha[better] = d[better], s0[better], al[better]
+        node_tree = cKDTree(u)
+        _, j = node_tree.query(self.q)
+        # the two segments at the nearest node (j in [0, m]): starts j - 1 and j, within
+        # [0, m - 1]; the foot on each, and the nearer of the two (the first on a tie)
+        s0 = np.stack([np.maximum(j - 1, 0), np.minimum(j, m - 1)], 1)  # (n, 2)
+        p, e = u[s0], u[s0 + 1] - u[s0]  # (n, 2, 2): candidate, coordinate
+        q = self.q[:, None, :]
+        al = np.einsum("ncj,ncj->nc", q - p, e) / np.maximum(np.einsum("ncj,ncj->nc", e, e),
+                                                               1e-12)
+        al = np.clip(al, 0.0, 1.0)
+        d = np.linalg.norm(p + al[:, :, None] * e - q, axis=2)
+        second = d[:, 1] < np.where(d[:, 0] < np.inf, d[:, 0], np.inf)
+        first_ok = d[:, 0] < np.inf
+        seg = np.where(second, s0[:, 1], np.where(first_ok, s0[:, 0], 0))
+        alpha = np.where(second, al[:, 1], np.where(first_ok, al[:, 0], 0.0))
         foot = (1 - alpha)[:, None] * u[seg] + alpha[:, None] * u[seg + 1]
         diff = foot - self.q
         at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
@@ -313,39 +343,47 @@ class _View:
         # where the curve's projection runs along or across itself (two stretches within
         # overlap_px), the samples there are of the merged profile: their distance across
         # the rod is left out (the curve is held by the cover term and the other views)
-        overlap = self.overlapped(u)
+        overlap = self.overlapped(u, node_tree)
         free = ~at_end & ~overlap[seg]
         r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
         dist, k = self.tree.query(u)
         target = self.tree.data[k]
-        if self.body_tree is not None and np.any(overlap):
+        if np.any(overlap) and self.body_tree is not None:
             dist[overlap], kb = self.body_tree.query(u[overlap])
             target[overlap] = self.body_tree.data[kb]
         over = np.maximum(dist - self.cover, 0.0)
         # r_n is zero at the ends and r_t elsewhere: one residual per sample
         res = np.concatenate([r_n + r_t, over])
-        if dnodes is None:
-            return res, None, (u, r_n, dist, (seg + alpha) / m)
-        # Jacobians: pixel derivatives of the nodes, (N, 2, n_par)
-        du = np.einsum("nij,njp->nip", J, dnodes)
-        dfoot = (1 - alpha)[:, None, None] * du[seg] + alpha[:, None, None] * du[seg + 1]
-        jn = np.einsum("ij,ijp->ip", self.n, dfoot) * free[:, None]
-        jt = np.einsum("ij,ijp->ip", e, dfoot) * pull[:, None]
+        return {"res": res, "u": u, "m": m, "seg": seg, "alpha": alpha, "e": e,
+                "free": free, "pull": pull, "r_n": r_n, "dist": dist, "target": target,
+                "over": over}
+
+    def jacobian(self, g: dict, nodes: np.ndarray, dnodes: np.ndarray) -> np.ndarray:
+        """The Jacobian of `geometry`'s residuals by the parameters, (n_samples + N, n_par)."""
+        _, J = self.camera.project_jacobian(nodes)  # (N, 2, 3)
+        du = J @ dnodes  # pixel derivatives of the nodes, (N, 2, n_par)
+        # each sample's residual is w . foot (w the normal where free, the curve's direction
+        # where pulled at an end, else 0), foot = (1 - alpha) u[seg] + alpha u[seg + 1]
+        w = self.n * g["free"][:, None] + g["e"] * g["pull"][:, None]
+        alpha, seg = g["alpha"][:, None], g["seg"]
+        js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
         with np.errstate(invalid="ignore", divide="ignore"):
-            dirn = (u - target) / np.maximum(dist, 1e-12)[:, None]
-        jo = np.einsum("ij,ijp->ip", dirn, du) * (over > 0)[:, None]
-        return res, np.vstack([jn + jt, jo]), (u, r_n, dist, (seg + alpha) / m)
+            dirn = (g["u"] - g["target"]) / np.maximum(g["dist"], 1e-12)[:, None]
+        dirn *= (g["over"] > 0)[:, None]
+        jo = dirn[:, None, :] @ du
+        return np.vstack([js[:, 0], jo[:, 0]])
 
-
-    def overlapped(self, u: np.ndarray) -> np.ndarray:
+    def overlapped(self, u: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
         """Whether each projected node (N, 2) [px] lies near another stretch of the curve.
 
         Two nodes within `overlap_px` are of two stretches when the curve's image path
         between them is longer than OVERLAP_PATH times that reach (it left and came back).
+        `tree`: a cKDTree of `u`, when one is at hand.
         """
-        pairs = cKDTree(u).query_pairs(self.overlap_px, output_type="ndarray")
+        tree = cKDTree(u) if tree is None else tree
+        pairs = tree.query_pairs(self.overlap_px, output_type="ndarray")
         out = np.zeros(len(u), dtype=bool)
         if len(pairs):
             path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(u, axis=0),
@@ -353,6 +391,29 @@ class _View:
             far = np.abs(path[pairs[:, 1]] - path[pairs[:, 0]]) > OVERLAP_PATH * self.overlap_px
             out[pairs[far].ravel()] = True
         return out
+
+
+_BARE: list = []  # (centreline, reach, its bare rod pixels) of the last few, latest last
+_N_BARE = 8  # the views of the last few reconstructions (each fit reuses them)
+
+
+def _bare_body(centreline: Centreline2D, reach: float) -> np.ndarray:
+    """The rod pixels farther than `reach` [px] from every centreline sample, (k, 2) [px].
+
+    They depend on the centreline alone and are kept for the last few centrelines, so that
+    the fits of one reconstruction (quick pass, full fit, a second growth) find them once.
+    """
+    for c, r, bare in _BARE:
+        if c is centreline and r == reach:
+            return bare
+    pixels = centreline.rod_pixels
+    if len(pixels):
+        # the nearest sample within `reach`: none found (distance inf) is a bare pixel
+        near = cKDTree(centreline.points).query(pixels, distance_upper_bound=reach)[0]
+        pixels = pixels[near > reach]
+    _BARE.append((centreline, reach, pixels))
+    del _BARE[:-_N_BARE]
+    return pixels
 
 
 def node_count(cameras: CameraSet, length: float, where: np.ndarray,
@@ -395,26 +456,30 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
     stride = COARSE_STRIDE if coarse else FIT_STRIDE
     views = [_View(cam, c, fix_length, stride) for cam, c in zip(cameras, centrelines,
                                                                   strict=True)]
-    cache = {}
+    # least_squares asks for the residuals at a trial point, then, if it takes the step,
+    # for their Jacobian there: the residuals' geometry is kept for it, and the Jacobian is
+    # not computed at trial points it rejects
+    last = {}
 
-    def evaluate(x):
+    def residuals(x):
         key = x.tobytes()
-        if key not in cache:
-            nodes, dnodes, _ = model.nodes(x)
-            parts, jacs = [], []
-            for v in views:
-                r, j, _ = v.residuals(nodes, dnodes)
-                parts.append(r)
-                jacs.append(j)
-            r, j = model.regulariser(x)
-            parts.append(r)
-            jacs.append(j)
-            cache.clear()
-            cache[key] = (np.concatenate(parts), np.vstack(jacs))
-        return cache[key]
+        if last.get("key") != key:
+            nodes = model.nodes(x, jacobian=False)[0]
+            geometry = [v.geometry(nodes) for v in views]
+            regulariser = model.regulariser(x)
+            last.update(key=key, nodes=nodes, geometry=geometry, regulariser=regulariser,
+                        res=np.concatenate([g["res"] for g in geometry] + [regulariser[0]]))
+        return last["res"].copy()  # least_squares scales its copy in place
+
+    def jacobian(x):
+        residuals(x)
+        dnodes = model.nodes(x)[1]
+        jacs = [v.jacobian(g, last["nodes"], dnodes)
+                for v, g in zip(views, last["geometry"], strict=True)]
+        return np.vstack(jacs + [last["regulariser"][1]])
 
     x0 = model.pack(start)
-    result = least_squares(lambda x: evaluate(x)[0], x0, jac=lambda x: evaluate(x)[1],
+    result = least_squares(residuals, x0, jac=jacobian,
                            loss="soft_l1", f_scale=LOSS_SCALE, method="trf", x_scale="jac",
                            max_nfev=max_nfev, xtol=1e-3 if coarse else FIT_XTOL,
                            ftol=1e-3 if coarse else FIT_FTOL, gtol=1e-8)
@@ -466,42 +531,95 @@ def state_from_polyline(polyline: np.ndarray, n_coefficients: int) -> CurveState
     return CurveState(coef, polyline[0].copy(), float(ds.sum()))
 
 
-def _sample_cost(cameras: CameraSet, trees: list, points: np.ndarray, used: list | None = None,
-                 step: int = 0, clip: float = 60.0) -> np.ndarray:
+VIEW_SEPARATION = 1e7  # [px] the views' samples in one tree: view v at height v times this
+
+
+def _samples_tree(centrelines: list[Centreline2D]) -> cKDTree:
+    """One tree of every view's samples, (x, y, v * VIEW_SEPARATION) for view v.
+
+    A query point (x, y, v * VIEW_SEPARATION) finds the samples of view v only (the other
+    views are farther than any distance asked for), at their distances in the image.
+    """
+    return cKDTree(np.vstack([np.column_stack([c.points, np.full(len(c.points),
+                                                                 v * VIEW_SEPARATION)])
+                              for v, c in enumerate(centrelines)]))
+
+
+def _sample_cost(cameras: CameraSet, tree: cKDTree, points: np.ndarray, used: np.ndarray,
+                 step: int = 0, clip: float = 60.0, pixels: tuple | None = None) -> np.ndarray:
     """Squared distance [px^2] of world points' projections from the nearest samples.
 
     Summed over the views; each distance clipped at `clip` px, and `clip` outside a view.
-    With `used` (per view, the growth step at which each sample was passed), samples passed
-    more than GROW_MEMORY steps before `step` do not count (the rod does not run along
-    itself; where it crosses itself, such a sample costs GROW_USED_PX instead).
+    `tree` holds every view's samples (`_samples_tree`), `used` the growth step at which
+    each was passed: samples passed more than GROW_MEMORY steps before `step` do not count
+    (the rod does not run along itself; where it crosses itself, such a sample costs
+    GROW_USED_PX instead). `pixels`: the points' projections in each view and their depths
+    there (`_project`), when at hand.
     """
     shape = points.shape[:-1]
     flat = points.reshape(-1, 3)
-    cost = np.zeros(len(flat))
-    for v, (cam, tree) in enumerate(zip(cameras, trees, strict=True)):
-        with np.errstate(invalid="ignore", divide="ignore"):
-            u = cam.project(flat)
-        w, h = cam.image_size
-        inside = (u[:, 0] >= 0) & (u[:, 1] >= 0) & (u[:, 0] <= w - 1) & (u[:, 1] <= h - 1)
-        inside &= cam.to_camera(flat)[:, 2] > 0
-        d = np.full(len(flat), clip)
-        if np.any(inside):
-            if used is None:
-                d[inside] = np.minimum(tree.query(u[inside], distance_upper_bound=clip)[0],
-                                       clip)
-            else:
-                dk, ik = tree.query(u[inside], k=8, distance_upper_bound=clip)
-                ok = ik < tree.n
-                old = np.zeros_like(ok)
-                old[ok] = used[v][ik[ok]] < step - GROW_MEMORY
-                free = ok & ~old
-                first = np.where(free.any(axis=1), np.where(free, dk, np.inf).min(axis=1), clip)
-                passed = np.where((ok & old).any(axis=1),
-                                  np.maximum(np.where(ok & old, dk, np.inf).min(axis=1),
-                                             GROW_USED_PX), clip)
-                d[inside] = np.minimum(np.minimum(first, passed), clip)
-        cost += d**2
+    if pixels is None:
+        pixels, z = _project(cameras, flat, depth=True)
+    else:
+        pixels, z = pixels
+    size = np.array([cam.image_size for cam in cameras], dtype=float)[:, None, :] - 1
+    inside = ((pixels >= 0) & (pixels <= size)).all(axis=2) & (z > 0)  # (n_views, n)
+    # query points (x, y, v * VIEW_SEPARATION) of the projections inside each view
+    height = np.broadcast_to((np.arange(len(pixels)) * VIEW_SEPARATION)[:, None, None],
+                             (*pixels.shape[:2], 1))
+    q = np.concatenate([pixels, height], axis=2)[inside]
+    n = tree.n
+    # the nearest sample within `clip` (none: distance inf); where it is used up, the 8
+    # nearest: the nearest of them not used up, and the nearest used up (as GROW_USED_PX)
+    d, i = tree.query(q, distance_upper_bound=clip)
+    old = (used[np.minimum(i, n - 1)] < step - GROW_MEMORY) & (i < n)
+    d = np.minimum(d, clip)
+    if np.any(old):
+        dk, ik = tree.query(q[old], k=8, distance_upper_bound=clip)
+        old_k = (used[np.minimum(ik, n - 1)] < step - GROW_MEMORY) & (ik < n)
+        first = np.where(old_k, np.inf, dk).min(axis=1)
+        passed = np.maximum(np.where(old_k, dk, np.inf).min(axis=1), GROW_USED_PX)
+        d[old] = np.minimum(np.minimum(first, passed), clip)
+    dv = np.full(inside.shape, clip)
+    dv[inside] = d
+    cost = dv[0] ** 2
+    for v in range(1, len(dv)):  # summed view by view
+        cost = cost + dv[v] ** 2
     return cost.reshape(shape)
+
+
+def _project(cameras: CameraSet, points: np.ndarray, depth: bool = False):
+    """Pixels (n_views, n, 2) of world points (n, 3) [m] (inf or nan behind a camera).
+
+    With `depth`, also the points' depths in the views (n_views, n) [m].
+    """
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return cameras.project(points, depth=depth)
+
+
+def _mark_used(tree: cKDTree, used: np.ndarray, pixels: np.ndarray, reach: list, step: int):
+    """Marks, in place, the samples near each view's pixels (n_views, k, 2) as used at `step`.
+
+    Near: within that view's `reach` [px].
+    """
+    around = np.vstack([np.column_stack([u, np.full(len(u), v * VIEW_SEPARATION)])
+                        for v, u in enumerate(pixels)])
+    radius = np.concatenate([np.full(len(u), r) for u, r in zip(pixels, reach, strict=True)])
+    for near in tree.query_ball_point(around, radius):
+        used[near] = np.minimum(used[near], step)
+
+
+def _normals(d: np.ndarray) -> np.ndarray:
+    """Two unit vectors normal to the unit vector d and to each other, shape (2, 3).
+
+    The first is d x (1, 0, 0), or d x (0, 1, 0) when d is near the x axis; the second is
+    d x (the first). The cross products written out: numpy's `cross` costs more on 3-vectors.
+    """
+    x, y, z = (float(c) for c in d)
+    e1 = np.array([0.0, z, -y]) if abs(x) < 0.9 else np.array([-z, 0.0, x])
+    e1 /= np.linalg.norm(e1)
+    a, b, c = e1
+    return np.array([e1, [y * c - z * b, z * a - x * c, x * b - y * a]])
 
 
 def initial_direction(cameras: CameraSet, centrelines: list[Centreline2D],
@@ -516,7 +634,8 @@ def initial_direction(cameras: CameraSet, centrelines: list[Centreline2D],
     enters: a C-shaped rod's tip may lie 90 degrees or more off its clamp's direction.
     """
     step = GROW_STEP_PX * metres_per_pixel(cameras, p0)
-    trees = [cKDTree(c.points) for c in centrelines]
+    tree = _samples_tree(centrelines)
+    unused = np.full(tree.n, np.iinfo(np.int64).max)
     k = np.arange(INITIAL_DIRECTIONS) + 0.5
     z = 1.0 - 2.0 * k / INITIAL_DIRECTIONS
     phi = np.pi * (1.0 + np.sqrt(5.0)) * k
@@ -525,16 +644,13 @@ def initial_direction(cameras: CameraSet, centrelines: list[Centreline2D],
     reach = step * np.arange(1, INITIAL_STEPS + 1)
     for _ in range(2):
         points = p0 + reach[None, :, None] * cand[:, None, :]
-        best = cand[int(np.argmin(_sample_cost(cameras, trees, points).sum(axis=1)))]
-        e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(best, e1)
+        best = cand[int(np.argmin(_sample_cost(cameras, tree, points, unused).sum(axis=1)))]
         a, b = np.meshgrid(*[np.tan(np.linspace(-GROW_FINE, GROW_FINE, 2 * GROW_GRID[1]))] * 2,
                            indexing="ij")
-        cand = best + a.reshape(-1, 1) * e1 + b.reshape(-1, 1) * e2
+        cand = best + np.column_stack([a.ravel(), b.ravel()]) @ _normals(best)
         cand /= np.linalg.norm(cand, axis=1)[:, None]
     points = p0 + reach[None, :, None] * cand[:, None, :]
-    return cand[int(np.argmin(_sample_cost(cameras, trees, points).sum(axis=1)))]
+    return cand[int(np.argmin(_sample_cost(cameras, tree, points, unused).sum(axis=1)))]
 
 
 def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarray,
@@ -551,8 +667,8 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
     then bends. The growth stops at `length`, or, when it is None, where the rod ends in
     the views.
     """
-    trees = [cKDTree(c.points) for c in centrelines]
-    used = [np.full(len(c.points), np.iinfo(np.int64).max) for c in centrelines]
+    tree = _samples_tree(centrelines)
+    used = np.full(tree.n, np.iinfo(np.int64).max)
     reach = [max(2.0, 1.5 * (c.half_width if np.isfinite(c.half_width) else 2.0))
              for c in centrelines]
     n_step = 0
@@ -561,42 +677,61 @@ def grow_curve(cameras: CameraSet, centrelines: list[Centreline2D], p0: np.ndarr
         [np.hypot(*c.image_size) for c in cameras]) * step / GROW_STEP_PX
     pts = [np.asarray(p0, dtype=float)]
     d = np.asarray(d0, dtype=float) / np.linalg.norm(d0)
-    grid1 = np.tan(np.linspace(-cone, cone, GROW_GRID[0]))
-    grid2 = np.tan(np.linspace(-GROW_FINE, GROW_FINE, GROW_GRID[1]))
+    # the candidate directions' offsets (a, b) along two normals of the current direction
+    offsets = []
+    for n_grid, half in ((GROW_GRID[0], cone), (GROW_GRID[1], GROW_FINE)):
+        g = np.tan(np.linspace(-half, half, n_grid))
+        a, b = np.meshgrid(g, g, indexing="ij")
+        offsets.append(np.column_stack([a.ravel(), b.ravel()]))
     done = 0.0
     bad = 0
     frac = np.array([0.5, 1.0])
+    cos_max_turn = np.cos(GROW_MAX_TURN)
+    passed = None  # the points the last step passed: their samples are marked used
     while done < max_len - 1e-12:
         h = min(step, max_len - done)
         pred = d  # straight on: where the views leave the direction open (a stretch in an
         # epipolar plane) the rod goes straight, not on along a guessed curvature
         best = pred
-        for grid in (grid1, grid2):
-            e1 = np.cross(best, [1.0, 0, 0] if abs(best[0]) < 0.9 else [0, 1.0, 0])
-            e1 /= np.linalg.norm(e1)
-            e2 = np.cross(best, e1)
-            a, b = np.meshgrid(grid, grid, indexing="ij")
-            cand = best + a[..., None] * e1 + b[..., None] * e2
-            cand /= np.linalg.norm(cand, axis=-1)[..., None]
-            cand = cand.reshape(-1, 3)
-            p = pts[-1] + h * frac[None, :, None] * cand[:, None, :]
-            cost = _sample_cost(cameras, trees, p, used, n_step).sum(axis=1)
+        for ab in offsets:
+            cand = best + ab @ _normals(best)
+            cand /= np.linalg.norm(cand, axis=-1)[:, None]
             dev = np.arccos(np.clip(cand @ pred, -1, 1))
-            cost = cost + (dev / np.radians(turn_deg)) ** 2
-            cost[cand @ d < np.cos(GROW_MAX_TURN)] = np.inf  # no folding back
+            turn = (dev / np.radians(turn_deg)) ** 2
+            allowed = cand @ d >= cos_max_turn  # no folding back
+            # the cost (distance from the rod, plus the turn) of the candidates of least
+            # turn first; of the others, only those whose turn alone costs no more than
+            # the best so far (the rest cannot be the best)
+            cost = np.full(len(cand), np.inf)
+            first = np.argsort(turn, kind="stable")[:GROW_FIRST]
+            for k, sub in enumerate((first, None)):
+                if k:
+                    todo = allowed & (turn <= cost.min())
+                    todo[first] = False
+                    sub = np.flatnonzero(todo)
+                sub = sub[allowed[sub]]
+                if len(sub) or passed is not None:
+                    p = pts[-1] + h * frac[None, :, None] * cand[sub][:, None, :]
+                    pixels = None
+                    if passed is not None:  # projected with the first costed points
+                        pixels, z = _project(cameras, np.vstack([passed, p.reshape(-1, 3)]),
+                                             depth=True)
+                        _mark_used(tree, used, pixels[:, :len(passed)], reach, n_step - 1)
+                        pixels = pixels[:, len(passed):], z[:, len(passed):]
+                        passed = None
+                    if len(sub):
+                        cost[sub] = (_sample_cost(cameras, tree, p, used, n_step,
+                                                  pixels=pixels).sum(axis=1) + turn[sub])
             best = cand[int(np.argmin(cost))]
         if length is None:  # a growth of free length stops where the rod ends
-            mean_d = np.sqrt(_sample_cost(cameras, trees, pts[-1] + h * best[None], used,
+            mean_d = np.sqrt(_sample_cost(cameras, tree, pts[-1] + h * best[None], used,
                                           n_step).sum() / len(cameras))
             bad = bad + 1 if mean_d > GROW_END_PX else 0
             if bad >= 2:
                 pts = pts[:-1]
                 break
         new = pts[-1] + h * best
-        for v, cam in enumerate(cameras):  # the samples this step passes
-            for q in (0.5 * (pts[-1] + new), new):
-                near = trees[v].query_ball_point(cam.project(q), reach[v])
-                used[v][near] = np.minimum(used[v][near], n_step)
+        passed = np.stack([0.5 * (pts[-1] + new), new])  # marked at the next step's start
         n_step += 1
         d = best
         pts.append(new)

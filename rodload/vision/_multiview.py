@@ -404,11 +404,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     # stretches whose position the views leave open, held by the smoothness prior instead
     held = prior_share(result, model, dnodes) > PRIOR_HELD_SHARE
     if np.mean(held) > PRIOR_HELD_FRACTION:
-        where = ", ".join(f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f}"
-                          for a, b in _runs(held)
-                          if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length)
-        flags.append(f"s = {where} mm: the views fix less than {PRIOR_HELD_SHARE:.0%} of the "
-                     f"curve's position there ({100 * np.mean(held):.0f} % of its length), the "
+        stretches = ", ".join(f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f}"
+                              for a, b in _runs(held)
+                              if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length)
+        flags.append(f"s = {stretches} mm: the views fix less than {PRIOR_HELD_SHARE:.0%} of "
+                     f"the curve's position there ({100 * np.mean(held):.0f} % of its length), the "
                      f"smoothness prior the rest (a stretch in an epipolar plane of the "
                      f"cameras, or running along itself in a view): its shape is a guess and "
                      f"its standard deviation a lower bound")
@@ -506,5 +506,5 @@ def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
     idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
     a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
     d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)
-    var = np.einsum("nip,pq,niq->n", d, cov, d) / 3.0
+    var = np.sum((d @ cov) * d, axis=(1, 2)) / 3.0  # d cov d^T, traced
     return np.sqrt(np.maximum(var, 0.0))
