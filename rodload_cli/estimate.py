@@ -220,7 +220,7 @@ def bench(quick: bool) -> list[dict]:
 
     Times are CPU time of this process (`time.process_time`, one BLAS thread): on a shared
     machine the wall clock also counts other processes' turns. Each figure is the best of three
-    runs (five for the batched rates, which vary most from run to run on a shared machine).
+    rounds over the methods (the batched rates: of six runs, two a round).
     """
     import time
     from pathlib import Path
@@ -237,31 +237,37 @@ def bench(quick: bool) -> list[dict]:
     rng = np.random.default_rng(0)
     batch_size = 500 if quick else 4000
     shapes = base + rng.normal(0, 20e-6, (batch_size, 50, 3))
+    curvature_methods = [m for m in rodload.METHODS if m != "model"]
+    single_time = dict.fromkeys(curvature_methods, math.inf)
+    batch_rate = dict.fromkeys(curvature_methods, 0.0)
+    for method in curvature_methods:  # first calls (imports, caches) outside the timing
+        rodload.estimate_tip_wrench(shapes[0], rod, method=method)
+    # three rounds over the methods, each figure the best of its rounds: a round's CPU time
+    # also grows with the other processes' use of the caches, which comes and goes
+    for _ in range(3):
+        for method in curvature_methods:
+            reps = 50 if quick else 300
+            if method == "bspline":
+                reps = max(10, reps // 10)
+            t0 = time.process_time()
+            for _ in range(reps):
+                rodload.estimate_tip_wrench(shapes[0], rod, method=method)
+            single_time[method] = min(single_time[method], (time.process_time() - t0) / reps)
+            n_batch = batch_size if method != "bspline" else batch_size // 10
+            for _ in range(2):
+                t0 = time.process_time()
+                rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
+                batch_rate[method] = max(batch_rate[method],
+                                         n_batch / (time.process_time() - t0))
     rows = []
     for method in rodload.METHODS:
         if method == "model":
             rows.extend(_bench_model(rod, quick))
             continue
-        single = shapes[0]
-        rodload.estimate_tip_wrench(single, rod, method=method)
-        reps = 50 if quick else 300
-        if method == "bspline":
-            reps = max(10, reps // 10)
-        best = math.inf
-        for _ in range(3):
-            t0 = time.process_time()
-            for _ in range(reps):
-                rodload.estimate_tip_wrench(single, rod, method=method)
-            best = min(best, (time.process_time() - t0) / reps)
-        rows.append({"name": f"estimate {method}: single shape, n = 50", "value": best * 1e6,
-                     "unit": "us cpu", "goal": "<= 1000 us"})
-        n_batch = batch_size if method != "bspline" else batch_size // 10
-        rate = 0.0
-        for _ in range(5):  # the best of five (see the docstring)
-            t0 = time.process_time()
-            rodload.estimate_tip_wrenches(shapes[:n_batch], rod, method=method)
-            rate = max(rate, n_batch / (time.process_time() - t0))
-        rows.append({"name": f"estimate {method}: batched, n = 50", "value": rate,
+        rows.append({"name": f"estimate {method}: single shape, n = 50",
+                     "value": single_time[method] * 1e6, "unit": "us cpu",
+                     "goal": "<= 1000 us"})
+        rows.append({"name": f"estimate {method}: batched, n = 50", "value": batch_rate[method],
                      "unit": "shapes/s cpu", "goal": "> 20000 shapes/s"})
     # one long shape (the same curve, 1e5 points; noise well below the 2.6 um point spacing so
     # the points stay ordered): the first call builds the basis of that size, later ones reuse it

@@ -399,6 +399,7 @@ def _bent_cantilever(length: float, bend: float, n: int = 400):
 
 def _bench_curve(quick: bool) -> list[dict]:
     """The curve method on the paper's rig: cold frames, and a warm-started sequence."""
+    import math
     import time
 
     import cv2
@@ -417,16 +418,21 @@ def _bench_curve(quick: bool) -> list[dict]:
     # a slowly ramping tip load: the bend grows by a tenth over the sequence
     frames = [sim.render_stereo(rig, _bent_cantilever(length, 6.0 * (1 + 0.1 * k / n_frames)),
                                 0.5e-3, seed=k) for k in range(n_frames)]
-    reconstruct_curve(frames[0], cams, **pose)  # warm-up (imports, first calls)
+    first = reconstruct_curve(frames[0], cams, **pose)  # warm-up (imports, first calls)
+    # the best of three rounds, as `rodload bench`'s other per-core figures: on a shared
+    # machine a round's CPU time also grows with the other processes' use of the caches
     repeats = 3 if quick else 10
-    t0 = time.process_time()
-    for _ in range(repeats):
-        rec = reconstruct_curve(frames[0], cams, **pose)
-    cold = (time.process_time() - t0) / repeats
-    t0 = time.process_time()
-    for images in frames:
-        rec = reconstruct_curve(images, cams, initial=rec, **pose)
-    warm = (time.process_time() - t0) / n_frames
+    cold = warm = math.inf
+    for _ in range(3):
+        t0 = time.process_time()
+        for _ in range(repeats):
+            reconstruct_curve(frames[0], cams, **pose)
+        cold = min(cold, (time.process_time() - t0) / repeats)
+        rec = first
+        t0 = time.process_time()
+        for images in frames:
+            rec = reconstruct_curve(images, cams, initial=rec, **pose)
+        warm = min(warm, (time.process_time() - t0) / n_frames)
     return [
         {"name": "curve reconstruction, 2560x1920 pair, cold (one core, CPU time)",
          "value": 1.0 / cold, "unit": "fps", "goal": ">= 10"},

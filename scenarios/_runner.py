@@ -141,9 +141,12 @@ def _local_cluster(workers: int):
         os.environ.setdefault(var, "1")
     # No dashboard; the scheduler's HTTP server on a free port (not 8787, which another
     # cluster on this machine may hold).
+    # Worker processes log at CRITICAL only: a worker's heartbeat that meets the scheduler
+    # already closed at the end of a sweep logs a traceback at ERROR, which is not news (a
+    # case's own error reaches the client through its future).
     with _sigint_ignored():  # Ctrl-C is the client's to handle: no worker tracebacks
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR,
+                               dashboard_address=None, silence_logs=logging.CRITICAL,
                                scheduler_kwargs={"dashboard_address": ":0"})
     return cluster, Client(cluster)
 
