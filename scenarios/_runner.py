@@ -133,6 +133,26 @@ def _progress(total: int, label: str, enabled: bool):
                 smoothing=0.05)
 
 
+@contextlib.contextmanager
+def _interrupt_at_safe_points():
+    """Within: Ctrl-C (SIGINT) sets the event yielded instead of raising where it lands.
+
+    The caller raises KeyboardInterrupt when it next looks. Outside the main thread, where
+    Python delivers no signal, the event is never set and SIGINT keeps its handler.
+    """
+    import threading
+
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _local_cluster(workers: int):
     from distributed import Client, LocalCluster
 
@@ -249,14 +269,25 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
             for key, case in todo.items():
                 futures[client.submit(run_one, measure, case, key=f"case-{key}",
                                       pure=False)] = key
-            with _progress(len(todo), label, progress) as bar:
-                for future in as_completed(futures):
-                    try:
-                        outcome, seconds = future.result()
-                    except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
-                        outcome = {"status": "error", "reason": f"{type(exc).__name__}: {exc}"}
-                        seconds = None
-                    record(futures.pop(future), outcome, seconds, bar)
+            with _progress(len(todo), label, progress) as bar, _interrupt_at_safe_points() as stop:
+                results = as_completed(futures)
+                while futures:
+                    # Ctrl-C is taken here, between results: raised inside the client's
+                    # machinery (a lock, its event loop) it could leave the close below hung
+                    if stop.is_set():
+                        raise KeyboardInterrupt
+                    batch = results.next_batch(block=False)
+                    if not batch:
+                        time.sleep(0.05)
+                        continue
+                    for future in batch:
+                        try:
+                            outcome, seconds = future.result()
+                        except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
+                            outcome = {"status": "error",
+                                       "reason": f"{type(exc).__name__}: {exc}"}
+                            seconds = None
+                        record(futures.pop(future), outcome, seconds, bar)
         finally:
             # Closing while cases run (Ctrl-C, a stop) logs every cancelled task: not news.
             log = logging.getLogger("distributed")

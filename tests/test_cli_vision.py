@@ -1,6 +1,7 @@
 """`rodload calibrate` and `rodload reconstruct` on image files (board views, a stereo pair)."""
 
 import json
+import re
 
 import cv2
 import numpy as np
@@ -156,14 +157,20 @@ def test_reconstruct_with_a_rod_says_what_is_missing(files, tmp_path, capsys):
     args[args.index("-o") + 1] = str(out)
     assert main([*args, str(rod)]) == 4
     err = capsys.readouterr().err
-    assert "reconstruction incomplete, nothing written: " in err
-    assert "the curve folds back at s = " in err and not out.exists()
-    # written (0, or 6 where the fit of the too-long curve also stopped unconverged)
+    assert "reconstruction incomplete, nothing written: " in err and not out.exists()
+    # the message says where the curve leaves the rod: beyond the rod's true length, either
+    # as the curve folding back there or as curve with no rod under it (which of the two the
+    # fit of the too-long curve meets first turns on its last bits of rounding)
+    where = [float(v) for v in re.findall(r"(?:folds back at s = |no rod in the image along "
+                                          r"s = )([\d.]+)", err)]
+    assert where and all(1e3 * length - 5 <= v <= 1e3 * (length + 0.05) for v in where), err
+    # written (0, or 6 where the fit of the too-long curve is flagged as well)
     assert main([*args, str(rod), "--allow-partial"]) in (0, 6)
     from rodload import read_points_file
 
     pf = read_points_file(out)
-    assert pf.complete is False and "folds back" in pf.missing
+    assert pf.complete is False
+    assert "folds back" in pf.missing or "no rod in the image along" in pf.missing
 
 
 def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
