@@ -408,8 +408,8 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                               for a, b in _runs(held)
                               if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length)
         flags.append(f"s = {stretches} mm: the views fix less than {PRIOR_HELD_SHARE:.0%} of "
-                     f"the curve's position there ({100 * np.mean(held):.0f} % of its length), the "
-                     f"smoothness prior the rest (a stretch in an epipolar plane of the "
+                     f"the curve's position there ({100 * np.mean(held):.0f} % of its length), "
+                     f"the smoothness prior the rest (a stretch in an epipolar plane of the "
                      f"cameras, or running along itself in a view): its shape is a guess and "
                      f"its standard deviation a lower bound")
     # points equally spaced in arc length, and their standard deviations
