@@ -69,3 +69,25 @@ def test_the_vision_report_keeps_the_rigs_apart_from_the_other_factors():
     assert cells[("rig", "paper")] == (1, 1.0)
     assert cells[("rig", "biplane")] == (1, 30.0)
     assert cells[("rig", "trinocular")] == (1, 40.0)
+
+
+def test_the_shape_error_leaves_out_a_rigid_motion_of_the_whole_curve():
+    """`rigidly_aligned` undoes a known rotation and shift exactly; `point_error` summarises
+    the point and shape errors per case and counts the reconstructions that flagged theirs."""
+    from scipy.spatial.transform import Rotation
+
+    from scenarios.studies._common import point_error
+
+    rng = np.random.default_rng(3)
+    truth = np.cumsum(rng.normal(size=(50, 3)), axis=0) * 1e-3
+    moved = Rotation.from_rotvec([1e-3, -2e-3, 5e-4]).apply(truth) + [2e-5, 0.0, -1e-5]
+    np.testing.assert_allclose(_measure.rigidly_aligned(moved, truth), truth, atol=1e-15)
+    rows = [{"case": c, "kind": "stereo", "point_rms": p, "shape_rms": s, "points_reliable": r}
+            for c, p, s, r in (("a", 10e-6, 4e-6, True), ("b", 20e-6, 6e-6, False),
+                               ("c", 30e-6, 8e-6, None))]
+    rows.append(dict(rows[0]))  # a case's second estimate: counted once
+    stats = point_error(rows)
+    assert stats["cases"] == 3 and stats["flagged"] == 1
+    assert stats["median"] == pytest.approx(20.0) and stats["max"] == pytest.approx(30.0)
+    assert stats["shape_median"] == pytest.approx(6.0)
+    assert stats["shape_max"] == pytest.approx(8.0)
