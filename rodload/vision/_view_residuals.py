@@ -1,0 +1,197 @@
+"""One view's residuals of a 3D curve against the rod's centreline samples, in pixels.
+
+Shared by the curve reconstruction (`rodload.vision._curve`) and the rod model's fit to the
+images (`rodload.vision._image_fit`): both give a polyline of nodes in the world frame and
+their derivatives by the fit's parameters, and get back, per view,
+
+- data to curve: for each centreline sample q, the distance along the sample's normal from q
+  to the projection of the polyline (OpenCV's lens model, `CameraModel.project_jacobian`);
+  beyond either end of the curve the distance along the rod as well, so that the curve does
+  not stop short; where the projection runs along or across itself (`ViewResiduals.overlapped`)
+  the samples are of a merged profile and their distance across the rod is left out;
+- curve to data: for each node, how far its projection lies beyond COVER_PX of the nearest
+  centreline sample, or of a rod pixel without samples near it (a crossing, an end-on blob),
+  so that the curve does not run off the rod;
+
+with their Jacobian by the parameters (the chain rule through the projection).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from rodload.vision._centreline import Centreline2D
+
+LOSS_SCALE = 0.5  # [px] soft-L1 scale: residuals beyond are outliers (crossings, ends)
+OVERLAP_PATH = 3.0  # image path between two near nodes longer than this many times
+#   their reach: two stretches of the curve (it left the reach and came back)
+COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
+END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
+END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
+
+
+class ViewResiduals:
+    """One view's centreline samples and the residuals of the curve against them."""
+
+    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool, stride: int = 1):
+        self.camera = camera
+        self.fixed_length = fixed_length
+        self.c = centreline
+        self.stride = stride
+        self.q = centreline.points[::stride]
+        self.n = centreline.normals[::stride]
+        half = centreline.half_width if np.isfinite(centreline.half_width) else 2.0
+        # the curve is on the rod where it is near a sample, or over the rod's body where
+        # the ridge detector gives none (a self-crossing, a stretch running along itself in
+        # this view, where two ridges merge): those rod pixels count as cover too
+        bare = _bare_body(centreline, half + COVER_PX)
+        self.tree = cKDTree(np.vstack([self.q, bare]) if len(bare) else self.q)
+        # where two stretches of the curve overlap in this view, their cover is the rod's
+        # body (the merged ridge lies between them): `body_tree`, of all rod pixels
+        self._body_tree = None
+        self.cover = COVER_PX
+        # two stretches of the curve nearer than this in the view make one merged profile
+        # whose ridge is the centre of neither: the rod's width and the ridge smoothing
+        self.overlap_px = 2.0 * (half + centreline.sigma)
+        self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
+        self._last = None  # (nodes' bytes, geometry) of the last call
+
+    @property
+    def body_tree(self) -> cKDTree | None:
+        """A tree of all the rod's pixels (built when first asked for), None without any."""
+        if self._body_tree is None and len(self.c.rod_pixels):
+            self._body_tree = cKDTree(self.c.rod_pixels)
+        return self._body_tree
+
+    def residuals(self, nodes: np.ndarray, dnodes: np.ndarray | None):
+        """Residuals [px] of the curve's nodes (N, 3) [m] against this view's samples.
+
+        Returns the residuals (one per sample, then one per node), their Jacobian by the
+        parameters when `dnodes` (d nodes / d x, shape (N, 3, n_par)) is given (else None),
+        and (u, r_n, dist, foot position along the curve in [0, 1]).
+        """
+        g = self.geometry(nodes)
+        jac = None if dnodes is None else self.jacobian(g, nodes, dnodes)
+        return g["res"], jac, (g["u"], g["r_n"], g["dist"], (g["seg"] + g["alpha"]) / g["m"])
+
+    def geometry(self, nodes: np.ndarray) -> dict:
+        """The residuals of the nodes (N, 3) [m] and what their Jacobian needs.
+
+        The last result is kept: the checks of the fitted curve ask again for its nodes.
+        """
+        key = nodes.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1]
+        g = self._geometry(nodes)
+        self._last = (key, g)
+        return g
+
+    def _geometry(self, nodes: np.ndarray) -> dict:
+        """`geometry`, computed."""
+        u = self.camera.project(nodes)  # (N, 2)
+        m = len(u) - 1
+        # foot of each sample on the projected polyline: nearest node, then its segments
+        node_tree = cKDTree(u)
+        _, j = node_tree.query(self.q)
+        # the two segments at the nearest node (j in [0, m]): starts j - 1 and j, within
+        # [0, m - 1]; the foot on each, and the nearer of the two (the first on a tie)
+        s0 = np.stack([np.maximum(j - 1, 0), np.minimum(j, m - 1)], 1)  # (n, 2)
+        p, e = u[s0], u[s0 + 1] - u[s0]  # (n, 2, 2): candidate, coordinate
+        q = self.q[:, None, :]
+        al = np.einsum("ncj,ncj->nc", q - p, e) / np.maximum(np.einsum("ncj,ncj->nc", e, e),
+                                                               1e-12)
+        al = np.clip(al, 0.0, 1.0)
+        d = np.linalg.norm(p + al[:, :, None] * e - q, axis=2)
+        second = d[:, 1] < np.where(d[:, 0] < np.inf, d[:, 0], np.inf)
+        first_ok = d[:, 0] < np.inf
+        seg = np.where(second, s0[:, 1], np.where(first_ok, s0[:, 0], 0))
+        alpha = np.where(second, al[:, 1], np.where(first_ok, al[:, 0], 0.0))
+        foot = (1 - alpha)[:, None] * u[seg] + alpha[:, None] * u[seg + 1]
+        diff = foot - self.q
+        at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
+        # beyond the ends of the curve lie the samples of the rod's rounded ends, whose
+        # normals turn along the rod: their distance across the rod is left out, and their
+        # distance along it beyond the curve's end pulls the end out to them (less the
+        # rounded end, END_ALLOWANCE: half-width and a pixel, for a curve of known length),
+        # so that the curve neither stops short nor, where a view sees a stretch along its
+        # epipolar lines, ends anywhere but at the rod's image end
+        e = u[seg + 1] - u[seg]
+        e /= np.maximum(np.linalg.norm(e, axis=1), 1e-12)[:, None]
+        along = np.einsum("ij,ij->i", e, diff)
+        allowance = self.end_allowance if self.fixed_length else 0.0
+        pull = at_end & (np.abs(along) > allowance)
+        # where the curve's projection runs along or across itself (two stretches within
+        # overlap_px), the samples there are of the merged profile: their distance across
+        # the rod is left out (the curve is held by the cover term and the other views)
+        overlap = self.overlapped(u, node_tree)
+        free = ~at_end & ~overlap[seg]
+        r_n = np.einsum("ij,ij->i", self.n, diff) * free
+        r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
+        # curve to data: nodes farther than `cover` from every sample
+        dist, k = self.tree.query(u)
+        target = self.tree.data[k]
+        if np.any(overlap) and self.body_tree is not None:
+            dist[overlap], kb = self.body_tree.query(u[overlap])
+            target[overlap] = self.body_tree.data[kb]
+        over = np.maximum(dist - self.cover, 0.0)
+        # r_n is zero at the ends and r_t elsewhere: one residual per sample
+        res = np.concatenate([r_n + r_t, over])
+        return {"res": res, "u": u, "m": m, "seg": seg, "alpha": alpha, "e": e,
+                "free": free, "pull": pull, "r_n": r_n, "dist": dist, "target": target,
+                "over": over}
+
+    def jacobian(self, g: dict, nodes: np.ndarray, dnodes: np.ndarray) -> np.ndarray:
+        """The Jacobian of `geometry`'s residuals by the parameters, (n_samples + N, n_par)."""
+        _, J = self.camera.project_jacobian(nodes)  # (N, 2, 3)
+        du = J @ dnodes  # pixel derivatives of the nodes, (N, 2, n_par)
+        # each sample's residual is w . foot (w the normal where free, the curve's direction
+        # where pulled at an end, else 0), foot = (1 - alpha) u[seg] + alpha u[seg + 1]
+        w = self.n * g["free"][:, None] + g["e"] * g["pull"][:, None]
+        alpha, seg = g["alpha"][:, None], g["seg"]
+        js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dirn = (g["u"] - g["target"]) / np.maximum(g["dist"], 1e-12)[:, None]
+        dirn *= (g["over"] > 0)[:, None]
+        jo = dirn[:, None, :] @ du
+        return np.vstack([js[:, 0], jo[:, 0]])
+
+    def overlapped(self, u: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
+        """Whether each projected node (N, 2) [px] lies near another stretch of the curve.
+
+        Two nodes within `overlap_px` are of two stretches when the curve's image path
+        between them is longer than OVERLAP_PATH times that reach (it left and came back).
+        `tree`: a cKDTree of `u`, when one is at hand.
+        """
+        tree = cKDTree(u) if tree is None else tree
+        pairs = tree.query_pairs(self.overlap_px, output_type="ndarray")
+        out = np.zeros(len(u), dtype=bool)
+        if len(pairs):
+            path = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(u, axis=0),
+                                                                   axis=1))])
+            far = np.abs(path[pairs[:, 1]] - path[pairs[:, 0]]) > OVERLAP_PATH * self.overlap_px
+            out[pairs[far].ravel()] = True
+        return out
+
+
+_BARE: list = []  # (centreline, reach, its bare rod pixels) of the last few, latest last
+_N_BARE = 8  # the views of the last few reconstructions (each fit reuses them)
+
+
+def _bare_body(centreline: Centreline2D, reach: float) -> np.ndarray:
+    """The rod pixels farther than `reach` [px] from every centreline sample, (k, 2) [px].
+
+    They depend on the centreline alone and are kept for the last few centrelines, so that
+    the fits of one reconstruction (quick pass, full fit, a second growth) find them once.
+    """
+    for c, r, bare in _BARE:
+        if c is centreline and r == reach:
+            return bare
+    pixels = centreline.rod_pixels
+    if len(pixels):
+        # the nearest sample within `reach`: none found (distance inf) is a bare pixel
+        near = cKDTree(centreline.points).query(pixels, distance_upper_bound=reach)[0]
+        pixels = pixels[near > reach]
+    _BARE.append((centreline, reach, pixels))
+    del _BARE[:-_N_BARE]
+    return pixels
