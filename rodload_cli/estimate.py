@@ -6,6 +6,11 @@ clamp to the tip, and prints the tip wrench: a readable summary, or one JSON obj
 --json. The points are checked against the rod first (docs/conventions.md, "Plausibility of
 points"): longer than the rod (units?), reversed, or the tip missing are refused.
 
+With images instead (--calib CALIB.json and --left/--right or --image per camera), the rod
+model is fitted to every view's centreline samples at once (method image, the default there:
+`rodload.vision.estimate_from_images`); --method kirchhoff|paper|bspline|model runs the two
+stages instead (the curve reconstruction, then that method on its points).
+
 Exit status: 0 done, 2 bad input, 3 singular (no estimate; the reason is printed),
 4 partial shape refused (the tip missing, or a points file that says `complete: false`;
 --allow-partial accepts it and the output says the wrench is the internal one at the last
@@ -29,16 +34,18 @@ def register(sub) -> None:
 
     p = sub.add_parser("estimate", help="estimate the tip force and moment from rod points (CSV)",
                        description=__doc__)
-    p.add_argument("--points", required=True, metavar="POINTS.csv",
+    p.add_argument("--points", default=None, metavar="POINTS.csv",
                    help="points file or CSV with columns x, y, z [m], clamp to tip (other "
-                        "columns ignored)")
+                        "columns ignored); or give images with --calib instead")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", (0.0, 0.0, -9.81), "gravity in the points' frame [m/s^2]")
-    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline", "model"),
-                   default="kirchhoff",
-                   help="kirchhoff, paper (Eq. 11 as written), bspline (baseline) or model (the "
-                        "Kirchhoff rod fitted to the points; it takes the points file's std and "
-                        "clamp pose when given)")
+    p.add_argument("--method", choices=("kirchhoff", "paper", "bspline", "model", "image"),
+                   default=None,
+                   help="kirchhoff (the default with --points), paper (Eq. 11 as written), "
+                        "bspline (baseline), model (the Kirchhoff rod fitted to the points; it "
+                        "takes the points file's std and clamp pose when given) or image (the "
+                        "rod model fitted to the images: the default with --calib; the others "
+                        "then run on the curve reconstruction's points)")
     p.add_argument("--fit-clamp", action="store_true",
                    help="model only: fit the clamp's position and direction too")
     p.add_argument("--window", type=int, default=None, metavar="K",
@@ -67,6 +74,9 @@ def register(sub) -> None:
                         "says so")
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the readable summary")
+    from rodload_cli.estimate_images import add_image_options
+
+    add_image_options(p)
     p.set_defaults(func=run)
 
 
@@ -100,7 +110,14 @@ def run(args) -> int:
 
     import rodload
     from rodload import ExitStatus
+    from rodload_cli.estimate_images import run_images, uses_images
 
+    if uses_images(args):
+        return run_images(args)
+    if args.method == "image":
+        raise CliError("--method image: expected images (--calib with --left/--right or "
+                       "--image), got --points")
+    args.method = args.method or "kirchhoff"
     pf = read_points(args.points)
     rod = rodload.load_rod(args.rod)
     if pf.complete is False and not args.allow_partial:

@@ -1,10 +1,11 @@
-"""Vision of the rod: calibration, and its 3D centreline from two or more views.
+"""Vision of the rod: calibration, its 3D centreline from two or more views, the tip wrench.
 
 What a lab runs on real images: calibration from checkerboard views; the curve method
 (`reconstruct_curve`, the default of `reconstruct`): one inextensible curve fitted to the
-rod's sub-pixel centreline in every view at once; and the paper's pipeline (Section II,
-`reconstruct_rod`, ``method="epipolar"``): rectification (Section II-A3), ZNCC matching along
-the epipolar lines (Eq. (3)), triangulation by SVD (Section II-B).
+rod's sub-pixel centreline in every view at once; the image fit (`estimate_from_images`):
+the rod model itself fitted to every view, the tip wrench in one fit; and the paper's
+pipeline (Section II, `reconstruct_rod`, ``method="epipolar"``): rectification (Section
+II-A3), ZNCC matching along the epipolar lines (Eq. (3)), triangulation by SVD (Section II-B).
 """
 
 from rodload.vision._calibration import (
@@ -26,6 +27,8 @@ from rodload.vision._cameras import (
 )
 from rodload.vision._centreline import Centreline2D, centreline_from_image
 from rodload.vision._curve import CurveReconstruction, CurveState
+from rodload.vision._estimate_images import estimate_from_images
+from rodload.vision._image_fit import ImageFit, ImageFitState, fit_rod_to_centrelines
 from rodload.vision._matching import (
     Crossings,
     find_crossings,
@@ -46,6 +49,10 @@ __all__ = [
     "Centreline2D",
     "CurveReconstruction",
     "CurveState",
+    "ImageFit",
+    "ImageFitState",
+    "estimate_from_images",
+    "fit_rod_to_centrelines",
     "centreline_from_image",
     "reconstruct",
     "reconstruct_curve",

@@ -151,7 +151,21 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
                              f"{np.shape(image)}")
     lines = [centreline_from_image(image, mask, view=cam.name)
              for cam, image, mask in zip(cameras, images, masks, strict=True)]
+    return curve_from_centrelines(lines, cameras, length=length, clamp_position=p0,
+                                  clamp_direction=d0, n_points=n_points, initial=initial,
+                                  clamp_near=clamp_near)
 
+
+def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
+                           length: float | None = None, clamp_position=None,
+                           clamp_direction=None, n_points: int = 50, initial=None,
+                           clamp_near: npt.ArrayLike = (0.0, 0.0, 0.0)) -> CurveReconstruction:
+    """`reconstruct_curve` from the views' centreline samples (checked arguments).
+
+    The image fit (`rodload.vision.estimate_from_images`) starts from this curve and fits
+    the same samples, so it finds them once.
+    """
+    p0, d0 = _clamp_pose(clamp_position, clamp_direction)
     if isinstance(initial, CurveReconstruction):
         initial = initial.state
     fixed = {"fix_start": clamp_position is not None,

@@ -14,6 +14,16 @@ their derivatives by the fit's parameters, and get back, per view,
   so that the curve does not run off the rod;
 
 with their Jacobian by the parameters (the chain rule through the projection).
+
+The rod's ends, two ways. ``ends="pull"`` (the curve reconstruction): a sample beyond an end
+of the curve has its distance across the rod left out and its distance along the rod beyond
+END_HALF_WIDTHS half-widths and END_EXTRA_PX pulls the end out to it (a dead zone of about a
+pixel, where the curve's length is free or the clamp end unknown). ``ends="taper"`` (the
+image fit, whose rod model has its length and clamp): the samples' weights fall smoothly to
+zero at both ends (no residual switches on or off as the curve moves), and the tip's place
+along the rod is one residual of its own, the samples' run past the projected tip less
+TIP_OFFSET_HALF_WIDTHS half-widths; the clamp end, which a laboratory's clamp may hide, is
+held by the clamp pose and the shape.
 """
 
 from __future__ import annotations
@@ -29,12 +39,21 @@ OVERLAP_PATH = 3.0  # image path between two near nodes longer than this many ti
 COVER_PX = 1.5  # [px] a node this near a centreline sample is on the rod
 END_HALF_WIDTHS = 1.0  # the rounded end: samples run on this many half-widths ...
 END_EXTRA_PX = 1.0  # ... and this many pixels beyond the rod's end
+END_TAPER_HALF_WIDTHS = 2.0  # ends "taper": samples' weight rises from 0 at an end of the
+#   curve to 1 this many half-widths inside it (the rounded end's samples, whose normals turn)
+TIP_OFFSET_HALF_WIDTHS = 1.0  # ends "taper": the samples run on this many half-widths past
+#   the rod's tip (measured 0.7 to 1.4 half-widths on the paper rig's grey images)
+TIP_REACH_PX = 10.0  # [px] the tip's samples are sought within this (plus 4 half-widths)
 
 
 class ViewResiduals:
     """One view's centreline samples and the residuals of the curve against them."""
 
-    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool, stride: int = 1):
+    def __init__(self, camera, centreline: Centreline2D, fixed_length: bool, stride: int = 1,
+                 ends: str = "pull"):
+        if ends not in ("pull", "taper"):
+            raise ValueError(f"ends: expected 'pull' or 'taper', got {ends!r}")
+        self.ends = ends
         self.camera = camera
         self.fixed_length = fixed_length
         self.c = centreline
@@ -55,6 +74,10 @@ class ViewResiduals:
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
         self.overlap_px = 2.0 * (half + centreline.sigma)
         self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
+        self.taper_px = END_TAPER_HALF_WIDTHS * half
+        self.tip_offset = TIP_OFFSET_HALF_WIDTHS * half
+        self.tip_reach = TIP_REACH_PX + 4.0 * half
+        self._sample_tree = None
         self._last = None  # (nodes' bytes, geometry) of the last call
 
     @property
@@ -125,7 +148,18 @@ class ViewResiduals:
         # overlap_px), the samples there are of the merged profile: their distance across
         # the rod is left out (the curve is held by the cover term and the other views)
         overlap = self.overlapped(u, node_tree)
-        free = ~at_end & ~overlap[seg]
+        if self.ends == "taper":
+            # no switch at the ends: a sample's weight falls smoothly to 0 as its foot nears
+            # an end of the curve (the rounded end's samples have turning normals), and the
+            # tip's place along the rod is one residual of its own (`_tip_row`)
+            seg_len = np.linalg.norm(np.diff(u, axis=0), axis=1)
+            path = np.concatenate([[0.0], np.cumsum(seg_len)])
+            pos = path[seg] + alpha * seg_len[seg]
+            free = np.clip(np.minimum(pos, path[-1] - pos) / self.taper_px, 0.0, 1.0)
+            free = free * ~overlap[seg]
+            pull = np.zeros(len(seg), dtype=bool)
+        else:
+            free = (~at_end & ~overlap[seg]).astype(float)
         r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
@@ -136,10 +170,38 @@ class ViewResiduals:
             target[overlap] = self.body_tree.data[kb]
         over = np.maximum(dist - self.cover, 0.0)
         # r_n is zero at the ends and r_t elsewhere: one residual per sample
-        res = np.concatenate([r_n + r_t, over])
-        return {"res": res, "u": u, "m": m, "seg": seg, "alpha": alpha, "e": e,
-                "free": free, "pull": pull, "r_n": r_n, "dist": dist, "target": target,
-                "over": over}
+        parts = [r_n + r_t, over]
+        out = {"u": u, "m": m, "seg": seg, "alpha": alpha, "e": e, "free": free, "pull": pull,
+               "r_n": r_n, "dist": dist, "target": target, "over": over}
+        if self.ends == "taper":
+            out["tip"] = self._tip_row(u)
+            parts.append([out["tip"][0]])
+        out["res"] = np.concatenate(parts)
+        return out
+
+    def _tip_row(self, u: np.ndarray):
+        """The tip's residual [px]: how far the samples run past the curve's projected tip.
+
+        (q - u_tip) . e, the farthest sample q within `tip_reach` of the projected tip u_tip
+        along the curve's outward tangent e there, less `tip_offset` (the rounded end's
+        samples run on past the rod's end). A maximum of linear functions: continuous in the
+        curve. Returns (residual, the sample's index or -1 when none is near: residual 0).
+        """
+        if self._sample_tree is None:
+            self._sample_tree = cKDTree(self.q)
+        tip = u[-1]
+        e = tip - u[-2]
+        length = float(np.linalg.norm(e))
+        if not np.isfinite(length) or length == 0:
+            return 0.0, -1
+        e /= length
+        near = self._sample_tree.query_ball_point(tip, self.tip_reach)
+        if not near:
+            return 0.0, -1
+        near = np.asarray(near)
+        along = (self.q[near] - tip) @ e
+        k = int(np.argmax(along))
+        return float(along[k] - self.tip_offset), int(near[k])
 
     def jacobian(self, g: dict, nodes: np.ndarray, dnodes: np.ndarray) -> np.ndarray:
         """The Jacobian of `geometry`'s residuals by the parameters, (n_samples + N, n_par)."""
@@ -147,6 +209,7 @@ class ViewResiduals:
         du = J @ dnodes  # pixel derivatives of the nodes, (N, 2, n_par)
         # each sample's residual is w . foot (w the normal where free, the curve's direction
         # where pulled at an end, else 0), foot = (1 - alpha) u[seg] + alpha u[seg + 1]
+        # (the end taper's own derivative, nonzero within `taper_px` of an end, is left out)
         w = self.n * g["free"][:, None] + g["e"] * g["pull"][:, None]
         alpha, seg = g["alpha"][:, None], g["seg"]
         js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
@@ -154,7 +217,27 @@ class ViewResiduals:
             dirn = (g["u"] - g["target"]) / np.maximum(g["dist"], 1e-12)[:, None]
         dirn *= (g["over"] > 0)[:, None]
         jo = dirn[:, None, :] @ du
-        return np.vstack([js[:, 0], jo[:, 0]])
+        rows = [js[:, 0], jo[:, 0]]
+        if self.ends == "taper":
+            jt = np.zeros((1, du.shape[2]))
+            k = g["tip"][1]
+            if k >= 0:
+                # r = (q - u_M) . e - offset, e = (u_M - u_M-1) / |.|:
+                # dr = -e . du_M + (q - u_M) . (I - e e^T) (du_M - du_M-1) / |u_M - u_M-1|
+                u = g["u"]
+                e = u[-1] - u[-2]
+                length = float(np.linalg.norm(e))
+                e = e / length
+                rel = self.q[k] - u[-1]
+                perp = (rel - (rel @ e) * e) / length
+                jt[0] = -e @ du[-1] + perp @ (du[-1] - du[-2])
+            rows.append(jt)
+        return np.vstack(rows)
+
+    @property
+    def n_rows(self) -> int:
+        """Residual rows for a curve of N nodes: samples, nodes (add N), [the tip]."""
+        return len(self.q) + (1 if self.ends == "taper" else 0)
 
     def overlapped(self, u: np.ndarray, tree: cKDTree | None = None) -> np.ndarray:
         """Whether each projected node (N, 2) [px] lies near another stretch of the curve.

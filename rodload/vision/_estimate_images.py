@@ -1,0 +1,179 @@
+"""The tip wrench from one image per camera: the rod model fitted to the images.
+
+`estimate_from_images` runs, in order: the views' centreline samples
+(`centreline_from_image`); a start, either the previous frame's fit (`initial`) or the
+two-stage chain (the curve reconstruction `curve_from_centrelines`, then the two-stage `model`
+on its points, or `kirchhoff` where that fails); the image fit
+(`fit_rod_to_centrelines`); the result as a `TipWrench` of method "image" whose `fit` is the
+`ImageFit`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload._errors import DidNotConverge, PartialShapeError
+from rodload._estimate import TipWrench, _frozen, _Problem, estimate_tip_wrench
+from rodload._inputs import unit_vector3, vector3
+from rodload._model_fit import _clamp_wrench_from_tip
+from rodload._rod import Rod
+from rodload.vision._cameras import CameraSet
+from rodload.vision._centreline import centreline_from_image
+from rodload.vision._image_fit import (
+    CLAMP_ANGLE_STD,
+    CLAMP_POSITION_STD,
+    ImageFit,
+    ImageFitState,
+    fit_rod_to_centrelines,
+)
+from rodload.vision._multiview import curve_from_centrelines
+
+METHOD = "image"
+
+
+def _checked_images(images, cameras: CameraSet, masks):
+    images = list(images)
+    if not isinstance(cameras, CameraSet):
+        raise ValueError(f"cameras: expected a CameraSet, got {type(cameras).__name__}")
+    if len(images) != len(cameras):
+        raise ValueError(f"images: expected one per camera ({len(cameras)}: "
+                         f"{', '.join(cameras.names)}), got {len(images)}")
+    masks = [None] * len(images) if masks is None else list(masks)
+    if len(masks) != len(images):
+        raise ValueError(f"masks: expected one per view ({len(images)}), got {len(masks)}")
+    for cam, image in zip(cameras, images, strict=True):
+        shape = np.shape(image)[:2]
+        if len(shape) < 2 or (shape[1], shape[0]) != cam.image_size:
+            raise ValueError(f"view {cam.name!r}: expected an image of {cam.image_size[0]} x "
+                             f"{cam.image_size[1]} px (the calibration's), got shape "
+                             f"{np.shape(image)}")
+    return images, masks
+
+
+def _two_stage_start(lines, cameras, rod, g, p0, d0, n_points):
+    """The start of the image fit: the curve reconstruction, then `model` (or `kirchhoff`).
+
+    Returns (ImageFitState, the CurveReconstruction).
+    """
+    rec = curve_from_centrelines(lines, cameras, length=rod.length, clamp_position=p0,
+                                 clamp_direction=d0, n_points=n_points)
+    if not rec.complete:
+        raise PartialShapeError("the rod is not seen whole in the views: "
+                                + "; ".join(rec.missing))
+    est = None
+    for method in ("model", "kirchhoff"):
+        try:
+            est = estimate_tip_wrench(rec.points, rod, g, method=method, clamp_position=p0,
+                                      clamp_direction=d0, allow_partial=True)
+        except (ValueError, DidNotConverge):
+            est = None
+        if est:
+            break
+    if not est:
+        raise DidNotConverge("image fit: no start (the two-stage model and kirchhoff "
+                             "estimates on the reconstructed curve both declined)")
+    n0, m0 = _clamp_wrench_from_tip(rec.points, rod, g, p0, est.force, est.moment)
+    sigma = {name: max(float(v), 0.02) for name, v in rec.view_rms.items()}
+    return ImageFitState(n0, m0, p0, d0, sigma), rec
+
+
+def estimate_from_images(images, cameras: CameraSet, rod: Rod,
+                         gravity: npt.ArrayLike = (0, 0, -9.81), *,
+                         clamp_position: npt.ArrayLike = (0.0, 0.0, 0.0),
+                         clamp_direction: npt.ArrayLike = (1.0, 0.0, 0.0),
+                         fix_clamp: bool = False,
+                         clamp_position_std: float = CLAMP_POSITION_STD,
+                         clamp_angle_std: float = CLAMP_ANGLE_STD,
+                         masks=None, initial: ImageFit | ImageFitState | None = None,
+                         extensible: bool = True, n_points: int = 50) -> TipWrench:
+    """The tip wrench from one image per camera by the rod model fitted to all of them.
+
+    Parameters
+    ----------
+    images : sequence of array_like, shape (height, width)
+        One 8-bit grey image or binary silhouette per camera, in `cameras`' order.
+    cameras : CameraSet
+        The calibrated cameras (`load_calibration`); a calibration covariance
+        (`CameraSet.covariance`) enters the wrench's covariance.
+    rod : Rod
+    gravity : array_like, shape (3,)
+        [m/s^2] in the calibration's world frame.
+    clamp_position : array_like, shape (3,)
+        The clamp p(0) in the world frame [m] (default the origin, docs/conventions.md).
+    clamp_direction : array_like, shape (3,)
+        The rod's tangent at the clamp (default +x).
+    fix_clamp : bool
+        Hold the clamp at the given pose; by default it is fitted with the given pose as a
+        prior of `clamp_position_std` [m] per coordinate and `clamp_angle_std` [rad] per
+        tilt axis.
+    masks : sequence of (array_like of bool or None), optional
+        Per view, the region where the rod may be.
+    initial : ImageFit or ImageFitState, optional
+        The previous frame's fit: the start, instead of the two-stage chain.
+    extensible : bool
+        The extensible, shearable rod model (the default, as the `model` method).
+    n_points : int
+        Points of the fitted shape (`TipWrench.fit.points`).
+
+    Returns
+    -------
+    TipWrench
+        Of method "image"; `fit` is the `ImageFit` (points, per-view residuals, the clamp
+        pose found, the covariance's parts); `flags` has the fit's doubts and the
+        uncertainty checks of every estimate.
+
+    Raises
+    ------
+    ValueError
+        Bad input (the message says what was expected and what came).
+    PartialShapeError
+        The rod is not seen whole (from the start's reconstruction).
+    DidNotConverge
+        The fit did not converge.
+    """
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    images, masks = _checked_images(images, cameras, masks)
+    g = vector3(gravity, "gravity")
+    p0 = vector3(clamp_position, "clamp_position")
+    d0 = unit_vector3(clamp_direction, "clamp_direction")
+    for name, value in (("clamp_position_std", clamp_position_std),
+                        ("clamp_angle_std", clamp_angle_std)):
+        if not (np.isscalar(value) and np.isfinite(value) and value > 0):
+            raise ValueError(f"{name}: expected a standard deviation > 0, got {value!r}")
+    lines = [centreline_from_image(image, mask, view=cam.name)
+             for cam, image, mask in zip(cameras, images, masks, strict=True)]
+    if isinstance(initial, ImageFit):
+        initial = initial.state
+    if initial is None:
+        start, _ = _two_stage_start(lines, cameras, rod, g, p0, d0, n_points)
+    elif isinstance(initial, ImageFitState):
+        start = initial
+    else:
+        raise ValueError(f"initial: expected an ImageFit or ImageFitState, got "
+                         f"{type(initial).__name__}")
+    fit = fit_rod_to_centrelines(cameras, lines, rod, start=start, gravity=g,
+                                 clamp_position=p0, clamp_direction=d0, fix_clamp=fix_clamp,
+                                 clamp_std=(clamp_position_std, clamp_angle_std),
+                                 extensible=extensible, n_points=n_points)
+    return tip_wrench_from_fit(fit, rod, g)
+
+
+def tip_wrench_from_fit(fit: ImageFit, rod: Rod, gravity: np.ndarray) -> TipWrench:
+    """The `TipWrench` (method "image") of an image fit."""
+    sh = fit.shape
+    m = sh.moments(fit.s)
+    return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
+                   residual=float(np.sqrt(np.mean([v**2 for v in fit.view_rms.values()]))),
+                   condition=float("nan"), covariance=fit.covariance,
+                   residual_covariance=fit.covariance,
+                   curvature=np.linalg.norm(np.cross(sh.tangents(fit.s), m), axis=1)
+                   / rod.bending_stiffness,
+                   torsion=np.full(len(fit.s), np.nan), moments=m,
+                   used=np.arange(len(fit.s)), method=METHOD, window=None, frames=None,
+                   s_start=0.0, at_tip=True, noise=None, method_flags=tuple(fit.flags),
+                   fit=fit,
+                   _problem=_frozen(_Problem, points=fit.points, rod=rod,
+                                    gravity=np.asarray(gravity, dtype=float),
+                                    literal_frames=False))

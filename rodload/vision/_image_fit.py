@@ -1,0 +1,599 @@
+"""The rod model fitted to every view's centreline samples: the tip wrench in one fit.
+
+The bundle adjustment of a rod. The unknowns are the clamp wrench (n(0), m(0)) and the clamp
+pose (position p(0), direction d(0): two tilts; the roll does not move an isotropic rod's
+centreline). The model centreline p(s) is the forward model of `rodload._kirchhoff_model`
+(the extensible, shearable rod by default, as `fit_rod_model`), evaluated at nodes a few
+pixels apart; its residuals against each view's sub-pixel centreline samples are those of
+the curve reconstruction (`rodload.vision._view_residuals`: distances along the samples'
+normals to the projected model curve, the rod's ends, the nodes that leave the rod), in
+pixels, divided by each view's noise. The given clamp pose enters as a prior of a stated
+tolerance (a laboratory knows its clamp to about 0.5 mm and 1 degree), or is held fixed.
+The Jacobian is analytic: the forward model's variational equations
+(`KirchhoffShape.position_jacobian`) through `CameraModel.project_jacobian`.
+`scipy.optimize.least_squares` (trust region reflective, soft-L1 loss) minimises the sum.
+
+Uncertainty. Each view's pixel noise is estimated from its residuals (robust scale), and
+the samples are not independent: the ridge filter smooths over the rod's width, so
+neighbouring samples' errors are correlated. The variance of a smooth function of the
+samples (what the wrench is) grows by the factor 1 + 2 sum_k rho_k of the residuals'
+autocorrelation along the rod (`variance_inflation`), which enters each view's weight. The
+parameters' covariance is the inverse of the weighted Gauss-Newton information J^T W J,
+W the soft-L1 loss's weights at the optimum; a calibration with a covariance adds its
+propagation, S Sigma_c S^T with S = -(J^T W J)^-1 J^T W dr/dc (dr/dc by central
+differences of each camera's parameters), and a calibration without one is taken as exact
+(said in `notes`). The tip wrench's covariance follows by the delta method.
+
+References
+----------
+Triggs, McLauchlan, Hartley and Fitzgibbon, Bundle adjustment - a modern synthesis (2000);
+paper Eq. (4) (the balance the forward model integrates); Kay, Fundamentals of Statistical
+Signal Processing I (1993), ch. 3 (the Cramer-Rao bound, `image_wrench_bound`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import least_squares
+
+from rodload._errors import DidNotConverge
+from rodload._kirchhoff_model import KirchhoffShape, kirchhoff_shape, perpendicular_axes
+from rodload._kirchhoff_shooting import MAX_LOAD
+from rodload._rod import Rod
+from rodload.vision._cameras import CameraSet
+from rodload.vision._centreline import Centreline2D
+from rodload.vision._curve import FIT_STRIDE, NODE_PIXELS, node_count
+from rodload.vision._view_residuals import ViewResiduals
+
+CLAMP_POSITION_STD = 0.5e-3
+"""[m] default standard deviation of the given clamp position per coordinate (the prior)."""
+CLAMP_ANGLE_STD = math.radians(1.0)
+"""[rad] default standard deviation of the given clamp direction per tilt axis (the prior)."""
+LOSS_SIGMAS = 3.0
+"""Soft-L1 scale in units of a view's noise: residuals beyond are down-weighted (crossings,
+the rod's ends, a stray sample)."""
+MAX_NFEV = 60
+"""Model evaluations of one fit before it counts as not converged."""
+FIT_TOL = 1e-8
+"""xtol, ftol and gtol of the fit: a relative change of 1e-8 in the dimensionless clamp wrench
+is far below its standard deviation (about 1e-4 of it on the paper's rigs)."""
+FIT_RTOL = 1e-7
+"""DOP853 tolerance of the forward model inside the fit (as `rodload._model_fit`)."""
+TIP_STD_PX = 0.5
+"""[px] standard deviation of the tip's residual (the samples' run past the tip: 0.7 to 1.4
+half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
+SOKAL_C = 5.0
+"""Sokal's window constant of `variance_inflation` (the window reaches this many times the
+correlation time)."""
+VERBOSE = 0
+CALIBRATION_STEP = 1e-6
+"""Relative step of the central differences in the calibration parameters."""
+
+
+@dataclass(frozen=True)
+class ImageFitState:
+    """What warm-starts the next frame's fit: the clamp wrench and pose, the views' noise.
+
+    Attributes
+    ----------
+    clamp_force, clamp_moment : ndarray, shape (3,)
+        n(0) [N], m(0) about p(0) [N m], world frame.
+    clamp_position, clamp_direction : ndarray, shape (3,)
+        p(0) [m] and the unit tangent d(0).
+    sigma : dict of str to float
+        Each view's effective pixel noise [px] (noise times the square root of its variance
+        inflation).
+    """
+
+    clamp_force: np.ndarray
+    clamp_moment: np.ndarray
+    clamp_position: np.ndarray
+    clamp_direction: np.ndarray
+    sigma: dict
+
+
+@dataclass(frozen=True)
+class ImageFit:
+    """The rod model fitted to the images, with everything needed to trust it.
+
+    Attributes
+    ----------
+    tip_force, tip_moment : ndarray, shape (3,)
+        f(L) [N], m(L) about p(L) [N m], world frame.
+    covariance : ndarray, shape (6, 6)
+        Of (tip_force, tip_moment): pixel noise and, where the calibration has one, its
+        covariance [SI units squared].
+    covariance_pixels, covariance_calibration : ndarray, shape (6, 6)
+        The two parts of `covariance` (the second zero without a calibration covariance).
+    clamp_force, clamp_moment, clamp_position, clamp_direction : ndarray, shape (3,)
+        The fitted clamp wrench [N, N m] and pose [m, unit].
+    parameters : tuple of str
+        The fitted parameters' names.
+    parameter_covariance : ndarray, shape (k, k)
+        Their covariance [SI units squared; the tilts in rad^2].
+    points : ndarray, shape (n_points, 3)
+        The fitted centreline at `s`, world frame [m].
+    s : ndarray, shape (n_points,)
+        Arc lengths of `points` [m], 0 to L.
+    view_residuals : dict of str to ndarray
+        Each view's sample residuals at the optimum [px] (distance to the projected model
+        curve along the sample's normal; 0 at the ends and where the curve overlaps itself).
+    view_rms : dict of str to float
+        RMS of each view's nonzero sample residuals [px].
+    pixel_noise : dict of str to float
+        Each view's noise estimated from its residuals (robust scale) [px].
+    inflation : dict of str to float
+        Each view's variance inflation from the residuals' correlation along the rod.
+    chi2 : float
+        Sum of the squared weighted residuals (samples, nodes, priors).
+    dof : int
+        Residual rows minus fitted parameters.
+    nfev : int
+        Model evaluations.
+    status, message : int, str
+        `scipy.optimize.least_squares`'s.
+    flags : tuple of str
+        Why the fit is doubtful (empty: reliable as a fit).
+    notes : tuple of str
+        What the estimate assumed (a calibration taken as exact).
+    shape : KirchhoffShape
+        The fitted model.
+    state : ImageFitState
+        To warm-start the next frame.
+    """
+
+    tip_force: np.ndarray
+    tip_moment: np.ndarray
+    covariance: np.ndarray
+    covariance_pixels: np.ndarray
+    covariance_calibration: np.ndarray
+    clamp_force: np.ndarray
+    clamp_moment: np.ndarray
+    clamp_position: np.ndarray
+    clamp_direction: np.ndarray
+    parameters: tuple
+    parameter_covariance: np.ndarray
+    points: np.ndarray
+    s: np.ndarray
+    view_residuals: dict
+    view_rms: dict
+    pixel_noise: dict
+    inflation: dict
+    chi2: float
+    dof: int
+    nfev: int
+    status: int
+    message: str
+    flags: tuple
+    notes: tuple
+    shape: KirchhoffShape
+    state: ImageFitState
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(fx, fy, fz, mx, my, mz) at the tip, shape (6,)."""
+        return np.concatenate([self.tip_force, self.tip_moment])
+
+    def report(self) -> str:
+        """The fit in a few readable lines."""
+        std = np.sqrt(np.diagonal(self.covariance))
+        lines = [f"image fit: {len(self.view_rms)} views, {self.nfev} evaluations, "
+                 f"{self.message}",
+                 "tip force  [N]  : " + "  ".join(f"{v:+.5f} +/- {e:.5f}" for v, e in
+                                                  zip(self.tip_force, std[:3], strict=True)),
+                 "tip moment [N m]: " + "  ".join(f"{v:+.6f} +/- {e:.6f}" for v, e in
+                                                  zip(self.tip_moment, std[3:], strict=True)),
+                 "clamp at (" + ", ".join(f"{1e3 * v:.3f}" for v in self.clamp_position)
+                 + ") mm, direction (" + ", ".join(f"{v:.5f}" for v in self.clamp_direction)
+                 + ")"]
+        for name in self.view_rms:
+            lines.append(f"view {name!r}: RMS {self.view_rms[name]:.3f} px, noise "
+                         f"{self.pixel_noise[name]:.3f} px, variance inflation "
+                         f"{self.inflation[name]:.2f}")
+        lines += [f"flag: {f}" for f in self.flags] + [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def variance_inflation(residuals: np.ndarray, where: np.ndarray) -> float:
+    """How much correlation along the rod inflates the variance of what the samples fix.
+
+    The residuals (n,) [px], put in order along the curve (`where`, the feet's curve
+    parameter), have the autocorrelation rho_k; a smooth function of the samples (a mean,
+    a low-order fit: the wrench) has its variance multiplied by the integrated
+    autocorrelation time tau = 1 + 2 sum_{k=1..M} rho_k. The window M is Sokal's: the
+    smallest M with M >= SOKAL_C tau(M) (so that a slowly varying error, such as a
+    silhouette's edge quantisation, is summed over its whole reach; an independent noise
+    gives M = SOKAL_C), at most n / 4. At least 1.
+
+    References
+    ----------
+    Sokal, Monte Carlo methods in statistical mechanics (1997), section 3; the same estimator
+    as emcee's `integrated_time`.
+    """
+    n = len(residuals)
+    if n < 8 * SOKAL_C:
+        return 1.0
+    r = residuals[np.argsort(where, kind="stable")]
+    r = r - r.mean()
+    # the autocorrelation by FFT (zero-padded: no wrap-around)
+    size = 1 << int(2 * n - 1).bit_length()
+    spectrum = np.fft.rfft(r, size)
+    acf = np.fft.irfft(spectrum * np.conj(spectrum), size)[:n]
+    if not acf[0] > 0:
+        return 1.0
+    acf /= acf[0]
+    tau = 2.0 * np.cumsum(acf) - 1.0
+    lags = np.arange(n)
+    ok = (lags >= SOKAL_C * tau) & (lags <= n // 4)
+    m = int(np.argmax(ok)) if np.any(ok) else n // 4
+    return max(1.0, float(tau[m]))
+
+
+class _ImageProblem:
+    """Weighted residuals and Jacobian of the image fit in dimensionless unknowns (internal).
+
+    x = (n(0) L^2 / EI, m(0) L / EI, (p(0) - p_ref) / L, a, b) with the direction
+    d(0) = (d_ref + a e_a + b e_b) / |...|, (e_a, e_b) = `perpendicular_axes(d_ref)`; the
+    position and tilts are left out (fixed) with ``fix_clamp``. Rows: each view's sample
+    and node residuals [px] over its sigma, then the prior's (position over its standard
+    deviation, the tilts over theirs).
+    """
+
+    def __init__(self, cameras: CameraSet, lines: list[Centreline2D], rod: Rod,
+                 gravity: np.ndarray, p_ref: np.ndarray, d_ref: np.ndarray, *,
+                 fix_clamp: bool, prior: tuple[float, float], extensible: bool,
+                 sigma: np.ndarray):
+        self.cameras, self.rod, self.g = cameras, rod, gravity
+        self.L = rod.length
+        self.force_unit = rod.bending_stiffness / self.L**2
+        self.moment_unit = rod.bending_stiffness / self.L
+        self.p_ref, self.d_ref = p_ref, d_ref
+        self.axes = perpendicular_axes(d_ref)
+        self.fix_clamp, self.prior, self.extensible = fix_clamp, prior, extensible
+        self.k = 6 if fix_clamp else 11
+        self.units = np.array([self.force_unit] * 3 + [self.moment_unit] * 3
+                              + ([] if fix_clamp else [self.L] * 3 + [1.0, 1.0]))
+        self.names = ("force0_x", "force0_y", "force0_z", "moment0_x", "moment0_y",
+                      "moment0_z") + (() if fix_clamp else (
+                          "position0_x", "position0_y", "position0_z", "direction_a",
+                          "direction_b"))
+        n_nodes = node_count(cameras, self.L, p_ref, NODE_PIXELS)
+        self.s_nodes = np.linspace(0.0, self.L, n_nodes + 1)
+        self.views = [ViewResiduals(cam, line, True, FIT_STRIDE, ends="taper")
+                      for cam, line in zip(cameras, lines, strict=True)]
+        self.sigma = np.asarray(sigma, dtype=float)  # (n_views,) [px]
+        self.nfev = 0
+        self._key = None
+        self._value = None
+
+    def pose(self, x: np.ndarray):
+        """(p(0), d(0), d d(0)/d(a, b) in the shape's tilt axes, shape (2, 2))."""
+        if self.fix_clamp:
+            return self.p_ref, self.d_ref, np.eye(2)
+        p0 = self.p_ref + self.L * x[6:9]
+        v = self.d_ref + x[9] * self.axes[0] + x[10] * self.axes[1]
+        norm = float(np.linalg.norm(v))
+        d0 = v / norm
+        dd = (self.axes - np.outer(self.axes @ d0, d0)) / norm
+        return p0, d0, dd @ perpendicular_axes(d0).T
+
+    def beyond_bound(self, x: np.ndarray) -> bool:
+        """Whether x's clamp wrench is beyond the shooting's `MAX_LOAD` (not integrated)."""
+        return float(np.linalg.norm(x[0:3]) + np.linalg.norm(x[3:6])) > MAX_LOAD
+
+    def shape(self, x: np.ndarray, sensitivities: bool = True) -> KirchhoffShape:
+        """The forward model at x."""
+        p0, d0, _ = self.pose(x)
+        self.nfev += 1
+        return kirchhoff_shape(self.rod, x[0:3] * self.force_unit, x[3:6] * self.moment_unit,
+                               self.g, clamp_position=p0, clamp_direction=d0,
+                               sensitivities=("wrench+direction" if sensitivities else None),
+                               rtol=FIT_RTOL, extensible=self.extensible)
+
+    def nodes(self, x: np.ndarray):
+        """Model nodes (N, 3) [m], their Jacobian by x (N, 3, k) [m], and the shape."""
+        sh = self.shape(x)
+        nodes = sh.positions(self.s_nodes)
+        dp = sh.position_jacobian(self.s_nodes)  # (N, 3, 8) [m per SI unit]
+        jac = np.empty((len(nodes), 3, self.k))
+        jac[:, :, 0:6] = dp[:, :, 0:6] * self.units[0:6]
+        if not self.fix_clamp:
+            _, _, tilt = self.pose(x)
+            jac[:, :, 6:9] = self.L * np.eye(3)
+            jac[:, :, 9:11] = dp[:, :, 6:8] @ tilt.T
+        return nodes, jac, sh
+
+    def row_scale(self, view: ViewResiduals, sigma: float) -> np.ndarray:
+        """1 / standard deviation of each of a view's rows: samples and nodes, the tip [1/px]."""
+        scale = np.full(view.n_rows + len(self.s_nodes), 1.0 / sigma)
+        scale[-1] = 1.0 / TIP_STD_PX
+        return scale
+
+    def n_rows(self) -> int:
+        """Residual rows of all views and the prior."""
+        return sum(v.n_rows + len(self.s_nodes) for v in self.views) + (
+            0 if self.fix_clamp else 5)
+
+    def prior_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The clamp prior's residuals (5,) and Jacobian (5, k); empty with ``fix_clamp``."""
+        if self.fix_clamp:
+            return np.zeros(0), np.zeros((0, self.k))
+        sp, sa = self.prior
+        w = np.array([self.L / sp] * 3 + [1.0 / sa] * 2)
+        jac = np.zeros((5, self.k))
+        jac[np.arange(5), 6 + np.arange(5)] = w
+        return w * x[6:11], jac
+
+    def evaluate(self, x: np.ndarray):
+        """Weighted residuals and Jacobian at x, and the views' geometry; cached on x."""
+        key = x.tobytes()
+        if key == self._key:
+            return self._value
+        if self.beyond_bound(x):
+            n = self.n_rows()
+            value = (np.full(n, 1e8), np.zeros((n, self.k)), None, None)
+        else:
+            nodes, dnodes, sh = self.nodes(x)
+            res, jac, geometry = [], [], []
+            for view, sig in zip(self.views, self.sigma, strict=True):
+                g = view.geometry(nodes)
+                geometry.append(g)
+                scale = self.row_scale(view, sig)
+                res.append(g["res"] * scale)
+                jac.append(view.jacobian(g, nodes, dnodes) * scale[:, None])
+            r_p, j_p = self.prior_rows(x)
+            value = (np.concatenate(res + [r_p]), np.vstack(jac + [j_p]), sh, geometry)
+        self._key, self._value = key, value
+        return value
+
+    def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV):
+        """Trust-region reflective least squares with the soft-L1 loss from x0."""
+        return least_squares(lambda x: self.evaluate(x)[0], x0,
+                             jac=lambda x: self.evaluate(x)[1], method="trf", loss="soft_l1",
+                             f_scale=LOSS_SIGMAS, x_scale="jac", max_nfev=max_nfev,
+                             xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL, verbose=VERBOSE)
+
+    def pack(self, clamp_force, clamp_moment, clamp_position, clamp_direction) -> np.ndarray:
+        """The unknowns of a clamp wrench and pose (the direction as tilts about d_ref)."""
+        x = np.zeros(self.k)
+        x[0:3] = np.asarray(clamp_force, float) / self.force_unit
+        x[3:6] = np.asarray(clamp_moment, float) / self.moment_unit
+        if not self.fix_clamp:
+            x[6:9] = (np.asarray(clamp_position, float) - self.p_ref) / self.L
+            d = np.asarray(clamp_direction, float)
+            d = d / np.linalg.norm(d)
+            c = float(d @ self.d_ref)
+            x[9:11] = (self.axes @ d) / max(c, 1e-6)  # d ~ d_ref + a e_a + b e_b
+        return x
+
+
+def _soft_l1_weights(r: np.ndarray) -> np.ndarray:
+    """The soft-L1 loss's Gauss-Newton weights rho'(z) of residuals r (in sigmas)."""
+    return 1.0 / np.sqrt(1.0 + (r / LOSS_SIGMAS) ** 2)
+
+
+def _view_noise(pb: _ImageProblem, geometry: list[dict]):
+    """Each view's robust noise [px], variance inflation, nonzero residuals and their feet."""
+    noise, inflation, resid = [], [], []
+    for g in geometry:
+        r = g["r_n"]
+        nz = r != 0
+        rr = r[nz]
+        where = ((g["seg"] + g["alpha"]) / g["m"])[nz]
+        sigma = 1.4826 * float(np.median(np.abs(rr))) if len(rr) else float("nan")
+        noise.append(sigma)
+        # the correlation is that of the inliers (the robust loss leaves the rest out)
+        keep = np.abs(rr) < LOSS_SIGMAS * sigma
+        inflation.append(variance_inflation(rr[keep], where[keep]))
+        resid.append(r)
+    return np.array(noise), np.array(inflation), resid
+
+
+def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray,
+                             weights: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """d(weighted residuals)/d(calibration vector) at x, and the calibration's covariance.
+
+    None when the cameras carry no covariance. Central differences of each camera's
+    parameters, only its own view's rows changing.
+    """
+    cov = getattr(pb.cameras, "covariance", None)
+    if cov is None:
+        return None
+    c0 = pb.cameras.calibration_vector()
+    names = pb.cameras.calibration_names()
+    D = np.zeros((pb.n_rows(), len(c0)))
+    offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in pb.views])
+    for j, name in enumerate(names):
+        v = pb.cameras.names.index(name.rsplit(".", 1)[0])
+        h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
+        rows = []
+        for sign in (1.0, -1.0):
+            c = c0.copy()
+            c[j] += sign * h
+            cam = pb.cameras.with_calibration_vector(c)[v]
+            view = ViewResiduals(cam, pb.views[v].c, True, FIT_STRIDE, ends="taper")
+            rows.append(view.geometry(nodes)["res"])
+        D[offsets[v]:offsets[v + 1], j] = ((rows[0] - rows[1]) / (2 * h)
+                                           * pb.row_scale(pb.views[v], pb.sigma[v]))
+    return D * np.sqrt(weights)[:, None], np.asarray(cov, dtype=float)
+
+
+def _tip_jacobian(pb: _ImageProblem, sh: KirchhoffShape, x: np.ndarray) -> np.ndarray:
+    """d(f(L), m(L))/d x, shape (6, k) [SI per dimensionless unit]."""
+    tj = sh.tip_wrench_jacobian()
+    G = np.zeros((6, pb.k))
+    G[:, 0:6] = tj[:, 0:6] * pb.units[0:6]
+    if not pb.fix_clamp:
+        _, _, tilt = pb.pose(x)
+        G[:, 9:11] = tj[:, 6:8] @ tilt.T
+    return G
+
+
+def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: Rod, *,
+                           start: ImageFitState, gravity: npt.ArrayLike = (0, 0, -9.81),
+                           clamp_position: npt.ArrayLike = (0, 0, 0),
+                           clamp_direction: npt.ArrayLike = (1, 0, 0),
+                           fix_clamp: bool = False,
+                           clamp_std: tuple[float, float] = (CLAMP_POSITION_STD,
+                                                             CLAMP_ANGLE_STD),
+                           extensible: bool = True, n_points: int = 50) -> ImageFit:
+    """Fit the rod model to the views' centreline samples (module docstring).
+
+    Parameters
+    ----------
+    cameras : CameraSet
+    lines : list of Centreline2D
+        One per camera, in `cameras`' order (`centreline_from_image`).
+    rod : Rod
+    start : ImageFitState
+        Where the fit starts (the two-stage estimate, or the previous frame's fit); its
+        `sigma` are the views' first weights [px].
+    gravity : array_like, shape (3,)
+        [m/s^2], world frame.
+    clamp_position, clamp_direction : array_like, shape (3,)
+        The given clamp pose (world frame [m]; unit tangent): the prior's centre, or the
+        pose itself with ``fix_clamp``.
+    fix_clamp : bool
+        Hold the clamp pose at the given one.
+    clamp_std : (float, float)
+        The prior's standard deviations: position per coordinate [m], direction per tilt
+        axis [rad].
+    extensible : bool
+        The extensible, shearable rod (as `fit_rod_model`).
+    n_points : int
+        Points of `ImageFit.points`.
+
+    Returns
+    -------
+    ImageFit
+
+    Raises
+    ------
+    DidNotConverge
+        When the fit stops without converging or ends beyond the load bound.
+    """
+    g = np.asarray(gravity, dtype=float)
+    p_ref = np.asarray(clamp_position, dtype=float)
+    d_ref = np.asarray(clamp_direction, dtype=float)
+    d_ref = d_ref / np.linalg.norm(d_ref)
+    sigma0 = np.array([start.sigma.get(c.name, 0.1) for c in cameras], dtype=float)
+    pb = _ImageProblem(cameras, lines, rod, g, p_ref, d_ref, fix_clamp=fix_clamp,
+                       prior=tuple(clamp_std), extensible=extensible, sigma=sigma0)
+    x = pb.pack(start.clamp_force, start.clamp_moment, start.clamp_position,
+                start.clamp_direction)
+    # two passes: the first with the given weights, the second with each view's noise and
+    # correlation measured at the first's optimum (a different weighting moves the optimum
+    # little, so the second pass is short)
+    result = None
+    for _ in range(2):
+        try:
+            result = pb.fit(x)
+        except ValueError as exc:  # the forward model failed at a trial point
+            raise DidNotConverge(f"image fit: {exc}") from exc
+        if result.status <= 0 or pb.beyond_bound(result.x):
+            raise DidNotConverge(f"image fit did not converge after {pb.nfev} evaluations "
+                                 f"({result.message})")
+        x = result.x
+        _, _, _, geometry = pb.evaluate(x)
+        noise, inflation, _ = _view_noise(pb, geometry)
+        sigma = noise * np.sqrt(inflation)
+        if not np.all(np.isfinite(sigma) & (sigma > 0)):
+            raise DidNotConverge("image fit: a view has no residuals to estimate its noise "
+                                 "from (the model curve lies off the rod in it)")
+        # a common scale of the weights leaves the optimum where it is (but for the
+        # soft-L1 loss's reach): refitted only when the views' relative weights change
+        ratio = sigma / pb.sigma
+        pb.sigma = sigma
+        pb._key = None
+        if np.ptp(ratio) <= 0.1 * np.mean(ratio):
+            break
+    return _summarise(pb, x, result, n_points)
+
+
+def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> ImageFit:
+    r, J, sh, geometry = pb.evaluate(x)
+    noise, inflation, resid = _view_noise(pb, geometry)
+    w = _soft_l1_weights(r)
+    Jw = J * np.sqrt(w)[:, None]
+    info = Jw.T @ Jw
+    cov_x = np.linalg.pinv(info, hermitian=True)
+    G = _tip_jacobian(pb, sh, x)
+    cov_pix = G @ cov_x @ G.T
+    notes, flags = [], []
+    nodes = pb.nodes(x)[0]
+    cal = _calibration_sensitivity(pb, x, nodes, w)
+    cov_cal = np.zeros((6, 6))
+    cov_x_total = cov_x
+    if cal is None:
+        notes.append("the calibration carries no covariance: taken as exact (the interval "
+                     "covers the pixel noise only)")
+    else:
+        D, sigma_c = cal
+        S = -cov_x @ (Jw.T @ D)  # d x / d c
+        cov_xc = S @ sigma_c @ S.T
+        cov_cal = G @ cov_xc @ G.T
+        cov_x_total = cov_x + cov_xc
+    if result.status == 0:
+        flags.append(f"the image fit stopped after {pb.nfev} evaluations without converging")
+    names = pb.cameras.names
+    view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
+                else float("nan") for n, rv in zip(names, resid, strict=True)}
+    _view_flags(pb, geometry, names, view_rms, flags)
+    s_out = np.linspace(0.0, pb.L, n_points)
+    p0, d0, _ = pb.pose(x)
+    units = pb.units
+    state = ImageFitState(sh.clamp_force.copy(), sh.clamp_moment.copy(), p0.copy(), d0.copy(),
+                          dict(zip(names, pb.sigma.tolist(), strict=True)))
+    return ImageFit(
+        tip_force=sh.tip_force, tip_moment=sh.tip_moment, covariance=cov_pix + cov_cal,
+        covariance_pixels=cov_pix, covariance_calibration=cov_cal,
+        clamp_force=sh.clamp_force, clamp_moment=sh.clamp_moment, clamp_position=p0,
+        clamp_direction=d0, parameters=pb.names,
+        parameter_covariance=cov_x_total * np.outer(units, units),
+        points=sh.positions(s_out), s=s_out,
+        view_residuals=dict(zip(names, resid, strict=True)), view_rms=view_rms,
+        pixel_noise=dict(zip(names, noise.tolist(), strict=True)),
+        inflation=dict(zip(names, inflation.tolist(), strict=True)),
+        chi2=float(r @ r), dof=int(len(r) - pb.k), nfev=pb.nfev, status=int(result.status),
+        message=str(result.message), flags=tuple(flags), notes=tuple(notes), shape=sh,
+        state=state)
+
+
+def _view_flags(pb, geometry, names, view_rms, flags) -> None:
+    """The curve reconstruction's checks of a view, on the model curve (appended to flags)."""
+    from rodload.vision._curve import (
+        ASTRAY_FRACTION,
+        MISFIT_FRACTION,
+        MISFIT_PX,
+        SYSTEMATIC_MISFIT,
+        UNRELIABLE_RMS_PX,
+    )
+    from rodload.vision._multiview import systematic_misfit
+
+    for view, g, name in zip(pb.views, geometry, names, strict=True):
+        r = g["r_n"]
+        nz = r != 0
+        misfit = float(np.mean(np.abs(r) > MISFIT_PX))
+        if misfit > MISFIT_FRACTION:
+            flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
+                         f"lie {MISFIT_PX} px or more from the model curve (the rod model or "
+                         f"the calibration does not fit the images)")
+        astray = float(np.mean(g["dist"] > view.cover))
+        if astray > ASTRAY_FRACTION:
+            flags.append(f"view {name!r}: {100 * astray:.1f} % of the model curve's nodes lie "
+                         f"more than {view.cover} px from the rod's centreline")
+        if not view.c.binary:
+            where = ((g["seg"] + g["alpha"]) / g["m"])[nz]
+            systematic = systematic_misfit(r[nz], where)
+            if systematic > SYSTEMATIC_MISFIT:
+                flags.append(f"view {name!r}: the model curve's misfit is systematic (its "
+                             f"residuals averaged along the rod are {systematic:.1f} times "
+                             f"what the samples' noise gives, above {SYSTEMATIC_MISFIT:g}): "
+                             f"the rod model or the calibration does not fit the images")
+        if not view_rms[name] <= UNRELIABLE_RMS_PX:
+            flags.append(f"view {name!r}: residual RMS {view_rms[name]:.2f} px (above "
+                         f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")
