@@ -1,0 +1,158 @@
+"""The image fit (`rodload.vision.estimate_from_images`): the rod model fitted to the views.
+
+Known answers: shapes of the Kirchhoff solver (sim.solve_rod, the fit's own inextensible
+model, so the model is exact) rendered on the paper rig with seeded sensor noise and seen
+through the true cameras. Bounds are about twice what these seeds measure.
+"""
+
+import numpy as np
+import pytest
+
+from rodload import DidNotConverge, load_rod
+from rodload.vision import (
+    ImageFitState,
+    centreline_from_image,
+    estimate_from_images,
+    fit_rod_to_centrelines,
+)
+from rodload.vision._image_bound import image_wrench_bound
+from rodload.vision._image_fit import variance_inflation
+
+sim = pytest.importorskip("sim")
+
+ROD = load_rod("scenarios/rods/paper_sim.toml")
+FORCE, MOMENT = np.array([0.0, -0.5, -1.0]), np.array([0.02, 0.0, 0.01])
+WRENCH = np.concatenate([FORCE, MOMENT])
+
+
+def centrelines(cameras, images):
+    return [centreline_from_image(im, None, view=c.name)
+            for c, im in zip(cameras, images, strict=True)]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    rig = sim.load_rig("paper")
+    eq = sim.solve_rod(ROD, force=FORCE, moment=MOMENT, gravity=(0, 0, -9.81),
+                       solver="kirchhoff")
+    images = sim.render_views(rig, eq.sample(4001).positions, ROD.radius, seed=1)
+    return rig.camera_set(), images, eq
+
+
+@pytest.fixture(scope="module")
+def estimate(scene):
+    cameras, images, _ = scene
+    return estimate_from_images(images, cameras, ROD, extensible=False)
+
+
+def test_the_wrench_comes_back_within_its_interval(estimate):
+    err = estimate.wrench - WRENCH
+    z = err / estimate.std
+    print("z", np.round(z, 2), "relative force error",
+          np.linalg.norm(err[:3]) / np.linalg.norm(FORCE))
+    assert estimate.method == "image" and estimate.reliable
+    assert np.all(np.abs(z) < 3.0)  # measured at most 1.4
+    # measured 0.018 % of the force and 0.22 % of the moment (two-stage kirchhoff: 0.05 %
+    # and 0.7 % on the same images)
+    assert np.linalg.norm(err[:3]) / np.linalg.norm(FORCE) < 4e-4
+    assert np.linalg.norm(err[3:]) / np.linalg.norm(MOMENT) < 5e-3
+    fit = estimate.fit
+    assert set(fit.view_rms) == {"left", "right"}
+    assert all(v < 0.05 for v in fit.view_rms.values())  # measured 0.021 to 0.024 px
+    # the clamp found within a fraction of a pixel (0.22 mm here) of the truth, from a prior
+    # 0.5 mm wide: measured 51 um along the rod on this seed, 58 um on another (the images'
+    # samples themselves, not the tip's residual, prefer it: a bias of the ridge of the
+    # rendered rod that the wrench does not take up, its z within 1.4)
+    assert np.linalg.norm(fit.clamp_position) < 0.12e-3
+    assert "exact" in " ".join(fit.notes)  # no calibration covariance: said
+    assert fit.points.shape == (50, 3)
+
+
+def test_the_bound_matches_the_fit_covariance(scene, estimate):
+    cameras, images, _ = scene
+    bound = image_wrench_bound(images, cameras, ROD, FORCE, MOMENT, extensible=False)
+    ratio = estimate.std / bound["std"]
+    print("fit std / bound", np.round(ratio, 3))
+    assert np.all((ratio > 0.9) & (ratio < 1.15))  # measured 0.99 to 1.04
+    assert bound["force_error"] > 0 and bound["moment_error"] > 0
+
+
+def test_a_clamp_prior_slid_along_the_rod_comes_back(scene, estimate):
+    """The images fix the clamp's place along the rod: a prior 1 mm off along the clamp's
+    axis (4.5 px here, twice its standard deviation) ends where the true prior does."""
+    cameras, images, _ = scene
+    lines = centrelines(cameras, images)
+    start = estimate.fit.state
+    moved = fit_rod_to_centrelines(cameras, lines, ROD, start=start, extensible=False,
+                                   clamp_position=(1e-3, 0.0, 0.0))
+    shift = moved.clamp_position - estimate.fit.clamp_position
+    std = np.sqrt(np.diagonal(estimate.fit.parameter_covariance)[6:9])
+    print("clamp moved by", shift * 1e6, "um; its std", std * 1e6, "um")
+    assert np.all(np.abs(shift) < 2.0 * std)  # measured 0.9 std along the rod, 0.1 across
+    dz = (moved.wrench - estimate.wrench) / estimate.std
+    print("wrench moved by", np.round(dz, 3), "std")
+    assert np.all(np.abs(dz) < 0.25)  # measured at most 0.13
+
+
+def test_a_warm_start_gives_the_cold_estimate(scene, estimate):
+    cameras, images, _ = scene
+    warm = estimate_from_images(images, cameras, ROD, extensible=False, initial=estimate.fit)
+    assert warm.fit.nfev < estimate.fit.nfev
+    assert np.all(np.abs(warm.wrench - estimate.wrench) < 0.3 * estimate.std)
+
+
+def test_a_fixed_clamp_is_held(scene):
+    cameras, images, _ = scene
+    est = estimate_from_images(images, cameras, ROD, extensible=False, fix_clamp=True)
+    assert np.array_equal(est.fit.clamp_position, np.zeros(3))
+    assert len(est.fit.parameters) == 6
+    assert np.all(np.abs(est.wrench - WRENCH) < 3.0 * est.std)
+
+
+def test_a_start_far_off_does_not_converge_silently(scene):
+    """A start ten times the load: the fit either comes back or says it did not converge."""
+    cameras, images, _ = scene
+    lines = centrelines(cameras, images)
+    start = ImageFitState(np.array([0.0, -20.0, 10.0]), np.array([0.0, 0.0, 0.0]),
+                          np.zeros(3), np.array([1.0, 0.0, 0.0]), {"left": 0.1, "right": 0.1})
+    try:
+        fit = fit_rod_to_centrelines(cameras, lines, ROD, start=start, extensible=False)
+    except DidNotConverge as exc:
+        assert "did not converge" in str(exc)
+    else:
+        assert fit.flags or np.all(np.abs(fit.wrench - WRENCH)
+                                   < 3.0 * np.sqrt(np.diagonal(fit.covariance)))
+
+
+def test_bad_input_is_named(scene):
+    cameras, images, _ = scene
+    with pytest.raises(ValueError, match=r"images: expected one per camera \(2: left, right\)"):
+        estimate_from_images(images[:1], cameras, ROD)
+    with pytest.raises(ValueError, match="view 'left': expected an image of 2560 x 1920"):
+        estimate_from_images([images[0][:100], images[1]], cameras, ROD)
+    with pytest.raises(ValueError, match="clamp_position_std: expected a standard deviation"):
+        estimate_from_images(images, cameras, ROD, clamp_position_std=0.0)
+    with pytest.raises(ValueError, match="rod: expected a rodload.Rod"):
+        estimate_from_images(images, cameras, "rod.toml")
+
+
+def test_variance_inflation_of_known_correlations():
+    """Independent noise: 1; an AR(1) series of coefficient phi: (1 + phi) / (1 - phi).
+
+    Means over 10 seeds of 4000 samples (one seed's estimate spreads by 11 % at phi = 0.5
+    and 20 % at 0.8; the means measured within 4 % of the exact values).
+    """
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    where = np.arange(n, dtype=float)
+    for phi, tol in ((0.0, 0.05), (0.5, 0.08), (0.8, 0.12)):
+        values = [variance_inflation(lfilter([1.0], [1.0, -phi], rng.normal(size=n)), where)
+                  for _ in range(10)]
+        assert np.mean(values) == pytest.approx((1 + phi) / (1 - phi), rel=tol)
+    # the order along the rod is `where`'s, not the array's
+    x = lfilter([1.0], [1.0, -0.5], rng.normal(size=n))
+    order = rng.permutation(n)
+    assert variance_inflation(x[order], where[order]) == pytest.approx(
+        variance_inflation(x, where))
