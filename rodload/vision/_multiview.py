@@ -351,39 +351,9 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         _, _, (u, r_n, dist, where) = view.residuals(nodes, None)
         name = cam.name
         n_samples[name] = len(line.points)
-        w, h = cam.image_size
-        with np.errstate(invalid="ignore"):
-            inside = ((u[:, 0] >= IMAGE_MARGIN) & (u[:, 1] >= IMAGE_MARGIN)
-                      & (u[:, 0] <= w - 1 - IMAGE_MARGIN) & (u[:, 1] <= h - 1 - IMAGE_MARGIN)
-                      & (cam.to_camera(nodes)[:, 2] > 0))
-        for a, b in _runs(~inside):
-            missing.append(f"view {name!r}: s = {s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} "
-                           f"mm of the curve lie outside the image")
-        if len(line.border) and inside.all():
-            k = np.argmin(np.linalg.norm(u[:, None] - line.border[None], axis=2).min(axis=1))
-            x, y = line.border.mean(axis=0)
-            missing.append(f"view {name!r}: the rod runs off the image near pixel "
-                           f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
-        # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
-        # rod pixels without centreline samples (a self-crossing) still count as rod
-        bare = inside & ~_on_rod(line, u)
-        for a, b in _runs(bare):
-            if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * state.length:
-                missing.append(f"view {name!r}: no rod in the image along s = "
-                               f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} mm of the curve")
-        # samples off the curve: the foot distance
-        foot = np.abs(r_n)
-        # off the curve: beyond OFF_CURVE_PX, or three times the view's typical distance
-        # where the whole view is off (a calibration that does not fit: unreliable, below,
-        # rather than a stretch of rod missing from the curve)
-        typical = 1.4826 * float(np.median(foot)) if len(foot) else 0.0
-        off = foot > max(OFF_CURVE_PX, 3.0 * typical)
-        n_off = int(off.sum()) * view.stride  # samples are about one per pixel of rod
-        if n_off >= MIN_OFF_CURVE_PX:
-            x, y = np.median(view.q[off], axis=0)
-            missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
-                           f"off the curve, around pixel ({x:.0f}, {y:.0f})")
-        misfit = float(np.mean(foot > MISFIT_PX))
+        view_missing, inside, off = missing_in_view(cam, line, view, nodes, u, r_n, s_nodes)
+        missing += view_missing
+        misfit = float(np.mean(np.abs(r_n) > MISFIT_PX))
         if misfit > MISFIT_FRACTION:
             flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
@@ -437,6 +407,55 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                                clamp_position=nodes[0].copy(), clamp_direction=t0,
                                clamp_given=clamp_given, method="curve", state=state,
                                n_samples=n_samples)
+
+
+def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndarray,
+                    r_n: np.ndarray, s_nodes: np.ndarray, what: str = "the curve"):
+    """What of the rod one view does not show on the curve, one sentence each.
+
+    Nodes (N, 3) [m] at arc lengths `s_nodes` [m] projected to `u` (N, 2) [px]: stretches
+    outside the image, the rod running off the image, stretches with no rod pixel near them
+    (the coarse mask grown by GAP_PX), and centreline samples far off the curve (their
+    residuals `r_n` [px]). Returns (sentences, which nodes are inside the image, which
+    samples are off the curve).
+    """
+    mm = 1e3
+    name = cam.name
+    missing = []
+    w, h = cam.image_size
+    with np.errstate(invalid="ignore"):
+        inside = ((u[:, 0] >= IMAGE_MARGIN) & (u[:, 1] >= IMAGE_MARGIN)
+                  & (u[:, 0] <= w - 1 - IMAGE_MARGIN) & (u[:, 1] <= h - 1 - IMAGE_MARGIN)
+                  & (cam.to_camera(nodes)[:, 2] > 0))
+    for a, b in _runs(~inside):
+        missing.append(f"view {name!r}: s = {s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} "
+                       f"mm of {what} lie outside the image")
+    if len(line.border) and inside.all():
+        k = np.argmin(np.linalg.norm(u[:, None] - line.border[None], axis=2).min(axis=1))
+        x, y = line.border.mean(axis=0)
+        missing.append(f"view {name!r}: the rod runs off the image near pixel "
+                       f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
+    # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
+    # rod pixels without centreline samples (a self-crossing) still count as rod
+    bare = inside & ~_on_rod(line, u)
+    length = s_nodes[-1] - s_nodes[0]
+    for a, b in _runs(bare):
+        if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * length:
+            missing.append(f"view {name!r}: no rod in the image along s = "
+                           f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} mm of {what}")
+    # samples off the curve: the foot distance
+    foot = np.abs(r_n)
+    # off the curve: beyond OFF_CURVE_PX, or three times the view's typical distance
+    # where the whole view is off (a calibration that does not fit: unreliable, below,
+    # rather than a stretch of rod missing from the curve)
+    typical = 1.4826 * float(np.median(foot)) if len(foot) else 0.0
+    off = foot > max(OFF_CURVE_PX, 3.0 * typical)
+    n_off = int(off.sum()) * view.stride  # samples are about one per pixel of rod
+    if n_off >= MIN_OFF_CURVE_PX:
+        x, y = np.median(view.q[off], axis=0)
+        missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
+                       f"off {what}, around pixel ({x:.0f}, {y:.0f})")
+    return missing, inside, off
 
 
 def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
