@@ -278,6 +278,20 @@ class KirchhoffShape:
         """dp(s)/d(parameters), shape (m, 3, k) [m per SI unit of each parameter]."""
         return self._sensitivities(s)[:, 0:3] * (self.rod.length / self._scales)
 
+    def positions_and_jacobian(self, s: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """`positions` and `position_jacobian` at s from one evaluation of the solution.
+
+        Returns p(s), shape (m, 3) [m], and dp(s)/d(parameters), shape (m, 3, k).
+        """
+        if not self.parameters:
+            raise ValueError("positions_and_jacobian: this shape was integrated without "
+                             "sensitivities; build it with kirchhoff_shape(..., "
+                             "sensitivities=...)")
+        k1 = 1 + len(self.parameters)
+        y = self._states(s)[:3 * k1].T.reshape(-1, 3, k1)  # rows p, columns (p, dp/d.)
+        L = self.rod.length
+        return self.clamp_position + L * y[:, :, 0], y[:, :, 1:] * (L / self._scales)
+
     def tip_wrench_jacobian(self) -> np.ndarray:
         """d(f(L), m(L))/d(parameters), shape (6, k) [SI]."""
         S = self._sensitivities(self.rod.length)[0]

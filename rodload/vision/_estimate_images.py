@@ -1,11 +1,12 @@
 """The tip wrench from one image per camera: the rod model fitted to the images.
 
 `estimate_from_images` runs, in order: the views' centreline samples
-(`centreline_from_image`); a start, either the previous frame's fit (`initial`) or the
-two-stage chain (the curve reconstruction `curve_from_centrelines`, then the two-stage `model`
-on its points, or `kirchhoff` where that fails); the image fit
-(`fit_rod_to_centrelines`); the result as a `TipWrench` of method "image" whose `fit` is the
-`ImageFit`.
+(`centreline_from_image`); the image fit (`fit_rod_to_centrelines`) from a start: the
+previous frame's fit (`initial`), else the curve grown from the clamp and its quick first fit,
+else the whole curve reconstruction (`curve_from_centrelines`), each start's wrench from the
+two-stage `model` on its points (or `kirchhoff` where that fails), the next start tried only
+where a fit failed, is incomplete or flagged; the result as a `TipWrench` of method "image"
+whose `fit` is the `ImageFit`.
 """
 
 from __future__ import annotations
@@ -20,6 +21,13 @@ from rodload._model_fit import _clamp_wrench_from_tip
 from rodload._rod import Rod
 from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import centreline_from_image
+from rodload.vision._curve import (
+    GROW_TURN_DEG,
+    CurveState,
+    fit_curve,
+    grow_curve,
+    state_from_polyline,
+)
 from rodload.vision._image_fit import (
     CLAMP_ANGLE_STD,
     CLAMP_POSITION_STD,
@@ -51,20 +59,12 @@ def _checked_images(images, cameras: CameraSet, masks):
     return images, masks
 
 
-def _two_stage_start(lines, cameras, rod, g, p0, d0, n_points):
-    """The start of the image fit: the curve reconstruction, then `model` (or `kirchhoff`).
-
-    Returns (ImageFitState, the CurveReconstruction).
-    """
-    rec = curve_from_centrelines(lines, cameras, length=rod.length, clamp_position=p0,
-                                 clamp_direction=d0, n_points=n_points)
-    if not rec.complete:
-        raise PartialShapeError("the rod is not seen whole in the views: "
-                                + "; ".join(rec.missing))
+def _start_from_points(points, rod, g, p0, d0, sigma) -> ImageFitState:
+    """The image fit's start from a curve's points: the two-stage `model`, or `kirchhoff`."""
     est = None
     for method in ("model", "kirchhoff"):
         try:
-            est = estimate_tip_wrench(rec.points, rod, g, method=method, clamp_position=p0,
+            est = estimate_tip_wrench(points, rod, g, method=method, clamp_position=p0,
                                       clamp_direction=d0, allow_partial=True)
         except (ValueError, DidNotConverge):
             est = None
@@ -73,9 +73,47 @@ def _two_stage_start(lines, cameras, rod, g, p0, d0, n_points):
     if not est:
         raise DidNotConverge("image fit: no start (the two-stage model and kirchhoff "
                              "estimates on the reconstructed curve both declined)")
-    n0, m0 = _clamp_wrench_from_tip(rec.points, rod, g, p0, est.force, est.moment)
+    n0, m0 = _clamp_wrench_from_tip(points, rod, g, p0, est.force, est.moment)
+    return ImageFitState(n0, m0, p0, d0, sigma)
+
+
+def _quick_start(lines, cameras, rod, g, p0, d0, n_points) -> ImageFitState:
+    """A start from the curve grown from the clamp and its quick first fit (no checks).
+
+    The curve reconstruction's first two steps (`grow_curve`, the coarse `fit_curve`); the
+    image fit's own checks then say whether the rod was seen whole.
+    """
+    poly = grow_curve(cameras, lines, p0, d0, rod.length, cone=np.radians(40.0),
+                      turn_deg=GROW_TURN_DEG)
+    if len(poly) < 3:
+        raise PartialShapeError("no curve could be grown from the clamp along the rod in "
+                                "the views (the clamp is not on the rod in the images)")
+    start = state_from_polyline(poly, 8)
+    start.coefficients[0] = d0
+    start = CurveState(start.coefficients, p0, rod.length)
+    state, model, result, views = fit_curve(cameras, lines, start, fix_start=True,
+                                            fix_direction=True, fix_length=True, coarse=True)
+    nodes = model.nodes(result.x, jacobian=False)[0]
+    s_nodes = np.linspace(0.0, rod.length, len(nodes))
+    s = np.linspace(0.0, rod.length, n_points)
+    points = np.column_stack([np.interp(s, s_nodes, nodes[:, a]) for a in range(3)])
+    sigma = {}
+    for cam, view in zip(cameras, views, strict=True):
+        r = view.geometry(nodes)["r_n"]
+        r = r[r != 0]
+        sigma[cam.name] = max(1.4826 * float(np.median(np.abs(r))), 0.02) if len(r) else 0.1
+    return _start_from_points(points, rod, g, p0, d0, sigma)
+
+
+def _two_stage_start(lines, cameras, rod, g, p0, d0, n_points) -> ImageFitState:
+    """The start from the whole curve reconstruction (`curve_from_centrelines`)."""
+    rec = curve_from_centrelines(lines, cameras, length=rod.length, clamp_position=p0,
+                                 clamp_direction=d0, n_points=n_points)
+    if not rec.complete:
+        raise PartialShapeError("the rod is not seen whole in the views: "
+                                + "; ".join(rec.missing))
     sigma = {name: max(float(v), 0.02) for name, v in rec.view_rms.items()}
-    return ImageFitState(n0, m0, p0, d0, sigma), rec
+    return _start_from_points(rec.points, rod, g, p0, d0, sigma)
 
 
 def estimate_from_images(images, cameras: CameraSet, rod: Rod,
@@ -146,18 +184,37 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
              for cam, image, mask in zip(cameras, images, masks, strict=True)]
     if isinstance(initial, ImageFit):
         initial = initial.state
-    if initial is None:
-        start, _ = _two_stage_start(lines, cameras, rod, g, p0, d0, n_points)
-    elif isinstance(initial, ImageFitState):
-        start = initial
-    else:
+    if initial is not None and not isinstance(initial, ImageFitState):
         raise ValueError(f"initial: expected an ImageFit or ImageFitState, got "
                          f"{type(initial).__name__}")
-    fit = fit_rod_to_centrelines(cameras, lines, rod, start=start, gravity=g,
-                                 clamp_position=p0, clamp_direction=d0, fix_clamp=fix_clamp,
-                                 clamp_std=(clamp_position_std, clamp_angle_std),
-                                 extensible=extensible, n_points=n_points)
-    return tip_wrench_from_fit(fit, rod, g)
+    kwargs = {"gravity": g, "clamp_position": p0, "clamp_direction": d0,
+              "fix_clamp": fix_clamp, "clamp_std": (clamp_position_std, clamp_angle_std),
+              "extensible": extensible, "n_points": n_points}
+    # the starts in turn, the next only where the last fit failed, is incomplete or
+    # flagged: the previous frame's fit, the quick curve, the whole curve reconstruction
+    starts = ([("previous frame", lambda: initial)] if initial is not None else []) + [
+        ("quick curve", lambda: _quick_start(lines, cameras, rod, g, p0, d0, n_points)),
+        ("curve reconstruction", lambda: _two_stage_start(lines, cameras, rod, g, p0, d0,
+                                                          n_points))]
+    best, errors = None, []
+    for name, make in starts:
+        try:
+            fit = fit_rod_to_centrelines(cameras, lines, rod, start=make(),
+                                         distant_start=name != "previous frame", **kwargs)
+        except (PartialShapeError, DidNotConverge) as exc:
+            errors.append((name, exc))
+            continue
+        if best is None or (fit.complete, not fit.flags) > (best.complete, not best.flags):
+            best = fit
+        if best.complete and not best.flags:
+            break
+    if best is None:
+        kind = type(errors[-1][1])
+        raise kind("; ".join(f"from the {name}: {exc}" for name, exc in errors))
+    if not best.complete:
+        raise PartialShapeError("the rod is not seen whole in the views: "
+                                + "; ".join(best.missing))
+    return tip_wrench_from_fit(best, rod, g)
 
 
 def tip_wrench_from_fit(fit: ImageFit, rod: Rod, gravity: np.ndarray) -> TipWrench:

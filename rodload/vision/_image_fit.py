@@ -47,6 +47,8 @@ from rodload._rod import Rod
 from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import Centreline2D
 from rodload.vision._curve import FIT_STRIDE, NODE_PIXELS, node_count
+from rodload.vision._image_checks import view_flags
+from rodload.vision._multiview import missing_in_view
 from rodload.vision._view_residuals import ViewResiduals
 
 CLAMP_POSITION_STD = 0.5e-3
@@ -140,6 +142,11 @@ class ImageFit:
         Why the fit is doubtful (empty: reliable as a fit).
     notes : tuple of str
         What the estimate assumed (a calibration taken as exact).
+    complete : bool
+        Whether every view shows the rod along the whole model curve (the curve
+        reconstruction's checks: `missing_in_view`).
+    missing : tuple of str
+        What is missing and where, one sentence each.
     shape : KirchhoffShape
         The fitted model.
     state : ImageFitState
@@ -170,6 +177,8 @@ class ImageFit:
     message: str
     flags: tuple
     notes: tuple
+    complete: bool
+    missing: tuple
     shape: KirchhoffShape
     state: ImageFitState
 
@@ -297,8 +306,7 @@ class _ImageProblem:
     def nodes(self, x: np.ndarray):
         """Model nodes (N, 3) [m], their Jacobian by x (N, 3, k) [m], and the shape."""
         sh = self.shape(x)
-        nodes = sh.positions(self.s_nodes)
-        dp = sh.position_jacobian(self.s_nodes)  # (N, 3, 8) [m per SI unit]
+        nodes, dp = sh.positions_and_jacobian(self.s_nodes)  # (N, 3), (N, 3, 8) [m, m/SI]
         jac = np.empty((len(nodes), 3, self.k))
         jac[:, :, 0:6] = dp[:, :, 0:6] * self.units[0:6]
         if not self.fix_clamp:
@@ -350,12 +358,30 @@ class _ImageProblem:
         self._key, self._value = key, value
         return value
 
-    def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV):
-        """Trust-region reflective least squares with the soft-L1 loss from x0."""
-        return least_squares(lambda x: self.evaluate(x)[0], x0,
-                             jac=lambda x: self.evaluate(x)[1], method="trf", loss="soft_l1",
-                             f_scale=LOSS_SIGMAS, x_scale="jac", max_nfev=max_nfev,
-                             xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL, verbose=VERBOSE)
+    def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV, robust: bool = True):
+        """Least squares from x0, robust or plain.
+
+        Trust-region reflective with the soft-L1 loss over every unknown (`robust`), or
+        Levenberg-Marquardt on the plain squares over the clamp wrench alone, the pose held
+        at x0's (fewer steps from a distant start, and no pose wandering off with the
+        wrench while the start is far).
+        """
+        if robust:
+            return least_squares(lambda x: self.evaluate(x)[0], x0,
+                                 jac=lambda x: self.evaluate(x)[1], max_nfev=max_nfev,
+                                 xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL, verbose=VERBOSE,
+                                 method="trf", loss="soft_l1", f_scale=LOSS_SIGMAS,
+                                 x_scale="jac")
+
+        def full(w):
+            return np.concatenate([w, x0[6:]])
+
+        result = least_squares(lambda w: self.evaluate(full(w))[0], x0[:6],
+                               jac=lambda w: self.evaluate(full(w))[1][:, :6],
+                               max_nfev=max_nfev, xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
+                               verbose=VERBOSE, method="lm")
+        result.x = full(result.x)
+        return result
 
     def pack(self, clamp_force, clamp_moment, clamp_position, clamp_direction) -> np.ndarray:
         """The unknowns of a clamp wrench and pose (the direction as tilts about d_ref)."""
@@ -440,7 +466,8 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
                            fix_clamp: bool = False,
                            clamp_std: tuple[float, float] = (CLAMP_POSITION_STD,
                                                              CLAMP_ANGLE_STD),
-                           extensible: bool = True, n_points: int = 50) -> ImageFit:
+                           extensible: bool = True, n_points: int = 50,
+                           distant_start: bool = False) -> ImageFit:
     """Fit the rod model to the views' centreline samples (module docstring).
 
     Parameters
@@ -466,6 +493,10 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         The extensible, shearable rod (as `fit_rod_model`).
     n_points : int
         Points of `ImageFit.points`.
+    distant_start : bool
+        The start is many standard deviations off (the two-stage estimate, not the previous
+        frame's fit): a first pass of plain least squares (Levenberg-Marquardt) brings it
+        near before the robust passes.
 
     Returns
     -------
@@ -488,10 +519,16 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     # two passes: the first with the given weights, the second with each view's noise and
     # correlation measured at the first's optimum (a different weighting moves the optimum
     # little, so the second pass is short)
+    # from a distant start (the two-stage estimate: many standard deviations off) a first
+    # pass of plain least squares over the wrench, the clamp held at the start's pose,
+    # converges in a few steps where the robust loss's re-weighting takes many; then the
+    # robust passes over every unknown, each with the views' noise and correlation
+    # measured at the last optimum
+    passes = ([False] if distant_start else []) + [True, True]
     result = None
-    for _ in range(2):
+    for k, robust in enumerate(passes):
         try:
-            result = pb.fit(x)
+            result = pb.fit(x, robust=robust)
         except ValueError as exc:  # the forward model failed at a trial point
             raise DidNotConverge(f"image fit: {exc}") from exc
         if result.status <= 0 or pb.beyond_bound(result.x):
@@ -509,7 +546,7 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         ratio = sigma / pb.sigma
         pb.sigma = sigma
         pb._key = None
-        if np.ptp(ratio) <= 0.1 * np.mean(ratio):
+        if robust and np.ptp(ratio) <= 0.1 * np.mean(ratio) or k == len(passes) - 1:
             break
     return _summarise(pb, x, result, n_points)
 
@@ -542,7 +579,12 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
     names = pb.cameras.names
     view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
                 else float("nan") for n, rv in zip(names, resid, strict=True)}
-    _view_flags(pb, geometry, names, view_rms, flags)
+    flags += view_flags(pb.views, geometry, names, view_rms)
+    missing = []
+    for cam, line, view, g in zip(pb.cameras, [v.c for v in pb.views], pb.views, geometry,
+                                  strict=True):
+        missing += missing_in_view(cam, line, view, nodes, g["u"], g["r_n"], pb.s_nodes,
+                                   what="the rod model")[0]
     s_out = np.linspace(0.0, pb.L, n_points)
     p0, d0, _ = pb.pose(x)
     units = pb.units
@@ -559,41 +601,5 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
         pixel_noise=dict(zip(names, noise.tolist(), strict=True)),
         inflation=dict(zip(names, inflation.tolist(), strict=True)),
         chi2=float(r @ r), dof=int(len(r) - pb.k), nfev=pb.nfev, status=int(result.status),
-        message=str(result.message), flags=tuple(flags), notes=tuple(notes), shape=sh,
-        state=state)
-
-
-def _view_flags(pb, geometry, names, view_rms, flags) -> None:
-    """The curve reconstruction's checks of a view, on the model curve (appended to flags)."""
-    from rodload.vision._curve import (
-        ASTRAY_FRACTION,
-        MISFIT_FRACTION,
-        MISFIT_PX,
-        SYSTEMATIC_MISFIT,
-        UNRELIABLE_RMS_PX,
-    )
-    from rodload.vision._multiview import systematic_misfit
-
-    for view, g, name in zip(pb.views, geometry, names, strict=True):
-        r = g["r_n"]
-        nz = r != 0
-        misfit = float(np.mean(np.abs(r) > MISFIT_PX))
-        if misfit > MISFIT_FRACTION:
-            flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
-                         f"lie {MISFIT_PX} px or more from the model curve (the rod model or "
-                         f"the calibration does not fit the images)")
-        astray = float(np.mean(g["dist"] > view.cover))
-        if astray > ASTRAY_FRACTION:
-            flags.append(f"view {name!r}: {100 * astray:.1f} % of the model curve's nodes lie "
-                         f"more than {view.cover} px from the rod's centreline")
-        if not view.c.binary:
-            where = ((g["seg"] + g["alpha"]) / g["m"])[nz]
-            systematic = systematic_misfit(r[nz], where)
-            if systematic > SYSTEMATIC_MISFIT:
-                flags.append(f"view {name!r}: the model curve's misfit is systematic (its "
-                             f"residuals averaged along the rod are {systematic:.1f} times "
-                             f"what the samples' noise gives, above {SYSTEMATIC_MISFIT:g}): "
-                             f"the rod model or the calibration does not fit the images")
-        if not view_rms[name] <= UNRELIABLE_RMS_PX:
-            flags.append(f"view {name!r}: residual RMS {view_rms[name]:.2f} px (above "
-                         f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")
+        message=str(result.message), flags=tuple(flags), notes=tuple(notes),
+        complete=not missing, missing=tuple(missing), shape=sh, state=state)
