@@ -16,6 +16,7 @@ SECTIONS = {
     "estimate": "rodload_cli.estimate",
     "render": "rodload_cli.render",
     "vision": "rodload_cli.vision",
+    "image": "rodload_cli.estimate_images",
     "study": "rodload_cli.study",
 }
 

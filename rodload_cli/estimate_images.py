@@ -214,3 +214,54 @@ def _summary(out: dict, fit) -> str:
     lines += [f"note: {n}" for n in out["notes"]]
     lines.append("reliable" if out["reliable"] else "UNRELIABLE: " + "; ".join(out["flags"]))
     return "\n".join(lines)
+
+
+def bench(quick: bool) -> list[dict]:
+    """The image fit on the paper's rig: cold frames, and a warm-started sequence.
+
+    A 3D tip wrench on the paper's simulated rod (the README's), ramped by a tenth over the
+    sequence, rendered as 2560 x 1920 pairs; the true cameras. Times are CPU time of this
+    process (one core), the centreline samples included, PNG decoding not; each figure is
+    the best of three rounds.
+    """
+    import time
+    from pathlib import Path
+
+    import cv2
+    import numpy as np
+
+    import rodload
+    import sim
+    from rodload.vision import estimate_from_images
+
+    cv2.setNumThreads(1)
+    rod = rodload.load_rod(Path(__file__).parents[1] / "scenarios" / "rods" / "paper_sim.toml")
+    rig = sim.load_rig("paper")
+    cams = rig.camera_set()
+    n_frames = 5 if quick else 30
+    force, moment = np.array([0.0, -0.5, -1.0]), np.array([0.02, 0.0, 0.01])
+    frames = []
+    for k in range(n_frames):
+        scale = 1.0 + 0.1 * k / n_frames
+        eq = sim.solve_rod(rod, force=scale * force, moment=scale * moment,
+                           gravity=(0, 0, -9.81), solver="kirchhoff")
+        frames.append(sim.render_views(rig, eq.sample(2001).positions, rod.radius, seed=k))
+    first = estimate_from_images(frames[0], cams, rod)  # warm-up (imports, first calls)
+    repeats = 2 if quick else 5
+    cold = warm = math.inf
+    for _ in range(3):
+        t0 = time.process_time()
+        for _ in range(repeats):
+            estimate_from_images(frames[0], cams, rod)
+        cold = min(cold, (time.process_time() - t0) / repeats)
+        est = first
+        t0 = time.process_time()
+        for images in frames:
+            est = estimate_from_images(images, cams, rod, initial=est.fit)
+        warm = min(warm, (time.process_time() - t0) / n_frames)
+    return [
+        {"name": "image fit, 2560x1920 pair, cold (one core, CPU time)",
+         "value": 1e3 * cold, "unit": "ms cpu", "goal": "<= 300 ms"},
+        {"name": f"image fit, warm-started, {n_frames} frames of a ramping load",
+         "value": 1e3 * warm, "unit": "ms cpu", "goal": "<= 60 ms"},
+    ]

@@ -60,9 +60,9 @@ LOSS_SIGMAS = 3.0
 the rod's ends, a stray sample)."""
 MAX_NFEV = 60
 """Model evaluations of one fit before it counts as not converged."""
-FIT_TOL = 1e-8
-"""xtol, ftol and gtol of the fit: a relative change of 1e-8 in the dimensionless clamp wrench
-is far below its standard deviation (about 1e-4 of it on the paper's rigs)."""
+FIT_TOL = 1e-6
+"""xtol, ftol and gtol of the fit: a relative change of 1e-6 in the dimensionless clamp wrench
+is a hundredth of its standard deviation (about 1e-4 of it on the paper's rigs)."""
 FIT_RTOL = 1e-7
 """DOP853 tolerance of the forward model inside the fit (as `rodload._model_fit`)."""
 TIP_STD_PX = 0.5
@@ -358,13 +358,14 @@ class _ImageProblem:
         self._key, self._value = key, value
         return value
 
-    def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV, robust: bool = True):
+    def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV, robust: bool = True,
+            hold_clamp: bool = False):
         """Least squares from x0, robust or plain.
 
         Trust-region reflective with the soft-L1 loss over every unknown (`robust`), or
-        Levenberg-Marquardt on the plain squares over the clamp wrench alone, the pose held
-        at x0's (fewer steps from a distant start, and no pose wandering off with the
-        wrench while the start is far).
+        Levenberg-Marquardt on the plain squares (fewer steps from a distant start), over
+        every unknown or, with `hold_clamp`, the clamp wrench alone, the pose held at x0's
+        (no pose wandering off with the wrench while the start is far).
         """
         if robust:
             return least_squares(lambda x: self.evaluate(x)[0], x0,
@@ -373,11 +374,13 @@ class _ImageProblem:
                                  method="trf", loss="soft_l1", f_scale=LOSS_SIGMAS,
                                  x_scale="jac")
 
-        def full(w):
-            return np.concatenate([w, x0[6:]])
+        free = slice(0, self.k) if not hold_clamp else slice(0, 6)
 
-        result = least_squares(lambda w: self.evaluate(full(w))[0], x0[:6],
-                               jac=lambda w: self.evaluate(full(w))[1][:, :6],
+        def full(w):
+            return np.concatenate([w, x0[free.stop:]])
+
+        result = least_squares(lambda w: self.evaluate(full(w))[0], x0[free],
+                               jac=lambda w: self.evaluate(full(w))[1][:, free],
                                max_nfev=max_nfev, xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
                                verbose=VERBOSE, method="lm")
         result.x = full(result.x)
@@ -495,8 +498,8 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         Points of `ImageFit.points`.
     distant_start : bool
         The start is many standard deviations off (the two-stage estimate, not the previous
-        frame's fit): a first pass of plain least squares (Levenberg-Marquardt) brings it
-        near before the robust passes.
+        frame's fit): the first pass of plain least squares (Levenberg-Marquardt) fits the
+        wrench alone, the clamp held at the start's pose.
 
     Returns
     -------
@@ -519,16 +522,16 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     # two passes: the first with the given weights, the second with each view's noise and
     # correlation measured at the first's optimum (a different weighting moves the optimum
     # little, so the second pass is short)
-    # from a distant start (the two-stage estimate: many standard deviations off) a first
-    # pass of plain least squares over the wrench, the clamp held at the start's pose,
-    # converges in a few steps where the robust loss's re-weighting takes many; then the
-    # robust passes over every unknown, each with the views' noise and correlation
-    # measured at the last optimum
-    passes = ([False] if distant_start else []) + [True, True]
+    # plain least squares converge in a few steps where the robust loss's re-weighting
+    # takes many: a first pass of them, from a distant start (the two-stage estimate, many
+    # standard deviations off) over the wrench alone with the clamp held at the start's
+    # pose; then the robust passes over every unknown, each with the views' noise and
+    # correlation measured at the last optimum
+    passes = [(False, distant_start), (True, False), (True, False)]
     result = None
-    for k, robust in enumerate(passes):
+    for k, (robust, hold) in enumerate(passes):
         try:
-            result = pb.fit(x, robust=robust)
+            result = pb.fit(x, robust=robust, hold_clamp=hold)
         except ValueError as exc:  # the forward model failed at a trial point
             raise DidNotConverge(f"image fit: {exc}") from exc
         if result.status <= 0 or pb.beyond_bound(result.x):
