@@ -22,6 +22,12 @@ other columns are ignored. Rows run from the clamp to the tip.
 
 A plain CSV (no ``# rodload points`` line) is read as x, y, z with or without a header row, in
 the world frame, with nothing else known: `PointsFile.complete` is None (not stated).
+
+The columns are separated by commas, semicolons, tabs or spaces (the first row's decides). A
+header name may carry its unit, ``x [mm]`` or ``x (mm)``: m, cm, mm and um (or µm) are
+converted to metres, and `PointsFile.notes` says so. A row with a missing, non-numeric or
+non-finite x, y, z (or std) is an error naming its line in the file, or, with
+``drop_invalid_rows``, left out and counted in `notes`.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,6 +79,9 @@ class PointsFile:
         False: whole but doubtful (`flags` says why); None: not stated.
     flags : str or None
         Why the shape is not reliable, in words.
+    notes : tuple of str
+        What reading the file changed or left out (units converted to metres, invalid rows
+        dropped), one sentence each; empty when the file was read as written.
     """
 
     points: np.ndarray
@@ -85,6 +95,7 @@ class PointsFile:
     source: str | None = None
     reliable: bool | None = None
     flags: str | None = None
+    notes: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         p = np.asarray(self.points, dtype=float)
@@ -143,8 +154,16 @@ def write_points_file(path: str | Path, pf: PointsFile) -> None:
     Path(path).write_text(points_to_csv(pf))
 
 
-def read_points_file(path: str | Path) -> PointsFile:
+def read_points_file(path: str | Path, *, drop_invalid_rows: bool = False) -> PointsFile:
     """Read a points file (version 1, or a plain x, y, z CSV).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    drop_invalid_rows : bool
+        Leave out rows whose x, y, z (or std) are missing, not numbers or not finite, and say
+        how many in `PointsFile.notes`, instead of refusing the file.
 
     Raises
     ------
@@ -154,12 +173,12 @@ def read_points_file(path: str | Path) -> PointsFile:
     """
     text = read_text(path, "a points file", "a CSV text file of points", "points")
     try:
-        return points_from_csv(text)
+        return points_from_csv(text, drop_invalid_rows=drop_invalid_rows)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
 
 
-def points_from_csv(text: str) -> PointsFile:
+def points_from_csv(text: str, *, drop_invalid_rows: bool = False) -> PointsFile:
     """Parse the text of a points file (see `read_points_file`)."""
     lines = text.lstrip("\ufeff").splitlines()
     header: dict[str, str] = {}
@@ -193,38 +212,121 @@ def points_from_csv(text: str) -> PointsFile:
              "reliable": (_boolean(header["reliable"], "reliable") if "reliable" in header
                           else None),
              "flags": header.get("flags") or None}
-    rows = [(i + 1, row) for i, row in enumerate(csv.reader(lines[body_start:]), start=body_start)
-            if row and any(cell.strip() for cell in row) and not row[0].lstrip().startswith("#")]
+    points, std, notes = _table(lines, body_start, drop_invalid_rows)
+    return PointsFile(points=points, std=std, notes=notes, **known)
+
+
+# Column separators, in the order the first row is searched for them (a semicolon first: with
+# it, a comma is likely a decimal comma); None: runs of whitespace.
+_DELIMITERS = {";": "semicolon", "\t": "tab", ",": "comma", None: "whitespace"}
+# Lengths a header may state: "x [mm]" or "x (mm)".
+UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3, "um": 1e-6, "\u00b5m": 1e-6, "\u03bcm": 1e-6}
+_NAME_UNIT = re.compile(r"^(?P<name>[^\[\(]*?)\s*(?:\[(?P<b>[^\]]*)\]|\((?P<p>[^\)]*)\))\s*$")
+_READ = ("x", "y", "z", "std")  # the columns read; s is written, never read
+_LISTED = 10  # invalid rows' lines listed in a note
+
+
+def _table(lines: list[str], body_start: int, drop_invalid_rows: bool):
+    """(points, std or None, notes) from the lines below the header block."""
+    rows = [(i + 1, line) for i, line in enumerate(lines[body_start:], start=body_start)
+            if line.strip() and not line.lstrip().startswith("#")]
     if not rows:
         raise ValueError("expected rows of points x, y, z [m], got none")
-    first = [c.strip().lower() for c in rows[0][1]]
-    if all(_is_number(c) for c in first):
-        cols = {"x": 0, "y": 1, "z": 2} if len(first) >= 3 else None
-        if cols is None:
-            raise ValueError(f"line {rows[0][0]}: expected at least 3 columns x, y, z, got "
-                             f"{len(first)}")
+    delimiter = next((d for d in (";", "\t", ",") if d in rows[0][1]), None)
+    read_as = f"read as {_DELIMITERS[delimiter]}-separated"
+
+    def cells(line: str) -> list[str]:
+        if delimiter is None:
+            return line.split()
+        return [c.strip() for c in next(csv.reader([line], delimiter=delimiter))]
+
+    first = cells(rows[0][1])
+    notes = []
+    if all(_is_number(c) or not c for c in first):  # no header row
+        if len(first) < 3:
+            raise ValueError(f"line {rows[0][0]}: expected at least 3 columns x, y, z "
+                             f"(separated by commas, semicolons, tabs or spaces), got "
+                             f"{len(first)} ({read_as}: {first})")
+        cols, scale = {"x": 0, "y": 1, "z": 2}, {}
         data_rows = rows
     else:
-        missing = [c for c in ("x", "y", "z") if c not in first]
-        if missing:
-            raise ValueError(f"line {rows[0][0]}: expected columns x, y, z in the header row, "
-                             f"missing {missing} (header: {rows[0][1]})")
-        cols = {c: first.index(c) for c in ("x", "y", "z", "std") if c in first}
+        cols, scale, units = _columns(first, rows[0][0], read_as)
         data_rows = rows[1:]
+        converted: dict[str, list[str]] = {}
+        for c in _READ:
+            if c in cols and scale[c] != 1.0:
+                converted.setdefault(units[c], []).append(c)
+        if converted:
+            notes.append("; ".join(f"{', '.join(names)} in {unit}" for unit, names
+                                   in converted.items()) + " (the header row's units): "
+                         "converted to metres")
     if not data_rows:
         raise ValueError("expected rows of points x, y, z [m] below the header row, got none")
-    points, std = [], []
-    for line, row in data_rows:
-        try:
-            points.append([float(row[cols[c]]) for c in ("x", "y", "z")])
-            if "std" in cols:
-                std.append(float(row[cols["std"]]))
-        except (ValueError, IndexError):
-            raise ValueError(f"line {line}: expected numbers in columns "
-                             f"{', '.join(cols)}, got {row}") from None
-    return PointsFile(
-        points=np.array(points, dtype=float).reshape(-1, 3),
-        std=np.array(std) if "std" in cols else None, **known)
+    wanted = [c for c in _READ if c in cols]
+    points, std, invalid = [], [], []
+    for line, text in data_rows:
+        row = cells(text)
+        problem = _row_problem(row, cols, wanted, read_as)
+        if problem:
+            if not drop_invalid_rows:
+                raise ValueError(f"line {line}: {problem} (drop_invalid_rows=True leaves "
+                                 f"such rows out)")
+            invalid.append((line, problem))
+            continue
+        points.append([float(row[cols[c]]) * scale.get(c, 1.0) for c in ("x", "y", "z")])
+        if "std" in cols:
+            std.append(float(row[cols["std"]]) * scale.get("std", 1.0))
+    if invalid:
+        listed = ", ".join(str(line) for line, _ in invalid[:_LISTED])
+        more = ", ..." if len(invalid) > _LISTED else ""
+        if not points:
+            raise ValueError(f"expected rows of points x, y, z [m], got none valid: all "
+                             f"{len(invalid)} rows are invalid (line {invalid[0][0]}: "
+                             f"{invalid[0][1]})")
+        notes.append(f"dropped {len(invalid)} invalid row{'s' if len(invalid) > 1 else ''} of "
+                     f"{len(data_rows)} (line{'s' if len(invalid) > 1 else ''} {listed}{more}; "
+                     f"line {invalid[0][0]}: {invalid[0][1]})")
+    return (np.array(points, dtype=float).reshape(-1, 3),
+            np.array(std) if "std" in cols else None, tuple(notes))
+
+
+def _columns(header: list[str], line: int, read_as: str):
+    """The header row's column of each of x, y, z (std), its factor to metres and its unit."""
+    names, scale, units = [], {}, {}
+    for cell in header:
+        match = _NAME_UNIT.match(cell)
+        name = (match["name"] if match else cell).strip().lower()
+        names.append(name)
+        if name in _READ and name not in scale:
+            unit = "m" if not match else (match["b"] if match["b"] is not None
+                                          else match["p"]).strip()
+            if unit.lower() not in UNITS:
+                raise ValueError(f"line {line}: column {cell!r}: expected a length unit of "
+                                 f"m, cm, mm or um (e.g. 'x', 'x [m]', 'x [mm]' or 'x (mm)'), "
+                                 f"got {unit!r}")
+            scale[name], units[name] = UNITS[unit.lower()], unit
+    missing = [c for c in ("x", "y", "z") if c not in names]
+    if missing:
+        raise ValueError(f"line {line}: expected columns x, y, z in the header row (a unit may "
+                         f"follow a name: 'x [mm]'), missing {missing} (header {read_as}: "
+                         f"{header}; columns are separated by commas, semicolons, tabs or "
+                         f"spaces)")
+    return {c: names.index(c) for c in _READ if c in names}, scale, units
+
+
+def _row_problem(row: list[str], cols: dict, wanted: list[str], read_as: str) -> str | None:
+    """Why a data row cannot be read (None: it can)."""
+    if len(row) <= max(cols[c] for c in wanted):
+        return (f"expected at least {max(cols.values()) + 1} columns, got {len(row)} "
+                f"({read_as}: {row})")
+    values = [row[cols[c]] for c in wanted]
+    if not all(_is_number(v) for v in values):
+        hint = ("; a decimal comma? expected a decimal point" if any(
+            "," in v and _is_number(v.replace(",", ".")) for v in values) else "")
+        return f"expected numbers in columns {', '.join(wanted)}, got {values}{hint}"
+    if not all(math.isfinite(float(v)) for v in values):
+        return f"expected finite numbers in columns {', '.join(wanted)}, got {values}"
+    return None
 
 
 def _is_number(text: str) -> bool:

@@ -16,10 +16,11 @@ from collections.abc import Iterable
 from pathlib import Path
 
 # A number in any notation Python's float() reads, with a leading minus: -2, -2.5, -.5, -2e-2,
-# -9.81E0, -inf, -nan. argparse's own matcher takes only -2 and -2.5, so "-2e-2" would be read
-# as an option.
-NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$",
-                             re.IGNORECASE)
+# -9.81E0, -inf, -nan; or such numbers separated by commas, the first negative (a 3-vector
+# written -2e-2,0,1, or "-2e-2, 0, 1" split by the shell into "-2e-2," "0," "1"). argparse's
+# own matcher takes only -2 and -2.5, so "-2e-2" would be read as an option.
+_NUMBER = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|inf|infinity|nan"
+NEGATIVE_NUMBER = re.compile(rf"^-({_NUMBER})(,\s*[-+]?({_NUMBER}))*,?$", re.IGNORECASE)
 
 
 class CliError(Exception):
@@ -40,14 +41,21 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
         default = action.default
-        if ("default" in text.lower() or default in (None, False, argparse.SUPPRESS)
-                or not action.option_strings or action.required):
+        # `is`, not `in`: 0 == False, and a default of 0 is a value to show
+        if ("default" in text.lower() or default is None or default is False
+                or default == argparse.SUPPRESS or not action.option_strings
+                or action.required):
             return text
         if isinstance(default, list | tuple):
             shown = " ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default)
         else:
             shown = f"{default:g}" if isinstance(default, float) else str(default)
         return f"{text} (default {shown.replace('%', '%%')})"
+
+    def _format_args(self, action: argparse.Action, default_metavar: str) -> str:
+        if isinstance(action, VectorAction):  # one or three words, shown as the three
+            return "X Y Z"
+        return super()._format_args(action, default_metavar)
 
 
 class Parser(argparse.ArgumentParser):
@@ -61,9 +69,45 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         self._negative_number_matcher = NEGATIVE_NUMBER
 
+    def error(self, message: str):
+        """Usage and message on standard error, as argparse does; then `UsageError` (exit 2)."""
+        self.print_usage(sys.stderr)
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise UsageError(message)
+
+
+class UsageError(SystemExit):
+    """A command line argparse refused (exit status 2); `message` says what and why."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(2)
+        self.message = message
+
+
+class VersionAction(argparse.Action):
+    """``--version``: rodload's version from the package metadata, read only when asked."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="print rodload's version and exit"):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"rodload {rodload_version()}")
+        parser.exit()
+
+
+def rodload_version() -> str:
+    """The installed package's version (its metadata), or "unknown" when not installed."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("rodload")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
 
 def vector3(text: str) -> float:
-    """Argparse type for one component of a 3-vector given as three numbers."""
+    """One number of a 3-vector: finite; ArgumentTypeError naming what came otherwise."""
     try:
         value = float(text)
     except ValueError:
@@ -71,6 +115,27 @@ def vector3(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
     return value
+
+
+class VectorAction(argparse.Action):
+    """A 3-vector option given as three words ``X Y Z`` or as one ``X,Y,Z``.
+
+    A comma, spaces, or both separate (``1, 2, 3`` too); negative numbers in
+    any notation (-2e-2) are numbers, not options (`Parser`). Stores a tuple of 3 floats.
+    """
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        given = " ".join(values)
+        words = re.split(r"\s*,\s*|\s+", given.strip())
+        if len(words) != 3:
+            raise argparse.ArgumentError(
+                self, f"expected three numbers, as X Y Z or X,Y,Z, got {len(words)} "
+                      f"({given!r})")
+        try:
+            vector = tuple(vector3(w) for w in words)
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentError(self, str(exc)) from None
+        setattr(namespace, self.dest, vector)
 
 
 def positive_int(text: str) -> int:
@@ -96,9 +161,9 @@ def int_at_least(minimum: int):
 
 def add_vector(parser: argparse.ArgumentParser, flag: str, default, help: str, *,
                required: bool = False) -> None:
-    """Add an option taking three numbers, e.g. ``--force FX FY FZ`` (negative in any notation)."""
-    parser.add_argument(flag, nargs=3, type=vector3, default=default, metavar=("X", "Y", "Z"),
-                        required=required, help=help)
+    """Add a 3-vector option, ``--force X Y Z`` or ``--force X,Y,Z`` (`VectorAction`)."""
+    parser.add_argument(flag, nargs="+", action=VectorAction, default=default,
+                        required=required, help=f"{help}; X Y Z or X,Y,Z")
 
 
 def _same_file(a: Path, b: Path) -> bool:

@@ -21,19 +21,24 @@ import json
 import math
 import sys
 
-from rodload_cli._common import CliError, add_vector
+from rodload_cli._common import CliError, add_vector, rodload_version, say
+
+# rodload's defaults, written here so that `rodload estimate --help` needs no numpy (importing
+# rodload costs about a second); tests/test_cli_estimate.py checks they are rodload's.
+DEFAULT_WINDOW = 4  # rodload.DEFAULT_WINDOW
+MIN_DEFLECTION = 0.002  # rodload.MIN_DEFLECTION
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)  # the world frame's (docs/conventions.md) [m/s^2]
 
 
 def register(sub) -> None:
-    from rodload import DEFAULT_WINDOW, MIN_DEFLECTION
-
     p = sub.add_parser("estimate", help="estimate the tip force and moment from rod points (CSV)",
                        description=__doc__)
     p.add_argument("--points", required=True, metavar="POINTS.csv",
                    help="points file or CSV with columns x, y, z [m], clamp to tip (other "
                         "columns ignored)")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
-    add_vector(p, "--gravity", (0.0, 0.0, -9.81), "gravity in the points' frame [m/s^2]")
+    add_vector(p, "--gravity", None, "gravity in the points' frame [m/s^2] (default 0 0 -9.81, "
+               "the world frame's; a warning when the points' frame may not be the world's)")
     p.add_argument("--method", choices=("kirchhoff", "paper", "bspline", "model"),
                    default="kirchhoff",
                    help="kirchhoff, paper (Eq. 11 as written), bspline (baseline) or model (the "
@@ -65,19 +70,58 @@ def register(sub) -> None:
                    help="accept points without the tip (or a file saying complete: false); the "
                         "wrench is then the internal wrench at the last point, and the output "
                         "says so")
+    p.add_argument("--drop-invalid-rows", action="store_true",
+                   help="leave out rows of the points file whose x, y, z (or std) are missing, "
+                        "not numbers or not finite, and say how many (else such a row is an "
+                        "error naming its line)")
     p.add_argument("--json", action="store_true",
-                   help="print one JSON object instead of the readable summary")
+                   help="print one JSON object instead of the readable summary (errors too: "
+                        "status, exit_status, message)")
     p.set_defaults(func=run)
 
 
-def read_points(path: str):
-    """The points file at `path` (`rodload.read_points_file`); CliError naming it if bad."""
+def read_points(path: str, drop_invalid_rows: bool = False):
+    """The points file at `path` (`rodload.read_points_file`); CliError naming it if bad.
+
+    What reading changed (units converted, rows dropped) is said on standard error.
+    """
     import rodload
 
     try:
-        return rodload.read_points_file(path)
+        pf = rodload.read_points_file(path, drop_invalid_rows=drop_invalid_rows)
     except ValueError as exc:
-        raise CliError(str(exc)) from None
+        raise CliError(str(exc).replace("drop_invalid_rows=True", "--drop-invalid-rows")) \
+            from None
+    for note in pf.notes:
+        say("estimate", f"{path}: {note}")
+    return pf
+
+
+def _gravity_warning(args, pf, position, direction) -> str | None:
+    """Why the default gravity may be wrong for these points (None: no reason to think so).
+
+    The default is the world frame's (docs/conventions.md: clamp at the origin along +x,
+    gravity along -z); points in another frame, or with the clamp elsewhere, are likely in a
+    frame whose gravity differs (a camera's).
+    """
+    import numpy as np
+
+    if args.gravity is not None:
+        return None
+    if pf.frame != "world":
+        why = f"the points are in frame {pf.frame!r}"
+    elif isinstance(position, str):
+        why = "the clamp's pose is unknown"
+    elif position is not None and not np.allclose(position, 0.0, atol=1e-9):
+        why = f"the clamp is at ({', '.join(f'{v:.4g}' for v in position)}) m, not the origin"
+    elif direction is not None and not isinstance(direction, str) and not np.allclose(
+            np.asarray(direction) / np.linalg.norm(direction), (1.0, 0.0, 0.0), atol=1e-6):
+        why = (f"the clamp's direction is ({', '.join(f'{v:.4g}' for v in direction)}), "
+               f"not +x")
+    else:
+        return None
+    return (f"gravity is the default (0, 0, -9.81) m/s^2 of the world frame, but {why}: if the "
+            f"points' frame is not the world's, give --gravity in the points' frame")
 
 
 def _clamp(args, pf):
@@ -101,7 +145,7 @@ def run(args) -> int:
     import rodload
     from rodload import ExitStatus
 
-    pf = read_points(args.points)
+    pf = read_points(args.points, args.drop_invalid_rows)
     rod = rodload.load_rod(args.rod)
     if pf.complete is False and not args.allow_partial:
         missing = f" (missing: {pf.missing})" if pf.missing else ""
@@ -114,6 +158,10 @@ def run(args) -> int:
                        f"frame: give --clamp-position and --clamp-direction in that frame, or "
                        f"--clamp-unknown")
     position, direction = _clamp(args, pf)
+    warning = _gravity_warning(args, pf, position, direction)
+    if warning:
+        say("estimate", f"warning: {warning}")
+    gravity = DEFAULT_GRAVITY if args.gravity is None else tuple(args.gravity)
     points = pf.points
     kwargs = {}
     if args.method == "model":  # the clamp pose anchors the fit (fitted too with --fit-clamp)
@@ -130,7 +178,7 @@ def run(args) -> int:
         kwargs["point_std"] = pf.std
     try:
         result = rodload.estimate_tip_wrench(
-            points, rod, tuple(args.gravity), method=args.method, window=args.window,
+            points, rod, gravity, method=args.method, window=args.window,
             frames=args.frames, clamp_position=position, clamp_direction=direction,
             allow_partial=args.allow_partial or pf.complete is False, **kwargs)
     except rodload.PartialShapeError as exc:  # the API's advice in the command line's words
@@ -138,16 +186,27 @@ def run(args) -> int:
         raise rodload.PartialShapeError(f"{args.points}: {advice}") from None
     except ValueError as exc:
         raise CliError(f"{args.points}: {exc}") from None
+    about = {"rodload": rodload_version(),
+             "inputs": {"points": args.points, "rod": args.rod},
+             "rod": rod.as_dict(), "gravity": list(gravity),
+             "warnings": [warning] if warning else [],
+             "notes": list(pf.notes)}
     if not result:
-        out = {"singular": True, "reason": result.reason,
+        out = {"status": "singular", "exit_status": int(ExitStatus.SINGULAR),
+               "message": f"no estimate (singular): {result.reason}",
+               "singular": True, "reason": result.reason,
                "deflection_ratio": result.deflection_ratio, "method": result.method,
-               "window": result.window, "force": None, "moment": None, "residual": None}
+               "window": result.window, "force": None, "moment": None, "residual": None,
+               **about}
         if args.json:
             print(json.dumps(out))
         else:
             print(f"no estimate (singular): {result.reason}")
-        return 3
+        return int(ExitStatus.SINGULAR)
     at_tip = bool(result.at_tip) and pf.complete is not False
+    # the noise the uncertainty used: the model fit's sigma (the given one, or the one its
+    # residual rescaled the sample noise to), else the points' `point_noise`
+    noise = result.fit.sigma if result.method == "model" else result.point_noise
     out = {
         "singular": False,
         "force": [float(v) for v in result.force],
@@ -161,9 +220,10 @@ def run(args) -> int:
         "condition": result.condition,
         "force_std": [float(v) for v in result.std[:3]],
         "moment_std": [float(v) for v in result.std[3:]],
+        "covariance": result.covariance.tolist(),
         "force_interval95": result.interval95[:3].tolist(),
         "moment_interval95": result.interval95[3:].tolist(),
-        "noise": float(np.median(result.point_noise)),
+        "noise": float(np.median(noise)),
         "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
                        "the method's bias on exact points is not included",
         "reliable": result.reliable and pf.reliable is not False,
@@ -173,7 +233,9 @@ def run(args) -> int:
         "points": int(len(points)),
         "used": [int(result.used[0]), int(result.used[-1])],
         "units": {"force": "N", "moment": "N m (about the tip point)", "residual": "N m",
-                  "s_start": "m", "noise": "m"},
+                  "s_start": "m", "noise": "m",
+                  "covariance": "(fx, fy, fz, mx, my, mz): N^2, N^2 m, N^2 m^2"},
+        **about,
     }
     if not at_tip:
         out["units"]["moment"] = "N m (about the last point)"
@@ -186,12 +248,15 @@ def run(args) -> int:
             "clamp_force": fit.clamp_force.tolist(), "clamp_moment": fit.clamp_moment.tolist(),
             "clamp_position": fit.clamp_position.tolist(),
             "clamp_direction": fit.clamp_direction.tolist()}
+    status = ExitStatus.DONE if out["reliable"] else ExitStatus.UNRELIABLE
+    out = {"status": "done" if out["reliable"] else "unreliable", "exit_status": int(status),
+           **out}
     if args.json:
         print(json.dumps(out))
     else:
         print(_summary(out))
     sys.stdout.flush()
-    return int(ExitStatus.DONE if out["reliable"] else ExitStatus.UNRELIABLE)
+    return int(status)
 
 
 def _summary(out: dict) -> str:
@@ -209,7 +274,8 @@ def _summary(out: dict) -> str:
         f"force  ({where}): {vec(out['force'], out['force_std'], 'N')}",
         f"moment ({where}): {vec(out['moment'], out['moment_std'], 'N m')}",
         f"method {out['method']}{window}{frames}; points {out['points']} from {start}, "
-        f"used {out['used'][0]} to {out['used'][1]}; residual {out['residual']:.3g} N m, "
+        f"used {out['used'][0]} to {out['used'][1]}; residual {out['residual']:.3g} "
+        f"{out['units']['residual']}, "
         f"condition {out['condition']:.3g}; noise {out['noise']:.3g} m",
         "reliable" if out["reliable"] else "UNRELIABLE: " + ", ".join(out["flags"]),
     ])

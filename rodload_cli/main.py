@@ -8,10 +8,11 @@ Each command module defines ``register(subparsers)``, which adds its parser and 
 from __future__ import annotations
 
 import importlib
+import json
 import os
 import sys
 
-from rodload_cli._common import CliError, Parser
+from rodload_cli._common import CliError, Parser, UsageError, VersionAction
 
 ONE_CORE = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 ONE_CORE_COMMANDS = ("bench",)
@@ -38,6 +39,7 @@ def build_parser() -> Parser:
                     "shape refused,\n5 did not converge, 6 done but flagged unreliable "
                     "(docs/conventions.md).",
     )
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in COMMAND_MODULES:
         try:
@@ -50,41 +52,74 @@ def build_parser() -> Parser:
     return parser
 
 
+STATUS_NAMES = {2: "bad input", 3: "singular", 4: "partial", 5: "not converged",
+                6: "unreliable", 130: "interrupted"}
+"""The "status" word of a JSON error object (docs/conventions.md, "Exit statuses")."""
+
+
+def wants_json(argv: list[str]) -> bool:
+    """Whether the command line asks for JSON output (``--json`` before any ``--``)."""
+    words = argv[:argv.index("--")] if "--" in argv else argv
+    return "--json" in words
+
+
+def report_error(command: str | None, kind: str | None, message: str, status: int,
+                 as_json: bool) -> int:
+    """One line on standard error; with --json also one JSON object on standard output.
+
+    The line is "rodload COMMAND: KIND: MESSAGE"; the object is ``{"status": ...,
+    "exit_status": ..., "message": ...}``, `status` a word of `STATUS_NAMES`. Returns
+    `status`.
+    """
+    prefix = f"rodload {command}" if command else "rodload"
+    print(f"{prefix}: {kind}: {message}" if kind else f"{prefix}: {message}", file=sys.stderr)
+    if as_json:
+        print(json.dumps({"status": STATUS_NAMES.get(int(status), "error"),
+                          "exit_status": int(status), "message": message}))
+        sys.stdout.flush()
+    return int(status)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    as_json = wants_json(argv)
     if argv[:1] and argv[0] in ONE_CORE_COMMANDS:
         for var in ONE_CORE:
             os.environ.setdefault(var, "1")
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+    except UsageError as exc:  # argparse printed usage and the message on standard error
+        if as_json:
+            print(json.dumps({"status": STATUS_NAMES[2], "exit_status": 2,
+                              "message": exc.message}))
+            sys.stdout.flush()
+        raise
     except KeyboardInterrupt:
-        print("rodload: interrupted", file=sys.stderr)
-        return 130
+        return report_error(None, None, "interrupted", 130, as_json)
     from rodload._errors import DidNotConverge, ExitStatus, PartialShapeError
 
+    as_json = bool(getattr(args, "json", False))
+    command = args.command
     try:
         status = args.func(args)
     except CliError as exc:
-        print(f"rodload {args.command}: error: {exc}", file=sys.stderr)
-        return exc.status
+        return report_error(command, "error", str(exc), exc.status, as_json)
     except PartialShapeError as exc:  # before ValueError, of which it is a kind
-        print(f"rodload {args.command}: partial shape refused: {exc}", file=sys.stderr)
-        return ExitStatus.PARTIAL
+        return report_error(command, "partial shape refused", str(exc), ExitStatus.PARTIAL,
+                            as_json)
     except ValueError as exc:  # bad input found past argument parsing
-        print(f"rodload {args.command}: error: {exc}", file=sys.stderr)
-        return ExitStatus.BAD_INPUT
+        return report_error(command, "error", str(exc), ExitStatus.BAD_INPUT, as_json)
     except DidNotConverge as exc:
-        print(f"rodload {args.command}: did not converge: {exc}", file=sys.stderr)
-        return ExitStatus.NOT_CONVERGED
+        return report_error(command, "did not converge", str(exc), ExitStatus.NOT_CONVERGED,
+                            as_json)
     except OSError as exc:  # a file the command could not read or write
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"rodload {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return ExitStatus.BAD_INPUT
+        return report_error(command, "error", f"{where}{exc.strerror or exc}",
+                            ExitStatus.BAD_INPUT, as_json)
     except KeyboardInterrupt:  # one line; a Dask sweep's workers ignore SIGINT (_runner)
-        print(f"rodload {args.command}: interrupted (results written so far are kept)",
-              file=sys.stderr)
-        return 130
+        return report_error(command, None, "interrupted (results written so far are kept)",
+                            130, as_json)
     return int(status or 0)
 
 

@@ -17,7 +17,14 @@ import json
 import sys
 from pathlib import Path
 
-from rodload_cli._common import CliError, check_output_file, positive_int, say, write_output
+from rodload_cli._common import (
+    CliError,
+    add_vector,
+    check_output_file,
+    positive_int,
+    say,
+    write_output,
+)
 
 CALIBRATE_DESCRIPTION = """Calibrate two or more cameras from checkerboard views; write CALIB.json.
 
@@ -61,10 +68,12 @@ def register(sub) -> None:
                    help="number of points, equally spaced in arc length (default 50)")
     q.add_argument("--rod", default=None, metavar="ROD.toml",
                    help="rod file: the curve gets its length (else the length is fitted)")
-    q.add_argument("--clamp-position", default=None, metavar="X,Y,Z",
-                   help="clamp position in the calibration's world frame [m]")
-    q.add_argument("--clamp-direction", default=None, metavar="X,Y,Z",
-                   help="rod direction at the clamp, world frame")
+    add_vector(q, "--clamp-position", None, "clamp position in the calibration's world frame "
+               "[m] (default: the origin when the calibration is in the clamp's frame, else "
+               "the rod's end, found in the images, nearer the world origin)")
+    add_vector(q, "--clamp-direction", None, "rod direction at the clamp, world frame "
+               "(with --clamp-position; default: +x in the clamp's frame, else found in the "
+               "images)")
     q.add_argument("--allow-partial", action="store_true",
                    help="write an incomplete shape (marked complete: false) instead of exit 4")
     q.add_argument("-o", "--output", required=True, metavar="POINTS.csv",
@@ -241,18 +250,11 @@ def read_calibration(path: str | Path):
     return load_calibration(path)
 
 
-def _vector(text: str | None, option: str):
+def _vector(value, option: str):
+    """A 3-vector option's tuple (`add_vector`) as an array, or None when not given."""
     import numpy as np
 
-    if text is None:
-        return None
-    try:
-        v = np.array([float(x) for x in text.replace(",", " ").split()])
-    except ValueError:
-        v = np.zeros(0)
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise CliError(f"{option}: expected three numbers X,Y,Z, got {text!r}")
-    return v
+    return None if value is None else np.array(value, dtype=float)
 
 
 def clamp_pose(args, cameras):
@@ -310,7 +312,9 @@ def run_reconstruct(args) -> int:
 
         length = load_rod(args.rod).length
     position, direction = clamp_pose(args, cameras)
-    say("reconstruct", f"fitting the rod's curve to {len(images)} views ({args.method}) ...")
+    doing = {"curve": f"fitting one curve to the rod in {len(images)} views",
+             "epipolar": "matching along epipolar lines and triangulating"}[args.method]
+    say("reconstruct", f"{doing} (--method {args.method}) ...")
     rec = reconstruct(images, cameras, args.method, length=length, clamp_position=position,
                       clamp_direction=direction, n_points=args.points)
     where = "; ".join(rec.missing)

@@ -61,6 +61,15 @@ def write_csv(path: Path, points, header="x,y,z") -> str:
     return str(path)
 
 
+def failed(out: str, status: int) -> str:
+    """The message of the one JSON error object --json prints on standard output."""
+    data = json.loads(out)
+    assert set(data) == {"status", "exit_status", "message"}, data
+    assert data["exit_status"] == status and data["status"] == {
+        2: "bad input", 3: "singular", 4: "partial", 5: "not converged"}[status]
+    return data["message"]
+
+
 def estimate(capsys, tmp_path, points_path, *extra, rod=ROD_FILE):
     """Run `rodload estimate --json`; returns status, stdout, stderr and asserts that the
     folder of the inputs holds the same files, byte for byte, afterwards."""
@@ -78,7 +87,7 @@ def estimate(capsys, tmp_path, points_path, *extra, rod=ROD_FILE):
 def test_points_in_another_unit_name_it_exit_2(tmp_path, capsys, shape, scale, unit):
     csv = write_csv(tmp_path / "p.csv", shape * scale)
     status, out, err = estimate(capsys, tmp_path, csv)
-    assert status == 2 and out == ""
+    assert status == 2 and failed(out, 2)
     assert f"are the points in {unit}? expected metres" in err and "p.csv" in err
     with pytest.raises(ValueError, match=f"longer: the points span .* m along the curve.*{unit}"):
         estimate_tip_wrench(shape * scale, ROD)
@@ -111,7 +120,7 @@ def test_noise_does_not_make_points_longer_than_the_rod(shape):
 def test_points_from_tip_to_clamp_are_refused_exit_2(tmp_path, capsys, shape, method):
     csv = write_csv(tmp_path / "p.csv", shape[::-1])
     status, out, err = estimate(capsys, tmp_path, csv, "--method", method)
-    assert status == 2 and out == ""
+    assert status == 2 and failed(out, 2)
     assert "got them reversed" in err and "reverse the rows" in err
     with pytest.raises(ValueError, match="ordered from the clamp to the tip, got them reversed"):
         estimate_tip_wrench(shape[::-1], ROD, method=method)
@@ -141,7 +150,7 @@ def test_a_clamp_given_elsewhere_gives_the_same_wrench(tmp_path, capsys, shape):
 def test_points_without_the_tip_exit_4_unless_allowed(tmp_path, capsys, shape, cut, what):
     csv = write_csv(tmp_path / "p.csv", shape[cut])
     status, out, err = estimate(capsys, tmp_path, csv)
-    assert status == 4 and out == "", what
+    assert status == 4 and failed(out, 4), what
     assert "partial shape refused" in err and "the tip is missing" in err
     assert "--allow-partial" in err
     status, out, _ = estimate(capsys, tmp_path, csv, "--allow-partial")
@@ -191,7 +200,7 @@ def test_a_reconstruction_a_little_short_is_whole_a_lot_short_is_not(shape):
 def test_clamp_unknown_a_short_shape_is_refused_saying_why(tmp_path, capsys, shape):
     csv = write_csv(tmp_path / "p.csv", shape[12:])
     status, out, err = estimate(capsys, tmp_path, csv, "--clamp-unknown")
-    assert status == 4 and out == ""
+    assert status == 4 and failed(out, 4)
     assert "cannot tell a missing base" in err and "give the clamp's position" in err
     status, out, _ = estimate(capsys, tmp_path, csv, "--clamp-unknown", "--allow-partial")
     data = json.loads(out)
@@ -218,7 +227,7 @@ def test_points_file_that_says_incomplete_exits_4_unless_allowed(tmp_path, capsy
     write_points_file(path, PointsFile(shape, complete=False,
                                        missing="view 2 loses the rod 40 mm before its end"))
     status, out, err = estimate(capsys, tmp_path, path)
-    assert status == 4 and out == ""
+    assert status == 4 and failed(out, 4)
     assert "not complete (missing: view 2 loses the rod 40 mm before its end)" in err
     status, out, _ = estimate(capsys, tmp_path, path, "--allow-partial")
     assert status == 0 and json.loads(out)["at"] == "last point"
@@ -261,7 +270,7 @@ def test_thick_rod_file_exits_2_before_estimating(tmp_path, capsys, shape):
     rod.write_text(rodload.rod_to_toml(ROD).replace("radius = 0.0005", "radius = 0.5"))
     csv = write_csv(tmp_path / "p.csv", shape)
     status, out, err = estimate(capsys, tmp_path, csv, rod=rod)
-    assert status == 2 and out == "" and "rod.toml: Rod.radius: expected a slender rod" in err
+    assert status == 2 and failed(out, 2) and "rod.toml: Rod.radius: expected a slender rod" in err
 
 
 def test_numpy_scalars_are_accepted():
@@ -488,7 +497,7 @@ def test_defaults_are_shown_as_values(capsys):
     with pytest.raises(SystemExit):
         main(["estimate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert f"default {rodload.DEFAULT_WINDOW};" in text and "(default 0 0 -9.81)" in text
+    assert f"default {rodload.DEFAULT_WINDOW};" in text and "(default 0 0 -9.81," in text
     assert "default kirchhoff" in text and "DEFAULT_WINDOW" not in text
 
 
@@ -582,7 +591,7 @@ def test_binary_points_file_names_the_file(tmp_path, capsys):
     path = tmp_path / "p.csv"
     path.write_bytes(b"\x89PNG\r\n\x1a\n\xf4\x00\x01" * 20)
     status, out, err = estimate(capsys, tmp_path, path)
-    assert status == 2 and out == ""
+    assert status == 2 and failed(out, 2)
     assert f"{path}: expected a CSV text file of points, got binary data" in err
 
 
@@ -603,7 +612,7 @@ def test_empty_and_header_only_points_files(tmp_path, capsys, text, message):
     path = tmp_path / "p.csv"
     path.write_text(text)
     status, out, err = estimate(capsys, tmp_path, path)
-    assert status == 2 and out == "" and f"{path}: {message}" in err
+    assert status == 2 and failed(out, 2) and f"{path}: {message}" in err
 
 
 def test_points_file_with_a_utf8_bom_reads(tmp_path, capsys, shape):
@@ -710,11 +719,29 @@ def test_points_and_rod_files_swapped(tmp_path, capsys, shape):
     assert status == 2 and f"{ROD_FILE}: line " in err and "expected columns x, y, z" in err
 
 
-def test_semicolon_separated_points_name_what_came(tmp_path, capsys, shape):
+@pytest.mark.parametrize("delimiter", [";", "\t", " ", ", "])
+@pytest.mark.parametrize("header", [True, False])
+def test_semicolon_tab_or_space_separated_points_read_as_commas(tmp_path, capsys, shape,
+                                                                delimiter, header):
     path = tmp_path / "p.csv"
-    path.write_text("x;y;z\n" + "\n".join(";".join(map(str, p)) for p in shape) + "\n")
+    head = [delimiter.join("xyz")] if header else []
+    rows = [delimiter.join(repr(float(v)) for v in p) for p in shape]
+    path.write_text("\n".join(head + rows) + "\n")
     status, out, err = estimate(capsys, tmp_path, path)
-    assert status == 2 and out == "" and "expected columns x, y, z" in err and "x;y;z" in err
+    commas = write_csv(tmp_path / "c.csv", shape)
+    assert status == 0, err
+    assert main(["estimate", "--points", commas, "--rod", str(ROD_FILE), "--json"]) == 0
+    reference = json.loads(capsys.readouterr().out)
+    assert json.loads(out)["force"] == reference["force"]
+
+
+def test_points_with_another_separator_name_how_they_were_read(tmp_path, capsys, shape):
+    path = tmp_path / "p.csv"
+    path.write_text("x|y|z\n" + "\n".join("|".join(map(str, p)) for p in shape) + "\n")
+    status, out, err = estimate(capsys, tmp_path, path)
+    assert status == 2 and "expected columns x, y, z" in failed(out, 2)
+    assert "header read as whitespace-separated: ['x|y|z']; columns are separated by commas, " \
+           "semicolons, tabs or spaces" in err
 
 
 def test_rod_file_naming_a_key_twice_or_in_a_table(tmp_path, capsys, shape):

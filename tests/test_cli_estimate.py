@@ -88,7 +88,7 @@ def edit_nan(p):
 
 
 BAD = [
-    (edit_nan, [], "non-finite values"),
+    (edit_nan, [], "line 6: expected finite numbers in columns x, y, z, got ["),
     (lambda p: p[:10], ["--window", "4"], "too few points for the window"),
     (lambda p: np.insert(p, 3, p[3], axis=0), [], "repeated points at indices 3 and 4"),
     (lambda p: p[::-1][[0, 2, 1, *range(3, 50)]], [], "points out of order"),
@@ -100,8 +100,10 @@ BAD = [
 def test_bad_input_exits_2(tmp_path, capsys, edit, extra, message):
     csv = write_csv(tmp_path / "p.csv", edit(bent_points()))
     status, out, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json", *extra)
-    assert status == 2 and out == ""
-    assert message in err
+    data = json.loads(out)  # the error as JSON on standard output, and on standard error
+    assert status == 2 and data == {"status": "bad input", "exit_status": 2,
+                                    "message": data["message"]}
+    assert message in data["message"] and message in err
 
 
 def test_missing_column_exits_2(tmp_path, capsys):

@@ -54,9 +54,15 @@ def test_default_points_and_gravity(tmp_path, rod_file):
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--force", "0", "0"], "argument --force: expected 3 arguments"),
+    (["--force", "0", "0"],
+     "argument --force: expected three numbers, as X Y Z or X,Y,Z, got 2 ('0 0')"),
+    (["--force", "0,0"], "argument --force: expected three numbers, as X Y Z or X,Y,Z, got 2"),
+    (["--force", "0,0,0,1"], "argument --force: expected three numbers, as X Y Z or X,Y,Z, "
+                             "got 4 ('0,0,0,1')"),
+    (["--force", "0,,0"], "argument --force: expected a number, got ''"),
     (["--force", "0", "0", "x"], "argument --force: expected a number, got 'x'"),
     (["--force", "0", "0", "nan"], "expected a finite number, got 'nan'"),
+    (["--force", "0,0,nan"], "argument --force: expected a finite number, got 'nan'"),
     (["--points", "0"], "argument --points: expected a whole number >= 2, got 0"),
     (["--points", "1"], "argument --points: expected a whole number >= 2, got 1"),
     (["--elements", "two"], "argument --elements: expected a whole number, got 'two'"),
