@@ -26,12 +26,13 @@ def register(sub) -> None:
                        "figure as it is measured (section, name, value, unit, goal), or the "
                        "rows as one JSON list with --json. Runs on one core (one BLAS thread).")
     p.add_argument("--only", choices=sorted(SECTIONS), action="append",
-                   help="run only this section (repeatable)")
+                   help="run only this section (repeatable; default: every section)")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", action="store_true",
                    help="print the rows as one JSON list instead of the table")
     p.add_argument("-o", "--output", default=None, metavar="BENCH.json",
-                   help="also write the rows and the machine they were measured on (JSON)")
+                   help="also write the rows and the machine they were measured on (JSON; "
+                        "default none: the rows are only printed)")
     p.set_defaults(func=run)
 
 

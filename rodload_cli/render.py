@@ -18,6 +18,9 @@ from rodload_cli._common import (
     say,
 )
 
+DEFAULT_BLUR = 0.7  # sim.RenderOptions().blur_sigma [px], here so that --help needs no sim;
+# tests/test_cli_render.py checks it is the renderer's
+
 RENDER_DESCRIPTION = """A shape seen by each camera of the virtual rig: DIR/CAMERA.png.
 
 SHAPE.csv is what `rodload simulate` writes (columns s, x, y, z, ...; x, y, z are used); the
@@ -42,7 +45,8 @@ def _add_image_options(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     p.add_argument("--no-noise", action="store_true", help="no sensor noise (8-bit only)")
     p.add_argument("--blur", type=float, default=None, metavar="SIGMA",
-                   help="defocus blur, Gaussian sigma [px] (default the renderer's)")
+                   help=f"defocus blur, Gaussian sigma [px] (default {DEFAULT_BLUR:g}, the "
+                        f"renderer's)")
 
 
 def register(sub) -> None:
@@ -93,11 +97,19 @@ def _output_dir(path: str):
     return make_output_directory(path, "-o")
 
 
-def _write(path, image) -> None:
+def _write(path, image) -> int:
+    """Write an image file; returns its size [bytes]."""
     import cv2
 
     if not cv2.imwrite(str(path), image):
         raise CliError(f"cannot write {path}")
+    return path.stat().st_size
+
+
+def amount(n_files: int, n_bytes: int) -> str:
+    """How much was written, e.g. "34 files, 65.3 MB" (MB = 10^6 bytes)."""
+    size = f"{n_bytes / 1e6:.1f} MB" if n_bytes >= 1e5 else f"{n_bytes / 1e3:.1f} kB"
+    return f"{n_files} file{'s' if n_files != 1 else ''}, {size}"
 
 
 def read_shape(path: str):
@@ -141,14 +153,14 @@ def run_render(args) -> int:
     say("render", f"rendering {len(rig.names)} views ...")
     images = sim.render_views(rig, points, rod.radius, options, seed=args.seed)
     out = _output_dir(args.output)
-    written = []
+    written, n_bytes = [], 0
     for name, image in zip(rig.names, images, strict=True):
-        _write(out / f"{name}.png", image)
+        n_bytes += _write(out / f"{name}.png", image)
         written.append(f"{name}.png")
     w, h = rig.cameras[0].image_size
     kind = "silhouettes" if args.silhouette else "grey images"
     say("render", f"wrote {len(written)} {kind} to {out}: {', '.join(written)} ({args.rig} rig,"
-                  f" {w} x {h} px)")
+                  f" {w} x {h} px; {amount(len(written), n_bytes)})")
     return 0
 
 
@@ -167,22 +179,26 @@ def run_calibration(args) -> int:
     except ValueError as exc:
         raise CliError(f"--rig {args.rig}: {exc}") from None
     out = _output_dir(args.output)
-    written = {}
+    written, n_bytes = {}, 0
     for name in views.names:
         written[name] = 0
         for k, image in enumerate(views.views[name]):
             if image is not None:  # a board this camera does not see whole: no file
-                _write(out / f"{name}_{k:02d}.png", image)
+                n_bytes += _write(out / f"{name}_{k:02d}.png", image)
                 written[name] += 1
     world = [name for name in views.names if views.world[name] is not None]
     for name in world:
-        _write(out / f"world_{name}.png", views.world[name])
-    (out / "board.json").write_text(json.dumps(views.board_dict(), indent=2) + "\n")
+        n_bytes += _write(out / f"world_{name}.png", views.world[name])
+    board = out / "board.json"
+    board.write_text(json.dumps(views.board_dict(), indent=2) + "\n")
+    n_bytes += board.stat().st_size
+    n_files = sum(written.values()) + len(world) + 1
     n_poses = len(views.poses)
     counts = ", ".join(f"{n} {c}" for n, c in written.items())
     say("render-calibration", f"wrote {n_poses} board views to {out} as CAMERA_KK.png, KK = 00 "
                               f"to {n_poses - 1:02d} (per camera: {counts}); the world board "
-                              f"{', '.join(f'world_{n}.png' for n in world)}; board.json")
+                              f"{', '.join(f'world_{n}.png' for n in world)}; board.json "
+                              f"({amount(n_files, n_bytes)})")
     return 0
 
 

@@ -17,6 +17,10 @@ from rodload_cli._common import (
     write_output,
 )
 
+# sim's discretisations, here so that --help needs no sim (tests/test_cli_simulate.py checks)
+DEFAULT_ELEMENTS = 32  # sim.DEFAULT_ELEMENTS (Exudyn)
+DEFAULT_KNOTS = 128  # sim's DEFAULT_KNOTS (Kirchhoff output)
+
 COLUMNS = ("s", "x", "y", "z", "mx", "my", "mz", "ux", "uy", "uz",
            "d1x", "d1y", "d1z", "d2x", "d2y", "d2z", "d3x", "d3y", "d3z")
 
@@ -32,7 +36,8 @@ def register(sub) -> None:
     p.add_argument("--points", type=int_at_least(2), default=50, metavar="N",
                    help="samples equally spaced in arc length, clamp to tip (>= 2)")
     p.add_argument("--elements", type=positive_int, default=None, metavar="N",
-                   help="Exudyn elements (or Kirchhoff output knots); default the simulator's")
+                   help=f"Exudyn elements (or Kirchhoff output knots) (default "
+                        f"{DEFAULT_ELEMENTS} elements, {DEFAULT_KNOTS} knots)")
     p.add_argument("--solver", choices=("exudyn", "kirchhoff"), default="exudyn",
                    help="exudyn or kirchhoff")
     p.add_argument("-o", "--output", required=True, metavar="SHAPE.csv", help="output CSV")

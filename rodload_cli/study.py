@@ -42,10 +42,11 @@ def _common(p: argparse.ArgumentParser, *, run: bool = True) -> None:
                        help="worker processes of the local Dask cluster (default: the "
                             "machine's cores); 1 runs in this process without Dask")
         p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                       help="address of an existing Dask scheduler (e.g. tcp://host:8786)")
+                       help="address of an existing Dask scheduler (e.g. tcp://host:8786; "
+                        "default none: a local cluster of --workers processes)")
         p.add_argument("--cache", type=Path, default=None,
-                       help="shape and calibration cache (default: .rodload/cache beside "
-                            "the store)")
+                       help="shape and calibration cache (default: the folder 'cache' in the "
+                            "store's folder, .rodload/cache for the default store)")
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -64,14 +65,16 @@ def register(sub) -> None:
                        description=STUDY_DESCRIPTION)
     _common(p)
     p.add_argument("--only", action="append", metavar="NAME",
-                   help="only this study (a scenario file's stem; repeatable)")
+                   help="only this study (a scenario file's stem; repeatable; default: "
+                        "every study)")
     _report_options(p)
     p.set_defaults(func=run_study)
 
     p = sub.add_parser("report", help="rebuild reports/ from the result store (no computing)",
                        description=REPORT_DESCRIPTION)
     _common(p, run=False)
-    p.add_argument("--only", action="append", metavar="NAME", help="only this study")
+    p.add_argument("--only", action="append", metavar="NAME",
+                   help="only this study (repeatable; default: every study)")
     _report_options(p)
     p.set_defaults(func=run_report)
 

@@ -57,17 +57,22 @@ def register(sub) -> None:
     q = sub.add_parser("reconstruct", help="the rod's 3D centreline from two or more views",
                        description=RECONSTRUCT_DESCRIPTION)
     q.add_argument("--calib", required=True, metavar="CALIB.json", help="calibration file")
-    q.add_argument("--left", default=None, metavar="L.png", help="image of the first camera")
-    q.add_argument("--right", default=None, metavar="R.png", help="image of the second camera")
+    q.add_argument("--left", default=None, metavar="L.png",
+                   help="image of the first camera (default none: --left and --right, or "
+                        "--image per camera)")
+    q.add_argument("--right", default=None, metavar="R.png",
+                   help="image of the second camera (default none: with --left)")
     q.add_argument("--image", action="append", default=None, metavar="PATH",
-                   help="image of the next camera, in the calibration's order (repeat)")
+                   help="image of the next camera, in the calibration's order (repeat; "
+                        "default none: --left and --right)")
     q.add_argument("--method", choices=("curve", "epipolar"), default="curve",
                    help="curve: one curve fitted to every view (default); epipolar: the "
                    "paper's rectified matching (two cameras)")
     q.add_argument("--points", type=positive_int, default=50, metavar="N",
                    help="number of points, equally spaced in arc length (default 50)")
     q.add_argument("--rod", default=None, metavar="ROD.toml",
-                   help="rod file: the curve gets its length (else the length is fitted)")
+                   help="rod file: the curve gets its length (default none: the length is "
+                        "fitted)")
     add_vector(q, "--clamp-position", None, "clamp position in the calibration's world frame "
                "[m] (default: the origin when the calibration is in the clamp's frame, else "
                "the rod's end, found in the images, nearer the world origin)")

@@ -8,6 +8,7 @@ import pytest
 
 import sim
 from rodload_cli.main import main
+from rodload_cli.render import DEFAULT_BLUR, amount
 
 
 @pytest.fixture
@@ -114,6 +115,7 @@ def test_render_writes_one_image_per_camera_and_says_so(tmp_path, shape_files, c
     assert sorted(p.name for p in out.iterdir()) == ["left.png", "rear.png", "right.png"]
     err = capsys.readouterr().err
     assert f"wrote 3 silhouettes to {out}: left.png, right.png, rear.png" in err
+    assert f"{amount(3, sum(p.stat().st_size for p in out.iterdir()))})" in err
     points = np.loadtxt(shape, delimiter=",", skiprows=1)[:, 1:4]
     expected = sim.render_views(sim.load_rig(rig), points, 0.0005,
                                 sim.RenderOptions(silhouette=True))
@@ -137,7 +139,26 @@ def test_render_calibration_writes_every_cameras_views(tmp_path, capsys):
     assert board["cameras"] == ["left", "right", "rear"]
     # the trinocular world board stands at 45 degrees (its y axis along (0, -1, -1)/sqrt(2))
     np.testing.assert_allclose(board["world_y_axis"], [0, -2**-0.5, -2**-0.5], atol=1e-15)
-    assert ("wrote 2 board views to" in capsys.readouterr().err)
+    err = capsys.readouterr().err
+    assert "wrote 2 board views to" in err
+    # how much it wrote: every file of the folder, counted and summed
+    assert f"({amount(len(names), sum(p.stat().st_size for p in out.iterdir()))})" in err
+
+
+@pytest.mark.parametrize(("n_bytes", "shown"), [(65_300_000, "65.3 MB"), (812_000, "0.8 MB"),
+                                                (2_345, "2.3 kB")])
+def test_amount_says_files_and_size(n_bytes, shown):
+    assert amount(3, n_bytes) == f"3 files, {shown}" and amount(1, n_bytes).startswith("1 file,")
+
+
+def test_render_help_shows_the_seed_and_blur_defaults(capsys):
+    assert DEFAULT_BLUR == sim.RenderOptions().blur_sigma
+    for command in ("render", "render-calibration"):
+        with pytest.raises(SystemExit):
+            main([command, "--help"])
+        text = " ".join(capsys.readouterr().out.split())
+        assert "seed of the sensor noise (default 0)" in text
+        assert f"Gaussian sigma [px] (default {DEFAULT_BLUR:g}, the renderer's)" in text
 
 
 def test_unknown_rig_name_lists_the_presets(tmp_path, shape_files, capsys):

@@ -127,3 +127,15 @@ def test_a_load_beyond_the_kirchhoff_bound_exits_5_at_once(tmp_path, rod_file, c
     assert "did not converge" in capsys.readouterr().err
     assert time.perf_counter() - t0 < 5.0  # refused before integrating (it took minutes)
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_elements_help_shows_the_simulators_defaults(capsys):
+    import sim
+    from rodload_cli.simulate import DEFAULT_ELEMENTS, DEFAULT_KNOTS
+    from sim._kirchhoff import DEFAULT_KNOTS as SIM_KNOTS
+
+    assert (DEFAULT_ELEMENTS, DEFAULT_KNOTS) == (sim.DEFAULT_ELEMENTS, SIM_KNOTS)
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default {DEFAULT_ELEMENTS} elements, {DEFAULT_KNOTS} knots)" in text
