@@ -199,3 +199,167 @@ def test_fit_clamp_is_for_the_model_only(tmp_path, capsys):
     csv = write_csv(tmp_path / "p.csv", bent_points())
     status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--fit-clamp")
     assert status == 2 and "--fit-clamp: only for --method model" in err
+
+
+# --- the command line's copies of rodload's defaults -------------------------------------------
+
+def test_the_help_defaults_are_rodloads():
+    import rodload
+    from rodload_cli import estimate
+
+    assert estimate.DEFAULT_WINDOW == rodload.DEFAULT_WINDOW
+    assert estimate.MIN_DEFLECTION == rodload.MIN_DEFLECTION
+    assert estimate.DEFAULT_GRAVITY == (0.0, 0.0, -9.81)
+
+
+# --- JSON: covariance, version, inputs, rod ---------------------------------------------------
+
+def test_json_carries_the_covariance_the_version_the_inputs_and_the_rod(tmp_path, capsys):
+    from importlib import metadata
+
+    points = bent_points() + np.random.default_rng(2).normal(0, 1e-6, (50, 3))
+    csv = write_csv(tmp_path / "p.csv", points)
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json")
+    data = json.loads(out)
+    lib = estimate_tip_wrench(points, load_rod(ROD_FILE))
+    assert data["status"] == {0: "done", 6: "unreliable"}[status]
+    assert data["exit_status"] == status
+    np.testing.assert_allclose(data["covariance"], lib.covariance, rtol=1e-9)
+    np.testing.assert_allclose(np.sqrt(np.diag(data["covariance"])),
+                               data["force_std"] + data["moment_std"], rtol=1e-12)
+    assert data["rodload"] == metadata.version("rodload")
+    assert data["inputs"] == {"points": csv, "rod": str(ROD_FILE)}
+    assert data["rod"] == load_rod(ROD_FILE).as_dict() and data["gravity"] == [0, 0, -9.81]
+
+
+def test_singular_json_says_status_3(tmp_path, capsys):
+    x = np.linspace(0, 0.26, 50)
+    csv = write_csv(tmp_path / "p.csv", np.stack([x, 1e-5 * x**2, 0 * x], -1))
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json")
+    data = json.loads(out)
+    assert status == 3 and data["status"] == "singular" and data["exit_status"] == 3
+    assert data["message"].startswith("no estimate (singular): ") and "straight rod" in data[
+        "message"] and data["rodload"] and data["inputs"]["points"] == csv
+
+
+def test_model_summary_gives_its_residual_in_metres_and_the_noise_it_used(tmp_path, capsys):
+    from rodload import kirchhoff_shape_from_tip_wrench
+
+    rod = load_rod(ROD_FILE)
+    shape = kirchhoff_shape_from_tip_wrench(rod, (0.3, -0.2, 0.5), (0.01, 0.02, -0.01),
+                                            extensible=True)
+    points = shape.positions(np.linspace(0, rod.length, 50))
+    points = points + np.random.default_rng(4).normal(0, 2e-5, points.shape)
+    csv = write_csv(tmp_path / "p.csv", points)
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--method", "model")
+    lib = estimate_tip_wrench(points, rod, method="model")
+    used = float(np.median(lib.fit.sigma))  # the sample noise rescaled by chi2 / dof
+    assert abs(used - float(np.median(lib.point_noise))) > 0.01 * used  # they differ here
+    assert f"residual {lib.residual:.3g} m, " in out and "N m, condition" not in out
+    assert f"; noise {used:.3g} m" in out
+    status, out, _ = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--method", "model",
+                         "--json")
+    data = json.loads(out)
+    assert data["units"]["residual"] == "m" and data["noise"] == pytest.approx(used, rel=1e-12)
+
+
+# --- points files: units, invalid rows, gravity -----------------------------------------------
+
+def nan_at(points, index):
+    points = points.copy()
+    points[index, 2] = np.nan
+    return points
+
+
+def test_an_invalid_row_is_named_by_its_line_in_the_file(tmp_path, capsys):
+    csv = write_csv(tmp_path / "p.csv", nan_at(bent_points(), 20), header="x,y,z")
+    status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE))
+    assert status == 2 and "index" not in err
+    assert f"{csv}: line 22: expected finite numbers in columns x, y, z, got [" in err
+    assert "(--drop-invalid-rows leaves such rows out)" in err
+
+
+def test_drop_invalid_rows_leaves_them_out_and_says_how_many(tmp_path, capsys):
+    points = nan_at(nan_at(bent_points(), 20), 30)
+    csv = write_csv(tmp_path / "p.csv", points, header="x,y,z")
+    status, out, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json",
+                           "--drop-invalid-rows")
+    kept = np.delete(bent_points(), [20, 30], axis=0)
+    lib = estimate_tip_wrench(kept, load_rod(ROD_FILE))
+    data = json.loads(out)
+    assert status in (0, 6) and data["points"] == 48
+    np.testing.assert_allclose(data["force"], lib.force, rtol=1e-12)
+    note = "dropped 2 invalid rows of 50 (lines 22, 32; line 22: expected finite numbers"
+    assert f"rodload estimate: {csv}: {note}" in err and data["notes"][0].startswith(note)
+
+
+@pytest.mark.parametrize(("header", "scale"), [("x [mm],y [mm],z [mm]", 1e3),
+                                               ("X (mm), Y (mm), Z (mm)", 1e3),
+                                               ("x [m],y [m],z [m]", 1.0),
+                                               ("x [cm];y [cm];z [cm]", 1e2)])
+def test_units_in_the_header_are_converted_to_metres_and_said(tmp_path, capsys, header, scale):
+    points = bent_points()
+    path = tmp_path / "p.csv"
+    sep = ";" if ";" in header else ","
+    path.write_text(header + "\n" + "\n".join(sep.join(repr(float(v * scale)) for v in p)
+                                              for p in points) + "\n")
+    status, out, err = run(capsys, "--points", str(path), "--rod", str(ROD_FILE), "--json")
+    lib = estimate_tip_wrench(points, load_rod(ROD_FILE))
+    assert status in (0, 6)
+    np.testing.assert_allclose(json.loads(out)["force"], lib.force, rtol=1e-9)
+    unit = {1e3: "mm", 1e2: "cm"}.get(scale)
+    if unit:
+        assert f"x, y, z in {unit} (the header row's units): converted to metres" in err
+    else:
+        assert "converted" not in err
+
+
+def test_a_unit_it_does_not_know_is_refused_with_the_forms_it_takes(tmp_path, capsys):
+    csv = write_csv(tmp_path / "p.csv", bent_points(), header="x [in],y,z")
+    status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE))
+    assert status == 2
+    assert ("line 1: column 'x [in]': expected a length unit of m, cm, mm or um (e.g. 'x', "
+            "'x [m]', 'x [mm]' or 'x (mm)'), got 'in'") in err
+
+
+def points_file_elsewhere(tmp_path, offset, **header):
+    from rodload import PointsFile, write_points_file
+
+    path = tmp_path / "p.csv"
+    write_points_file(path, PointsFile(points=bent_points() + offset, complete=True, **header))
+    return str(path)
+
+
+def test_default_gravity_with_the_points_in_another_frame_is_warned(tmp_path, capsys):
+    offset = np.array([0.1, -0.2, 0.3])
+    csv = points_file_elsewhere(tmp_path, offset, clamp_position=offset,
+                                clamp_direction=[1.0, 0, 0])
+    status, out, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json")
+    warning = ("gravity is the default (0, 0, -9.81) m/s^2 of the world frame, but the clamp "
+               "is at (0.1, -0.2, 0.3) m, not the origin: if the points' frame is not the "
+               "world's, give --gravity in the points' frame")
+    assert status in (0, 6) and f"rodload estimate: warning: {warning}" in err
+    assert json.loads(out)["warnings"] == [warning]
+    # the same with --gravity given (even the default's value): no warning
+    status, out, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), "--json",
+                           "--gravity", "0,0,-9.81")
+    assert "warning" not in err and json.loads(out)["warnings"] == []
+
+
+@pytest.mark.parametrize(("header", "extra", "why"), [
+    ({"frame": "left camera"}, ["--clamp-position", "0", "0", "0"],
+     "the points are in frame 'left camera'"),
+    ({}, ["--clamp-direction", "0", "1", "0"], "the clamp's direction is (0, 1, 0), not +x"),
+    ({}, ["--clamp-unknown"], "the clamp's pose is unknown"),
+])
+def test_default_gravity_warnings_name_why(tmp_path, capsys, header, extra, why):
+    csv = points_file_elsewhere(tmp_path, np.zeros(3), **header)
+    _, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE), *extra)
+    assert f"gravity is the default (0, 0, -9.81) m/s^2 of the world frame, but {why}: " in err
+
+
+def test_no_gravity_warning_in_the_world_frame(tmp_path, capsys):
+    csv = points_file_elsewhere(tmp_path, np.zeros(3), clamp_position=np.zeros(3),
+                                clamp_direction=[1.0, 0, 0])
+    status, _, err = run(capsys, "--points", csv, "--rod", str(ROD_FILE))
+    assert status in (0, 6) and "warning" not in err
