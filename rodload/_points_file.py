@@ -283,9 +283,10 @@ def _table(lines: list[str], body_start: int, drop_invalid_rows: bool):
             raise ValueError(f"expected rows of points x, y, z [m], got none valid: all "
                              f"{len(invalid)} rows are invalid (line {invalid[0][0]}: "
                              f"{invalid[0][1]})")
+        first = f"line {invalid[0][0]}: {invalid[0][1]}"
+        where = first if len(invalid) == 1 else f"lines {listed}{more}; the first, {first}"
         notes.append(f"dropped {len(invalid)} invalid row{'s' if len(invalid) > 1 else ''} of "
-                     f"{len(data_rows)} (line{'s' if len(invalid) > 1 else ''} {listed}{more}; "
-                     f"line {invalid[0][0]}: {invalid[0][1]})")
+                     f"{len(data_rows)} ({where})")
     return (np.array(points, dtype=float).reshape(-1, 3),
             np.array(std) if "std" in cols else None, tuple(notes))
 

@@ -289,7 +289,8 @@ def test_drop_invalid_rows_leaves_them_out_and_says_how_many(tmp_path, capsys):
     data = json.loads(out)
     assert status in (0, 6) and data["points"] == 48
     np.testing.assert_allclose(data["force"], lib.force, rtol=1e-12)
-    note = "dropped 2 invalid rows of 50 (lines 22, 32; line 22: expected finite numbers"
+    note = ("dropped 2 invalid rows of 50 (lines 22, 32; the first, line 22: expected finite "
+            "numbers")
     assert f"rodload estimate: {csv}: {note}" in err and data["notes"][0].startswith(note)
 
 

@@ -170,8 +170,11 @@ def test_drop_invalid_rows_leaves_them_out_and_counts_them():
     assert len(pf.points) == 27 and not np.isnan(pf.points).any()
     np.testing.assert_array_equal(pf.points[:3, 0], [0, 1, 2])
     np.testing.assert_array_equal(pf.points[3, 0], 4)
-    assert pf.notes == ("dropped 3 invalid rows of 30 (lines 5, 22, 27; line 5: expected finite "
-                        "numbers in columns x, y, z, got ['nan', '1', '2'])",)
+    assert pf.notes == ("dropped 3 invalid rows of 30 (lines 5, 22, 27; the first, line 5: "
+                        "expected finite numbers in columns x, y, z, got ['nan', '1', '2'])",)
+    one = points_from_csv(_with_rows({3: "nan,1,2"}), drop_invalid_rows=True)
+    assert one.notes == ("dropped 1 invalid row of 30 (line 5: expected finite numbers in "
+                         "columns x, y, z, got ['nan', '1', '2'])",)
 
 
 def test_drop_invalid_rows_drops_the_std_with_its_row_and_lists_at_most_ten_lines():
@@ -180,7 +183,7 @@ def test_drop_invalid_rows_drops_the_std_with_its_row_and_lists_at_most_ten_line
     pf = points_from_csv(text, drop_invalid_rows=True)
     assert len(pf.points) == len(pf.std) == 18 and (pf.std == 3e-6).all()
     assert pf.notes[0].startswith("dropped 12 invalid rows of 30 (lines 2, 4, 6, 8, 10, 12, 14, "
-                                  "16, 18, 20, ...; line 2: ")
+                                  "16, 18, 20, ...; the first, line 2: ")
 
 
 def test_every_row_invalid_is_an_error_even_when_dropping():
