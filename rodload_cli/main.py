@@ -1,8 +1,10 @@
-"""Entry point of `rodload`: one sub-command per module, imported only when it runs.
+"""Entry point of `rodload`: the sub-commands of each module in `COMMAND_MODULES`.
 
 Each command module defines ``register(subparsers)``, which adds its parser and sets
-``func(args) -> int | None``; modules keep heavy imports inside ``func`` so that
-``rodload --help`` stays fast.
+``func(args) -> int | None``. Building the parser imports no numpy, SciPy, OpenCV, matplotlib,
+Dask, rodload, sim or scenarios (tests/test_cli_main.py): those are imported inside ``func``,
+so that ``rodload --help``, ``rodload --version`` and ``rodload COMMAND --help`` start at once.
+With ``--json``, an error is also one JSON object on standard output (`report_error`).
 """
 
 from __future__ import annotations
@@ -17,8 +19,7 @@ from rodload_cli._common import CliError, Parser, UsageError, VersionAction
 ONE_CORE = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 ONE_CORE_COMMANDS = ("bench",)
 """Commands whose figures are per core: the thread variables `ONE_CORE` are set to 1 for them
-before anything (the parser included: it shows rodload's defaults) imports numpy and its
-BLAS."""
+before anything imports numpy and its BLAS."""
 
 # Sub-command modules, in the order `rodload --help` lists them.
 COMMAND_MODULES = (
