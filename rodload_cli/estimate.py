@@ -34,8 +34,9 @@ def register(sub) -> None:
     p = sub.add_parser("estimate", help="estimate the tip force and moment from rod points (CSV)",
                        description=__doc__)
     p.add_argument("--points", required=True, metavar="POINTS.csv",
-                   help="points file or CSV with columns x, y, z [m], clamp to tip (other "
-                        "columns ignored)")
+                   help="points file or CSV with columns x, y, z [m] (or the unit in the "
+                        "header: 'x [mm]'), separated by commas, semicolons, tabs or spaces, "
+                        "clamp to tip (other columns ignored)")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", None, "gravity in the points' frame [m/s^2] (default 0 0 -9.81, "
                "the world frame's; a warning when the points' frame may not be the world's)")
