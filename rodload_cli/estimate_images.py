@@ -14,11 +14,14 @@ import sys
 
 from rodload_cli._common import CliError, check_output_file, say, write_output
 
+# rodload.vision's defaults, written here so that `--help` needs no numpy;
+# tests/test_cli_estimate_images.py checks they are rodload's
+CLAMP_POSITION_STD = 0.5e-3  # rodload.vision._image_fit.CLAMP_POSITION_STD [m]
+CLAMP_ANGLE_STD_DEG = 1.0  # rodload.vision._image_fit.CLAMP_ANGLE_STD [deg]
+
 
 def add_image_options(p) -> None:
     """The image options of `rodload estimate`."""
-    from rodload.vision._image_fit import CLAMP_ANGLE_STD, CLAMP_POSITION_STD
-
     g = p.add_argument_group("from images (instead of --points)")
     g.add_argument("--calib", default=None, metavar="CALIB.json",
                    help="calibration file of the cameras")
@@ -33,10 +36,10 @@ def add_image_options(p) -> None:
                    metavar="METRES",
                    help="image method: the given clamp position's standard deviation per "
                         f"coordinate [m] (default {CLAMP_POSITION_STD:g})")
-    g.add_argument("--clamp-angle-std", type=float, default=math.degrees(CLAMP_ANGLE_STD),
+    g.add_argument("--clamp-angle-std", type=float, default=CLAMP_ANGLE_STD_DEG,
                    metavar="DEGREES",
                    help="image method: the given clamp direction's standard deviation per "
-                        f"tilt axis [deg] (default {math.degrees(CLAMP_ANGLE_STD):g})")
+                        f"tilt axis [deg] (default {CLAMP_ANGLE_STD_DEG:g})")
     g.add_argument("--shape-out", default=None, metavar="POINTS.csv",
                    help="write the fitted shape (image method) or the reconstructed points "
                         "(the others) as a points file")
@@ -111,7 +114,9 @@ def run_images(args) -> int:
     images = [read_image(p) for p in paths]
     rod = rodload.load_rod(args.rod)
     position, direction = _clamp(args, args.calib)
-    g = tuple(args.gravity)
+    from rodload_cli.estimate import DEFAULT_GRAVITY
+
+    g = tuple(args.gravity) if args.gravity is not None else DEFAULT_GRAVITY
     notes = []
     if method == "image":
         say("estimate", f"fitting the rod model to {len(images)} views ...")

@@ -17,7 +17,14 @@ import json
 import sys
 from pathlib import Path
 
-from rodload_cli._common import CliError, check_output_file, positive_int, say, write_output
+from rodload_cli._common import (
+    CliError,
+    add_vector,
+    check_output_file,
+    positive_int,
+    say,
+    write_output,
+)
 
 CALIBRATE_DESCRIPTION = """Calibrate two or more cameras from checkerboard views; write CALIB.json.
 
@@ -50,21 +57,28 @@ def register(sub) -> None:
     q = sub.add_parser("reconstruct", help="the rod's 3D centreline from two or more views",
                        description=RECONSTRUCT_DESCRIPTION)
     q.add_argument("--calib", required=True, metavar="CALIB.json", help="calibration file")
-    q.add_argument("--left", default=None, metavar="L.png", help="image of the first camera")
-    q.add_argument("--right", default=None, metavar="R.png", help="image of the second camera")
+    q.add_argument("--left", default=None, metavar="L.png",
+                   help="image of the first camera (default none: --left and --right, or "
+                        "--image per camera)")
+    q.add_argument("--right", default=None, metavar="R.png",
+                   help="image of the second camera (default none: with --left)")
     q.add_argument("--image", action="append", default=None, metavar="PATH",
-                   help="image of the next camera, in the calibration's order (repeat)")
+                   help="image of the next camera, in the calibration's order (repeat; "
+                        "default none: --left and --right)")
     q.add_argument("--method", choices=("curve", "epipolar"), default="curve",
                    help="curve: one curve fitted to every view (default); epipolar: the "
                    "paper's rectified matching (two cameras)")
     q.add_argument("--points", type=positive_int, default=50, metavar="N",
                    help="number of points, equally spaced in arc length (default 50)")
     q.add_argument("--rod", default=None, metavar="ROD.toml",
-                   help="rod file: the curve gets its length (else the length is fitted)")
-    q.add_argument("--clamp-position", default=None, metavar="X,Y,Z",
-                   help="clamp position in the calibration's world frame [m]")
-    q.add_argument("--clamp-direction", default=None, metavar="X,Y,Z",
-                   help="rod direction at the clamp, world frame")
+                   help="rod file: the curve gets its length (default none: the length is "
+                        "fitted)")
+    add_vector(q, "--clamp-position", None, "clamp position in the calibration's world frame "
+               "[m] (default: the origin when the calibration is in the clamp's frame, else "
+               "the rod's end, found in the images, nearer the world origin)")
+    add_vector(q, "--clamp-direction", None, "rod direction at the clamp, world frame "
+               "(with --clamp-position; default: +x in the clamp's frame, else found in the "
+               "images)")
     q.add_argument("--allow-partial", action="store_true",
                    help="write an incomplete shape (marked complete: false) instead of exit 4")
     q.add_argument("-o", "--output", required=True, metavar="POINTS.csv",
@@ -241,18 +255,11 @@ def read_calibration(path: str | Path):
     return load_calibration(path)
 
 
-def _vector(text: str | None, option: str):
+def _vector(value, option: str):
+    """A 3-vector option's tuple (`add_vector`) as an array, or None when not given."""
     import numpy as np
 
-    if text is None:
-        return None
-    try:
-        v = np.array([float(x) for x in text.replace(",", " ").split()])
-    except ValueError:
-        v = np.zeros(0)
-    if v.shape != (3,) or not np.isfinite(v).all():
-        raise CliError(f"{option}: expected three numbers X,Y,Z, got {text!r}")
-    return v
+    return None if value is None else np.array(value, dtype=float)
 
 
 def clamp_pose(args, cameras):
@@ -310,7 +317,9 @@ def run_reconstruct(args) -> int:
 
         length = load_rod(args.rod).length
     position, direction = clamp_pose(args, cameras)
-    say("reconstruct", f"fitting the rod's curve to {len(images)} views ({args.method}) ...")
+    doing = {"curve": f"fitting one curve to the rod in {len(images)} views",
+             "epipolar": "matching along epipolar lines and triangulating"}[args.method]
+    say("reconstruct", f"{doing} (--method {args.method}) ...")
     rec = reconstruct(images, cameras, args.method, length=length, clamp_position=position,
                       clamp_direction=direction, n_points=args.points)
     where = "; ".join(rec.missing)

@@ -54,9 +54,15 @@ def test_default_points_and_gravity(tmp_path, rod_file):
 
 
 @pytest.mark.parametrize(("args", "message"), [
-    (["--force", "0", "0"], "argument --force: expected 3 arguments"),
+    (["--force", "0", "0"],
+     "argument --force: expected three numbers, as X Y Z or X,Y,Z, got 2 ('0 0')"),
+    (["--force", "0,0"], "argument --force: expected three numbers, as X Y Z or X,Y,Z, got 2"),
+    (["--force", "0,0,0,1"], "argument --force: expected three numbers, as X Y Z or X,Y,Z, "
+                             "got 4 ('0,0,0,1')"),
+    (["--force", "0,,0"], "argument --force: expected a number, got ''"),
     (["--force", "0", "0", "x"], "argument --force: expected a number, got 'x'"),
     (["--force", "0", "0", "nan"], "expected a finite number, got 'nan'"),
+    (["--force", "0,0,nan"], "argument --force: expected a finite number, got 'nan'"),
     (["--points", "0"], "argument --points: expected a whole number >= 2, got 0"),
     (["--points", "1"], "argument --points: expected a whole number >= 2, got 1"),
     (["--elements", "two"], "argument --elements: expected a whole number, got 'two'"),
@@ -121,3 +127,15 @@ def test_a_load_beyond_the_kirchhoff_bound_exits_5_at_once(tmp_path, rod_file, c
     assert "did not converge" in capsys.readouterr().err
     assert time.perf_counter() - t0 < 5.0  # refused before integrating (it took minutes)
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_elements_help_shows_the_simulators_defaults(capsys):
+    import sim
+    from rodload_cli.simulate import DEFAULT_ELEMENTS, DEFAULT_KNOTS
+    from sim._kirchhoff import DEFAULT_KNOTS as SIM_KNOTS
+
+    assert (DEFAULT_ELEMENTS, DEFAULT_KNOTS) == (sim.DEFAULT_ELEMENTS, SIM_KNOTS)
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert f"(default {DEFAULT_ELEMENTS} elements, {DEFAULT_KNOTS} knots)" in text
