@@ -41,8 +41,8 @@ def register(sub) -> None:
     p.add_argument("--points", default=None, metavar="POINTS.csv",
                    help="points file or CSV with columns x, y, z [m] (or the unit in the "
                         "header: 'x [mm]'), separated by commas, semicolons, tabs or spaces, "
-                        "clamp to tip (other columns ignored); or give images with --calib "
-                        "instead")
+                        "clamp to tip (other columns ignored); default none: give images with "
+                        "--calib instead")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", None, "gravity in the points' frame [m/s^2] (default 0 0 -9.81, "
                "the world frame's; a warning when the points' frame may not be the world's)")

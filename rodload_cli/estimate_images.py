@@ -24,11 +24,14 @@ def add_image_options(p) -> None:
     """The image options of `rodload estimate`."""
     g = p.add_argument_group("from images (instead of --points)")
     g.add_argument("--calib", default=None, metavar="CALIB.json",
-                   help="calibration file of the cameras")
-    g.add_argument("--left", default=None, metavar="L.png", help="image of the first camera")
-    g.add_argument("--right", default=None, metavar="R.png", help="image of the second camera")
+                   help="calibration file of the cameras (default: none, the input is --points)")
+    g.add_argument("--left", default=None, metavar="L.png",
+                   help="image of the first camera (default: none, --image per camera)")
+    g.add_argument("--right", default=None, metavar="R.png",
+                   help="image of the second camera (default: none, --image per camera)")
     g.add_argument("--image", action="append", default=None, metavar="PATH",
-                   help="image of the next camera, in the calibration's order (repeat)")
+                   help="image of the next camera, in the calibration's order (repeat; "
+                        "default: none, --left and --right)")
     g.add_argument("--fix-clamp", action="store_true",
                    help="image method: hold the clamp at the given pose (default: fitted, the "
                         "given pose a prior of --clamp-position-std and --clamp-angle-std)")
@@ -42,7 +45,7 @@ def add_image_options(p) -> None:
                         f"tilt axis [deg] (default {CLAMP_ANGLE_STD_DEG:g})")
     g.add_argument("--shape-out", default=None, metavar="POINTS.csv",
                    help="write the fitted shape (image method) or the reconstructed points "
-                        "(the others) as a points file")
+                        "(the others) as a points file (default: not written)")
 
 
 def uses_images(args) -> bool:
@@ -114,9 +117,8 @@ def run_images(args) -> int:
     images = [read_image(p) for p in paths]
     rod = rodload.load_rod(args.rod)
     position, direction = _clamp(args, args.calib)
-    from rodload_cli.estimate import DEFAULT_GRAVITY
-
-    g = tuple(args.gravity) if args.gravity is not None else DEFAULT_GRAVITY
+    # the world frame's gravity by default (docs/conventions.md), as `estimate --points`
+    g = tuple(args.gravity) if args.gravity is not None else (0.0, 0.0, -9.81)
     notes = []
     if method == "image":
         say("estimate", f"fitting the rod model to {len(images)} views ...")

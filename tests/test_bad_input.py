@@ -498,7 +498,8 @@ def test_defaults_are_shown_as_values(capsys):
         main(["estimate", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert f"default {rodload.DEFAULT_WINDOW};" in text and "(default 0 0 -9.81," in text
-    assert "default kirchhoff" in text and "DEFAULT_WINDOW" not in text
+    assert "kirchhoff (the default with --points)" in text and "DEFAULT_WINDOW" not in text
+    assert "image (the rod model fitted to the images: the default with --calib" in text
 
 
 @pytest.mark.parametrize("command", ["simulate", "estimate", "render", "render-calibration",

@@ -200,3 +200,57 @@ def test_chain_simulate_render_reconstruct_estimate(files, tmp_path, capsys):
     print(f"force error {100 * f_err:.2f} %, moment error {m_err:.2e} N m")
     assert f_err < 0.0035  # measured 0.17 %
     assert m_err < 2.4e-4  # measured 1.2e-4 N m
+
+
+def test_estimate_from_images_in_one_fit(files, tmp_path, capsys):
+    """`rodload estimate --calib --left --right`: the image fit, and the two stages with
+    --method; the fitted shape written by --shape-out; against the applied load."""
+    from rodload import load_rod, read_points_file
+
+    root, _, _ = files
+    rod_file = tmp_path / "rod.toml"
+    rod_file.write_text("length = 0.26\nradius = 0.0005\nyoung_modulus = 81e9\n"
+                        "shear_modulus = 32e9\ndensity = 2000.0\n")
+    force, moment = np.array([0.0, 0.1, 0.45]), np.array([0.0, 0.0, 0.01])
+    eq = sim.solve_rod(load_rod(rod_file), force=force, moment=moment, solver="kirchhoff")
+    left, right = sim.render_stereo(sim.load_rig("paper"), eq.sample(2001).positions, 0.0005,
+                                    seed=3)
+    cv2.imwrite(str(tmp_path / "l.png"), left)
+    cv2.imwrite(str(tmp_path / "r.png"), right)
+    images = ["--calib", str(root / "calib.json"), "--left", str(tmp_path / "l.png"),
+              "--right", str(tmp_path / "r.png"), "--rod", str(rod_file)]
+    shape = tmp_path / "fitted.csv"
+    assert main(["estimate", *images, "--json", "--shape-out", str(shape)]) == 0
+    est = json.loads(capsys.readouterr().out)
+    assert est["method"] == "image" and est["reliable"]
+    assert np.shape(est["covariance"]) == (6, 6)
+    f_err = np.linalg.norm(np.array(est["force"]) - force) / np.linalg.norm(force)
+    m_err = np.linalg.norm(np.array(est["moment"]) - moment)
+    print(f"image fit: force error {100 * f_err:.3f} %, moment error {m_err:.2e} N m")
+    # measured 0.062 % and 4.8e-5 N m (the two stages below: 0.15 % and 9e-5 N m)
+    assert f_err < 0.0015 and m_err < 1e-4
+    assert len(read_points_file(shape).points) == 50
+    assert main(["estimate", *images, "--method", "kirchhoff", "--json"]) in (0, 6)
+    two = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert two["method"] == "kirchhoff" and "two stages" in " ".join(two["notes"])
+    two_err = np.linalg.norm(np.array(two["force"]) - force) / np.linalg.norm(force)
+    two_m = np.linalg.norm(np.array(two["moment"]) - moment)
+    print(f"two stages: force error {100 * two_err:.3f} %, moment error {two_m:.2e} N m")
+    # both inputs, or images without a calibration: bad input, said
+    assert main(["estimate", *images, "--points", str(shape)]) == 2
+    assert "expected one input, got both" in capsys.readouterr().err
+    assert main(["estimate", "--left", str(tmp_path / "l.png"), "--right",
+                 str(tmp_path / "r.png"), "--rod", str(rod_file)]) == 2
+    assert "--calib: expected the calibration file" in capsys.readouterr().err
+    assert main(["estimate", "--points", str(shape), "--rod", str(rod_file), "--method",
+                 "image"]) == 2
+    assert "--method image: expected images" in capsys.readouterr().err
+
+
+def test_the_image_options_defaults_are_rodloads():
+    from rodload.vision import _image_fit
+    from rodload_cli import estimate_images
+
+    assert estimate_images.CLAMP_POSITION_STD == _image_fit.CLAMP_POSITION_STD
+    assert np.radians(estimate_images.CLAMP_ANGLE_STD_DEG) == pytest.approx(
+        _image_fit.CLAMP_ANGLE_STD, rel=1e-15)
