@@ -571,17 +571,17 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
     if cal is None:
         notes.append("the calibration carries no covariance: taken as exact (the interval "
                      "covers the pixel noise only)")
-    binary = [v.camera.name for v in pb.views if v.c.binary]
-    if binary:
-        notes.append(f"silhouette views ({', '.join(binary)}): the interval takes their edge "
-                     f"quantisation as noise; it is narrower than the errors "
-                     f"(docs/image_fit.md, 'Uncertainty')")
     else:
         D, sigma_c = cal
         S = -cov_x @ (Jw.T @ D)  # d x / d c
         cov_xc = S @ sigma_c @ S.T
         cov_cal = G @ cov_xc @ G.T
         cov_x_total = cov_x + cov_xc
+    binary = [v.camera.name for v in pb.views if v.c.binary]
+    if binary:
+        notes.append(f"silhouette views ({', '.join(binary)}): the interval takes their edge "
+                     f"quantisation as noise; it is narrower than the errors "
+                     f"(docs/image_fit.md, 'Uncertainty')")
     if result.status == 0:
         flags.append(f"the image fit stopped after {pb.nfev} evaluations without converging")
     names = pb.cameras.names
