@@ -3,8 +3,16 @@
 from sim._boards import BoardSpec, CalibrationViews, render_calibration_views
 from sim._cache import ShapeCache
 from sim._camera import Camera
+from sim._dynamics import (
+    Damping,
+    DynamicResult,
+    bending_frequencies,
+    modal_frequencies,
+    simulate_dynamic,
+)
 from sim._equilibrium import RodEquilibrium, RodSamples
 from sim._exudyn_rod import DEFAULT_ELEMENTS
+from sim._loads import TipLoad
 from sim._render import RenderOptions, render_rod, render_stereo, render_views
 from sim._rig import (
     Rig,
@@ -24,6 +32,8 @@ __all__ = [
     "BoardSpec",
     "CalibrationViews",
     "Camera",
+    "Damping",
+    "DynamicResult",
     "RenderOptions",
     "Rig",
     "StereoRig",
@@ -41,5 +51,9 @@ __all__ = [
     "RodSamples",
     "ShapeCache",
     "SolverDidNotConverge",
+    "TipLoad",
+    "bending_frequencies",
+    "modal_frequencies",
+    "simulate_dynamic",
     "solve_rod",
 ]

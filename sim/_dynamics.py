@@ -1,0 +1,448 @@
+"""Dynamics of the clamped rod: Exudyn time integration of the static model's beam elements.
+
+The model is the static one of `sim._exudyn_rod` (the same `ObjectBeamGeometricallyExact`
+elements, nodes, section, clamp, dead tip loads and self-weight), with the elements' mass
+(rho A per length and the section's rotary inertia rho diag(J, I, I)) and a stiffness-
+proportional material damping: the section's damping matrix is beta times its stiffness
+matrix, so the section forces are C (eps + beta d eps / dt) (Kelvin-Voigt on the strain
+rates), and in small vibrations every mode has the damping ratio zeta_i = beta omega_i / 2.
+The rod starts at rest in the static equilibrium of the load at the start time (and
+self-weight) on the same mesh; Exudyn's generalized-alpha integrator (index-3 constraints,
+constant step) then runs to every output time in turn.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from rodload import Rod
+from rodload._inputs import vector3
+from sim._equilibrium import RodEquilibrium
+from sim._loads import TipLoad
+from sim._solve import _rotation
+from sim._solver_common import SolverDidNotConverge
+
+STEPS_PER_PERIOD = 400
+"""Default time steps per period of the rod's first bending mode (docs/simulator.md)."""
+
+STEPS_PER_SINE_PERIOD = 40
+"""Default time steps (at least) per period of a sine load."""
+
+DEFAULT_SPECTRAL_RADIUS = 0.9
+"""Default spectral radius rho_inf of the generalized-alpha integrator (Exudyn's default)."""
+
+_NEWTON_TOLERANCE = 1e-8
+
+
+def clamped_free_roots(modes: int) -> np.ndarray:
+    """The roots beta_n L of cos(x) cosh(x) = -1 (a clamped-free beam), shape (modes,).
+
+    1.87510, 4.69409, 7.85476, ...; the n-th root lies within 0.02 of (n - 1/2) pi from n = 3.
+    """
+    from scipy.optimize import brentq
+
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes: expected a whole number >= 1, got {modes!r}")
+
+    def char(x: float) -> float:  # cos x cosh x + 1, scaled by 1/cosh x against overflow
+        return np.cos(x) + 1.0 / np.cosh(x)
+
+    return np.array([brentq(char, (n - 0.5) * np.pi - 0.5, (n - 0.5) * np.pi + 0.5,
+                            xtol=1e-14) for n in range(1, int(modes) + 1)])
+
+
+def bending_frequencies(rod: Rod, modes: int = 2) -> np.ndarray:
+    """Natural bending frequencies of the clamped-free Euler-Bernoulli rod, shape (modes,).
+
+    f_n = (beta_n L)^2 / (2 pi L^2) sqrt(EI / (rho A)) [Hz], unloaded, without gravity (each
+    a double frequency: the round section bends alike about both axes).
+
+    References
+    ----------
+    Meirovitch, L., Fundamentals of Vibrations (2001), Sec. 8.5 (cantilever beam).
+    """
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    bl = clamped_free_roots(modes)
+    return bl**2 / (2 * np.pi * rod.length**2) * np.sqrt(rod.bending_stiffness
+                                                        / rod.mass_per_length)
+
+
+@dataclass(frozen=True)
+class Damping:
+    """Stiffness-proportional (Rayleigh beta) material damping, set by a damping ratio.
+
+    The section's damping matrix is beta times its stiffness matrix diag(EA, GA, GA, GJ, EI,
+    EI), beta = 2 zeta / omega_ref = zeta / (pi f_ref): the mode of frequency `frequency` has
+    the damping ratio `ratio`, and in small vibrations mode i has zeta_i = ratio f_i /
+    frequency (no mass-proportional part).
+
+    Parameters
+    ----------
+    ratio : float
+        Damping ratio zeta at `frequency`, in [0, 1).
+    frequency : float, optional
+        Reference frequency f_ref [Hz]; default the rod's first Euler-Bernoulli bending
+        frequency (`bending_frequencies`).
+    """
+
+    ratio: float
+    frequency: float | None = None
+
+    def __post_init__(self) -> None:
+        r = self.ratio
+        if isinstance(r, bool) or not isinstance(r, int | float | np.floating) \
+                or not 0.0 <= r < 1.0:
+            raise ValueError(f"ratio: expected a damping ratio in [0, 1), got {r!r}")
+        f = self.frequency
+        if f is not None and (isinstance(f, bool) or not isinstance(f, int | float | np.floating)
+                              or not np.isfinite(f) or f <= 0):
+            raise ValueError(f"frequency: expected a finite number > 0 [Hz] or None, got {f!r}")
+
+    def reference_frequency(self, rod: Rod) -> float:
+        """f_ref [Hz]: `frequency`, or the rod's first bending frequency."""
+        if self.frequency is not None:
+            return float(self.frequency)
+        return float(bending_frequencies(rod, 1)[0])
+
+    def coefficient(self, rod: Rod) -> float:
+        """The factor beta = zeta / (pi f_ref) [s] of the stiffness matrix."""
+        return float(self.ratio) / (np.pi * self.reference_frequency(rod))
+
+
+NO_DAMPING = Damping(0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class DynamicResult:
+    """The rod's motion at the output times (world frame, SI units, docs/conventions.md).
+
+    Attributes
+    ----------
+    times : ndarray, shape (n_t,)
+        Output times [s].
+    s : ndarray, shape (m,)
+        Material arc lengths of `positions` and `frames` [m].
+    positions : ndarray, shape (n_t, m, 3)
+        Centreline points p(s, t) [m] (the elements' constant-strain arcs between nodes).
+    frames : ndarray, shape (n_t, m, 3, 3)
+        Material frames, columns (d1, d2, d3), d1 the tangent.
+    tip_wrench : ndarray, shape (n_t, 6)
+        The applied tip wrench (fx, fy, fz, mx, my, mz), the moment about the tip [N, N m].
+    knot_s : ndarray, shape (k,)
+        Material arc length of the element nodes [m].
+    knot_positions : ndarray, shape (n_t, k, 3)
+        Node positions [m].
+    knot_frames : ndarray, shape (n_t, k, 3, 3)
+        Node frames (columns d1, d2, d3).
+    knot_velocities : ndarray, shape (n_t, k, 3)
+        Node velocities [m/s].
+    gravity : ndarray, shape (3,)
+        Gravitational acceleration [m/s^2].
+    settings : dict
+        What defines the simulation: elements, damping (ratio, reference frequency, beta),
+        integrator, spectral radius, time step, Newton tolerance.
+    info : dict
+        Diagnostics: steps, Newton iterations, seconds (initial state, integration).
+    """
+
+    rod: Rod
+    times: np.ndarray
+    s: np.ndarray
+    positions: np.ndarray
+    frames: np.ndarray
+    tip_wrench: np.ndarray
+    knot_s: np.ndarray
+    knot_positions: np.ndarray
+    knot_frames: np.ndarray
+    knot_velocities: np.ndarray
+    gravity: np.ndarray
+    settings: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+
+    @property
+    def tip_position(self) -> np.ndarray:
+        """p(L, t) [m], shape (n_t, 3)."""
+        return self.knot_positions[:, -1].copy()
+
+    @property
+    def tip_velocity(self) -> np.ndarray:
+        """dp(L, t)/dt [m/s], shape (n_t, 3)."""
+        return self.knot_velocities[:, -1].copy()
+
+
+def _check_times(times: npt.ArrayLike, start_time: float) -> np.ndarray:
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    if t.ndim != 1 or len(t) < 1 or not np.all(np.isfinite(t)):
+        raise ValueError(f"times: expected a 1-D array of finite output times [s], got shape "
+                         f"{t.shape}")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"times: expected strictly increasing times, got a step of "
+                         f"{np.diff(t).min():g} s")
+    if t[0] < start_time:
+        raise ValueError(f"times: expected times >= start_time = {start_time:g} s, got "
+                         f"{t[0]:g} s")
+    return t
+
+
+def _positive(value, name: str, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
+            or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name}: expected a finite number > 0{unit}, got {value!r}")
+    return float(value)
+
+
+def default_time_step(rod: Rod, load: TipLoad) -> float:
+    """The default largest time step [s].
+
+    1 / (`STEPS_PER_PERIOD` f_1) with f_1 the rod's first bending frequency, and at most
+    1 / (`STEPS_PER_SINE_PERIOD` f) for a sine load of frequency f.
+    """
+    h = 1.0 / (STEPS_PER_PERIOD * float(bending_frequencies(rod, 1)[0]))
+    if load.kind == "sine":
+        h = min(h, 1.0 / (STEPS_PER_SINE_PERIOD * load.frequency))
+    return h
+
+
+def modal_frequencies(rod: Rod, count: int = 4, *, elements: int | None = None) -> np.ndarray:
+    """The lowest natural frequencies of the Exudyn model of the unloaded clamped rod [Hz].
+
+    Exudyn's `ComputeODE2Eigenvalues` on the straight rod without gravity (the mass and
+    stiffness matrices projected on the null space of the clamp's and the Euler parameters'
+    constraints); bending frequencies come in pairs (two axes).
+
+    Parameters
+    ----------
+    rod : Rod
+    count : int
+        How many frequencies, lowest first.
+    elements : int, optional
+        Element count (default `DEFAULT_ELEMENTS`).
+
+    Returns
+    -------
+    ndarray, shape (count,)
+        Frequencies [Hz], ascending.
+    """
+    from sim._exudyn_rod import DEFAULT_ELEMENTS, Imperfections, _Model
+
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    n = _elements(elements, DEFAULT_ELEMENTS)
+    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+        raise ValueError(f"count: expected a whole number >= 1, got {count!r}")
+    model = _Model(rod, n, np.zeros(3), np.eye(3), False,
+                   Imperfections(natural_curvature=rod.natural_curvature))
+    freqs, _ = model.mbs.ComputeODE2Eigenvalues(convert2Frequencies=True)
+    freqs = np.sort(np.asarray(freqs))
+    if count > len(freqs):
+        raise ValueError(f"count: expected at most {len(freqs)} frequencies for {n} elements, "
+                         f"got {count}")
+    return freqs[:count]
+
+
+def _elements(elements, default: int) -> int:
+    if elements is None:
+        return default
+    if isinstance(elements, bool) or not isinstance(elements, int | np.integer) or elements < 1:
+        raise ValueError(f"elements: expected a whole number >= 1, got {elements!r}")
+    return int(elements)
+
+
+def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
+                     damping: Damping = NO_DAMPING, gravity: npt.ArrayLike = (0, 0, -9.81),
+                     s: npt.ArrayLike | None = None, elements: int | None = None,
+                     time_step: float | None = None,
+                     spectral_radius: float = DEFAULT_SPECTRAL_RADIUS,
+                     start_time: float = 0.0, clamp_position: npt.ArrayLike = (0, 0, 0),
+                     clamp_rotation: npt.ArrayLike | None = None) -> DynamicResult:
+    """The motion of a clamped rod under a time-varying dead tip wrench and self-weight.
+
+    The rod starts at rest at `start_time` in the static equilibrium (the same mesh, plain
+    elements) of the load's wrench at that time and self-weight; Exudyn's generalized-alpha
+    integrator then advances it with a constant step (each interval between output times cut
+    into equal steps no longer than `time_step`), Newton's method (modified, tolerance 1e-8)
+    in every step.
+
+    Parameters
+    ----------
+    rod : Rod
+        Geometry and material [SI]; a `natural_curvature` is the elements' stress-free arc.
+    load : TipLoad
+        The tip wrench as a function of time (world frame, the moment about the tip) [N, N m].
+    times : array_like, shape (n_t,)
+        Strictly increasing output times [s], >= `start_time`.
+    damping : Damping
+        Stiffness-proportional material damping (default none).
+    gravity : array_like, shape (3,)
+        Gravitational acceleration, world frame [m/s^2]; self-weight rho A g per length.
+    s : array_like, shape (m,), optional
+        Material arc lengths of the output centreline [m] in [0, L]; default the nodes.
+    elements : int, optional
+        Element count (default `DEFAULT_ELEMENTS`, as the static solver).
+    time_step : float, optional
+        Largest time step [s]; default `default_time_step` (400 steps per first-mode period,
+        at least 40 per period of a sine load).
+    spectral_radius : float
+        Generalized-alpha's spectral radius at infinite frequency rho_inf, in [0, 1) (1, the
+        trapezoidal rule, is not stable with the clamp's index-3 constraints).
+    start_time : float
+        Time at which the rod is at rest in equilibrium [s].
+    clamp_position : array_like, shape (3,)
+        Clamp point p(0), world frame [m].
+    clamp_rotation : array_like, shape (3, 3), optional
+        Clamp frame (columns d1, d2, d3 at s = 0); default identity (rod along +x).
+
+    Returns
+    -------
+    DynamicResult
+
+    Raises
+    ------
+    ValueError
+        On bad input (the message says what was expected and what came).
+    SolverDidNotConverge
+        If the initial static solve or a time step fails (with the time reached).
+    """
+    import exudyn as exu
+
+    from sim._exudyn_rod import DEFAULT_ELEMENTS, Imperfections, _Model, solve_exudyn
+
+    if not isinstance(rod, Rod):
+        raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    if not isinstance(load, TipLoad):
+        raise ValueError(f"load: expected a sim.TipLoad, got {type(load).__name__}")
+    if not isinstance(damping, Damping):
+        raise ValueError(f"damping: expected a sim.Damping, got {type(damping).__name__}")
+    if isinstance(start_time, bool) or not isinstance(
+            start_time, int | float | np.integer | np.floating) or not np.isfinite(start_time):
+        raise ValueError(f"start_time: expected a finite number [s], got {start_time!r}")
+    start_time = float(start_time)
+    times = _check_times(times, start_time)
+    gravity = vector3(gravity, "gravity", " [m/s^2]")
+    clamp_position = vector3(clamp_position, "clamp_position", " [m]")
+    clamp_rotation = _rotation(clamp_rotation)
+    n = _elements(elements, DEFAULT_ELEMENTS)
+    h_max = default_time_step(rod, load) if time_step is None else _positive(
+        time_step, "time_step", " [s]")
+    if isinstance(spectral_radius, bool) or not isinstance(
+            spectral_radius, int | float | np.floating) or not 0.0 <= spectral_radius < 1.0:
+        raise ValueError(f"spectral_radius: expected a number in [0, 1), got "
+                         f"{spectral_radius!r}")
+    knot_s = np.linspace(0.0, rod.length, n + 1)
+    s_out = knot_s.copy() if s is None else np.atleast_1d(np.asarray(s, dtype=float))
+    if s_out.ndim != 1 or not np.all(np.isfinite(s_out)) or np.any(s_out < 0) \
+            or np.any(s_out > rod.length * (1 + 1e-12)):
+        raise ValueError(f"s: expected a 1-D array of arc lengths in [0, {rod.length}] m, got "
+                         f"{np.asarray(s)!r}")
+    s_out = np.clip(s_out, 0.0, rod.length)
+    beta = damping.coefficient(rod)
+    imperfections = Imperfections(natural_curvature=rod.natural_curvature)
+
+    t_begin = time.perf_counter()
+    model = _Model(rod, n, clamp_position, clamp_rotation, True, imperfections,
+                   stiffness_damping=beta)
+    mbs = model.mbs
+    force0, moment0 = (np.asarray(v) for v in load.wrench_at(start_time))
+    if force0.any() or moment0.any() or gravity.any() or any(rod.natural_curvature):
+        eq = solve_exudyn(rod, force0, moment0, gravity, n, clamp_position, clamp_rotation,
+                          False, imperfections)
+        start = eq.knot_positions, eq.knot_frames
+    else:
+        start = model.ref_pos, np.tile(clamp_rotation, (n + 1, 1, 1))
+    if not model.solve(force0, moment0, gravity, *start):  # the same equilibrium, this model
+        raise SolverDidNotConverge("Exudyn static solve of the initial state did not converge",
+                                   0.0)
+    q0 = mbs.systemData.GetODE2Coordinates()
+    t_static = time.perf_counter() - t_begin
+
+    cache: dict = {}
+
+    def wrench(t: float) -> tuple[list[float], list[float]]:
+        if cache.get("t") != t:
+            cache["t"], cache["w"] = t, load.wrench_at(t)
+        return cache["w"]
+
+    mbs.SetLoadParameter(model.force, "loadVectorUserFunction", lambda m, t, v: wrench(t)[0])
+    mbs.SetLoadParameter(model.torque, "loadVectorUserFunction", lambda m, t, v: wrench(t)[1])
+    for w in model.weights:
+        mbs.SetLoadParameter(w, "loadVector", gravity.tolist())
+    mbs.Assemble()
+    initial = exu.ConfigurationType.Initial
+    mbs.systemData.SetODE2Coordinates(q0, configuration=initial)
+    mbs.systemData.SetODE2Coordinates_t([0.0] * len(q0), configuration=initial)
+
+    settings = exu.SimulationSettings()
+    settings.solution.file.write = False
+    settings.solution.sensors.active = False
+    settings.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+    ti = settings.timeIntegration
+    ti.verboseMode = 0
+    ti.startTime = start_time
+    ti.endTime = float(times[-1])
+    ti.numberOfSteps = max(1, int(np.ceil((times[-1] - start_time) / h_max - 1e-9)))
+    # Exudyn's constant-step mode does not restart cleanly at a new end time; the adaptive
+    # mode keeps the step we set (it cuts a step only when Newton fails, then grows it back
+    # to at most (endTime - startTime) / numberOfSteps)
+    ti.adaptiveStep = True
+    ti.generalizedAlpha.spectralRadius = float(spectral_radius)
+    ti.generalizedAlpha.computeInitialAccelerations = True
+    ti.newton.relativeTolerance = _NEWTON_TOLERANCE
+    ti.newton.absoluteTolerance = _NEWTON_TOLERANCE
+
+    k = n + 1
+    n_t = len(times)
+    knot_p = np.empty((n_t, k, 3))
+    knot_r = np.empty((n_t, k, 3, 3))
+    knot_v = np.empty((n_t, k, 3))
+    solver = exu.MainSolverImplicitSecondOrder()
+    t_integrate = time.perf_counter()
+    steps = 0
+    now = start_time
+    if not solver.InitializeSolver(mbs, settings):
+        raise SolverDidNotConverge("Exudyn dynamic solver did not initialise", 0.0)
+    try:
+        for i, t_out in enumerate(times):
+            if t_out > now:
+                m = max(1, int(np.ceil((t_out - now) / h_max - 1e-9)))
+                solver.it.currentStepSize = (t_out - now) / m
+                solver.it.endTime = float(t_out)
+                if not solver.SolveSteps(mbs, settings):
+                    raise SolverDidNotConverge(
+                        f"Exudyn time integration did not converge: reached t = "
+                        f"{solver.it.currentTime:.6g} s of {times[-1]:.6g} s",
+                        (solver.it.currentTime - start_time) / (times[-1] - start_time))
+                steps += m
+                now = float(t_out)
+            knot_p[i], knot_r[i] = model.state()
+            v = np.asarray(mbs.systemData.GetODE2Coordinates_t()).reshape(-1, 7)
+            knot_v[i] = v[:, :3]
+    finally:
+        solver.FinalizeSolver(mbs, settings)
+    t_end = time.perf_counter()
+
+    positions = np.empty((n_t, len(s_out), 3))
+    frames = np.empty((n_t, len(s_out), 3, 3))
+    for i in range(n_t):
+        shape = RodEquilibrium(rod=rod, force=np.zeros(3), moment=np.zeros(3), gravity=gravity,
+                               solver="exudyn", knot_s=knot_s, knot_positions=knot_p[i],
+                               knot_frames=knot_r[i])
+        positions[i], frames[i] = shape.poses(s_out)
+    ref_f = damping.reference_frequency(rod)
+    return DynamicResult(
+        rod=rod, times=times, s=s_out, positions=positions, frames=frames,
+        tip_wrench=load.wrench(times), knot_s=knot_s, knot_positions=knot_p,
+        knot_frames=knot_r, knot_velocities=knot_v, gravity=gravity,
+        settings={"elements": n, "element": "ObjectBeamGeometricallyExact",
+                  "damping": {"model": "stiffness-proportional", "ratio": float(damping.ratio),
+                              "reference_frequency": ref_f, "beta": beta},
+                  "integrator": "generalized-alpha (Exudyn, index-3 constraints)",
+                  "spectral_radius": float(spectral_radius), "time_step": h_max,
+                  "newton_tolerance": _NEWTON_TOLERANCE, "start_time": start_time},
+        info={"steps": steps, "newton_iterations": int(solver.it.newtonStepsCount),
+              "seconds_static": t_static, "seconds_integration": t_end - t_integrate,
+              "seconds": t_end - t_begin})
