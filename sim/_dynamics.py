@@ -3,9 +3,16 @@
 The model is the static one of `sim._exudyn_rod` (the same `ObjectBeamGeometricallyExact`
 elements, nodes, section, clamp, dead tip loads and self-weight), with the elements' mass
 (rho A per length and the section's rotary inertia rho diag(J, I, I)) and a stiffness-
-proportional material damping: the section's damping matrix is beta times its stiffness
-matrix, so the section forces are C (eps + beta d eps / dt) (Kelvin-Voigt on the strain
-rates), and in small vibrations every mode has the damping ratio zeta_i = beta omega_i / 2.
+proportional material damping of bending and torsion: the section moments are
+diag(GJ, EI, EI) (kappa + beta d kappa / dt) (Kelvin-Voigt on the curvature rates), so in
+small vibrations every bending mode has the damping ratio zeta_i = beta omega_i / 2.
+Exudyn's `ObjectBeamGeometricallyExact` takes no damping (it drops the section's
+`dampingMatrix`), so the damping is a rotational damper between the two nodes of every
+element (`ObjectConnectorRigidBodySpringDamper`, no stiffness, damping
+beta diag(GJ, EI, EI) / l_e on the nodes' relative angular velocity in the first node's
+frame): the element's curvature is the relative rotation over l_e, so the damper's moment
+is beta times the element's own moment rate. Axial and shear strains are not damped (their
+modes, above 6 kHz, are damped by the integrator).
 The rod starts at rest in the static equilibrium of the load at the start time (and
 self-weight) on the same mesh; Exudyn's generalized-alpha integrator (index-3 constraints,
 constant step) then runs to every output time in turn.
@@ -76,10 +83,11 @@ def bending_frequencies(rod: Rod, modes: int = 2) -> np.ndarray:
 class Damping:
     """Stiffness-proportional (Rayleigh beta) material damping, set by a damping ratio.
 
-    The section's damping matrix is beta times its stiffness matrix diag(EA, GA, GA, GJ, EI,
-    EI), beta = 2 zeta / omega_ref = zeta / (pi f_ref): the mode of frequency `frequency` has
-    the damping ratio `ratio`, and in small vibrations mode i has zeta_i = ratio f_i /
-    frequency (no mass-proportional part).
+    The damping moment is beta times the rate of the section moment,
+    beta diag(GJ, EI, EI) d kappa / dt (material frame), beta = 2 zeta / omega_ref =
+    zeta / (pi f_ref): the bending mode of frequency `frequency` has the damping ratio
+    `ratio`, and in small vibrations bending mode i has zeta_i = ratio f_i / frequency (no
+    mass-proportional part; axial and shear strains undamped).
 
     Parameters
     ----------
@@ -253,6 +261,25 @@ def _elements(elements, default: int) -> int:
     return int(elements)
 
 
+def _add_curvature_dampers(mbs, rod: Rod, elements: int, beta: float) -> None:
+    """Kelvin-Voigt damping of every element's curvature: beta diag(GJ, EI, EI) d kappa / dt.
+
+    A rotational damper beta diag(GJ, EI, EI) / l_e on the relative angular velocity of the
+    element's nodes (in the first node's material frame), no stiffness; the nodes are
+    numbered 0 ... `elements` along the rod (as `_Model` adds them).
+    """
+    import exudyn.itemInterface as eii
+
+    le = rod.length / elements
+    c = beta / le * np.array([rod.torsional_stiffness, rod.bending_stiffness,
+                              rod.bending_stiffness])
+    damping = np.diag([0.0, 0.0, 0.0, *c]).tolist()
+    markers = [mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=i)) for i in range(elements + 1)]
+    for a, b in zip(markers[:-1], markers[1:], strict=True):
+        mbs.AddObject(eii.ObjectConnectorRigidBodySpringDamper(
+            markerNumbers=[a, b], stiffness=np.zeros((6, 6)).tolist(), damping=damping))
+
+
 def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
                      damping: Damping = NO_DAMPING, gravity: npt.ArrayLike = (0, 0, -9.81),
                      s: npt.ArrayLike | None = None, elements: int | None = None,
@@ -344,9 +371,11 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
     imperfections = Imperfections(natural_curvature=rod.natural_curvature)
 
     t_begin = time.perf_counter()
-    model = _Model(rod, n, clamp_position, clamp_rotation, True, imperfections,
-                   stiffness_damping=beta)
+    model = _Model(rod, n, clamp_position, clamp_rotation, True, imperfections)
     mbs = model.mbs
+    if beta > 0:
+        _add_curvature_dampers(mbs, rod, n, beta)
+        mbs.Assemble()
     force0, moment0 = (np.asarray(v) for v in load.wrench_at(start_time))
     if force0.any() or moment0.any() or gravity.any() or any(rod.natural_curvature):
         eq = solve_exudyn(rod, force0, moment0, gravity, n, clamp_position, clamp_rotation,
@@ -438,8 +467,9 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
         tip_wrench=load.wrench(times), knot_s=knot_s, knot_positions=knot_p,
         knot_frames=knot_r, knot_velocities=knot_v, gravity=gravity,
         settings={"elements": n, "element": "ObjectBeamGeometricallyExact",
-                  "damping": {"model": "stiffness-proportional", "ratio": float(damping.ratio),
-                              "reference_frequency": ref_f, "beta": beta},
+                  "damping": {"model": "stiffness-proportional, curvature rates",
+                              "ratio": float(damping.ratio), "reference_frequency": ref_f,
+                              "beta": beta},
                   "integrator": "generalized-alpha (Exudyn, index-3 constraints)",
                   "spectral_radius": float(spectral_radius), "time_step": h_max,
                   "newton_tolerance": _NEWTON_TOLERANCE, "start_time": start_time},

@@ -49,20 +49,13 @@ _DENSE_UP_TO = 8  # elements; EigenDense up to here, EigenSparse above
 _FAST = 6  # Newton iterations of a step below which the next step doubles
 
 
-def _section(rod: Rod, stiffness_damping: float = 0.0):
-    """The beam section of `rod`.
-
-    `stiffness_damping` [s] makes the section's damping matrix that factor times its
-    stiffness matrix (Kelvin-Voigt on the strain rates; the dynamics only).
-    """
+def _section(rod: Rod):
     import exudyn as exu
 
     section = exu.BeamSection()
     ea, ga = rod.axial_stiffness, rod.shear_stiffness
     gj, ei = rod.torsional_stiffness, rod.bending_stiffness
     section.stiffnessMatrix = np.diag([ea, ga, ga, gj, ei, ei])
-    if stiffness_damping:
-        section.dampingMatrix = stiffness_damping * np.diag([ea, ga, ga, gj, ei, ei])
     section.massPerLength = rod.mass_per_length
     rho = rod.density
     section.inertia = np.diag([rho * rod.polar_moment, rho * rod.second_moment,
@@ -142,7 +135,7 @@ class _Model:
 
     def __init__(self, rod: Rod, elements: int, clamp_position: np.ndarray,
                  clamp_rotation: np.ndarray, weight: bool,
-                 imperfections: Imperfections = PERFECT, stiffness_damping: float = 0.0) -> None:
+                 imperfections: Imperfections = PERFECT) -> None:
         import exudyn as exu
         import exudyn.itemInterface as eii
 
@@ -160,7 +153,7 @@ class _Model:
         for i in range(1, len(self.ep_ref)):  # continuous signs along the rod
             if self.ep_ref[i] @ self.ep_ref[i - 1] < 0:
                 self.ep_ref[i] *= -1
-        section = _section(rod, stiffness_damping)
+        section = _section(rod)
         le = rod.length / elements
         nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(e)))
                  for p, e in zip(self.ref_pos, self.ep_ref, strict=True)]
