@@ -131,6 +131,7 @@ class DynamicResult:
 
     Attributes
     ----------
+    rod : Rod
     times : ndarray, shape (n_t,)
         Output times [s].
     s : ndarray, shape (m,)

@@ -2,7 +2,8 @@
 
 The rod is the paper's simulated rod (scenarios/rods/paper_sim.toml: L 0.26 m, r 0.5 mm,
 E 81 GPa, rho 2000 kg/m^3), 32 elements (the static default), generalized-alpha with
-spectral radius 0.9, the default time step 1 / (400 f_1) = 0.19 ms.
+spectral radius 0.9, the default time step 1 / (400 f_1) = 0.19 ms (an output interval of
+1 ms is cut into 6 steps of 0.17 ms).
 
 * Frequencies: the Euler-Bernoulli clamped-free rod, f_n = (beta_n L)^2 / (2 pi L^2)
   sqrt(EI / (rho A)), beta_1 L = 1.87510, beta_2 L = 4.69409 (Meirovitch, Fundamentals of
@@ -14,8 +15,9 @@ spectral radius 0.9, the default time step 1 / (400 f_1) = 0.19 ms.
   then held 0.3 s, is the static solution of the same mesh within 1e-4 L: the lag of
   2.2e-3 L at the end of the ramp decays as exp(-zeta omega_1 t), by 6e-4 in 0.3 s.
 * Damping: the logarithmic decrement of the first mode's free decay is
-  2 pi zeta_1 / sqrt(1 - zeta_1^2), zeta_1 = beta omega_1 / 2; tolerance 5 % (the
-  generalized-alpha's own damping at omega_1 h = 0.016 is below 1e-6).
+  2 pi zeta_1 / sqrt(1 - zeta_1^2), zeta_1 = beta omega_1 / 2; tolerance 5 % (the target
+  of the brief; it comes out within 1e-4: the integrator's own damping of the first mode at
+  omega_1 h = 0.014 is below 2e-6 in damping ratio).
 """
 
 from pathlib import Path
