@@ -14,6 +14,8 @@ spectral radius 0.9, the default time step 1 / (400 f_1) = 0.19 ms (an output in
 * Slow ramp: a load ramped over 0.5 s (6.6 first-mode periods) with 30 % damping at f_1,
   then held 0.3 s, is the static solution of the same mesh within 1e-4 L: the lag of
   2.2e-3 L at the end of the ramp decays as exp(-zeta omega_1 t), by 6e-4 in 0.3 s.
+* Sine load: the steady-state tip receptance equals the exact one of the Euler-Bernoulli
+  cantilever with the same Kelvin-Voigt damping, within 0.1 %.
 * Damping: the logarithmic decrement of the first mode's free decay is
   2 pi zeta_1 / sqrt(1 - zeta_1^2), zeta_1 = beta omega_1 / 2; tolerance 5 % (the target
   of the brief; it comes out within 1e-4: the integrator's own damping of the first mode at
@@ -247,3 +249,49 @@ def test_damping_coefficient():
     # beta = 2 zeta / omega_ref
     assert sim.Damping(0.05, 10.0).coefficient(ROD) == pytest.approx(2 * 0.05 / (2 * np.pi * 10))
     assert sim.Damping(0.05).reference_frequency(ROD) == sim.bending_frequencies(ROD, 1)[0]
+
+
+def cantilever_tip_receptance(rod, omega, beta):
+    """Tip displacement per tip force [m/N] of the Euler-Bernoulli cantilever, complex.
+
+    Steady state under F e^{i omega t} at the tip, bending moment EI (1 + i omega beta) w''
+    (Kelvin-Voigt): w = A cos kx + B sin kx + C cosh kx + D sinh kx with
+    k^4 = rho A omega^2 / (EI (1 + i omega beta)), w(0) = w'(0) = 0, w''(L) = 0 and
+    EI (1 + i omega beta) w'''(L) = -F (the static cantilever's w''' = -F / EI).
+    """
+    ei = rod.bending_stiffness * (1 + 1j * omega * beta)
+    k = (rod.mass_per_length * omega**2 / ei) ** 0.25
+    kl = k * rod.length
+    c, s, ch, sh = np.cos(kl), np.sin(kl), np.cosh(kl), np.sinh(kl)
+    rows = np.array([[1, 0, 1, 0],                          # w(0)
+                     [0, 1, 0, 1],                          # w'(0) / k
+                     [-c, -s, ch, sh],                      # w''(L) / k^2
+                     [s, -c, sh, ch]], dtype=complex)       # w'''(L) / k^3
+    coef = np.linalg.solve(rows, [0, 0, 0, -1.0 / (ei * k**3)])
+    return coef @ np.array([c, s, ch, sh])
+
+
+def test_cantilever_receptance_static_limit():
+    # the helper's own check: at low frequency the tip compliance is L^3 / (3 EI)
+    h = cantilever_tip_receptance(ROD, 1e-3, 0.0)
+    assert h.real == pytest.approx(L**3 / (3 * ROD.bending_stiffness), rel=1e-9)
+
+
+def test_sine_load_steady_state_against_the_exact_receptance():
+    # a 2 mN sine tip force at 20 Hz (between f_1 and f_2), 30 % damping at f_1: after 0.5 s
+    # the transient has decayed by exp(-zeta_1 omega_1 t) = 4e-6; the steady state over the
+    # last 0.2 s (4 periods) against the exact Kelvin-Voigt cantilever. Tolerance 0.1 % of the
+    # amplitude: the mesh's frequency error near f_1 is 1e-4 and the integrator's phase
+    # error (omega h)^2 / 12 ~ 2e-5; rotary inertia, shear and the 0.7 % of L deflection's
+    # nonlinearity are below 1e-4.
+    f, amplitude = 20.0, 0.002
+    damping = sim.Damping(0.3)
+    times = np.arange(0.5, 0.7, 1e-3)
+    res = sim.simulate_dynamic(ROD, sim.TipLoad("sine", force=(0, 0, amplitude), frequency=f),
+                               times, damping=damping, gravity=NO_GRAVITY)
+    w = 2 * np.pi * f
+    basis = np.column_stack([np.cos(w * times), np.sin(w * times), np.ones_like(times)])
+    (a, b, _), *_ = np.linalg.lstsq(basis, res.tip_position[:, 2], rcond=None)
+    measured = (a - 1j * b) / (-1j * amplitude)  # F sin(wt) = Re(-i F e^{iwt})
+    exact = cantilever_tip_receptance(ROD, w, damping.coefficient(ROD))
+    assert abs(measured - exact) < 1e-3 * abs(exact)
