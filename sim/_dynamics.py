@@ -156,7 +156,9 @@ class DynamicResult:
         What defines the simulation: elements, damping (ratio, reference frequency, beta),
         integrator, spectral radius, time step, Newton tolerance.
     info : dict
-        Diagnostics: steps, Newton iterations, seconds (initial state, integration).
+        Diagnostics: steps (as planned: each output interval cut into equal steps of at most
+        the time step; a step whose Newton iteration fails is cut further, uncounted),
+        Newton iterations, seconds (initial state, integration, total).
     """
 
     rod: Rod
