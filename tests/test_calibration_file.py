@@ -105,15 +105,16 @@ def _example(**change) -> dict:
     ({"cameras": []}, r'expected "format": "rodload-calibration" \(version 2\) or a two-camera'
                       r" file with K_left"),
     ({**_example(), "version": 1}, r'expected "version": 2, got 1'),
-    (_example(c1__t=None), r"cameras\[1\]: expected keys \['image_size', 'K', 'dist', 'R', "
-                           r"'t'\] \(and optional name, rms\), missing \['t'\]"),
+    (_example(c1__t=None), r"cameras\[1\]: expected keys \['image_size', 'K', 'dist', 'R' "
+                           r"\(or 'rvec'\), 't' \(or 'tvec'\)\] \(and optional name, rms\), "
+                           r"missing \['t'\]"),
     (_example(c1__R=[[1, 0, 0], [0, 1, 0], [0, 0, 2]]),
      r"cameras\[1\]: camera 'top' R: expected a rotation matrix"),
     (_example(c0__K=[[2270.0, 0.0], [0.0, 2270.0]]),
      r"cameras\[0\]: camera 'front' K: expected finite numbers of shape \(3, 3\)"),
-    (_example(c0__dist=[0.1, 0.2, 0.3]), r"dist: expected 4, 5, 8 coefficients"),
+    (_example(c0__dist=[0.1, 0.2, 0.3]), r"dist: expected 4, 5 or 8 coefficients"),
     ({"K_left": [[1, 0, 0]], "image_size": [640, 480]},
-     r"two-camera calibration: expected calibration keys \['dist_left'"),
+     r"two-camera calibration: expected calibration keys .* missing \['dist_left'"),
 ])
 def test_malformed_calibrations_exit_2_with_what_was_expected(tmp_path, capsys, data, message):
     path = tmp_path / "bad.json"

@@ -130,9 +130,9 @@ def test_malformed_calibration_says_what_was_expected(data, match):
 def test_bad_camera_values_say_which_camera():
     good = _camera().to_dict()
     cases = [({"R": (2 * np.eye(3)).tolist()}, "expected a rotation matrix"),
-             ({"dist": [0.1, 0.2]}, "expected 4, 5, 8 coefficients"),
+             ({"dist": [0.1, 0.2]}, "expected 4, 5 or 8 coefficients"),
              ({"image_size": [640]}, "image_size"),
-             ({"t": [0, 0]}, r"t: expected finite numbers of shape \(3,\)")]
+             ({"t": [0, 0]}, r"t: expected 3 finite numbers, shape \(3,\) or \(3, 1\)")]
     for change, match in cases:
         data = {"format": "rodload-calibration", "version": 2,
                 "cameras": [{**good, **change}, {**good, "name": "b"}]}

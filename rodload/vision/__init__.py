@@ -15,15 +15,13 @@ from rodload.vision._calibration import (
     world_pose_from_board,
     world_pose_of_reference,
 )
-from rodload.vision._camera_calibration import calibrate_cameras
-from rodload.vision._cameras import (
-    CameraModel,
-    CameraSet,
+from rodload.vision._calibration_file import (
     calibration_from_dict,
-    cameras_from_stereo,
     load_calibration,
     save_calibration,
 )
+from rodload.vision._camera_calibration import calibrate_cameras
+from rodload.vision._cameras import CameraModel, CameraSet, cameras_from_stereo
 from rodload.vision._centreline import Centreline2D, centreline_from_image
 from rodload.vision._curve import CurveReconstruction, CurveState
 from rodload.vision._matching import (

@@ -1,26 +1,18 @@
-"""Calibrated cameras of any number and vergence, and the calibration file that holds them.
+"""Calibrated cameras of any number and vergence, and their calibration parameter vector.
 
 A camera is OpenCV's pinhole model with lens distortion and a world pose ``world2cam``
-(``p_cam = R p_world + t``, docs/conventions.md). The calibration file (JSON, version 2)::
-
-    {"format": "rodload-calibration", "version": 2,
-     "cameras": [{"name": "left", "image_size": [2560, 1920],
-                  "K": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]],
-                  "dist": [k1, k2, p1, p2, k3],
-                  "R": [[...], [...], [...]], "t": [tx, ty, tz],
-                  "rms": 0.05}, ...]}
-
-``R`` and ``t`` take a world point into that camera's frame; ``rms`` [px] is optional. The
-two-camera file of `StereoCalibration.to_dict` (``K_left``, ..., ``world2left_R``) loads too.
+(``p_cam = R p_world + t``, docs/conventions.md). A `CameraSet` holds two or more of them in
+one world frame, the calibration's covariance if it has one, and notes (what the calibration
+says of itself); the file that holds it is `rodload.vision._calibration_file`
+(docs/vision.md, "The calibration file").
 """
 
 from __future__ import annotations
 
-import json
 import math
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -29,6 +21,10 @@ from rodload.vision._calibration import StereoCalibration
 FORMAT = "rodload-calibration"
 VERSION = 2
 _DIST_SIZES = (4, 5, 8)  # OpenCV's (k1, k2, p1, p2[, k3[, k4, k5, k6]])
+DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+# OpenCV's longer models, refused by name: thin prism (12), and a tilted sensor (14)
+_DIST_REFUSED = {12: "the thin-prism model (s1, s2, s3, s4)",
+                 14: "the thin-prism and tilted-sensor model (s1, ..., s4, tauX, tauY)"}
 
 
 def _array(value, shape: tuple[int, ...], where: str) -> np.ndarray:
@@ -83,8 +79,10 @@ class CameraModel:
         object.__setattr__(self, "K", _array(self.K, (3, 3), f"{where} K"))
         d = np.asarray(self.dist, dtype=float).ravel()
         if d.size not in _DIST_SIZES:
-            raise ValueError(f"{where} dist: expected {', '.join(map(str, _DIST_SIZES))} "
-                             f"coefficients (OpenCV's model), got {d.size}")
+            refused = (f" ({_DIST_REFUSED[d.size]}, which this projection does not "
+                       f"implement)" if d.size in _DIST_REFUSED else "")
+            raise ValueError(f"{where} dist: expected 4, 5 or 8 coefficients (OpenCV's "
+                             f"k1, k2, p1, p2[, k3[, k4, k5, k6]]), got {d.size}{refused}")
         object.__setattr__(self, "dist", _array(d, d.shape, f"{where} dist"))
         R = _array(self.R, (3, 3), f"{where} R")
         if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
@@ -221,10 +219,19 @@ class CameraSet:
     ----------
     cameras : tuple of CameraModel
         In the order the images are given.
+    notes : dict
+        What the calibration says of itself (JSON values): e.g. ``world`` (``"clamp"``: the
+        world frame is docs/conventions.md's; ``"first camera"``: the first camera's, the
+        calibration having no world pose), ``rms_world``, ``n_views``, ``pairs``.
+    covariance : ndarray, shape (n, n), or None
+        Covariance of `calibration_vector` (order `calibration_names`; units [px], [-],
+        [rad], [m] and their products); None when unknown (a hand-written calibration).
+        Checked to be symmetric and positive semi-definite.
     """
 
     cameras: tuple[CameraModel, ...]
     notes: dict = field(default_factory=dict)
+    covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         cams = tuple(self.cameras)
@@ -242,6 +249,58 @@ class CameraSet:
                                                      for c in cams]))
         object.__setattr__(self, "_k", np.array([[c.K[0, 0], c.K[0, 1], c.K[0, 2], c.K[1, 1],
                                                    c.K[1, 2]] for c in cams]).T[:, :, None])
+        if self.covariance is not None:
+            object.__setattr__(self, "covariance", _checked_covariance(
+                self.covariance, self.calibration_names()))
+
+    def calibration_names(self) -> tuple[str, ...]:
+        """Names of the calibration parameters, in `calibration_vector`'s order.
+
+        Per camera in order: ``{name}.fx, .fy, .cx, .cy`` [px], its distortion coefficients
+        ``.k1, .k2, .p1, .p2[, .k3[, .k4, .k5, .k6]]`` (as many as it has), ``.rx, .ry, .rz``
+        (the Rodrigues vector of its world2cam R, ``cv2.Rodrigues``) [rad] and
+        ``.tx, .ty, .tz`` (its world2cam t) [m]. The skew ``K[0, 1]`` is not a parameter: it
+        stays as the camera has it (0 for OpenCV's calibrations).
+        """
+        out = []
+        for c in self.cameras:
+            out += [f"{c.name}.{p}" for p in ("fx", "fy", "cx", "cy",
+                                              *DIST_NAMES[: c.dist.size],
+                                              "rx", "ry", "rz", "tx", "ty", "tz")]
+        return tuple(out)
+
+    def calibration_vector(self) -> np.ndarray:
+        """The calibration parameters, shape (n,), in `calibration_names`' order."""
+        out = []
+        for c in self.cameras:
+            out += [c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *c.dist,
+                    *cv2.Rodrigues(c.R)[0].ravel(), *c.t]
+        return np.array(out, dtype=float)
+
+    def with_calibration_vector(self, x: npt.ArrayLike) -> CameraSet:
+        """A new set with the calibration parameters `x` (same names, notes, covariance).
+
+        Parameters
+        ----------
+        x : array_like, shape (n,)
+            In `calibration_names`' order; ``with_calibration_vector(calibration_vector())``
+            gives the same cameras to rounding (R through ``cv2.Rodrigues`` twice).
+        """
+        names = self.calibration_names()
+        x = np.asarray(x, dtype=float)
+        if x.shape != (len(names),) or not np.isfinite(x).all():
+            raise ValueError(f"calibration vector: expected {len(names)} finite numbers "
+                             f"(calibration_names()), got shape {x.shape}")
+        cams, i = [], 0
+        for c in self.cameras:
+            n_dist = c.dist.size
+            fx, fy, cx, cy = x[i : i + 4]
+            K = np.array([[fx, c.K[0, 1], cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+            dist = x[i + 4 : i + 4 + n_dist]
+            rvec, t = x[i + 4 + n_dist : i + 7 + n_dist], x[i + 7 + n_dist : i + 10 + n_dist]
+            cams.append(replace(c, K=K, dist=dist, R=cv2.Rodrigues(rvec)[0], t=t))
+            i += 10 + n_dist
+        return CameraSet(tuple(cams), dict(self.notes), self.covariance)
 
     def __len__(self) -> int:
         return len(self.cameras)
@@ -281,9 +340,17 @@ class CameraSet:
         return (pixels, z) if depth else pixels
 
     def to_dict(self) -> dict:
-        """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`."""
-        return {"format": FORMAT, "version": VERSION,
-                "cameras": [c.to_dict() for c in self.cameras], **self.notes}
+        """JSON-friendly version-2 calibration; the inverse of `calibration_from_dict`.
+
+        The covariance, if any, under ``"covariance"``: ``{"names": calibration_names(),
+        "matrix": the (n, n) matrix as n rows}``.
+        """
+        out = {"format": FORMAT, "version": VERSION,
+               "cameras": [c.to_dict() for c in self.cameras], **self.notes}
+        if self.covariance is not None:
+            out["covariance"] = {"names": list(self.calibration_names()),
+                                 "matrix": self.covariance.tolist()}
+        return out
 
     def stereo_pair(self, i: int = 0, j: int = 1) -> StereoCalibration:
         """Cameras i and j as a `StereoCalibration` (the epipolar pipeline's input).
@@ -309,6 +376,40 @@ class CameraSet:
                                  rms_left=a.rms, rms_right=b.rms)
 
 
+def _checked_covariance(value, names: tuple[str, ...]) -> np.ndarray:
+    """The covariance as a read-only (n, n) array; ValueError says what is wrong with it."""
+    n = len(names)
+    try:
+        C = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"covariance: expected an ({n}, {n}) matrix of numbers, got "
+                         f"{type(value).__name__}") from None
+    if C.shape != (n, n) or not np.isfinite(C).all():
+        raise ValueError(f"covariance: expected finite numbers of shape ({n}, {n}) (one row "
+                         f"per calibration parameter, {names[0]} ... {names[-1]}), got shape "
+                         f"{C.shape}")
+    d = np.diag(C)
+    if np.any(d < 0):
+        k = int(np.argmin(d))
+        raise ValueError(f"covariance: expected variances >= 0 on the diagonal, got {d[k]:.3g} "
+                         f"for {names[k]}")
+    scale = np.sqrt(np.outer(d, d))
+    scale[scale == 0] = 1.0
+    asym = np.abs(C - C.T) / scale
+    if asym.max() > 1e-9:
+        i, j = np.unravel_index(np.argmax(asym), asym.shape)
+        raise ValueError(f"covariance: expected a symmetric matrix, got entries ({names[i]}, "
+                         f"{names[j]}) and ({names[j]}, {names[i]}) differing by "
+                         f"{asym[i, j]:.3g} of their scale")
+    C = 0.5 * (C + C.T)
+    lowest = np.linalg.eigvalsh(C / scale).min()  # of the correlation matrix: scale-free
+    if lowest < -1e-8:
+        raise ValueError(f"covariance: expected a positive semi-definite matrix, got a "
+                         f"correlation matrix with eigenvalue {lowest:.3g}")
+    C.setflags(write=False)
+    return C
+
+
 def _five(dist: np.ndarray) -> np.ndarray:
     out = np.zeros(5)
     out[: min(5, dist.size)] = dist[:5]
@@ -324,68 +425,3 @@ def cameras_from_stereo(calib: StereoCalibration) -> CameraSet:
         CameraModel("right", calib.image_size, calib.K_right, calib.dist_right, R_r, t_r,
                     calib.rms_right),
     ))
-
-
-def calibration_from_dict(data: dict, source: str = "calibration") -> CameraSet:
-    """Cameras from a version-2 calibration dictionary, or today's two-camera one.
-
-    Raises
-    ------
-    ValueError
-        Not a calibration: the message names `source`, the key and what was expected.
-    """
-    if not isinstance(data, dict):
-        raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
-    if "cameras" not in data and "K_left" in data:
-        try:
-            return cameras_from_stereo(StereoCalibration.from_dict(data))
-        except ValueError as exc:
-            raise ValueError(f"{source}: two-camera calibration: {exc}") from None
-    if data.get("format") != FORMAT:
-        raise ValueError(f"{source}: expected \"format\": \"{FORMAT}\" (version {VERSION}) or "
-                         f"a two-camera file with K_left, ..., got keys {sorted(data)}")
-    if data.get("version") != VERSION:
-        raise ValueError(f"{source}: expected \"version\": {VERSION}, got "
-                         f"{data.get('version')!r}")
-    cams = data.get("cameras")
-    if not isinstance(cams, list):
-        raise ValueError(f"{source}: expected \"cameras\": a list of cameras, got "
-                         f"{type(cams).__name__}")
-    out = []
-    for i, c in enumerate(cams):
-        where = f"{source}: cameras[{i}]"
-        if not isinstance(c, dict):
-            raise ValueError(f"{where}: expected an object, got {type(c).__name__}")
-        need = ("image_size", "K", "dist", "R", "t")
-        missing = [k for k in need if k not in c]
-        extra = sorted(set(c) - {"name", "rms", *need})
-        if missing or extra:
-            raise ValueError(f"{where}: expected keys {list(need)} (and optional name, rms), "
-                             f"missing {missing}, unknown {extra}")
-        try:
-            out.append(CameraModel(str(c.get("name", f"camera{i}")), c["image_size"], c["K"],
-                                   c["dist"], c["R"], c["t"], c.get("rms")))
-        except ValueError as exc:
-            raise ValueError(f"{where}: {exc}") from None
-    notes = {k: v for k, v in data.items() if k not in ("format", "version", "cameras")}
-    try:
-        return CameraSet(tuple(out), notes)
-    except ValueError as exc:
-        raise ValueError(f"{source}: {exc}") from None
-
-
-def load_calibration(path: str | Path) -> CameraSet:
-    """Read a calibration file (version 2 or two-camera JSON); ValueError names the file."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_bytes().decode("utf-8-sig"))
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read the calibration ({exc.strerror})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: expected a JSON calibration file, got {exc}") from None
-    return calibration_from_dict(data, str(path))
-
-
-def save_calibration(path: str | Path, cameras: CameraSet) -> None:
-    """Write a version-2 calibration file."""
-    Path(path).write_text(json.dumps(cameras.to_dict(), indent=1) + "\n")
