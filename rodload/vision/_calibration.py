@@ -409,13 +409,35 @@ def world_pose_of_reference(
     used : list of str
         The cameras in which the board was found.
     """
+    found = world_board_corners(views, board)
+    R, t, rms = refine_world_pose(intrinsics, relative, found,
+                                  world_board_points(board, world_board_pose))
+    return R, t, rms, [cam for cam, _ in found]
+
+
+def world_board_points(board: Checkerboard,
+                       world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+                       ) -> np.ndarray:
+    """The world board's inner corners in the world frame, shape (n_corners, 3) [m].
+
+    ``world_board_pose`` is board2world, ``p_world = R p_board + t``; default the identity.
+    """
     if world_board_pose is None:
-        board2world_R, board2world_t = np.eye(3), np.zeros(3)
-    else:
-        board2world_R = np.asarray(world_board_pose[0], dtype=float).reshape(3, 3)
-        board2world_t = np.asarray(world_board_pose[1], dtype=float).reshape(3)
-    world_points = board.object_points @ board2world_R.T + board2world_t
-    found = []  # (camera, corners)
+        return board.object_points
+    board2world_R = np.asarray(world_board_pose[0], dtype=float).reshape(3, 3)
+    board2world_t = np.asarray(world_board_pose[1], dtype=float).reshape(3)
+    return board.object_points @ board2world_R.T + board2world_t
+
+
+def world_board_corners(views: dict, board: Checkerboard) -> list:
+    """The world board's corners in each view that shows it: list of (camera, (n, 2) [px]).
+
+    Raises
+    ------
+    ValueError
+        The board found in no view.
+    """
+    found = []
     for camera, image in views.items():
         if image is None:
             continue
@@ -425,6 +447,18 @@ def world_pose_of_reference(
     if not found:
         raise ValueError("too few boards detected: the world board was found in no view "
                          f"(looked in {', '.join(k for k, v in views.items() if v is not None)})")
+    return found
+
+
+def refine_world_pose(intrinsics: dict, relative: dict, found: list,
+                      world_points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """world2ref from the world board's corners: solvePnP in the first, then all cameras.
+
+    Parameters are those of `world_pose_of_reference`, with ``found`` the corners
+    (`world_board_corners`) and ``world_points`` the board's corners in the world frame
+    (`world_board_points`), shape (n_corners, 3) [m]. Returns world2ref (R, t) and the RMS
+    reprojection error of the fit [px].
+    """
     camera, corners = found[0]
     K, dist = intrinsics[camera]
     ok, rvec, tvec = cv2.solvePnP(world_points, corners, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
@@ -451,7 +485,7 @@ def world_pose_of_reference(
     x0 = np.concatenate([cv2.Rodrigues(R_wc)[0].ravel(), t_wc])
     fit = least_squares(residuals, x0, x_scale="jac", xtol=1e-14, ftol=1e-14)
     rms = float(np.sqrt(np.mean(fit.fun.reshape(-1, 2) ** 2) * 2))
-    return cv2.Rodrigues(fit.x[:3])[0], fit.x[3:], rms, [cam for cam, _ in found]
+    return cv2.Rodrigues(fit.x[:3])[0], fit.x[3:], rms
 
 
 def _gray(image: npt.ArrayLike) -> np.ndarray:

@@ -23,8 +23,11 @@ from rodload.vision._calibration import (
     Checkerboard,
     _image_size,
     find_board_corners,
-    world_pose_of_reference,
+    refine_world_pose,
+    world_board_corners,
+    world_board_points,
 )
+from rodload.vision._calibration_covariance import CalibrationRecord, calibration_covariance
 from rodload.vision._cameras import CameraModel, CameraSet
 
 _CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 100, 1e-12)
@@ -62,7 +65,10 @@ def calibrate_cameras(
         The cameras (world2cam poses, ``rms`` each camera's calibrateCamera RMS [px]); its
         ``notes`` hold ``reference``, ``n_views`` (boards found per camera), ``pairs``
         (per stereoCalibrate: the two cameras, views shared, RMS [px]), ``rms_world`` [px]
-        (None without a world board) and ``world_cameras`` (those that found it).
+        (None without a world board), ``world_cameras`` (those that found it), ``world``
+        (``"first camera"`` without a world board) and ``residual_std`` (per camera, the
+        corners' residual std per coordinate [px] that scales the covariance); its
+        ``covariance`` is `calibration_covariance`'s.
 
     Raises
     ------
@@ -78,7 +84,6 @@ def calibrate_cameras(
     counts = {name: len(views[name]) for name in names}
     if len(set(counts.values())) != 1:
         raise ValueError(f"expected as many views of every camera, got {counts}")
-    n_views = counts[names[0]]
     sizes = {}
     for name in names:
         for index, image in enumerate(views[name]):
@@ -92,25 +97,93 @@ def calibrate_cameras(
                     f"{sizes[name][1]} px, got {size[0]} x {size[1]} px (view {index})")
     corners = {name: [None if image is None else find_board_corners(image, board)
                       for image in views[name]] for name in names}
+    _boards_found(corners, min_views)
+    world_views = {k: v for k, v in (world_views or {}).items() if v is not None}
+    unknown = sorted(set(world_views) - set(names))
+    if unknown:
+        raise ValueError(f"world-board views of unknown camera(s) {unknown}; expected some of "
+                         f"{names}")
+    for name, image in world_views.items():
+        if name in sizes and _image_size(image) != sizes[name]:
+            raise ValueError(
+                f"expected the {name} world-board view of size {sizes[name][0]} x "
+                f"{sizes[name][1]} px, got {_image_size(image)[0]} x "
+                f"{_image_size(image)[1]} px")
+    world_corners = (world_board_corners({n: world_views.get(n) for n in names}, board)
+                     if world_views else [])
+    return calibrate_cameras_from_corners(corners, sizes, board, world_corners,
+                                          world_board_pose, min_views)
+
+
+def _boards_found(corners: dict, min_views: int) -> dict:
+    """Boards found per camera; ValueError if a camera found fewer than `min_views`."""
+    names = list(corners)
     found = {name: sum(c is not None for c in corners[name]) for name in names}
     short = [name for name in names if found[name] < min_views]
     if short:
         raise ValueError(
             f"too few boards detected: expected the board in at least {min_views} views of "
             f"every camera, found it in {', '.join(f'{n} {found[n]}' for n in names)} of "
-            f"{n_views} views (short: {', '.join(short)})")
+            f"{len(corners[names[0]])} views (short: {', '.join(short)})")
+    return found
+
+
+def calibrate_cameras_from_corners(
+    corners: Mapping[str, Sequence[npt.ArrayLike | None]],
+    sizes: Mapping[str, tuple[int, int]],
+    board: Checkerboard,
+    world_corners: Sequence[tuple[str, npt.ArrayLike]] = (),
+    world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
+    min_views: int = MIN_VIEWS,
+) -> CameraSet:
+    """`calibrate_cameras` on board corners already found.
+
+    Parameters
+    ----------
+    corners : mapping of str to sequence of (array_like, shape (n_corners, 2)) or None
+        Per camera (in order, the reference first), the corners of view k in the board's
+        order (`find_board_corners`) [px]; None where not found.
+    sizes : mapping of str to (int, int)
+        Per camera, (width, height) [px].
+    board : Checkerboard
+    world_corners : sequence of (str, array_like, shape (n_corners, 2))
+        The world board's corners in each camera that found it [px]; empty: the world frame
+        is the reference camera's.
+    world_board_pose : (R, t), optional
+        board2world of the world board [m]; default the identity.
+    min_views : int
+        As `calibrate_cameras`.
+
+    Returns
+    -------
+    CameraSet
+        As `calibrate_cameras`.
+    """
+    return _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views)[0]
+
+
+def _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views):
+    """`calibrate_cameras_from_corners` and the `CalibrationRecord` of its stages."""
+    names = list(corners)
+    corners = {name: [None if c is None else np.asarray(c, dtype=float).reshape(-1, 2)
+                      for c in corners[name]] for name in names}
+    n_views = len(corners[names[0]])
+    found = _boards_found(corners, min_views)
     obj = board.object_points.astype(np.float32)
-    intrinsics, rms = {}, {}
+    intrinsics, rms, board_poses = {}, {}, {}
     for name in names:
-        found_corners = [c.astype(np.float32) for c in corners[name] if c is not None]
-        rms[name], K, dist, _, _ = cv2.calibrateCamera(
+        seen = [k for k, c in enumerate(corners[name]) if c is not None]
+        found_corners = [corners[name][k].astype(np.float32) for k in seen]
+        rms[name], K, dist, rvecs, tvecs = cv2.calibrateCamera(
             [obj] * len(found_corners), found_corners, sizes[name], None, None,
             criteria=_CRITERIA)
         intrinsics[name] = (K, dist.ravel()[:5])
+        board_poses[name] = {k: np.concatenate([r.ravel(), t.ravel()])
+                             for k, r, t in zip(seen, rvecs, tvecs, strict=True)}
     # poses relative to the reference: p_cam = R p_ref + T (None: the reference itself)
     relative = {names[0]: None}
     depth = {names[0]: 0}  # links from the reference
-    pairs = []
+    pairs, pair_poses = [], []
     while len(relative) < len(names):
         best, usable = None, []
         for j in names:
@@ -146,23 +219,16 @@ def calibrate_cameras(
             R_i, T_i = relative[i]
             relative[j] = (R @ R_i, R @ T_i + T)
         pairs.append({"cameras": [i, j], "views": len(shared), "rms": float(rms_pair)})
-    world_views = {k: v for k, v in (world_views or {}).items() if v is not None}
-    unknown = sorted(set(world_views) - set(names))
-    if unknown:
-        raise ValueError(f"world-board views of unknown camera(s) {unknown}; expected some of "
-                         f"{names}")
-    for name, image in world_views.items():
-        if name in sizes and _image_size(image) != sizes[name]:
-            raise ValueError(
-                f"expected the {name} world-board view of size {sizes[name][0]} x "
-                f"{sizes[name][1]} px, got {_image_size(image)[0]} x "
-                f"{_image_size(image)[1]} px")
-    if world_views:
-        R_w, t_w, rms_world, used = world_pose_of_reference(
-            intrinsics, relative, {n: world_views.get(n) for n in names}, board,
-            world_board_pose)
+        pair_poses.append((i, j, shared, R, T))
+    world_corners = [(name, np.asarray(c, dtype=float).reshape(-1, 2))
+                     for name, c in world_corners]
+    world_points = world_board_points(board, world_board_pose)
+    if world_corners:
+        R_w, t_w, rms_world = refine_world_pose(intrinsics, relative, world_corners,
+                                                world_points)
     else:
-        R_w, t_w, rms_world, used = np.eye(3), np.zeros(3), None, []
+        R_w, t_w, rms_world = np.eye(3), np.zeros(3), None
+    used = [name for name, _ in world_corners]
     cameras = []
     for name in names:
         R_c, t_c = R_w, t_w
@@ -171,6 +237,13 @@ def calibrate_cameras(
             R_c, t_c = R_rc @ R_w, R_rc @ t_w + T_rc
         K, dist = intrinsics[name]
         cameras.append(CameraModel(name, sizes[name], K, dist, R_c, t_c, rms[name]))
+    record = CalibrationRecord(
+        names, board.object_points, corners, intrinsics, board_poses, pair_poses,
+        world_corners, world_points,
+        np.concatenate([cv2.Rodrigues(R_w)[0].ravel(), t_w]) if world_corners else None)
+    covariance, residual_std = calibration_covariance(record)
     notes = {"reference": names[0], "n_views": found, "pairs": pairs,
-             "rms_world": rms_world, "world_cameras": used}
-    return CameraSet(tuple(cameras), notes)
+             "rms_world": rms_world, "world_cameras": used, "residual_std": residual_std}
+    if not world_corners:
+        notes["world"] = "first camera"
+    return CameraSet(tuple(cameras), notes, covariance), record

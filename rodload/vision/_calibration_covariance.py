@@ -1,0 +1,304 @@
+"""The covariance of a calibration: first-order error propagation through its three stages.
+
+`calibrate_cameras` estimates in three stages, each a least-squares fit of corner
+reprojections: (1) each camera's intrinsics and distortion with a board pose per view
+(``cv2.calibrateCamera``); (2) each pair's relative pose with the intrinsics fixed and a
+board pose per shared view (``cv2.stereoCalibrate``); (3) the reference camera's world pose
+from the world board, the rest fixed. The calibration vector (`CameraSet.calibration_names`:
+each camera's fx, fy, cx, cy, distortion, world2cam Rodrigues vector and t) is a function of
+the corners y through these fits. Differentiating each stage's normal equations
+``J_p^T r(p, q, y) = 0`` (p its parameters, q the earlier stages' results, Gauss-Newton: the
+second derivatives of r left out) gives
+
+    dp = (J_p^T J_p)^-1 J_p^T (dy - J_q dq),
+
+so every estimate is a linear map of the corners, ``dp = A_p dy``, the board poses of each
+stage being eliminated with it (the rows of ``(J_p^T J_p)^-1 J_p^T`` that belong to the kept
+parameters are the Schur complement's). The covariance is ``A diag(s^2) A^T`` with s^2 each
+camera's corner residual variance in its own calibration (its residuals' sum of squares over
+the degrees of freedom). It is the covariance of the estimator as run, the world frame's
+uncertainty included; a joint bundle adjustment of all the stages at once would have a
+smaller one, which these estimates do not reach.
+
+References
+----------
+Hartley, R., Zisserman, A. Multiple View Geometry, 2nd ed., Section 5.2 (covariance of a
+least-squares estimate, Result 5.10) and A6.4 (sparse normal equations, Schur complement).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CalibrationRecord:
+    """What the stages of a calibration used and found, for `calibration_covariance`.
+
+    Attributes
+    ----------
+    names : list of str
+        The cameras, the reference first.
+    object_points : ndarray, shape (n_corners, 3)
+        The board's inner corners in its own frame [m].
+    corners : dict of str to list of (ndarray, shape (n_corners, 2)) or None
+        Per camera, the corners found in each board view [px] (None: not found).
+    intrinsics : dict of str to (K (3, 3), dist (n_dist,))
+    board_poses : dict of str to dict of int to ndarray, shape (6,)
+        Per camera, per view it found, board2cam of its own calibration (rvec, tvec) [rad, m].
+    pairs : list of (str, str, list of int, ndarray (3, 3), ndarray (3,))
+        In the order calibrated: cameras i and j, the shared views, ``p_j = R p_i + T`` [m].
+    world_corners : list of (str, ndarray, shape (n_corners, 2))
+        The world board's corners in each camera that found it [px].
+    world_points : ndarray, shape (n_corners, 3)
+        The world board's corners in the world frame [m].
+    world2ref : ndarray, shape (6,) or None
+        The reference camera's world pose (rvec, t) [rad, m]; None without a world board.
+    """
+
+    names: list
+    object_points: np.ndarray
+    corners: dict
+    intrinsics: dict
+    board_poses: dict
+    pairs: list
+    world_corners: list
+    world_points: np.ndarray
+    world2ref: np.ndarray | None
+
+
+def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    return np.concatenate([cv2.Rodrigues(np.asarray(R, dtype=float))[0].ravel(),
+                           np.asarray(t, dtype=float).ravel()])
+
+
+def compose_poses(poses: list) -> tuple[np.ndarray, list]:
+    """The composition of poses applied first to last, and its Jacobian by each of them.
+
+    Parameters
+    ----------
+    poses : list of array_like, shape (6,)
+        (rvec, t) each [rad, m]; the result maps a point through the first, then the second...
+
+    Returns
+    -------
+    pose : ndarray, shape (6,)
+        (rvec, t) of the composition (``cv2.composeRT``).
+    jacobians : list of ndarray, shape (6, 6)
+        d pose / d poses[i].
+    """
+    total = np.asarray(poses[0], dtype=float)
+    jac = [np.eye(6)]
+    for p in poses[1:]:
+        p = np.asarray(p, dtype=float)
+        r, t, dr_r1, dr_t1, dr_r2, dr_t2, dt_r1, dt_t1, dt_r2, dt_t2 = cv2.composeRT(
+            total[:3], total[3:], p[:3], p[3:])
+        d_first = np.block([[dr_r1, dr_t1], [dt_r1, dt_t1]])
+        d_second = np.block([[dr_r2, dr_t2], [dt_r2, dt_t2]])
+        jac = [d_first @ d for d in jac] + [d_second]
+        total = np.concatenate([r.ravel(), t.ravel()])
+    return total, jac
+
+
+def project_with_jacobian(object_points: np.ndarray, poses: list, K: np.ndarray,
+                          dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """Pixels of points through a chain of poses, and their derivatives.
+
+    Parameters
+    ----------
+    object_points : ndarray, shape (n, 3)
+        Points in the frame of the chain's start [m].
+    poses : list of array_like, shape (6,)
+        The chain (`compose_poses`), ending in the camera's frame.
+    K, dist : ndarray
+        The camera's intrinsics and distortion (OpenCV's).
+
+    Returns
+    -------
+    pixels : ndarray, shape (2 n,)
+        (x0, y0, x1, y1, ...) [px], ``cv2.projectPoints``.
+    d_intrinsics : ndarray, shape (2 n, 4 + n_dist)
+        By fx, fy, cx, cy and the distortion coefficients.
+    d_poses : list of ndarray, shape (2 n, 6)
+        By each pose of the chain.
+    """
+    pose, jac = compose_poses(poses)
+    pixels, J = cv2.projectPoints(np.ascontiguousarray(object_points, dtype=float), pose[:3],
+                                  pose[3:], K, dist)
+    return pixels.reshape(-1), J[:, 6:], [J[:, :6] @ d for d in jac]
+
+
+def _refit_board_pose(record: CalibrationRecord, i: str, j: str, view: int,
+                      pair: np.ndarray) -> np.ndarray:
+    """board2i of one view at the stereo fit's optimum: Gauss-Newton with the pair held."""
+    obj = record.object_points
+    pose = record.board_poses[i][view].copy()
+    y = np.concatenate([record.corners[i][view].ravel(), record.corners[j][view].ravel()])
+    for _ in range(10):
+        pi, _, (di,) = project_with_jacobian(obj, [pose], *record.intrinsics[i])
+        pj, _, (dj, _) = project_with_jacobian(obj, [pose, pair], *record.intrinsics[j])
+        J = np.vstack([di, dj])
+        step = np.linalg.lstsq(J, y - np.concatenate([pi, pj]), rcond=None)[0]
+        pose = pose + step
+        if np.abs(step).max() < 1e-12:
+            break
+    return pose
+
+
+class _Stage:
+    """One least-squares stage's normal equations, accumulated block by block.
+
+    ``add(rows_y, [(cols, J_p), ...], [(key, A_q, J_q), ...])`` adds residuals
+    ``r = f(p, q) - y[rows_y]`` with Jacobians J_p by blocks of this stage's parameters and
+    J_q by earlier estimates q (named by `key`, whose sensitivity to the corners is A_q);
+    `sensitivity` solves for ``dp = A_p dy``.
+    """
+
+    def __init__(self, n_params: int, n_y: int) -> None:
+        self.H = np.zeros((n_params, n_params))
+        self.rhs = np.zeros((n_params, n_y))
+        self.coupling = {}  # key -> [A_q, sum of J_p^T J_q (n_params, dim q)]
+
+    def add(self, rows: slice, blocks: list, earlier=()) -> None:
+        for ca, Ja in blocks:
+            for cb, Jb in blocks:
+                self.H[ca, cb] += Ja.T @ Jb
+            self.rhs[ca, rows] += Ja.T
+            for key, A_q, J_q in earlier:
+                entry = self.coupling.setdefault(key, [A_q, np.zeros((len(self.H),
+                                                                      J_q.shape[1]))])
+                entry[1][ca] += Ja.T @ J_q
+
+    def sensitivity(self, keep: slice) -> np.ndarray:
+        inverse = np.linalg.inv(self.H)[keep]  # the kept rows: the board poses eliminated
+        out = inverse @ self.rhs
+        for A_q, coupling in self.coupling.values():
+            out -= (inverse @ coupling) @ A_q
+        return out
+
+
+def calibration_covariance(record: CalibrationRecord) -> tuple[np.ndarray, dict]:
+    """The covariance of the calibration vector, propagated through the calibration's stages.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        The stages' data and results (`calibrate_cameras_from_corners` makes it).
+
+    Returns
+    -------
+    covariance : ndarray, shape (n, n)
+        Of `CameraSet.calibration_vector`, in `CameraSet.calibration_names`' order (per
+        camera fx, fy, cx, cy [px], distortion, world2cam rvec [rad], t [m]):
+        ``A diag(s^2) A^T`` with A of `calibration_sensitivity`.
+    residual_std : dict of str to float
+        Per camera, the corners' residual standard deviation per coordinate [px] that scales
+        it (its calibrateCamera residuals over their degrees of freedom).
+    """
+    A, sigma2, residual_std = calibration_sensitivity(record)
+    covariance = (A * sigma2) @ A.T
+    return 0.5 * (covariance + covariance.T), residual_std
+
+
+def calibration_sensitivity(record: CalibrationRecord) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The calibration vector's derivative by the corners, through the three stages.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+
+    Returns
+    -------
+    A : ndarray, shape (n, n_y)
+        d calibration_vector / d y (Gauss-Newton: exact where the residuals are zero). y is
+        the corners stacked as (x0, y0, x1, y1, ...) [px]: per camera in order, its board
+        views in order (those it found), then the world board in each camera of
+        ``record.world_corners``.
+    variance : ndarray, shape (n_y,)
+        Each coordinate's residual variance, its camera's ``residual_std ** 2`` [px^2].
+    residual_std : dict of str to float
+        As `calibration_covariance`.
+    """
+    obj, names = record.object_points, record.names
+    n_c = len(obj)
+    # the corners y, one slice of 2 n_c per (camera, view) and per (camera, "world")
+    index, n_y = {}, 0
+    for c in names:
+        for k, corners in enumerate(record.corners[c]):
+            if corners is not None:
+                index[c, k] = slice(n_y, n_y + 2 * n_c)
+                n_y += 2 * n_c
+    for c, _ in record.world_corners:
+        index[c, "world"] = slice(n_y, n_y + 2 * n_c)
+        n_y += 2 * n_c
+    sigma2 = np.zeros(n_y)
+    A_intr, residual_std = {}, {}
+    # stage 1: each camera's intrinsics with a board pose per view (calibrateCamera)
+    for c in names:
+        K, dist = record.intrinsics[c]
+        n_i = 4 + len(dist)
+        views = sorted(record.board_poses[c])
+        stage = _Stage(n_i + 6 * len(views), n_y)
+        sum_sq = 0.0
+        for v, k in enumerate(views):
+            px, d_intr, (d_pose,) = project_with_jacobian(obj, [record.board_poses[c][k]], K,
+                                                          dist)
+            sum_sq += float(np.sum((px - record.corners[c][k].ravel()) ** 2))
+            cols = slice(n_i + 6 * v, n_i + 6 * v + 6)
+            stage.add(index[c, k], [(slice(0, n_i), d_intr), (cols, d_pose)])
+        A_intr[c] = stage.sensitivity(slice(0, n_i))
+        dof = 2 * n_c * len(views) - stage.H.shape[0]
+        residual_std[c] = float(np.sqrt(sum_sq / dof))
+        for key, rows in index.items():
+            if key[0] == c:
+                sigma2[rows] = residual_std[c] ** 2
+    # stage 2: each pair's pose with the intrinsics fixed, a board pose per shared view
+    relative = {names[0]: None}  # reference to camera: (pose (6,), A (6, n_y))
+    for i, j, shared, R, T in record.pairs:
+        pair = _pose(R, T)
+        stage = _Stage(6 + 6 * len(shared), n_y)
+        for v, k in enumerate(shared):
+            board = _refit_board_pose(record, i, j, k, pair)
+            cols = slice(6 + 6 * v, 12 + 6 * v)
+            _, di_intr, (di_pose,) = project_with_jacobian(obj, [board], *record.intrinsics[i])
+            stage.add(index[i, k], [(cols, di_pose)], [(i, A_intr[i], di_intr)])
+            _, dj_intr, (dj_board, dj_pair) = project_with_jacobian(
+                obj, [board, pair], *record.intrinsics[j])
+            stage.add(index[j, k], [(cols, dj_board), (slice(0, 6), dj_pair)],
+                      [(j, A_intr[j], dj_intr)])
+        A_pair = stage.sensitivity(slice(0, 6))
+        if relative[i] is None:
+            relative[j] = (pair, A_pair)
+        else:  # chained: reference -> i -> j
+            pose_i, A_i = relative[i]
+            pose_j, (d_i, d_pair) = compose_poses([pose_i, pair])
+            relative[j] = (pose_j, d_i @ A_i + d_pair @ A_pair)
+    # stage 3: the reference's world pose from the world board, the rest fixed
+    if record.world2ref is None:
+        world, A_world = np.zeros(6), np.zeros((6, n_y))
+    else:
+        world = record.world2ref
+        stage = _Stage(6, n_y)
+        for c, _ in record.world_corners:
+            K, dist = record.intrinsics[c]
+            chain = [world] + ([] if relative[c] is None else [relative[c][0]])
+            _, d_intr, d_poses = project_with_jacobian(record.world_points, chain, K, dist)
+            earlier = [(c, A_intr[c], d_intr)]
+            if relative[c] is not None:
+                earlier.append(((c, "relative"), relative[c][1], d_poses[1]))
+            stage.add(index[c, "world"], [(slice(0, 6), d_poses[0])], earlier)
+        A_world = stage.sensitivity(slice(0, 6))
+    # the calibration vector: per camera intrinsics, then world2cam = relative o world2ref
+    rows = []
+    for c in names:
+        rows.append(A_intr[c])
+        if relative[c] is None:
+            rows.append(A_world)
+        else:
+            pose_c, A_c = relative[c]
+            _, (d_world, d_rel) = compose_poses([world, pose_c])
+            rows.append(d_world @ A_world + d_rel @ A_c)
+    return np.vstack(rows), sigma2, residual_std
