@@ -216,7 +216,9 @@ def run_calibrate(args) -> int:
         world_note = (f"world pose from the world board in {seen} (RMS "
                       f"{cameras.notes['rms_world']:.4f} px)")
     say("calibrate", f"calibrated {len(names)} cameras: RMS reprojection {per_camera}; pairs "
-                     f"{pairs}; {world_note}; wrote {output}")
+                     f"{pairs}; {world_note}; covariance of the "
+                     f"{len(cameras.calibration_names())} calibration parameters; wrote "
+                     f"{output}")
     return 0
 
 
@@ -298,6 +300,9 @@ def run_reconstruct(args) -> int:
                                                           ("--rod", args.rod),
                                                           *(("image", p) for p in paths)])
     cameras = read_calibration(args.calib)
+    if cameras.notes.get("world") == "first camera":
+        say("reconstruct", f"{args.calib} has no world pose: the world frame is the first "
+                           f"camera's ({cameras.names[0]}); the points are written in it")
     if (args.left is None) != (args.right is None):
         raise CliError("--left/--right: expected both (or --image per camera), got one")
     if len(paths) != len(cameras):

@@ -166,8 +166,8 @@ def _covariance(block, names: tuple[str, ...], source: str) -> np.ndarray:
         diff = next((i for i, (a, b) in enumerate(zip(stored, names, strict=False)) if a != b),
                     min(len(stored), len(names)))
         raise ValueError(
-            f"{where}: expected names {len(names)} in the cameras' order (calibration_names())"
-            f", got {len(stored)}, first different at {diff}: expected "
+            f"{where}: expected the {len(names)} names of calibration_names() in the cameras' "
+            f"order, got {len(stored)}, first different at {diff}: expected "
             f"{names[diff] if diff < len(names) else 'nothing'!r}, got "
             f"{stored[diff] if diff < len(stored) else 'nothing'!r}")
     return block["matrix"]
