@@ -19,10 +19,13 @@ import argparse
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 import sim
 from rodload import vision
+from rodload.vision._calibration_covariance import compose_poses, project_with_jacobian
+from rodload.vision._camera_calibration import _calibrate
 from sim._boards import WORLD_BOARD_ROTATION, calibration_plan, render_board_radiance
 from sim._render import RenderOptions, finish_image
 
@@ -47,10 +50,89 @@ def _radiance(rig):
     return views, world, world_pose
 
 
+def _invert(pose):
+    R = cv2.Rodrigues(pose[:3])[0]
+    return np.concatenate([cv2.Rodrigues(R.T)[0].ravel(), -R.T @ pose[3:]])
+
+
+def joint_covariance(cameras, record):
+    """The covariance a joint bundle adjustment of the same corners would have.
+
+    Gauss-Newton at the calibration's values: every camera's calibration vector and a
+    board2world pose per view (at the first camera's own view of it), every board view's and
+    the world board's corners at once, the board poses eliminated (Schur complement), each
+    camera's corners weighted by its residual variance.
+    """
+    names, obj = record.names, record.object_points
+    x = cameras.calibration_vector()
+    n_intr = [4 + cam.dist.size for cam in cameras]  # then 6 for the pose, per camera
+    start = np.cumsum([0, *(k + 6 for k in n_intr)])
+    n_cam = start[-1]
+    n_views = len(record.corners[names[0]])
+    world2cam = {c: x[start[i] + n_intr[i] : start[i + 1]] for i, c in enumerate(names)}
+    boards = {}
+    for k in range(n_views):
+        for c in names:
+            if k in record.board_poses[c]:
+                boards[k] = compose_poses([record.board_poses[c][k],
+                                           _invert(world2cam[c])])[0]
+                break
+    n = n_cam + 6 * len(boards)
+    col = {k: n_cam + 6 * v for v, k in enumerate(sorted(boards))}
+    H = np.zeros((n, n))
+    for i, c in enumerate(names):
+        K, dist = cameras[i].K, cameras[i].dist
+        w = 1 / cameras.notes["residual_std"][c] ** 2
+        blocks = [(k, boards[k]) for k in sorted(boards) if record.corners[c][k] is not None]
+        for k, board in blocks + [("world", None)]:
+            if k == "world":
+                if c not in [n for n, _ in record.world_corners]:
+                    continue
+                _, d_intr, (d_cam,) = project_with_jacobian(record.world_points,
+                                                            [world2cam[c]], K, dist)
+                J = np.zeros((len(d_intr), n))
+            else:
+                _, d_intr, (d_board, d_cam) = project_with_jacobian(obj, [board, world2cam[c]],
+                                                                    K, dist)
+                J = np.zeros((len(d_intr), n))
+                J[:, col[k] : col[k] + 6] = d_board
+            J[:, start[i] : start[i] + n_intr[i]] = d_intr
+            J[:, start[i] + n_intr[i] : start[i + 1]] = d_cam
+            H += w * J.T @ J
+    # the world frame is fixed by the world board only: H is regular with it
+    A, B, D = H[:n_cam, :n_cam], H[:n_cam, n_cam:], H[n_cam:, n_cam:]
+    return np.linalg.inv(A - B @ np.linalg.solve(D, B.T))
+
+
 def _finish(img, options, rng):
     rows, cols = np.nonzero(img != np.float32(options.background))
     roi = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
     return finish_image(img, options, rng, roi=roi)
+
+
+def _noisy(radiance, seed, options):
+    """Seed `seed`'s images: the radiance with fresh blur and sensor noise."""
+    views, world, _ = radiance
+    rng = np.random.default_rng(1000 + seed)
+    noisy = {n: [None if img is None else _finish(img, options, rng) for img in imgs]
+             for n, imgs in views.items()}
+    return noisy, {n: _finish(img, options, rng) for n, img in world.items()}
+
+
+def _joint_against_staged(rig, board, options, radiance):
+    """Seed 0 calibrated again with its record: the joint covariance and the staged one."""
+    from rodload.vision._calibration import world_board_corners
+
+    if radiance is None:
+        radiance = _radiance(rig)
+    noisy, noisy_world = _noisy(radiance, 0, options)
+    corners = {n: [None if img is None else vision.find_board_corners(img, board)
+                   for img in imgs] for n, imgs in noisy.items()}
+    sizes = {n: next(img for img in imgs if img is not None).shape[::-1]
+             for n, imgs in noisy.items()}
+    cams, record = _calibrate(corners, sizes, board, world_board_corners(noisy_world, board),
+                              radiance[2], 3)
+    return joint_covariance(cams, record), cams.covariance
 
 
 def main() -> None:
@@ -70,14 +152,10 @@ def main() -> None:
         if not path.exists():
             if radiance is None:
                 radiance = _radiance(rig)
-            views, world, world_pose = radiance
-            rng = np.random.default_rng(1000 + seed)
-            noisy = {n: [None if img is None else _finish(img, options, rng) for img in imgs]
-                     for n, imgs in views.items()}
-            noisy_world = {n: _finish(img, options, rng) for n, img in world.items()}
+            noisy, noisy_world = _noisy(radiance, seed, options)
             start = time.process_time()
             cams = vision.calibrate_cameras(noisy, board, noisy_world,
-                                            world_board_pose=world_pose)
+                                            world_board_pose=radiance[2])
             times.append(time.process_time() - start)
             vision.save_calibration(path, cams)
         sets.append(vision.load_calibration(path))
@@ -110,6 +188,14 @@ def main() -> None:
           f"(expected n (M - 1) / M = {n * (M - 1) / M:.1f} for n = {n}, M = {M})")
     spread = np.array([s.notes["residual_std"][c] for s in sets for c in s.names])
     print(f"corner residual std per coordinate: {spread.min():.4f} to {spread.max():.4f} px")
+    joint, staged = _joint_against_staged(rig, board, options, radiance)
+    print("a joint bundle adjustment's Gauss-Newton covariance (seed 0), its std against the "
+          "staged one's and the seeds':")
+    for i, name in enumerate(names):
+        print(f"{name:12s} joint / staged {np.sqrt(joint[i, i] / staged[i, i]):7.3f}   "
+              f"joint / seeds {np.sqrt(joint[i, i] / empirical[i, i]):7.3f}")
+    m2j = np.einsum("ij,jk,ik->i", d, np.linalg.inv(joint), d)
+    print(f"mean squared Mahalanobis distance under the joint covariance: {m2j.mean():.1f}")
 
 
 if __name__ == "__main__":

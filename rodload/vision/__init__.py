@@ -20,7 +20,7 @@ from rodload.vision._calibration_file import (
     load_calibration,
     save_calibration,
 )
-from rodload.vision._camera_calibration import calibrate_cameras
+from rodload.vision._camera_calibration import calibrate_cameras, calibrate_cameras_from_corners
 from rodload.vision._cameras import CameraModel, CameraSet, cameras_from_stereo
 from rodload.vision._centreline import Centreline2D, centreline_from_image
 from rodload.vision._curve import CurveReconstruction, CurveState
@@ -59,6 +59,7 @@ __all__ = [
     "Rectifier",
     "StereoCalibration",
     "calibrate_cameras",
+    "calibrate_cameras_from_corners",
     "calibrate_stereo",
     "find_board_corners",
     "find_crossings",
