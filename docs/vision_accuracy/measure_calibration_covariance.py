@@ -1,18 +1,27 @@
 """The calibration's covariance against the spread of calibrations (docs/vision.md).
 
 Run from the repository's root: ``python docs/vision_accuracy/measure_calibration_covariance.py
-[--seeds 30] [--cache DIR]`` (about 15 s per seed on one core, after a minute of rendering).
-The paper rig's 16 board poses and its world board (`sim.calibration_plan`, seed 0, as
-`sim.render_calibration_views` places them) are rendered once; each seed draws fresh sensor
-noise on them (`sim._render.finish_image`), and `rodload.vision.calibrate_cameras`
-calibrates, writing its covariance. Printed: per parameter the predicted std (the mean of
-the seeds' covariances) over the seeds' std; the mean squared Mahalanobis distance of the
-seeds' calibration vectors from their mean under the predicted covariance (about n (M - 1)
-/ M for n parameters and M seeds when the covariance is right); and the seeds' mean against
-the rig's true cameras, in predicted standard deviations (a bias the noise does not explain:
-the corner detection's on the oblique world board, docs/vision.md "Accuracy"). Each seed's
-calibration is kept in the cache folder (default ``/tmp/rodload-calibration-seeds``) and read
-back on a second run.
+[--seeds 30] [--mode noise|poses] [--cache DIR]``. Each seed is calibrated by
+`rodload.vision.calibrate_cameras` from the paper rig's rendered boards (16 views and the
+world board, full resolution), which writes its covariance:
+
+- ``--mode noise`` (default): the 16 board poses and the world board of
+  `sim.render_calibration_views` (seed 0) rendered once, fresh sensor noise per seed
+  (`sim._render.finish_image`; about a minute of rendering, then a few seconds per seed).
+  Printed: per parameter the predicted std (the mean of the seeds' covariances) over the
+  seeds' std; the mean squared Mahalanobis distance of the seeds' calibration vectors from
+  their mean under the predicted covariance (about n (M - 1) / M for n parameters and M seeds
+  when the covariance describes the spread); and, on seed 0, the covariance a joint bundle
+  adjustment of the same corners would have (`joint_covariance`).
+- ``--mode poses``: ``sim.render_calibration_views(rig, seed=seed)``, poses and noise drawn
+  per seed, as `rodload render-calibration --seed` and the studies' calibration cache make
+  them (about 40 s of rendering per seed).
+
+Both print each seed's error against the rig's true cameras in its own predicted standard
+deviations (RMS over the seeds per parameter, about 1 when the covariance describes the
+error) and the mean squared Mahalanobis distance from the truth (about n). Each seed's
+calibration is kept in DIR/MODE (default ``/tmp/rodload-calibration-seeds``) and read back on
+a second run.
 """
 
 import argparse
@@ -135,13 +144,29 @@ def _joint_against_staged(rig, board, options, radiance):
     return joint_covariance(cams, record), cams.covariance
 
 
+def _seed_calibration(mode, seed, rig, board, options, radiance):
+    """One seed's calibration and its CPU time: fixed poses and fresh noise, or both fresh."""
+    if mode == "noise":
+        noisy, noisy_world = _noisy(radiance, seed, options)
+        world_pose = radiance[2]
+    else:  # what `rodload render-calibration --seed` and the studies' cache render
+        views = sim.render_calibration_views(rig, seed=seed)
+        noisy, noisy_world, world_pose = views.views, views.world, views.world_pose
+    start = time.process_time()
+    cams = vision.calibrate_cameras(noisy, board, noisy_world, world_board_pose=world_pose)
+    return cams, time.process_time() - start
+
+
 def main() -> None:
     """Calibrate each seed (or read it from the cache) and print the comparison."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=30)
+    parser.add_argument("--mode", choices=("noise", "poses"), default="noise",
+                        help="noise: the same 16 poses, fresh sensor noise per seed; poses: "
+                             "sim.render_calibration_views(seed), poses and noise per seed")
     parser.add_argument("--cache", default="/tmp/rodload-calibration-seeds")
     args = parser.parse_args()
-    cache = Path(args.cache)
+    cache = Path(args.cache) / args.mode
     cache.mkdir(parents=True, exist_ok=True)
     rig = sim.load_rig("paper")
     board = vision.Checkerboard(rig.board.columns, rig.board.rows, rig.board.square)
@@ -150,44 +175,54 @@ def main() -> None:
     for seed in range(args.seeds):
         path = cache / f"seed{seed:03d}.json"
         if not path.exists():
-            if radiance is None:
+            if radiance is None and args.mode == "noise":
                 radiance = _radiance(rig)
-            noisy, noisy_world = _noisy(radiance, seed, options)
-            start = time.process_time()
-            cams = vision.calibrate_cameras(noisy, board, noisy_world,
-                                            world_board_pose=radiance[2])
-            times.append(time.process_time() - start)
+            cams, cpu = _seed_calibration(args.mode, seed, rig, board, options, radiance)
+            times.append(cpu)
             vision.save_calibration(path, cams)
         sets.append(vision.load_calibration(path))
     names = sets[0].calibration_names()
+    n, M = len(names), len(sets)
     X = np.array([s.calibration_vector() for s in sets])
-    predicted = np.mean([s.covariance for s in sets], axis=0)
-    empirical = np.cov(X.T)
-    ratio = np.sqrt(np.diag(predicted) / np.diag(empirical))
     if times:
         print(f"calibrate_cameras (16 views x 2 cameras + world board, 2560 x 1920 px): "
               f"{np.mean(times):.1f} s CPU per calibration over {len(times)}")
-    truth = rig.camera_set()
-    bias = None
-    if truth.calibration_names() == names:
-        bias = (X.mean(0) - truth.calibration_vector()) / np.sqrt(np.diag(predicted))
-    print(f"{len(sets)} seeds, {len(names)} parameters")
-    print(f"{'parameter':12s} {'predicted std':>14s} {'seeds std':>12s} {'ratio':>7s}"
-          + (f" {'mean - truth [pred. std]':>25s}" if bias is not None else ""))
+    print(f"{M} seeds ({args.mode}), {n} parameters")
+    spread = np.array([s.notes["residual_std"][c] for s in sets for c in s.names])
+    print(f"corner residual std per coordinate: {spread.min():.4f} to {spread.max():.4f} px")
+    # against the truth: each seed's error in its own predicted standard deviations
+    truth = rig.camera_set().calibration_vector()
+    z = np.array([(x - truth) / np.sqrt(np.diag(s.covariance)) for x, s in zip(X, sets,
+                                                                               strict=True)])
+    m2_truth = np.array([(x - truth) @ np.linalg.solve(s.covariance, x - truth)
+                         for x, s in zip(X, sets, strict=True)])
+    rms_z = np.sqrt(np.mean(z**2, axis=0))
+    print("error against the rig's true cameras, in each seed's predicted std (RMS over "
+          f"the seeds; 1 when the covariance is right): all {np.sqrt(np.mean(z**2)):.2f}, "
+          f"median {np.median(rms_z):.2f}, {rms_z.min():.2f} ({names[int(np.argmin(rms_z))]}) "
+          f"to {rms_z.max():.2f} ({names[int(np.argmax(rms_z))]}); mean squared Mahalanobis "
+          f"distance from the truth {m2_truth.mean():.1f} (expected n = {n})")
+    if args.mode == "poses":
+        for i, name in enumerate(names):
+            print(f"{name:12s} RMS error / predicted std {rms_z[i]:6.2f}")
+        return
+    # the spread over the noise: the seeds' std against the predicted one
+    predicted = np.mean([s.covariance for s in sets], axis=0)
+    empirical = np.cov(X.T)
+    ratio = np.sqrt(np.diag(predicted) / np.diag(empirical))
+    print(f"{'parameter':12s} {'predicted std':>14s} {'seeds std':>12s} {'ratio':>7s} "
+          f"{'RMS error / predicted':>22s}")
     for i, name in enumerate(names):
         print(f"{name:12s} {np.sqrt(predicted[i, i]):14.4g} {np.sqrt(empirical[i, i]):12.4g} "
-              f"{ratio[i]:7.3f}" + (f" {bias[i]:25.2f}" if bias is not None else ""))
+              f"{ratio[i]:7.3f} {rms_z[i]:22.2f}")
     d = X - X.mean(0)
     m2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(predicted), d)
-    n, M = len(names), len(sets)
     print(f"std ratio predicted / seeds: median {np.median(ratio):.3f}, min {ratio.min():.3f}"
           f" ({names[int(np.argmin(ratio))]}), max {ratio.max():.3f} "
           f"({names[int(np.argmax(ratio))]}); its sampling error with {M} seeds: "
           f"+-{1 / np.sqrt(2 * (M - 1)):.3f} (1 sigma)")
     print(f"mean squared Mahalanobis distance from the seeds' mean: {m2.mean():.1f} "
           f"(expected n (M - 1) / M = {n * (M - 1) / M:.1f} for n = {n}, M = {M})")
-    spread = np.array([s.notes["residual_std"][c] for s in sets for c in s.names])
-    print(f"corner residual std per coordinate: {spread.min():.4f} to {spread.max():.4f} px")
     joint, staged = _joint_against_staged(rig, board, options, radiance)
     print("a joint bundle adjustment's Gauss-Newton covariance (seed 0), its std against the "
           "staged one's and the seeds':")
@@ -196,7 +231,6 @@ def main() -> None:
               f"joint / seeds {np.sqrt(joint[i, i] / empirical[i, i]):7.3f}")
     m2j = np.einsum("ij,jk,ik->i", d, np.linalg.inv(joint), d)
     print(f"mean squared Mahalanobis distance under the joint covariance: {m2j.mean():.1f}")
-
 
 if __name__ == "__main__":
     main()
