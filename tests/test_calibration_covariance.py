@@ -7,7 +7,7 @@ import cv2
 import numpy as np
 import pytest
 
-from rodload.vision import CameraModel, Checkerboard
+from rodload.vision import CameraModel, Checkerboard, load_calibration, save_calibration
 from rodload.vision._calibration_covariance import (
     calibration_sensitivity,
     compose_poses,
@@ -148,3 +148,22 @@ def test_sensitivity_is_the_derivative_of_the_calibration(n_cameras):
         error = np.abs(numeric - A @ u) / scale
         assert error.max() < 2.5e-3, (cameras.calibration_names()[int(np.argmax(error))],
                                       error.max())
+
+
+def test_without_a_world_board_the_reference_pose_is_exact_and_the_file_says_so(tmp_path):
+    cams = _rig(2)
+    poses, world_pose = _board_poses(7)
+    corners, _ = _corners(cams, poses, world_pose, [("a", "b")] * 7)
+    rng = np.random.default_rng(0)
+    corners = {k: [c + rng.normal(0, 0.1, c.shape) for c in v] for k, v in corners.items()}
+    cameras, _ = _calibrate(corners, dict.fromkeys("ab", SIZE), BOARD, [], None, 3)
+    std = np.sqrt(np.diag(cameras.covariance))
+    names = cameras.calibration_names()
+    # the world is camera a's frame: its pose has no uncertainty, b's has
+    assert cameras.notes["world"] == "first camera"
+    np.testing.assert_array_equal(std[names.index("a.rx") : names.index("a.tz") + 1], 0)
+    assert np.all(std[names.index("b.rx") : names.index("b.tz") + 1] > 0)
+    save_calibration(tmp_path / "c.json", cameras)
+    back = load_calibration(tmp_path / "c.json")
+    assert back.notes["world"] == "first camera"
+    np.testing.assert_array_equal(back.covariance, cameras.covariance)

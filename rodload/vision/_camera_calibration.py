@@ -7,7 +7,9 @@ enough, else the placed camera nearest the reference in the chain, then the one 
 views: a chain for cameras that never see a board together with the reference); the world
 pose from a board lying at a known place in the
 world, refined on every camera that sees it (`world_pose_of_reference`). For two cameras
-this is `calibrate_stereo` step for step, to the last bit.
+this is `calibrate_stereo` step for step, to the last bit. The covariance of every camera's
+parameters and the world pose together is propagated through these stages
+(`rodload.vision._calibration_covariance`).
 """
 
 from __future__ import annotations
