@@ -7,7 +7,8 @@ world board, full resolution), which writes its covariance:
 
 - ``--mode noise`` (default): the 16 board poses and the world board of
   `sim.render_calibration_views` (seed 0) rendered once, fresh sensor noise per seed
-  (`sim._render.finish_image`; about a minute of rendering, then a few seconds per seed).
+  (`sim._render.finish_image`; about a minute of rendering, then the noise and a
+  calibration per seed).
   Printed: per parameter the predicted std (the mean of the seeds' covariances) over the
   seeds' std; the mean squared Mahalanobis distance of the seeds' calibration vectors from
   their mean under the predicted covariance (about n (M - 1) / M for n parameters and M seeds
