@@ -71,9 +71,14 @@ def test_the_wrench_comes_back_within_its_interval(estimate):
 def test_the_bound_matches_the_fit_covariance(scene, estimate):
     cameras, images, _ = scene
     bound = image_wrench_bound(images, cameras, ROD, FORCE, MOMENT, extensible=False)
-    ratio = estimate.std / bound["std"]
-    print("fit std / bound", np.round(ratio, 3))
-    assert np.all((ratio > 0.9) & (ratio < 1.15))  # measured 0.99 to 1.04
+    # the bound is the fit's covariance for independent samples, at the truth
+    ratio = np.sqrt(np.diagonal(estimate.fit.covariance_independent)) / bound["std"]
+    print("fit std (independent samples) / bound", np.round(ratio, 3))
+    assert np.all((ratio > 0.9) & (ratio < 1.2))  # measured 1.05 to 1.11
+    # the cluster-robust interval is never narrower, here 1.5 to 1.7 times wider
+    robust = estimate.std / bound["std"]
+    print("fit std (cluster-robust) / bound", np.round(robust, 3))
+    assert np.all(robust >= ratio - 1e-12) and np.all(robust < 3.0)
     assert bound["force_error"] > 0 and bound["moment_error"] > 0
 
 

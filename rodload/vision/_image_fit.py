@@ -19,7 +19,10 @@ neighbouring samples' errors are correlated. The variance of a smooth function o
 samples (what the wrench is) grows by the factor 1 + 2 sum_k rho_k of the residuals'
 autocorrelation along the rod (`variance_inflation`), which enters each view's weight. The
 parameters' covariance is the inverse of the weighted Gauss-Newton information J^T W J,
-W the soft-L1 loss's weights at the optimum; a calibration with a covariance adds its
+W the soft-L1 loss's weights at the optimum, or, where larger, the cluster-robust
+(jackknife) sandwich over blocks of samples along the rod (`_with_block_sandwich`: the
+detector's errors vary smoothly along the rod, and the fit absorbs part of them, which the
+residuals alone do not show); a calibration with a covariance adds its
 propagation, S Sigma_c S^T with S = -(J^T W J)^-1 J^T W dr/dc (dr/dc by central
 differences of each camera's parameters), and a calibration without one is taken as exact
 (said in `notes`). The tip wrench's covariance follows by the delta method.
@@ -65,6 +68,10 @@ FIT_TOL = 1e-6
 is a hundredth of its standard deviation (about 1e-4 of it on the paper's rigs)."""
 FIT_RTOL = 1e-7
 """DOP853 tolerance of the forward model inside the fit (as `rodload._model_fit`)."""
+BLOCK_SAMPLES = 41
+"""Consecutive samples along the rod in one block of the cluster-robust covariance
+(`_with_block_sandwich`): 82 px of rod at FIT_STRIDE 2, as the systematic-misfit test's
+window."""
 TIP_STD_PX = 0.5
 """[px] standard deviation of the tip's residual (the samples' run past the tip: 0.7 to 1.4
 half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
@@ -111,6 +118,11 @@ class ImageFit:
         covariance [SI units squared].
     covariance_pixels, covariance_calibration : ndarray, shape (6, 6)
         The two parts of `covariance` (the second zero without a calibration covariance).
+        The first is the cluster-robust one (`_with_block_sandwich`).
+    covariance_independent : ndarray, shape (6, 6)
+        The pixel part as if the samples' errors were independent with each view's noise
+        and variance inflation (the Gauss-Newton covariance; `image_wrench_bound` is this at
+        the truth).
     clamp_force, clamp_moment, clamp_position, clamp_direction : ndarray, shape (3,)
         The fitted clamp wrench [N, N m] and pose [m, unit].
     parameters : tuple of str
@@ -158,6 +170,7 @@ class ImageFit:
     covariance: np.ndarray
     covariance_pixels: np.ndarray
     covariance_calibration: np.ndarray
+    covariance_independent: np.ndarray
     clamp_force: np.ndarray
     clamp_moment: np.ndarray
     clamp_position: np.ndarray
@@ -554,13 +567,74 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     return _summarise(pb, x, result, n_points)
 
 
+def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray,
+                         Jw: np.ndarray, cov_x: np.ndarray) -> np.ndarray:
+    """The parameters' covariance that also holds for errors correlated along the rod.
+
+    The model-based covariance (J^T W J)^-1 takes the samples' errors as independent with
+    each view's noise. The centreline's errors are not quite that: a sub-pixel detector's
+    bias varies smoothly along the rod, and some stretches (near crossings, the ends) err
+    more than others. The cluster-robust sandwich A (sum_b g_b g_b^T) A, A = (J^T W J)^-1,
+    g_b = J_b^T W r_b the score of block b of BLOCK_SAMPLES consecutive samples along the
+    rod in one view (the tip's and the nodes' rows blocks of their own; the prior's rows
+    enter by their stated variance), holds for both; each block's residuals are taken as
+    if the block had been left out of the fit, (I - H_bb)^-1 r_b with H_bb its block of the
+    hat matrix, and the sum scaled by (G - 1) / G for G blocks (the jackknife's form, CR3,
+    which gives back what the fit absorbed of a block's error). The result is the larger
+    of the two covariances
+    in every direction (the sandwich's eigenvalues relative to the model's, clipped at 1),
+    so that a few blocks that happen to fit well do not narrow the interval.
+
+    References
+    ----------
+    Liang and Zeger, Biometrika 73 (1986) 13-22; Bell and McCaffrey, Survey Methodology 28
+    (2002) 169-181 and Cameron and Miller, J. Human Resources 50 (2015) 317-372 (the
+    leverage-corrected forms).
+    """
+    blocks, start = [], 0
+    for view, g in zip(pb.views, geometry, strict=True):
+        n_samples = len(view.q)
+        order = np.argsort((g["seg"] + g["alpha"]) / g["m"], kind="stable")
+        blocks += [start + order[b:b + BLOCK_SAMPLES]
+                   for b in range(0, n_samples, BLOCK_SAMPLES)]
+        blocks.append(np.arange(start + n_samples, start + view.n_rows + len(pb.s_nodes)))
+        start += view.n_rows + len(pb.s_nodes)
+    prior = np.arange(start, len(rw))
+    n_blocks, k = len(blocks), Jw.shape[1]
+    if n_blocks <= k + 1:
+        return cov_x
+    scores = []
+    for rows in blocks:
+        # each block's residuals as if it had been left out of the fit (the jackknife's
+        # (I - H_bb)^-1 r_b, H_bb its block of the hat matrix): what the fit absorbed of
+        # the block's error is given back
+        jb = Jw[rows]
+        h = jb @ cov_x @ jb.T
+        rb = np.linalg.solve(np.eye(len(rows)) - h, rw[rows])
+        scores.append(jb.T @ rb)
+    scores = np.array(scores)
+    meat = scores.T @ scores * ((n_blocks - 1) / n_blocks)
+    meat += Jw[prior].T @ Jw[prior]
+    sandwich = cov_x @ meat @ cov_x
+    # the larger of the two in every direction: the sandwich whitened by the model's
+    # covariance, its eigenvalues clipped at 1, coloured back
+    vals, vecs = np.linalg.eigh(cov_x)
+    keep = vals > vals.max() * 1e-14
+    half = vecs[:, keep] * np.sqrt(vals[keep])
+    inv_half = vecs[:, keep] / np.sqrt(vals[keep])
+    ratio_vals, ratio_vecs = np.linalg.eigh(inv_half.T @ sandwich @ inv_half)
+    ratio = (ratio_vecs * np.maximum(ratio_vals, 1.0)) @ ratio_vecs.T
+    return half @ ratio @ half.T
+
+
 def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> ImageFit:
     r, J, sh, geometry = pb.evaluate(x)
     noise, inflation, resid = _view_noise(pb, geometry)
     w = _soft_l1_weights(r)
     Jw = J * np.sqrt(w)[:, None]
     info = Jw.T @ Jw
-    cov_x = np.linalg.pinv(info, hermitian=True)
+    cov_x_independent = np.linalg.pinv(info, hermitian=True)
+    cov_x = _with_block_sandwich(pb, geometry, r * np.sqrt(w), Jw, cov_x_independent)
     G = _tip_jacobian(pb, sh, x)
     cov_pix = G @ cov_x @ G.T
     notes, flags = [], []
@@ -601,6 +675,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
     return ImageFit(
         tip_force=sh.tip_force, tip_moment=sh.tip_moment, covariance=cov_pix + cov_cal,
         covariance_pixels=cov_pix, covariance_calibration=cov_cal,
+        covariance_independent=G @ cov_x_independent @ G.T,
         clamp_force=sh.clamp_force, clamp_moment=sh.clamp_moment, clamp_position=p0,
         clamp_direction=d0, parameters=pb.names,
         parameter_covariance=cov_x_total * np.outer(units, units),
