@@ -654,8 +654,8 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
     binary = [v.camera.name for v in pb.views if v.c.binary]
     if binary:
         notes.append(f"silhouette views ({', '.join(binary)}): the interval takes their edge "
-                     f"quantisation as noise; it is narrower than the errors "
-                     f"(docs/image_fit.md, 'Uncertainty')")
+                     f"quantisation as noise (docs/image_fit.md, 'Uncertainty', has how "
+                     f"often it holds)")
     if result.status == 0:
         flags.append(f"the image fit stopped after {pb.nfev} evaluations without converging")
     names = pb.cameras.names
