@@ -199,8 +199,7 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     best, errors = None, []
     for name, make in starts:
         try:
-            fit = fit_rod_to_centrelines(cameras, lines, rod, start=make(),
-                                         distant_start=name != "previous frame", **kwargs)
+            fit = fit_rod_to_centrelines(cameras, lines, rod, start=make(), **kwargs)
         except (PartialShapeError, DidNotConverge) as exc:
             errors.append((name, exc))
             continue

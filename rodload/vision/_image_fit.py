@@ -482,8 +482,7 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
                            fix_clamp: bool = False,
                            clamp_std: tuple[float, float] = (CLAMP_POSITION_STD,
                                                              CLAMP_ANGLE_STD),
-                           extensible: bool = True, n_points: int = 50,
-                           distant_start: bool = False) -> ImageFit:
+                           extensible: bool = True, n_points: int = 50) -> ImageFit:
     """Fit the rod model to the views' centreline samples (module docstring).
 
     Parameters
@@ -509,10 +508,6 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         The extensible, shearable rod (as `fit_rod_model`).
     n_points : int
         Points of `ImageFit.points`.
-    distant_start : bool
-        The start is many standard deviations off (the two-stage estimate, not the previous
-        frame's fit): the first pass of plain least squares (Levenberg-Marquardt) fits the
-        wrench alone, the clamp held at the start's pose.
 
     Returns
     -------
@@ -536,11 +531,11 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     # correlation measured at the first's optimum (a different weighting moves the optimum
     # little, so the second pass is short)
     # plain least squares converge in a few steps where the robust loss's re-weighting
-    # takes many: a first pass of them, from a distant start (the two-stage estimate, many
-    # standard deviations off) over the wrench alone with the clamp held at the start's
-    # pose; then the robust passes over every unknown, each with the views' noise and
-    # correlation measured at the last optimum
-    passes = [(False, distant_start), (True, False), (True, False)]
+    # takes many: a first pass of them over the wrench alone, the clamp held at the
+    # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
+    # with the wrench); then the robust passes over every unknown, each with the views'
+    # noise and correlation measured at the last optimum
+    passes = [(False, True), (True, False), (True, False)]
     result = None
     for k, (robust, hold) in enumerate(passes):
         try:

@@ -155,8 +155,16 @@ class ViewResiduals:
             seg_len = np.linalg.norm(np.diff(u, axis=0), axis=1)
             path = np.concatenate([[0.0], np.cumsum(seg_len)])
             pos = path[seg] + alpha * seg_len[seg]
-            free = np.clip(np.minimum(pos, path[-1] - pos) / self.taper_px, 0.0, 1.0)
-            free = free * ~overlap[seg]
+            to_tip = path[-1] - pos
+            ramp = np.minimum(pos, to_tip) / self.taper_px
+            free = np.clip(ramp, 0.0, 1.0) * ~overlap[seg]
+            # where the weight ramps, its slope by the foot's distance along the curve from
+            # the nearer end; that distance changes, to first order over a few pixels, by
+            # the end node's move along the curve's end tangent (the foot's own move cancels:
+            # the sample is fixed): -e_0 . du_0 from the base, +e_M . du_M to the tip
+            out_ramp = np.where((ramp > 0) & (ramp < 1) & ~overlap[seg],
+                                np.where(pos <= to_tip, -1.0, 1.0) / self.taper_px, 0.0)
+            near_base = pos <= to_tip
             pull = np.zeros(len(seg), dtype=bool)
         else:
             free = (~at_end & ~overlap[seg]).astype(float)
@@ -175,6 +183,8 @@ class ViewResiduals:
                "r_n": r_n, "dist": dist, "target": target, "over": over}
         if self.ends == "taper":
             out["tip"] = self._tip_row(u)
+            out["ramp_slope"] = out_ramp * np.einsum("ij,ij->i", self.n, diff)
+            out["near_base"] = near_base
             parts.append([out["tip"][0]])
         out["res"] = np.concatenate(parts)
         return out
@@ -209,10 +219,18 @@ class ViewResiduals:
         du = J @ dnodes  # pixel derivatives of the nodes, (N, 2, n_par)
         # each sample's residual is w . foot (w the normal where free, the curve's direction
         # where pulled at an end, else 0), foot = (1 - alpha) u[seg] + alpha u[seg + 1]
-        # (the end taper's own derivative, nonzero within `taper_px` of an end, is left out)
         w = self.n * g["free"][:, None] + g["e"] * g["pull"][:, None]
         alpha, seg = g["alpha"][:, None], g["seg"]
         js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
+        if self.ends == "taper":
+            # plus (n . (foot - q)) d free: the weight's slope times the move of the nearer
+            # end along the end tangent (`_geometry`'s "ramp_slope")
+            u = g["u"]
+            e0 = (u[1] - u[0]) / max(float(np.linalg.norm(u[1] - u[0])), 1e-12)
+            em = (u[-1] - u[-2]) / max(float(np.linalg.norm(u[-1] - u[-2])), 1e-12)
+            end_move = np.where(g["near_base"][:, None], (e0 @ du[0])[None, :],
+                                (em @ du[-1])[None, :])
+            js = js + (g["ramp_slope"][:, None] * end_move)[:, None, :]
         with np.errstate(invalid="ignore", divide="ignore"):
             dirn = (g["u"] - g["target"]) / np.maximum(g["dist"], 1e-12)[:, None]
         dirn *= (g["over"] > 0)[:, None]
