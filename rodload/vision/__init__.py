@@ -3,9 +3,10 @@
 What a lab runs on real images: calibration from checkerboard views; the curve method
 (`reconstruct_curve`, the default of `reconstruct`): one inextensible curve fitted to the
 rod's sub-pixel centreline in every view at once; the image fit (`estimate_from_images`):
-the rod model itself fitted to every view, the tip wrench in one fit; and the paper's
-pipeline (Section II, `reconstruct_rod`, ``method="epipolar"``): rectification (Section
-II-A3), ZNCC matching along the epipolar lines (Eq. (3)), triangulation by SVD (Section II-B).
+the rod model itself fitted to every view, the tip wrench in one fit; the same frame after
+frame, warm-started (`Tracker`); and the paper's pipeline (Section II, `reconstruct_rod`,
+``method="epipolar"``): rectification (Section II-A3), ZNCC matching along the epipolar
+lines (Eq. (3)), triangulation by SVD (Section II-B).
 """
 
 from rodload.vision._calibration import (
@@ -42,6 +43,7 @@ from rodload.vision._matching import (
 from rodload.vision._multiview import METHODS, reconstruct, reconstruct_curve
 from rodload.vision._reconstruct import Reconstruction, reconstruct_rod, rectifier_for
 from rodload.vision._rectify import Rectifier
+from rodload.vision._tracker import FailedFrame, TrackedFrame, Tracker
 from rodload.vision._triangulation import projection_matrix, triangulate_points
 
 __all__ = [
@@ -51,6 +53,9 @@ __all__ = [
     "CurveState",
     "ImageFit",
     "ImageFitState",
+    "FailedFrame",
+    "TrackedFrame",
+    "Tracker",
     "estimate_from_images",
     "fit_rod_to_centrelines",
     "centreline_from_image",
