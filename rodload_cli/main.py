@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "rodload_cli.estimate",
     "rodload_cli.render",
     "rodload_cli.vision",
+    "rodload_cli.track",
     "rodload_cli.study",
     "rodload_cli.bench",
 )

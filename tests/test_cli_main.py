@@ -50,7 +50,8 @@ def test_every_three_number_option_is_a_vector_option():
 REQUIRED = {"simulate": ["--rod", "r", "--force", "0", "0", "0", "--moment", "0", "0", "0",
                          "-o", "o"],
             "estimate": ["--points", "p", "--rod", "r"],
-            "reconstruct": ["--calib", "c", "-o", "o"]}
+            "reconstruct": ["--calib", "c", "-o", "o"],
+            "track": ["--calib", "c", "--rod", "r", "--frames", "d", "-o", "o"]}
 
 
 @pytest.mark.parametrize(("command", "option"), vector_options())
@@ -204,8 +205,8 @@ HEAVY = ("numpy", "scipy", "cv2", "matplotlib", "dask", "distributed", "exudyn",
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["--version"], *[[c, "--help"] for c in (
-    "simulate", "estimate", "render", "render-calibration", "calibrate", "reconstruct", "study",
-    "report", "sweep", "bench")]])
+    "simulate", "estimate", "render", "render-calibration", "calibrate", "reconstruct", "track",
+    "study", "report", "sweep", "bench")]])
 def test_help_and_version_import_no_numerical_library(argv):
     code = ("import sys\nfrom rodload_cli.main import main\ntry:\n    main(sys.argv[1:])\n"
             "except SystemExit as e:\n    assert e.code == 0, e.code\n"

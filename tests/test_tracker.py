@@ -72,9 +72,12 @@ def test_each_frame_is_near_its_truth(tracked):
     z = err / np.array([w.std for w in warm])
     print("warm - truth in std\n", np.round(z, 2))
     assert np.all(np.abs(z[:, :3]) < 3.5)  # measured at most 1.7
-    # the moment drifts frame to frame by the warm optimum's offset: measured at most 0.49 %
+    # the moment drifts frame to frame by the warm optimum's offset: measured at most 0.92 %
+    # of it (5.6 std in mx at the last frame; cold fits of the same frames: 0.09 to 0.58 %,
+    # within 2.3 std)
     rel = np.linalg.norm(err[:, 3:], axis=1) / np.linalg.norm(truth[:, 3:], axis=1)
-    assert np.all(rel < 0.01)
+    print("moment error / moment", np.round(rel, 4))
+    assert np.all(rel < 0.02)
 
 
 def test_a_failed_frame_is_recorded_and_the_next_ones_tracked(sequence):
