@@ -24,6 +24,7 @@ from sim._rig import (
     rig_values,
     scaled_rig,
 )
+from sim._sequence import exposure_times, render_sequence
 from sim._solve import solve_rod
 from sim._solver_common import SolverDidNotConverge
 
@@ -40,6 +41,8 @@ __all__ = [
     "load_rig",
     "render_calibration_views",
     "render_rod",
+    "render_sequence",
+    "exposure_times",
     "render_stereo",
     "render_views",
     "rig_from_dict",
