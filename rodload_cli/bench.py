@@ -17,6 +17,7 @@ SECTIONS = {
     "render": "rodload_cli.render",
     "vision": "rodload_cli.vision",
     "image": "rodload_cli.estimate_images",
+    "track": "rodload_cli.track",
     "study": "rodload_cli.study",
 }
 

@@ -339,3 +339,72 @@ def plot_series(rows: list[dict]) -> bytes:
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     return buf.getvalue()
+
+
+def bench(quick: bool) -> list[dict]:
+    """`rodload track` on a rendered sequence of the paper rig: frames per second.
+
+    A 3D tip wrench on the paper's simulated rod (the README's) ramped by a tenth over the
+    sequence (30 frames, 5 with `quick`), Kirchhoff shapes rendered as 2560 x 1920 pairs and
+    written as PNG files (DIR/CAMERA/frame_NNN.png), the true cameras as the calibration.
+    Two figures, CPU time of this process (one core), the first (cold) frame included, the
+    best of three rounds (one with `quick`): the whole command in this process (PNG
+    decoding, the centreline samples, the warm-started image fit, the series written), and
+    the tracker alone on the decoded images.
+    """
+    import contextlib
+    import io
+    import tempfile
+    import time
+
+    import cv2
+    import numpy as np
+
+    import rodload
+    import sim
+    from rodload.vision import CameraSet, Tracker, save_calibration
+    from rodload_cli.main import main
+
+    cv2.setNumThreads(1)
+    rod_file = Path(__file__).parents[1] / "scenarios" / "rods" / "paper_sim.toml"
+    rod = rodload.load_rod(rod_file)
+    rig = sim.load_rig("paper")
+    cams = rig.camera_set()
+    n_frames, rounds = (5, 1) if quick else (30, 3)
+    force, moment = np.array([0.0, -0.5, -1.0]), np.array([0.02, 0.0, 0.01])
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        save_calibration(root / "calib.json", CameraSet(cams.cameras, {"world": "clamp"}))
+        decoded = []
+        for k in range(n_frames):
+            scale = 1.0 + 0.1 * k / n_frames
+            eq = sim.solve_rod(rod, force=scale * force, moment=scale * moment,
+                               gravity=(0, 0, -9.81), solver="kirchhoff")
+            images = sim.render_views(rig, eq.sample(2001).positions, rod.radius, seed=k)
+            for name, image in zip(rig.names, images, strict=True):
+                (root / "frames" / name).mkdir(parents=True, exist_ok=True)
+                cv2.imwrite(str(root / "frames" / name / f"frame_{k:03d}.png"), image)
+            decoded.append(images)
+        argv = ["track", "--calib", str(root / "calib.json"), "--rod", str(rod_file),
+                "--frames", str(root / "frames"), "--fps", "30", "-o", str(root / "s.csv")]
+        Tracker(cams, rod).update(decoded[0])  # warm-up (imports, first calls)
+        whole = alone = math.inf
+        for _ in range(rounds):
+            t0 = time.process_time()
+            with contextlib.redirect_stderr(io.StringIO()), \
+                    contextlib.redirect_stdout(io.StringIO()):
+                status = main(argv)
+            whole = min(whole, time.process_time() - t0)
+            if status not in (0, 6):
+                raise RuntimeError(f"bench: rodload track exited {status}")
+            tracker = Tracker(cams, rod)
+            t0 = time.process_time()
+            for images in decoded:
+                tracker.update(images)
+            alone = min(alone, time.process_time() - t0)
+    return [
+        {"name": f"track, {n_frames} frames of 2560x1920 pairs, PNG decoding included",
+         "value": n_frames / whole, "unit": "fps", "goal": ">= 10 fps"},
+        {"name": f"track, {n_frames} frames, without the decoding (the tracker alone)",
+         "value": n_frames / alone, "unit": "fps", "goal": ">= 15 fps"},
+    ]
