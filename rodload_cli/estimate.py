@@ -41,8 +41,9 @@ def register(sub) -> None:
     p.add_argument("--points", default=None, metavar="POINTS.csv",
                    help="points file or CSV with columns x, y, z [m] (or the unit in the "
                         "header: 'x [mm]'), separated by commas, semicolons, tabs or spaces, "
-                        "clamp to tip (other columns ignored); default none: give images with "
-                        "--calib instead")
+                        "clamp to tip (other columns ignored); a folder (its *.csv) or a "
+                        "quoted glob estimates each file, one CSV row per file; default none: "
+                        "give images with --calib instead")
     p.add_argument("--rod", required=True, metavar="ROD.toml", help="rod file (SI units)")
     add_vector(p, "--gravity", None, "gravity in the points' frame [m/s^2] (default 0 0 -9.81, "
                "the world frame's; a warning when the points' frame may not be the world's)")
@@ -152,10 +153,7 @@ def _clamp(args, pf):
 
 
 def run(args) -> int:
-    import numpy as np
 
-    import rodload
-    from rodload import ExitStatus
     from rodload_cli.estimate_images import run_images, uses_images
 
     if uses_images(args):
@@ -164,6 +162,31 @@ def run(args) -> int:
         raise CliError("--method image: expected images (--calib with --left/--right or "
                        "--image), got --points")
     args.method = args.method or "kirchhoff"
+    files = many_points_files(args.points)
+    if files is not None:
+        return run_many(args, files)
+    out = estimate_points(args)
+    if args.json:
+        print(json.dumps(out))
+    elif out["singular"]:
+        print(out["message"])
+    else:
+        print(_summary(out))
+    sys.stdout.flush()
+    return out["exit_status"]
+
+
+def estimate_points(args) -> dict:
+    """The JSON object of `rodload estimate --points` for one file (`args.points`).
+
+    Its "exit_status" is 0 done, 3 singular or 6 flagged; bad input raises (CliError,
+    ValueError, PartialShapeError).
+    """
+    import numpy as np
+
+    import rodload
+    from rodload import ExitStatus
+
     pf = read_points(args.points, args.drop_invalid_rows)
     rod = rodload.load_rod(args.rod)
     if pf.complete is False and not args.allow_partial:
@@ -217,11 +240,7 @@ def run(args) -> int:
                "deflection_ratio": result.deflection_ratio, "method": result.method,
                "window": result.window, "force": None, "moment": None, "residual": None,
                **about}
-        if args.json:
-            print(json.dumps(out))
-        else:
-            print(f"no estimate (singular): {result.reason}")
-        return int(ExitStatus.SINGULAR)
+        return out
     at_tip = bool(result.at_tip) and pf.complete is not False
     # the noise the uncertainty used: the model fit's sigma (the given one, or the one its
     # residual rescaled the sample noise to), else the points' `point_noise`
@@ -268,14 +287,85 @@ def run(args) -> int:
             "clamp_position": fit.clamp_position.tolist(),
             "clamp_direction": fit.clamp_direction.tolist()}
     status = ExitStatus.DONE if out["reliable"] else ExitStatus.UNRELIABLE
-    out = {"status": "done" if out["reliable"] else "unreliable", "exit_status": int(status),
-           **out}
-    if args.json:
-        print(json.dumps(out))
+    return {"status": "done" if out["reliable"] else "unreliable", "exit_status": int(status),
+            **out}
+
+
+def many_points_files(given: str) -> list[str] | None:
+    """The files of --points when it names many (a folder's *.csv, or a glob); else None.
+
+    Raises
+    ------
+    CliError
+        A folder or a pattern that matches no file.
+    """
+    import glob
+    from pathlib import Path
+
+    path = Path(given)
+    if path.is_dir():
+        files = sorted(str(f) for f in path.iterdir() if f.is_file() and f.suffix == ".csv")
+        what = f"got a directory with no .csv files ({given})"
+    elif any(c in given for c in "*?[") and not path.exists():
+        files = sorted(f for f in glob.glob(given) if Path(f).is_file())
+        what = f"got a pattern that matches no file ({given!r})"
     else:
-        print(_summary(out))
-    sys.stdout.flush()
-    return int(status)
+        return None
+    if not files:
+        raise CliError(f"--points: expected a points file, or a folder or pattern of them; "
+                       f"{what}")
+    return files
+
+
+BATCH_COLUMNS = ("file", "status", "exit_status", "fx", "fy", "fz", "mx", "my", "mz",
+                 "std_fx", "std_fy", "std_fz", "std_mx", "std_my", "std_mz", "reliable",
+                 "reason")
+"""The columns of `rodload estimate --points DIR` (one row per file)."""
+
+
+def run_many(args, files: list[str]) -> int:
+    """`rodload estimate --points DIR` (or a glob): one row per file, in one process.
+
+    A CSV on standard output (`BATCH_COLUMNS`), or one JSON object per line with --json; a
+    file that fails (bad input, partial, singular) is a row with its exit status and reason,
+    and the next file goes on. Exit status 0 if every file was done and reliable, else 6
+    (the last line on standard error says how many).
+    """
+    import copy
+    import csv
+
+    from rodload import DidNotConverge, ExitStatus, PartialShapeError
+
+    writer = csv.writer(sys.stdout, lineterminator="\n")
+    if not args.json:
+        writer.writerow(BATCH_COLUMNS)
+    done = 0
+    for path in files:
+        one = copy.copy(args)
+        one.points = path
+        try:
+            out = estimate_points(one)
+        except (CliError, ValueError, DidNotConverge) as exc:
+            status = (exc.status if isinstance(exc, CliError) else ExitStatus.PARTIAL
+                      if isinstance(exc, PartialShapeError) else ExitStatus.NOT_CONVERGED
+                      if isinstance(exc, DidNotConverge) else ExitStatus.BAD_INPUT)
+            out = {"status": "failed", "exit_status": int(status), "message": str(exc),
+                   "singular": None, "force": None, "moment": None}
+        done += out["exit_status"] == 0
+        if args.json:
+            print(json.dumps({"file": path, **out}))
+        else:
+            wrench = (out["force"] + out["moment"] + out["force_std"] + out["moment_std"]
+                      if out["force"] is not None else [""] * 12)
+            reason = ("; ".join(out["flags"]) if out["force"] is not None
+                      else out.get("message", ""))
+            reliable = "true" if out.get("reliable") else "false"
+            writer.writerow([path, out["status"], out["exit_status"], *wrench, reliable,
+                             reason])
+        sys.stdout.flush()
+    say("estimate", f"{len(files)} files: {done} done and reliable, {len(files) - done} "
+                    f"flagged, singular or failed")
+    return int(ExitStatus.DONE if done == len(files) else ExitStatus.UNRELIABLE)
 
 
 def _summary(out: dict) -> str:
