@@ -18,6 +18,12 @@ point), 6 done but flagged unreliable (the flags are printed).
 
 The uncertainty propagates the point noise: --noise if given, else the points file's std
 column, else the noise estimated from the points.
+
+With --points DIR (its *.csv files) or a quoted glob ('shapes/*.csv'), every file is
+estimated in this one process with the same options: one CSV row per file on standard
+output (file, status, exit_status, fx fy fz mx my mz, std_fx ... std_mz, reliable, reason),
+or one JSON object per line with --json; a file that fails is a row with its exit status
+and reason. Exit status 0 if every file was done and reliable, else 6.
 """
 
 from __future__ import annotations
