@@ -65,6 +65,20 @@ def test_the_warm_moment_equals_the_cold_within_its_std(tracked):
     assert np.all(np.abs(z[:, 3:]) < 2.0)
 
 
+def test_with_the_clamp_held_the_warm_wrench_equals_the_cold_within_its_std(sequence):
+    """The free clamp's slide along the rod is where the warm and the cold fit part (they
+    end 100 to 450 um apart along x, inside the 0.5 mm prior): held, they agree."""
+    cameras, frames = sequence
+    tracker = Tracker(cameras, ROD, options={"fix_clamp": True})
+    z = []
+    for images in frames:
+        warm = tracker.update(images)
+        cold = estimate_from_images(images, cameras, ROD, fix_clamp=True)
+        z.append((warm.wrench - cold.wrench) / cold.std)
+    print("clamp held: warm - cold in cold std\n", np.round(z, 2))
+    assert np.all(np.abs(z) < 3.0)  # measured at most 1.46 (mx), most below 0.5
+
+
 def test_each_frame_is_near_its_truth(tracked):
     _, warm, _ = tracked
     truth = np.outer(SCALES, np.concatenate([FORCE, MOMENT]))
