@@ -21,6 +21,7 @@ FLAT = sim.RenderOptions(ambient=1.0, specular=0.0, noise=False, blur_sigma=0.0)
 
 
 def images(rig, points, radius, kind, seed):
+    """One grey image (sensor noise, blur) or silhouette of the rod per camera."""
     if kind == "grey":
         return sim.render_views(rig, points, radius, seed=seed)
     out = []
@@ -31,6 +32,7 @@ def images(rig, points, radius, kind, seed):
 
 
 def main():
+    """The interval check over random wrenches, per rig and image kind."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--cases", type=int, default=12)
     parser.add_argument("--seed", type=int, default=11)
