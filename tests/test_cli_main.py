@@ -177,6 +177,7 @@ def test_reconstruct_names_its_method_in_the_progress(tmp_path, capsys, monkeypa
 
     class Cameras:
         names = ("left", "right")
+        notes = {}
 
         def __len__(self):
             return 2
