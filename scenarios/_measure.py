@@ -37,7 +37,11 @@ import numpy as np
 
 import rodload
 from rodload import Rod
+from scenarios._geometry import distance_to_polyline, modified_rig_values, rigidly_aligned
+from scenarios._measure_images import image_bound, image_row
 from scenarios._runner import InfrastructureError
+from scenarios._scenario import IMAGE_METHODS
+from scenarios._scores import _plain, score, uncertainty
 
 DEFAULT_CACHE = Path(os.environ.get("RODLOAD_CACHE", Path.home() / ".cache" / "rodload"))
 DENSE_POINTS = 401  # centreline points given to the renderer
@@ -180,60 +184,10 @@ def _rig_key(measurement: dict) -> str:
     return _key([measurement["rig"], measurement["resolution"], measurement["stereo_angle"]])
 
 
-def _camera_tables(values: dict) -> list[dict]:
-    """The camera tables of a rig file's tables, in order ([[camera]], or [left] and [right])."""
-    if "camera" in values:
-        return list(values["camera"])
-    return [values["left"], values["right"]]
-
-
-def modified_rig_values(values: dict, resolution: float = 1.0,
-                        stereo_angle: float | None = None) -> dict:
-    """A rig's tables with its sensors scaled and, for two cameras, turned to another angle.
-
-    Parameters
-    ----------
-    values : dict
-        Rig tables (`sim.rig_values`); for `stereo_angle`, two cameras given by `position`
-        and a common `look_at` (as the paper's preset).
-    resolution : float
-        Scale of every camera's image size and intrinsics (fx, fy and the principal point,
-        whose pixel-centre convention is kept) [-].
-    stereo_angle : float, optional
-        Angle between the two viewing directions [rad]: both cameras move on the circle of
-        their working distance about the common `look_at` point, symmetric about their
-        present mid-direction, in the plane of the present baseline (so the baseline changes
-        as 2 d sin(angle / 2)).
-    """
-    import copy
-
-    out = copy.deepcopy(values)
-    cams = _camera_tables(out)
-    if resolution != 1.0:
-        for cam in cams:
-            w, h = cam["image_size"]
-            cam["image_size"] = [max(1, round(w * resolution)), max(1, round(h * resolution))]
-            cam["fx"] *= resolution
-            cam["fy"] *= resolution
-            cam["cx"] = (cam["cx"] + 0.5) * resolution - 0.5
-            cam["cy"] = (cam["cy"] + 0.5) * resolution - 0.5
-    if stereo_angle is not None:
-        if len(cams) != 2:
-            raise ValueError(f"stereo_angle: expected a rig of two cameras, got {len(cams)}")
-        left, right = cams
-        if "position" not in left or left.get("look_at") != right.get("look_at"):
-            raise ValueError("stereo_angle: expected a rig whose cameras are given by "
-                             "position and a common look_at point")
-        f = np.asarray(left["look_at"], float)
-        a, b = np.asarray(left["position"], float) - f, np.asarray(right["position"], float) - f
-        d = 0.5 * (np.linalg.norm(a) + np.linalg.norm(b))
-        mid = (a + b) / np.linalg.norm(a + b)
-        u = (b - a) - ((b - a) @ mid) * mid
-        u /= np.linalg.norm(u)
-        half = 0.5 * stereo_angle
-        left["position"] = (f + d * (np.cos(half) * mid - np.sin(half) * u)).tolist()
-        right["position"] = (f + d * (np.cos(half) * mid + np.sin(half) * u)).tolist()
-    return out
+def _calibration_key(measurement: dict) -> str:
+    """The rig's key, and the calibration's seed when it is not 0 (`calibration`)."""
+    seed = measurement.get("calibration_seed", 0)
+    return _rig_key(measurement) if seed == 0 else _key([_rig_key(measurement), seed])
 
 
 def stereo_rig(measurement: dict):
@@ -302,14 +256,16 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
     """The calibrated cameras of a measurement's rig (a `CameraSet`), from rendered boards.
 
     Every camera of the rig sees 16 rendered board views and the world board
-    (`sim.render_calibration_views`); `rodload.vision.calibrate_cameras` calibrates them as a
-    lab would. Calibrated once per rig: kept in this process and as checksummed JSON in
-    ``cache_dir``, keyed by the rig and by the source of the renderer and the vision code (a
-    change recalibrates); a corrupt entry is recalibrated and overwritten.
+    (`sim.render_calibration_views`, seeded by the measurement's ``calibration_seed``, 0 by
+    default: the boards' poses and the sensor noise); `rodload.vision.calibrate_cameras`
+    calibrates them as a lab would. Calibrated once per rig and calibration seed: kept in this
+    process and as checksummed JSON in ``cache_dir``, keyed by the rig, the seed and the
+    source of the renderer and the vision code (a change recalibrates); a corrupt entry is
+    recalibrated and overwritten.
     """
     from rodload import vision
 
-    key = _rig_key(measurement)
+    key = _calibration_key(measurement)
     if key in _CALIBRATIONS:
         return _CALIBRATIONS[key]
     path = None
@@ -327,7 +283,8 @@ def calibration(measurement: dict, cache_dir=DEFAULT_CACHE):
             return cached
     import sim
 
-    views = sim.render_calibration_views(stereo_rig(measurement), seed=0)
+    views = sim.render_calibration_views(stereo_rig(measurement),
+                                         seed=measurement.get("calibration_seed", 0))
     board = vision.Checkerboard(views.board.columns, views.board.rows, views.board.square)
     cameras = vision.calibrate_cameras(views.views, board, views.world,
                                        world_board_pose=views.world_pose)
@@ -374,8 +331,60 @@ def _render_options(measurement: dict):
     return sim.RenderOptions(**kwargs)
 
 
-def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
+@dataclasses.dataclass(frozen=True)
+class StereoViews:
+    """What a stereo case's estimators see: its rig, calibrated cameras and rendered images.
+
+    Attributes
+    ----------
+    rig : sim.Rig
+        The true rig (what rendered the images).
+    cameras : rodload.vision.CameraSet
+        The calibrated cameras (`calibration`), the second camera's principal point moved by
+        the measurement's `calibration_error`.
+    images : list of ndarray, shape (height, width)
+        One 8-bit image per camera of the rig.
+    in_view : list of float
+        Per camera, the fraction of the true centreline inside its image.
+    render_time : float
+        Seconds spent rendering the images [s].
+    """
+
+    rig: object
+    cameras: object
+    images: list
+    in_view: list
+    render_time: float
+
+
+def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoViews:
+    """The calibrated cameras of a stereo case and its images of the true rod."""
+    import sim
+
+    m = case["measurement"]
+    rig = stereo_rig(m)
+    cameras = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
+    dense = equilibrium.sample(DENSE_POINTS).positions
+    start = time.perf_counter()
+    images = sim.render_views(rig, dense, case["rod"]["radius"], _render_options(m),
+                              seed=case["seed"])
+    return StereoViews(rig, cameras, images, [_in_view(cam, dense) for cam in rig.cameras],
+                       time.perf_counter() - start)
+
+
+def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE,
+                   views: StereoViews | None = None):
     """The measured points of a case and their arc lengths.
+
+    Parameters
+    ----------
+    case : dict
+    equilibrium : sim.Equilibrium
+        The case's true shape (`ground_truth`).
+    cache_dir : path or None
+        The shape and calibration cache.
+    views : StereoViews, optional
+        A stereo case's cameras and images (`stereo_views`); None: made here.
 
     Returns
     -------
@@ -386,7 +395,8 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
     info : dict
         For stereo: RMS and max distance to the true centreline [m], the reconstruction
         method and its diagnostics (epipolar: dropped counts; curve: view RMS [px],
-        reliable, flags, per-point std [m]).
+        reliable, flags, per-point std [m]), and the seconds of rendering and
+        reconstruction (`time_render`, `time_reconstruct` [s]).
     """
     m = case["measurement"]
     n = m["n_points"]
@@ -396,15 +406,11 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
         if m["kind"] == "noisy" and m["noise"] > 0:
             points += np.random.default_rng(case["seed"]).normal(0.0, m["noise"], points.shape)
         return points, samples.s, {}
-    import sim
     from rodload import vision
 
-    rig = stereo_rig(m)
-    cameras = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
-    dense = equilibrium.sample(DENSE_POINTS).positions
-    images = sim.render_views(rig, dense, case["rod"]["radius"], _render_options(m),
-                              seed=case["seed"])
-    dense_in_view = [_in_view(cam, dense) for cam in rig.cameras]
+    views = views or stereo_views(case, equilibrium, cache_dir)
+    rig, cameras, images, dense_in_view = views.rig, views.cameras, views.images, views.in_view
+    start = time.perf_counter()
     # The rod's length is known (it is part of the rod model): the pipeline checks the
     # reconstructed curve against it.
     method = m.get("reconstruction", "epipolar")  # no key: a stereo case of the paper's kind
@@ -422,6 +428,7 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
         extra = {"view_rms": _plain(rec.view_rms), "reliable": bool(rec.reliable),
                  "flags": list(rec.flags),
                  "std_median": float(np.median(rec.std)), "std_max": float(np.max(rec.std))}
+    reconstruct_time = time.perf_counter() - start
     if not rec.complete:
         missing = "; ".join(str(m) for m in getattr(rec, "missing", ())) or "no reason given"
         detail = (f"dropped rows {extra['dropped']}" if method == "epipolar"
@@ -448,30 +455,9 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE):
             "tip_error": float(np.linalg.norm(points[-1] - equilibrium.tip_position)),
             "base_error": float(np.linalg.norm(points[0] - equilibrium.at([0.0]).positions[0])),
             "complete": bool(rec.complete), "reconstruction": method, **extra,
-            "in_view": dense_in_view}
+            "in_view": dense_in_view, "time_render": views.render_time,
+            "time_reconstruct": reconstruct_time}
     return points, s, info
-
-
-def rigidly_aligned(points: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """`points` (n, 3) [m] moved rigidly nearest to `target` (n, 3), point for point.
-
-    The rotation and translation of least squares (`Rotation.align_vectors`, Kabsch's
-    solution).
-    """
-    from scipy.spatial.transform import Rotation
-
-    centre, target_centre = points.mean(axis=0), target.mean(axis=0)
-    rotation, _ = Rotation.align_vectors(target - target_centre, points - centre)
-    return rotation.apply(points - centre) + target_centre
-
-
-def distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance of each point (n, 3) to a polyline (m, 3) [m]: to its nearest segment."""
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    t = np.einsum("nmi,mi->nm", points[:, None, :] - a[None], ab) / np.einsum("mi,mi->m", ab, ab)
-    foot = a[None] + np.clip(t, 0.0, 1.0)[..., None] * ab[None]
-    return np.min(np.linalg.norm(points[:, None, :] - foot, axis=2), axis=1)
 
 
 class VisionFailure(RuntimeError):
@@ -484,78 +470,6 @@ def _in_view(camera, points: np.ndarray) -> float:
     w, h = camera.image_size
     inside = (uv[:, 0] >= -0.5) & (uv[:, 0] < w - 0.5) & (uv[:, 1] >= -0.5) & (uv[:, 1] < h - 0.5)
     return float(inside.mean())
-
-
-def _plain(value):
-    if isinstance(value, dict):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, np.ndarray | list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def _angle_deg(a: np.ndarray, b: np.ndarray) -> float | None:
-    na, nb = np.linalg.norm(a), np.linalg.norm(b)
-    if na == 0 or nb == 0:
-        return None
-    return math.degrees(math.acos(float(np.clip(a @ b / (na * nb), -1.0, 1.0))))
-
-
-def score(force_est, moment_est, force_true, moment_true, moment_ref: float) -> dict:
-    """Errors of an estimated tip wrench against the applied one.
-
-    Parameters
-    ----------
-    force_est, moment_est, force_true, moment_true : array_like, shape (3,)
-        [N], [N m] (moments about the tip point).
-    moment_ref : float
-        The moment the relative error is taken against [N m] (|m_true|, or the applied
-        load's moment about the clamp when the tip moment is zero).
-
-    Returns
-    -------
-    dict
-        force_err [N], force_pct [%] (None for a zero applied force), force_angle [deg]
-        (None when a vector is zero), and moment_err [N m], moment_pct, moment_angle.
-    """
-    fe, me = np.asarray(force_est, float), np.asarray(moment_est, float)
-    ft, mt = np.asarray(force_true, float), np.asarray(moment_true, float)
-    f_err = float(np.linalg.norm(fe - ft))
-    m_err = float(np.linalg.norm(me - mt))
-    f_norm = float(np.linalg.norm(ft))
-    return {
-        "force_err": f_err,
-        "force_pct": 100 * f_err / f_norm if f_norm > 0 else None,
-        "force_angle": _angle_deg(fe, ft),
-        "moment_err": m_err,
-        "moment_pct": 100 * m_err / moment_ref if moment_ref > 0 else None,
-        "moment_angle": _angle_deg(me, mt),
-    }
-
-
-def uncertainty(est) -> dict:
-    """What an estimate says of its own uncertainty, for coverage and the unreliable counts.
-
-    Returns
-    -------
-    dict
-        covariance (6 x 6 list, [N^2, N^2 m, N^2 m^2]; point noise estimated from the points,
-        as a user's estimate would), std (6,), noise_estimate [m] (median over the points;
-        None if the estimator has none), calibrated (None if the estimator does not say),
-        reliable, flags (list of str), time_uncertainty [s]. An estimator's result needs
-        `covariance`, `reliable` and `flags`.
-    """
-    start = time.perf_counter()
-    cov = np.asarray(est.covariance, dtype=float)
-    noise = getattr(est, "point_noise", None)  # an estimator may not estimate it
-    calibrated = getattr(est, "calibrated", None)  # None: the estimator does not say
-    return {"covariance": cov.tolist(), "std": np.sqrt(np.diagonal(cov)).tolist(),
-            "noise_estimate": None if noise is None else float(np.median(noise)),
-            "calibrated": None if calibrated is None else bool(calibrated),
-            "reliable": bool(est.reliable), "flags": list(est.flags),
-            "time_uncertainty": time.perf_counter() - start}
 
 
 def model_clamp(model: dict | None) -> dict:
@@ -631,7 +545,8 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
         ``{"status": "ok" | "failed", "reason": str | None, "result": dict}``; the result
         has ``truth`` (force, moment, moment_ref, tip, deflection), ``measurement`` (info),
         ``estimates`` (one row per method and window) and, for a case with independent
-        noise, ``bound`` (`wrench_bound`).
+        noise, ``bound`` (`wrench_bound`); for a stereo case with the image fit,
+        ``image_bound`` (`scenarios._measure_images.image_bound`).
     """
     import sim
 
@@ -655,8 +570,11 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     # ... and from the base-tip chord (the estimator's singularity test measures this one).
     chord = rel[-1] / max(float(np.linalg.norm(rel[-1])), 1e-300)
     chord_deflection = float(np.max(np.linalg.norm(rel - np.outer(rel @ chord, chord), axis=1)))
+    views = None
     try:
-        points, s, info = measure_points(case, eq, cache_dir)
+        if case["measurement"]["kind"] == "stereo":
+            views = stereo_views(case, eq, cache_dir)
+        points, s, info = measure_points(case, eq, cache_dir, views)
     except (RuntimeError, ValueError) as exc:
         if case["measurement"]["kind"] != "stereo":
             raise
@@ -671,9 +589,12 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     for model in case.get("models", [None]):
         model_rod_, model_gravity = model_rod(case, model)
         for method, window in case["estimators"]:
-            row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
-                            record, noise, model_clamp(model),
-                            with_uncertainty=window is None or window == keep)
+            if method in IMAGE_METHODS:
+                row = image_row(views, model_rod_, model_gravity, truth, model_clamp(model))
+            else:
+                row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
+                                record, noise, model_clamp(model),
+                                with_uncertainty=window is None or window == keep)
             if model is not None:
                 row["model"] = model["name"]
             estimates.append(row)
@@ -693,6 +614,10 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     bound = wrench_bound(case)
     if bound is not None:
         result["bound"] = bound
+    if views is not None and any(m in IMAGE_METHODS for m, _ in case["estimators"]):
+        bound = image_bound(case, views, Rod(**case["rod"]))
+        if bound is not None:
+            result["image_bound"] = bound
     if "points" in record:
         result["truth"]["points"] = np.round(eq.sample(case["measurement"]["n_points"])
                                              .positions, 9).tolist()
@@ -703,7 +628,7 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
 
 
 def prepare_items(cases: list[dict]) -> list[dict]:
-    """One representative case per ground-truth shape and per stereo rig of `cases`."""
+    """One representative case per ground-truth shape and per stereo rig and calibration."""
     items, seen = [], set()
     for case in cases:
         key = shape_key(case)
@@ -711,7 +636,7 @@ def prepare_items(cases: list[dict]) -> list[dict]:
             seen.add(key)
             items.append({"what": "shape", "case": case})
         if case["measurement"]["kind"] == "stereo":
-            rkey = "rig" + _rig_key(case["measurement"])
+            rkey = "rig" + _calibration_key(case["measurement"])
             if rkey not in seen:
                 seen.add(rkey)
                 items.append({"what": "calibration", "case": case})

@@ -41,7 +41,9 @@ The format (every key checked; an error names the file, the key and what was exp
     # stereo: rig (a preset: paper, biplane, trinocular; or a rig file's path),
     #         pixel_noise [grey levels], blur [px], resolution (scale),
     #         stereo_angle [deg], calibration_error [px],
-    #         reconstruction = "curve" (default) | "epipolar" (the paper's Section II)
+    #         reconstruction = "curve" (default) | "epipolar" (the paper's Section II),
+    #         calibration_seed = 0 (the seed of the rendered board views the rig is
+    #         calibrated from; a list is an axis: the cases rest on several calibrations)
     seeds = 2                         # optional: this table's own seeds (not an axis)
 
     [smoke]                           # a small version for the test suite
@@ -64,13 +66,17 @@ from rodload import load_rod, rod_from_dict
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 # every estimator rodload has (a scenario's default), the paper's and the baseline first
+IMAGE_METHODS = ("image",)
+"""Estimators that take the images, not the points (`rodload.vision.estimate_from_images`):
+run on stereo measurements only (a case of exact or noisy points leaves them out)."""
 METHODS = ("paper", "bspline", "kirchhoff") + tuple(
-    m for m in rodload.METHODS if m not in ("paper", "bspline", "kirchhoff"))
+    m for m in rodload.METHODS if m not in ("paper", "bspline", "kirchhoff")) + IMAGE_METHODS
 ESTIMATORS = METHODS
 """What a study file may list under `methods` (by default it runs them all). "model", the
 least-squares fit of the rod model, costs far more a case than the curvature methods
-(`rodload bench --only estimate` times both)."""
-WINDOWLESS_METHODS = ("bspline", "model")  # estimators without a sliding window (run with None)
+(`rodload bench --only estimate` times both); "image", the rod model fitted to the images,
+more again (a stereo case's rendering and reconstruction are the same order)."""
+WINDOWLESS_METHODS = ("bspline", "model", *IMAGE_METHODS)  # run with window None
 KINDS = ("exact", "noisy", "stereo")
 # rodload.vision.METHODS; a stereo case without the key is "epipolar", so that an epipolar
 # case's hash does not depend on the key
@@ -92,7 +98,7 @@ _MEASUREMENT_KEYS = {
     "noisy": {"n_points": 50, "noise": 0.0},
     "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
                "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0,
-               "reconstruction": "curve"},
+               "reconstruction": "curve", "calibration_seed": 0},
 }
 
 
@@ -275,6 +281,8 @@ def _model(path, i: int, table) -> dict:
 def _measurement_value(path, key, name, value):
     if name == "n_points":
         return _integer(path, key, value, minimum=5)
+    if name == "calibration_seed":
+        return _integer(path, key, value, minimum=0)
     if name == "rig":
         return _rig(path, key, value)
     if name == "reconstruction":
@@ -332,6 +340,8 @@ def _measurements(path, where: str, tables) -> tuple:
             setting = {"kind": kind, **dict(zip(axes, combo, strict=True))}
             if setting.get("reconstruction") == "epipolar":
                 del setting["reconstruction"]  # the key's absence means epipolar
+            if setting.get("calibration_seed") == 0:
+                del setting["calibration_seed"]  # the key's absence means seed 0
             out.append((setting, seeds))
     return tuple(out)
 
@@ -484,8 +494,9 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     A deterministic measurement (exact points, or zero noise) gets only the first seed.
     Each case carries: study, rod, gravity, elements, load, measurement, seed, estimators
     (a list of [method, window]; window None is the estimator's default, and the only one of
-    "bspline"), record, schema; and models (the `[[model]]` tables) when the scenario has
-    them, every estimator running with every model on the same points.
+    "bspline"; the `IMAGE_METHODS` only in stereo cases), record, schema; and models (the
+    `[[model]]` tables) when the scenario has them, every estimator running with every model
+    on the same points.
     """
     # A method without a window (the B-spline baseline, the model fit) is run once, with None.
     estimators = [[m, None] if m in WINDOWLESS_METHODS else [m, w]
@@ -496,6 +507,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
         for measurement, own_seeds in scenario.measurements:
             seeds = scenario.seeds if own_seeds is None else own_seeds
             seeds = seeds[:1] if _deterministic(measurement) else seeds
+            case_estimators = [e for e in estimators
+                   if measurement["kind"] == "stereo" or e[0] not in IMAGE_METHODS]
             for seed in seeds:
                 cases.append({
                     "schema": CASE_SCHEMA,
@@ -506,7 +519,7 @@ def expand_cases(scenario: Scenario) -> list[dict]:
                     "load": dict(load),
                     "measurement": dict(measurement),
                     "seed": int(seed),
-                    "estimators": [list(e) for e in estimators],
+                    "estimators": [list(e) for e in case_estimators],
                     "record": list(scenario.record),
                 })
                 if scenario.models:
