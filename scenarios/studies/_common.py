@@ -36,11 +36,12 @@ METHOD_ORDER = METHODS
 WINDOWED_METHODS = tuple(m for m in METHOD_ORDER if m not in WINDOWLESS_METHODS)
 DEFAULT_METHOD = "kirchhoff"
 COLOURS = {"paper": "tab:orange", "bspline": "tab:green", "kirchhoff": "tab:blue",
-           "model": "tab:purple", "truth": "black"}
+           "model": "tab:purple", "image": "tab:red", "truth": "black"}
 LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
           "bspline": "bspline (B-spline + Eq. 11)",
           "kirchhoff": "kirchhoff (bias-corrected robust frames, bending-only balance)",
-          "model": "model (the rod model fitted to the points by least squares)"}
+          "model": "model (the rod model fitted to the points by least squares)",
+          "image": "image (the rod model fitted to every view's centreline samples)"}
 
 MEASUREMENT_COLUMNS = ("noise", "rig", "pixel_noise", "blur", "resolution", "stereo_angle",
                        "calibration_error")
@@ -104,7 +105,9 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
         behind it flagged its points unreliable (as `rodload estimate` does with such a points
         file; None without an estimate); ``flags`` its flags and the points' joined by "; ";
         ``bound_force_err`` and ``bound_moment_err`` the case's Cramer-Rao bound
-        (`scenarios._measure.wrench_bound`; None where the case has none).
+        (`scenarios._measure.wrench_bound` of a noisy case's points, or
+        `scenarios._measure_images.image_bound` of a stereo case's images, for every
+        estimator of the case; None where the case has none).
     failures : list of dict
         The case's settings with ``status`` ("missing", "failed", "error") and ``reason``.
     """
@@ -116,6 +119,8 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "shape": case["load"]["shape"], "kind": m["kind"], "label": case_label(m),
                 "n_points": m["n_points"],
                 **{c: m.get(c) for c in MEASUREMENT_COLUMNS}, "seed": case["seed"]}
+        if m["kind"] == "stereo":
+            base["calibration_seed"] = m.get("calibration_seed", 0)
         row = stored.get(key)
         if row is None or row["status"] != "ok":
             status = "missing" if row is None else row["status"]
@@ -124,7 +129,9 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
             continue
         res = row["result"]
         truth = res["truth"]
-        bound = res.get("bound") or {}
+        # a stereo case's bound is that of its images (any estimator from them, the
+        # two-stage ones too); a noisy case's that of its points
+        bound = res.get("bound") or res.get("image_bound") or {}
         points_flag = _points_flag(res["measurement"])
         for est in res["estimates"]:
             est_flags = [*(est.get("flags") or ()), *([points_flag] if points_flag else [])]
@@ -155,7 +162,7 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "chord_deflection_ratio": truth.get("chord_deflection_ratio"),
                 "rod_length": case["rod"]["length"],
                 "_est": est, "_truth": truth, "_measurement": res["measurement"],
-                "_bound": res.get("bound")})
+                "_bound": res.get("bound") or res.get("image_bound")})
     return rows, failures
 
 
@@ -294,6 +301,13 @@ EFFICIENCY_NOTE = (
     "row (each method over the cases it estimated, flagged estimates included); in brackets "
     "the ratio to the bound (the efficiency: 1 is the best possible, below 1 only for a "
     "biased estimator or by chance over few cases).")
+
+
+STEREO_EFFICIENCY_NOTE = (
+    "The stereo row's bound is that of the images (`image_wrench_bound`: the true rod, wrench "
+    "and clamp, the image fit's clamp prior, the calibration's covariance where the cameras "
+    "carry one), the least RMS error of any unbiased estimate from those images, the "
+    "two-stage methods' too.")
 
 
 def by_method(rows: list[dict], **where) -> dict:
@@ -552,9 +566,12 @@ def efficiency_sections(summary: dict) -> list[str]:
     """The default summary's ``efficiency``: a table against the bound per label, or none."""
     if not summary.get("efficiency"):
         return []
+    notes = [EFFICIENCY_NOTE] if set(summary["efficiency"]) - {"stereo"} else []
+    if "stereo" in summary["efficiency"]:
+        notes.append(STEREO_EFFICIENCY_NOTE)
     return ["Tip wrench against the Cramér-Rao bound, per measurement:", "",
-            *efficiency_table_md(summary["efficiency"], "measurement"), "", EFFICIENCY_NOTE,
-            ""]
+            *efficiency_table_md(summary["efficiency"], "measurement"), "",
+            " ".join(notes), ""]
 
 
 def failed_note(summary: dict, label: str) -> str:

@@ -6,8 +6,9 @@ wrench component, the estimates whose 95 % interval (wrench -/+ 1.96 std, the
 `TipWrench.interval95` stored by `scenarios._measure.uncertainty`) holds the applied wrench.
 
 Coverage means something only where the interval claims to hold: independent Gaussian point
-noise. Exact points are left out (their error is the method's bias alone); stereo
-reconstructions are counted apart (their point errors are correlated along the rod).
+noise. Exact points are left out (their error is the method's bias alone); the stereo cases
+are a group apart (their point errors are correlated along the rod, and their calibrations
+vary from case to case), where the image fit runs beside the two-stage methods.
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ from rodload._estimate import Z95
 from scenarios.studies._common import (
     COLOURS,
     METHOD_ORDER,
-    Study,
     StudyData,
     efficiency_sections,
     pyplot,
     save_figure,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")
 GROUPS = ("independent noise", "stereo")
@@ -55,8 +56,9 @@ def estimate_rows(rows: list[dict]) -> list[dict]:
     Returns
     -------
     list of dict
-        group, method, load, noise, seed, reliable, calibrated, inside (6 bools: the 95 %
-        interval holds the true component), z (6: error / std).
+        group, method, load, noise, seed, calibration_seed (stereo; None otherwise),
+        reliable, calibrated, inside (6 bools: the 95 % interval holds the true component),
+        z (6: error / std).
     """
     out = []
     for r in rows:
@@ -71,6 +73,7 @@ def estimate_rows(rows: list[dict]) -> list[dict]:
             z = np.where(std > 0, err / std, np.inf * np.sign(err))
         out.append({"group": group, "method": r["method"], "load": r["load"],
                     "noise": r.get("noise"), "seed": r["seed"],
+                    "calibration_seed": r.get("calibration_seed"),
                     "reliable": bool(r.get("reliable", est.get("reliable"))),
                     "calibrated": est.get("calibrated"),
                     "inside": (np.abs(err) <= Z95 * std).tolist(), "z": z.tolist()})
@@ -128,19 +131,25 @@ def coverage_summary(rows: list[dict]) -> dict:
     """JSON-able coverage of a study's flat rows: per group and method, per component.
 
     ``{group: {method: {"estimates": n, "unflagged": k, "calibrated": bool,
-    "coverage": {component: fraction}, "coverage_unflagged": {...},
-    "by_noise": {"5 um": {component: fraction}, ...}}}}``
+    "calibrations": c, "coverage": {component: fraction}, "coverage_unflagged": {...},
+    "by_noise": {"5 um": {component: fraction}, ...}}}}``; ``calibrations`` is the number of
+    distinct calibrations the group's estimates rest on (None for independent noise).
     """
     est = estimate_rows(rows)
     out: dict = {}
     for t in coverage_table(est):
         cell = out.setdefault(t["group"], {}).setdefault(t["method"], {
             "estimates": t["estimates"], "unflagged": t["unflagged"],
-            "calibrated": t["calibrated"], "coverage": {}, "coverage_unflagged": {},
-            "median_abs_z": {}, "by_noise": {}})
+            "calibrated": t["calibrated"], "calibrations": None, "coverage": {},
+            "coverage_unflagged": {}, "median_abs_z": {}, "by_noise": {}})
         cell["coverage"][t["component"]] = t["coverage"]
         cell["coverage_unflagged"][t["component"]] = t["coverage_unflagged"]
         cell["median_abs_z"][t["component"]] = t["median_abs_z"]
+    for group, per in out.items():
+        for method, cell in per.items():
+            seeds = {r["calibration_seed"] for r in est if r["group"] == group
+                     and r["method"] == method and r["calibration_seed"] is not None}
+            cell["calibrations"] = len(seeds) or None
     for t in coverage_table(est, by_noise=True):
         if t["noise"] is None:
             continue
@@ -151,15 +160,23 @@ def coverage_summary(rows: list[dict]) -> dict:
 
 
 def coverage_figure(table: list[dict], path: Path) -> None:
-    """Bars of coverage per component and method (independent noise), with Wilson intervals.
+    """Bars of coverage per component and method, one panel per group, with Wilson intervals.
 
     The dashed line is the nominal 95 %; the shaded band is where a calibrated method's
     coverage falls 95 % of the time with this many estimates.
     """
     plt = pyplot()
-    rows = [t for t in table if t["group"] == "independent noise" and t["noise"] is None]
+    groups = [g for g in GROUPS if any(t["group"] == g for t in table)] or [GROUPS[0]]
+    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 4 * len(groups)), squeeze=False)
+    for ax, group in zip(axes[:, 0], groups, strict=True):
+        _coverage_panel(ax, [t for t in table if t["group"] == group and t["noise"] is None],
+                        group)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def _coverage_panel(ax, rows: list[dict], group: str) -> None:
     methods = _methods(rows)
-    fig, ax = plt.subplots(figsize=(8, 4))
     width = 0.8 / max(len(methods), 1)
     x = np.arange(len(COMPONENTS))
     for i, m in enumerate(methods):
@@ -178,20 +195,21 @@ def coverage_figure(table: list[dict], path: Path) -> None:
     ax.set_xticks(x, COMPONENTS)
     ax.set_ylim(0, 1.02)
     ax.set_ylabel("fraction of 95 % intervals holding the truth")
-    ax.set_title("Coverage, independent Gaussian point noise")
+    ax.set_title("Coverage, independent Gaussian point noise" if group == GROUPS[0] else
+                 "Coverage, stereo: the calibration and the image noise vary")
     ax.legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
-    save_figure(fig, path)
 
 
 def coverage_markdown(summary: dict) -> list[str]:
     """Markdown lines: the coverage per group, method and component, and what it means."""
-    lines = ["| group | method | estimates | unflagged | " + " | ".join(COMPONENTS) + " |",
-             "| --- | --- | --- | --- | " + " | ".join("---" for _ in COMPONENTS) + " |"]
+    lines = ["| group | method | estimates | calibrations | unflagged | "
+             + " | ".join(COMPONENTS) + " |",
+             "| --- | --- | --- | --- | --- | " + " | ".join("---" for _ in COMPONENTS) + " |"]
     for group in GROUPS:
         for method, cell in summary.get(group, {}).items():
             mark = "" if cell["calibrated"] else " (not calibrated)"
             lines.append(f"| {group} | {method}{mark} | {cell['estimates']} | "
+                         f"{cell.get('calibrations') or ''} | "
                          f"{cell['unflagged']} | " + " | ".join(
                              f"{100 * cell['coverage'][c]:.1f} %" for c in COMPONENTS) + " |")
     return lines + [
@@ -199,10 +217,16 @@ def coverage_markdown(summary: dict) -> list[str]:
         "standard deviations, the point noise estimated from each shape's own points) holds "
         "the applied component. A calibrated interval covers 95 %; below it, the method's "
         "bias on exact points (its discretisation, its model) is comparable to the "
-        "noise-driven spread. Stereo rows are not independent noise.", ""]
+        "noise-driven spread. Stereo rows are not independent noise: each estimate rests on "
+        "one of the group's calibrations (the column) and its own image noise; the two-stage "
+        "methods' intervals take the reconstructed points as independently noisy, the image "
+        "fit's come from the pixel noise and its correlation along the rod, and from the "
+        "calibration's covariance only where the cameras carry one. Estimates sharing a "
+        "calibration share its error, so a stereo row's coverage rests on fewer independent "
+        "draws than its estimate count.", ""]
 
 
-class CoverageNoise(Study):
+class CoverageNoise(ImageFitStudy):
     """How often each method's 95 % intervals hold the applied wrench."""
 
     name = "coverage_noise"
@@ -226,4 +250,5 @@ class CoverageNoise(Study):
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
         """The coverage table (`coverage_markdown`); the errors against the bound."""
-        return coverage_markdown(summary["coverage"]) + efficiency_sections(summary)
+        return (coverage_markdown(summary["coverage"]) + efficiency_sections(summary)
+                + image_sections(summary))

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from scenarios.studies._common import (
-    Study,
     StudyData,
     headline_comparison_rows,
     headline_sections,
@@ -13,6 +12,7 @@ from scenarios.studies._common import (
     per_load_figure,
     per_load_table_with_failures,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"force_mean_pct": 2.2, "force_max_pct": 4.4, "moment_mean_pct": 2.7,
          "moment_max_pct": 5.1}
@@ -22,7 +22,7 @@ KINDS = ("stereo", "exact")
 TITLE = "Fig. 11: tip force and moment errors on the cantilevers"
 
 
-class Cantilevers(Study):
+class Cantilevers(ImageFitStudy):
     """Fig. 11: tip force and moment errors [%] per cantilever (load), stereo and exact."""
 
     name = "fig11_cantilevers"
@@ -39,7 +39,7 @@ class Cantilevers(Study):
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
         """The headline table per kind (stereo first)."""
-        return headline_sections(summary, KINDS)
+        return headline_sections(summary, KINDS) + image_sections(summary)
 
     def comparison(self, summary: dict) -> list[dict]:
         """Mean and max force and moment errors [%] per kind against Fig. 11's."""

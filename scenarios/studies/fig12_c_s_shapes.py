@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from scenarios.studies._common import (
-    Study,
     StudyData,
     efficiency_sections,
     exact_frames_paragraph,
@@ -15,12 +14,13 @@ from scenarios.studies._common import (
     per_load_table_with_failures,
     stereo_tip_paragraph,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 KINDS = ("exact", "noisy", "stereo")
 TITLE = "Fig. 12: C and S shapes under 3D wrenches"
 
 
-class CSShapes(Study):
+class CSShapes(ImageFitStudy):
     """Fig. 12: tip force and moment errors [%] per shape (load), per measurement kind."""
 
     name = "fig12_c_s_shapes"
@@ -38,7 +38,7 @@ class CSShapes(Study):
                 ) -> list[str]:
         """The headline table per measurement label; the errors against the bound."""
         return (headline_sections(summary, summary["methods"])
-                + efficiency_sections(summary))
+                + efficiency_sections(summary) + image_sections(summary))
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """Noise against the stereo point error; short reconstructions; `paper` against default."""

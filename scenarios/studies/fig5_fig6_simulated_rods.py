@@ -9,7 +9,6 @@ import numpy as np
 from scenarios.studies._common import (
     COLOURS,
     METHOD_ORDER,
-    Study,
     StudyData,
     exact_frames_paragraph,
     headline_comparison_rows,
@@ -22,6 +21,7 @@ from scenarios.studies._common import (
     stereo_tip_paragraph,
     values,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"force_mean_N": 0.062, "force_max_N": 0.26, "moment_mean_Nm": 0.0044,
          "moment_max_Nm": 0.0068}
@@ -128,10 +128,12 @@ def per_rod_table_md(data: StudyData, kind: str) -> str:
     rows, failures = data.rows, data.failures
     order = [ld["name"] for ld in data.scenario.loads]
     stereo = kind == "stereo"
+    methods = [m for m in METHOD_ORDER if any(r["kind"] == kind and r["method"] == m
+                                              for r in rows)] or list(METHOD_ORDER)
     extra = " points RMS [µm] | reconstructed length error [mm] |" if stereo else ""
     lines = ["| load | shape | " + " | ".join(f"{m} force [N] / moment [N m]"
-                                             for m in METHOD_ORDER) + " |" + extra,
-             "| --- | --- |" + " --- |" * (len(METHOD_ORDER) + (2 if stereo else 0))]
+                                             for m in methods) + " |" + extra,
+             "| --- | --- |" + " --- |" * (len(methods) + (2 if stereo else 0))]
     failed = {f["load"]: f for f in failures if f["kind"] == kind}
     present = {r["load"] for r in rows + list(failures) if r["kind"] == kind}
     loads = [n for n in order if n in present] or list(present)
@@ -140,10 +142,10 @@ def per_rod_table_md(data: StudyData, kind: str) -> str:
         if not sel:
             f = failed[load]
             lines.append(f"| {load} | {f['shape']} | {f['status']}: {short_reason(f['reason'])} |"
-                         + " |" * (len(METHOD_ORDER) - 1 + (2 if stereo else 0)))
+                         + " |" * (len(methods) - 1 + (2 if stereo else 0)))
             continue
         cells = []
-        for m in METHOD_ORDER:
+        for m in methods:
             ms = [r for r in sel if r["method"] == m]
             if not ms:
                 cells.append("")
@@ -162,7 +164,7 @@ def per_rod_table_md(data: StudyData, kind: str) -> str:
     return "\n".join(lines)
 
 
-class SimulatedRods(Study):
+class SimulatedRods(ImageFitStudy):
     """Fig. 5 (shapes) and Fig. 6 (estimated against true wrench) on exact and stereo points."""
 
     name = "fig5_fig6_simulated_rods"
@@ -202,7 +204,7 @@ class SimulatedRods(Study):
                          headline_table_md(summary["methods"][kind], pct=True), "",
                          "Per rod, mean error (force [N] / moment [N m]):", "",
                          per_rod_table_md(data, kind), ""]
-        return text
+        return text + image_sections(summary)
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """The reconstructions short of the tip; the `paper` method against the default."""

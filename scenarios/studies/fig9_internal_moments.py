@@ -11,7 +11,6 @@ from scenarios.studies._common import (
     COLOURS,
     DEFAULT_METHOD,
     METHOD_ORDER,
-    Study,
     StudyData,
     comparison_row,
     efficiency_by_method,
@@ -23,6 +22,7 @@ from scenarios.studies._common import (
     pyplot,
     save_figure,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},
          "bspline": {"mean_mNm": 1.47, "max_mNm": 3.02}}
@@ -141,7 +141,7 @@ def bound_lines(summary: dict) -> list[str]:
     return lines
 
 
-class InternalMoments(Study):
+class InternalMoments(ImageFitStudy):
     """Fig. 9: internal moment errors along the rod, and the tip wrench, per measurement."""
 
     name = "fig9_internal_moments"
@@ -210,7 +210,7 @@ class InternalMoments(Study):
         for kind in summary.get("methods", {}):
             text += ["Tip wrench, " + label_heading(summary, kind) + ":", "",
                      headline_table_md(summary["methods"][kind]), ""]
-        return text + bound_lines(summary)
+        return text + bound_lines(summary) + image_sections(summary)
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """The default method's bending-only moments against Eq. (11)'s, and why."""

@@ -9,7 +9,6 @@ from scenarios.studies._common import (
     COLOURS,
     DEFAULT_METHOD,
     METHOD_ORDER,
-    Study,
     StudyData,
     decade_log_axis,
     fmt,
@@ -18,6 +17,7 @@ from scenarios.studies._common import (
     save_figure,
     values,
 )
+from scenarios.studies._images import ImageFitStudy, image_sections
 
 FACTORS = (("pixel_noise", "image noise sigma [grey levels]", None),
            ("blur", "blur sigma [px]", None),
@@ -93,7 +93,7 @@ def fewer_cases(table: list[dict]) -> list[dict]:
     return [t for t in own if t["estimates"] < most]
 
 
-class VisionSensitivity(Study):
+class VisionSensitivity(ImageFitStudy):
     """Mean errors and point error per level of each vision factor (others at the default)."""
 
     name = "vision_sensitivity"
@@ -198,7 +198,7 @@ class VisionSensitivity(Study):
         for kind in summary.get("methods", {}):
             text += ["All vision-sensitivity cases together:", "",
                      headline_table_md(summary["methods"][kind]), ""]
-        return text
+        return text + image_sections(summary)
 
 
 def _shown(level) -> str:
