@@ -99,7 +99,10 @@ def test_case_hash_is_stable_and_content_addressed(tmp_path):
     (('title = "t"', ""), r"title: missing"),
     (('seeds = 3', 'seeds = 3\ncolour = "red"'), r"top level: unknown key\(s\) \['colour'\]"),
     (('methods = ["paper", "kirchhoff"]', 'methods = ["paper", "magic"]'),
-     r"methods\[1\]: expected one of \['paper', 'bspline', 'kirchhoff', 'model'\], got 'magic'"),
+     r"methods\[1\]: expected one of \['paper', 'bspline', 'kirchhoff', 'model', 'image'\], "
+     r"got 'magic'"),
+    (('kind = "exact"', 'kind = "stereo"\ncalibration_seed = -1'),
+     r"measurement\[0\]\.calibration_seed: expected a whole number >= 0, got -1"),
     (("force = [0.0, 0.1, 0.0]", "force = [0.0, 0.1]"),
      r"load\[0\]\.force: expected a list of 3 numbers, got \[0\.0, 0\.1\]"),
     (('kind = "exact"', 'kind = "lidar"'),
@@ -179,7 +182,7 @@ def test_a_study_may_list_the_model_method_once_without_a_window(tmp_path):
 
     src = (SCENARIO_DIR / "fig9_internal_moments.toml").read_text()
     path = tmp_path / "fig9_internal_moments.toml"
-    path.write_text(src.replace('methods = ["paper", "bspline", "kirchhoff", "model"]',
+    path.write_text(src.replace('methods = ["paper", "bspline", "kirchhoff", "model", "image"]',
                                 'methods = ["kirchhoff", "model"]'))
     (tmp_path / "rods").mkdir()
     for rod in (SCENARIO_DIR / "rods").glob("*.toml"):
@@ -198,3 +201,25 @@ def test_the_uncertain_window_is_the_default_or_the_nearest_run():
     assert uncertain_window([["kirchhoff", k - 2], ["kirchhoff", k + 1]]) == k + 1
     assert uncertain_window([["kirchhoff", k - 1], ["kirchhoff", k + 1]]) == k + 1  # a tie
     assert uncertain_window([["bspline", None], ["model", None]]) is None
+
+
+def test_the_image_fit_runs_once_on_stereo_cases_only(tmp_path):
+    text = BASE.replace('methods = ["paper", "kirchhoff"]',
+                        'methods = ["kirchhoff", "image"]') + """
+[[measurement]]
+kind = "stereo"
+calibration_seed = [0, 3]
+seeds = 2
+"""
+    s = load_scenario(write(tmp_path, text))
+    stereo = [c for c in s.cases if c["measurement"]["kind"] == "stereo"]
+    points = [c for c in s.cases if c["measurement"]["kind"] != "stereo"]
+    assert all(c["estimators"] == [["kirchhoff", 2], ["kirchhoff", None], ["image", None]]
+               for c in stereo)
+    assert all(["image", None] not in c["estimators"] for c in points) and points
+    # calibration seeds are an axis (2 loads x 2 calibrations x 2 image seeds); seed 0 is
+    # the key's absence, so that a case of the default calibration keeps its hash
+    assert len(stereo) == 2 * 2 * 2
+    assert sorted(c["measurement"].get("calibration_seed", 0) for c in stereo) == [0] * 4 + [3] * 4
+    assert sum("calibration_seed" in c["measurement"] for c in stereo) == 4
+    assert len({case_hash(c) for c in stereo}) == len(stereo)
