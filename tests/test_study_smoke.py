@@ -501,8 +501,10 @@ def test_efficiency_against_the_bound(smoke):
     assert fig9["efficiency"]["noisy 20 um"]["model"]["force_efficiency"] < 2.2
     text = (smoke["root"] / "rep" / "study.md").read_text()
     assert "Why the bound is large here" in text
-    # a table each in fig9, fig12, sensitivity, singular and coverage: 4 methods x 2 columns
-    assert text.count("(x bound)") == 5 * 4 * 2
+    # a table each in fig9, fig12, sensitivity, singular and coverage: 4 methods x 2 columns;
+    # and the image fit's table (2 columns) in the two smoke studies with stereo cases
+    # (fig11, vision sensitivity)
+    assert text.count("(x bound)") == 5 * 4 * 2 + 2 * 2
 
 
 def test_singular_within_three_sigma_counts(smoke):
