@@ -11,7 +11,11 @@ without an estimate and its reason.
 The bound (`rodload.vision._image_bound.image_wrench_bound`) is that of the same images and
 cameras (their calibration covariance when they carry one, the clamp prior of the fit), at the
 true rod, tip wrench and clamp: the least covariance of any unbiased estimate of the tip
-wrench from these images. Once per case, beside the estimates.
+wrench from these images. Its pixel noise is the images' own, measured at the truth through
+the rig's true cameras: through the calibrated ones the true rod projects off its image by
+the calibration's error, which the residuals at the truth would count as noise (on the paper
+rig's calibration about 1.7 times the rendered noise, and the bound as much too loose). Once
+per case, beside the estimates.
 """
 
 from __future__ import annotations
@@ -116,15 +120,18 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
 
     For a case whose truth the model describes (no imperfection of the load, no `[[model]]`
     table): `image_wrench_bound` with the case's images and cameras (calibration included),
-    the true rod, tip wrench and clamp, and the image fit's clamp prior.
+    the true rod, tip wrench and clamp, and the image fit's clamp prior; each view's sample
+    noise is measured at the truth through the rig's true cameras (its standard deviation
+    times the square root of its variance inflation, as independent samples).
 
     Returns
     -------
     dict or None
         force_error [N] and moment_error [N m] (square roots of the traces of the bound's
         force and moment blocks), std (6,) [N, N m], relative_force_error and
-        relative_moment_error [-] (None for a zero force or moment), pixel_noise (per view
-        [px]), calibration (the cameras carry a covariance), time [s]; or ``{"reason": ...}``
+        relative_moment_error [-] (None for a zero force or moment), pixel_noise and
+        inflation (per view, measured at the truth through the true cameras [px, -]),
+        calibration (the cameras carry a covariance), time [s]; or ``{"reason": ...}``
         when it cannot be computed; None when the model does not describe the truth.
     """
     from rodload.vision._image_bound import image_wrench_bound
@@ -134,10 +141,14 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
                                                      "clamp_stiffness")):
         return None
     start = time.perf_counter()
+    args = (rod, load["force"], load["moment"], case["gravity"])
+    clamp = {"clamp_position": CLAMP_POSITION, "clamp_direction": CLAMP_DIRECTION}
     try:
-        b = image_wrench_bound(views.images, views.cameras, rod, load["force"],
-                               load["moment"], case["gravity"], clamp_position=CLAMP_POSITION,
-                               clamp_direction=CLAMP_DIRECTION)
+        noise = image_wrench_bound(views.images, views.rig.camera_set(), *args, **clamp,
+                                   calibration=False)
+        sigma = {k: v * math.sqrt(noise["inflation"][k])
+                 for k, v in noise["pixel_noise"].items()}
+        b = image_wrench_bound(views.images, views.cameras, *args, **clamp, pixel_noise=sigma)
     except (ValueError, rodload.DidNotConverge, np.linalg.LinAlgError) as exc:
         return {"reason": f"{type(exc).__name__}: {exc}", "time": time.perf_counter() - start}
     f, m = float(b["force_error"]), float(b["moment_error"])
@@ -147,6 +158,7 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
     return {"force_error": f, "moment_error": m, "std": np.asarray(b["std"]).tolist(),
             "relative_force_error": f / f_norm if f_norm > 0 else None,
             "relative_moment_error": m / m_norm if m_norm > 0 else None,
-            "pixel_noise": {k: float(v) for k, v in b["pixel_noise"].items()},
+            "pixel_noise": {k: float(v) for k, v in noise["pixel_noise"].items()},
+            "inflation": {k: float(v) for k, v in noise["inflation"].items()},
             "calibration": getattr(views.cameras, "covariance", None) is not None,
             "time": time.perf_counter() - start}
