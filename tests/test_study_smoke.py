@@ -263,9 +263,10 @@ def test_report_cites_the_benchmark_file_and_times_nothing_itself(smoke, tmp_pat
     assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
                  str(rep)]) == 0
     text = (rep / "study.md").read_text()
-    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz, 50 Hz against the paper's 37 Hz
+    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz, 50 Hz against the paper's 37 Hz; the image
+    # fit's column empty (no row of it in this bench file)
     assert ("| estimation rate, one 50-point shape, one core (bench.json) | Hz |  | 37 | "
-            "2e+03 | 500 | 4e+03 | 50 | faster |") in text
+            "2e+03 | 500 | 4e+03 | 50 |  | faster |") in text
     assert "measured on: processor Test CPU 3000, cores 2, python 3.12.0, date 2026-12-15" \
         in text
 
