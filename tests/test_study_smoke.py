@@ -165,7 +165,8 @@ def test_a_smoke_report_does_not_replace_a_full_one(smoke, tmp_path, capsys):
 
 def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, tmp_path):
     # a stereo case whose reconstruction said "unreliable": every estimate on its points is
-    # counted flagged (as `rodload estimate` exits 6 on such a points file), with the reason
+    # counted flagged (as `rodload estimate` exits 6 on such a points file), with the reason;
+    # the image fit's not (it does not estimate from them)
     import shutil
 
     store_path = tmp_path / "flagged.sqlite"
@@ -184,6 +185,9 @@ def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, 
     before = smoke["summary"]["fig11_cantilevers"]["methods"]["stereo"]
     after = json.loads((out / "summary.json").read_text())["fig11_cantilevers"]["methods"]
     for method, h in after["stereo"].items():  # the case's estimate is flagged now
+        if method == "image":  # it estimates from the images, not those points: its own verdict
+            assert h["flagged"] == before[method]["flagged"]
+            continue
         assert h["flagged"] >= max(1, before[method]["flagged"]), method
     assert sum(h["flagged"] for h in after["stereo"].values()) > sum(
         h["flagged"] for h in before.values()) or all(

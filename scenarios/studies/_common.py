@@ -29,7 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios._scenario import METHODS, WINDOWLESS_METHODS, Scenario, case_hash
+from scenarios._scenario import (
+    IMAGE_METHODS,
+    METHODS,
+    WINDOWLESS_METHODS,
+    Scenario,
+    case_hash,
+)
 
 METHOD_ORDER = METHODS
 """The estimators, in the order of every table, legend and column of the report."""
@@ -44,7 +50,7 @@ LABELS = {"paper": "paper (its robust Frenet frames + Eq. 11, as written)",
           "image": "image (the rod model fitted to every view's centreline samples)"}
 
 MEASUREMENT_COLUMNS = ("noise", "rig", "pixel_noise", "blur", "resolution", "stereo_angle",
-                       "calibration_error")
+                       "calibration_error", "calibration_seed")
 """Measurement settings copied from each case into its rows (None where a kind has none)."""
 CASE_COLUMNS = (
     "study", "case", "load", "shape", "kind", "label", "n_points", *MEASUREMENT_COLUMNS, "seed",
@@ -103,7 +109,8 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
         ``_est``, ``_truth``, ``_measurement`` and ``_bound`` (None without one) dicts of the
         case. ``reliable`` is the estimate's own verdict, False too when the reconstruction
         behind it flagged its points unreliable (as `rodload estimate` does with such a points
-        file; None without an estimate); ``flags`` its flags and the points' joined by "; ";
+        file; not for the image fit, which does not estimate from those points; None without an
+        estimate); ``flags`` its flags and the points' joined by "; ";
         ``bound_force_err`` and ``bound_moment_err`` the case's Cramer-Rao bound
         (`scenarios._measure.wrench_bound` of a noisy case's points, or
         `scenarios._measure_images.image_bound` of a stereo case's images, for every
@@ -134,8 +141,10 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
         bound = res.get("bound") or res.get("image_bound") or {}
         points_flag = _points_flag(res["measurement"])
         for est in res["estimates"]:
-            est_flags = [*(est.get("flags") or ()), *([points_flag] if points_flag else [])]
-            reliable = (bool(est["reliable"]) and not points_flag if est.get("ok")
+            # the image fit estimates from the images, not from the reconstructed points
+            own_flag = None if est["method"] in IMAGE_METHODS else points_flag
+            est_flags = [*(est.get("flags") or ()), *([own_flag] if own_flag else [])]
+            reliable = (bool(est["reliable"]) and not own_flag if est.get("ok")
                         and "reliable" in est else None)
             rows.append({
                 **base, "method": est["method"], "window": est.get("window"),
