@@ -165,7 +165,8 @@ def test_a_smoke_report_does_not_replace_a_full_one(smoke, tmp_path, capsys):
 
 def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, tmp_path):
     # a stereo case whose reconstruction said "unreliable": every estimate on its points is
-    # counted flagged (as `rodload estimate` exits 6 on such a points file), with the reason
+    # counted flagged (as `rodload estimate` exits 6 on such a points file), with the reason;
+    # the image fit's not (it does not estimate from them)
     import shutil
 
     store_path = tmp_path / "flagged.sqlite"
@@ -184,6 +185,9 @@ def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, 
     before = smoke["summary"]["fig11_cantilevers"]["methods"]["stereo"]
     after = json.loads((out / "summary.json").read_text())["fig11_cantilevers"]["methods"]
     for method, h in after["stereo"].items():  # the case's estimate is flagged now
+        if method == "image":  # it estimates from the images, not those points: its own verdict
+            assert h["flagged"] == before[method]["flagged"]
+            continue
         assert h["flagged"] >= max(1, before[method]["flagged"]), method
     assert sum(h["flagged"] for h in after["stereo"].values()) > sum(
         h["flagged"] for h in before.values()) or all(
@@ -263,9 +267,10 @@ def test_report_cites_the_benchmark_file_and_times_nothing_itself(smoke, tmp_pat
     assert main(["report", "--smoke", "--store", str(smoke["root"] / "r.sqlite"), "--out",
                  str(rep)]) == 0
     text = (rep / "study.md").read_text()
-    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz, 50 Hz against the paper's 37 Hz
+    # 1e6 / 500 us = 2000 Hz, 500 Hz, 4000 Hz, 50 Hz against the paper's 37 Hz; the image
+    # fit's column empty (no row of it in this bench file)
     assert ("| estimation rate, one 50-point shape, one core (bench.json) | Hz |  | 37 | "
-            "2e+03 | 500 | 4e+03 | 50 | faster |") in text
+            "2e+03 | 500 | 4e+03 | 50 |  | faster |") in text
     assert "measured on: processor Test CPU 3000, cores 2, python 3.12.0, date 2026-12-15" \
         in text
 
@@ -501,8 +506,10 @@ def test_efficiency_against_the_bound(smoke):
     assert fig9["efficiency"]["noisy 20 um"]["model"]["force_efficiency"] < 2.2
     text = (smoke["root"] / "rep" / "study.md").read_text()
     assert "Why the bound is large here" in text
-    # a table each in fig9, fig12, sensitivity, singular and coverage: 4 methods x 2 columns
-    assert text.count("(x bound)") == 5 * 4 * 2
+    # a table each in fig9, fig12, sensitivity, singular and coverage: 4 methods x 2 columns;
+    # and the image fit's table (2 columns) in the two smoke studies with stereo cases
+    # (fig11, vision sensitivity)
+    assert text.count("(x bound)") == 5 * 4 * 2 + 2 * 2
 
 
 def test_singular_within_three_sigma_counts(smoke):
