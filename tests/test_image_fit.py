@@ -161,3 +161,34 @@ def test_variance_inflation_of_known_correlations():
     order = rng.permutation(n)
     assert variance_inflation(x[order], where[order]) == pytest.approx(
         variance_inflation(x, where))
+
+
+def test_the_calibration_covariance_propagates_as_its_draws_do(scene, estimate):
+    """A calibration covariance enters the wrench as refits on cameras drawn from it do.
+
+    A diagonal covariance (0.3 px in the intrinsics, 1e-5 of the distortion, 20 urad and
+    20 um in the poses) on the true cameras; the wrench's calibration part against the
+    spread of 16 refits on drawn cameras: measured 1.1 to 1.6 per component (16 draws
+    spread a standard deviation by about 18 %).
+    """
+    cameras, images, _ = scene
+    names = cameras.calibration_names()
+    std = np.array([0.3 if n.split(".")[1] in ("fx", "fy", "cx", "cy") else
+                    1e-5 if n.split(".")[1][0] in "kp" else 2e-5 for n in names])
+    uncertain = type(cameras)(cameras.cameras, dict(cameras.notes),
+                              covariance=np.diag(std**2))
+    lines = centrelines(cameras, images)
+    fit = fit_rod_to_centrelines(uncertain, lines, ROD, start=estimate.fit.state,
+                                 extensible=False)
+    assert not any("exact" in n for n in fit.notes)
+    predicted = np.sqrt(np.diagonal(fit.covariance_calibration))
+    rng = np.random.default_rng(3)
+    c0 = cameras.calibration_vector()
+    draws = []
+    for _ in range(16):
+        moved = cameras.with_calibration_vector(c0 + std * rng.normal(size=len(c0)))
+        draws.append(fit_rod_to_centrelines(moved, lines, ROD, start=fit.state,
+                                            extensible=False).wrench)
+    ratio = np.std(draws, axis=0, ddof=1) / predicted
+    print("spread of the draws / propagated", np.round(ratio, 2))
+    assert np.all((ratio > 0.5) & (ratio < 1.8))

@@ -36,6 +36,7 @@ Signal Processing I (1993), ch. 3 (the Cramer-Rao bound, `image_wrench_bound`).
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -456,8 +457,10 @@ def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray
         for sign in (1.0, -1.0):
             c = c0.copy()
             c[j] += sign * h
-            cam = pb.cameras.with_calibration_vector(c)[v]
-            view = ViewResiduals(cam, pb.views[v].c, True, FIT_STRIDE, ends="taper")
+            # the view with the moved camera: its samples' trees are the same
+            view = copy.copy(pb.views[v])
+            view.camera = pb.cameras.with_calibration_vector(c)[v]
+            view._last = None
             rows.append(view.geometry(nodes)["res"])
         D[offsets[v]:offsets[v + 1], j] = ((rows[0] - rows[1]) / (2 * h)
                                            * pb.row_scale(pb.views[v], pb.sigma[v]))
@@ -642,7 +645,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
                      "covers the pixel noise only)")
     else:
         D, sigma_c = cal
-        S = -cov_x @ (Jw.T @ D)  # d x / d c
+        S = -cov_x_independent @ (Jw.T @ D)  # d x / d c = -(J^T W J)^-1 J^T W dr/dc
         cov_xc = S @ sigma_c @ S.T
         cov_cal = G @ cov_xc @ G.T
         cov_x_total = cov_x + cov_xc
