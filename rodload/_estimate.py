@@ -23,6 +23,12 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline, noise_level
+from rodload._correlated import (
+    checked_covariance,
+    correlated_noise,
+    propagate,
+    std_from_covariance,
+)
 from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
@@ -120,6 +126,9 @@ class TipWrench:
     fit : ModelFit or None
         The fit behind a "model" estimate (clamp wrench, arc lengths, chi-square); None for
         the curvature methods.
+    point_covariance : ndarray, shape (n_points, 3, n_points, 3) or None
+        The points' full covariance given to the estimate [m^2] (errors correlated along the
+        rod); None: independent noise of `point_noise`.
 
     Notes
     -----
@@ -148,6 +157,7 @@ class TipWrench:
     method_flags: tuple = ()
     _problem: _Problem | None = field(default=None, repr=False, compare=False)
     fit: object | None = None
+    point_covariance: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return True
@@ -198,6 +208,8 @@ class TipWrench:
         """
         if self.method == "bspline":
             return self._bootstrap_covariance()
+        if self.point_covariance is not None:  # J C J^T (rodload._correlated)
+            return propagate(self.jacobian, self.point_covariance)
         J = self.jacobian.reshape(6, -1)
         Js = J * np.repeat(self.point_noise, 3)[None, :]
         return Js @ Js.T
@@ -208,7 +220,10 @@ class TipWrench:
         fit = _smoothing_fit(pb.points, None if self.noise is None else float(
             np.sqrt(np.mean(sigma**2))))[0][0]
         rng = np.random.default_rng(BOOTSTRAP_SEED)
-        shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        if self.point_covariance is None:
+            shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        else:
+            shapes = fit + correlated_noise(self.point_covariance, BOOTSTRAP_REPLICATES, rng)
         P = shapes.transpose(2, 0, 1).copy()
         spline_noise = _spline_noise(self.method, [self.noise] * BOOTSTRAP_REPLICATES)
         wrenches = []
@@ -571,7 +586,9 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
                         clamp_position=None, clamp_direction=None,
                         allow_partial: bool = False, fit_clamp: bool = False,
                         point_std: npt.ArrayLike | None = None,
-                        noise: float | None = None) -> TipWrench | SingularEstimate:
+                        noise: float | None = None,
+                        point_covariance: npt.ArrayLike | None = None
+                        ) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -616,6 +633,14 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         "bspline" method also chooses its smoothing for it (for `point_std`, its root mean
         square; with neither, estimated per shape). "model" weights its fit and its
         chi-square test with them; with neither, it estimates the noise from its residual.
+        A zero `point_std` is an exact point, allowed at the clamp only ("model" leaves it
+        out of its fit: the clamp pose carries it).
+    point_covariance : array_like, shape (n_points, 3, n_points, 3) or (3 n, 3 n), optional
+        The points' full covariance [m^2] (errors correlated along the rod, as a
+        reconstruction's: `CurveReconstruction.covariance`, a points file's covariance
+        block), instead of `point_std` or `noise`. "kirchhoff", "paper": J C J^T;
+        "bspline": its bootstrap draws correlated errors; "model": generalised least squares
+        (docs/estimator.md, "Correlated point errors").
 
     Returns
     -------
@@ -647,15 +672,26 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
+    cov = None
+    if point_covariance is not None:
+        if noise is not None or point_std is not None:
+            raise ValueError("point_covariance: expected it alone, without noise or point_std, "
+                             "got both")
+        cov = checked_covariance(point_covariance, len(p))
     if method == "model":  # a least-squares fit of the rod model (rodload._model_fit)
         _model_needs_tip(cover, clamp_position, clamp_direction)
         return _model_estimate(p, rod, g, window=window, frames=frames,
                                clamp_position=clamp_position, clamp_direction=clamp_direction,
                                fit_clamp=fit_clamp, point_std=point_std, noise=noise,
-                               s_start=float(cover.s_start[0]))
-    return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames), cover.s_start, cover.at_tip,
-                           _noise_per_shape(noise, point_std, (1, len(p))))[0]
+                               s_start=float(cover.s_start[0]), point_covariance=cov)
+    out = _estimate_chunk(checked, rod, g, method, k, min_deflection,
+                          _literal(method, frames), cover.s_start, cover.at_tip,
+                          _noise_per_shape(noise, None if cov is None else
+                                           std_from_covariance(cov) if point_std is None
+                                           else point_std, (1, len(p))))[0]
+    if out and cov is not None:
+        out.__dict__["point_covariance"] = cov  # a frozen result, built by `_frozen`
+    return out
 
 
 def _model_needs_tip(cover, clamp_position, clamp_direction) -> None:
@@ -781,7 +817,7 @@ def _frozen(cls, **fields):
 
 def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, window=None,
                     frames=None, clamp_position=None, clamp_direction=None, fit_clamp=False,
-                    point_std=None, noise=None, s_start=0.0):
+                    point_std=None, noise=None, s_start=0.0, point_covariance=None):
     """`estimate_tip_wrench(..., method="model")`: the fit as a `TipWrench`.
 
     A rank-deficient fit (condition above `MAX_CONDITION`) is a `SingularEstimate`; a fit
@@ -809,6 +845,7 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     fit = fit_rod_model(points, rod, gravity, clamp_position=clamp_position,
                         clamp_direction=clamp_direction, fit_clamp=fit_clamp,
                         point_std=point_std, noise=noise, start=start,
+                        point_covariance=point_covariance,
                         start_name="kirchhoff")
     P = np.asarray(points, dtype=float)
     chord = P[-1] - P[0]
@@ -832,15 +869,18 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     kappa = np.sqrt(b2)
     bent = b2 > (1e-12 / rod.length) ** 2
     torsion = np.where(bent, np.sum(b * p3, axis=1) / np.where(bent, b2, 1.0), 0.0)
+    if point_covariance is not None:
+        point_std = std_from_covariance(point_covariance)
     given = None if noise is None and point_std is None else (
         float(noise) if point_std is None else np.asarray(point_std, dtype=float))
     return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
                    residual=float(np.sqrt(np.mean(np.sum(fit.residuals**2, axis=1)))),
                    condition=fit.condition, covariance=fit.covariance,
                    residual_covariance=fit.covariance, curvature=kappa,
-                   torsion=torsion, moments=m, used=np.arange(len(P)), method="model",
+                   torsion=torsion, moments=m, used=fit.used, method="model",
                    window=None, frames=None, s_start=float(s_start), at_tip=True,
                    noise=given, method_flags=tuple(fit.flags), fit=fit,
+                   point_covariance=point_covariance,
                    _problem=_frozen(_Problem, points=P, rod=rod,
                                     gravity=np.asarray(gravity, dtype=float),
                                     literal_frames=False))

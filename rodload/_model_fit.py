@@ -43,6 +43,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy import optimize, stats
 
+from rodload._correlated import checked_covariance, exact_points, std_from_covariance, whitening
 from rodload._errors import DidNotConverge
 from rodload._kirchhoff_model import (
     KirchhoffShape,
@@ -123,6 +124,13 @@ class ModelFit:
         Why the fit is unreliable; empty when it passed.
     shape : KirchhoffShape
         The fitted model, evaluable at any arc length.
+    used : ndarray of int, shape (n_fitted,)
+        Indices of the given points that are fitted (all but the exact ones, of zero
+        standard deviation: the clamp's); `s`, `residuals` and `sigma` are theirs.
+    covariance_scale : float
+        The factor the covariances carry over the one the given noise implies: 1 with
+        `point_std` or `noise`, chi2 / dof with neither, max(1, chi2 / dof) with a
+        `point_covariance` (its correlation known, its scale a lower bound).
     """
 
     tip_force: np.ndarray
@@ -145,6 +153,8 @@ class ModelFit:
     nfev: int
     flags: tuple
     shape: KirchhoffShape
+    used: np.ndarray | None = None
+    covariance_scale: float = 1.0
 
     @property
     def wrench(self) -> np.ndarray:
@@ -160,8 +170,10 @@ class _Problem:
     Residuals are (P_i - p(s_i)) / sigma_i, flattened.
     """
 
-    def __init__(self, points, sigma, rod, gravity, p_ref, d_ref, fit_clamp, extensible=False):
+    def __init__(self, points, sigma, rod, gravity, p_ref, d_ref, fit_clamp, extensible=False,
+                 whitening=None):
         self.P, self.sigma = points, sigma
+        self.W = whitening  # (3 m, 3 m) or None: the residuals W (P - p) (generalised LS)
         self.rod, self.g = rod, gravity
         self.L = rod.length
         self.force_unit = rod.bending_stiffness / self.L**2
@@ -245,7 +257,8 @@ class _Problem:
         Y = sh._states(sc)[:9 * (1 + kk)].T.reshape(m, 9, 1 + kk)
         d = Y[:, 3:6, 0]
         p = sh.clamp_position + self.L * Y[:, 0:3, 0] + ext * d
-        r = (P - p) / sig[:, None]
+        raw = P - p
+        r = raw / sig[:, None]
         dp = self.L * Y[:, 0:3, 1:] + ext[:, :, None] * Y[:, 3:6, 1:]  # (m, 3, kk)
         J = np.zeros((m, 3, self.k + m))
         J[:, :, 0:6] = dp[:, :, 0:6]
@@ -253,10 +266,16 @@ class _Problem:
             J[:, :, 6:9] = self.L * np.eye(3)
             J[:, :, 9:11] = dp[:, :, 6:8] @ tilt.T
         J[np.arange(m), :, self.k + np.arange(m)] = self.L * d
-        J *= -1.0 / sig[:, None, None]
-        J = J.reshape(3 * m, self.k + m)[:, :-1]
+        if self.W is None:
+            J *= -1.0 / sig[:, None, None]
+            J = J.reshape(3 * m, self.k + m)[:, :-1]
+            r = r.ravel()
+        else:  # generalised least squares: residuals whitened by the points' covariance
+            J = -(self.W @ J.reshape(3 * m, self.k + m)[:, :-1])
+            r = self.W @ raw.ravel()
         self._key = key
-        self._value = (r.ravel(), J, sh, tilt)
+        self._value = (r, J, sh, tilt)
+        self.raw = raw
         return self._value
 
     def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV) -> optimize.OptimizeResult:
@@ -307,7 +326,8 @@ def _clamp_wrench_from_tip(points, rod, gravity, p0, force, moment):
     return force + q * rod.length, moment + np.cross(rel[-1], force) + weight_moment
 
 
-def _check(points, rod, gravity, clamp_position, clamp_direction, fit_clamp, point_std, noise):
+def _check(points, rod, gravity, clamp_position, clamp_direction, fit_clamp, point_std, noise,
+           point_covariance=None):
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     P = np.asarray(points, dtype=float)
@@ -324,20 +344,25 @@ def _check(points, rod, gravity, clamp_position, clamp_direction, fit_clamp, poi
     p0 = np.zeros(3) if clamp_position is None else _vector3(clamp_position, "clamp_position")
     d0 = np.array([1.0, 0.0, 0.0]) if clamp_direction is None else _unit(clamp_direction,
                                                                         "clamp_direction")
-    if point_std is not None and noise is not None:
-        raise ValueError("point_std and noise: expected at most one of them, got both")
+    given = [name for name, v in (("point_std", point_std), ("noise", noise),
+                                  ("point_covariance", point_covariance)) if v is not None]
+    if len(given) > 1:
+        raise ValueError(f"{' and '.join(given)}: expected at most one of them, got both")
     sigma = None
-    if point_std is not None:
+    if point_covariance is not None:
+        point_covariance = checked_covariance(point_covariance, len(P))
+        sigma = std_from_covariance(point_covariance)
+    elif point_std is not None:
         sigma = np.asarray(point_std, dtype=float)
-        if sigma.shape != (len(P),) or not np.isfinite(sigma).all() or not (sigma > 0).all():
-            raise ValueError(f"point_std: expected {len(P)} finite values > 0 [m], one a point, "
-                             f"got shape {sigma.shape} {'' if sigma.ndim else sigma}")
+        if sigma.shape != (len(P),) or not np.isfinite(sigma).all() or not (sigma >= 0).all():
+            raise ValueError(f"point_std: expected {len(P)} finite values >= 0 [m], one a "
+                             f"point, got shape {sigma.shape} {'' if sigma.ndim else sigma}")
     elif noise is not None:
         if isinstance(noise, bool) or not isinstance(noise, int | float | np.floating) \
                 or not math.isfinite(noise) or noise <= 0:
             raise ValueError(f"noise: expected a standard deviation > 0 [m], got {noise!r}")
         sigma = np.full(len(P), float(noise))
-    return P, g, p0, d0, sigma
+    return P, g, p0, d0, sigma, point_covariance
 
 
 def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81), *,
@@ -345,7 +370,8 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
                   clamp_direction: npt.ArrayLike | None = None, fit_clamp: bool = False,
                   point_std: npt.ArrayLike | None = None, noise: float | None = None,
                   start: npt.ArrayLike | None = None, start_name: str = "given",
-                  extensible: bool = True) -> ModelFit:
+                  extensible: bool = True,
+                  point_covariance: npt.ArrayLike | None = None) -> ModelFit:
     """Fit the Kirchhoff rod model to measured points: the clamp wrench, hence the tip wrench.
 
     Parameters
@@ -362,10 +388,13 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
     fit_clamp : bool
         Fit the clamp's position and direction too, starting from the given ones.
     point_std : array_like, shape (n_points,), optional
-        Each point's standard deviation per coordinate [m] (a points file's std column).
+        Each point's standard deviation per coordinate [m] (a points file's std column). A
+        zero is an exact point, allowed only at the clamp position (`rodload._correlated`,
+        `EXACT_TOLERANCE`): it is left out of the residuals, the clamp pose carries it.
     noise : float, optional
         One standard deviation per coordinate for every point [m]. Give at most one of
-        `point_std` and `noise`; with neither, sigma is estimated from the residual.
+        `point_std`, `noise` and `point_covariance`; with none, sigma is estimated from the
+        residual.
     start : array_like, shape (6,), optional
         A first guess of the tip wrench (force, moment), tried before the continuation from
         no load; `estimate_tip_wrench(..., method="model")` gives the `kirchhoff` estimate.
@@ -378,6 +407,10 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
         Exudyn's shapes (which have them) the inextensible fit is biased by about the
         Cramer-Rao bound at a few micrometres of noise (docs/estimator.md, "The model
         estimator").
+    point_covariance : array_like, shape (n_points, 3, n_points, 3) or (3 n, 3 n), optional
+        The points' full covariance [m^2] (a reconstruction's, correlated along the rod):
+        generalised least squares, the residuals whitened by `rodload._correlated.whitening`
+        (exact points, of zero variance, left out as for `point_std`).
 
     Returns
     -------
@@ -396,11 +429,20 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
     Paper Eq. (4); Rucker and Webster, IROS 2011 (a model-based tip-load estimate); Kay,
     Fundamentals of Statistical Signal Processing I (1993), ch. 3 (the Cramer-Rao bound).
     """
-    P, g, p0, d0, sigma = _check(points, rod, gravity, clamp_position, clamp_direction,
-                                 fit_clamp, point_std, noise)
+    P, g, p0, d0, sigma, cov = _check(points, rod, gravity, clamp_position, clamp_direction,
+                                      fit_clamp, point_std, noise, point_covariance)
     known = sigma is not None
+    used = np.arange(len(P))
+    if known:  # exact points (the clamp's) are not measurements: the clamp pose carries them
+        used = exact_points(sigma, P, p0, rod.length)
+        P, sigma = P[used], sigma[used]
+        if len(P) < (11 if fit_clamp else 6):
+            raise ValueError(f"points: too few points with a standard deviation > 0 for the "
+                             f"model fit, got {len(P)}")
+    W = None if cov is None else whitening(cov[used][:, :, used])
     sig = sigma if known else np.full(len(P), _UNIT_SIGMA * rod.length)
-    pb = _Problem(P, sig, rod, g, p0, d0, fit_clamp, extensible)
+    pb = _Problem(P, sig, rod, g, p0, d0, fit_clamp, extensible, whitening=W)
+    pb.used = used
     starts = []
     if start is not None:
         w = np.asarray(start, dtype=float)
@@ -455,6 +497,15 @@ def _covariances(pb: _Problem, J: np.ndarray, sh: KirchhoffShape, tilt: np.ndarr
     the delta method.
     """
     n, k = len(J) // 3, pb.k
+    if pb.W is not None:  # the whitened rows mix points: the whole information, inverted
+        info_all = J.T @ J
+        scale = np.sqrt(np.maximum(np.diagonal(info_all), 1e-300))
+        cov_all = np.linalg.pinv(info_all / np.outer(scale, scale), hermitian=True)
+        cov_all /= np.outer(scale, scale)
+        cov_theta = cov_all[:k, :k]
+        eig = np.linalg.eigvalsh(np.linalg.pinv(cov_theta, hermitian=True))
+        condition = float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else math.inf
+        return _tip_covariance(pb, sh, tilt, cov_theta), cov_theta, condition
     free = J.shape[1] - k  # points with a fitted arc length: the first `free`
     Jt = J[:, :k].reshape(n, 3, k)
     js = J[np.arange(3 * free), k + np.repeat(np.arange(free), 3)].reshape(free, 3)
@@ -463,6 +514,13 @@ def _covariances(pb: _Problem, J: np.ndarray, sh: KirchhoffShape, tilt: np.ndarr
     eig = np.linalg.eigvalsh(info)
     condition = float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else math.inf
     cov_theta = np.linalg.pinv(info, hermitian=True)
+    return _tip_covariance(pb, sh, tilt, cov_theta), cov_theta, condition
+
+
+def _tip_covariance(pb: _Problem, sh: KirchhoffShape, tilt: np.ndarray,
+                    cov_theta: np.ndarray) -> np.ndarray:
+    """The tip wrench's covariance (6, 6) [SI] from the parameters' (delta method)."""
+    k = pb.k
     # tip wrench: f(L) = n(0) - q L, m(L) from the sensitivities; the clamp position moves
     # the whole rod and leaves the tip wrench as it is
     tj = sh.tip_wrench_jacobian()  # SI per SI unit of the shape's parameters
@@ -470,7 +528,7 @@ def _covariances(pb: _Problem, J: np.ndarray, sh: KirchhoffShape, tilt: np.ndarr
     G[:, 0:6] = tj[:, 0:6] * pb.units[0:6]
     if pb.fit_clamp:
         G[:, 9:11] = tj[:, 6:8] @ tilt.T
-    return G @ cov_theta @ G.T, cov_theta, condition
+    return G @ cov_theta @ G.T
 
 
 def _summarise(pb: _Problem, res, start: str, known: bool) -> ModelFit:
@@ -481,11 +539,17 @@ def _summarise(pb: _Problem, res, start: str, known: bool) -> ModelFit:
     dof = pb.dof
     chi2 = float(r @ r)
     scale = 1.0 if known else chi2 / dof  # sigma^2 in units of the assumed sigma^2
+    if pb.W is not None:
+        # a given covariance (a reconstruction's) has its shape, correlated along the rod,
+        # but not all of its scale (it holds the pixel noise, not the calibration's or the
+        # curve's systematic errors): the residual says how much larger it is (the Birge
+        # ratio chi^2 / dof), never smaller
+        scale = max(1.0, chi2 / dof)
     covariance, cov_theta, condition = _covariances(pb, J, sh, tilt)
     covariance, cov_theta = covariance * scale, cov_theta * scale
     flags = []
     p_value = None
-    if known:
+    if known and pb.W is None:
         p_value = float(stats.chi2.sf(chi2, dof))
         if p_value < CHI2_P_MIN:
             flags.append(f"residual inconsistent with the noise: chi-square {chi2:.4g} for "
@@ -501,7 +565,8 @@ def _summarise(pb: _Problem, res, start: str, known: bool) -> ModelFit:
         clamp_force=sh.clamp_force, clamp_moment=sh.clamp_moment,
         clamp_position=sh.clamp_position, clamp_direction=sh.clamp_direction,
         parameters=pb.names, parameter_covariance=cov_theta * np.outer(units, units),
-        s=np.append(res.x[k:], 1.0) * pb.L, residuals=r.reshape(n, 3) * pb.sigma[:, None],
+        s=np.append(res.x[k:], 1.0) * pb.L, residuals=pb.raw.copy(),
         sigma=sigma,
         chi2=chi2 * (1.0 if known else 1.0 / scale), dof=dof, p_value=p_value,
-        condition=condition, start=start, nfev=pb.nfev, flags=tuple(flags), shape=sh)
+        condition=condition, start=start, nfev=pb.nfev, flags=tuple(flags), shape=sh,
+        used=getattr(pb, "used", np.arange(n)), covariance_scale=scale)

@@ -20,6 +20,17 @@ that is whole but doubtful (exit status 6). Columns: x, y, z [m] required; s [m]
 from the first point) and std [m] (the point's standard deviation per coordinate) optional;
 other columns are ignored. Rows run from the clamp to the tip.
 
+An optional block after the rows carries the points' full covariance (their errors
+correlated along the rod, as a reconstruction's are) as a factor F, covariance = F F^T::
+
+    # covariance_factor: 150 12
+    # 1.3e-07,-2.2e-08,...
+    ...
+
+The first line gives F's shape (3 n_points rows: x, y, z of point 0, then of point 1, ...;
+its rank columns), then one commented line a row of F [m]. Readers that do not know the block
+skip it (its lines are comments).
+
 A plain CSV (no ``# rodload points`` line) is read as x, y, z with or without a header row, in
 the world frame, with nothing else known: `PointsFile.complete` is None (not stated).
 """
@@ -38,6 +49,7 @@ import numpy.typing as npt
 from rodload._inputs import read_text
 
 FORMAT_LINE = "# rodload points"
+COVARIANCE_KEY = "# covariance_factor:"
 VERSION = 1
 _HEADER_KEYS = ("frame", "complete", "clamp_position", "clamp_direction", "length", "missing",
                 "reliable", "flags", "source")
@@ -72,6 +84,9 @@ class PointsFile:
         False: whole but doubtful (`flags` says why); None: not stated.
     flags : str or None
         Why the shape is not reliable, in words.
+    covariance : ndarray, shape (n_points, 3, n_points, 3) or None
+        Covariance of point i's coordinate a with point j's coordinate b [m^2], in `frame`;
+        None if unknown (the points' errors then count as independent, of `std`).
     """
 
     points: np.ndarray
@@ -85,6 +100,7 @@ class PointsFile:
     source: str | None = None
     reliable: bool | None = None
     flags: str | None = None
+    covariance: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.points, dtype=float)
@@ -108,6 +124,9 @@ class PointsFile:
                         raise ValueError("clamp_direction: expected a non-zero vector, got 0 0 0")
                     v = v / norm
                 object.__setattr__(self, name, v)
+        if self.covariance is not None:
+            object.__setattr__(self, "covariance",
+                               checked_point_covariance(self.covariance, len(p)))
 
 
 def points_to_csv(pf: PointsFile) -> str:
@@ -135,6 +154,11 @@ def points_to_csv(pf: PointsFile) -> str:
     for i, (si, p) in enumerate(zip(s, pf.points, strict=True)):
         row = [si, *p] + ([pf.std[i]] if pf.std is not None else [])
         w.writerow([repr(float(v)) for v in row])
+    if pf.covariance is not None:
+        f = covariance_factor(pf.covariance)
+        out.write(f"{COVARIANCE_KEY} {f.shape[0]} {f.shape[1]}\n")
+        for row in f:
+            out.write("# " + ",".join(f"{v:.9g}" for v in row) + "\n")
     return out.getvalue()
 
 
@@ -193,6 +217,7 @@ def points_from_csv(text: str) -> PointsFile:
              "reliable": (_boolean(header["reliable"], "reliable") if "reliable" in header
                           else None),
              "flags": header.get("flags") or None}
+    lines, factor = _split_covariance_block(lines, body_start)
     rows = [(i + 1, row) for i, row in enumerate(csv.reader(lines[body_start:]), start=body_start)
             if row and any(cell.strip() for cell in row) and not row[0].lstrip().startswith("#")]
     if not rows:
@@ -222,9 +247,108 @@ def points_from_csv(text: str) -> PointsFile:
         except (ValueError, IndexError):
             raise ValueError(f"line {line}: expected numbers in columns "
                              f"{', '.join(cols)}, got {row}") from None
-    return PointsFile(
-        points=np.array(points, dtype=float).reshape(-1, 3),
-        std=np.array(std) if "std" in cols else None, **known)
+    points = np.array(points, dtype=float).reshape(-1, 3)
+    covariance = None
+    if factor is not None:
+        line, f = factor
+        if f.shape[0] != 3 * len(points):
+            raise ValueError(f"line {line}: expected a covariance factor of 3 x {len(points)} "
+                             f"= {3 * len(points)} rows (one a coordinate of a point), got "
+                             f"{f.shape[0]}")
+        covariance = (f @ f.T).reshape(len(points), 3, len(points), 3)
+    return PointsFile(points=points, std=np.array(std) if "std" in cols else None,
+                      covariance=covariance, **known)
+
+
+def _split_covariance_block(lines: list[str], body_start: int):
+    """The lines without the covariance block, and the block's (line number, factor) or None.
+
+    The block (the module docstring) is a ``# covariance_factor: ROWS COLUMNS`` line and
+    ROWS commented lines of COLUMNS numbers each, after the rows of points.
+    """
+    heads = [i for i in range(body_start, len(lines))
+             if lines[i].strip().lower().startswith(COVARIANCE_KEY)]
+    if not heads:
+        return lines, None
+    i = heads[0]
+    if len(heads) > 1:
+        raise ValueError(f"line {heads[1] + 1}: expected one covariance block, got a second")
+    parts = lines[i].strip()[len(COVARIANCE_KEY):].split()
+    if len(parts) != 2 or not all(p.isdigit() and int(p) > 0 for p in parts):
+        raise ValueError(f"line {i + 1}: expected '{COVARIANCE_KEY} ROWS COLUMNS' (two whole "
+                         f"numbers > 0), got {lines[i]!r}")
+    n_rows, n_cols = int(parts[0]), int(parts[1])
+    block = lines[i + 1:i + 1 + n_rows]
+    f = np.empty((n_rows, n_cols))
+    for j in range(n_rows):
+        text = block[j].strip() if j < len(block) else ""
+        try:
+            if not text.startswith("#"):
+                raise ValueError
+            values = [float(v) for v in text[1:].split(",")]
+            if len(values) != n_cols or not all(math.isfinite(v) for v in values):
+                raise ValueError
+        except ValueError:
+            raise ValueError(f"line {i + 2 + j}: expected row {j + 1} of {n_rows} of the "
+                             f"covariance factor, '# ' and {n_cols} finite numbers separated "
+                             f"by commas, got {text[:60]!r}") from None
+        f[j] = values
+    return lines[:i] + lines[i + 1 + n_rows:], (i + 1, f)
+
+
+def covariance_factor(covariance: npt.ArrayLike) -> np.ndarray:
+    """A factor F of a points' covariance, covariance = F F^T, of the covariance's rank.
+
+    Parameters
+    ----------
+    covariance : array_like, shape (n_points, 3, n_points, 3) or (3 n_points, 3 n_points)
+        [m^2].
+
+    Returns
+    -------
+    ndarray, shape (3 n_points, rank)
+        [m]: the eigenvectors scaled by the square roots of their eigenvalues, those above
+        1e-12 of the largest (the rest are round-off of a singular covariance).
+    """
+    c = np.asarray(covariance, dtype=float)
+    c = c.reshape(int(np.prod(c.shape[:c.ndim // 2])), -1)
+    lam, vec = np.linalg.eigh(0.5 * (c + c.T))
+    keep = lam > 1e-12 * max(float(lam[-1]), 0.0)
+    return (vec[:, keep] * np.sqrt(lam[keep]))[:, ::-1]
+
+
+def checked_point_covariance(covariance: npt.ArrayLike, n_points: int) -> np.ndarray:
+    """A points' covariance as shape (n_points, 3, n_points, 3), checked.
+
+    Parameters
+    ----------
+    covariance : array_like, shape (n_points, 3, n_points, 3) or (3 n_points, 3 n_points)
+        Covariance of the points' coordinates [m^2], rows x, y, z of point 0, then point 1...
+    n_points : int
+
+    Raises
+    ------
+    ValueError
+        Not of either shape, not finite, not symmetric or not positive semi-definite (an
+        eigenvalue below -1e-9 of the largest).
+    """
+    c = np.asarray(covariance, dtype=float)
+    m = 3 * n_points
+    if c.shape not in ((n_points, 3, n_points, 3), (m, m)):
+        raise ValueError(f"covariance: expected shape ({n_points}, 3, {n_points}, 3) or "
+                         f"({m}, {m}) for {n_points} points, got shape {c.shape}")
+    c = c.reshape(m, m)
+    if not np.isfinite(c).all():
+        raise ValueError("covariance: expected finite values [m^2], got non-finite values")
+    scale = float(np.abs(c).max()) if m else 0.0
+    if not np.allclose(c, c.T, rtol=0, atol=1e-9 * scale):
+        raise ValueError("covariance: expected a symmetric matrix, got one that is not "
+                         f"(largest asymmetry {float(np.abs(c - c.T).max()):.3g} m^2)")
+    lam = np.linalg.eigvalsh(0.5 * (c + c.T)) if m else np.zeros(1)
+    if lam[0] < -1e-9 * max(float(lam[-1]), 0.0):
+        raise ValueError(f"covariance: expected a positive semi-definite matrix, got an "
+                         f"eigenvalue {float(lam[0]):.3g} m^2")
+    return (0.5 * (c + c.T)).reshape(n_points, 3, n_points, 3)
 
 
 def _is_number(text: str) -> bool:

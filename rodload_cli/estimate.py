@@ -11,8 +11,10 @@ Exit status: 0 done, 2 bad input, 3 singular (no estimate; the reason is printed
 --allow-partial accepts it and the output says the wrench is the internal one at the last
 point), 6 done but flagged unreliable (the flags are printed).
 
-The uncertainty propagates the point noise: --noise if given, else the points file's std
-column, else the noise estimated from the points.
+The uncertainty propagates the point noise: --noise if given, else the points file's
+covariance block (errors correlated along the rod), else its std column, else the noise
+estimated from the points; and the rod's own uncertainty (its file's relative standard
+deviations of E, G and the radius).
 """
 
 from __future__ import annotations
@@ -126,6 +128,8 @@ def run(args) -> int:
         if not (math.isfinite(args.noise) and args.noise >= 0):
             raise CliError(f"--noise: expected a standard deviation >= 0 [m], got {args.noise}")
         kwargs["noise"] = args.noise
+    elif pf.covariance is not None:  # errors correlated along the rod (a reconstruction's)
+        kwargs["point_covariance"] = pf.covariance
     elif pf.std is not None:
         kwargs["point_std"] = pf.std
     try:

@@ -318,7 +318,8 @@ def run_reconstruct(args) -> int:
         raise PartialShapeError(f"reconstruction incomplete, nothing written: {where} "
                                 "(--allow-partial writes it marked complete: false)")
     source = f"rodload reconstruct --method {args.method}"
-    pf = PointsFile(points=rec.points, std=rec.std, frame="world", complete=rec.complete,
+    pf = PointsFile(points=rec.points, std=rec.std, covariance=rec.covariance, frame="world",
+                    complete=rec.complete,
                     clamp_position=rec.clamp_position, clamp_direction=rec.clamp_direction,
                     length=rec.length, missing=where or None,
                     reliable=rec.reliable, flags="; ".join(rec.flags) or None, source=source)

@@ -210,7 +210,7 @@ def test_bound_scales_with_the_noise_and_takes_either_wrench():
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"noise": 1e-5, "point_std": np.full(50, 1e-5)}, "expected at most one of them"),
-    ({"point_std": np.full(49, 1e-5)}, r"point_std: expected 50 finite values > 0"),
+    ({"point_std": np.full(49, 1e-5)}, r"point_std: expected 50 finite values >= 0"),
     ({"noise": -1.0}, r"noise: expected a standard deviation > 0"),
     ({"window": 3}, "the model method has neither"),
     ({"frames": "literal"}, "the model method has neither"),

@@ -122,6 +122,11 @@ class CurveReconstruction:
         The fitted parameters (to warm-start the next frame).
     n_samples : dict of str to int
         Centreline samples of each view.
+    covariance : ndarray, shape (n_points, 3, n_points, 3) or None
+        Covariance of the points' coordinates [m^2] (point i's coordinate a with point j's
+        coordinate b, world frame) from the fit's Gauss-Newton covariance: their errors are
+        correlated along the rod; `std` is the square root of each point's mean diagonal.
+        None for the epipolar method.
     """
 
     points: np.ndarray
@@ -138,6 +143,7 @@ class CurveReconstruction:
     method: str = "curve"
     state: CurveState | None = None
     n_samples: dict = field(default_factory=dict)
+    covariance: np.ndarray | None = None
 
     @property
     def length(self) -> float:

@@ -415,14 +415,15 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     # points equally spaced in arc length, and their standard deviations
     s_out = np.linspace(0.0, state.length, n_points)
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
-    std = _point_std(result, dnodes, s_nodes, s_out)
+    covariance = point_covariance(result, dnodes, s_nodes, s_out)
+    std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
                                complete=not missing, missing=tuple(missing),
                                reliable=not flags, flags=tuple(flags),
                                clamp_position=nodes[0].copy(), clamp_direction=t0,
                                clamp_given=clamp_given, method="curve", state=state,
-                               n_samples=n_samples)
+                               n_samples=n_samples, covariance=covariance)
 
 
 def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
@@ -492,8 +493,31 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     return np.clip(np.nan_to_num(share, nan=0.0), 0.0, 1.0)
 
 
-def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
-    """Per-point standard deviation per coordinate [m]: Gauss-Newton covariance of the fit."""
+def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
+    """Covariance of the output points from the Gauss-Newton covariance of the curve fit.
+
+    The fit's parameter covariance is sigma^2 (J^T J)^+ (J the residuals' Jacobian at the
+    optimum, sigma the samples' noise from the median absolute residual); the points, linear
+    interpolations of the nodes, have the Jacobian D = d points / d parameters, and their
+    covariance is D cov D^T. The errors it describes are smooth along the rod (the curve's
+    few parameters, its smoothness prior), not independent.
+
+    Parameters
+    ----------
+    result : scipy.optimize.OptimizeResult
+        The curve fit (`jac`, `fun`, `cost` at the optimum).
+    dnodes : ndarray, shape (n_nodes + 1, 3, n_par)
+        Derivative of the nodes by the parameters [m per parameter unit].
+    s_nodes : ndarray, shape (n_nodes + 1,)
+        Arc length of the nodes [m].
+    s_out : ndarray, shape (n_points,)
+        Arc length of the output points [m].
+
+    Returns
+    -------
+    ndarray, shape (n_points, 3, n_points, 3)
+        Covariance of point i's coordinate a with point j's coordinate b [m^2], world frame.
+    """
     J = result.jac
     r = result.fun
     n_par = J.shape[1]
@@ -506,5 +530,5 @@ def _point_std(result, dnodes, s_nodes, s_out) -> np.ndarray:
     idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
     a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
     d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)
-    var = np.sum((d @ cov) * d, axis=(1, 2)) / 3.0  # d cov d^T, traced
-    return np.sqrt(np.maximum(var, 0.0))
+    out = np.einsum("iap,pq,jbq->iajb", d, cov, d)
+    return 0.5 * (out + out.transpose(2, 3, 0, 1))  # exactly symmetric
