@@ -117,3 +117,80 @@ def checked_covariance(point_covariance: npt.ArrayLike, n_points: int) -> np.nda
         return checked_point_covariance(point_covariance, n_points)
     except ValueError as exc:
         raise ValueError(f"point_{exc}") from None
+
+
+SMOOTHED_RATIO = 3.0
+"""Points are taken as smoothed when the rod model's residual (its standard deviation per
+coordinate, from chi^2 / dof) exceeds this many times the noise their sixth differences show
+(`noise_level`) and the residuals are correlated along the rod (`SMOOTHED_CORRELATION`)."""
+
+SMOOTHED_CORRELATION = 0.3
+"""... and the lag-1 autocorrelation of the model's residuals along the rod exceeds this
+(about 0 for independent noise, near 1 for a smooth error) ..."""
+
+SMOOTHED_MIN_SIGMA = 4e-6
+"""... and the model's residual exceeds this fraction of the rod's length (1 um on a 0.26 m
+rod): exact points of a solver leave a smooth residual too (its discretisation against the
+model), below 1e-6 L."""
+
+
+def smoothing_statistic(points: np.ndarray, rod, gravity: np.ndarray, start=None,
+                        fit=None) -> tuple[float, float, float]:
+    """How far a shape's points are from independent noise around a rod: (ratio, rho).
+
+    The rod model (`fit_rod_model`, the clamp pose fitted from the first point and chord, the
+    noise unknown) leaves residuals of standard deviation sigma_fit per coordinate; the
+    points' sixth differences show sigma_d6 (`noise_level`). With independent noise both
+    estimate the same sigma (ratio about 1); on exact points of a rod both are tiny, the
+    model's no larger; on smoothed points (a fitted curve written as plain x, y, z) the sixth
+    differences see almost nothing while the smoothing's error, smooth and not a rod's
+    shape, stays in the model's residual: ratio >> 1, and those residuals are correlated
+    along the rod (rho, their lag-1 autocorrelation, near 1).
+
+    Parameters
+    ----------
+    points : ndarray, shape (n_points, 3)
+        Clamp to tip [m].
+    rod : Rod
+    gravity : ndarray, shape (3,)
+        [m/s^2].
+    start : array_like, shape (6,), optional
+        A first guess of the tip wrench for the fit.
+    fit : ModelFit, optional
+        A fit of the model with the noise unknown already made (the "model" method's).
+
+    Returns
+    -------
+    ratio : float
+        sigma_fit / sigma_d6; NaN when the model could not be fitted.
+    rho : float
+        Lag-1 autocorrelation of the model's residuals along the rod (over the three
+        coordinates); NaN likewise.
+    sigma : float
+        sigma_fit [m]; NaN likewise.
+    """
+    from rodload._bspline import noise_level
+    from rodload._errors import DidNotConverge
+    from rodload._model_fit import fit_rod_model
+
+    p = np.asarray(points, dtype=float)
+    if fit is None:
+        chord = p[1] - p[0]
+        try:
+            fit = fit_rod_model(p, rod, gravity, clamp_position=p[0],
+                                clamp_direction=chord / np.linalg.norm(chord), fit_clamp=True,
+                                start=start)
+        except (ValueError, DidNotConverge):
+            return float("nan"), float("nan"), float("nan")
+    r = fit.residuals - fit.residuals.mean(axis=0)
+    den = float(np.sum(r * r))
+    rho = float(np.sum(r[1:] * r[:-1]) / den) if den > 0 else 0.0
+    level = float(noise_level(p))
+    sigma = float(np.median(fit.sigma))
+    return (sigma / level if level > 0 else float("inf")), rho, sigma
+
+
+def looks_smoothed(ratio: float, rho: float, sigma: float, length: float) -> bool:
+    """Whether `smoothing_statistic`'s values say the points were smoothed (NaN: no)."""
+    return bool(ratio > SMOOTHED_RATIO and rho > SMOOTHED_CORRELATION
+                and sigma > SMOOTHED_MIN_SIGMA * length)

@@ -26,13 +26,16 @@ from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline,
 from rodload._correlated import (
     checked_covariance,
     correlated_noise,
+    looks_smoothed,
     propagate,
+    smoothing_statistic,
     std_from_covariance,
 )
 from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
-from rodload._rod import Rod
+from rodload._rod import REL_STD_KEYS, Rod
+from rodload._rod_uncertainty import rod_wrench_covariance
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
@@ -191,7 +194,50 @@ class TipWrench:
 
     @cached_property
     def covariance(self) -> np.ndarray:
-        """Covariance of (force, moment) from independent Gaussian point noise, shape (6, 6).
+        """Covariance of (force, moment), shape (6, 6): `noise_covariance` + `rod_covariance`.
+
+        [N^2, N^2 m, N^2 m^2]
+        """
+        return self.noise_covariance + self.rod_covariance
+
+    @cached_property
+    def rod_covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from the rod's stated uncertainty, shape (6, 6).
+
+        The rod's relative standard deviations of E, G and the radius through the method
+        itself (`rodload._rod_uncertainty`); zeros when the rod states none.
+        """
+        rod = self._need_problem().rod
+        if not any(getattr(rod, key) for key in REL_STD_KEYS):
+            return np.zeros((6, 6))
+        return rod_wrench_covariance(rod, self._wrench_with_rod)
+
+    def _wrench_with_rod(self, rod: Rod) -> np.ndarray:
+        """The same method on the same points with another rod, shape (6,) [N, N m]."""
+        pb = self._need_problem()
+        if self.method == "model":
+            from rodload._model_fit import fit_rod_model
+
+            fit = self.fit
+            if self.point_covariance is not None:
+                given = {"point_covariance": self.point_covariance}
+            elif self.noise is None:
+                given = {}
+            else:
+                given = {"noise": self.noise} if np.ndim(self.noise) == 0 else {
+                    "point_std": self.noise}
+            # the clamp held at the fitted pose (fitted or given)
+            return fit_rod_model(pb.points, rod, pb.gravity, clamp_position=fit.clamp_position,
+                                 clamp_direction=fit.clamp_direction, start=self.wrench,
+                                 **given).wrench
+        P = pb.points.T[:, None, :].copy()
+        return _solve_chunk(_checked(P), rod, pb.gravity, self.method, self.window,
+                            pb.literal_frames, _spline_noise(self.method, [self.noise])
+                            )[1].wrench[0]
+
+    @cached_property
+    def noise_covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from the point noise, shape (6, 6).
 
         "kirchhoff", "paper": J diag(sigma_i^2) J^T (the delta method), with J the `jacobian`
         and sigma_i the `point_noise` of each coordinate of point i. "bspline": a parametric
@@ -274,10 +320,20 @@ class TipWrench:
         out = list(self.method_flags)
         scales = np.array([rod.bending_stiffness / rod.length**2] * 3
                           + [rod.bending_stiffness / rod.length] * 3)
-        rel = self.std / scales
+        # the shape's information: the point noise's part (the rod's own uncertainty scales
+        # the whole wrench, whatever the shape says)
+        rel = np.sqrt(np.diagonal(self.noise_covariance)) / scales
         if not self.calibrated:
             out.append(f"uncalibrated: the {self.method} method's covariance understates its "
                        f"errors (its smoothing's bias and its smoothing weight's variation)")
+        smoothed = self.smoothed_points
+        if smoothed is not None:
+            ratio, rho, sigma = smoothed
+            out.append(f"smoothed points: the rod model leaves residuals of {sigma:.2g} m, "
+                       f"{ratio:.3g} times the noise the points' sixth differences show, "
+                       f"correlated along the rod (lag-1 autocorrelation {rho:.2f}): the "
+                       f"points' errors are smooth, not independent, and the interval is a "
+                       f"lower bound (give the points' covariance or --noise)")
         for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
                                                                     "EI/L")):
             worst = float(np.max(rel[part]))
@@ -288,6 +344,23 @@ class TipWrench:
                 out.append(f"uncertain {name}: standard deviation {worst:.3g} {unit}, above "
                            f"{MAX_RELATIVE_STD:g} {unit}")
         return tuple(out)
+
+    @cached_property
+    def smoothed_points(self) -> tuple[float, float, float] | None:
+        """(ratio, rho, sigma [m]) when the points look smoothed, else None.
+
+        Only for an estimate whose noise was estimated from the points (no `noise`,
+        `point_std` or `point_covariance`) of a whole shape: `rodload._correlated`'s
+        `smoothing_statistic` (the rod model's residual against the sixth differences' noise
+        level, and its correlation along the rod) and `looks_smoothed`.
+        """
+        pb = self._need_problem()
+        if self.noise is not None or self.point_covariance is not None or not self.at_tip \
+                or self.s_start > 0.01 * pb.rod.length:
+            return None
+        stat = _smoothing_statistic_cached(pb.points, pb.rod, pb.gravity, self.wrench,
+                                           self.fit if self.method == "model" else None)
+        return stat if looks_smoothed(*stat, pb.rod.length) else None
 
     @property
     def calibrated(self) -> bool:
@@ -311,6 +384,19 @@ class TipWrench:
             raise ValueError("TipWrench: this estimate carries no points to propagate the "
                              "noise from (it was not made by estimate_tip_wrench)")
         return self._problem
+
+
+_SMOOTHING_CACHE: dict = {}
+
+
+def _smoothing_statistic_cached(points, rod, gravity, start, fit):
+    """`smoothing_statistic`, kept for the last few shapes (every method of one shape)."""
+    key = (points.tobytes(), rod, gravity.tobytes(), fit is None)
+    if key not in _SMOOTHING_CACHE:
+        if len(_SMOOTHING_CACHE) > 8:
+            _SMOOTHING_CACHE.pop(next(iter(_SMOOTHING_CACHE)))
+        _SMOOTHING_CACHE[key] = smoothing_statistic(points, rod, gravity, start, fit)
+    return _SMOOTHING_CACHE[key]
 
 
 @dataclass(frozen=True)
@@ -875,7 +961,7 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
         float(noise) if point_std is None else np.asarray(point_std, dtype=float))
     return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
                    residual=float(np.sqrt(np.mean(np.sum(fit.residuals**2, axis=1)))),
-                   condition=fit.condition, covariance=fit.covariance,
+                   condition=fit.condition, noise_covariance=fit.covariance,
                    residual_covariance=fit.covariance, curvature=kappa,
                    torsion=torsion, moments=m, used=fit.used, method="model",
                    window=None, frames=None, s_start=float(s_start), at_tip=True,

@@ -18,7 +18,11 @@ from rodload._inputs import read_text
 STANDARD_GRAVITY = 9.80665  # [m/s^2], only for `weight_per_length`
 
 _ROD_KEYS = ("length", "radius", "young_modulus", "shear_modulus", "density")
-_OPTIONAL_KEYS = ("inner_radius", "natural_curvature")  # may be left out of a rod file
+REL_STD_KEYS = ("young_modulus_rel_std", "shear_modulus_rel_std", "radius_rel_std")
+_OPTIONAL_KEYS = ("inner_radius", "natural_curvature", *REL_STD_KEYS)  # may be left out
+MAX_REL_STD = 0.5
+"""Largest relative standard deviation of E, G or the radius a rod may state; above it the
+value is almost surely in percent (5 for 5 %), and the linear propagation would not hold."""
 
 MAX_RADIUS_RATIO = 0.05
 """Largest radius over length of a rod the model (inextensible, unshearable: Kirchhoff) holds
@@ -65,6 +69,10 @@ class Rod:
         the circular arc of that curvature in the plane of d1 and the curvature's normal
         (ground truth of the model-mismatch study; the curvature methods model straight
         rods and refuse it).
+    young_modulus_rel_std, shear_modulus_rel_std, radius_rel_std : float
+        Relative standard deviation of E, G and the radius (0.05: 5 %), in [0, `MAX_REL_STD`];
+        0, the default, takes the value as exact. Every estimate's covariance carries them
+        (`TipWrench.rod_covariance`).
 
     Values may be any real numbers (Python or numpy scalars); they are stored as float.
 
@@ -84,6 +92,9 @@ class Rod:
     density: float
     inner_radius: float = 0.0
     natural_curvature: tuple[float, float] = (0.0, 0.0)
+    young_modulus_rel_std: float = 0.0
+    shear_modulus_rel_std: float = 0.0
+    radius_rel_std: float = 0.0
 
     def __post_init__(self) -> None:
         _check_natural_curvature(self)
@@ -95,7 +106,13 @@ class Rod:
                     or type(value).__name__ == "bool_"):
                 raise ValueError(f"Rod.{f.name}: expected a number, got {value!r}")
             value = float(value)
-            if f.name == "inner_radius":
+            if f.name in REL_STD_KEYS:
+                if not (math.isfinite(value) and 0 <= value <= MAX_REL_STD):
+                    hint = (f" (in percent? {value:g} % is {value / 100:g})"
+                            if math.isfinite(value) and MAX_REL_STD < value <= 100 else "")
+                    raise ValueError(f"Rod.{f.name}: expected a relative standard deviation in "
+                                     f"[0, {MAX_REL_STD:g}] (0.05 for 5 %), got {value!r}{hint}")
+            elif f.name == "inner_radius":
                 if not math.isfinite(value) or value < 0:
                     raise ValueError(f"Rod.inner_radius: expected a finite value >= 0 [m], "
                                      f"got {value!r}")
@@ -173,8 +190,9 @@ class Rod:
     def as_dict(self) -> dict:
         """The defining values, keyed as in a rod file (no zero inner radius or curvature)."""
         out = {f.name: getattr(self, f.name) for f in fields(self)}
-        if out["inner_radius"] == 0:
-            del out["inner_radius"]
+        for name in ("inner_radius", *REL_STD_KEYS):
+            if out[name] == 0:
+                del out[name]
         if not any(self.natural_curvature):
             del out["natural_curvature"]
         else:
@@ -221,8 +239,10 @@ def load_rod(path: str | Path) -> Rod:
     """Read a rod file.
 
     A rod file is UTF-8 TOML with the keys `length`, `radius`, `young_modulus`,
-    `shear_modulus` and `density`, and optionally `inner_radius` (a tube) and
-    `natural_curvature` (two numbers [1/m]), in SI units.
+    `shear_modulus` and `density`, and optionally `inner_radius` (a tube),
+    `natural_curvature` (two numbers [1/m]) and the relative standard deviations
+    `young_modulus_rel_std`, `shear_modulus_rel_std`, `radius_rel_std` (0.05 for 5 %), in SI
+    units.
     """
     text = read_text(path, "a rod file (TOML)", "a rod file (TOML text)", "rod file")
     try:
