@@ -124,9 +124,10 @@ SMOOTHED_RATIO = 3.0
 coordinate, from chi^2 / dof) exceeds this many times the noise their sixth differences show
 (`noise_level`) and the residuals are correlated along the rod (`SMOOTHED_CORRELATION`)."""
 
-SMOOTHED_CORRELATION = 0.3
+SMOOTHED_CORRELATION = 0.0
 """... and the lag-1 autocorrelation of the model's residuals along the rod exceeds this
-(about 0 for independent noise, near 1 for a smooth error) ..."""
+(positive: a smooth error; independent noise gives -0.6 to 0.2 over 50 points, the
+reconstructions' smoothed points 0.09 to 0.96: the ratio decides, the sign confirms) ..."""
 
 SMOOTHED_MIN_SIGMA = 4e-6
 """... and the model's residual exceeds this fraction of the rod's length (1 um on a 0.26 m
@@ -174,18 +175,32 @@ def smoothing_statistic(points: np.ndarray, rod, gravity: np.ndarray, start=None
     from rodload._model_fit import fit_rod_model
 
     p = np.asarray(points, dtype=float)
-    if fit is None:
-        chord = p[1] - p[0]
+    chord = p[1] - p[0]
+    level = float(noise_level(p))
+    # a large residual may be a fit stuck away from the optimum rather than smoothed points:
+    # then the fit from another start (the continuation from no load, or the given fit's
+    # wrench with the clamp pose fitted) is tried too, and the better one kept
+    best = None if fit is None else _statistic(fit, level)
+    guesses = (start, None) if fit is None else (fit.wrench,)
+    for guess in guesses:
+        if best is not None and not looks_smoothed(*best, rod.length):
+            break
         try:
-            fit = fit_rod_model(p, rod, gravity, clamp_position=p[0],
-                                clamp_direction=chord / np.linalg.norm(chord), fit_clamp=True,
-                                start=start)
+            stat = _statistic(fit_rod_model(p, rod, gravity, clamp_position=p[0],
+                                            clamp_direction=chord / np.linalg.norm(chord),
+                                            fit_clamp=True, start=guess), level)
         except (ValueError, DidNotConverge):
-            return float("nan"), float("nan"), float("nan")
+            continue
+        if best is None or stat[2] < best[2]:
+            best = stat
+    return best if best is not None else (float("nan"), float("nan"), float("nan"))
+
+
+def _statistic(fit, level: float) -> tuple[float, float, float]:
+    """(ratio, rho, sigma) of a fit with the noise unknown, against the noise level [m]."""
     r = fit.residuals - fit.residuals.mean(axis=0)
     den = float(np.sum(r * r))
     rho = float(np.sum(r[1:] * r[:-1]) / den) if den > 0 else 0.0
-    level = float(noise_level(p))
     sigma = float(np.median(fit.sigma))
     return (sigma / level if level > 0 else float("inf")), rho, sigma
 
