@@ -119,20 +119,21 @@ def checked_covariance(point_covariance: npt.ArrayLike, n_points: int) -> np.nda
         raise ValueError(f"point_{exc}") from None
 
 
+MAX_POINTS = 200
+"""Above this many points the smoothing statistic is taken on this many, about equally
+spaced (the model fit's Jacobian grows with the square of the points)."""
+
 SMOOTHED_RATIO = 3.0
 """Points are taken as smoothed when the rod model's residual (its standard deviation per
 coordinate, from chi^2 / dof) exceeds this many times the noise their sixth differences show
-(`noise_level`) and the residuals are correlated along the rod (`SMOOTHED_CORRELATION`)."""
-
-SMOOTHED_CORRELATION = 0.0
-"""... and the lag-1 autocorrelation of the model's residuals along the rod exceeds this
-(positive: a smooth error; independent noise gives -0.6 to 0.2 over 50 points, the
-reconstructions' smoothed points 0.09 to 0.96: the ratio decides, the sign confirms) ..."""
+(`noise_level`) ... Measured (docs/estimator.md, "Correlated point errors"): at most 1.7
+over 384 shapes with independent noise of 5 to 100 um, at least 20 over 60 stereo
+reconstructions."""
 
 SMOOTHED_MIN_SIGMA = 4e-6
 """... and the model's residual exceeds this fraction of the rod's length (1 um on a 0.26 m
 rod): exact points of a solver leave a smooth residual too (its discretisation against the
-model), below 1e-6 L."""
+model: up to 1.3e-6 L over 48 exact shapes), reconstructions at least 1e-5 L."""
 
 
 def smoothing_statistic(points: np.ndarray, rod, gravity: np.ndarray, start=None,
@@ -175,6 +176,8 @@ def smoothing_statistic(points: np.ndarray, rod, gravity: np.ndarray, start=None
     from rodload._model_fit import fit_rod_model
 
     p = np.asarray(points, dtype=float)
+    if len(p) > MAX_POINTS and fit is None:  # MAX_POINTS of them, the clamp's and the tip's
+        p = p[np.unique(np.round(np.linspace(0, len(p) - 1, MAX_POINTS)).astype(int))]
     chord = p[1] - p[0]
     level = float(noise_level(p))
     # a large residual may be a fit stuck away from the optimum rather than smoothed points:
@@ -206,6 +209,10 @@ def _statistic(fit, level: float) -> tuple[float, float, float]:
 
 
 def looks_smoothed(ratio: float, rho: float, sigma: float, length: float) -> bool:
-    """Whether `smoothing_statistic`'s values say the points were smoothed (NaN: no)."""
-    return bool(ratio > SMOOTHED_RATIO and rho > SMOOTHED_CORRELATION
-                and sigma > SMOOTHED_MIN_SIGMA * length)
+    """Whether `smoothing_statistic`'s values say the points were smoothed (NaN: no).
+
+    The ratio and the residual's size decide; the correlation `rho` is reported, not
+    tested: exact points are as smooth as smoothed ones (their residuals' lag-1
+    autocorrelation up to 0.8), and 4 of 60 reconstructions had about 0 (-0.03 to -0.01).
+    """
+    return bool(ratio > SMOOTHED_RATIO and sigma > SMOOTHED_MIN_SIGMA * length)

@@ -330,10 +330,11 @@ class TipWrench:
         if smoothed is not None:
             ratio, rho, sigma = smoothed
             out.append(f"smoothed points: the rod model leaves residuals of {sigma:.2g} m, "
-                       f"{ratio:.3g} times the noise the points' sixth differences show, "
-                       f"correlated along the rod (lag-1 autocorrelation {rho:.2f}): the "
-                       f"points' errors are smooth, not independent, and the interval is a "
-                       f"lower bound (give the points' covariance or --noise)")
+                       f"{ratio:.3g} times the noise the points' sixth differences show "
+                       f"(residuals' lag-1 autocorrelation along the rod {rho:.2f}): the "
+                       f"points' errors are smooth, not independent (smoothed points, or a "
+                       f"shape the rod model does not hold for), and the interval is a lower "
+                       f"bound (give the points' covariance or their noise)")
         for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
                                                                     "EI/L")):
             worst = float(np.max(rel[part]))

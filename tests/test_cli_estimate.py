@@ -13,9 +13,18 @@ ROD_FILE = Path(__file__).parents[1] / "scenarios" / "rods" / "paper_sim.toml"
 
 
 def bent_points(n=50):
-    s = np.linspace(0, 0.26, n)
-    th = 6 * s
-    return np.stack([np.sin(th) / 6, (1 - np.cos(th)) / 6, 0.3 * s**2], -1)
+    """n exact points of the paper's rod under a 3D tip load (the estimator's own model).
+
+    A rod's shape: a curve no rod takes (an analytic helix-like curve) is flagged as smoothed
+    points when its noise is estimated (the rod model's residual far above the sixth
+    differences' noise, docs/estimator.md).
+    """
+    from rodload import kirchhoff_shape_from_tip_wrench
+
+    rod = load_rod(ROD_FILE)
+    shape = kirchhoff_shape_from_tip_wrench(rod, (0.2, 0.4, -0.3), (0.01, 0.0, 0.02),
+                                            extensible=True)
+    return shape.positions(np.linspace(0, rod.length, n))
 
 
 def write_csv(path, points, header="s,x,y,z,extra"):
