@@ -773,9 +773,8 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
                                s_start=float(cover.s_start[0]), point_covariance=cov)
     out = _estimate_chunk(checked, rod, g, method, k, min_deflection,
                           _literal(method, frames), cover.s_start, cover.at_tip,
-                          _noise_per_shape(noise, None if cov is None else
-                                           std_from_covariance(cov) if point_std is None
-                                           else point_std, (1, len(p))))[0]
+                          _noise_per_shape(noise, point_std if cov is None else
+                                           std_from_covariance(cov), (1, len(p))))[0]
     if out and cov is not None:
         out.__dict__["point_covariance"] = cov  # a frozen result, built by `_frozen`
     return out
