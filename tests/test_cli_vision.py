@@ -87,6 +87,10 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     pf = read_points_file(out)
     assert pf.points.shape == (40, 3) and pf.complete and pf.reliable
     assert pf.std[0] == 0 and np.all(pf.std[1:] > 0)  # the clamp is given: exact
+    # the full covariance in the file's block, its diagonal the std column's (9 digits)
+    assert pf.covariance.shape == (40, 3, 40, 3)
+    np.testing.assert_allclose(np.sqrt(np.einsum("iaia->i", pf.covariance) / 3), pf.std,
+                               rtol=1e-6, atol=1e-6 * pf.std.max())
     # the calibration's world frame is the clamp's (world board): the curve starts there
     np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
     assert rms_to_curve(pf.points, curve) < 50e-6

@@ -182,3 +182,31 @@ def test_smoothed_points_are_flagged_and_independent_noise_is_not():
     assert estimate_tip_wrench(P, ROD, G).smoothed_points is None
     # a stated noise or covariance is taken as given: no test
     assert estimate_tip_wrench(smoothed(P), ROD, G, noise=5e-6).smoothed_points is None
+
+
+def test_cli_estimate_uses_the_covariance_block_and_an_exact_clamp_point(tmp_path, capsys):
+    # a reconstruction-like points file: the clamp's point exact (std 0), errors correlated
+    # along the rod and their covariance in the file's block: model and kirchhoff exit 0
+    from pathlib import Path
+
+    from rodload import write_points_file
+    from rodload_cli.main import main
+
+    rod_file = Path(__file__).parents[1] / "scenarios" / "rods" / "paper_sim.toml"
+    rod = rodload.load_rod(rod_file)
+    c = smooth_covariance(sigma=3e-6)
+    lam, vec = np.linalg.eigh(c.reshape(150, 150))
+    error = (vec * np.sqrt(np.clip(lam, 0, None))) @ np.random.default_rng(3).normal(size=150)
+    P = model_points(rod=rod) + error.reshape(50, 3)
+    path = tmp_path / "points.csv"
+    write_points_file(path, PointsFile(points=P, std=np.sqrt(np.einsum("iaia->i", c) / 3),
+                                       complete=True, clamp_position=np.zeros(3),
+                                       clamp_direction=np.array([1.0, 0, 0]), covariance=c))
+    for method in ("model", "kirchhoff"):
+        status = main(["estimate", "--points", str(path), "--rod", str(rod_file), "--method",
+                       method, "--json"])
+        out = capsys.readouterr().out
+        assert status == 0, out
+        want = estimate_tip_wrench(P, rod, method=method, point_covariance=c)
+        got = __import__("json").loads(out)
+        np.testing.assert_allclose(got["force_std"], want.std[:3], rtol=1e-6)

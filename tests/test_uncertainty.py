@@ -244,7 +244,7 @@ def test_unflagged_estimates_of_nearly_straight_rods_hold_within_3_std(method):
 
 def test_unknown_standard_deviation_is_flagged():
     est = estimate_tip_wrench(noisy(SHAPE_3D[0], 5e-6, 1)[0], ROD)
-    est.__dict__["covariance"] = np.full((6, 6), np.nan)  # as from rank-deficient systems
+    est.__dict__["noise_covariance"] = np.full((6, 6), np.nan)  # as from rank-deficient systems
     assert est.flags == ("uncertain force: standard deviation unknown (the propagation met "
                          "rank-deficient systems)", "uncertain moment: standard deviation "
                          "unknown (the propagation met rank-deficient systems)")
