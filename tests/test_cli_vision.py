@@ -100,6 +100,13 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
                    "shear_modulus = 24e9\ndensity = 3032.0\n")
     assert main(["estimate", "--points", str(out), "--rod", str(rod), "--json"]) == 0
     assert "force" in json.loads(capsys.readouterr().out)
+    # the same points as a plain x, y, z file: smoothed points, their noise unknown, the
+    # interval a lower bound (exit 6, docs/estimator.md "Correlated point errors")
+    plain = root / "plain.csv"
+    np.savetxt(plain, pf.points, delimiter=",", header="x,y,z", comments="")
+    assert main(["estimate", "--points", str(plain), "--rod", str(rod), "--json"]) == 6
+    flags = json.loads(capsys.readouterr().out)["flags"]
+    assert any(f.startswith("smoothed points: the rod model leaves") for f in flags), flags
 
 
 def _reconstruct(root, left, right, tmp_path):
