@@ -216,3 +216,16 @@ def looks_smoothed(ratio: float, rho: float, sigma: float, length: float) -> boo
     autocorrelation up to 0.8), and 4 of 60 reconstructions had about 0 (-0.03 to -0.01).
     """
     return bool(ratio > SMOOTHED_RATIO and sigma > SMOOTHED_MIN_SIGMA * length)
+
+
+_SMOOTHING_CACHE: dict = {}
+
+
+def smoothing_statistic_cached(points, rod, gravity, start, fit):
+    """`smoothing_statistic`, kept for the last few shapes (every method of one shape)."""
+    key = (points.tobytes(), rod, gravity.tobytes(), fit is None)
+    if key not in _SMOOTHING_CACHE:
+        if len(_SMOOTHING_CACHE) > 8:
+            _SMOOTHING_CACHE.pop(next(iter(_SMOOTHING_CACHE)))
+        _SMOOTHING_CACHE[key] = smoothing_statistic(points, rod, gravity, start, fit)
+    return _SMOOTHING_CACHE[key]

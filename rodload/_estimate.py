@@ -28,14 +28,14 @@ from rodload._correlated import (
     correlated_noise,
     looks_smoothed,
     propagate,
-    smoothing_statistic,
+    smoothing_statistic_cached,
     std_from_covariance,
 )
 from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import REL_STD_KEYS, Rod
-from rodload._rod_uncertainty import rod_wrench_covariance
+from rodload._rod_uncertainty import rod_wrench_covariance, wrench_with_rod
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
@@ -210,30 +210,7 @@ class TipWrench:
         rod = self._need_problem().rod
         if not any(getattr(rod, key) for key in REL_STD_KEYS):
             return np.zeros((6, 6))
-        return rod_wrench_covariance(rod, self._wrench_with_rod)
-
-    def _wrench_with_rod(self, rod: Rod) -> np.ndarray:
-        """The same method on the same points with another rod, shape (6,) [N, N m]."""
-        pb = self._need_problem()
-        if self.method == "model":
-            from rodload._model_fit import fit_rod_model
-
-            fit = self.fit
-            if self.point_covariance is not None:
-                given = {"point_covariance": self.point_covariance}
-            elif self.noise is None:
-                given = {}
-            else:
-                given = {"noise": self.noise} if np.ndim(self.noise) == 0 else {
-                    "point_std": self.noise}
-            # the clamp held at the fitted pose (fitted or given)
-            return fit_rod_model(pb.points, rod, pb.gravity, clamp_position=fit.clamp_position,
-                                 clamp_direction=fit.clamp_direction, start=self.wrench,
-                                 **given).wrench
-        P = pb.points.T[:, None, :].copy()
-        return _solve_chunk(_checked(P), rod, pb.gravity, self.method, self.window,
-                            pb.literal_frames, _spline_noise(self.method, [self.noise])
-                            )[1].wrench[0]
+        return rod_wrench_covariance(rod, lambda other: wrench_with_rod(self, other))
 
     @cached_property
     def noise_covariance(self) -> np.ndarray:
@@ -359,7 +336,7 @@ class TipWrench:
         if self.noise is not None or self.point_covariance is not None or not self.at_tip \
                 or self.s_start > 0.01 * pb.rod.length:
             return None
-        stat = _smoothing_statistic_cached(pb.points, pb.rod, pb.gravity, self.wrench,
+        stat = smoothing_statistic_cached(pb.points, pb.rod, pb.gravity, self.wrench,
                                            self.fit if self.method == "model" else None)
         return stat if looks_smoothed(*stat, pb.rod.length) else None
 
@@ -385,19 +362,6 @@ class TipWrench:
             raise ValueError("TipWrench: this estimate carries no points to propagate the "
                              "noise from (it was not made by estimate_tip_wrench)")
         return self._problem
-
-
-_SMOOTHING_CACHE: dict = {}
-
-
-def _smoothing_statistic_cached(points, rod, gravity, start, fit):
-    """`smoothing_statistic`, kept for the last few shapes (every method of one shape)."""
-    key = (points.tobytes(), rod, gravity.tobytes(), fit is None)
-    if key not in _SMOOTHING_CACHE:
-        if len(_SMOOTHING_CACHE) > 8:
-            _SMOOTHING_CACHE.pop(next(iter(_SMOOTHING_CACHE)))
-        _SMOOTHING_CACHE[key] = smoothing_statistic(points, rod, gravity, start, fit)
-    return _SMOOTHING_CACHE[key]
 
 
 @dataclass(frozen=True)
