@@ -168,8 +168,13 @@ def run(args) -> int:
         "force_interval95": result.interval95[:3].tolist(),
         "moment_interval95": result.interval95[3:].tolist(),
         "noise": float(np.median(result.point_noise)),
-        "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
-                       "the method's bias on exact points is not included",
+        "uncertainty": ("point errors propagated with the points file's covariance "
+                        "(correlated along the rod)" if result.point_covariance is not None
+                        else "point noise propagated (independent Gaussian noise of std "
+                             "`noise`)")
+                       + ("; the rod's stated uncertainty of E, G and r included"
+                          if np.any(result.rod_covariance) else "")
+                       + "; the method's bias on exact points is not included",
         "reliable": result.reliable and pf.reliable is not False,
         "flags": list(result.flags) + ([f"the points are flagged unreliable: "
                                          f"{pf.flags or 'no reason given'}"]
