@@ -23,10 +23,19 @@ import numpy as np
 import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline, noise_level
+from rodload._correlated import (
+    checked_covariance,
+    correlated_noise,
+    looks_smoothed,
+    propagate,
+    smoothing_statistic_cached,
+    std_from_covariance,
+)
 from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
-from rodload._rod import Rod
+from rodload._rod import REL_STD_KEYS, Rod
+from rodload._rod_uncertainty import rod_wrench_covariance, wrench_with_rod
 from rodload._selfweight import _selfweight_cf
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
@@ -120,6 +129,9 @@ class TipWrench:
     fit : ModelFit or None
         The fit behind a "model" estimate (clamp wrench, arc lengths, chi-square); None for
         the curvature methods.
+    point_covariance : ndarray, shape (n_points, 3, n_points, 3) or None
+        The points' full covariance given to the estimate [m^2] (errors correlated along the
+        rod); None: independent noise of `point_noise`.
 
     Notes
     -----
@@ -148,6 +160,7 @@ class TipWrench:
     method_flags: tuple = ()
     _problem: _Problem | None = field(default=None, repr=False, compare=False)
     fit: object | None = None
+    point_covariance: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def __bool__(self) -> bool:
         return True
@@ -181,7 +194,27 @@ class TipWrench:
 
     @cached_property
     def covariance(self) -> np.ndarray:
-        """Covariance of (force, moment) from independent Gaussian point noise, shape (6, 6).
+        """Covariance of (force, moment), shape (6, 6): `noise_covariance` + `rod_covariance`.
+
+        [N^2, N^2 m, N^2 m^2]
+        """
+        return self.noise_covariance + self.rod_covariance
+
+    @cached_property
+    def rod_covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from the rod's stated uncertainty, shape (6, 6).
+
+        The rod's relative standard deviations of E, G and the radius through the method
+        itself (`rodload._rod_uncertainty`); zeros when the rod states none.
+        """
+        rod = self._need_problem().rod
+        if not any(getattr(rod, key) for key in REL_STD_KEYS):
+            return np.zeros((6, 6))
+        return rod_wrench_covariance(rod, lambda other: wrench_with_rod(self, other))
+
+    @cached_property
+    def noise_covariance(self) -> np.ndarray:
+        """Covariance of (force, moment) from the point noise, shape (6, 6).
 
         "kirchhoff", "paper": J diag(sigma_i^2) J^T (the delta method), with J the `jacobian`
         and sigma_i the `point_noise` of each coordinate of point i. "bspline": a parametric
@@ -198,6 +231,8 @@ class TipWrench:
         """
         if self.method == "bspline":
             return self._bootstrap_covariance()
+        if self.point_covariance is not None:  # J C J^T (rodload._correlated)
+            return propagate(self.jacobian, self.point_covariance)
         J = self.jacobian.reshape(6, -1)
         Js = J * np.repeat(self.point_noise, 3)[None, :]
         return Js @ Js.T
@@ -208,7 +243,10 @@ class TipWrench:
         fit = _smoothing_fit(pb.points, None if self.noise is None else float(
             np.sqrt(np.mean(sigma**2))))[0][0]
         rng = np.random.default_rng(BOOTSTRAP_SEED)
-        shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        if self.point_covariance is None:
+            shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+        else:
+            shapes = fit + correlated_noise(self.point_covariance, BOOTSTRAP_REPLICATES, rng)
         P = shapes.transpose(2, 0, 1).copy()
         spline_noise = _spline_noise(self.method, [self.noise] * BOOTSTRAP_REPLICATES)
         wrenches = []
@@ -259,10 +297,21 @@ class TipWrench:
         out = list(self.method_flags)
         scales = np.array([rod.bending_stiffness / rod.length**2] * 3
                           + [rod.bending_stiffness / rod.length] * 3)
-        rel = self.std / scales
+        # the shape's information: the point noise's part (the rod's own uncertainty scales
+        # the whole wrench, whatever the shape says)
+        rel = np.sqrt(np.diagonal(self.noise_covariance)) / scales
         if not self.calibrated:
             out.append(f"uncalibrated: the {self.method} method's covariance understates its "
                        f"errors (its smoothing's bias and its smoothing weight's variation)")
+        smoothed = self.smoothed_points
+        if smoothed is not None:
+            ratio, rho, sigma = smoothed
+            out.append(f"smoothed points: the rod model leaves residuals of {sigma:.2g} m, "
+                       f"{ratio:.3g} times the noise the points' sixth differences show "
+                       f"(residuals' lag-1 autocorrelation along the rod {rho:.2f}): the "
+                       f"points' errors are smooth, not independent (smoothed points, or a "
+                       f"shape the rod model does not hold for), and the interval is a lower "
+                       f"bound (give the points' covariance or their noise)")
         for name, part, unit in (("force", slice(0, 3), "EI/L^2"), ("moment", slice(3, 6),
                                                                     "EI/L")):
             worst = float(np.max(rel[part]))
@@ -273,6 +322,23 @@ class TipWrench:
                 out.append(f"uncertain {name}: standard deviation {worst:.3g} {unit}, above "
                            f"{MAX_RELATIVE_STD:g} {unit}")
         return tuple(out)
+
+    @cached_property
+    def smoothed_points(self) -> tuple[float, float, float] | None:
+        """(ratio, rho, sigma [m]) when the points look smoothed, else None.
+
+        Only for an estimate whose noise was estimated from the points (no `noise`,
+        `point_std` or `point_covariance`) of a whole shape: `rodload._correlated`'s
+        `smoothing_statistic` (the rod model's residual against the sixth differences' noise
+        level, and its correlation along the rod) and `looks_smoothed`.
+        """
+        pb = self._need_problem()
+        if self.noise is not None or self.point_covariance is not None or not self.at_tip \
+                or self.s_start > 0.01 * pb.rod.length:
+            return None
+        stat = smoothing_statistic_cached(pb.points, pb.rod, pb.gravity, self.wrench,
+                                           self.fit if self.method == "model" else None)
+        return stat if looks_smoothed(*stat, pb.rod.length) else None
 
     @property
     def calibrated(self) -> bool:
@@ -571,7 +637,9 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
                         clamp_position=None, clamp_direction=None,
                         allow_partial: bool = False, fit_clamp: bool = False,
                         point_std: npt.ArrayLike | None = None,
-                        noise: float | None = None) -> TipWrench | SingularEstimate:
+                        noise: float | None = None,
+                        point_covariance: npt.ArrayLike | None = None
+                        ) -> TipWrench | SingularEstimate:
     """Tip force and moment of a rod from its sampled shape.
 
     Parameters
@@ -616,6 +684,14 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         "bspline" method also chooses its smoothing for it (for `point_std`, its root mean
         square; with neither, estimated per shape). "model" weights its fit and its
         chi-square test with them; with neither, it estimates the noise from its residual.
+        A zero `point_std` is an exact point, allowed at the clamp only ("model" leaves it
+        out of its fit: the clamp pose carries it).
+    point_covariance : array_like, shape (n_points, 3, n_points, 3) or (3 n, 3 n), optional
+        The points' full covariance [m^2] (errors correlated along the rod, as a
+        reconstruction's: `CurveReconstruction.covariance`, a points file's covariance
+        block), instead of `point_std` or `noise`. "kirchhoff", "paper": J C J^T;
+        "bspline": its bootstrap draws correlated errors; "model": generalised least squares
+        (docs/estimator.md, "Correlated point errors").
 
     Returns
     -------
@@ -647,15 +723,25 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     checked, g, k = _check_inputs(p, rod, gravity, method, window, min_deflection)
     cover = coverage_of_points(checked.P.transpose(1, 2, 0), rod.length,
                                clamp_pose(clamp_position, clamp_direction), allow_partial)
+    cov = None
+    if point_covariance is not None:
+        if noise is not None or point_std is not None:
+            raise ValueError("point_covariance: expected it alone, without noise or point_std, "
+                             "got both")
+        cov = checked_covariance(point_covariance, len(p))
     if method == "model":  # a least-squares fit of the rod model (rodload._model_fit)
         _model_needs_tip(cover, clamp_position, clamp_direction)
         return _model_estimate(p, rod, g, window=window, frames=frames,
                                clamp_position=clamp_position, clamp_direction=clamp_direction,
                                fit_clamp=fit_clamp, point_std=point_std, noise=noise,
-                               s_start=float(cover.s_start[0]))
-    return _estimate_chunk(checked, rod, g, method, k, min_deflection,
-                           _literal(method, frames), cover.s_start, cover.at_tip,
-                           _noise_per_shape(noise, point_std, (1, len(p))))[0]
+                               s_start=float(cover.s_start[0]), point_covariance=cov)
+    out = _estimate_chunk(checked, rod, g, method, k, min_deflection,
+                          _literal(method, frames), cover.s_start, cover.at_tip,
+                          _noise_per_shape(noise, point_std if cov is None else
+                                           std_from_covariance(cov), (1, len(p))))[0]
+    if out and cov is not None:
+        out.__dict__["point_covariance"] = cov  # a frozen result, built by `_frozen`
+    return out
 
 
 def _model_needs_tip(cover, clamp_position, clamp_direction) -> None:
@@ -781,7 +867,7 @@ def _frozen(cls, **fields):
 
 def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, window=None,
                     frames=None, clamp_position=None, clamp_direction=None, fit_clamp=False,
-                    point_std=None, noise=None, s_start=0.0):
+                    point_std=None, noise=None, s_start=0.0, point_covariance=None):
     """`estimate_tip_wrench(..., method="model")`: the fit as a `TipWrench`.
 
     A rank-deficient fit (condition above `MAX_CONDITION`) is a `SingularEstimate`; a fit
@@ -809,6 +895,7 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     fit = fit_rod_model(points, rod, gravity, clamp_position=clamp_position,
                         clamp_direction=clamp_direction, fit_clamp=fit_clamp,
                         point_std=point_std, noise=noise, start=start,
+                        point_covariance=point_covariance,
                         start_name="kirchhoff")
     P = np.asarray(points, dtype=float)
     chord = P[-1] - P[0]
@@ -832,15 +919,18 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     kappa = np.sqrt(b2)
     bent = b2 > (1e-12 / rod.length) ** 2
     torsion = np.where(bent, np.sum(b * p3, axis=1) / np.where(bent, b2, 1.0), 0.0)
+    if point_covariance is not None:
+        point_std = std_from_covariance(point_covariance)
     given = None if noise is None and point_std is None else (
         float(noise) if point_std is None else np.asarray(point_std, dtype=float))
     return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
                    residual=float(np.sqrt(np.mean(np.sum(fit.residuals**2, axis=1)))),
-                   condition=fit.condition, covariance=fit.covariance,
+                   condition=fit.condition, noise_covariance=fit.covariance,
                    residual_covariance=fit.covariance, curvature=kappa,
-                   torsion=torsion, moments=m, used=np.arange(len(P)), method="model",
+                   torsion=torsion, moments=m, used=fit.used, method="model",
                    window=None, frames=None, s_start=float(s_start), at_tip=True,
                    noise=given, method_flags=tuple(fit.flags), fit=fit,
+                   point_covariance=point_covariance,
                    _problem=_frozen(_Problem, points=P, rod=rod,
                                     gravity=np.asarray(gravity, dtype=float),
                                     literal_frames=False))

@@ -16,8 +16,10 @@ Exit status: 0 done, 2 bad input, 3 singular (no estimate; the reason is printed
 --allow-partial accepts it and the output says the wrench is the internal one at the last
 point), 6 done but flagged unreliable (the flags are printed).
 
-The uncertainty propagates the point noise: --noise if given, else the points file's std
-column, else the noise estimated from the points.
+The uncertainty propagates the point noise: --noise if given, else the points file's
+covariance block (errors correlated along the rod), else its std column, else the noise
+estimated from the points; and the rod's own uncertainty (its file's relative standard
+deviations of E, G and the radius).
 
 With --points DIR (its *.csv files) or a quoted glob ('shapes/*.csv'), every file is
 estimated in this one process with the same options: one CSV row per file on standard
@@ -222,6 +224,8 @@ def estimate_points(args) -> dict:
         if not (math.isfinite(args.noise) and args.noise >= 0):
             raise CliError(f"--noise: expected a standard deviation >= 0 [m], got {args.noise}")
         kwargs["noise"] = args.noise
+    elif pf.covariance is not None:  # errors correlated along the rod (a reconstruction's)
+        kwargs["point_covariance"] = pf.covariance
     elif pf.std is not None:
         kwargs["point_std"] = pf.std
     try:
@@ -268,8 +272,13 @@ def estimate_points(args) -> dict:
         "force_interval95": result.interval95[:3].tolist(),
         "moment_interval95": result.interval95[3:].tolist(),
         "noise": float(np.median(noise)),
-        "uncertainty": "point noise propagated (independent Gaussian noise of std `noise`); "
-                       "the method's bias on exact points is not included",
+        "uncertainty": ("point errors propagated with the points file's covariance "
+                        "(correlated along the rod)" if result.point_covariance is not None
+                        else "point noise propagated (independent Gaussian noise of std "
+                             "`noise`)")
+                       + ("; the rod's stated uncertainty of E, G and r included"
+                          if np.any(result.rod_covariance) else "")
+                       + "; the method's bias on exact points is not included",
         "reliable": result.reliable and pf.reliable is not False,
         "flags": list(result.flags) + ([f"the points are flagged unreliable: "
                                          f"{pf.flags or 'no reason given'}"]

@@ -87,6 +87,10 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
     pf = read_points_file(out)
     assert pf.points.shape == (40, 3) and pf.complete and pf.reliable
     assert pf.std[0] == 0 and np.all(pf.std[1:] > 0)  # the clamp is given: exact
+    # the full covariance in the file's block, its diagonal the std column's (9 digits)
+    assert pf.covariance.shape == (40, 3, 40, 3)
+    np.testing.assert_allclose(np.sqrt(np.einsum("iaia->i", pf.covariance) / 3), pf.std,
+                               rtol=1e-6, atol=1e-6 * pf.std.max())
     # the calibration's world frame is the clamp's (world board): the curve starts there
     np.testing.assert_allclose(pf.clamp_position, 0.0, atol=1e-12)
     assert rms_to_curve(pf.points, curve) < 50e-6
@@ -96,6 +100,13 @@ def test_reconstruct_writes_points_that_estimate_reads(files, capsys):
                    "shear_modulus = 24e9\ndensity = 3032.0\n")
     assert main(["estimate", "--points", str(out), "--rod", str(rod), "--json"]) == 0
     assert "force" in json.loads(capsys.readouterr().out)
+    # the same points as a plain x, y, z file: smoothed points, their noise unknown, the
+    # interval a lower bound (exit 6, docs/estimator.md "Correlated point errors")
+    plain = root / "plain.csv"
+    np.savetxt(plain, pf.points, delimiter=",", header="x,y,z", comments="")
+    assert main(["estimate", "--points", str(plain), "--rod", str(rod), "--json"]) == 6
+    flags = json.loads(capsys.readouterr().out)["flags"]
+    assert any(f.startswith("smoothed points: the rod model leaves") for f in flags), flags
 
 
 def _reconstruct(root, left, right, tmp_path):
