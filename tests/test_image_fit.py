@@ -192,3 +192,19 @@ def test_the_calibration_covariance_propagates_as_its_draws_do(scene, estimate):
     ratio = np.std(draws, axis=0, ddof=1) / predicted
     print("spread of the draws / propagated", np.round(ratio, 2))
     assert np.all((ratio > 0.5) & (ratio < 1.8))
+
+
+def test_the_rods_stated_uncertainty_enters_the_interval(scene, estimate):
+    """A rod file's 5 % relative std of E: the wrench's rod part is about 5 % of the
+    bending part of the wrench (the image fit refitted with E scaled)."""
+    import dataclasses
+
+    cameras, images, _ = scene
+    uncertain = dataclasses.replace(ROD, young_modulus_rel_std=0.05)
+    est = estimate_from_images(images, cameras, uncertain, extensible=False,
+                               initial=estimate.fit)
+    rod_std = np.sqrt(np.diagonal(est.rod_covariance))
+    assert np.allclose(est.covariance, est.noise_covariance + est.rod_covariance)
+    # the tip force scales with EI but for the weight: its rod part near 5 % of |f|
+    print("rod std / |f|", rod_std[:3] / np.linalg.norm(FORCE))
+    assert 0.04 < np.linalg.norm(rod_std[:3]) / np.linalg.norm(FORCE) < 0.06  # measured 5.0 %

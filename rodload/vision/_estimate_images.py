@@ -18,7 +18,8 @@ from rodload._errors import DidNotConverge, PartialShapeError
 from rodload._estimate import TipWrench, _frozen, _Problem, estimate_tip_wrench
 from rodload._inputs import unit_vector3, vector3
 from rodload._model_fit import _clamp_wrench_from_tip
-from rodload._rod import Rod
+from rodload._rod import REL_STD_KEYS, Rod
+from rodload._rod_uncertainty import rod_wrench_covariance
 from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import centreline_from_image
 from rodload.vision._curve import (
@@ -213,17 +214,30 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     if not best.complete:
         raise PartialShapeError("the rod is not seen whole in the views: "
                                 + "; ".join(best.missing))
-    return tip_wrench_from_fit(best, rod, g)
+    rod_covariance = np.zeros((6, 6))
+    if any(getattr(rod, key) for key in REL_STD_KEYS):
+        # the rod's stated uncertainty: the same fit with E, G, r scaled, from this optimum
+        rod_covariance = rod_wrench_covariance(rod, lambda other: fit_rod_to_centrelines(
+            cameras, lines, other, start=best.state, **kwargs).wrench)
+    return tip_wrench_from_fit(best, rod, g, rod_covariance)
 
 
-def tip_wrench_from_fit(fit: ImageFit, rod: Rod, gravity: np.ndarray) -> TipWrench:
-    """The `TipWrench` (method "image") of an image fit."""
+def tip_wrench_from_fit(fit: ImageFit, rod: Rod, gravity: np.ndarray,
+                        rod_covariance: np.ndarray | None = None) -> TipWrench:
+    """The `TipWrench` (method "image") of an image fit.
+
+    Its `noise_covariance` is the fit's (pixels and calibration), `rod_covariance` the rod's
+    stated uncertainty's (zeros by default); no smoothed-points test (no points were given).
+    """
     sh = fit.shape
     m = sh.moments(fit.s)
     return _frozen(TipWrench, force=fit.tip_force, moment=fit.tip_moment,
                    residual=float(np.sqrt(np.mean([v**2 for v in fit.view_rms.values()]))),
-                   condition=float("nan"), covariance=fit.covariance,
-                   residual_covariance=fit.covariance,
+                   condition=float("nan"), noise_covariance=fit.covariance,
+                   rod_covariance=np.zeros((6, 6)) if rod_covariance is None
+                   else rod_covariance,
+                   residual_covariance=fit.covariance, smoothed_points=None,
+                   point_covariance=None,
                    curvature=np.linalg.norm(np.cross(sh.tangents(fit.s), m), axis=1)
                    / rod.bending_stiffness,
                    torsion=np.full(len(fit.s), np.nan), moments=m,
