@@ -180,27 +180,161 @@ class _Stage:
         return out
 
 
-def calibration_covariance(record: CalibrationRecord) -> tuple[np.ndarray, dict]:
+ERROR_MODELS = ("view offset", "white")
+
+
+def calibration_covariance(record: CalibrationRecord,
+                           errors: str = "view offset") -> tuple[np.ndarray, dict]:
     """The covariance of the calibration vector, propagated through the calibration's stages.
 
     Parameters
     ----------
     record : CalibrationRecord
         The stages' data and results (`calibrate_cameras_from_corners` makes it).
+    errors : {"view offset", "white"}
+        The corners' error model. ``"white"``: independent errors of each camera's
+        calibrateCamera residual variance s_c^2 on all its corners, the world board's
+        included: ``C = A diag(s^2) A^T``. ``"view offset"`` (default): the board views as
+        in "white"; the world board's corners, a single oblique view whose detection errors
+        are larger and share an offset, as independent errors of the world fit's own
+        residual variance s_w^2 plus a common 2D offset per camera's view of it, of variance
+        tau_w^2 per coordinate (`view_offset_variance`, from the world fit's residuals):
+        ``C = A diag(s^2) A^T + tau_w^2 sum_c (A B_c)(A B_c)^T``, B_c (n_y, 2) the offset's
+        derivative (ones on camera c's world-board x, respectively y, coordinates).
 
     Returns
     -------
     covariance : ndarray, shape (n, n)
         Of `CameraSet.calibration_vector`, in `CameraSet.calibration_names`' order (per
-        camera fx, fy, cx, cy [px], distortion, world2cam rvec [rad], t [m]):
-        ``A diag(s^2) A^T`` with A of `calibration_sensitivity`.
+        camera fx, fy, cx, cy [px], distortion, world2cam rvec [rad], t [m]), A of
+        `calibration_sensitivity`.
     residual_std : dict of str to float
-        Per camera, the corners' residual standard deviation per coordinate [px] that scales
-        it (its calibrateCamera residuals over their degrees of freedom).
+        Per camera, the corners' residual standard deviation per coordinate [px] of its
+        calibrateCamera fit; with ``"view offset"`` and a world board, also ``"world"`` (s_w)
+        and ``"world offset"`` (tau_w) [px].
+
+    Raises
+    ------
+    ValueError
+        `errors` not one of `ERROR_MODELS`.
+
+    Notes
+    -----
+    Measured on rendered boards (docs/vision.md, "The calibration parameters and their
+    covariance"): the board views' errors are close to white (their common offset is
+    within 0.002 px of what white noise gives), the world board's are not: seen obliquely,
+    its corners err by 0.037 px per coordinate against 0.024 px on the board views, and share
+    an offset of up to 0.02 px, the same for the same pose. The world fit's 6 parameters
+    absorb most of such an offset and pass it to every camera's world pose, which white
+    errors of the board views' variance understate.
+
+    References
+    ----------
+    Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section 5.2
+    (the method of moments for a one-way random-effects model, ANOVA estimators).
+    Liang, K.-Y., Zeger, S. L. Longitudinal data analysis using generalized linear models,
+    Biometrika 73 (1986) 13-22 (errors correlated within clusters).
     """
+    if errors not in ERROR_MODELS:
+        raise ValueError(f"expected errors one of {ERROR_MODELS}, got {errors!r}")
     A, sigma2, residual_std = calibration_sensitivity(record)
-    covariance = (A * sigma2) @ A.T
+    extra = np.zeros((A.shape[0], A.shape[0]))
+    if errors == "view offset" and record.world2ref is not None:
+        rows, r, J, groups = world_board_residuals(record)
+        s2_world, tau2 = view_offset_variance(r, J, groups)
+        sigma2 = sigma2.copy()
+        sigma2[rows] = s2_world
+        A_world = A[:, rows]
+        for g in groups:
+            AB = np.stack([A_world[:, g][:, 0::2].sum(1), A_world[:, g][:, 1::2].sum(1)], 1)
+            extra += tau2 * AB @ AB.T
+        residual_std = {**residual_std, "world": float(np.sqrt(s2_world)),
+                        "world offset": float(np.sqrt(tau2))}
+    covariance = (A * sigma2) @ A.T + extra
     return 0.5 * (covariance + covariance.T), residual_std
+
+
+def view_offset_variance(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[float, float]:
+    """Variances of white corner errors and of a common 2D offset per view, from residuals.
+
+    The corners' errors e = w + B delta: w white of variance s^2 per coordinate, delta a 2D
+    offset per view (group) of variance tau^2 per coordinate; the fit's residuals are
+    ``r = M e``, ``M = I - J J^+``. With P = B B^T, the moments ``r^T r`` and ``r^T P r``
+    have expectations ``s^2 tr(M) + tau^2 tr(M P)`` and ``s^2 tr(P M) + tau^2 tr(P M P M)``;
+    solved for (s^2, tau^2), tau^2 clipped at 0 (then s^2 = r^T r / tr(M)).
+
+    Parameters
+    ----------
+    r : ndarray, shape (m,)
+        Residuals (x0, y0, x1, y1, ...) [px].
+    J : ndarray, shape (m, p)
+        Their Jacobian by the fit's parameters.
+    groups : list of slice
+        The rows of each view, consecutive (x, y) pairs.
+
+    Returns
+    -------
+    s2, tau2 : float
+        [px^2].
+
+    References
+    ----------
+    Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section
+    5.2 (ANOVA estimators of variance components).
+    """
+    m = len(r)
+    M = np.eye(m) - J @ np.linalg.pinv(J)
+    P = np.zeros((m, m))
+    for g in groups:
+        n = (g.stop - g.start) // 2
+        B = np.tile(np.eye(2), (n, 1))
+        P[g, g] = B @ B.T
+    MP = M @ P
+    lhs = np.array([[np.trace(M), np.trace(MP)], [np.trace(MP), np.trace(MP @ MP)]])
+    rhs = np.array([r @ r, r @ P @ r])
+    s2, tau2 = np.linalg.solve(lhs, rhs)
+    if tau2 < 0:
+        return float(r @ r / lhs[0, 0]), 0.0
+    return float(s2), float(tau2)
+
+
+def world_board_residuals(record: CalibrationRecord) -> tuple[slice, np.ndarray, np.ndarray,
+                                                               list]:
+    """The world fit's residuals and their Jacobian by the reference's world pose.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        With a world board (``world2ref`` not None).
+
+    Returns
+    -------
+    rows : slice
+        The world board's coordinates in `calibration_sensitivity`'s y.
+    r : ndarray, shape (m,)
+        Corners minus their projection at the calibration's values [px], camera by camera
+        in ``record.world_corners``' order.
+    J : ndarray, shape (m, 6)
+        d projection / d world2ref (rvec, t).
+    groups : list of slice
+        Each camera's rows in r.
+    """
+    relative = {record.names[0]: None}
+    for i, j, _, R, T in record.pairs:
+        pair = _pose(R, T)
+        relative[j] = pair if relative[i] is None else compose_poses([relative[i], pair])[0]
+    rs, Js, groups = [], [], []
+    for c, corners in record.world_corners:
+        chain = [record.world2ref] + ([] if relative[c] is None else [relative[c]])
+        px, _, d_poses = project_with_jacobian(record.world_points, chain,
+                                               *record.intrinsics[c])
+        groups.append(slice(sum(len(x) for x in rs), sum(len(x) for x in rs) + len(px)))
+        rs.append(np.asarray(corners, dtype=float).ravel() - px)
+        Js.append(d_poses[0])
+    r = np.concatenate(rs)
+    n_y = sum(2 * len(obj) for c in record.names for obj in record.corners[c]
+              if obj is not None)
+    return slice(n_y, n_y + len(r)), r, np.vstack(Js), groups
 
 
 def calibration_sensitivity(record: CalibrationRecord) -> tuple[np.ndarray, np.ndarray, dict]:
