@@ -1,0 +1,75 @@
+"""The calibration covariance's "view offset" model against a Monte-Carlo spread: a
+synthetic two-camera calibration whose world-board views each carry a common random 2D
+offset on top of white noise (rodload/vision/_calibration_covariance.py)."""
+
+import numpy as np
+import pytest
+
+from rodload.vision._calibration_covariance import calibration_covariance, view_offset_variance
+from rodload.vision._camera_calibration import _calibrate
+from tests.test_calibration_covariance import BOARD, SIZE, _board_poses, _corners, _rig
+
+WHITE = 0.05  # [px] per coordinate, every corner
+OFFSET = 0.1  # [px] per coordinate, each camera's world-board view as a whole
+TRIALS = 60
+
+
+def _trials():
+    cams = _rig(2)
+    poses, world_pose = _board_poses(8)
+    corners, world = _corners(cams, poses, world_pose, [("a", "b")] * len(poses))
+    rng = np.random.default_rng(5)
+    x, cov = [], {"white": [], "view offset": []}
+    for _ in range(TRIALS):
+        noisy = {n: [c + rng.normal(0, WHITE, c.shape) for c in cs] for n, cs in corners.items()}
+        noisy_world = [(n, c + rng.normal(0, WHITE, c.shape) + rng.normal(0, OFFSET, 2))
+                       for n, c in world]
+        cal, record = _calibrate(noisy, {"a": SIZE, "b": SIZE}, BOARD, noisy_world,
+                                 world_pose, 3)
+        x.append(cal.calibration_vector())
+        for model in cov:
+            cov[model].append(calibration_covariance(record, model)[0])
+    return np.array(x), {m: np.mean(c, axis=0) for m, c in cov.items()}
+
+
+def test_view_offset_covariance_matches_the_spread_where_white_is_too_small():
+    # measured (60 trials): "view offset" predicted / Monte-Carlo std 0.88 to 1.11 per
+    # parameter, mean squared Mahalanobis distance 28.8 (expected n (M - 1) / M = 29.5);
+    # "white" 0.42 on the cameras' t along the offset, Mahalanobis 481. A std ratio over 60
+    # trials is known to +-0.09 (1 sigma): the bounds are about 3.5 sigma.
+    x, cov = _trials()
+    spread = np.cov(x.T)
+    ratio = {m: np.sqrt(np.diag(c) / np.diag(spread)) for m, c in cov.items()}
+    d = x - x.mean(0)
+    m2 = {m: float(np.mean(np.einsum("ij,jk,ik->i", d, np.linalg.inv(c), d)))
+          for m, c in cov.items()}
+    expected = x.shape[1] * (TRIALS - 1) / TRIALS
+    assert np.all((ratio["view offset"] > 0.7) & (ratio["view offset"] < 1.35)), ratio
+    assert abs(m2["view offset"] - expected) < 6, m2
+    assert ratio["white"].min() < 0.6, ratio
+    assert m2["white"] > 4 * expected, m2
+
+
+def test_view_offset_variance_recovers_known_components():
+    # residuals of a known model: 40 views of 20 corners, s = 0.05, tau = 0.1 px, no fitted
+    # parameters but a common 2D shift of all (J: 2 columns); 40 views give tau^2 to about
+    # +-25 % (its 78 degrees of freedom), s^2 to +-4 %
+    rng = np.random.default_rng(2)
+    n_views, n_c = 40, 20
+    e = rng.normal(0, 0.05, (n_views, n_c, 2)) + rng.normal(0, 0.1, (n_views, 1, 2))
+    J = np.tile(np.eye(2), (n_views * n_c, 1))
+    r = e.ravel() - J @ np.linalg.lstsq(J, e.ravel(), rcond=None)[0]
+    groups = [slice(2 * n_c * v, 2 * n_c * (v + 1)) for v in range(n_views)]
+    s2, tau2 = view_offset_variance(r, J, groups)
+    assert s2 == pytest.approx(0.05**2, rel=0.08)
+    assert tau2 == pytest.approx(0.1**2, rel=0.5)
+
+
+def test_calibration_covariance_refuses_an_unknown_error_model():
+    cams = _rig(2)
+    poses, world_pose = _board_poses(4)
+    corners, world = _corners(cams, poses, world_pose, [("a", "b")] * len(poses))
+    _, record = _calibrate(corners, {"a": SIZE, "b": SIZE}, BOARD, world, world_pose, 3)
+    with pytest.raises(ValueError, match=r"expected errors one of \('view offset', 'white'\), "
+                                         r"got 'cluster'"):
+        calibration_covariance(record, "cluster")
