@@ -1,6 +1,7 @@
 """The calibration covariance's "view offset" model against a Monte-Carlo spread: a
-synthetic two-camera calibration whose world-board views each carry a common random 2D
-offset on top of white noise (rodload/vision/_calibration_covariance.py)."""
+synthetic two-camera calibration whose world-board views (and, in one case, every board
+view) each carry a common random 2D offset on top of white noise
+(rodload/vision/_calibration_covariance.py)."""
 
 import numpy as np
 import pytest
@@ -14,14 +15,15 @@ OFFSET = 0.1  # [px] per coordinate, each camera's world-board view as a whole
 TRIALS = 60
 
 
-def _trials():
+def _trials(board_offset: float):
     cams = _rig(2)
     poses, world_pose = _board_poses(8)
     corners, world = _corners(cams, poses, world_pose, [("a", "b")] * len(poses))
     rng = np.random.default_rng(5)
     x, cov = [], {"white": [], "view offset": []}
     for _ in range(TRIALS):
-        noisy = {n: [c + rng.normal(0, WHITE, c.shape) for c in cs] for n, cs in corners.items()}
+        noisy = {n: [c + rng.normal(0, WHITE, c.shape) + rng.normal(0, board_offset, 2)
+                     for c in cs] for n, cs in corners.items()}
         noisy_world = [(n, c + rng.normal(0, WHITE, c.shape) + rng.normal(0, OFFSET, 2))
                        for n, c in world]
         cal, record = _calibrate(noisy, {"a": SIZE, "b": SIZE}, BOARD, noisy_world,
@@ -32,12 +34,14 @@ def _trials():
     return np.array(x), {m: np.mean(c, axis=0) for m, c in cov.items()}
 
 
-def test_view_offset_covariance_matches_the_spread_where_white_is_too_small():
-    # measured (60 trials): "view offset" predicted / Monte-Carlo std 0.88 to 1.11 per
-    # parameter, mean squared Mahalanobis distance 28.8 (expected n (M - 1) / M = 29.5);
-    # "white" 0.42 on the cameras' t along the offset, Mahalanobis 481. A std ratio over 60
-    # trials is known to +-0.09 (1 sigma): the bounds are about 3.5 sigma.
-    x, cov = _trials()
+@pytest.mark.parametrize("board_offset", [0.0, OFFSET])
+def test_view_offset_covariance_matches_the_spread_where_white_is_too_small(board_offset):
+    # measured (60 trials; offsets on the world board only / on every view): "view offset"
+    # predicted / Monte-Carlo std 0.82 to 1.17 / 0.87 to 1.23 per parameter, mean squared
+    # Mahalanobis distance 29.4 / 31.3 (expected n (M - 1) / M = 29.5); "white" down to
+    # 0.43 / 0.29 (the cameras' t), Mahalanobis 473 / 1348. A std ratio over 60 trials is
+    # known to +-0.09 (1 sigma): the bounds are about 3.5 sigma from 1.
+    x, cov = _trials(board_offset)
     spread = np.cov(x.T)
     ratio = {m: np.sqrt(np.diag(c) / np.diag(spread)) for m, c in cov.items()}
     d = x - x.mean(0)

@@ -129,20 +129,24 @@ def main() -> None:
         cams, record = _calibrate(corners, sizes, board, world, (d["world_R"], d["world_t"]),
                                   3)
         dx = cams.calibration_vector() - truth
-        cov = {}
+        cov, wstd = {}, None
         line = f"seed {seed:3d}: Mahalanobis^2"
         for m in models:
-            cov[m], rstd = calibration_covariance(record, m)
+            cov[m], _, ws = calibration_covariance(record, m)
+            wstd = ws if ws is not None else wstd
             z[m].append(dx / np.sqrt(np.diag(cov[m])))
             m2[m].append(float(dx @ np.linalg.solve(cov[m], dx)))
             line += f"  {m} {m2[m][-1]:6.1f}"
         A, _, _ = calibration_sensitivity(record)
         e, n_boards = _true_errors(true, board, d, corners, world)
         parts = [A[:, :n_boards] @ e[:n_boards], A[:, n_boards:] @ e[n_boards:]]
-        line += ("   first-order error's parts (white): boards "
-                 + f"{parts[0] @ np.linalg.solve(cov['white'], parts[0]):5.1f}, world board "
-                 + f"{parts[1] @ np.linalg.solve(cov['white'], parts[1]):5.1f}; "
-                 + f"s_world {rstd['world']:.4f} px, tau_world {rstd['world offset']:.4f} px")
+        line += "   first-order error's parts, boards / world board:"
+        for m in models:
+            line += (f" {m} {parts[0] @ np.linalg.solve(cov[m], parts[0]):5.1f} / "
+                     f"{parts[1] @ np.linalg.solve(cov[m], parts[1]):5.1f};")
+        line += (" "
+                 + f"tau_boards {wstd['board offset']:.4f} px, s_world {wstd['world']:.4f} px, "
+                 f"tau_world {wstd['world offset']:.4f} px")
         print(line, flush=True)
         if seed >= args.wrench_seeds:
             continue

@@ -14,16 +14,21 @@ second derivatives of r left out) gives
 
 so every estimate is a linear map of the corners, ``dp = A_p dy``, the board poses of each
 stage being eliminated with it (the rows of ``(J_p^T J_p)^-1 J_p^T`` that belong to the kept
-parameters are the Schur complement's). The covariance is ``A diag(s^2) A^T`` with s^2 each
-camera's corner residual variance in its own calibration (its residuals' sum of squares over
-the degrees of freedom). It is the covariance of the estimator as run, the world frame's
-uncertainty included; a joint bundle adjustment of all the stages at once would have a
-smaller one, which these estimates do not reach.
+parameters are the Schur complement's). The covariance is ``A Sigma_y A^T`` with Sigma_y the
+corners' error covariance (`calibration_covariance`): by default each camera's board-view
+corners independent with its calibrateCamera residual variance, and the world board's
+corners with the world fit's own residual variance plus a common 2D offset per camera's view
+of it, whose variance is estimated from the world fit's residuals (`view_offset_variance`).
+It is the covariance of the estimator as run, the world frame's uncertainty included; a
+joint bundle adjustment of all the stages at once would have a smaller one, which these
+estimates do not reach.
 
 References
 ----------
 Hartley, R., Zisserman, A. Multiple View Geometry, 2nd ed., Section 5.2 (covariance of a
 least-squares estimate, Result 5.10) and A6.4 (sparse normal equations, Schur complement).
+Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section 5.2
+(method-of-moments estimators of variance components).
 """
 
 from __future__ import annotations
@@ -184,7 +189,8 @@ ERROR_MODELS = ("view offset", "white")
 
 
 def calibration_covariance(record: CalibrationRecord,
-                           errors: str = "view offset") -> tuple[np.ndarray, dict]:
+                           errors: str = "view offset") -> tuple[np.ndarray, dict,
+                                                                 dict | None]:
     """The covariance of the calibration vector, propagated through the calibration's stages.
 
     Parameters
@@ -210,8 +216,11 @@ def calibration_covariance(record: CalibrationRecord,
         `calibration_sensitivity`.
     residual_std : dict of str to float
         Per camera, the corners' residual standard deviation per coordinate [px] of its
-        calibrateCamera fit; with ``"view offset"`` and a world board, also ``"world"`` (s_w)
-        and ``"world offset"`` (tau_w) [px].
+        calibrateCamera fit (s_c).
+    error_std : dict or None
+        With ``"view offset"``: ``"board offset"`` (tau_b, with a stereo pair), ``"world"``
+        (s_w) and ``"world offset"`` (tau_w, with a world board) [px]; None with
+        ``"white"``.
 
     Raises
     ------
@@ -239,6 +248,17 @@ def calibration_covariance(record: CalibrationRecord,
         raise ValueError(f"expected errors one of {ERROR_MODELS}, got {errors!r}")
     A, sigma2, residual_std = calibration_sensitivity(record)
     extra = np.zeros((A.shape[0], A.shape[0]))
+    offsets = {}
+    if errors == "view offset" and record.pairs:
+        moments = [_offset_moments(*fit) for fit in stereo_residuals(record)]
+        _, tau2_boards = _solve_moments(sum(m[0] for m in moments), sum(m[1] for m in moments))
+        n_boards = sum(2 * len(obj) for c in record.names for obj in record.corners[c]
+                       if obj is not None)
+        for start in range(0, n_boards, 2 * len(record.object_points)):
+            g = A[:, start:start + 2 * len(record.object_points)]
+            AB = np.stack([g[:, 0::2].sum(1), g[:, 1::2].sum(1)], 1)
+            extra += tau2_boards * AB @ AB.T
+        offsets["board offset"] = float(np.sqrt(tau2_boards))
     if errors == "view offset" and record.world2ref is not None:
         rows, r, J, groups = world_board_residuals(record)
         s2_world, tau2 = view_offset_variance(r, J, groups)
@@ -248,10 +268,10 @@ def calibration_covariance(record: CalibrationRecord,
         for g in groups:
             AB = np.stack([A_world[:, g][:, 0::2].sum(1), A_world[:, g][:, 1::2].sum(1)], 1)
             extra += tau2 * AB @ AB.T
-        residual_std = {**residual_std, "world": float(np.sqrt(s2_world)),
-                        "world offset": float(np.sqrt(tau2))}
+        offsets.update({"world": float(np.sqrt(s2_world)),
+                        "world offset": float(np.sqrt(tau2))})
     covariance = (A * sigma2) @ A.T + extra
-    return 0.5 * (covariance + covariance.T), residual_std
+    return 0.5 * (covariance + covariance.T), residual_std, offsets or None
 
 
 def view_offset_variance(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[float, float]:
@@ -261,7 +281,9 @@ def view_offset_variance(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[fl
     offset per view (group) of variance tau^2 per coordinate; the fit's residuals are
     ``r = M e``, ``M = I - J J^+``. With P = B B^T, the moments ``r^T r`` and ``r^T P r``
     have expectations ``s^2 tr(M) + tau^2 tr(M P)`` and ``s^2 tr(P M) + tau^2 tr(P M P M)``;
-    solved for (s^2, tau^2), tau^2 clipped at 0 (then s^2 = r^T r / tr(M)).
+    solved for (s^2, tau^2), tau^2 clipped at 0 (then s^2 = r^T r / tr(M)). The offsets a
+    fit's parameters absorb (a board pose shifts a view as a whole) leave no trace in r and
+    so none in the estimate's expectation; they make it noisier.
 
     Parameters
     ----------
@@ -282,20 +304,69 @@ def view_offset_variance(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[fl
     Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section
     5.2 (ANOVA estimators of variance components).
     """
-    m = len(r)
-    M = np.eye(m) - J @ np.linalg.pinv(J)
-    P = np.zeros((m, m))
-    for g in groups:
-        n = (g.stop - g.start) // 2
-        B = np.tile(np.eye(2), (n, 1))
-        P[g, g] = B @ B.T
-    MP = M @ P
-    lhs = np.array([[np.trace(M), np.trace(MP)], [np.trace(MP), np.trace(MP @ MP)]])
-    rhs = np.array([r @ r, r @ P @ r])
+    return _solve_moments(*_offset_moments(r, J, groups))
+
+
+def _offset_moments(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """`view_offset_variance`'s moment equations (lhs (2, 2), rhs (2,)), to be summed."""
+    H = J.T @ J
+    H_inv = np.linalg.pinv(H, hermitian=True)
+    JtB = np.concatenate([np.stack([J[g][0::2].sum(0), J[g][1::2].sum(0)], 1)
+                          for g in groups], 1)  # (p, 2 n_groups)
+    n = np.repeat([(g.stop - g.start) // 2 for g in groups], 2)
+    K = np.diag(n.astype(float)) - JtB.T @ H_inv @ JtB  # B^T M B
+    b = np.concatenate([[r[g][0::2].sum(), r[g][1::2].sum()] for g in groups])  # B^T r
+    rank = np.linalg.matrix_rank(H, hermitian=True)
+    lhs = np.array([[len(r) - rank, np.trace(K)], [np.trace(K), np.sum(K * K)]])
+    return lhs, np.array([r @ r, b @ b])
+
+
+def _solve_moments(lhs: np.ndarray, rhs: np.ndarray) -> tuple[float, float]:
     s2, tau2 = np.linalg.solve(lhs, rhs)
     if tau2 < 0:
-        return float(r @ r / lhs[0, 0]), 0.0
+        return float(rhs[0] / lhs[0, 0]), 0.0
     return float(s2), float(tau2)
+
+
+def stereo_residuals(record: CalibrationRecord) -> list:
+    """Each stereoCalibrate fit's residuals and Jacobian at its optimum.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+
+    Returns
+    -------
+    list of (r (m,), J (m, 6 + 6 n_shared), groups)
+        Per pair in ``record.pairs``: the corners of the shared views, camera i then j per
+        view, minus their projection [px]; the Jacobian by the pair's pose and each view's
+        board pose; the rows of each (camera, view) (list of slice).
+    """
+    obj = record.object_points
+    out = []
+    for i, j, shared, R, T in record.pairs:
+        pair = _pose(R, T)
+        rs, Js, groups, m = [], [], [], 0
+        p = 6 + 6 * len(shared)
+        for v, k in enumerate(shared):
+            board = _refit_board_pose(record, i, j, k, pair)
+            cols = slice(6 + 6 * v, 12 + 6 * v)
+            pi, _, (di,) = project_with_jacobian(obj, [board], *record.intrinsics[i])
+            pj, _, (dj_board, dj_pair) = project_with_jacobian(obj, [board, pair],
+                                                               *record.intrinsics[j])
+            for px, corners, blocks in ((pi, record.corners[i][k], [(cols, di)]),
+                                        (pj, record.corners[j][k],
+                                         [(cols, dj_board), (slice(0, 6), dj_pair)])):
+                Jv = np.zeros((len(px), p))
+                for c, d in blocks:
+                    Jv[:, c] = d
+                rs.append(corners.ravel() - px)
+                Js.append(Jv)
+                groups.append(slice(m, m + len(px)))
+                m += len(px)
+        out.append((np.concatenate(rs), np.vstack(Js), groups))
+    return out
 
 
 def world_board_residuals(record: CalibrationRecord) -> tuple[slice, np.ndarray, np.ndarray,

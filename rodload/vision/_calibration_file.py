@@ -42,7 +42,7 @@ WORLD_FRAMES = {
 # the top-level keys of a version-2 file besides format, version and cameras: what
 # `calibrate_cameras` and `rodload calibrate` note (kept in CameraSet.notes)
 _NOTES = ("world", "reference", "n_views", "pairs", "rms_world", "world_cameras", "board",
-          "residual_std")
+          "residual_std", "corner_error_std")
 _TWO_CAMERA_OPTIONAL = ("rms_left", "rms_right", "rms_stereo", "rms_world", "n_views")
 
 

@@ -69,8 +69,11 @@ def calibrate_cameras(
         (per stereoCalibrate: the two cameras, views shared, RMS [px]), ``rms_world`` [px]
         (None without a world board), ``world_cameras`` (those that found it), ``world``
         (``"first camera"`` without a world board) and ``residual_std`` (per camera, the
-        corners' residual std per coordinate [px] that scales the covariance); its
-        ``covariance`` is `calibration_covariance`'s.
+        corners' residual std per coordinate [px] that scales the covariance of its board
+        views) and ``corner_error_std`` (the other components of the corners' errors that
+        `calibration_covariance` estimates: ``"board offset"``, ``"world"``, ``"world
+        offset"`` [px]); its ``covariance`` is `calibration_covariance`'s (``errors="view
+        offset"``).
 
     Raises
     ------
@@ -243,9 +246,11 @@ def _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views
         names, board.object_points, corners, intrinsics, board_poses, pair_poses,
         world_corners, world_points,
         np.concatenate([cv2.Rodrigues(R_w)[0].ravel(), t_w]) if world_corners else None)
-    covariance, residual_std = calibration_covariance(record)
+    covariance, residual_std, error_std = calibration_covariance(record)
     notes = {"reference": names[0], "n_views": found, "pairs": pairs,
              "rms_world": rms_world, "world_cameras": used, "residual_std": residual_std}
+    if error_std is not None:
+        notes["corner_error_std"] = error_std
     if not world_corners:
         notes["world"] = "first camera"
     return CameraSet(tuple(cameras), notes, covariance), record
