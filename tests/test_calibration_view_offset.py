@@ -6,6 +6,7 @@ view) each carry a common random 2D offset on top of white noise
 import numpy as np
 import pytest
 
+from rodload.vision import calibrate_cameras_from_corners, load_calibration, save_calibration
 from rodload.vision._calibration_covariance import calibration_covariance, view_offset_variance
 from rodload.vision._camera_calibration import _calibrate
 from tests.test_calibration_covariance import BOARD, SIZE, _board_poses, _corners, _rig
@@ -77,3 +78,22 @@ def test_calibration_covariance_refuses_an_unknown_error_model():
     with pytest.raises(ValueError, match=r"expected errors one of \('view offset', 'white'\), "
                                          r"got 'cluster'"):
         calibration_covariance(record, "cluster")
+
+
+def test_calibration_notes_the_error_components_and_the_file_keeps_them(tmp_path):
+    cams = _rig(2)
+    poses, world_pose = _board_poses(6)
+    corners, world = _corners(cams, poses, world_pose, [("a", "b")] * len(poses))
+    rng = np.random.default_rng(1)
+    noisy = {n: [c + rng.normal(0, WHITE, c.shape) for c in cs] for n, cs in corners.items()}
+    noisy_world = [(n, c + rng.normal(0, WHITE, c.shape)) for n, c in world]
+    cal = calibrate_cameras_from_corners(noisy, {"a": SIZE, "b": SIZE}, BOARD, noisy_world,
+                                         world_pose)
+    std = cal.notes["corner_error_std"]
+    assert set(std) == {"board offset", "world", "world offset"}
+    # s_w from 2 x 54 corners less 6 parameters: +-7 % (1 sigma) about the 0.05 px drawn
+    assert std["world"] == pytest.approx(WHITE, rel=0.25)
+    save_calibration(tmp_path / "c.json", cal)
+    loaded = load_calibration(tmp_path / "c.json")
+    assert loaded.notes["corner_error_std"] == pytest.approx(std)
+    np.testing.assert_allclose(loaded.covariance, cal.covariance, rtol=1e-12, atol=0)

@@ -323,10 +323,12 @@ def _offset_moments(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[np.ndar
 
 
 def _solve_moments(lhs: np.ndarray, rhs: np.ndarray) -> tuple[float, float]:
+    """(s^2, tau^2) of the moment equations; tau^2 = 0 where negative or not identified."""
+    white = float(rhs[0] / lhs[0, 0]), 0.0
+    if np.linalg.cond(lhs) > 1e10:  # every offset absorbed by the fit: tau not identified
+        return white
     s2, tau2 = np.linalg.solve(lhs, rhs)
-    if tau2 < 0:
-        return float(rhs[0] / lhs[0, 0]), 0.0
-    return float(s2), float(tau2)
+    return white if tau2 < 0 else (float(s2), float(tau2))
 
 
 def stereo_residuals(record: CalibrationRecord) -> list:
