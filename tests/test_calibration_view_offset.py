@@ -97,3 +97,26 @@ def test_calibration_notes_the_error_components_and_the_file_keeps_them(tmp_path
     loaded = load_calibration(tmp_path / "c.json")
     assert loaded.notes["corner_error_std"] == pytest.approx(std)
     np.testing.assert_allclose(loaded.covariance, cal.covariance, rtol=1e-12, atol=0)
+
+
+def test_a_given_world_offset_std_enters_the_covariance():
+    # world views offset by OFFSET: with it given, camera b's ty std (the direction the
+    # offsets move most, 0.43 of the spread under "white" in the Monte-Carlo test above) is
+    # 2.1 times the white model's, tx and tz 1.06 and 1.03 (measured)
+    cams = _rig(2)
+    poses, world_pose = _board_poses(6)
+    corners, world = _corners(cams, poses, world_pose, [("a", "b")] * len(poses))
+    rng = np.random.default_rng(4)
+    noisy = {n: [c + rng.normal(0, WHITE, c.shape) for c in cs] for n, cs in corners.items()}
+    noisy_world = [(n, c + rng.normal(0, WHITE, c.shape) + rng.normal(0, OFFSET, 2))
+                   for n, c in world]
+    _, record = _calibrate(noisy, {"a": SIZE, "b": SIZE}, BOARD, noisy_world, world_pose, 3)
+    white, _, _ = calibration_covariance(record, "white")
+    given, _, std = calibration_covariance(record, world_offset_std=OFFSET)
+    assert std["world offset"] == OFFSET
+    assert 0 < std["world"] < 2 * WHITE
+    ratio = np.sqrt(np.diag(given)[-3:] / np.diag(white)[-3:])
+    assert ratio[1] > 1.5 and np.all(ratio > 0.9), ratio
+    with pytest.raises(ValueError, match=r"expected world_offset_std >= 0 \[px\] with errors "
+                                         r"'view offset', got 0.1 with 'white'"):
+        calibration_covariance(record, "white", OFFSET)

@@ -11,6 +11,9 @@ error models of `calibration_covariance` (``"white"``, ``"view offset"``). Print
 - per seed and model, the squared Mahalanobis distance of the calibration's error against
   the rig's true cameras (about n = 30 when the covariance describes the error), and over
   the seeds the per-parameter RMS of the error in predicted std (about 1);
+- the same with tau_w set to the RMS of the world board's true offsets (the mean of its
+  corners' true errors per camera): what the "view offset" model gives when it knows the
+  offset's size, a diagnosis (the truth is not there in a calibration);
 - the decomposition of each seed's first-order error ``A e`` (e the corners' true errors,
   detected minus the true cameras' projections) into the board views' and the world
   board's parts, each as a squared Mahalanobis distance under the white model;
@@ -116,8 +119,9 @@ def main() -> None:
     true = rig.camera_set()
     truth, names = true.calibration_vector(), true.calibration_names()
     models = ("white", "view offset")
-    z = {m: [] for m in models}
-    m2 = {m: [] for m in models}
+    oracle = "view offset, tau_w of the true offsets"  # a diagnosis, not an estimator
+    z = {m: [] for m in (*models, oracle)}
+    m2 = {m: [] for m in (*models, oracle)}
     zw = {m: [] for m in models}
     rod = load_rod(args.rod)
     imgs = [cv2.imread(str(Path(args.images) / f"{n}.png"), cv2.IMREAD_GRAYSCALE)
@@ -129,19 +133,24 @@ def main() -> None:
         cams, record = _calibrate(corners, sizes, board, world, (d["world_R"], d["world_t"]),
                                   3)
         dx = cams.calibration_vector() - truth
+        A, _, _ = calibration_sensitivity(record)
+        e, n_boards = _true_errors(true, board, d, corners, world)
+        world_offsets = e[n_boards:].reshape(len(world), -1, 2).mean(1)
         cov, wstd = {}, None
         line = f"seed {seed:3d}: Mahalanobis^2"
-        for m in models:
-            cov[m], _, ws = calibration_covariance(record, m)
-            wstd = ws if ws is not None else wstd
+        for m in (*models, oracle):
+            if m == oracle:
+                cov[m], _, _ = calibration_covariance(
+                    record, "view offset", float(np.sqrt(np.mean(world_offsets**2))))
+            else:
+                cov[m], _, ws = calibration_covariance(record, m)
+                wstd = ws if ws is not None else wstd
             z[m].append(dx / np.sqrt(np.diag(cov[m])))
             m2[m].append(float(dx @ np.linalg.solve(cov[m], dx)))
             line += f"  {m} {m2[m][-1]:6.1f}"
-        A, _, _ = calibration_sensitivity(record)
-        e, n_boards = _true_errors(true, board, d, corners, world)
         parts = [A[:, :n_boards] @ e[:n_boards], A[:, n_boards:] @ e[n_boards:]]
         line += "   first-order error's parts, boards / world board:"
-        for m in models:
+        for m in (*models, oracle):
             line += (f" {m} {parts[0] @ np.linalg.solve(cov[m], parts[0]):5.1f} / "
                      f"{parts[1] @ np.linalg.solve(cov[m], parts[1]):5.1f};")
         line += (" "
@@ -162,14 +171,14 @@ def main() -> None:
             out += f"  {m} {np.array2string(zw[m][-1], precision=2)}"
         print(out, flush=True)
     n, n_seeds = len(names), len(m2["white"])
-    for m in models:
+    for m in (*models, oracle):
         r = np.sqrt(np.mean(np.array(z[m]) ** 2, axis=0))
         print(f"{m}: {n_seeds} seeds, mean squared Mahalanobis distance {np.mean(m2[m]):.1f} "
               f"(expected n = {n}); error / predicted std RMS over all "
               f"{np.sqrt(np.mean(np.array(z[m]) ** 2)):.2f}, per parameter median "
               f"{np.median(r):.2f}, {r.min():.2f} ({names[int(np.argmin(r))]}) to "
               f"{r.max():.2f} ({names[int(np.argmax(r))]})")
-        if zw[m]:
+        if zw.get(m):
             w = np.array(zw[m])
             print(f"   wrench over {len(w)} seeds, RMS of (calibrated - true) / calibration std"
                   f" per component (fx, fy, fz, mx, my, mz): "

@@ -188,9 +188,9 @@ class _Stage:
 ERROR_MODELS = ("view offset", "white")
 
 
-def calibration_covariance(record: CalibrationRecord,
-                           errors: str = "view offset") -> tuple[np.ndarray, dict,
-                                                                 dict | None]:
+def calibration_covariance(record: CalibrationRecord, errors: str = "view offset",
+                           world_offset_std: float | None = None,
+                           ) -> tuple[np.ndarray, dict, dict | None]:
     """The covariance of the calibration vector, propagated through the calibration's stages.
 
     Parameters
@@ -207,6 +207,11 @@ def calibration_covariance(record: CalibrationRecord,
         tau_w^2 per coordinate (`view_offset_variance`, from the world fit's residuals):
         ``C = A diag(s^2) A^T + tau_w^2 sum_c (A B_c)(A B_c)^T``, B_c (n_y, 2) the offset's
         derivative (ones on camera c's world-board x, respectively y, coordinates).
+    world_offset_std : float, optional
+        tau_w [px] as known from elsewhere (the world board's offset in other placements of
+        it, or a study of the detector on such a view), in place of its estimate from the
+        world fit's residuals, which cannot see the part of the offset the world pose
+        absorbs; s_w is estimated as without it. Only with ``"view offset"``.
 
     Returns
     -------
@@ -225,7 +230,8 @@ def calibration_covariance(record: CalibrationRecord,
     Raises
     ------
     ValueError
-        `errors` not one of `ERROR_MODELS`.
+        `errors` not one of `ERROR_MODELS`; `world_offset_std` negative, or given with
+        ``"white"``.
 
     Notes
     -----
@@ -246,6 +252,9 @@ def calibration_covariance(record: CalibrationRecord,
     """
     if errors not in ERROR_MODELS:
         raise ValueError(f"expected errors one of {ERROR_MODELS}, got {errors!r}")
+    if world_offset_std is not None and (errors != "view offset" or not world_offset_std >= 0):
+        raise ValueError(f"expected world_offset_std >= 0 [px] with errors 'view offset', got "
+                         f"{world_offset_std!r} with {errors!r}")
     A, sigma2, residual_std = calibration_sensitivity(record)
     extra = np.zeros((A.shape[0], A.shape[0]))
     offsets = {}
@@ -262,6 +271,8 @@ def calibration_covariance(record: CalibrationRecord,
     if errors == "view offset" and record.world2ref is not None:
         rows, r, J, groups = world_board_residuals(record)
         s2_world, tau2 = view_offset_variance(r, J, groups)
+        if world_offset_std is not None:  # s_w^2 as estimated with tau_w^2 (the within-view part)
+            tau2 = world_offset_std**2
         sigma2 = sigma2.copy()
         sigma2[rows] = s2_world
         A_world = A[:, rows]

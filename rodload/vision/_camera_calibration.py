@@ -41,6 +41,7 @@ def calibrate_cameras(
     world_views: Mapping[str, npt.ArrayLike | None] | None = None,
     world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     min_views: int = MIN_VIEWS,
+    world_offset_std: float | None = None,
 ) -> CameraSet:
     """Calibrate two or more cameras from views of a checkerboard, and their world pose.
 
@@ -60,6 +61,9 @@ def calibrate_cameras(
     min_views : int
         Fewest views with the board found for each camera's intrinsics, and for each pair
         whose relative pose is calibrated.
+    world_offset_std : float, optional
+        The world board's corner offset per camera's view [px], as known from elsewhere, for
+        the covariance (`calibration_covariance`); default estimated from the world fit.
 
     Returns
     -------
@@ -117,7 +121,7 @@ def calibrate_cameras(
     world_corners = (world_board_corners({n: world_views.get(n) for n in names}, board)
                      if world_views else [])
     return calibrate_cameras_from_corners(corners, sizes, board, world_corners,
-                                          world_board_pose, min_views)
+                                          world_board_pose, min_views, world_offset_std)
 
 
 def _boards_found(corners: dict, min_views: int) -> dict:
@@ -140,6 +144,7 @@ def calibrate_cameras_from_corners(
     world_corners: Sequence[tuple[str, npt.ArrayLike]] = (),
     world_board_pose: tuple[npt.ArrayLike, npt.ArrayLike] | None = None,
     min_views: int = MIN_VIEWS,
+    world_offset_std: float | None = None,
 ) -> CameraSet:
     """`calibrate_cameras` on board corners already found.
 
@@ -156,7 +161,7 @@ def calibrate_cameras_from_corners(
         is the reference camera's.
     world_board_pose : (R, t), optional
         board2world of the world board [m]; default the identity.
-    min_views : int
+    min_views, world_offset_std
         As `calibrate_cameras`.
 
     Returns
@@ -164,10 +169,12 @@ def calibrate_cameras_from_corners(
     CameraSet
         As `calibrate_cameras`.
     """
-    return _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views)[0]
+    return _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views,
+                      world_offset_std)[0]
 
 
-def _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views):
+def _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views,
+               world_offset_std=None):
     """`calibrate_cameras_from_corners` and the `CalibrationRecord` of its stages."""
     names = list(corners)
     corners = {name: [None if c is None else np.asarray(c, dtype=float).reshape(-1, 2)
@@ -246,7 +253,8 @@ def _calibrate(corners, sizes, board, world_corners, world_board_pose, min_views
         names, board.object_points, corners, intrinsics, board_poses, pair_poses,
         world_corners, world_points,
         np.concatenate([cv2.Rodrigues(R_w)[0].ravel(), t_w]) if world_corners else None)
-    covariance, residual_std, error_std = calibration_covariance(record)
+    covariance, residual_std, error_std = calibration_covariance(
+        record, world_offset_std=world_offset_std if world_corners else None)
     notes = {"reference": names[0], "n_views": found, "pairs": pairs,
              "rms_world": rms_world, "world_cameras": used, "residual_std": residual_std}
     if error_std is not None:
