@@ -200,13 +200,16 @@ def calibration_covariance(record: CalibrationRecord, errors: str = "view offset
     errors : {"view offset", "white"}
         The corners' error model. ``"white"``: independent errors of each camera's
         calibrateCamera residual variance s_c^2 on all its corners, the world board's
-        included: ``C = A diag(s^2) A^T``. ``"view offset"`` (default): the board views as
-        in "white"; the world board's corners, a single oblique view whose detection errors
-        are larger and share an offset, as independent errors of the world fit's own
-        residual variance s_w^2 plus a common 2D offset per camera's view of it, of variance
-        tau_w^2 per coordinate (`view_offset_variance`, from the world fit's residuals):
-        ``C = A diag(s^2) A^T + tau_w^2 sum_c (A B_c)(A B_c)^T``, B_c (n_y, 2) the offset's
-        derivative (ones on camera c's world-board x, respectively y, coordinates).
+        included: ``C = A diag(s^2) A^T``. ``"view offset"`` (default): every (camera,
+        view) v a cluster whose corners share a 2D offset, ``e = w + B_v delta_v``. The
+        board views: w of each camera's s_c^2, delta of variance tau_b^2 per coordinate
+        estimated from the stereoCalibrate fits' residuals (`stereo_residuals`; a board pose
+        shared by two cameras cannot absorb an offset of one), their moment equations summed
+        over the pairs (`view_offset_variance`). The world board, a single view per camera:
+        w of the world fit's own residual variance s_w^2 and delta of tau_w^2, both from the
+        world fit's residuals. Then ``C = A diag(s^2) A^T + sum_v tau_v^2 (A B_v)(A B_v)^T``,
+        B_v (n_y, 2) the offset's derivative (ones on view v's x, respectively y,
+        coordinates).
     world_offset_std : float, optional
         tau_w [px] as known from elsewhere (the world board's offset in other placements of
         it, or a study of the detector on such a view), in place of its estimate from the
@@ -243,6 +246,14 @@ def calibration_covariance(record: CalibrationRecord, errors: str = "view offset
     absorb most of such an offset and pass it to every camera's world pose, which white
     errors of the board views' variance understate.
 
+    A variance-components model is used rather than the cluster-robust (sandwich)
+    covariance ``A (sum_v r_v r_v^T) A^T`` of Liang and Zeger: with 16 to 32 views for 30 or
+    more parameters the sandwich has about as many clusters as parameters, so it is nearly
+    singular and too noisy to invert (a Mahalanobis distance under it is meaningless); and
+    its residuals, like these moments, cannot show the offsets the fit absorbs, while the
+    world board, one cluster per camera, gives it nothing to average. Two variances per
+    group of views are estimated well from a few views.
+
     References
     ----------
     Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section 5.2
@@ -271,7 +282,7 @@ def calibration_covariance(record: CalibrationRecord, errors: str = "view offset
     if errors == "view offset" and record.world2ref is not None:
         rows, r, J, groups = world_board_residuals(record)
         s2_world, tau2 = view_offset_variance(r, J, groups)
-        if world_offset_std is not None:  # s_w^2 as estimated with tau_w^2 (the within-view part)
+        if world_offset_std is not None:  # s_w^2 kept as estimated
             tau2 = world_offset_std**2
         sigma2 = sigma2.copy()
         sigma2[rows] = s2_world
