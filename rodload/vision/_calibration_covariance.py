@@ -15,10 +15,10 @@ second derivatives of r left out) gives
 so every estimate is a linear map of the corners, ``dp = A_p dy``, the board poses of each
 stage being eliminated with it (the rows of ``(J_p^T J_p)^-1 J_p^T`` that belong to the kept
 parameters are the Schur complement's). The covariance is ``A Sigma_y A^T`` with Sigma_y the
-corners' error covariance (`calibration_covariance`): by default each camera's board-view
-corners independent with its calibrateCamera residual variance, and the world board's
-corners with the world fit's own residual variance plus a common 2D offset per camera's view
-of it, whose variance is estimated from the world fit's residuals (`view_offset_variance`).
+corners' error covariance (`calibration_covariance`): by default white errors plus a common
+2D offset per (camera, view), the board views' white part of each camera's calibrateCamera
+residual variance and their offset variance from the stereo fits' residuals, the world
+board's both from the world fit's residuals (`view_offset_variance`).
 It is the covariance of the estimator as run, the world frame's uncertainty included; a
 joint bundle adjustment of all the stages at once would have a smaller one, which these
 estimates do not reach.
