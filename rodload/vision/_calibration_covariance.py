@@ -14,16 +14,21 @@ second derivatives of r left out) gives
 
 so every estimate is a linear map of the corners, ``dp = A_p dy``, the board poses of each
 stage being eliminated with it (the rows of ``(J_p^T J_p)^-1 J_p^T`` that belong to the kept
-parameters are the Schur complement's). The covariance is ``A diag(s^2) A^T`` with s^2 each
-camera's corner residual variance in its own calibration (its residuals' sum of squares over
-the degrees of freedom). It is the covariance of the estimator as run, the world frame's
-uncertainty included; a joint bundle adjustment of all the stages at once would have a
-smaller one, which these estimates do not reach.
+parameters are the Schur complement's). The covariance is ``A Sigma_y A^T`` with Sigma_y the
+corners' error covariance (`calibration_covariance`): by default white errors plus a common
+2D offset per (camera, view), the board views' white part of each camera's calibrateCamera
+residual variance and their offset variance from the stereo fits' residuals, the world
+board's both from the world fit's residuals (`view_offset_variance`).
+It is the covariance of the estimator as run, the world frame's uncertainty included; a
+joint bundle adjustment of all the stages at once would have a smaller one, which these
+estimates do not reach.
 
 References
 ----------
 Hartley, R., Zisserman, A. Multiple View Geometry, 2nd ed., Section 5.2 (covariance of a
 least-squares estimate, Result 5.10) and A6.4 (sparse normal equations, Schur complement).
+Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section 5.2
+(method-of-moments estimators of variance components).
 """
 
 from __future__ import annotations
@@ -180,27 +185,251 @@ class _Stage:
         return out
 
 
-def calibration_covariance(record: CalibrationRecord) -> tuple[np.ndarray, dict]:
+ERROR_MODELS = ("view offset", "white")
+
+
+def calibration_covariance(record: CalibrationRecord, errors: str = "view offset",
+                           world_offset_std: float | None = None,
+                           ) -> tuple[np.ndarray, dict, dict | None]:
     """The covariance of the calibration vector, propagated through the calibration's stages.
 
     Parameters
     ----------
     record : CalibrationRecord
         The stages' data and results (`calibrate_cameras_from_corners` makes it).
+    errors : {"view offset", "white"}
+        The corners' error model. ``"white"``: independent errors of each camera's
+        calibrateCamera residual variance s_c^2 on all its corners, the world board's
+        included: ``C = A diag(s^2) A^T``. ``"view offset"`` (default): every (camera,
+        view) v a cluster whose corners share a 2D offset, ``e = w + B_v delta_v``. The
+        board views: w of each camera's s_c^2, delta of variance tau_b^2 per coordinate
+        estimated from the stereoCalibrate fits' residuals (`stereo_residuals`; a board pose
+        shared by two cameras cannot absorb an offset of one), their moment equations summed
+        over the pairs (`view_offset_variance`). The world board, a single view per camera:
+        w of the world fit's own residual variance s_w^2 and delta of tau_w^2, both from the
+        world fit's residuals. Then ``C = A diag(s^2) A^T + sum_v tau_v^2 (A B_v)(A B_v)^T``,
+        B_v (n_y, 2) the offset's derivative (ones on view v's x, respectively y,
+        coordinates).
+    world_offset_std : float, optional
+        tau_w [px] as known from elsewhere (the world board's offset in other placements of
+        it, or a study of the detector on such a view), in place of its estimate from the
+        world fit's residuals, which cannot see the part of the offset the world pose
+        absorbs; s_w is estimated as without it. Only with ``"view offset"``.
 
     Returns
     -------
     covariance : ndarray, shape (n, n)
         Of `CameraSet.calibration_vector`, in `CameraSet.calibration_names`' order (per
-        camera fx, fy, cx, cy [px], distortion, world2cam rvec [rad], t [m]):
-        ``A diag(s^2) A^T`` with A of `calibration_sensitivity`.
+        camera fx, fy, cx, cy [px], distortion, world2cam rvec [rad], t [m]), A of
+        `calibration_sensitivity`.
     residual_std : dict of str to float
-        Per camera, the corners' residual standard deviation per coordinate [px] that scales
-        it (its calibrateCamera residuals over their degrees of freedom).
+        Per camera, the corners' residual standard deviation per coordinate [px] of its
+        calibrateCamera fit (s_c).
+    error_std : dict or None
+        With ``"view offset"``: ``"board offset"`` (tau_b, with a stereo pair), ``"world"``
+        (s_w) and ``"world offset"`` (tau_w, with a world board) [px]; None with
+        ``"white"``.
+
+    Raises
+    ------
+    ValueError
+        `errors` not one of `ERROR_MODELS`; `world_offset_std` negative, or given with
+        ``"white"``.
+
+    Notes
+    -----
+    Measured on rendered boards (docs/vision.md, "The calibration parameters and their
+    covariance"): the board views' errors are close to white (their common offset is
+    within 0.002 px of what white noise gives), the world board's are not: seen obliquely,
+    its corners err by 0.037 px per coordinate against 0.024 px on the board views, and share
+    an offset of up to 0.02 px, the same for the same pose. The world fit's 6 parameters
+    absorb most of such an offset and pass it to every camera's world pose, which white
+    errors of the board views' variance understate.
+
+    A variance-components model is used rather than the cluster-robust (sandwich)
+    covariance ``A (sum_v r_v r_v^T) A^T`` of Liang and Zeger: with 16 to 32 views for 30 or
+    more parameters the sandwich has about as many clusters as parameters, so it is nearly
+    singular and too noisy to invert (a Mahalanobis distance under it is meaningless); and
+    its residuals, like these moments, cannot show the offsets the fit absorbs, while the
+    world board, one cluster per camera, gives it nothing to average. Two variances per
+    group of views are estimated well from a few views.
+
+    References
+    ----------
+    Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section 5.2
+    (the method of moments for a one-way random-effects model, ANOVA estimators).
+    Liang, K.-Y., Zeger, S. L. Longitudinal data analysis using generalized linear models,
+    Biometrika 73 (1986) 13-22 (errors correlated within clusters).
     """
+    if errors not in ERROR_MODELS:
+        raise ValueError(f"expected errors one of {ERROR_MODELS}, got {errors!r}")
+    if world_offset_std is not None and (errors != "view offset" or not world_offset_std >= 0):
+        raise ValueError(f"expected world_offset_std >= 0 [px] with errors 'view offset', got "
+                         f"{world_offset_std!r} with {errors!r}")
     A, sigma2, residual_std = calibration_sensitivity(record)
-    covariance = (A * sigma2) @ A.T
-    return 0.5 * (covariance + covariance.T), residual_std
+    extra = np.zeros((A.shape[0], A.shape[0]))
+    offsets = {}
+    if errors == "view offset" and record.pairs:
+        moments = [_offset_moments(*fit) for fit in stereo_residuals(record)]
+        _, tau2_boards = _solve_moments(sum(m[0] for m in moments), sum(m[1] for m in moments))
+        n_boards = sum(2 * len(obj) for c in record.names for obj in record.corners[c]
+                       if obj is not None)
+        for start in range(0, n_boards, 2 * len(record.object_points)):
+            g = A[:, start:start + 2 * len(record.object_points)]
+            AB = np.stack([g[:, 0::2].sum(1), g[:, 1::2].sum(1)], 1)
+            extra += tau2_boards * AB @ AB.T
+        offsets["board offset"] = float(np.sqrt(tau2_boards))
+    if errors == "view offset" and record.world2ref is not None:
+        rows, r, J, groups = world_board_residuals(record)
+        s2_world, tau2 = view_offset_variance(r, J, groups)
+        if world_offset_std is not None:  # s_w^2 kept as estimated
+            tau2 = world_offset_std**2
+        sigma2 = sigma2.copy()
+        sigma2[rows] = s2_world
+        A_world = A[:, rows]
+        for g in groups:
+            AB = np.stack([A_world[:, g][:, 0::2].sum(1), A_world[:, g][:, 1::2].sum(1)], 1)
+            extra += tau2 * AB @ AB.T
+        offsets.update({"world": float(np.sqrt(s2_world)),
+                        "world offset": float(np.sqrt(tau2))})
+    covariance = (A * sigma2) @ A.T + extra
+    return 0.5 * (covariance + covariance.T), residual_std, offsets or None
+
+
+def view_offset_variance(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[float, float]:
+    """Variances of white corner errors and of a common 2D offset per view, from residuals.
+
+    The corners' errors e = w + B delta: w white of variance s^2 per coordinate, delta a 2D
+    offset per view (group) of variance tau^2 per coordinate; the fit's residuals are
+    ``r = M e``, ``M = I - J J^+``. With P = B B^T, the moments ``r^T r`` and ``r^T P r``
+    have expectations ``s^2 tr(M) + tau^2 tr(M P)`` and ``s^2 tr(P M) + tau^2 tr(P M P M)``;
+    solved for (s^2, tau^2), tau^2 clipped at 0 (then s^2 = r^T r / tr(M)). The offsets a
+    fit's parameters absorb (a board pose shifts a view as a whole) leave no trace in r and
+    so none in the estimate's expectation; they make it noisier.
+
+    Parameters
+    ----------
+    r : ndarray, shape (m,)
+        Residuals (x0, y0, x1, y1, ...) [px].
+    J : ndarray, shape (m, p)
+        Their Jacobian by the fit's parameters.
+    groups : list of slice
+        The rows of each view, consecutive (x, y) pairs.
+
+    Returns
+    -------
+    s2, tau2 : float
+        [px^2].
+
+    References
+    ----------
+    Searle, S. R., Casella, G., McCulloch, C. E. Variance Components, Wiley 1992, Section
+    5.2 (ANOVA estimators of variance components).
+    """
+    return _solve_moments(*_offset_moments(r, J, groups))
+
+
+def _offset_moments(r: np.ndarray, J: np.ndarray, groups: list) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """`view_offset_variance`'s moment equations (lhs (2, 2), rhs (2,)), to be summed."""
+    H = J.T @ J
+    H_inv = np.linalg.pinv(H, hermitian=True)
+    JtB = np.concatenate([np.stack([J[g][0::2].sum(0), J[g][1::2].sum(0)], 1)
+                          for g in groups], 1)  # (p, 2 n_groups)
+    n = np.repeat([(g.stop - g.start) // 2 for g in groups], 2)
+    K = np.diag(n.astype(float)) - JtB.T @ H_inv @ JtB  # B^T M B
+    b = np.concatenate([[r[g][0::2].sum(), r[g][1::2].sum()] for g in groups])  # B^T r
+    rank = np.linalg.matrix_rank(H, hermitian=True)
+    lhs = np.array([[len(r) - rank, np.trace(K)], [np.trace(K), np.sum(K * K)]])
+    return lhs, np.array([r @ r, b @ b])
+
+
+def _solve_moments(lhs: np.ndarray, rhs: np.ndarray) -> tuple[float, float]:
+    """(s^2, tau^2) of the moment equations; tau^2 = 0 where negative or not identified."""
+    white = float(rhs[0] / lhs[0, 0]), 0.0
+    if np.linalg.cond(lhs) > 1e10:  # every offset absorbed by the fit: tau not identified
+        return white
+    s2, tau2 = np.linalg.solve(lhs, rhs)
+    return white if tau2 < 0 else (float(s2), float(tau2))
+
+
+def stereo_residuals(record: CalibrationRecord) -> list:
+    """Each stereoCalibrate fit's residuals and Jacobian at its optimum.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+
+    Returns
+    -------
+    list of (r (m,), J (m, 6 + 6 n_shared), groups)
+        Per pair in ``record.pairs``: the corners of the shared views, camera i then j per
+        view, minus their projection [px]; the Jacobian by the pair's pose and each view's
+        board pose; the rows of each (camera, view) (list of slice).
+    """
+    obj = record.object_points
+    out = []
+    for i, j, shared, R, T in record.pairs:
+        pair = _pose(R, T)
+        rs, Js, groups, m = [], [], [], 0
+        p = 6 + 6 * len(shared)
+        for v, k in enumerate(shared):
+            board = _refit_board_pose(record, i, j, k, pair)
+            cols = slice(6 + 6 * v, 12 + 6 * v)
+            pi, _, (di,) = project_with_jacobian(obj, [board], *record.intrinsics[i])
+            pj, _, (dj_board, dj_pair) = project_with_jacobian(obj, [board, pair],
+                                                               *record.intrinsics[j])
+            for px, corners, blocks in ((pi, record.corners[i][k], [(cols, di)]),
+                                        (pj, record.corners[j][k],
+                                         [(cols, dj_board), (slice(0, 6), dj_pair)])):
+                Jv = np.zeros((len(px), p))
+                for c, d in blocks:
+                    Jv[:, c] = d
+                rs.append(corners.ravel() - px)
+                Js.append(Jv)
+                groups.append(slice(m, m + len(px)))
+                m += len(px)
+        out.append((np.concatenate(rs), np.vstack(Js), groups))
+    return out
+
+
+def world_board_residuals(record: CalibrationRecord) -> tuple[slice, np.ndarray, np.ndarray,
+                                                               list]:
+    """The world fit's residuals and their Jacobian by the reference's world pose.
+
+    Parameters
+    ----------
+    record : CalibrationRecord
+        With a world board (``world2ref`` not None).
+
+    Returns
+    -------
+    rows : slice
+        The world board's coordinates in `calibration_sensitivity`'s y.
+    r : ndarray, shape (m,)
+        Corners minus their projection at the calibration's values [px], camera by camera
+        in ``record.world_corners``' order.
+    J : ndarray, shape (m, 6)
+        d projection / d world2ref (rvec, t).
+    groups : list of slice
+        Each camera's rows in r.
+    """
+    relative = {record.names[0]: None}
+    for i, j, _, R, T in record.pairs:
+        pair = _pose(R, T)
+        relative[j] = pair if relative[i] is None else compose_poses([relative[i], pair])[0]
+    rs, Js, groups = [], [], []
+    for c, corners in record.world_corners:
+        chain = [record.world2ref] + ([] if relative[c] is None else [relative[c]])
+        px, _, d_poses = project_with_jacobian(record.world_points, chain,
+                                               *record.intrinsics[c])
+        groups.append(slice(sum(len(x) for x in rs), sum(len(x) for x in rs) + len(px)))
+        rs.append(np.asarray(corners, dtype=float).ravel() - px)
+        Js.append(d_poses[0])
+    r = np.concatenate(rs)
+    n_y = sum(2 * len(obj) for c in record.names for obj in record.corners[c]
+              if obj is not None)
+    return slice(n_y, n_y + len(r)), r, np.vstack(Js), groups
 
 
 def calibration_sensitivity(record: CalibrationRecord) -> tuple[np.ndarray, np.ndarray, dict]:
