@@ -69,6 +69,11 @@ FIT_TOL = 1e-6
 is a hundredth of its standard deviation (about 1e-4 of it on the paper's rigs)."""
 FIT_RTOL = 1e-7
 """DOP853 tolerance of the forward model inside the fit (as `rodload._model_fit`)."""
+MAX_ROBUST_PASSES = 5
+"""Robust passes of the fit at most (each from the last's optimum, the noise re-measured)."""
+PASS_MOVE = 0.1
+"""A robust pass that moves every unknown by less than this many standard deviations ends
+the fit."""
 BLOCK_SAMPLES = 41
 """Consecutive samples along the rod in one block of the cluster-robust covariance
 (`_with_block_sandwich`): 82 px of rod at FIT_STRIDE 2, as the systematic-misfit test's
@@ -538,9 +543,10 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
     # with the wrench); then the robust passes over every unknown, each with the views'
     # noise and correlation measured at the last optimum
-    passes = [(False, True), (True, False), (True, False)]
+    passes = [(False, True)] + [(True, False)] * MAX_ROBUST_PASSES
     result = None
-    for k, (robust, hold) in enumerate(passes):
+    for robust, hold in passes:
+        x_before = x
         try:
             result = pb.fit(x, robust=robust, hold_clamp=hold)
         except ValueError as exc:  # the forward model failed at a trial point
@@ -555,12 +561,18 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         if not np.all(np.isfinite(sigma) & (sigma > 0)):
             raise DidNotConverge("image fit: a view has no residuals to estimate its noise "
                                  "from (the model curve lies off the rod in it)")
-        # a common scale of the weights leaves the optimum where it is (but for the
-        # soft-L1 loss's reach): refitted only when the views' relative weights change
+        # done when a robust pass moved no unknown by more than PASS_MOVE of its standard
+        # deviation (a trust-region pass can stop early in the valley of the rod's slide
+        # along itself; the next starts from where it stopped) and the views' relative
+        # weights held (a common scale leaves the optimum where it is)
         ratio = sigma / pb.sigma
         pb.sigma = sigma
         pb._key = None
-        if robust and np.ptp(ratio) <= 0.1 * np.mean(ratio) or k == len(passes) - 1:
+        if not robust:
+            continue
+        moved = np.abs(x - x_before) / np.sqrt(np.maximum(np.diagonal(
+            np.linalg.pinv(result.jac.T @ result.jac, hermitian=True)), 1e-300))
+        if np.ptp(ratio) <= 0.1 * np.mean(ratio) and moved.max() < PASS_MOVE:
             break
     return _summarise(pb, x, result, n_points)
 
