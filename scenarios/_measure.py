@@ -331,7 +331,7 @@ def _render_options(measurement: dict):
     return sim.RenderOptions(**kwargs)
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass
 class StereoViews:
     """What a stereo case's estimators see: its rig, calibrated cameras and rendered images.
 
@@ -348,6 +348,9 @@ class StereoViews:
         Per camera, the fraction of the true centreline inside its image.
     render_time : float
         Seconds spent rendering the images [s].
+    point_covariance : ndarray, shape (n_points, 3, n_points, 3) or None
+        The curve reconstruction's covariance of its points (`measure_points` sets it), for
+        the two-stage estimators, as a points file carries it; None for the epipolar method.
     """
 
     rig: object
@@ -355,6 +358,7 @@ class StereoViews:
     images: list
     in_view: list
     render_time: float
+    point_covariance: object = None
 
 
 def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoViews:
@@ -428,6 +432,7 @@ def measure_points(case: dict, equilibrium, cache_dir=DEFAULT_CACHE,
         extra = {"view_rms": _plain(rec.view_rms), "reliable": bool(rec.reliable),
                  "flags": list(rec.flags),
                  "std_median": float(np.median(rec.std)), "std_max": float(np.max(rec.std))}
+        views.point_covariance = rec.covariance
     reconstruct_time = time.perf_counter() - start
     if not rec.complete:
         missing = "; ".join(str(m) for m in getattr(rec, "missing", ())) or "no reason given"
@@ -500,12 +505,16 @@ def uncertain_window(estimators) -> int | None:
 
 
 def _estimate(points, rod: Rod, gravity, method: str, window, s, truth, record,
-              noise=None, clamp=None, with_uncertainty: bool = True) -> dict:
+              noise=None, clamp=None, with_uncertainty: bool = True,
+              point_covariance=None) -> dict:
     start = time.perf_counter()
-    # the model fit is given the noise of a noisy case, as a points file's std would give it
+    # the model fit is given the noise of a noisy case, as a points file's std would give it;
+    # a stereo case's estimators the reconstruction's covariance, as its points file does
     kwargs = dict(clamp or {})
     if method == "model" and noise:
         kwargs["noise"] = noise
+    if point_covariance is not None:
+        kwargs["point_covariance"] = point_covariance
     try:
         est = rodload.estimate_tip_wrench(points, rod, gravity=gravity, method=method,
                                           window=window, **kwargs)
@@ -594,7 +603,9 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
             else:
                 row = _estimate(points, model_rod_, model_gravity, method, window, s, truth,
                                 record, noise, model_clamp(model),
-                                with_uncertainty=window is None or window == keep)
+                                with_uncertainty=window is None or window == keep,
+                                point_covariance=None if views is None
+                                else views.point_covariance)
             if model is not None:
                 row["model"] = model["name"]
             estimates.append(row)
