@@ -26,17 +26,16 @@ from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline,
 from rodload._correlated import (
     checked_covariance,
     correlated_noise,
-    looks_smoothed,
     propagate,
-    smoothing_statistic_cached,
     std_from_covariance,
 )
 from rodload._errors import PartialShapeError
 from rodload._frames import DEFAULT_WINDOW, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import REL_STD_KEYS, Rod
-from rodload._rod_uncertainty import rod_wrench_covariance, wrench_with_rod
+from rodload._rod_uncertainty import rod_wrench_covariance
 from rodload._selfweight import _selfweight_cf
+from rodload._smoothed_points import looks_smoothed, smoothing_statistic_cached
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
 METHODS = ("kirchhoff", "paper", "bspline", "model")
@@ -934,3 +933,32 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
                    _problem=_frozen(_Problem, points=P, rod=rod,
                                     gravity=np.asarray(gravity, dtype=float),
                                     literal_frames=False))
+
+
+def wrench_with_rod(estimate, rod: Rod) -> np.ndarray:
+    """The same method on the same points as `estimate` (a TipWrench), with another rod.
+
+    "model" is refitted from the estimate's wrench with the same noise (or covariance), the
+    clamp held at the fitted pose (fitted or given); the curvature methods rerun on the
+    same frames' settings. Returns shape (6,) [N, N m].
+    """
+    pb = estimate._need_problem()
+    if estimate.method == "model":
+        from rodload._model_fit import fit_rod_model
+
+        fit = estimate.fit
+        if estimate.point_covariance is not None:
+            given = {"point_covariance": estimate.point_covariance}
+        elif estimate.noise is None:
+            given = {}
+        elif np.ndim(estimate.noise) == 0:
+            given = {"noise": estimate.noise}
+        else:
+            given = {"point_std": estimate.noise}
+        return fit_rod_model(pb.points, rod, pb.gravity, clamp_position=fit.clamp_position,
+                             clamp_direction=fit.clamp_direction, start=estimate.wrench,
+                             **given).wrench
+    P = pb.points.T[:, None, :].copy()
+    return _solve_chunk(_checked(P), rod, pb.gravity, estimate.method, estimate.window,
+                        pb.literal_frames, _spline_noise(estimate.method, [estimate.noise])
+                        )[1].wrench[0]

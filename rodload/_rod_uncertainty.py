@@ -62,34 +62,3 @@ def rod_wrench_covariance(rod: Rod, wrench_of_rod) -> np.ndarray:
         d = (up - down) / (2 * REL_STEP)  # d wrench / d ln(value)
         out += rel**2 * np.outer(d, d)
     return out
-
-
-def wrench_with_rod(estimate, rod: Rod) -> np.ndarray:
-    """The same method on the same points as `estimate` (a TipWrench), with another rod.
-
-    "model" is refitted from the estimate's wrench with the same noise (or covariance), the
-    clamp held at the fitted pose (fitted or given); the curvature methods rerun on the
-    same frames' settings. Returns shape (6,) [N, N m].
-    """
-    from rodload._estimate import _checked, _solve_chunk, _spline_noise
-
-    pb = estimate._need_problem()
-    if estimate.method == "model":
-        from rodload._model_fit import fit_rod_model
-
-        fit = estimate.fit
-        if estimate.point_covariance is not None:
-            given = {"point_covariance": estimate.point_covariance}
-        elif estimate.noise is None:
-            given = {}
-        elif np.ndim(estimate.noise) == 0:
-            given = {"noise": estimate.noise}
-        else:
-            given = {"point_std": estimate.noise}
-        return fit_rod_model(pb.points, rod, pb.gravity, clamp_position=fit.clamp_position,
-                             clamp_direction=fit.clamp_direction, start=estimate.wrench,
-                             **given).wrench
-    P = pb.points.T[:, None, :].copy()
-    return _solve_chunk(_checked(P), rod, pb.gravity, estimate.method, estimate.window,
-                        pb.literal_frames, _spline_noise(estimate.method, [estimate.noise])
-                        )[1].wrench[0]
