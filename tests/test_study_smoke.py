@@ -189,9 +189,10 @@ def test_estimates_on_points_the_reconstruction_flagged_count_as_flagged(smoke, 
             assert h["flagged"] == before[method]["flagged"]
             continue
         assert h["flagged"] >= max(1, before[method]["flagged"]), method
-    assert sum(h["flagged"] for h in after["stereo"].values()) > sum(
-        h["flagged"] for h in before.values()) or all(
-        h["flagged"] == h["estimates"] for h in before.values())
+    two_stage = [m for m in before if m != "image"]  # the methods that take the points
+    assert sum(after["stereo"][m]["flagged"] for m in two_stage) > sum(
+        before[m]["flagged"] for m in two_stage) or all(
+        before[m]["flagged"] == before[m]["estimates"] for m in two_stage)
     text = (out / "fig11_cantilevers_cases.csv").read_text()
     assert "the points are flagged unreliable by the reconstruction: view right: " \
            "reprojection RMS 3 px" in text
