@@ -184,6 +184,9 @@ def _coverage_panel(ax, rows: list[dict], group: str) -> None:
         cov = np.array([sel[c]["coverage"] for c in COMPONENTS])
         err = np.array([[sel[c]["coverage"] - sel[c]["coverage_low"] for c in COMPONENTS],
                         [sel[c]["coverage_high"] - sel[c]["coverage"] for c in COMPONENTS]])
+        # a group without estimates has no interval (NaN), and the interval's ends may lie a
+        # rounding inside the coverage: neither is a negative error bar
+        err = np.clip(np.nan_to_num(err), 0.0, None)
         n = sel[COMPONENTS[0]]["estimates"]
         ax.bar(x + (i - (len(methods) - 1) / 2) * width, cov, width, yerr=err, capsize=2,
                color=COLOURS.get(m), label=f"{m} ({n} estimates)")
