@@ -23,8 +23,8 @@ def view_flags(views, geometry: list[dict], names: list[str], view_rms: dict) ->
     """The curve reconstruction's reliability checks of each view, on the model curve.
 
     `views` are the fit's `ViewResiduals`, `geometry` their geometry at the optimum: too many
-    samples a pixel or more off, nodes off the rod, a systematic misfit (grey views), a
-    residual RMS above a pixel. Returns the flags, one sentence each.
+    samples a pixel or more off, nodes off the rod's pixels, a systematic misfit (grey views),
+    a residual RMS above a pixel. Returns the flags, one sentence each.
     """
     flags = []
     for view, g, name in zip(views, geometry, names, strict=True):
@@ -35,10 +35,14 @@ def view_flags(views, geometry: list[dict], names: list[str], view_rms: dict) ->
             flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
                          f"lie {MISFIT_PX} px or more from the model curve (the rod model or "
                          f"the calibration does not fit the images)")
-        astray = float(np.mean(g["dist"] > view.cover))
+        # nodes off the rod: farther than `cover` from every rod pixel (the rod model may
+        # run where the ridge has no samples, along or across itself, end-on: still the rod)
+        body = view.body_tree
+        dist = g["dist"] if body is None else np.minimum(g["dist"], body.query(g["u"])[0])
+        astray = float(np.mean(dist > view.cover))
         if astray > ASTRAY_FRACTION:
             flags.append(f"view {name!r}: {100 * astray:.1f} % of the model curve's nodes lie "
-                         f"more than {view.cover} px from the rod's centreline")
+                         f"more than {view.cover} px from the rod's pixels")
         if not view.c.binary:
             where = ((g["seg"] + g["alpha"]) / g["m"])[nz]
             systematic = systematic_misfit(r[nz], where)
