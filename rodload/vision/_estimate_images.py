@@ -36,28 +36,9 @@ from rodload.vision._image_fit import (
     ImageFitState,
     fit_rod_to_centrelines,
 )
-from rodload.vision._multiview import curve_from_centrelines
+from rodload.vision._multiview import checked_views, curve_from_centrelines
 
 METHOD = "image"
-
-
-def _checked_images(images, cameras: CameraSet, masks):
-    images = list(images)
-    if not isinstance(cameras, CameraSet):
-        raise ValueError(f"cameras: expected a CameraSet, got {type(cameras).__name__}")
-    if len(images) != len(cameras):
-        raise ValueError(f"images: expected one per camera ({len(cameras)}: "
-                         f"{', '.join(cameras.names)}), got {len(images)}")
-    masks = [None] * len(images) if masks is None else list(masks)
-    if len(masks) != len(images):
-        raise ValueError(f"masks: expected one per view ({len(images)}), got {len(masks)}")
-    for cam, image in zip(cameras, images, strict=True):
-        shape = np.shape(image)[:2]
-        if len(shape) < 2 or (shape[1], shape[0]) != cam.image_size:
-            raise ValueError(f"view {cam.name!r}: expected an image of {cam.image_size[0]} x "
-                             f"{cam.image_size[1]} px (the calibration's), got shape "
-                             f"{np.shape(image)}")
-    return images, masks
 
 
 def _start_from_points(points, rod, g, p0, d0, sigma) -> ImageFitState:
@@ -173,7 +154,7 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     """
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
-    images, masks = _checked_images(images, cameras, masks)
+    images, masks = checked_views(images, cameras, masks)
     g = vector3(gravity, "gravity")
     p0 = vector3(clamp_position, "clamp_position")
     d0 = unit_vector3(clamp_direction, "clamp_direction")

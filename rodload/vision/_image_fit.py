@@ -11,7 +11,8 @@ pixels, divided by each view's noise. The given clamp pose enters as a prior of 
 tolerance (a laboratory knows its clamp to about 0.5 mm and 1 degree), or is held fixed.
 The Jacobian is analytic: the forward model's variational equations
 (`KirchhoffShape.position_jacobian`) through `CameraModel.project_jacobian`.
-`scipy.optimize.least_squares` (trust region reflective, soft-L1 loss) minimises the sum.
+`scipy.optimize.least_squares` minimises the sum: a plain Levenberg-Marquardt pass, then
+trust-region-reflective passes with the soft-L1 loss.
 
 Uncertainty. Each view's pixel noise is estimated from its residuals (robust scale), and
 the samples are not independent: the ridge filter smooths over the rod's width, so
@@ -84,7 +85,6 @@ half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
 SOKAL_C = 5.0
 """Sokal's window constant of `variance_inflation` (the window reaches this many times the
 correlation time)."""
-VERBOSE = 0
 CALIBRATION_STEP = 1e-6
 """Relative step of the central differences in the calibration parameters."""
 
@@ -389,7 +389,7 @@ class _ImageProblem:
         if robust:
             return least_squares(lambda x: self.evaluate(x)[0], x0,
                                  jac=lambda x: self.evaluate(x)[1], max_nfev=max_nfev,
-                                 xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL, verbose=VERBOSE,
+                                 xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
                                  method="trf", loss="soft_l1", f_scale=LOSS_SIGMAS,
                                  x_scale="jac")
 
@@ -401,7 +401,7 @@ class _ImageProblem:
         result = least_squares(lambda w: self.evaluate(full(w))[0], x0[free],
                                jac=lambda w: self.evaluate(full(w))[1][:, free],
                                max_nfev=max_nfev, xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
-                               verbose=VERBOSE, method="lm")
+                               method="lm")
         result.x = full(result.x)
         return result
 

@@ -128,32 +128,40 @@ def reconstruct_curve(images, cameras: CameraSet, *, length: float | None = None
     ValueError
         Wrong number or size of images, no rod in a view, bad clamp pose or length.
     """
+    images, masks = checked_views(images, cameras, masks)
+    if not isinstance(n_points, int | np.integer) or n_points < 4:
+        raise ValueError(f"n_points: expected a whole number >= 4, got {n_points!r}")
+    if length is not None and not (np.isscalar(length) and np.isfinite(length) and length > 0):
+        raise ValueError(f"length: expected a positive number of metres, got {length!r}")
+    p0, d0 = _clamp_pose(clamp_position, clamp_direction)
+    lines = [centreline_from_image(image, mask, view=cam.name)
+             for cam, image, mask in zip(cameras, images, masks, strict=True)]
+    return curve_from_centrelines(lines, cameras, length=length, clamp_position=p0,
+                                  clamp_direction=d0, n_points=n_points, initial=initial,
+                                  clamp_near=clamp_near)
+
+
+def checked_views(images, cameras: CameraSet, masks) -> tuple[list, list]:
+    """The images (one per camera, of its size) and masks (one per view, or None), checked.
+
+    Raises ValueError naming what was expected and what came.
+    """
     images = list(images)
     if not isinstance(cameras, CameraSet):
         raise ValueError(f"cameras: expected a CameraSet, got {type(cameras).__name__}")
     if len(images) != len(cameras):
         raise ValueError(f"images: expected one per camera ({len(cameras)}: "
                          f"{', '.join(cameras.names)}), got {len(images)}")
-    if not isinstance(n_points, int | np.integer) or n_points < 4:
-        raise ValueError(f"n_points: expected a whole number >= 4, got {n_points!r}")
-    if length is not None and not (np.isscalar(length) and np.isfinite(length) and length > 0):
-        raise ValueError(f"length: expected a positive number of metres, got {length!r}")
-    if masks is None:
-        masks = [None] * len(images)
+    masks = [None] * len(images) if masks is None else list(masks)
     if len(masks) != len(images):
         raise ValueError(f"masks: expected one per view ({len(images)}), got {len(masks)}")
-    p0, d0 = _clamp_pose(clamp_position, clamp_direction)
     for cam, image in zip(cameras, images, strict=True):
         shape = np.shape(image)[:2]
         if len(shape) < 2 or (shape[1], shape[0]) != cam.image_size:
             raise ValueError(f"view {cam.name!r}: expected an image of {cam.image_size[0]} x "
                              f"{cam.image_size[1]} px (the calibration's), got shape "
                              f"{np.shape(image)}")
-    lines = [centreline_from_image(image, mask, view=cam.name)
-             for cam, image, mask in zip(cameras, images, masks, strict=True)]
-    return curve_from_centrelines(lines, cameras, length=length, clamp_position=p0,
-                                  clamp_direction=d0, n_points=n_points, initial=initial,
-                                  clamp_near=clamp_near)
+    return images, masks
 
 
 def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
