@@ -535,9 +535,6 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
                        prior=tuple(clamp_std), extensible=extensible, sigma=sigma0)
     x = pb.pack(start.clamp_force, start.clamp_moment, start.clamp_position,
                 start.clamp_direction)
-    # two passes: the first with the given weights, the second with each view's noise and
-    # correlation measured at the first's optimum (a different weighting moves the optimum
-    # little, so the second pass is short)
     # plain least squares converge in a few steps where the robust loss's re-weighting
     # takes many: a first pass of them over the wrench alone, the clamp held at the
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
@@ -573,8 +570,11 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         moved = np.abs(x - x_before) / np.sqrt(np.maximum(np.diagonal(
             np.linalg.pinv(result.jac.T @ result.jac, hermitian=True)), 1e-300))
         if np.ptp(ratio) <= 0.1 * np.mean(ratio) and moved.max() < PASS_MOVE:
+            settled = True
             break
-    return _summarise(pb, x, result, n_points)
+    else:
+        settled = False
+    return _summarise(pb, x, result, n_points, settled)
 
 
 def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray,
@@ -637,7 +637,8 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
     return half @ ratio @ half.T
 
 
-def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> ImageFit:
+def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
+               settled: bool = True) -> ImageFit:
     r, J, sh, geometry = pb.evaluate(x)
     noise, inflation, resid = _view_noise(pb, geometry)
     w = _soft_l1_weights(r)
@@ -666,8 +667,10 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int) -> Image
         notes.append(f"silhouette views ({', '.join(binary)}): the interval takes their edge "
                      f"quantisation as noise (docs/image_fit.md, 'Uncertainty', has how "
                      f"often it holds)")
-    if result.status == 0:
-        flags.append(f"the image fit stopped after {pb.nfev} evaluations without converging")
+    if not settled:
+        flags.append(f"the image fit did not settle: its last robust pass (of "
+                     f"{MAX_ROBUST_PASSES}) still moved an unknown by {PASS_MOVE} of its "
+                     f"standard deviation or more, or the views' weights by a tenth")
     names = pb.cameras.names
     view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
                 else float("nan") for n, rv in zip(names, resid, strict=True)}
