@@ -11,8 +11,8 @@ import pytest
 
 import rodload
 from rodload import PointsFile, Rod, estimate_tip_wrench, points_from_csv, points_to_csv
-from rodload._smoothed_points import SMOOTHED_RATIO, smoothing_statistic
 from rodload._points_file import covariance_factor
+from rodload._smoothed_points import SMOOTHED_RATIO, smoothing_statistic
 
 ROD = Rod(length=0.26, radius=0.0005, young_modulus=81e9, shear_modulus=32e9, density=2000.0)
 L = ROD.length
