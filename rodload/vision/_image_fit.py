@@ -54,6 +54,7 @@ from rodload.vision._centreline import Centreline2D
 from rodload.vision._curve import FIT_STRIDE, NODE_PIXELS, node_count
 from rodload.vision._image_checks import view_flags
 from rodload.vision._multiview import missing_in_view
+from rodload.vision._sample_correlation import variance_inflation
 from rodload.vision._view_residuals import ViewResiduals
 
 CLAMP_POSITION_STD = 0.5e-3
@@ -82,9 +83,6 @@ window."""
 TIP_STD_PX = 0.5
 """[px] standard deviation of the tip's residual (the samples' run past the tip: 0.7 to 1.4
 half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
-SOKAL_C = 5.0
-"""Sokal's window constant of `variance_inflation` (the window reaches this many times the
-correlation time)."""
 CALIBRATION_STEP = 1e-6
 """Relative step of the central differences in the calibration parameters."""
 
@@ -226,41 +224,6 @@ class ImageFit:
         return "\n".join(lines)
 
 
-def variance_inflation(residuals: np.ndarray, where: np.ndarray) -> float:
-    """How much correlation along the rod inflates the variance of what the samples fix.
-
-    The residuals (n,) [px], put in order along the curve (`where`, the feet's curve
-    parameter), have the autocorrelation rho_k; a smooth function of the samples (a mean,
-    a low-order fit: the wrench) has its variance multiplied by the integrated
-    autocorrelation time tau = 1 + 2 sum_{k=1..M} rho_k. The window M is Sokal's: the
-    smallest M with M >= SOKAL_C tau(M) (so that a slowly varying error, such as a
-    silhouette's edge quantisation, is summed over its whole reach; an independent noise
-    gives M = SOKAL_C), at most n / 4. At least 1.
-
-    References
-    ----------
-    Sokal, Monte Carlo methods in statistical mechanics (1997), section 3; the same estimator
-    as emcee's `integrated_time`.
-    """
-    n = len(residuals)
-    if n < 8 * SOKAL_C:
-        return 1.0
-    r = residuals[np.argsort(where, kind="stable")]
-    r = r - r.mean()
-    # the autocorrelation by FFT (zero-padded: no wrap-around)
-    size = 1 << int(2 * n - 1).bit_length()
-    spectrum = np.fft.rfft(r, size)
-    acf = np.fft.irfft(spectrum * np.conj(spectrum), size)[:n]
-    if not acf[0] > 0:
-        return 1.0
-    acf /= acf[0]
-    tau = 2.0 * np.cumsum(acf) - 1.0
-    lags = np.arange(n)
-    ok = (lags >= SOKAL_C * tau) & (lags <= n // 4)
-    m = int(np.argmax(ok)) if np.any(ok) else n // 4
-    return max(1.0, float(tau[m]))
-
-
 class _ImageProblem:
     """Weighted residuals and Jacobian of the image fit in dimensionless unknowns (internal).
 
@@ -297,6 +260,7 @@ class _ImageProblem:
         self.nfev = 0
         self._key = None
         self._value = None
+        self._nodes = None  # (x's bytes, the last `nodes`)
 
     def pose(self, x: np.ndarray):
         """(p(0), d(0), d d(0)/d(a, b) in the shape's tilt axes, shape (2, 2))."""
@@ -323,7 +287,18 @@ class _ImageProblem:
                                rtol=FIT_RTOL, extensible=self.extensible)
 
     def nodes(self, x: np.ndarray):
-        """Model nodes (N, 3) [m], their Jacobian by x (N, 3, k) [m], and the shape."""
+        """Model nodes (N, 3) [m], their Jacobian by x (N, 3, k) [m], and the shape.
+
+        The last result is kept: the covariance and the checks ask again at the optimum.
+        """
+        key = x.tobytes()
+        if self._nodes is not None and self._nodes[0] == key:
+            return self._nodes[1]
+        self._nodes = (key, self._integrated_nodes(x))
+        return self._nodes[1]
+
+    def _integrated_nodes(self, x: np.ndarray):
+        """`nodes`, computed: the forward model and its sensitivities at x."""
         sh = self.shape(x)
         nodes, dp = sh.positions_and_jacobian(self.s_nodes)  # (N, 3), (N, 3, 8) [m, m/SI]
         jac = np.empty((len(nodes), 3, self.k))
