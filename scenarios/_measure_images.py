@@ -134,6 +134,7 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
         calibration (the cameras carry a covariance), time [s]; or ``{"reason": ...}``
         when it cannot be computed; None when the model does not describe the truth.
     """
+    from rodload.vision import centreline_from_image
     from rodload.vision._image_bound import image_wrench_bound
 
     load = case["load"]
@@ -144,11 +145,13 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
     args = (rod, load["force"], load["moment"], case["gravity"])
     clamp = {"clamp_position": CLAMP_POSITION, "clamp_direction": CLAMP_DIRECTION}
     try:
-        noise = image_wrench_bound(views.images, views.rig.camera_set(), *args, **clamp,
+        lines = [centreline_from_image(image, None, view=cam.name)
+                 for cam, image in zip(views.cameras, views.images, strict=True)]
+        noise = image_wrench_bound(lines, views.rig.camera_set(), *args, **clamp,
                                    calibration=False)
         sigma = {k: v * math.sqrt(noise["inflation"][k])
                  for k, v in noise["pixel_noise"].items()}
-        b = image_wrench_bound(views.images, views.cameras, *args, **clamp, pixel_noise=sigma)
+        b = image_wrench_bound(lines, views.cameras, *args, **clamp, pixel_noise=sigma)
     except (ValueError, rodload.DidNotConverge, np.linalg.LinAlgError) as exc:
         return {"reason": f"{type(exc).__name__}: {exc}", "time": time.perf_counter() - start}
     f, m = float(b["force_error"]), float(b["moment_error"])

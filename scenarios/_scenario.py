@@ -45,6 +45,7 @@ The format (every key checked; an error names the file, the key and what was exp
     #         calibration_seed = 0 (the seed of the rendered board views the rig is
     #         calibrated from; a list is an axis: the cases rest on several calibrations)
     seeds = 2                         # optional: this table's own seeds (not an axis)
+    methods = ["kirchhoff", "image"]  # optional: this table's methods (of the scenario's)
 
     [smoke]                           # a small version for the test suite
     loads = ["planar-1"]; seeds = 2; windows = [3]
@@ -126,9 +127,9 @@ class Scenario:
     record : tuple of str
     loads : tuple of dict
         Each with name, shape, force (3,), moment (3,) and mass (kg or 0).
-    measurements : tuple of (dict, tuple or None)
-        Concrete measurement settings (axes expanded), each with its own seeds (None: the
-        scenario's).
+    measurements : tuple of (dict, tuple or None, tuple or None)
+        Concrete measurement settings (axes expanded), each with its own seeds and methods
+        (None: the scenario's).
     elements : int or None
         Simulator elements (None: the simulator's default).
     models : tuple of dict
@@ -327,8 +328,10 @@ def _measurements(path, where: str, tables) -> tuple:
         if kind not in KINDS:
             raise _fail(path, f"{w}.kind", f"one of {list(KINDS)}", kind)
         defaults = _MEASUREMENT_KEYS[kind]
-        _unknown(path, w, table, {"kind", "seeds", *defaults})
+        _unknown(path, w, table, {"kind", "seeds", "methods", *defaults})
         seeds = _seeds(path, f"{w}.seeds", table["seeds"]) if "seeds" in table else None
+        methods = _methods(path, f"{w}.methods", table["methods"]) if "methods" in table \
+            else None
         axes = {}
         for name, default in defaults.items():
             value = table.get(name, default)
@@ -342,7 +345,7 @@ def _measurements(path, where: str, tables) -> tuple:
                 del setting["reconstruction"]  # the key's absence means epipolar
             if setting.get("calibration_seed") == 0:
                 del setting["calibration_seed"]  # the key's absence means seed 0
-            out.append((setting, seeds))
+            out.append((setting, seeds, methods))
     return tuple(out)
 
 
@@ -423,6 +426,10 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
         if names.index(n) != i:
             raise _fail(path, f"load[{i}].name", "a name not used by another load", n)
     measurements = _measurements(path, "measurement", data.get("measurement"))
+    for i, (_, _, own) in enumerate(measurements):
+        if own is not None and not set(own) <= set(methods):
+            raise _fail(path, "measurement.methods", f"methods of the scenario's {list(methods)}",
+                        list(own))
     models_raw = data.get("model", [])
     if not isinstance(models_raw, list):
         raise _fail(path, "model", "[[model]] tables", models_raw)
@@ -504,11 +511,12 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]
     cases = []
     for load in scenario.loads:
-        for measurement, own_seeds in scenario.measurements:
+        for measurement, own_seeds, own_methods in scenario.measurements:
             seeds = scenario.seeds if own_seeds is None else own_seeds
             seeds = seeds[:1] if _deterministic(measurement) else seeds
             case_estimators = [e for e in estimators
-                   if measurement["kind"] == "stereo" or e[0] not in IMAGE_METHODS]
+                               if (measurement["kind"] == "stereo" or e[0] not in IMAGE_METHODS)
+                               and (own_methods is None or e[0] in own_methods)]
             for seed in seeds:
                 cases.append({
                     "schema": CASE_SCHEMA,

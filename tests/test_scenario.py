@@ -223,3 +223,22 @@ seeds = 2
     assert sorted(c["measurement"].get("calibration_seed", 0) for c in stereo) == [0] * 4 + [3] * 4
     assert sum("calibration_seed" in c["measurement"] for c in stereo) == 4
     assert len({case_hash(c) for c in stereo}) == len(stereo)
+
+
+def test_a_measurement_may_run_a_subset_of_the_methods(tmp_path):
+    text = BASE + """
+[[measurement]]
+kind = "stereo"
+methods = ["kirchhoff"]
+"""
+    s = load_scenario(write(tmp_path, text))
+    stereo = [c for c in s.cases if c["measurement"]["kind"] == "stereo"]
+    assert stereo and all(c["estimators"] == [["kirchhoff", 2], ["kirchhoff", None]]
+                          for c in stereo)
+    # the other measurements keep the scenario's methods, and the key is not in the case
+    assert all(["paper", 2] in c["estimators"] for c in s.cases if c not in stereo)
+    assert all("methods" not in c["measurement"] for c in s.cases)
+    with pytest.raises(ScenarioError, match=r"measurement.methods: expected methods of the "
+                                            r"scenario's \['paper', 'kirchhoff'\], got \['model'\]"):
+        load_scenario(write(tmp_path, BASE + '[[measurement]]\nkind = "exact"\n'
+                                              'methods = ["model"]\n', "t.toml"))

@@ -14,6 +14,8 @@ given it is measured from the samples' residuals at the truth.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import numpy.typing as npt
 
@@ -29,6 +31,15 @@ from rodload.vision._image_fit import (
     _tip_jacobian,
     _view_noise,
 )
+
+
+@functools.lru_cache(maxsize=16)
+def _true_shape(rod: Rod, force: tuple, moment: tuple, gravity: tuple, p0: tuple, d0: tuple,
+                extensible: bool):
+    """The rod under the true tip wrench (a shooting), kept for the last few: a study bounds
+    every seed and calibration of one shape."""
+    return kirchhoff_shape_from_tip_wrench(rod, force, moment, gravity, clamp_position=p0,
+                                           clamp_direction=d0, extensible=extensible)
 
 
 def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
@@ -81,15 +92,16 @@ def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
     p0 = np.asarray(clamp_position, dtype=float)
     d0 = np.asarray(clamp_direction, dtype=float)
     d0 = d0 / np.linalg.norm(d0)
-    truth = kirchhoff_shape_from_tip_wrench(rod, force, moment, g, clamp_position=p0,
-                                            clamp_direction=d0, extensible=extensible)
+    truth = _true_shape(rod, *(tuple(np.asarray(v, dtype=float).tolist())
+                               for v in (force, moment, g, p0, d0)), extensible)
     pb = _ImageProblem(cameras, lines, rod, g, p0, d0, fix_clamp=fix_clamp,
                        prior=tuple(clamp_std), extensible=extensible,
                        sigma=np.ones(len(cameras)))
     x = pb.pack(truth.clamp_force, truth.clamp_moment, p0, d0)
-    _, _, _, geometry = pb.evaluate(x)
-    noise, inflation, _ = _view_noise(pb, geometry)
-    if pixel_noise is not None:
+    if pixel_noise is None:
+        _, _, _, geometry = pb.evaluate(x)
+        noise, inflation, _ = _view_noise(pb, geometry)
+    else:
         noise = np.array([float(pixel_noise[c.name]) for c in cameras])
         inflation = np.ones(len(cameras))
     pb.sigma = noise * np.sqrt(inflation)
