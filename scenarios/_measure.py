@@ -361,6 +361,16 @@ class StereoViews:
     point_covariance: object = None
 
 
+def image_seed(case: dict) -> int:
+    """The seed of a stereo case's sensor noise: the case's seed with the default
+    calibration, else drawn from (seed, calibration seed), so that cases on several
+    calibrations see their own images, not one draw each."""
+    calibration_seed = case["measurement"].get("calibration_seed", 0)
+    if calibration_seed == 0:
+        return int(case["seed"])
+    return int(np.random.SeedSequence([case["seed"], calibration_seed]).generate_state(1)[0])
+
+
 def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoViews:
     """The calibrated cameras of a stereo case and its images of the true rod."""
     import sim
@@ -371,7 +381,7 @@ def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoView
     dense = equilibrium.sample(DENSE_POINTS).positions
     start = time.perf_counter()
     images = sim.render_views(rig, dense, case["rod"]["radius"], _render_options(m),
-                              seed=case["seed"])
+                              seed=image_seed(case))
     return StereoViews(rig, cameras, images, [_in_view(cam, dense) for cam in rig.cameras],
                        time.perf_counter() - start)
 

@@ -99,3 +99,19 @@ def test_the_calibration_seed_seeds_the_boards_and_keys_the_cache(tmp_path, monk
                                      {"kind": "stereo", **m, "calibration_seed": s}}
                                     for s in (0, 3, 3)])
     assert [i["what"] for i in items] == ["shape", "calibration", "calibration"]
+
+
+def test_cases_on_their_own_calibrations_see_their_own_image_noise():
+    from scenarios._measure import image_seed
+
+    def case(seed, calibration_seed):
+        m = {"kind": "stereo"} | ({"calibration_seed": calibration_seed}
+                                  if calibration_seed else {})
+        return {"seed": seed, "measurement": m}
+
+    # the default calibration keeps the case's seed (a sweep's cases stay paired) ...
+    assert [image_seed(case(s, 0)) for s in range(3)] == [0, 1, 2]
+    # ... every other (seed, calibration seed) draws its own, the same on every run
+    seeds = {image_seed(case(s, c)) for s in range(5) for c in range(1, 14)}
+    assert len(seeds) == 5 * 13 and not seeds & {0, 1, 2, 3, 4}
+    assert image_seed(case(3, 7)) == image_seed(case(3, 7))
