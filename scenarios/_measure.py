@@ -362,9 +362,11 @@ class StereoViews:
 
 
 def image_seed(case: dict) -> int:
-    """The seed of a stereo case's sensor noise: the case's seed with the default
-    calibration, else drawn from (seed, calibration seed), so that cases on several
-    calibrations see their own images, not one draw each."""
+    """The seed of a stereo case's sensor noise.
+
+    The case's seed with the default calibration, else drawn from (seed, calibration seed),
+    so that cases on several calibrations see their own images, not one draw each.
+    """
     calibration_seed = case["measurement"].get("calibration_seed", 0)
     if calibration_seed == 0:
         return int(case["seed"])

@@ -426,10 +426,10 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
         if names.index(n) != i:
             raise _fail(path, f"load[{i}].name", "a name not used by another load", n)
     measurements = _measurements(path, "measurement", data.get("measurement"))
-    for i, (_, _, own) in enumerate(measurements):
+    for _, _, own in measurements:
         if own is not None and not set(own) <= set(methods):
-            raise _fail(path, "measurement.methods", f"methods of the scenario's {list(methods)}",
-                        list(own))
+            raise _fail(path, "measurement.methods",
+                        f"methods of the scenario's {list(methods)}", list(own))
     models_raw = data.get("model", [])
     if not isinstance(models_raw, list):
         raise _fail(path, "model", "[[model]] tables", models_raw)

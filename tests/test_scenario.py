@@ -239,6 +239,6 @@ methods = ["kirchhoff"]
     assert all(["paper", 2] in c["estimators"] for c in s.cases if c not in stereo)
     assert all("methods" not in c["measurement"] for c in s.cases)
     with pytest.raises(ScenarioError, match=r"measurement.methods: expected methods of the "
-                                            r"scenario's \['paper', 'kirchhoff'\], got \['model'\]"):
+                       r"scenario's \['paper', 'kirchhoff'\], got \['model'\]"):
         load_scenario(write(tmp_path, BASE + '[[measurement]]\nkind = "exact"\n'
                                               'methods = ["model"]\n', "t.toml"))

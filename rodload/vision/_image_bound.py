@@ -36,8 +36,10 @@ from rodload.vision._image_fit import (
 @functools.lru_cache(maxsize=16)
 def _true_shape(rod: Rod, force: tuple, moment: tuple, gravity: tuple, p0: tuple, d0: tuple,
                 extensible: bool):
-    """The rod under the true tip wrench (a shooting), kept for the last few: a study bounds
-    every seed and calibration of one shape."""
+    """The rod under the true tip wrench (a shooting), kept for the last few.
+
+    A study bounds every seed and calibration of one shape.
+    """
     return kirchhoff_shape_from_tip_wrench(rod, force, moment, gravity, clamp_position=p0,
                                            clamp_direction=d0, extensible=extensible)
 

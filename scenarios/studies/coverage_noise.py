@@ -223,10 +223,10 @@ def coverage_markdown(summary: dict) -> list[str]:
         "noise-driven spread. Stereo rows are not independent noise: each estimate rests on "
         "one of the group's calibrations (the column) and its own image noise; the two-stage "
         "methods' intervals come from the reconstruction's point covariance (its points "
-        "file's), the image fit's come from the pixel noise and its correlation along the rod, and from the "
-        "calibration's covariance only where the cameras carry one. Estimates sharing a "
-        "calibration share its error, so a stereo row's coverage rests on fewer independent "
-        "draws than its estimate count.", ""]
+        "file's), the image fit's from the pixel noise and its correlation along the rod, "
+        "and from the calibration's covariance only where the cameras carry one. Estimates "
+        "sharing a calibration share its error, so a stereo row's coverage rests on fewer "
+        "independent draws than its estimate count.", ""]
 
 
 class CoverageNoise(ImageFitStudy):
