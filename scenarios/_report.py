@@ -38,6 +38,7 @@ from scenarios.studies._common import (
     verdict,
     write_csv,
 )
+from scenarios.studies._interval_audit import interval_audit, interval_audit_markdown
 
 PAPER_SPEED_HZ = 37.0
 """The paper's estimation rate (MATLAB, Intel Core i5; docs/references.md, "The paper") [Hz]."""
@@ -175,6 +176,7 @@ def write_report(store: ResultStore, out_dir: str | Path = "reports", *, smoke: 
         sections.append(_section(study, data, summary[study.name], out))
         comparison += study.comparison(summary[study.name])
     summary["coverage"] = cover
+    summary["intervals"] = interval_audit([r for d in datas.values() for r in d.rows])
     bench = _read_bench(out / BENCH_FILE)
     comparison += _speed_comparison(bench)
     notes = [note for study in STUDIES for note in study.comparison_notes()]
@@ -272,6 +274,7 @@ def _study_md(sections, comparison, notes, bench, cover, summary) -> str:
               f"of `{DEFAULT_METHOD}` (a failed reconstruction or a declined estimate). A row "
               "with cases lacking an estimate is not called at or below the paper.", ""]
     lines += [*_comparison_notes(notes, bench), "", *_point_error_table(summary),
+              *interval_audit_markdown(summary["intervals"], METHOD_ORDER),
               *_speed_section(bench), ""]
     return "\n".join(lines + sections) + "\n"
 
