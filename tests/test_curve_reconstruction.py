@@ -361,3 +361,44 @@ def test_a_hook_along_the_epipolar_lines_is_held_by_the_prior():
     assert rms < 2.0e-3
     assert np.median(rec.std[rec.s > 0.15]) > 5 * np.median(rec.std[(rec.s > 0.01)
                                                                      & (rec.s < 0.11)])
+
+
+def test_the_points_covariance_carries_the_calibration_as_its_draws_do():
+    """A calibration covariance enters the points as refits on cameras drawn from it do.
+
+    The paper rig's true cameras with a diagonal covariance (0.3 px in the intrinsics, 1e-5
+    of the distortion, 20 urad and 20 um in the poses), the clamp pose given: the points'
+    covariance with it minus without it against the spread of 12 refits of the same samples
+    on drawn cameras, RMS over the points of their std per coordinate: measured 1.06 (12
+    draws spread a standard deviation by about 20 %).
+    """
+    from rodload.vision import centreline_from_image
+    from rodload.vision._multiview import curve_from_centrelines
+
+    rod = load_rod("scenarios/rods/paper_sim.toml")
+    eq = sim.solve_rod(rod, force=(0.0, -0.5, -1.0), moment=(0.02, 0.0, 0.01),
+                       gravity=(0, 0, -9.81), solver="kirchhoff")
+    rig_ = sim.load_rig("paper")
+    cameras = rig_.camera_set()
+    images = sim.render_views(rig_, eq.sample(4001).positions, rod.radius, seed=1)
+    lines = [centreline_from_image(im, None, view=c.name)
+             for c, im in zip(cameras, images, strict=True)]
+    names = cameras.calibration_names()
+    std = np.array([0.3 if n.split(".")[1] in ("fx", "fy", "cx", "cy") else
+                    1e-5 if n.split(".")[1][0] in "kp" else 2e-5 for n in names])
+    uncertain = type(cameras)(cameras.cameras, dict(cameras.notes),
+                              covariance=np.diag(std**2))
+    pose = {"length": rod.length, "clamp_position": (0, 0, 0), "clamp_direction": (1, 0, 0)}
+    exact = curve_from_centrelines(lines, cameras, **pose)
+    rec = curve_from_centrelines(lines, uncertain, initial=exact, **pose)
+    part = np.einsum("iaia->ia", rec.covariance) - np.einsum("iaia->ia", exact.covariance)
+    assert np.all(part > -1e-18)
+    rng = np.random.default_rng(5)
+    c0 = cameras.calibration_vector()
+    draws = [curve_from_centrelines(
+        lines, cameras.with_calibration_vector(c0 + std * rng.normal(size=len(c0))),
+        initial=rec, **pose).points for _ in range(12)]
+    spread = np.std(draws, axis=0, ddof=1)  # (n, 3)
+    ratio = np.sqrt(np.mean(spread[1:] ** 2) / np.mean(part[1:]))  # the clamp point is fixed
+    print("spread of the draws / propagated", round(float(ratio), 3))
+    assert 0.6 < ratio < 1.6

@@ -40,6 +40,8 @@ from rodload.vision._curve import (
     state_from_polyline,
     truncated_state,
 )
+from rodload.vision._sample_correlation import variance_inflation
+from rodload.vision._view_residuals import LOSS_SCALE, calibration_jacobian
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
@@ -407,7 +409,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     # points equally spaced in arc length, and their standard deviations
     s_out = np.linspace(0.0, state.length, n_points)
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
-    covariance = point_covariance(result, dnodes, s_nodes, s_out)
+    covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras)
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -534,14 +536,22 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     return np.clip(np.nan_to_num(share, nan=0.0), 0.0, 1.0)
 
 
-def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
-    """Covariance of the output points from the Gauss-Newton covariance of the curve fit.
+def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None,
+                     cameras=None) -> np.ndarray:
+    """Covariance of the output points: the curve fit's posterior, calibration included.
 
-    The fit's parameter covariance is sigma^2 (J^T J)^+ (J the residuals' Jacobian at the
-    optimum, sigma the samples' noise from the median absolute residual); the points, linear
-    interpolations of the nodes, have the Jacobian D = d points / d parameters, and their
-    covariance is D cov D^T. The errors it describes are smooth along the rod (the curve's
-    few parameters, its smoothness prior), not independent.
+    The fit's parameters have the posterior covariance (J^T Lambda J)^+ (J the residuals'
+    Jacobian at the optimum, with the robust loss's weights): a view's sample rows have the
+    variance sigma_v^2 tau_v, its samples' robust noise times their variance inflation
+    (`variance_inflation`: samples closer than the blur are not independent), the
+    smoothness prior's rows sigma^2 (the median absolute residual of all rows, the scale the
+    prior was set against). Where the cameras carry a calibration covariance C, the fit's
+    sensitivity to the calibration, S = -(J^T J)^+ J^T D (D the rows' derivative by the
+    calibration, `calibration_jacobian`), adds S C S^T. The points, linear interpolations
+    of the nodes, have the Jacobian d = d points / d parameters, and their covariance is
+    d cov d^T. The errors it describes are smooth along the rod (the curve's few parameters,
+    its smoothness prior, the calibration), not independent. Without `views` (and `nodes`,
+    the fitted nodes) every row has the variance sigma^2 and the calibration is left out.
 
     Parameters
     ----------
@@ -553,6 +563,12 @@ def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
         Arc length of the nodes [m].
     s_out : ndarray, shape (n_points,)
         Arc length of the output points [m].
+    views : list of ViewResiduals, optional
+        The fit's views, in the order of its rows.
+    nodes : ndarray, shape (n_nodes + 1, 3), optional
+        The fitted nodes [m].
+    cameras : CameraSet, optional
+        The fit's cameras (their covariance, if any).
 
     Returns
     -------
@@ -566,8 +582,32 @@ def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
     # scale from the residuals of the samples (robust: MAD of the non-zero ones)
     nz = r[np.abs(r) > 0]
     sigma = 1.4826 * np.median(np.abs(nz)) if len(nz) else np.sqrt(2 * result.cost / dof)
-    jtj = J.T @ J
-    cov = sigma**2 * np.linalg.pinv(jtj, rcond=1e-12, hermitian=True)
+    variance = np.full(len(r), sigma**2)
+    start = 0
+    for view in views or ():
+        g = view.geometry(nodes)
+        rows = view.n_rows + len(nodes)
+        rn = g["r_n"]
+        keep = rn != 0
+        sigma_v = 1.4826 * float(np.median(np.abs(rn[keep]))) if keep.any() else 0.0
+        if sigma_v > 0:
+            inlier = keep & (np.abs(rn) < 3.0 * sigma_v)
+            where = ((g["seg"] + g["alpha"]) / g["m"])[inlier]
+            tau = variance_inflation(rn[inlier], where)
+            variance[start:start + rows] = sigma_v**2 * tau
+        start += rows
+    info = J.T @ (J / variance[:, None])
+    cov = np.linalg.pinv(info, rcond=1e-12, hermitian=True)
+    calibration = None if views is None else calibration_jacobian(cameras, views, nodes)
+    if calibration is not None:
+        D, cov_c = calibration
+        # the rows' robust weights as in J: least_squares scales J by the square root of
+        # rho'(z) + 2 z rho''(z), (1 + z)^(-3/2) for soft-L1 (z the squared residual over
+        # the loss scale)
+        weight = (1.0 + (r[:len(D)] / LOSS_SCALE) ** 2) ** -0.75
+        S = -np.linalg.pinv(J.T @ J, rcond=1e-12, hermitian=True) @ (
+            J[:len(D)].T @ (D * weight[:, None]))
+        cov = cov + S @ cov_c @ S.T
     idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
     a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
     d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)

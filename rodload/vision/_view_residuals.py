@@ -296,3 +296,39 @@ def _bare_body(centreline: Centreline2D, reach: float) -> np.ndarray:
     _BARE.append((centreline, reach, pixels))
     del _BARE[:-_N_BARE]
     return pixels
+
+
+CALIBRATION_STEP = 1e-6
+"""Relative step of the central differences in the calibration parameters."""
+
+
+def calibration_jacobian(cameras, views: list, nodes: np.ndarray):
+    """d(every view's residual rows)/d(calibration vector) at the nodes, and its covariance.
+
+    The views' rows stacked in order (each `ViewResiduals.n_rows` plus one a node), shape
+    (rows, n_calibration) [px per parameter unit], by central differences of each camera's
+    parameters (`CameraSet.calibration_vector`), only its own view's rows changing; and the
+    calibration's covariance (`CameraSet.covariance`). None when the cameras carry none.
+    """
+    import copy
+
+    cov = getattr(cameras, "covariance", None)
+    if cov is None:
+        return None
+    c0 = cameras.calibration_vector()
+    names = cameras.calibration_names()
+    offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in views])
+    D = np.zeros((offsets[-1], len(c0)))
+    for j, name in enumerate(names):
+        v = cameras.names.index(name.rsplit(".", 1)[0])
+        h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
+        rows = []
+        for sign in (1.0, -1.0):
+            c = c0.copy()
+            c[j] += sign * h
+            view = copy.copy(views[v])  # the moved camera's view: its samples' trees the same
+            view.camera = cameras.with_calibration_vector(c)[v]
+            view._last = None
+            rows.append(view.geometry(nodes)["res"])
+        D[offsets[v]:offsets[v + 1], j] = (rows[0] - rows[1]) / (2 * h)
+    return D, np.asarray(cov, dtype=float)
