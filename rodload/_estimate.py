@@ -50,11 +50,22 @@ Z95 = 1.959963984540054
 
 BOOTSTRAP_REPLICATES = 256
 """Noisy shapes of the "bspline" covariance's parametric bootstrap (relative error of a
-variance about sqrt(2 / 256) = 9 %)."""
+variance about sqrt(2 / 256) = 9 %) ..."""
+BOOTSTRAP_POINTS = 512_000
+"""... at most this many points in all (a replicate's cost grows with its points): fewer
+replicates above 2,000 points, down to `BOOTSTRAP_MIN_REPLICATES` (a variance to about
+sqrt(2 / 32) = 25 %) from 16,000 on."""
+BOOTSTRAP_MIN_REPLICATES = 32
 BOOTSTRAP_SEED = 0
 BOOTSTRAP_TRIM = 5.0
 """Replicates of the bootstrap further than this many robust standard deviations from the
 median in a component are left out of its covariance (`TipWrench.covariance`)."""
+
+def bootstrap_replicates(n_points: int) -> int:
+    """Replicates of the "bspline" bootstrap for a shape of `n_points` points."""
+    return int(np.clip(BOOTSTRAP_POINTS // max(n_points, 1), BOOTSTRAP_MIN_REPLICATES,
+                       BOOTSTRAP_REPLICATES))
+
 
 MAX_RELATIVE_STD = 0.25
 """An estimate is flagged unreliable when a force component's standard deviation exceeds this
@@ -217,7 +228,7 @@ class TipWrench:
 
         "kirchhoff", "paper": J diag(sigma_i^2) J^T (the delta method), with J the `jacobian`
         and sigma_i the `point_noise` of each coordinate of point i. "bspline": a parametric
-        bootstrap (`BOOTSTRAP_REPLICATES` shapes: the fitted spline at the points plus seeded
+        bootstrap (`bootstrap_replicates` shapes: the fitted spline at the points plus seeded
         noise of `point_noise`, each smoothed as the points were: lambda by generalised
         cross-validation, or by the unbiased risk for a given noise), because its smoothing
         weight, chosen per shape, varies with the noise in a way no linearisation follows
@@ -242,20 +253,21 @@ class TipWrench:
         fit = _smoothing_fit(pb.points, None if self.noise is None else float(
             np.sqrt(np.mean(sigma**2))))[0][0]
         rng = np.random.default_rng(BOOTSTRAP_SEED)
+        n = bootstrap_replicates(len(fit))
         if self.point_covariance is None:
-            shapes = fit + rng.normal(size=(BOOTSTRAP_REPLICATES,) + fit.shape) * sigma[:, None]
+            shapes = fit + rng.normal(size=(n,) + fit.shape) * sigma[:, None]
         else:
-            shapes = fit + correlated_noise(self.point_covariance, BOOTSTRAP_REPLICATES, rng)
+            shapes = fit + correlated_noise(self.point_covariance, n, rng)
         P = shapes.transpose(2, 0, 1).copy()
-        spline_noise = _spline_noise(self.method, [self.noise] * BOOTSTRAP_REPLICATES)
+        spline_noise = _spline_noise(self.method, [self.noise] * n)
         wrenches = []
-        for start in range(0, BOOTSTRAP_REPLICATES, CHUNK):
+        for start in range(0, n, CHUNK):
             part = None if spline_noise is None else spline_noise[start:start + CHUNK]
             wrenches.append(_solve_chunk(_checked(P[:, start:start + CHUNK]), pb.rod,
                                          pb.gravity, self.method, None, False, part)[1].wrench)
         w = np.concatenate(wrenches)
         w = w[np.isfinite(w).all(axis=1)]  # a replicate may be rank-deficient
-        if len(w) < BOOTSTRAP_REPLICATES // 2:  # no spread to speak of: unknown
+        if len(w) < n // 2:  # no spread to speak of: unknown
             return np.full((6, 6), np.nan)
         # Generalised cross-validation now and then all but interpolates a replicate (about
         # one in 256), whose wrench lies tens of standard deviations out and would dominate

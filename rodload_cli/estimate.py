@@ -468,9 +468,13 @@ def bench(quick: bool) -> list[dict]:
     long += rng.normal(0, 0.2e-6, long.shape)
     for label in ("first call", "basis cached"):
         t0 = time.process_time()
-        rodload.estimate_tip_wrench(long, rod, method="bspline")
+        est = rodload.estimate_tip_wrench(long, rod, method="bspline")
         rows.append({"name": f"estimate bspline: one shape, n = {n_long}, {label}",
                      "value": time.process_time() - t0, "unit": "s cpu", "goal": "< 5 s"})
+    t0 = time.process_time()
+    est.covariance  # noqa: B018 - its bootstrap is what is timed
+    rows.append({"name": f"estimate bspline: its covariance, n = {n_long}",
+                 "value": time.process_time() - t0, "unit": "s cpu", "goal": "< 5 s"})
     return rows
 
 

@@ -342,3 +342,11 @@ def test_cli_takes_the_points_files_std(tmp_path, capsys):
     main(["estimate", "--points", str(tmp_path / "p.csv"), "--rod", str(ROD_FILE), "--json",
           "--noise", "1e-5"])
     assert json.loads(capsys.readouterr().out)["noise"] == 1e-5
+
+
+def test_the_bspline_bootstrap_has_fewer_replicates_on_a_large_shape():
+    from rodload._estimate import bootstrap_replicates
+
+    # at most 512,000 points in all: the study's shapes keep 256, 1e5 points take 32
+    assert [bootstrap_replicates(n) for n in (50, 2000, 4000, 16_000, 100_000)] == [
+        256, 256, 128, 32, 32]
