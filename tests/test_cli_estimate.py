@@ -138,9 +138,10 @@ def test_bench_rows():
 
     rows = bench(quick=True)
     names = [r["name"] for r in rows]
-    assert len(rows) == 10 and all(r["value"] > 0 for r in rows)
+    assert len(rows) == 11 and all(r["value"] > 0 for r in rows)
     assert "estimate kirchhoff: single shape, n = 50" in names
     assert "estimate bspline: one shape, n = 100000, basis cached" in names
+    assert "estimate bspline: its covariance, n = 100000" in names
     assert "estimate model: single shape, n = 50 (median)" in names
     assert {r["unit"] for r in rows} == {"us cpu", "shapes/s cpu", "s cpu", "ms cpu",
                                          "evaluations"}
