@@ -12,8 +12,6 @@ wrench is linear in EI, GJ and rho A, and linear enough for the fit at a few per
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 
 from rodload._rod import REL_STD_KEYS, Rod
@@ -31,9 +29,7 @@ def scaled_rod(rod: Rod, name: str, factor: float) -> Rod:
 
     Not re-validated: a rod at the edge of a check (G = E / 3) stays usable a step beyond.
     """
-    out = copy.copy(rod)
-    object.__setattr__(out, name, getattr(rod, name) * factor)
-    return out
+    return rod.scaled(name, factor)
 
 
 def rod_wrench_covariance(rod: Rod, wrench_of_rod) -> np.ndarray:
