@@ -13,6 +13,11 @@ For an isotropic rod u = m / EI + (1 / GJ - 1 / EI) (m . d) d; the twisting part
 and drops out of u x d, so the centreline needs only EI and the states (p, d, m). The
 material frame's d2 (only for a caller who wants the frames) obeys d2' = u x d2.
 
+A rod of sections (`Rod.sections`) has EI(s), GJ(s) and q(s) = rho A(s) g piecewise, and
+n(s) = n(0) - g M(s) with M(s) the mass of [0, s]; it is integrated section by section, each
+from the previous one's end state, so that no step straddles a jump of EI (the states are
+continuous there, their derivative d' = m x d / EI is not).
+
 Given the clamp pose and the clamp wrench (n(0), m(0)) the shape is an initial-value problem:
 no shooting. The tip wrench is its end: f(L) = n(L), m(L). The first-order sensitivities of
 (p, d, m) to the clamp wrench and to the clamp direction follow the variational equations::
@@ -20,7 +25,8 @@ no shooting. The tip wrench is its end: f(L) = n(L), m(L). The first-order sensi
     dp' = dd,   dd' = m x dd - d x dm,   dm' = n x dd - d x dn
 
 integrated alongside by `scipy.integrate.solve_ivp` (DOP853, dense output for any s). The
-states are made dimensionless with L, EI / L and EI / L^2, so one tolerance fits them all.
+states are made dimensionless with L, EI / L and EI / L^2 (EI the rod's
+`Rod.mean_bending_stiffness`), so one tolerance fits them all.
 """
 
 from __future__ import annotations
@@ -99,6 +105,11 @@ class _Rhs:
         self.force_cols = self.k >= 3 and bool(np.any(self.dn[:, 0:3]))
         self.frames = frames
         self.twist_factor = twist_factor  # EI / GJ - 1
+        # a section of a rod of sections: d' scaled by EI_ref / EI(s) (`bend`, or
+        # `bend_of(s)` for a taper) and n(s) = n0 - weight(s) when `weight` is given
+        self.bend = 1.0
+        self.bend_of = None
+        self.weight = None
         self.size = 9 * (1 + self.k)
         self.a = np.zeros((9, 9))  # the operator A(s), its constant entries set once
         self.a[0:3, 3:6] = np.eye(3)
@@ -108,7 +119,7 @@ class _Rhs:
             return self._extensible(s, y)
         Y = y[:self.size].reshape(9, 1 + self.k)
         dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
-        nx, ny, nz = (self.n0 - self.q * s).tolist()
+        nx, ny, nz = self._force(s)
         a = self.a
         a.flat[_A_INDEX] = (-mz, my, dz, -dy, mz, -mx, -dz, dx, -my, mx, dy, -dx,
                             -nz, ny, nz, -nx, -ny, nx)
@@ -116,13 +127,22 @@ class _Rhs:
         dY = out[:self.size].reshape(9, 1 + self.k)
         np.matmul(a, Y, out=dY)
         dY[3:6, 0] *= 0.5
+        c = self.bend if self.bend_of is None else self.bend_of(s)
+        if c != 1.0:
+            dY[3:6] *= c
         if self.force_cols:
             dY[6:9, 1:4] += a[3:6, 6:9]  # - d x dn with dn = I
         if self.frames:
             d, m = Y[3:6, 0], Y[6:9, 0]
-            u = m + self.twist_factor * float(m @ d) * d
+            u = c * (m + self.twist_factor * float(m @ d) * d)
             out[self.size:] = _hat(u) @ y[self.size:]
         return out
+
+    def _force(self, s: float) -> list:
+        """n(s), dimensionless, as a list of 3 floats."""
+        if self.weight is None:
+            return (self.n0 - self.q * s).tolist()
+        return (self.n0 - self.weight(s)).tolist()
 
     def _extensible(self, s: float, y: np.ndarray) -> np.ndarray:
         """The same for the extensible, shearable rod: p' = d + n / GA + c (n . d) d.
@@ -136,7 +156,7 @@ class _Rhs:
         c = ea - ga
         Y = y[:self.size].reshape(9, 1 + self.k)
         dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
-        nx, ny, nz = (self.n0 - self.q * s).tolist()
+        nx, ny, nz = self._force(s)
         e = 1.0 + c * (nx * dx + ny * dy + nz * dz)
         wx, wy, wz = ny * dz - nz * dy, nz * dx - nx * dz, nx * dy - ny * dx
         a = self.a
@@ -153,6 +173,8 @@ class _Rhs:
         np.matmul(a, Y, out=dY)
         dY[0:3, 0] = (e * dx + ga * nx, e * dy + ga * ny, e * dz + ga * nz)
         dY[3:6, 0] *= 0.5
+        if self.bend != 1.0:
+            dY[3:6] *= self.bend
         dY[6:9, 0] = (e * wx, e * wy, e * wz)
         if self.force_cols:
             dY[0:3, 1:4] += np.array([[ga + c * dx * dx, c * dx * dy, c * dx * dz],
@@ -163,8 +185,26 @@ class _Rhs:
                                       [c * wz * dx + e * dy, c * wz * dy - e * dx, c * wz * dz]])
         if self.frames:
             d, m = Y[3:6, 0], Y[6:9, 0]
-            u = m + self.twist_factor * float(m @ d) * d
+            u = self.bend * (m + self.twist_factor * float(m @ d) * d)
             out[self.size:] = _hat(u) @ y[self.size:]
+        return out
+
+
+class _Piecewise:
+    """Dense output of a rod integrated section by section: sol(x) for x in [0, 1]."""
+
+    def __init__(self, bounds: np.ndarray, pieces: list) -> None:
+        self.bounds, self.pieces = bounds, pieces
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        i = np.clip(np.searchsorted(self.bounds[1:-1], x, side="right"), 0,
+                    len(self.pieces) - 1)
+        first = self.pieces[0](x[:1])
+        out = np.empty((first.shape[0], x.size))
+        for k in np.unique(i):
+            mask = i == k
+            out[:, mask] = self.pieces[k](x[mask])
         return out
 
 
@@ -226,12 +266,12 @@ class KirchhoffShape:
 
     def moments(self, s: npt.ArrayLike) -> np.ndarray:
         """Internal moment m(s) about p(s), shape (m, 3) [N m]."""
-        return self._column0(s)[6:9].T * (self.rod.bending_stiffness / self.rod.length)
+        return self._column0(s)[6:9].T * (self.rod.mean_bending_stiffness / self.rod.length)
 
     def forces(self, s: npt.ArrayLike) -> np.ndarray:
         """Internal force n(s), shape (m, 3) [N]."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
-        return self.clamp_force - self.rod.mass_per_length * np.outer(s, self.gravity)
+        return self.clamp_force - np.outer(self.rod.mass_from_clamp(s), self.gravity)
 
     def frames(self, s: npt.ArrayLike) -> np.ndarray:
         """Material frames, columns (d1, d2, d3), shape (m, 3, 3) (orthonormalised).
@@ -296,8 +336,9 @@ class KirchhoffShape:
         """d(f(L), m(L))/d(parameters), shape (6, k) [SI]."""
         S = self._sensitivities(self.rod.length)[0]
         out = np.zeros((6, len(self.parameters)))
-        out[0:3] = self._rhs.dn * (self.rod.bending_stiffness / self.rod.length**2)
-        out[3:6] = S[6:9] * (self.rod.bending_stiffness / self.rod.length)
+        ei = self.rod.mean_bending_stiffness
+        out[0:3] = self._rhs.dn * (ei / self.rod.length**2)
+        out[3:6] = S[6:9] * (ei / self.rod.length)
         return out / self._scales
 
 
@@ -316,7 +357,8 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
     Parameters
     ----------
     rod : Rod
-        Geometry and material (EI; GJ only for the frames; rho A for the weight).
+        Geometry and material (EI; GJ only for the frames; rho A for the weight); a rod of
+        sections is integrated section by section.
     clamp_force : array_like, shape (3,)
         n(0): the sum of all loads on the rod (tip force plus weight) [N], world frame.
     clamp_moment : array_like, shape (3,)
@@ -342,7 +384,7 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         The extensible, shearable rod instead (the Simo-Reissner rod of Exudyn's beam):
         p' = d + n / GA + (1 / EA - 1 / GA) (n . d) d with EA, GA of `rod`, m' = n x p'. Its
         shape differs from the Kirchhoff rod's by the strains |n| / EA, |n| / GA (about 1e-5
-        for the paper's rod at 1 N).
+        for the paper's rod at 1 N). Not for a tapered section.
 
     Returns
     -------
@@ -376,9 +418,8 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
     if sensitivities not in (None, *SENSITIVITIES):
         raise ValueError(f"sensitivities: expected None or one of {list(SENSITIVITIES)}, got "
                          f"{sensitivities!r}")
-    length, ei = rod.length, rod.bending_stiffness
+    length, ei = rod.length, rod.mean_bending_stiffness
     force_unit, moment_unit = ei / length**2, ei / length
-    q = rod.mass_per_length * g / force_unit * length  # dimensionless q L^3 / EI
     base = np.concatenate([np.zeros(3), d0, m0 / moment_unit])
     names: tuple = ()
     dn = None
@@ -406,14 +447,39 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         names, scales = tuple(names_list), np.array(scales_list)
         base = np.column_stack([base, S0])
     y0 = np.concatenate([base.ravel()] + ([d20] if frames else []))
-    compliance = ((ei / (rod.axial_stiffness * length**2),
-                   ei / (rod.shear_stiffness * length**2)) if extensible else None)
-    rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0, compliance)
-    sol = integrate.solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853",
-                              rtol=rtol, atol=rtol, dense_output=True)
-    if not sol.success:
-        raise ValueError(f"kirchhoff_shape: the integration failed at s = "
-                         f"{sol.t[-1] * length:.6g} m of {length:.6g} m ({sol.message})")
+    bounds = rod.section_bounds / length
+    bounds[-1] = 1.0
+    pieces, rhs = [], None
+    for k, sec in enumerate(rod.sections):
+        mid = 0.5 * (bounds[k] + bounds[k + 1]) * length
+        if extensible and sec.tapered:
+            raise ValueError(f"kirchhoff_shape: extensible=True is not for a tapered section "
+                             f"(section {k + 1} of {len(rod.sections)})")
+        compliance = ((ei / (float(rod.axial_stiffness_at(mid)) * length**2),
+                       ei / (float(rod.shear_stiffness_at(mid)) * length**2))
+                      if extensible else None)
+        twist = sec.young_modulus / (2 * sec.shear_modulus) - 1.0  # EI / GJ - 1 (J = 2 I)
+        q = float(rod.mass_per_length_at(mid)) * g / force_unit * length  # q L^3 / EI
+        rhs = _Rhs(n0 / force_unit, q, dn, frames, twist, compliance)
+        if not rod.uniform:
+            start = bounds[k]
+            carried = float(rod.mass_from_clamp(start * length)) * g / force_unit
+            rhs.n0 = (n0 / force_unit - carried + q * start)
+            rhs.bend = ei / float(rod.bending_stiffness_at(mid))
+            if sec.tapered:
+                rhs.weight = lambda x: float(rod.mass_from_clamp(x * length)) * g / force_unit
+                rhs.n0 = n0 / force_unit
+                end = np.nextafter(bounds[k + 1], 0.0)  # s stays in this section
+                rhs.bend_of = lambda x, end=end: ei / float(rod.bending_stiffness_at(
+                    min(x, end) * length))
+        sol = integrate.solve_ivp(rhs, (bounds[k], bounds[k + 1]), y0, method="DOP853",
+                                  rtol=rtol, atol=rtol, dense_output=True)
+        if not sol.success:
+            raise ValueError(f"kirchhoff_shape: the integration failed at s = "
+                             f"{sol.t[-1] * length:.6g} m of {length:.6g} m ({sol.message})")
+        pieces.append(sol.sol)
+        y0 = sol.y[:, -1]
+    solution = pieces[0] if len(pieces) == 1 else _Piecewise(bounds, pieces)
     return KirchhoffShape(rod=rod, gravity=g, clamp_position=p0, clamp_direction=d0,
                           clamp_force=n0, clamp_moment=m0, parameters=names,
-                          _solution=sol.sol, _rhs=rhs, _scales=scales)
+                          _solution=solution, _rhs=rhs, _scales=scales)

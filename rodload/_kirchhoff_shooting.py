@@ -41,11 +41,12 @@ TOLERANCE = 1e-10
 def load_size(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray) -> float:
     """The dimensionless load ``(|f| L^2 + |m| L + rho A |g| L^3) / EI``.
 
-    About the tip rotation [rad] a small-deflection solve would give.
+    About the tip rotation [rad] a small-deflection solve would give; rho A L is the rod's
+    mass and EI its `Rod.mean_bending_stiffness` on a rod of sections.
     """
     return float((np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
-                  + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3)
-                 / rod.bending_stiffness)
+                  + rod.mass * np.linalg.norm(gravity) * rod.length**2)
+                 / rod.mean_bending_stiffness)
 
 
 class _Shot:
@@ -55,14 +56,13 @@ class _Shot:
         self.rod, self.force, self.moment, self.gravity = rod, force, moment, gravity
         self.extensible = extensible
         self.position, self.direction = position, direction
-        self.unit = rod.bending_stiffness / rod.length  # [N m]
+        self.unit = rod.mean_bending_stiffness / rod.length  # [N m]
         self.fraction = 1.0
         self.shots = 0
         self.last: KirchhoffShape | None = None
 
     def clamp_force(self) -> np.ndarray:
-        return self.fraction * (self.force + self.rod.mass_per_length * self.rod.length
-                                * self.gravity)
+        return self.fraction * (self.force + self.rod.mass * self.gravity)
 
     def shape(self, x: np.ndarray, sensitivities: str | None = "moment") -> KirchhoffShape:
         self.shots += 1
@@ -85,8 +85,10 @@ class _Shot:
     def guess(self) -> np.ndarray:
         """Small-deflection clamp moment (paper Eq. (4) on the straight rod), scaled."""
         d = self.direction * self.rod.length
-        w = self.rod.mass_per_length * self.rod.length * self.gravity
-        m0 = self.fraction * (self.moment + np.cross(d, self.force) + np.cross(d / 2, w))
+        s = np.linspace(0.0, self.rod.length, 257)
+        first = np.trapezoid(s * self.rod.mass_per_length_at(s), s)  # int s rho A ds [kg m]
+        m0 = self.fraction * (self.moment + np.cross(d, self.force)
+                              + np.cross(self.direction * first, self.gravity))
         return m0 / self.unit
 
 

@@ -418,8 +418,11 @@ class Rod:
         return total / self.length
 
     def uniform_equivalent(self) -> Rod:
-        """The uniform rod of the same length, mass, EI = `mean_bending_stiffness` and the
-        length-weighted mean GJ (what a user who ignores the sections would take)."""
+        """The uniform rod a user who ignores the sections would take.
+
+        The same length and mass, EI = `mean_bending_stiffness` and the length-weighted mean
+        GJ, the length-weighted mean radius.
+        """
         if self.uniform:
             return self
         x = np.linspace(0.0, self.length, 20001)
@@ -439,8 +442,10 @@ class Rod:
         return any(any(sec.natural_curvature) for sec in self.sections)
 
     def scaled(self, name: str, factor: float) -> Rod:
-        """The rod with every section's `name` ("young_modulus", "shear_modulus", "radius":
-        both ends of a taper) times `factor`, not re-validated."""
+        """The rod with every section's value `name` times `factor`, not re-validated.
+
+        `name` is "young_modulus", "shear_modulus" or "radius" (both ends of a taper).
+        """
         out = object.__new__(Rod)
         for f in fields(self):
             object.__setattr__(out, f.name, getattr(self, f.name))

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rodload import Rod
+from rodload import Rod, rod_from_dict
 from sim._equilibrium import RodEquilibrium
 
 FORMAT = 1
@@ -100,7 +100,7 @@ class ShapeCache:
         except (OSError, ValueError, KeyError, json.JSONDecodeError):
             self.corrupt += 1
             return None
-        rod = Rod(**inputs["rod"])
+        rod = rod_from_dict(inputs["rod"])
         return RodEquilibrium(
             rod=rod, force=np.array(inputs["force"]), moment=np.array(inputs["moment"]),
             gravity=np.array(inputs["gravity"]), solver=inputs["solver"], knot_s=s,

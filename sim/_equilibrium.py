@@ -195,6 +195,7 @@ class RodEquilibrium:
         object.__setattr__(self, "_kappa", kappa)
         object.__setattr__(self, "_stretch", stretch)
         object.__setattr__(self, "_tail", None)
+        object.__setattr__(self, "_tail_weighted", None)
 
     def _tail_p_integral(self) -> np.ndarray:
         """int_{s_j}^{L} p du at every knot j, shape (k, 3) (for w(s) of Eq. (4)); cached."""
@@ -238,6 +239,36 @@ class RodEquilibrium:
             total += (wg * width)[:, None] * p
         return total
 
+    def _weighted(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The integrals of rho A and of rho A p over [a, b], shapes (m,) and (m, 3).
+
+        Each [a, b] lies within one arc and one section (Gauss-Legendre).
+        """
+        j, x0 = self._locate(a)
+        width = b - a
+        mass, first = np.zeros(len(a)), np.zeros((len(a), 3))
+        for xg, wg in zip(_GL_X, _GL_W, strict=True):
+            u = a + xg * width
+            p, _ = self._pose(j, x0 + xg * width)
+            q = wg * width * self.rod.mass_per_length_at(u)
+            mass += q
+            first += q[:, None] * p
+        return mass, first
+
+    def _weighted_tail(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """int_s^L rho A du (m,) and int_s^L rho A p du (m, 3) on a rod of sections."""
+        if self._tail_weighted is None:
+            grid = np.unique(np.concatenate([self.knot_s, self.rod.section_bounds]))
+            grid = grid[grid <= self.length]
+            mass, first = self._weighted(grid[:-1], grid[1:])
+            tail_m = np.concatenate([np.cumsum(mass[::-1])[::-1], [0.0]])
+            tail_p = np.concatenate([np.cumsum(first[::-1], axis=0)[::-1], np.zeros((1, 3))])
+            object.__setattr__(self, "_tail_weighted", (grid, tail_m, tail_p))
+        grid, tail_m, tail_p = self._tail_weighted
+        k = np.clip(np.searchsorted(grid, s, side="right"), 1, len(grid) - 1)
+        mass, first = self._weighted(s, grid[k])
+        return tail_m[k] + mass, tail_p[k] + first
+
     def _curvature(self, s: np.ndarray) -> np.ndarray:
         """World Darboux vector, linear between arc midpoints (extrapolated at the ends)."""
         u_mid = (self.knot_frames[:-1] @ self._kappa[..., None])[..., 0]
@@ -274,7 +305,12 @@ class RodEquilibrium:
         # w(s) = rho A (int_s^L p du - (L - s) p(s)) x g
         part = self._p_integral(j, x, self.knot_s[j + 1] - self.knot_s[j])
         tail = self._tail_p_integral()[j + 1] + part
-        w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p, self.gravity)
+        if self.rod.uniform:
+            w = self.rod.mass_per_length * np.cross(tail - (length - s)[:, None] * p,
+                                                    self.gravity)
+        else:  # w(s) = (int_s^L rho A p du - p(s) int_s^L rho A du) x g
+            mass, first = self._weighted_tail(s)
+            w = np.cross(first - mass[:, None] * p, self.gravity)
         moments = self.moment + np.cross(self.tip_position - p, self.force) + w
         mid = self.settings.get("imperfections", {}).get("mid_force")
         if mid is not None and any(mid):  # a point force at L/2 acts on the part before it

@@ -4,6 +4,9 @@ ObjectBeamGeometricallyExact elements (constant strain per element) between Node
 nodes; the first node clamped to the ground by a generic joint fixing all six axes; dead tip
 force and tip moment (global frame) on the last node; self-weight by LoadMassProportional on
 every element; axial, shear, torsional and bending stiffness diag(EA, GA, GA, GJ, EI, EI).
+On a rod of sections each element takes its section's values at its midpoint (a taper:
+piecewise constant, an O(h^2) error like the elements' own) and every section boundary is
+a node (`element_knots`).
 Each static solve is Exudyn's Newton method with the sparse linear solver (console output
 silenced) under the full load of its step, started from a predicted shape:
 
@@ -49,18 +52,47 @@ _DENSE_UP_TO = 8  # elements; EigenDense up to here, EigenSparse above
 _FAST = 6  # Newton iterations of a step below which the next step doubles
 
 
-def _section(rod: Rod):
+def _section(rod: Rod, s: float):
+    """Exudyn's beam section of `rod` at arc length s [m] (an element's midpoint)."""
     import exudyn as exu
 
     section = exu.BeamSection()
-    ea, ga = rod.axial_stiffness, rod.shear_stiffness
-    gj, ei = rod.torsional_stiffness, rod.bending_stiffness
+    ea, ga = float(rod.axial_stiffness_at(s)), float(rod.shear_stiffness_at(s))
+    gj, ei = float(rod.torsional_stiffness_at(s)), float(rod.bending_stiffness_at(s))
     section.stiffnessMatrix = np.diag([ea, ga, ga, gj, ei, ei])
-    section.massPerLength = rod.mass_per_length
-    rho = rod.density
-    section.inertia = np.diag([rho * rod.polar_moment, rho * rod.second_moment,
-                               rho * rod.second_moment])
+    section.massPerLength = float(rod.mass_per_length_at(s))
+    rho = float(rod.density_at(s))
+    i2, j = float(rod.second_moment_at(s)), float(rod.polar_moment_at(s))
+    section.inertia = np.diag([rho * j, rho * i2, rho * i2])
     return section
+
+
+def element_knots(rod: Rod, elements: int, coarsest: int) -> np.ndarray:
+    """Node arc lengths of a mesh of about `elements` elements, shape (elements + 1,) [m].
+
+    Uniform on a uniform rod. On a rod of sections every section boundary is a node: the
+    coarsest mesh of the halving sequence (`coarsest` elements) shares them out by length,
+    at least one a section (largest remainders), and each finer mesh halves its elements,
+    so that the meshes nest (Richardson).
+    """
+    if len(rod.sections) == 1:
+        return np.linspace(0.0, rod.length, elements + 1)
+    bounds = rod.section_bounds
+    lengths = np.diff(bounds)
+    n_sec = len(lengths)
+    base = max(coarsest, n_sec)
+    ideal = base * lengths / rod.length
+    counts = np.maximum(1, np.floor(ideal).astype(int))
+    while counts.sum() < base:
+        counts[np.argmax(ideal - counts)] += 1
+    while counts.sum() > base:
+        k = np.argmax(np.where(counts > 1, counts - ideal, -np.inf))
+        counts[k] -= 1
+    counts = counts * max(1, elements // coarsest)
+    s = np.concatenate([np.linspace(a, b, c + 1)[:-1]
+                        for a, b, c in zip(bounds[:-1], bounds[1:], counts, strict=True)]
+                       + [[rod.length]])
+    return s
 
 
 def _ep_from_matrix(r: np.ndarray) -> np.ndarray:
@@ -127,6 +159,18 @@ class Imperfections:
         return np.tile([0.0, *self.natural_curvature], (elements, 1))
 
 
+def _reference_strains(rod: Rod, s: np.ndarray, imperfections: Imperfections) -> np.ndarray:
+    """The elements' unloaded material curvature, shape (elements, 3).
+
+    The imperfections' on a uniform rod, each section's `natural_curvature` on a rod of
+    sections.
+    """
+    if len(rod.sections) == 1:
+        return imperfections.reference_strains(len(s) - 1)
+    k = rod.section_index(0.5 * (s[:-1] + s[1:]))
+    return np.array([[0.0, *rod.sections[i].natural_curvature] for i in k])
+
+
 PERFECT = Imperfections()
 
 
@@ -135,7 +179,7 @@ class _Model:
 
     def __init__(self, rod: Rod, elements: int, clamp_position: np.ndarray,
                  clamp_rotation: np.ndarray, weight: bool,
-                 imperfections: Imperfections = PERFECT) -> None:
+                 imperfections: Imperfections = PERFECT, coarsest: int = _COARSEST) -> None:
         import exudyn as exu
         import exudyn.itemInterface as eii
 
@@ -143,9 +187,10 @@ class _Model:
         self.exu = exu
         self.sc = exu.SystemContainer()
         mbs = self.mbs = self.sc.AddSystem()
-        self.s = np.linspace(0.0, rod.length, elements + 1)
+        self.s = element_knots(rod, elements, coarsest)
+        elements = len(self.s) - 1
         # the stress-free configuration: straight along d1, or the natural arc
-        self.kappa0 = imperfections.reference_strains(elements)
+        self.kappa0 = _reference_strains(rod, self.s, imperfections)
         self.ref_pos, ref_frames = knots_from_strains(self.s, clamp_position, clamp_rotation,
                                                       self.kappa0,
                                                       np.tile([1.0, 0.0, 0.0], (elements, 1)))
@@ -153,12 +198,13 @@ class _Model:
         for i in range(1, len(self.ep_ref)):  # continuous signs along the rod
             if self.ep_ref[i] @ self.ep_ref[i - 1] < 0:
                 self.ep_ref[i] *= -1
-        section = _section(rod)
-        le = rod.length / elements
+        uniform = rod.uniform
+        section = _section(rod, 0.0) if uniform else None
         nodes = [mbs.AddNode(eii.NodeRigidBodyEP(referenceCoordinates=list(p) + list(e)))
                  for p, e in zip(self.ref_pos, self.ep_ref, strict=True)]
         elems = [mbs.AddObject(eii.ObjectBeamGeometricallyExact(
-            nodeNumbers=[nodes[i], nodes[i + 1]], length=le, sectionData=section))
+            nodeNumbers=[nodes[i], nodes[i + 1]], length=float(self.s[i + 1] - self.s[i]),
+            sectionData=section if uniform else _section(rod, 0.5 * (self.s[i] + self.s[i + 1]))))
             for i in range(elements)]
         self.elements = elems  # object numbers, for reading element outputs
         ground = mbs.AddObject(eii.ObjectGround())
@@ -255,16 +301,18 @@ _MAX_MODELS = 8
 
 
 def _model(rod: Rod, elements: int, clamp_position: np.ndarray, clamp_rotation: np.ndarray,
-           weight: bool, imperfections: Imperfections = PERFECT) -> _Model:
+           weight: bool, imperfections: Imperfections = PERFECT,
+           coarsest: int = _COARSEST) -> _Model:
     """A built model for these fixed inputs, reused when the same rod is solved again."""
     models = getattr(_MODELS, "models", None)
     if models is None:
         models = _MODELS.models = {}
     key = (rod, elements, tuple(clamp_position), tuple(clamp_rotation.ravel()), weight,
-           imperfections)
+           imperfections, coarsest)
     model = models.pop(key, None)
     if model is None:
-        model = _Model(rod, elements, clamp_position, clamp_rotation, weight, imperfections)
+        model = _Model(rod, elements, clamp_position, clamp_rotation, weight, imperfections,
+                       coarsest)
     models[key] = model  # most recently used last
     while len(models) > _MAX_MODELS:
         models.pop(next(iter(models)))
@@ -337,7 +385,8 @@ def solve_exudyn(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.nd
     seconds = []
     for n in levels:
         t_level = time.perf_counter()
-        model = _model(rod, n, clamp_position, clamp_rotation, weight, imperfections)
+        model = _model(rod, n, clamp_position, clamp_rotation, weight, imperfections,
+                       levels[0])
         if eq is not None:
             warm = model.solve(force, moment, gravity, *eq.poses(model.s))
         if eq is None or not warm:

@@ -99,7 +99,7 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
             or clamp_stiffness <= 0):
         raise ValueError(f"clamp_stiffness: expected a finite number > 0 [N m/rad] or None, "
                          f"got {clamp_stiffness!r}")
-    imperfect = any(rod.natural_curvature) or mid_force.any() or clamp_stiffness is not None
+    imperfect = rod.naturally_curved or mid_force.any() or clamp_stiffness is not None
     if imperfect and solver != "exudyn":
         raise ValueError(f"solver: a natural curvature, a mid-length force or a compliant "
                          f"clamp needs the exudyn solver, got {solver!r}")
@@ -113,7 +113,8 @@ def solve_rod(rod: Rod, force: npt.ArrayLike = (0, 0, 0), moment: npt.ArrayLike 
 
         n = DEFAULT_ELEMENTS if elements is None else int(elements)
         imperfections = Imperfections(
-            natural_curvature=rod.natural_curvature, mid_force=tuple(mid_force.tolist()),
+            natural_curvature=rod.natural_curvature if rod.uniform else (0.0, 0.0),
+            mid_force=tuple(mid_force.tolist()),
             clamp_stiffness=None if clamp_stiffness is None else float(clamp_stiffness))
         settings = exudyn_settings(n, richardson, imperfections)
 

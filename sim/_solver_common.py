@@ -18,8 +18,9 @@ class SolverDidNotConverge(DidNotConverge):
 def load_size(rod: Rod, force: np.ndarray, moment: np.ndarray, gravity: np.ndarray) -> float:
     """The dimensionless load ``(|f| L^2 + |m| L + rho A |g| L^3) / EI``.
 
-    About the tip rotation [rad] a small-deflection solve would give.
+    About the tip rotation [rad] a small-deflection solve would give; rho A L is the rod's
+    mass and EI its `Rod.mean_bending_stiffness` on a rod of sections.
     """
     return float((np.linalg.norm(force) * rod.length**2 + np.linalg.norm(moment) * rod.length
-                  + rod.mass_per_length * np.linalg.norm(gravity) * rod.length**3)
-                 / rod.bending_stiffness)
+                  + rod.mass * np.linalg.norm(gravity) * rod.length**2)
+                 / rod.mean_bending_stiffness)

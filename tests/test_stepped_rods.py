@@ -1,0 +1,63 @@
+"""Rods of sections: the forward model and the ground truth against known answers."""
+
+import numpy as np
+import pytest
+
+import sim
+from rodload import Rod, RodSection, kirchhoff_shape_from_tip_wrench
+
+ALU = dict(young_modulus=70e9, shear_modulus=26e9, density=2700.0)
+
+
+def _stepped_3d():
+    """Three sections, EI about 10 : 3 : 1 by radius, the tip tapered."""
+    return Rod(sections=[RodSection(0.10, 0.75e-3, 81e9, 32e9, 2000.0),
+                         RodSection(0.09, 0.57e-3, 81e9, 32e9, 2000.0),
+                         RodSection(0.07, 0.43e-3, 81e9, 32e9, 2000.0, end_radius=0.35e-3)])
+
+
+@pytest.mark.parametrize("split", [0.3, 0.6])
+def test_two_section_cantilever_matches_euler_bernoulli(split):
+    # small tip force, no weight: w(L) = P int_0^L (L - x)^2 / EI(x) dx (Euler-Bernoulli)
+    length = 0.25
+    l1 = split * length
+    rod = Rod(sections=[RodSection(l1, 0.8e-3, **ALU), RodSection(length - l1, 0.5e-3, **ALU)])
+    ei1, ei2 = rod.bending_stiffness_at([0.0, length])
+    force = 0.002
+    exact = force * ((length**3 - (length - l1)**3) / (3 * ei1) + (length - l1)**3 / (3 * ei2))
+    assert exact < 0.01 * length  # small deflection
+    shape = kirchhoff_shape_from_tip_wrench(rod, (0, 0, -force), (0, 0, 0), (0, 0, 0))
+    assert -shape.tip_position[2] == pytest.approx(exact, rel=1e-3)
+    # the moment at the clamp and the curvature jump at the step: m = P (L - s), u = m / EI
+    m = shape.moments(np.array([0.0, l1]))
+    assert m[:, 1] == pytest.approx([force * length, force * (length - l1)], rel=1e-4)
+
+
+def test_a_rod_of_one_section_is_the_uniform_rod():
+    uniform = Rod(length=0.26, radius=0.5e-3, young_modulus=81e9, shear_modulus=32e9,
+                  density=2000.0)
+    split = Rod(sections=[RodSection(0.1, 0.5e-3, 81e9, 32e9, 2000.0),
+                          RodSection(0.16, 0.5e-3, 81e9, 32e9, 2000.0)])
+    f, m, g = (0, -0.3, -0.5), (0.01, 0, 0.005), (0, 0, -9.81)
+    a = kirchhoff_shape_from_tip_wrench(uniform, f, m, g)
+    b = kirchhoff_shape_from_tip_wrench(split, f, m, g)
+    s = np.linspace(0, 0.26, 50)
+    assert np.abs(a.positions(s) - b.positions(s)).max() < 1e-9 * 0.26
+
+
+@pytest.mark.parametrize("load", [((0.0, -0.3, -0.5), (0.01, 0.0, 0.005)),
+                                  ((0.2, 0.4, 0.3), (-0.005, 0.01, 0.0))])
+def test_exudyn_matches_the_kirchhoff_solver_on_stepped_3d_rods_with_weight(load):
+    rod = _stepped_3d()
+    force, moment = (np.array(v) for v in load)
+    g = np.array([0.0, 0.0, -9.81])
+    ex = sim.solve_rod(rod, force, moment, g, solver="exudyn")
+    ki = sim.solve_rod(rod, force, moment, g, solver="kirchhoff")
+    s = np.linspace(0, rod.length, 300)
+    a, b = ex.at(s), ki.at(s)
+    assert np.abs(ex.tip_position - ex.knot_positions[0]).max() > 0.2 * rod.length  # bent
+    assert np.abs(a.positions - b.positions).max() < 1e-4 * rod.length
+    # the internal moments (paper Eq. (4) with rho A(s)) agree too
+    assert np.abs(a.moments - b.moments).max() < 1e-3 * np.abs(b.moments).max()
+    # section boundaries are element boundaries
+    assert np.isin(rod.section_bounds, ex.knot_s).all()
