@@ -30,11 +30,11 @@ from rodload._correlated import (
     std_from_covariance,
 )
 from rodload._errors import PartialShapeError
-from rodload._frames import DEFAULT_WINDOW, _robust_frames
+from rodload._frames import DEFAULT_WINDOW, _RawFrames, _robust_frames
 from rodload._plausibility import clamp_pose, coverage_of_points
 from rodload._rod import REL_STD_KEYS, Rod
 from rodload._rod_uncertainty import rod_wrench_covariance
-from rodload._selfweight import _selfweight_cf
+from rodload._selfweight import _selfweight_cf, _selfweight_mass_cf
 from rodload._smoothed_points import looks_smoothed, smoothing_statistic_cached
 from rodload._wrench import MAX_CONDITION, _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
 
@@ -189,7 +189,7 @@ class TipWrench:
         """
         pb = self._need_problem()
         return wrench_jacobian(pb.points, pb.rod, pb.gravity, self.method, self.window,
-                               literal_frames=pb.literal_frames)
+                               literal_frames=pb.literal_frames, s_start=self.s_start)
 
     @cached_property
     def covariance(self) -> np.ndarray:
@@ -252,7 +252,8 @@ class TipWrench:
         for start in range(0, BOOTSTRAP_REPLICATES, CHUNK):
             part = None if spline_noise is None else spline_noise[start:start + CHUNK]
             wrenches.append(_solve_chunk(_checked(P[:, start:start + CHUNK]), pb.rod,
-                                         pb.gravity, self.method, None, False, part)[1].wrench)
+                                         pb.gravity, self.method, None, False, part,
+                                         self.s_start)[1].wrench)
         w = np.concatenate(wrenches)
         w = w[np.isfinite(w).all(axis=1)]  # a replicate may be rank-deficient
         if len(w) < BOOTSTRAP_REPLICATES // 2:  # no spread to speak of: unknown
@@ -294,8 +295,8 @@ class TipWrench:
         """
         rod = self._need_problem().rod
         out = list(self.method_flags)
-        scales = np.array([rod.bending_stiffness / rod.length**2] * 3
-                          + [rod.bending_stiffness / rod.length] * 3)
+        ei = rod.mean_bending_stiffness
+        scales = np.array([ei / rod.length**2] * 3 + [ei / rod.length] * 3)
         # the shape's information: the point noise's part (the rod's own uncertainty scales
         # the whole wrench, whatever the shape says)
         rel = np.sqrt(np.diagonal(self.noise_covariance)) / scales
@@ -407,9 +408,11 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     if method not in METHODS:
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
-    if any(rod.natural_curvature):
+    if rod.naturally_curved:
+        curvature = [list(sec.natural_curvature) for sec in rod.sections]
         raise ValueError(f"rod: the {method} method models a rod that is straight when "
-                         f"unloaded, got natural_curvature = {list(rod.natural_curvature)} 1/m")
+                         f"unloaded, got natural_curvature = "
+                         f"{curvature[0] if rod.uniform else curvature} 1/m")
     p = np.asarray(points, dtype=float)
     if p.ndim < 2 or p.shape[-1] != 3:
         raise ValueError(f"points: expected an array of shape (n_points, 3), got shape {p.shape}")
@@ -515,7 +518,8 @@ def _noise_per_shape(noise, point_std, shape: tuple) -> list:
 def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 0, -9.81),
                     method: str = "kirchhoff", window: int | None = None, *,
                     frames: str | None = None,
-                    literal_frames: bool | None = None, step: float | None = None
+                    literal_frames: bool | None = None, step: float | None = None,
+                    s_start: float = 0.0
                     ) -> np.ndarray:
     """Derivative of the estimated tip wrench with respect to the measured points.
 
@@ -536,6 +540,9 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
         Finite-difference step [m]; default 1e-7 of the rod length (on the paper's rods the
         derivative agrees with central differences of ten times the step to about 1e-6
         relative: the truncation error, of order step / point spacing).
+    s_start : float
+        The rod's arc length at the first point [m] (a rod of sections: where the points sit
+        on it); default 0, the clamp.
 
     Returns
     -------
@@ -556,7 +563,8 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
     wrenches = np.empty((3 * n + 1, 6))
     for start in range(0, 3 * n + 1, CHUNK):
         c = _checked(P[:, start:start + CHUNK])
-        wrenches[start:start + CHUNK] = _solve_chunk(c, rod, g, method, k, literal)[1].wrench
+        wrenches[start:start + CHUNK] = _solve_chunk(c, rod, g, method, k, literal,
+                                                     s_start=s_start)[1].wrench
     return ((wrenches[1:] - wrenches[0]) / h).T.reshape(6, n, 3)
 
 
@@ -767,12 +775,14 @@ def _literal(method: str, frames: str | None) -> bool:
     return frames == "literal"
 
 
-def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None):
+def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None, s_start=0.0):
     """The frames, moments and solved system of checked shapes (component-first inside).
 
     `spline_noise` (None or one sigma a shape, (B,) [m]) is the noise the B-spline's
     smoothing is chosen for (`frames_from_bspline`: the unbiased risk estimate); None chooses
-    it by generalised cross-validation.
+    it by generalised cross-validation. `s_start` (scalar or (B,) [m]) is the rod's arc length
+    at the first point: on a rod of sections the points' material arc length is s_start plus
+    their own (`_section_terms`).
 
     Returns (deflection ratios (B,), WrenchSolution of the batch, curvature (B, m),
     torsion (B, m), internal moments (3, B, m), used point indices (m,)).
@@ -786,21 +796,85 @@ def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None):
                                                     frames.binormal))
         kappa, tau = frames.curvature, frames.torsion
     else:
-        raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)
+        if rod.uniform or len(rod.sections) == 1:
+            raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)
+        else:
+            raw = _sectioned_frames(P, c.ds, k, not literal_frames, rod, s_start)
         s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
         kappa, tau = raw.curvature, raw.torsion
-    q = (rod.mass_per_length * g).reshape(3, 1, 1)
     first, last = int(used[0]), int(used[-1]) + 1
-    w = _selfweight_cf(P, s, q)[..., first:last]
-    pu = P[..., first:last]
-    bend = rod.bending_stiffness * kappa
+    pu = P[..., first:last] if last - first == len(used) else P[..., used]
+    if rod.uniform:
+        q = (rod.mass_per_length * g).reshape(3, 1, 1)
+        w = _selfweight_cf(P, s, q)[..., first:last]
+        ei, gj = rod.bending_stiffness, rod.torsional_stiffness
+    else:
+        ei, gj, w = _section_terms(rod, g, P, s, used, s_start)
+    bend = ei * kappa
     if method == "kirchhoff":
         moments = bend * b
         Ay = _kirchhoff_system_cf(pu, P[..., -1], nrm, b, bend, w)
     else:
-        moments = bend * b + (rod.torsional_stiffness * tau) * t  # Eq. (11)
+        moments = bend * b + (gj * tau) * t  # Eq. (11)
         Ay = _paper_system_cf(pu, P[..., -1], moments, w)
     return ratio, _solve_augmented(Ay, rod.length), kappa, tau, moments, used
+
+
+def _material_s(rod, s, s_start):
+    """The points' material arc length s_start + s (their chords' sum), clipped to [0, L]."""
+    start = np.broadcast_to(np.asarray(s_start, dtype=float), s.shape[:-1])
+    return np.clip(start[..., None] + s, 0.0, rod.length)
+
+
+def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
+    """`_robust_frames` section by section on a rod of sections.
+
+    The curvature jumps at a section boundary (EI kappa is continuous, kappa is not), so a
+    window of points that holds a boundary fits a blend of the two sections' curvatures, and
+    the bias correction's divided differences of kappa spread the jump further. Each section's
+    points (by their material arc length s_start + s, that of the batch's first shape) are
+    taken as a curve of their own: its windows and corrections never cross a boundary, and its
+    first and last k points get no frame, like a whole rod's ends. A section of fewer than
+    2 k + 1 points contributes none.
+
+    Returns a `_RawFrames` with `s` the chords' sum over all points and `used` the points
+    with a frame (indices into all points).
+    """
+    s = np.zeros(P.shape[1:])
+    np.cumsum(ds, axis=-1, out=s[..., 1:])
+    index = rod.section_index(_material_s(rod, s, s_start)[(0,) * (s.ndim - 1)])
+    parts = []
+    for j in range(len(rod.sections)):
+        idx = np.flatnonzero(index == j)
+        if len(idx) < 2 * k + 1:
+            continue
+        raw = _robust_frames(P[..., idx[0]:idx[-1] + 1], k, bias_correction=bias_correction,
+                             ds=ds[..., idx[0]:idx[-1]])
+        parts.append((idx[0] + raw.used, raw))
+    if not parts:
+        raise ValueError(f"points: no section of the rod holds the {2 * k + 1} points of a "
+                         f"window (window {k}); give more points or a smaller window")
+    used = np.concatenate([u for u, _ in parts])
+    join = {name: np.concatenate([getattr(r, name) for _, r in parts], axis=-1)
+            for name in ("tangent", "normal", "binormal", "curvature", "torsion")}
+    return _RawFrames(s=s, used=used, **join)
+
+
+def _section_terms(rod, g, P, s, used, s_start):
+    """EI and GJ at the used points and the weight's moments w on a rod of sections.
+
+    The points' material arc length is s_start + s (their chords' sum); EI(s), GJ(s) at each
+    used point; w(s) of paper Eq. (4) with each chord's mass M(s_{i+1}) - M(s_i) exact
+    (`Rod.mass_from_clamp`), at its chord's midpoint.
+
+    Returns EI (B, m), GJ (B, m), w (3, B, m).
+    """
+    sm = _material_s(rod, s, s_start)
+    su = sm[..., used]
+    ei, gj = rod.bending_stiffness_at(su), rod.torsional_stiffness_at(su)
+    mass = np.diff(rod.mass_from_clamp(sm), axis=-1)  # (B, n - 1) [kg]
+    w = _selfweight_mass_cf(P, mass, g)[..., used]
+    return ei, gj, w
 
 
 def _bspline_frames(points: np.ndarray, noise: np.ndarray | None):
@@ -827,7 +901,7 @@ def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_star
                     noise):
     """One vectorised pass over checked shapes, as results (one per shape)."""
     ratio, sol, kappa, tau, moments, used = _solve_chunk(
-        c, rod, g, method, k, literal_frames, _spline_noise(method, noise))
+        c, rod, g, method, k, literal_frames, _spline_noise(method, noise), s_start)
     frames_name = None if method == "bspline" else "literal" if literal_frames else "corrected"
     out = []
     rows = zip(ratio.tolist(), sol.condition.tolist(), sol.residual.tolist(), sol.wrench[:, :3],
@@ -908,8 +982,8 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     sh = fit.shape
     sc = np.clip(fit.s, 0.0, rod.length)
     d, m, n = sh.tangents(sc), sh.moments(sc), sh.forces(sc)
-    ei = rod.bending_stiffness
-    # Frenet curvature and torsion of the model: p' = d, p'' = m x d / EI,
+    ei = rod.bending_stiffness_at(sc)[:, None]
+    # Frenet curvature and torsion of the model: p' = d, p'' = m x d / EI(s),
     # p''' = ((n x d) x d + m x p'') / EI
     p2 = np.cross(m, d) / ei
     p3 = (np.cross(np.cross(n, d), d) + np.cross(m, p2)) / ei
@@ -960,5 +1034,5 @@ def wrench_with_rod(estimate, rod: Rod) -> np.ndarray:
                              **given).wrench
     P = pb.points.T[:, None, :].copy()
     return _solve_chunk(_checked(P), rod, pb.gravity, estimate.method, estimate.window,
-                        pb.literal_frames, _spline_noise(estimate.method, [estimate.noise])
-                        )[1].wrench[0]
+                        pb.literal_frames, _spline_noise(estimate.method, [estimate.noise]),
+                        estimate.s_start)[1].wrench[0]

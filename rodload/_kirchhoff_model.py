@@ -110,6 +110,7 @@ class _Rhs:
         self.bend = 1.0
         self.bend_of = None
         self.weight = None
+        self.compliance_of = None  # a taper: s -> (EI_ref / (EA L^2), EI_ref / (GA L^2))
         self.size = 9 * (1 + self.k)
         self.a = np.zeros((9, 9))  # the operator A(s), its constant entries set once
         self.a[0:3, 3:6] = np.eye(3)
@@ -152,7 +153,7 @@ class _Rhs:
         Pn = I / GA + c d d^T, dm' = n x dp' - p' x dn = (e hat(n) + c w n^T) dd
         + (c w d^T - e hat(d)) dn.
         """
-        ea, ga = self.compliance
+        ea, ga = self.compliance if self.compliance_of is None else self.compliance_of(s)
         c = ea - ga
         Y = y[:self.size].reshape(9, 1 + self.k)
         dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
@@ -173,8 +174,9 @@ class _Rhs:
         np.matmul(a, Y, out=dY)
         dY[0:3, 0] = (e * dx + ga * nx, e * dy + ga * ny, e * dz + ga * nz)
         dY[3:6, 0] *= 0.5
-        if self.bend != 1.0:
-            dY[3:6] *= self.bend
+        bend = self.bend if self.bend_of is None else self.bend_of(s)
+        if bend != 1.0:
+            dY[3:6] *= bend
         dY[6:9, 0] = (e * wx, e * wy, e * wz)
         if self.force_cols:
             dY[0:3, 1:4] += np.array([[ga + c * dx * dx, c * dx * dy, c * dx * dz],
@@ -185,7 +187,7 @@ class _Rhs:
                                       [c * wz * dx + e * dy, c * wz * dy - e * dx, c * wz * dz]])
         if self.frames:
             d, m = Y[3:6, 0], Y[6:9, 0]
-            u = self.bend * (m + self.twist_factor * float(m @ d) * d)
+            u = bend * (m + self.twist_factor * float(m @ d) * d)
             out[self.size:] = _hat(u) @ y[self.size:]
         return out
 
@@ -384,7 +386,7 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
         The extensible, shearable rod instead (the Simo-Reissner rod of Exudyn's beam):
         p' = d + n / GA + (1 / EA - 1 / GA) (n . d) d with EA, GA of `rod`, m' = n x p'. Its
         shape differs from the Kirchhoff rod's by the strains |n| / EA, |n| / GA (about 1e-5
-        for the paper's rod at 1 N). Not for a tapered section.
+        for the paper's rod at 1 N).
 
     Returns
     -------
@@ -452,9 +454,6 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
     pieces, rhs = [], None
     for k, sec in enumerate(rod.sections):
         mid = 0.5 * (bounds[k] + bounds[k + 1]) * length
-        if extensible and sec.tapered:
-            raise ValueError(f"kirchhoff_shape: extensible=True is not for a tapered section "
-                             f"(section {k + 1} of {len(rod.sections)})")
         compliance = ((ei / (float(rod.axial_stiffness_at(mid)) * length**2),
                        ei / (float(rod.shear_stiffness_at(mid)) * length**2))
                       if extensible else None)
@@ -472,6 +471,10 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
                 end = np.nextafter(bounds[k + 1], 0.0)  # s stays in this section
                 rhs.bend_of = lambda x, end=end: ei / float(rod.bending_stiffness_at(
                     min(x, end) * length))
+                if extensible:
+                    rhs.compliance_of = lambda x, end=end: (
+                        ei / (float(rod.axial_stiffness_at(min(x, end) * length)) * length**2),
+                        ei / (float(rod.shear_stiffness_at(min(x, end) * length)) * length**2))
         sol = integrate.solve_ivp(rhs, (bounds[k], bounds[k + 1]), y0, method="DOP853",
                                   rtol=rtol, atol=rtol, dense_output=True)
         if not sol.success:

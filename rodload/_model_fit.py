@@ -176,8 +176,8 @@ class _Problem:
         self.W = whitening  # (3 m, 3 m) or None: the residuals W (P - p) (generalised LS)
         self.rod, self.g = rod, gravity
         self.L = rod.length
-        self.force_unit = rod.bending_stiffness / self.L**2
-        self.moment_unit = rod.bending_stiffness / self.L
+        self.force_unit = rod.mean_bending_stiffness / self.L**2
+        self.moment_unit = rod.mean_bending_stiffness / self.L
         self.p_ref, self.d_ref = p_ref, d_ref
         self.axes = perpendicular_axes(d_ref)
         self.fit_clamp = fit_clamp
@@ -319,11 +319,11 @@ def _bent(points: np.ndarray, direction: np.ndarray, fraction: float) -> np.ndar
 
 def _clamp_wrench_from_tip(points, rod, gravity, p0, force, moment):
     """n(0), m(0) about p0 of a tip wrench on the measured shape (paper Eq. (4) at s = 0)."""
-    q = rod.mass_per_length * gravity
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    rho_a = rod.mass_per_length_at(np.clip(s, 0.0, rod.length))
     rel = points - p0
-    weight_moment = np.cross(np.trapezoid(rel, s, axis=0), q)
-    return force + q * rod.length, moment + np.cross(rel[-1], force) + weight_moment
+    weight_moment = np.cross(np.trapezoid(rel * rho_a[:, None], s, axis=0), gravity)
+    return force + rod.mass * gravity, moment + np.cross(rel[-1], force) + weight_moment
 
 
 def _check(points, rod, gravity, clamp_position, clamp_direction, fit_clamp, point_std, noise,

@@ -50,3 +50,17 @@ def _selfweight_cf(P: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
     P1[..., :-1] = np.cumsum(segment[..., ::-1], axis=-1)[..., ::-1]
     Q0 = s[..., -1:] - s
     return _cross_cf(P1 - P * Q0, q)
+
+
+def _selfweight_mass_cf(P, mass, g):
+    """`_selfweight_cf` with a mass a chord: P (3, ..., n), mass (..., n - 1) [kg], g (3,).
+
+    Each chord's mass at its midpoint (a rod whose rho A changes along it: the masses from
+    `Rod.mass_from_clamp`). Returns w(s_i), shape (3, ..., n) [N m].
+    """
+    segment = 0.5 * (P[..., 1:] + P[..., :-1]) * mass
+    P1 = np.zeros(P.shape)
+    P1[..., :-1] = np.cumsum(segment[..., ::-1], axis=-1)[..., ::-1]
+    M = np.zeros(P.shape[1:])
+    M[..., :-1] = np.cumsum(mass[..., ::-1], axis=-1)[..., ::-1]
+    return _cross_cf(P1 - P * M, np.asarray(g, dtype=float).reshape((3,) + (1,) * (P.ndim - 1)))

@@ -61,3 +61,69 @@ def test_exudyn_matches_the_kirchhoff_solver_on_stepped_3d_rods_with_weight(load
     assert np.abs(a.moments - b.moments).max() < 1e-3 * np.abs(b.moments).max()
     # section boundaries are element boundaries
     assert np.isin(rod.section_bounds, ex.knot_s).all()
+
+
+# -- the estimators on a rod of sections ---------------------------------------------------
+
+from rodload import estimate_tip_wrench, tip_wrench_bound  # noqa: E402
+
+G = np.array([0.0, 0.0, -9.81])
+LOAD = (np.array([0.05, -0.12, -0.14]), np.array([0.004, -0.003, 0.002]))
+
+
+def _three_sections():
+    return Rod(sections=[RodSection(0.10, 0.75e-3, 81e9, 32e9, 2000.0),
+                         RodSection(0.09, 0.57e-3, 81e9, 32e9, 2000.0),
+                         RodSection(0.07, 0.43e-3, 81e9, 32e9, 2000.0)])
+
+
+@pytest.fixture(scope="module")
+def stepped_shape():
+    rod = _three_sections()
+    return rod, sim.solve_rod(rod, *LOAD, G, solver="exudyn")
+
+
+def test_no_window_spans_a_section_boundary(stepped_shape):
+    rod, eq = stepped_shape
+    samples = eq.sample(100)
+    est = estimate_tip_wrench(samples.positions, rod, G, method="kirchhoff")
+    k = est.window
+    s = samples.s
+    for i in est.used:  # each used point's window lies within one section
+        assert len(set(rod.section_index(s[i - k:i + k + 1]).tolist())) == 1
+    # the points next to a boundary get no frame (each section's own ends)
+    inner = rod.section_bounds[1:-1]
+    near = [int(np.argmin(np.abs(s - b))) for b in inner]
+    assert not set(near) & set(est.used.tolist())
+    assert len(est.used) < len(s) - 2 * k
+
+
+@pytest.mark.parametrize("method, tolerance", [("kirchhoff", 0.01), ("model", 1e-4)])
+def test_estimators_recover_the_tip_force_of_a_stepped_rod(stepped_shape, method, tolerance):
+    rod, eq = stepped_shape
+    points = eq.sample(100).positions
+    est = estimate_tip_wrench(points, rod, G, method=method)
+    force = LOAD[0]
+    assert np.linalg.norm(est.force - force) < tolerance * np.linalg.norm(force)
+    # a uniform rod of the mean EI (the sections ignored) is far off
+    wrong = estimate_tip_wrench(points, rod.uniform_equivalent(), G, method=method)
+    assert np.linalg.norm(wrong.force - force) > 0.2 * np.linalg.norm(force)
+
+
+def test_paper_method_uses_gj_of_each_point(stepped_shape):
+    rod, eq = stepped_shape
+    points = eq.sample(100).positions
+    stiff = rod.scaled("shear_modulus", 2.0)
+    a = estimate_tip_wrench(points, rod, G, method="paper")
+    b = estimate_tip_wrench(points, stiff, G, method="paper")
+    assert not np.allclose(a.wrench, b.wrench)  # GJ tau t enters Eq. (11)
+    c = estimate_tip_wrench(points, rod, G, method="kirchhoff")
+    d = estimate_tip_wrench(points, stiff, G, method="kirchhoff")
+    assert np.allclose(c.wrench, d.wrench)  # the projected balance has no GJ
+
+
+def test_bound_takes_a_rod_of_sections(stepped_shape):
+    rod, _ = stepped_shape
+    bound = tip_wrench_bound(rod, 20e-6, *LOAD, G, n_points=100)
+    uniform = tip_wrench_bound(rod.uniform_equivalent(), 20e-6, *LOAD, G, n_points=100)
+    assert np.all(np.isfinite(bound.std)) and not np.allclose(bound.std, uniform.std)

@@ -220,7 +220,7 @@ def tip_wrench_from_fit(fit: ImageFit, rod: Rod, gravity: np.ndarray,
                    residual_covariance=fit.covariance, smoothed_points=None,
                    point_covariance=None,
                    curvature=np.linalg.norm(np.cross(sh.tangents(fit.s), m), axis=1)
-                   / rod.bending_stiffness,
+                   / rod.bending_stiffness_at(fit.s),
                    torsion=np.full(len(fit.s), np.nan), moments=m,
                    used=np.arange(len(fit.s)), method=METHOD, window=None, frames=None,
                    s_start=0.0, at_tip=True, noise=None, method_flags=tuple(fit.flags),

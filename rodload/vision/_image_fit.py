@@ -240,8 +240,8 @@ class _ImageProblem:
                  sigma: np.ndarray):
         self.cameras, self.rod, self.g = cameras, rod, gravity
         self.L = rod.length
-        self.force_unit = rod.bending_stiffness / self.L**2
-        self.moment_unit = rod.bending_stiffness / self.L
+        self.force_unit = rod.mean_bending_stiffness / self.L**2
+        self.moment_unit = rod.mean_bending_stiffness / self.L
         self.p_ref, self.d_ref = p_ref, d_ref
         self.axes = perpendicular_axes(d_ref)
         self.fix_clamp, self.prior, self.extensible = fix_clamp, prior, extensible
