@@ -151,7 +151,8 @@ def run_render(args) -> int:
     points = read_shape(args.shape)
     options = _options(args, clamp=args.clamp, silhouette=args.silhouette)
     say("render", f"rendering {len(rig.names)} views ...")
-    images = sim.render_views(rig, points, rod.radius, options, seed=args.seed)
+    images = sim.render_views(rig, points, sim.radius_along(rod, points), options,
+                              seed=args.seed)
     out = _output_dir(args.output)
     written, n_bytes = [], 0
     for name, image in zip(rig.names, images, strict=True):

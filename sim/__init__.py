@@ -13,7 +13,7 @@ from sim._dynamics import (
 from sim._equilibrium import RodEquilibrium, RodSamples
 from sim._exudyn_rod import DEFAULT_ELEMENTS
 from sim._loads import TipLoad
-from sim._render import RenderOptions, render_rod, render_stereo, render_views
+from sim._render import RenderOptions, radius_along, render_rod, render_stereo, render_views
 from sim._rig import (
     Rig,
     StereoRig,
@@ -45,6 +45,7 @@ __all__ = [
     "exposure_times",
     "render_stereo",
     "render_views",
+    "radius_along",
     "rig_from_dict",
     "rig_names",
     "rig_to_toml",

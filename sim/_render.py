@@ -6,6 +6,11 @@ spline and each ray is intersected with the capsules (cylinder + end spheres) of
 segments; the nearest hit along the ray wins, so the rod hides itself where it crosses. Rays
 come from undistorting each (sub)pixel with OpenCV's distortion model, so the image matches
 `cv2.projectPoints` exactly.
+
+The radius may change along the rod (a rod of sections, a taper): one radius a centreline
+point, interpolated linearly in arc length onto the dense samples; each capsule takes the
+mean of its ends' (a step is drawn as a change over one dense segment, a fraction of the
+radius long).
 """
 
 from __future__ import annotations
@@ -173,7 +178,7 @@ def _dot(p: tuple, q: tuple) -> np.ndarray:
 
 
 def _capsule_hits(o: np.ndarray, u: tuple, a: tuple, axis: tuple, length: np.ndarray,
-                  radius: float) -> np.ndarray:
+                  radius) -> np.ndarray:
     """Distance along unit rays o + lam u to their first hit of capsules (inf: a miss).
 
     Arrays are given by components (structure of arrays, each of shape (m,)).
@@ -181,7 +186,8 @@ def _capsule_hits(o: np.ndarray, u: tuple, a: tuple, axis: tuple, length: np.nda
     Parameters
     ----------
     o : (3,) ray origin [m]; u : unit directions; a : segment starts [m]; axis : unit
-    segment directions; length : segment lengths [m]; radius : capsule radius [m].
+    segment directions; length : segment lengths [m]; radius : capsule radius [m] (one, or
+    one a segment).
     """
     r2 = radius * radius
     w = (o[0] - a[0], o[1] - a[1], o[2] - a[2])
@@ -233,7 +239,7 @@ def _shade(cos: np.ndarray, albedo: float, options: RenderOptions) -> np.ndarray
             + options.specular * cos**options.shininess)
 
 
-def _band(camera: Camera, dense: np.ndarray, radius: float):
+def _band(camera: Camera, dense: np.ndarray, radius):
     """(pixel ids (p,), pair pixel index (q,), pair segment index (q,)) near the projected rod."""
     w, h = camera.image_size
     uv = camera.project(dense)
@@ -267,7 +273,7 @@ def _band(camera: Camera, dense: np.ndarray, radius: float):
     return pixel_ids, pair_pixel, seg
 
 
-def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
+def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
                     options: RenderOptions | None = None) -> np.ndarray:
     """The noise-free, unblurred image of the rod (float32, fractions of full scale).
 
@@ -276,8 +282,8 @@ def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
     camera : Camera
     centerline : array_like, shape (n, 3)
         Centreline in the world frame [m], ordered from the clamp to the tip.
-    radius : float
-        Rod radius [m].
+    radius : float or array_like, shape (n,)
+        Rod radius [m], or one a centreline point (a radius that changes along the rod).
     options : RenderOptions or None
 
     Returns
@@ -287,17 +293,48 @@ def render_radiance(camera: Camera, centerline: npt.ArrayLike, radius: float,
     return _radiance(camera, centerline, radius, options)[0]
 
 
-def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions | None):
+def radius_along(rod, centerline: npt.ArrayLike) -> float | np.ndarray:
+    """The radius to draw `rod` with along `centerline`: a float, or one a point [m].
+
+    A uniform rod's radius; on a rod of sections or a taper, `Rod.radius_at` of each point's
+    arc length from the first (the chords' sum, at most the rod's length).
+    """
+    if rod.uniform:
+        return rod.radius
+    pts = np.asarray(centerline, dtype=float)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    return rod.radius_at(np.clip(s, 0.0, rod.length))
+
+
+def _radii(radius, n: int) -> np.ndarray | float:
+    """`radius` checked: a float, or one radius a centreline point, shape (n,) [m]."""
+    r = np.asarray(radius, dtype=float) if not isinstance(radius, str) else None
+    if r is not None and r.ndim == 0 and float(r) > 0:
+        return float(r)
+    if r is None or r.shape != (n,) or not np.all(r > 0):
+        raise ValueError(f"radius: expected a number > 0 or one a centreline point ({n}), all "
+                         f"> 0 [m], got {radius!r}")
+    return r
+
+
+def _radiance(camera: Camera, centerline, radius, options: RenderOptions | None):
     """`render_radiance` and the box (x0, y0, x1, y1) of the pixels drawn (None: none)."""
     options = options or RenderOptions()
-    if not float(radius) > 0:
-        raise ValueError(f"radius: expected a number > 0, got {radius!r}")
     pts = np.asarray(centerline, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 2:
         raise ValueError(f"centerline: expected shape (n, 3) with n >= 2, got shape {pts.shape}")
-    length = np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1))
-    spacing = float(np.clip(radius, length / 4000, length / 100)) if length > 0 else radius
+    radius = _radii(radius, len(pts))
+    chords = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    length = np.sum(chords)
+    smallest = float(np.min(radius))
+    spacing = float(np.clip(smallest, length / 4000, length / 100)) if length > 0 else smallest
     dense = resample_centerline(pts, spacing)
+    if not isinstance(radius, float):  # the radius at the dense points, by arc length
+        s_pts = np.concatenate([[0.0], np.cumsum(chords)])
+        s_dense = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0),
+                                                                  axis=1))])
+        s_dense *= s_pts[-1] / s_dense[-1] if s_dense[-1] > 0 else 1.0
+        radius = np.interp(s_dense, s_pts, radius)
     if options.silhouette:  # coverage: 1 for a subsample that hits, 0 for one that misses
         img = np.zeros((camera.height, camera.width), dtype=np.float32)
     else:
@@ -324,8 +361,9 @@ def _radiance(camera: Camera, centerline, radius: float, options: RenderOptions 
     seg_len = np.sqrt(np.einsum("ij,ij->i", seg_axis, seg_axis))
     seg_axis /= seg_len[:, None]
     u = tuple(flat[sub, k] for k in range(3))
+    seg_radius = radius if isinstance(radius, float) else 0.5 * (radius[:-1] + radius[1:])[segq]
     lam = _capsule_hits(o, u, tuple(dense[segq, k] for k in range(3)),
-                        tuple(seg_axis[segq, k] for k in range(3)), seg_len[segq], radius)
+                        tuple(seg_axis[segq, k] for k in range(3)), seg_len[segq], seg_radius)
     best = np.full(len(flat), np.inf)
     np.minimum.at(best, sub, lam)
     # the segment giving the nearest hit of each subsample (self-occlusion)
@@ -433,7 +471,7 @@ def finish_image(img: np.ndarray, options: RenderOptions, rng: np.random.Generat
     return np.clip(dn, 0, 255, out=dn).astype(np.uint8)
 
 
-def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
+def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
                options: RenderOptions | None = None,
                rng: np.random.Generator | int | None = 0) -> np.ndarray:
     """One camera's 8-bit image of the rod.
@@ -443,8 +481,8 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
     camera : Camera
     centerline : array_like, shape (n, 3)
         Centreline in the world frame [m], ordered from the clamp to the tip.
-    radius : float
-        Rod radius [m].
+    radius : float or array_like, shape (n,)
+        Rod radius [m], or one a centreline point (a radius that changes along the rod).
     options : RenderOptions or None
     rng : numpy.random.Generator or int
         Noise source or its seed.
@@ -465,7 +503,7 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float,
     return finish_image(img, options, rng, roi=roi)
 
 
-def render_views(rig, centerline: npt.ArrayLike, radius: float,
+def render_views(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
                  options: RenderOptions | None = None, seed: int = 0) -> list[np.ndarray]:
     """One image of the rod per camera of the rig.
 
@@ -474,8 +512,8 @@ def render_views(rig, centerline: npt.ArrayLike, radius: float,
     rig : Rig
     centerline : array_like, shape (n, 3)
         Centreline in the world frame [m], ordered from the clamp to the tip.
-    radius : float
-        Rod radius [m].
+    radius : float or array_like, shape (n,)
+        Rod radius [m], or one a centreline point (a radius that changes along the rod).
     options : RenderOptions or None
     seed : int
         Seed of the sensor noise: one `numpy.random.default_rng(seed)` drawn from camera
@@ -491,7 +529,7 @@ def render_views(rig, centerline: npt.ArrayLike, radius: float,
     return [render_rod(cam, centerline, radius, options, rng) for cam in rig.cameras]
 
 
-def render_stereo(rig, centerline: npt.ArrayLike, radius: float,
+def render_stereo(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
                   options: RenderOptions | None = None, seed: int = 0):
     """The stereo pair of the rod: the images of ``rig.left`` and ``rig.right``.
 
@@ -500,8 +538,8 @@ def render_stereo(rig, centerline: npt.ArrayLike, radius: float,
     rig : Rig
     centerline : array_like, shape (n, 3)
         Centreline in the world frame [m], ordered from the clamp to the tip.
-    radius : float
-        Rod radius [m].
+    radius : float or array_like, shape (n,)
+        Rod radius [m], or one a centreline point (a radius that changes along the rod).
     options : RenderOptions or None
     seed : int
         Seed of the sensor noise (`numpy.random.default_rng(seed)`, left then right).

@@ -5,6 +5,7 @@ import pytest
 
 import sim
 from rodload import Rod, RodSection, kirchhoff_shape_from_tip_wrench
+from sim._render import render_radiance
 
 ALU = dict(young_modulus=70e9, shear_modulus=26e9, density=2700.0)
 
@@ -127,3 +128,35 @@ def test_bound_takes_a_rod_of_sections(stepped_shape):
     bound = tip_wrench_bound(rod, 20e-6, *LOAD, G, n_points=100)
     uniform = tip_wrench_bound(rod.uniform_equivalent(), 20e-6, *LOAD, G, n_points=100)
     assert np.all(np.isfinite(bound.std)) and not np.allclose(bound.std, uniform.std)
+
+
+# -- the renderer: a radius that changes along the rod -------------------------------------
+
+
+def test_renderer_draws_the_radius_of_each_section():
+    f, depth = 1500.0, 0.4
+    cam = sim.Camera((241, 241), [[f, 0, 120], [0, f, 120], [0, 0, 1]], (0.0,) * 5, np.eye(3),
+                     np.zeros(3))
+    rod = Rod(sections=[RodSection(0.03, 1.2e-3, **ALU), RodSection(0.03, 0.6e-3, **ALU)])
+    s = np.linspace(0.0, rod.length, 121)
+    line = np.stack([np.zeros_like(s), s - 0.03, np.full_like(s, depth)], axis=1)  # image rows
+    radius = rod.radius_at(s)
+    grey = sim.RenderOptions(noise=False, blur_sigma=0.0, supersampling=8, ambient=1.0,
+                             specular=0.0, background=0.2, rod_albedo=0.8)
+    coverage = (render_radiance(cam, line, radius, grey) - 0.2) / 0.6
+    width = coverage.sum(axis=1)  # pixels covered along each row
+    row = lambda y: int(round(120 + f * y / depth))  # noqa: E731
+    for y, r in ((-0.02, 1.2e-3), (0.02, 0.6e-3)):  # well inside each section
+        expected = 2 * f * r / np.sqrt(depth**2 - r**2)
+        assert width[row(y)] == pytest.approx(expected, abs=0.05)
+    with pytest.raises(ValueError, match=r"radius: expected a number > 0 or one a centreline "
+                                         r"point \(121\)"):
+        render_radiance(cam, line, radius[:-1], grey)
+
+
+def test_radius_along_a_centreline():
+    rod = Rod(sections=[RodSection(0.03, 1.2e-3, **ALU), RodSection(0.03, 0.6e-3, **ALU)])
+    line = np.stack([np.linspace(0, 0.06, 7), np.zeros(7), np.zeros(7)], axis=1)
+    assert sim.radius_along(rod, line) == pytest.approx([1.2e-3] * 3 + [0.6e-3] * 4)
+    uniform = Rod(0.06, 1e-3, **ALU)
+    assert sim.radius_along(uniform, line) == 1e-3
