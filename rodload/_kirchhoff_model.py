@@ -31,6 +31,7 @@ states are made dimensionless with L, EI / L and EI / L^2 (EI the rod's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -347,6 +348,40 @@ class KirchhoffShape:
 SENSITIVITIES = ("wrench", "wrench+direction", "moment")
 
 
+def _taper(rod: Rod, k: int, ei_ref: float, g_unit: np.ndarray, length: float):
+    """Functions of the dimensionless s on tapered section k, in plain floats (the RHS's).
+
+    Returns weight(x) = g M(s) / (EI_ref / L^2), shape (3,); EI_ref / EI(s); and
+    (EI_ref / (EA L^2), EI_ref / (GA L^2)) at s = x L, the radius linear in s.
+    """
+    sec = rod.sections[k]
+    s0 = float(rod.section_bounds[k])
+    r0, ri, span = sec.radius, sec.inner_radius, sec.length
+    a = (sec.distal_radius - r0) / span
+    e, g_mod, rho = sec.young_modulus, sec.shear_modulus, sec.density
+    m0 = float(rod.mass_from_clamp(s0))
+    ri2, ri4 = ri * ri, ri**4
+
+    def local(x):
+        return min(max(x * length - s0, 0.0), span)
+
+    def weight(x):
+        u = local(x)
+        mass = m0 + rho * math.pi * (r0 * r0 * u + r0 * a * u * u + a * a * u**3 / 3 - ri2 * u)
+        return mass * g_unit
+
+    def bend(x):
+        r = r0 + a * local(x)
+        return ei_ref / (e * math.pi * (r**4 - ri4) / 4)
+
+    def compliance(x):
+        r = r0 + a * local(x)
+        area = math.pi * (r * r - ri2) * length**2
+        return ei_ref / (e * area), ei_ref / (g_mod * area)
+
+    return weight, bend, compliance
+
+
 def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.ArrayLike,
                     gravity: npt.ArrayLike = (0, 0, -9.81), *,
                     clamp_position: npt.ArrayLike = (0, 0, 0),
@@ -466,15 +501,11 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
             rhs.n0 = (n0 / force_unit - carried + q * start)
             rhs.bend = ei / float(rod.bending_stiffness_at(mid))
             if sec.tapered:
-                rhs.weight = lambda x: float(rod.mass_from_clamp(x * length)) * g / force_unit
                 rhs.n0 = n0 / force_unit
-                end = np.nextafter(bounds[k + 1], 0.0)  # s stays in this section
-                rhs.bend_of = lambda x, end=end: ei / float(rod.bending_stiffness_at(
-                    min(x, end) * length))
+                rhs.weight, rhs.bend_of, compliance_of = _taper(
+                    rod, k, ei, g / force_unit, length)
                 if extensible:
-                    rhs.compliance_of = lambda x, end=end: (
-                        ei / (float(rod.axial_stiffness_at(min(x, end) * length)) * length**2),
-                        ei / (float(rod.shear_stiffness_at(min(x, end) * length)) * length**2))
+                    rhs.compliance_of = compliance_of
         sol = integrate.solve_ivp(rhs, (bounds[k], bounds[k + 1]), y0, method="DOP853",
                                   rtol=rtol, atol=rtol, dense_output=True)
         if not sol.success:
