@@ -554,15 +554,15 @@ class Rod:
     def as_dict(self) -> dict:
         """The defining values, keyed as in a rod file (no zero inner radius or curvature).
 
-        A rod of sections: ``{"section": [table, ...], ...}`` with the relative standard
-        deviations beside.
+        A rod of sections: ``{"length": L, "section": [table, ...], ...}`` with the relative
+        standard deviations beside.
         """
         if self.uniform:
             out = {"length": self.length, **self.sections[0].as_dict()}
             out.pop("end_radius", None)
             out = {k: out[k] for k in (*_ROD_KEYS, *_OPTIONAL_KEYS) if k in out}
         else:
-            out = {"section": [sec.as_dict() for sec in self.sections]}
+            out = {"length": self.length, "section": [sec.as_dict() for sec in self.sections]}
         for name in REL_STD_KEYS:
             if getattr(self, name) != 0:
                 out[name] = getattr(self, name)
@@ -573,7 +573,8 @@ def rod_from_dict(values: dict, source: str = "rod") -> Rod:
     """Build a `Rod` from a mapping with the keys of a rod file.
 
     Either the uniform keys or ``section``, a list of tables with the keys of `RodSection`,
-    in order from the clamp (and optionally the relative standard deviations beside).
+    in order from the clamp (and optionally the relative standard deviations and the length,
+    the sum of the sections', beside).
 
     Raises
     ------
@@ -581,11 +582,11 @@ def rod_from_dict(values: dict, source: str = "rod") -> Rod:
         On a missing or unknown key (named in the message, with the section) or a bad value.
     """
     if "section" in values:
-        allowed = ("section", *REL_STD_KEYS)
+        allowed = ("section", "length", *REL_STD_KEYS)
         unknown = sorted(set(values) - set(allowed))
         if unknown:
             raise ValueError(f"{source}: unknown key(s) {unknown} beside [[section]] tables; "
-                             f"expected the sections and optionally {list(REL_STD_KEYS)}")
+                             f"expected the sections and optionally {list(allowed[1:])}")
         tables = values["section"]
         if not isinstance(tables, list) or not tables or not all(
                 isinstance(t, dict) for t in tables):
@@ -604,7 +605,8 @@ def rod_from_dict(values: dict, source: str = "rod") -> Rod:
                 raise ValueError(f"{where}: missing key(s) {missing}; {expected}")
             sections.append(RodSection(**table))
         try:
-            return Rod(sections=sections, **{k: values[k] for k in REL_STD_KEYS if k in values})
+            return Rod(sections=sections,
+                       **{k: values[k] for k in ("length", *REL_STD_KEYS) if k in values})
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from None
     allowed = (*_ROD_KEYS, *_OPTIONAL_KEYS)

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 import rodload
-from rodload import Rod
+from rodload import Rod, rod_from_dict
 from scenarios._geometry import distance_to_polyline, modified_rig_values, rigidly_aligned
 from scenarios._measure_images import image_bound, image_row
 from scenarios._runner import InfrastructureError
@@ -75,7 +75,7 @@ def truth_rod(case: dict) -> Rod:
     values = dict(case["rod"])
     if "natural_curvature" in case["load"]:
         values["natural_curvature"] = case["load"]["natural_curvature"]
-    return Rod(**values)
+    return rod_from_dict(values)
 
 
 def model_rod(case: dict, model: dict | None) -> tuple[Rod, list]:
@@ -83,15 +83,21 @@ def model_rod(case: dict, model: dict | None) -> tuple[Rod, list]:
 
     The model's rod is straight (a laboratory's model has no natural curvature), its Young's
     modulus scaled (the shear modulus with it: the same Poisson's ratio), and without
-    self-weight its gravity is zero.
+    self-weight its gravity is zero; with ``uniform`` it is the uniform rod of the true rod's
+    mean EI (`rodload.Rod.uniform_equivalent`: the sections ignored).
     """
-    rod = Rod(**case["rod"])
+    rod = rod_from_dict(case["rod"])
     if model is None:
         return rod, list(case["gravity"])
+    if model.get("uniform"):
+        rod = rod.uniform_equivalent()
     scale = model["young_modulus_scale"]
+    gravity = list(case["gravity"]) if model["self_weight"] else [0.0, 0.0, 0.0]
+    if not rod.uniform:
+        return (rod if scale == 1 else rod.scaled("young_modulus", scale).scaled(
+            "shear_modulus", scale)), gravity
     values = {**rod.as_dict(), "young_modulus": rod.young_modulus * scale,
               "shear_modulus": rod.shear_modulus * scale}
-    gravity = list(case["gravity"]) if model["self_weight"] else [0.0, 0.0, 0.0]
     return Rod(**values), gravity
 
 
@@ -123,6 +129,16 @@ def ground_truth(case: dict, cache_dir=DEFAULT_CACHE):
     return _SHAPES[key]
 
 
+def _truth_or_uniform(model: dict) -> bool:
+    """Whether a `[[model]]` is the true rod or its uniform equivalent (and nothing else).
+
+    A case whose models are only these gets the bound (of the true rod): the studies of
+    rods of sections compare the two.
+    """
+    return (model["young_modulus_scale"] == 1 and model["self_weight"]
+            and model["clamp_angle"] == 0 and model["clamp_offset"] == 0)
+
+
 BOUND_UNIT_NOISE = 1e-6
 """The noise [m] the bound is computed at once per shape and point count (it scales with it)."""
 
@@ -148,7 +164,8 @@ def wrench_bound(case: dict) -> dict | None:
         independent noise or when the model does not describe the truth.
     """
     m = case["measurement"]
-    if m["kind"] != "noisy" or not m.get("noise") or case.get("models") \
+    if m["kind"] != "noisy" or not m.get("noise") \
+            or not all(_truth_or_uniform(model) for model in case.get("models", [])) \
             or any(k in case["load"] for k in _IMPERFECTIONS):
         return None
     key = _key([shape_key(case), m["n_points"]])
@@ -370,7 +387,8 @@ def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoView
     cameras = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
     dense = equilibrium.sample(DENSE_POINTS).positions
     start = time.perf_counter()
-    images = sim.render_views(rig, dense, case["rod"]["radius"], _render_options(m),
+    images = sim.render_views(rig, dense, sim.radius_along(truth_rod(case), dense),
+                              _render_options(m),
                               seed=case["seed"])
     return StereoViews(rig, cameras, images, [_in_view(cam, dense) for cam in rig.cameras],
                        time.perf_counter() - start)
@@ -626,7 +644,7 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     if bound is not None:
         result["bound"] = bound
     if views is not None and any(m in IMAGE_METHODS for m, _ in case["estimators"]):
-        bound = image_bound(case, views, Rod(**case["rod"]))
+        bound = image_bound(case, views, rod_from_dict(case["rod"]))
         if bound is not None:
             result["image_bound"] = bound
     if "points" in record:

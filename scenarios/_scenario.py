@@ -26,6 +26,7 @@ The format (every key checked; an error names the file, the key and what was exp
     natural_curvature = [0.5, 0.0]    # the rod's, about d2, d3 [1/m] (`rodload.Rod`)
     mid_force = [0.0, 0.05, 0.0]      # a dead point force at L/2 [N], world frame
     clamp_stiffness = 0.3             # a compliant clamp [N m/rad]
+    rod = "rods/stepped.toml"         # optional: this load's rod instead of the top-level one
 
     [[model]]                         # optional: the rod model the estimators are given
     name = "E +10 %"                  # (default: one, the truth's rod with self-weight)
@@ -33,6 +34,8 @@ The format (every key checked; an error names the file, the key and what was exp
     self_weight = true                # false: density unknown, gravity not modelled
     clamp_angle = 0.0                 # error of the clamp direction [deg] and position [m]:
     clamp_offset = 0.0                # for estimators given the clamp pose
+    uniform = false                   # true: the uniform rod of the true rod's mean EI
+                                      # (`rodload.Rod.uniform_equivalent`)
 
     [[measurement]]
     kind = "exact" | "noisy" | "stereo"
@@ -88,9 +91,9 @@ CASE_SCHEMA = 1
 _TOP_KEYS = {"title", "reproduces", "description", "rod", "gravity", "methods", "windows",
              "seeds", "record", "load", "measurement", "smoke", "elements", "model"}
 _LOAD_KEYS = {"name", "shape", "force", "moment", "mass", "natural_curvature", "mid_force",
-              "clamp_stiffness"}
+              "clamp_stiffness", "rod"}
 _MODEL_KEYS = {"name": None, "young_modulus_scale": 1.0, "self_weight": True,
-               "clamp_angle": 0.0, "clamp_offset": 0.0}
+               "clamp_angle": 0.0, "clamp_offset": 0.0, "uniform": False}
 _SMOKE_KEYS = {"loads", "seeds", "windows", "methods", "measurement", "models"}
 # Per kind: key -> (default, checker name). A list value of a scalar key is a sweep axis.
 _MEASUREMENT_KEYS = {
@@ -254,7 +257,27 @@ def _load(path, i: int, table, gravity) -> dict:
     if "clamp_stiffness" in table:
         out["clamp_stiffness"] = _number(path, f"{where}.clamp_stiffness",
                                          table["clamp_stiffness"], positive=True)
+    if "rod" in table:
+        out["rod"] = _rod_values(path, f"{where}.rod", table["rod"])
     return out
+
+
+def _rod_values(path, key: str, rod_value) -> dict:
+    """A rod file's path (relative to the scenario's folder) or an inline table, as values."""
+    if isinstance(rod_value, str):
+        rod_path = (Path(path).parent / rod_value).resolve()
+        if not rod_path.exists():
+            rod_path = (SCENARIO_DIR / rod_value).resolve()
+        try:
+            return load_rod(rod_path).as_dict()
+        except ValueError as exc:
+            raise ScenarioError(f"{path}: {key}: {exc}") from None
+    if isinstance(rod_value, dict):
+        try:
+            return rod_from_dict(rod_value, source=f"{path}: {key}").as_dict()
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+    raise _fail(path, key, "a rod file path or an inline table of the rod's values", rod_value)
 
 
 def _model(path, i: int, table) -> dict:
@@ -275,6 +298,11 @@ def _model(path, i: int, table) -> dict:
                                  minimum=0.0)
     out["clamp_offset"] = _number(path, f"{where}.clamp_offset",
                                   table.get("clamp_offset", 0.0), minimum=0.0)
+    uniform = table.get("uniform", False)
+    if not isinstance(uniform, bool):
+        raise _fail(path, f"{where}.uniform", "true or false", uniform)
+    if uniform:  # only when on: the other models' dicts, hence hashes, stay as they were
+        out["uniform"] = True
     return out
 
 
@@ -387,23 +415,7 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
     description = data.get("description", "")
     if not isinstance(description, str):
         raise _fail(path, "description", "a string", description)
-    rod_value = data.get("rod")
-    if isinstance(rod_value, str):
-        rod_path = (path.parent / rod_value).resolve()
-        if not rod_path.exists():
-            rod_path = (SCENARIO_DIR / rod_value).resolve()
-        try:
-            rod = load_rod(rod_path).as_dict()
-        except ValueError as exc:
-            raise ScenarioError(f"{path}: rod: {exc}") from None
-    elif isinstance(rod_value, dict):
-        try:
-            rod = rod_from_dict(rod_value, source=f"{path}: rod").as_dict()
-        except ValueError as exc:
-            raise ScenarioError(str(exc)) from None
-    else:
-        raise _fail(path, "rod", "a rod file path or an inline table of the rod's values",
-                    rod_value)
+    rod = _rod_values(path, "rod", data.get("rod"))
     gravity = _vector(path, "gravity", data.get("gravity", [0.0, 0.0, -9.81]))
     methods = _methods(path, "methods", data.get("methods", list(METHODS)))
     windows = _windows(path, "windows", data.get("windows", ["default"]))
@@ -504,6 +516,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     estimators = [e for i, e in enumerate(estimators) if e not in estimators[:i]]
     cases = []
     for load in scenario.loads:
+        load = dict(load)
+        rod = load.pop("rod", scenario.rod)  # a load's own rod, or the scenario's
         for measurement, own_seeds in scenario.measurements:
             seeds = scenario.seeds if own_seeds is None else own_seeds
             seeds = seeds[:1] if _deterministic(measurement) else seeds
@@ -513,7 +527,7 @@ def expand_cases(scenario: Scenario) -> list[dict]:
                 cases.append({
                     "schema": CASE_SCHEMA,
                     "study": scenario.name,
-                    "rod": dict(scenario.rod),
+                    "rod": dict(rod),
                     "gravity": list(scenario.gravity),
                     "elements": scenario.elements,
                     "load": dict(load),

@@ -41,7 +41,7 @@ seeds = 1
 
 STUDIES = {"fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_cantilevers",
            "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
-           "singular_configurations", "coverage_noise", "model_mismatch"}
+           "singular_configurations", "coverage_noise", "model_mismatch", "stepped_rods"}
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -223,3 +223,21 @@ seeds = 2
     assert sorted(c["measurement"].get("calibration_seed", 0) for c in stereo) == [0] * 4 + [3] * 4
     assert sum("calibration_seed" in c["measurement"] for c in stereo) == 4
     assert len({case_hash(c) for c in stereo}) == len(stereo)
+
+
+def test_a_load_may_have_its_own_rod_and_a_model_may_be_the_uniform_rod():
+    from rodload import rod_from_dict
+    from scenarios._measure import model_rod, truth_rod
+    from scenarios._scenario import SCENARIO_DIR
+
+    scenario = load_scenario(SCENARIO_DIR / "stepped_rods.toml")
+    by_load = {c["load"]["name"]: c for c in scenario.cases}
+    three, tapered = by_load["three-1"], by_load["tapered-1"]
+    assert len(three["rod"]["section"]) == 3 and "rod" not in three["load"]
+    assert rod_from_dict(tapered["rod"]).sections[0].tapered
+    rod = truth_rod(three)
+    sections, uniform = three["models"]
+    assert model_rod(three, sections)[0] == rod
+    flat = model_rod(three, uniform)[0]
+    assert flat.uniform and flat.bending_stiffness == pytest.approx(rod.mean_bending_stiffness)
+    assert flat.mass == pytest.approx(rod.mass)

@@ -24,6 +24,7 @@ from scenarios.studies.fig12_c_s_shapes import CSShapes
 from scenarios.studies.model_mismatch import ModelMismatch
 from scenarios.studies.sensitivity_noise_window import NoiseWindow
 from scenarios.studies.singular_configurations import SingularConfigurations
+from scenarios.studies.stepped_rods import SteppedRods
 from scenarios.studies.vision_sensitivity import VisionSensitivity
 
 STUDIES: tuple[Study, ...] = (
@@ -36,6 +37,7 @@ STUDIES: tuple[Study, ...] = (
     SingularConfigurations(),
     CoverageNoise(),
     ModelMismatch(),
+    SteppedRods(),
 )
 """The report's studies, in the order of its sections."""
 
