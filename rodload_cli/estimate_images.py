@@ -252,7 +252,8 @@ def bench(quick: bool) -> list[dict]:
         scale = 1.0 + 0.1 * k / n_frames
         eq = sim.solve_rod(rod, force=scale * force, moment=scale * moment,
                            gravity=(0, 0, -9.81), solver="kirchhoff")
-        frames.append(sim.render_views(rig, eq.sample(2001).positions, rod.radius, seed=k))
+        dense = eq.sample(2001).positions
+        frames.append(sim.render_views(rig, dense, sim.radius_along(rod, dense), seed=k))
     first = estimate_from_images(frames[0], cams, rod)  # warm-up (imports, first calls)
     repeats = 2 if quick else 5
     cold = warm = math.inf

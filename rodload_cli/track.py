@@ -380,7 +380,8 @@ def bench(quick: bool) -> list[dict]:
             scale = 1.0 + 0.1 * k / n_frames
             eq = sim.solve_rod(rod, force=scale * force, moment=scale * moment,
                                gravity=(0, 0, -9.81), solver="kirchhoff")
-            images = sim.render_views(rig, eq.sample(2001).positions, rod.radius, seed=k)
+            dense = eq.sample(2001).positions
+            images = sim.render_views(rig, dense, sim.radius_along(rod, dense), seed=k)
             for name, image in zip(rig.names, images, strict=True):
                 (root / "frames" / name).mkdir(parents=True, exist_ok=True)
                 cv2.imwrite(str(root / "frames" / name / f"frame_{k:03d}.png"), image)
