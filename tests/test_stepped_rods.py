@@ -160,3 +160,24 @@ def test_radius_along_a_centreline():
     assert sim.radius_along(rod, line) == pytest.approx([1.2e-3] * 3 + [0.6e-3] * 4)
     uniform = Rod(0.06, 1e-3, **ALU)
     assert sim.radius_along(uniform, line) == 1e-3
+
+
+def test_command_line_estimates_with_a_rod_file_of_sections(tmp_path, capsys):
+    import json
+    from pathlib import Path
+
+    from rodload_cli.main import main
+
+    rod_file = Path(__file__).parents[1] / "scenarios" / "rods" / "stepped_three.toml"
+    shape = tmp_path / "shape.csv"
+    assert main(["simulate", "--rod", str(rod_file), "--force", *map(str, LOAD[0]),
+                 "--moment", *map(str, LOAD[1]), "-o", str(shape)]) == 0
+    rows = [line for line in shape.read_text().splitlines() if not line.startswith("#")]
+    points = tmp_path / "points.csv"
+    points.write_text("\n".join(",".join(r.split(",")[:4]) for r in rows) + "\n")
+    capsys.readouterr()
+    assert main(["estimate", "--points", str(points), "--rod", str(rod_file), "--method",
+                 "model", "--noise", "1e-6", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert np.linalg.norm(np.array(out["force"]) - LOAD[0]) < 1e-3 * np.linalg.norm(LOAD[0])
+    assert len(out["rod"]["section"]) == 3
