@@ -43,7 +43,7 @@ def write(tmp_path, text):
 def test_loads_without_imperfections_keep_their_keys():
     """Cases of the other studies hash as before: no new keys unless given."""
     for path in scenario_paths():
-        if path.stem == "model_mismatch":
+        if path.stem in ("model_mismatch", "stepped_rods"):  # both compare rod models
             continue
         for case in load_scenario(path, smoke=True).cases:
             assert set(case["load"]) == {"name", "shape", "force", "moment", "mass"}
