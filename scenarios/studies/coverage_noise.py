@@ -163,11 +163,12 @@ def coverage_figure(table: list[dict], path: Path) -> None:
     """Bars of coverage per component and method, one panel per group, with Wilson intervals.
 
     The dashed line is the nominal 95 %; the shaded band is where a calibrated method's
-    coverage falls 95 % of the time with this many estimates.
+    coverage falls 95 % of the time with this many estimates. Both are in the legend, which
+    sits to the right of the panels, outside the bars.
     """
     plt = pyplot()
     groups = [g for g in GROUPS if any(t["group"] == g for t in table)] or [GROUPS[0]]
-    fig, axes = plt.subplots(len(groups), 1, figsize=(8, 4 * len(groups)), squeeze=False)
+    fig, axes = plt.subplots(len(groups), 1, figsize=(10, 3.6 * len(groups)), squeeze=False)
     for ax, group in zip(axes[:, 0], groups, strict=True):
         _coverage_panel(ax, [t for t in table if t["group"] == group and t["noise"] is None],
                         group)
@@ -193,14 +194,16 @@ def _coverage_panel(ax, rows: list[dict], group: str) -> None:
     if rows:
         n = min(t["estimates"] for t in rows)
         half = 1.96 * math.sqrt(NOMINAL * (1 - NOMINAL) / n)
-        ax.axhspan(NOMINAL - half, NOMINAL + half, color="0.85", zorder=0)
-    ax.axhline(NOMINAL, ls="--", color="k", lw=1)
+        ax.axhspan(NOMINAL - half, NOMINAL + half, color="0.85", zorder=0,
+                   label=f"95 % range of a calibrated\nmethod's coverage ({n} estimates)")
+    ax.axhline(NOMINAL, ls="--", color="k", lw=1, label="nominal 95 %")
     ax.set_xticks(x, COMPONENTS)
+    ax.set_xlabel("wrench component")
     ax.set_ylim(0, 1.02)
-    ax.set_ylabel("fraction of 95 % intervals holding the truth")
+    ax.set_ylabel("fraction of 95 % intervals\nholding the truth")
     ax.set_title("Coverage, independent Gaussian point noise" if group == GROUPS[0] else
                  "Coverage, stereo: the calibration and the image noise vary")
-    ax.legend(fontsize=8, loc="lower left")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
 
 def coverage_markdown(summary: dict) -> list[str]:
