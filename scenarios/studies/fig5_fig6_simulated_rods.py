@@ -77,13 +77,25 @@ def _shapes_figure(table: list[dict], out: Path) -> list[str]:
     return ["![Fig. 5 shapes](fig5_shapes.png) ([table](fig5_shapes.csv))"]
 
 
+WRENCH_MARKERS = {"paper": dict(marker="s", s=22), "bspline": dict(marker="^", s=26),
+                  "kirchhoff": dict(marker="o", s=70, facecolors="none", linewidths=1.4),
+                  "model": dict(marker="o", s=14), "image": dict(marker="x", s=40,
+                                                                 linewidths=1.4)}
+"""Fig. 6's marker per method: `kirchhoff` a ring around `model`'s dot where both are exact."""
+
+
 def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path) -> list[str]:
-    """Estimated against true components; `counts[kind]` = (rods estimated, rods in all)."""
+    """Estimated against true components; `counts[kind]` = (rods estimated, rods in all).
+
+    Each method has its own marker (`WRENCH_MARKERS`), so that methods on the diagonal
+    together stay apart; one legend, right of the panels, of every method drawn.
+    """
     from matplotlib.ticker import MaxNLocator
 
     plt = pyplot()
-    fig, axes = plt.subplots(len(kinds), 2, figsize=(10, 4.6 * len(kinds) + 0.4),
+    fig, axes = plt.subplots(len(kinds), 2, figsize=(10.5, 4.3 * len(kinds) + 0.4),
                              squeeze=False)
+    handles = {}
     for i, kind in enumerate(kinds):
         for j, (what, unit, scale) in enumerate((("force", "N", 1.0),
                                                  ("moment", "mN m", 1e3))):
@@ -97,25 +109,33 @@ def _wrench_figure(kinds: list[str], table: list[dict], counts: dict, out: Path)
                 true = scale * np.array([t["true"] for t in sel])
                 est = scale * np.array([t["est"] for t in sel])
                 lim = max(lim, np.abs(true).max(), np.abs(est).max())
-                ax.scatter(true, est, s=14, color=COLOURS[method],
-                           label=method if i == j == 0 else None, alpha=0.8)
+                style = dict(WRENCH_MARKERS.get(method, {"marker": "o", "s": 14}))
+                colour = COLOURS[method]
+                if style.get("facecolors") == "none":
+                    style["edgecolors"] = colour
+                else:
+                    style["color"] = colour
+                handles[method] = ax.scatter(true, est, alpha=0.85, zorder=3, **style)
             lim = 1.1 * lim or 1.0
-            ax.plot([-lim, lim], [-lim, lim], color="grey", lw=0.8)
+            ax.plot([-lim, lim], [-lim, lim], color="grey", lw=0.8, zorder=1)
             ax.set_xlim(-lim, lim)
             ax.set_ylim(-lim, lim)
             ax.set_aspect("equal")
             ax.xaxis.set_major_locator(MaxNLocator(nbins=6))
             ax.yaxis.set_major_locator(MaxNLocator(nbins=6))
+            ax.grid(color="0.93", lw=0.6)
+            ax.set_axisbelow(True)
             ax.set_xlabel(f"true {what} component [{unit}]")
             ax.set_ylabel(f"estimated {what} component [{unit}]")
             done, total = counts[kind]
             ax.set_title(f"{what}, {kind} points: {done} of {total} rods"
                          + (f" ({total - done} failed)" if done < total else ""), fontsize=10)
-    fig.suptitle("Fig. 6: estimated against true tip wrench components (3 per rod; grey: "
-                 "estimate = truth)")
-    fig.legend(loc="upper center", ncol=len(METHOD_ORDER), fontsize=8,
-               bbox_to_anchor=(0.5, 0.96), frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.93), h_pad=2.0, w_pad=2.0)
+    fig.suptitle("Fig. 6: estimated against true tip wrench components (3 per rod)")
+    names = [m for m in METHOD_ORDER if m in handles]
+    fig.legend([handles[m] for m in names] + [axes[0, 0].get_lines()[0]],
+               names + ["estimate = truth"], loc="upper left", fontsize=9, frameon=False,
+               bbox_to_anchor=(0.85, 0.93), markerscale=1.3)
+    fig.tight_layout(rect=(0, 0, 0.85, 0.96), h_pad=1.5, w_pad=1.5)
     save_figure(fig, out / "fig6_wrench.png")
     return ["![Fig. 6 wrench](fig6_wrench.png) ([table](fig6_wrench.csv))"]
 
