@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from scenarios.studies._common import (
     COLOURS,
     DEFAULT_METHOD,
@@ -103,55 +105,90 @@ class VisionSensitivity(ImageFitStudy):
         return {self.name: factor_table(data.rows, data.failures)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
-        """Per factor: mean force error per method (top) and point RMS error (bottom).
+        """Per factor: mean force error per method (top) and point RMS error (below it).
 
-        Every point is labelled with the estimates it rests on; a level resting on fewer
-        than the most is drawn hollow and labelled "n/cases" in red.
+        The factors in two rows of three, each a force panel over a point panel; every force
+        panel on one log scale, every point panel on another. A factor's levels sit evenly
+        spaced in their order, labelled with their values (the default in bold); ordered
+        levels are joined by lines, the rigs (names) are not. A level resting on fewer
+        estimates than the most is drawn hollow and labelled "n/cases" in red.
         """
         table = tables[self.name]
-        at_default = values_at_default()
         most = max((t["estimates"] for t in table), default=0)
         plt = pyplot()
-        fig, axes = plt.subplots(2, len(FACTORS), figsize=(4 * len(FACTORS), 7.4),
-                                 squeeze=False)
+        cols = 3
+        pairs = math.ceil(len(FACTORS) / cols)
+        # a pair of rows per line of factors (force over points), a thin spacer between pairs
+        ratios = [1.0, 1.0, 0.42] * pairs
+        fig = plt.figure(figsize=(12.5, 5.3 * pairs + 0.9))
+        grid = fig.add_gridspec(3 * pairs - 1, cols, height_ratios=ratios[:-1], hspace=0.1,
+                                wspace=0.25, left=0.08, right=0.87, top=0.9, bottom=0.1)
+        axes = np.array([[fig.add_subplot(grid[r + r // 2, c]) for c in range(cols)]
+                         for r in range(2 * pairs)])
+        force_axes, point_axes, force_y, point_y = [], [], [], []
         for j, (factor, label, _) in enumerate(FACTORS):
-            tops = []
+            top, bottom = axes[2 * (j // cols), j % cols], axes[2 * (j // cols) + 1, j % cols]
+            force_axes.append(top)
+            point_axes.append(bottom)
+            sel_all = [t for t in table if t["factor"] == factor]
+            levels = list(dict.fromkeys(t["level"] for t in sel_all))
+            x = np.arange(len(levels))
+            joined = factor != "rig"
             for method in METHOD_ORDER:
-                sel = [t for t in table if t["factor"] == factor and t["method"] == method]
-                panels = [(axes[0, j], "force_pct_mean", COLOURS[method])]
+                sel = {t["level"]: t for t in sel_all if t["method"] == method}
+                panels = [(top, "force_pct_mean", COLOURS[method], method, force_y)]
                 if method == DEFAULT_METHOD:
-                    panels.append((axes[1, j], "point_rms_um", "black"))
-                for ax, key, colour in panels:
-                    x = [t["level"] for t in sel]
-                    y = [t[key] for t in sel]
-                    ax.plot(x, y, "-", color=colour, label=method if key != "point_rms_um"
-                            else None, lw=1.2)
-                    for t, xi, yi in zip(sel, x, y, strict=True):
-                        whole = t["estimates"] == most
-                        ax.plot(xi, yi, "o", ms=6, color=colour,
-                                markerfacecolor=colour if whole else "white")
-                        if method == DEFAULT_METHOD and math.isfinite(yi):
-                            ax.annotate(str(t["estimates"]) if whole else
-                                        f"{t['estimates']}/{t['cases']}", (xi, yi),
-                                        xytext=(0, 5), textcoords="offset points",
-                                        ha="center", fontsize=7,
-                                        color="black" if whole else "red")
-                    if key == "force_pct_mean":
-                        tops += [v for v in y if math.isfinite(v)]
-            decade_log_axis(axes[0, j], tops + ([3 * max(tops)] if tops else []))
-            for ax in axes[:, j]:
-                ax.axvline(at_default[factor], color="grey", ls=":", lw=0.8)
-                ax.set_xlabel(label)
-            axes[0, j].set_ylabel("mean force error [%]")
-            axes[1, j].set_ylabel("point RMS error [µm]")
-        handles, labels = axes[0, 0].get_legend_handles_labels()
-        fig.legend(handles, labels, loc="upper center", ncol=len(METHOD_ORDER), fontsize=8,
-                   bbox_to_anchor=(0.5, 0.955), frameon=False)
-        fig.suptitle("Vision sensitivity, one factor at a time around the paper's rig (dotted: "
-                     f"the default). Numbers: the {DEFAULT_METHOD} estimates a point rests on; "
-                     "hollow, red n/cases: fewer than the others (failed reconstructions)",
-                     fontsize=10)
-        fig.tight_layout(rect=(0, 0, 1, 0.92))
+                    panels.append((bottom, "point_rms_um", "black", None, point_y))
+                for ax, key, colour, name, ys in panels:
+                    y = np.array([sel[lv][key] if lv in sel else math.nan for lv in levels],
+                                 float)
+                    ys += [v for v in y if math.isfinite(v) and v > 0]
+                    if joined:
+                        ax.plot(x, y, "-", color=colour, lw=1.2)
+                    whole = np.array([lv in sel and sel[lv]["estimates"] == most
+                                      for lv in levels])
+                    ax.plot(x[whole], y[whole], "o", ms=6, color=colour, label=name)
+                    ax.plot(x[~whole], y[~whole], "o", ms=6, color=colour, mfc="white")
+                    if method == DEFAULT_METHOD:
+                        for xi, lv, yi in zip(x, levels, y, strict=True):
+                            t = sel.get(lv)
+                            if t and t["estimates"] != most and math.isfinite(yi):
+                                ax.annotate(f"{t['estimates']}/{t['cases']}", (xi, yi),
+                                            xytext=(0, 5), textcoords="offset points",
+                                            ha="center", fontsize=7, color="red")
+            defaults = [bool(t["default"]) or t["level"] == values_at_default()[factor]
+                        for t in sel_all[:len(levels)]]
+            for ax in (top, bottom):
+                ax.set_xlim(-0.5, len(levels) - 0.5)
+                ax.grid(color="0.92", lw=0.6)
+                ax.set_axisbelow(True)
+            top.set_xticks(x, [""] * len(levels))
+            bottom.set_xticks(x, [_shown(lv) for lv in levels])
+            for tick, is_default in zip(bottom.get_xticklabels(), defaults, strict=True):
+                if is_default:
+                    tick.set_fontweight("bold")
+            bottom.set_xlabel(label)
+            cases = sorted({t["cases"] for t in sel_all})
+            top.set_title(f"{factor.replace('_', ' ')}: {cases[0]}"
+                          + (f" to {cases[-1]}" if len(cases) > 1 else "")
+                          + " cases per level", fontsize=10)
+            if j % cols == 0:
+                top.set_ylabel("mean force\nerror [%]")
+                bottom.set_ylabel("point RMS\nerror [µm]")
+        for axs, ys in ((force_axes, force_y), (point_axes, point_y)):
+            for ax in axs:
+                decade_log_axis(ax, ys + ([2 * max(ys)] if ys else []))
+        for ax in axes.ravel()[len(FACTORS) * 2:]:
+            ax.set_visible(False)
+        handles, labels = force_axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper left", fontsize=9, frameon=False,
+                   bbox_to_anchor=(0.88, 0.9), title="method (force)")
+        fig.suptitle("Vision sensitivity: one factor at a time around the paper's rig (bold: "
+                     "the default level; levels evenly spaced)", fontsize=11, y=0.96)
+        fig.text(0.47, 0.02, "Point RMS error: the reconstruction's points to the true "
+                 f"centreline, over the {DEFAULT_METHOD} cases. Hollow, red n/cases: fewer "
+                 "estimates than at the other levels (failed reconstructions).",
+                 ha="center", va="bottom", fontsize=8)
         save_figure(fig, out / "vision_sensitivity.png")
         return ["![vision sensitivity](vision_sensitivity.png) "
                 "([table](vision_sensitivity.csv))"]
