@@ -231,28 +231,36 @@ class NoiseWindow(Study):
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
         """Mean force error over noise and window, per windowed method and point count.
 
-        Every panel on one logarithmic colour scale, so that the panels compare.
+        One row per method, on a logarithmic colour scale of its own shared by its panels
+        (the methods' errors lie decades apart: one scale for both would leave the `paper`
+        row one colour), each cell printed with its value so that the rows compare by
+        number. A red box marks the best window; a dashed one the best at the grid's
+        largest window, where the optimum may lie beyond the grid.
         """
         from matplotlib.colors import LogNorm
+        from matplotlib.patches import Rectangle
 
         table, best = tables["sensitivity_cells"], tables["sensitivity_best_window"]
         plt = pyplot()
         noises = sorted({t["noise_um"] for t in table})
         counts = sorted({t["n_points"] for t in table})
-        errors = [t["force_pct_mean"] for t in table if t["method"] in WINDOWED_METHODS
-                  and t["force_pct_mean"] is not None and t["force_pct_mean"] > 0]
-        if not errors:
+        methods = [m for m in WINDOWED_METHODS if any(
+            t["method"] == m and t["force_pct_mean"] for t in table)]
+        if not methods:
             return []
-        norm = LogNorm(vmin=10.0 ** np.floor(np.log10(min(errors))),
-                       vmax=10.0 ** np.ceil(np.log10(max(errors))))
-        fig, axes = plt.subplots(len(WINDOWED_METHODS), len(counts),
-                                 figsize=(3.3 * len(counts) + 1.5, 3.2 * len(WINDOWED_METHODS)
-                                          + 0.9), squeeze=False, layout="constrained")
-        im, per_cell = None, set()
-        for j, n in enumerate(counts):
-            for i, method in enumerate(WINDOWED_METHODS):
+        fig, axes = plt.subplots(len(methods), len(counts),
+                                 figsize=(3.1 * len(counts) + 1.6, 3.2 * len(methods) + 1.0),
+                                 squeeze=False, layout="constrained")
+        per_cell, edge = set(), False
+        for i, method in enumerate(methods):
+            errors = [t["force_pct_mean"] for t in table if t["method"] == method
+                      and t["force_pct_mean"] is not None and t["force_pct_mean"] > 0]
+            norm = LogNorm(vmin=10.0 ** np.floor(np.log10(min(errors))),
+                           vmax=10.0 ** np.ceil(np.log10(max(errors))))
+            windows = sorted({t["window"] for t in table if t["method"] == method})
+            im = None
+            for j, n in enumerate(counts):
                 ax = axes[i, j]
-                windows = sorted({t["window"] for t in table if t["method"] == method})
                 grid = np.full((len(noises), len(windows)), np.nan)
                 for t in table:
                     if t["method"] == method and t["n_points"] == n and t["force_pct_mean"]:
@@ -260,28 +268,43 @@ class NoiseWindow(Study):
                             t["force_pct_mean"]
                         per_cell.add(t["cases"])
                 im = ax.imshow(grid, aspect="auto", origin="lower", cmap="viridis", norm=norm)
-                ax.set_xticks(range(len(windows)), windows)
-                ax.set_yticks(range(len(noises)), [f"{x:g}" for x in noises])
+                for (r, c), v in np.ndenumerate(grid):
+                    if np.isfinite(v):
+                        light = norm(v) < 0.55
+                        ax.text(c, r, _cell_value(v), ha="center", va="center", fontsize=6,
+                                color="white" if light else "black")
+                ax.set_xticks(range(len(windows)), windows, fontsize=8)
+                ax.set_yticks(range(len(noises)), [f"{x:g}" for x in noises], fontsize=8)
                 for b in best:
                     if b["method"] == method and b["n_points"] == n:
-                        ax.plot(windows.index(b["best_window"]), noises.index(b["noise_um"]),
-                                "r*", ms=9)
+                        at_edge = b["best_window"] == windows[-1]
+                        edge |= at_edge
+                        ax.add_patch(Rectangle(
+                            (windows.index(b["best_window"]) - 0.45,
+                             noises.index(b["noise_um"]) - 0.42), 0.9, 0.84, fill=False,
+                            ec="red", lw=1.6, ls="--" if at_edge else "-"))
                 ax.set_title(f"{method}, {n} points", fontsize=9)
-                if i == len(WINDOWED_METHODS) - 1:
+                if i == len(methods) - 1:
                     ax.set_xlabel("window half-width k")
                 if j == 0:
-                    ax.set_ylabel("noise sigma per coordinate [µm]")
-        fig.colorbar(im, ax=axes, label="mean force error [% of applied]", shrink=0.9)
-        fig.suptitle("Sensitivity: mean force error [% of applied], one colour scale for every "
-                     "panel; each cell the mean over "
+                    ax.set_ylabel("noise sigma per\ncoordinate [µm]")
+            fig.colorbar(im, ax=axes[i, :], label=f"{method}: mean force\nerror [% of applied]",
+                         shrink=0.95, pad=0.01)
+        fig.suptitle("Sensitivity: mean force error [% of applied] per cell, each the mean over "
                      + " or ".join(str(c) for c in sorted(per_cell))
-                     + " cases (red star: best window)", fontsize=10)
+                     + " cases; a colour scale per method.\nRed box: the best window at that "
+                     "noise and point count"
+                     + ("; dashed: best at the grid's largest window (the optimum may lie "
+                        "beyond)" if edge else ""), fontsize=10)
         save_figure(fig, out / "sensitivity.png")
         windowless = ", ".join(f"`{m}`" for m in WINDOWLESS_METHODS)
         return ["![sensitivity](sensitivity.png) ([cells](sensitivity_cells.csv), "
                 "[best windows](sensitivity_best_window.csv), "
                 "[against the bound](sensitivity_efficiency.csv)). The panels are the windowed "
-                f"methods; {windowless} take no window, their errors are in the tables."]
+                f"methods; {windowless} take no window, their errors are in the tables."
+                + (" A dashed box is a best window at the largest window the study ran: the "
+                   "error still falls there, so the optimum may lie beyond the grid."
+                   if edge else "")]
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
@@ -371,3 +394,14 @@ class NoiseWindow(Study):
             "point, which this study does not model. The best window grows with the noise and, "
             "roughly in proportion, with the point count (table above): pass a larger "
             "`window` for noisier or denser points.")
+
+
+def _cell_value(v: float) -> str:
+    """A heat-map cell's value in at most four characters [%]."""
+    if v >= 9.95:
+        return f"{v:.0f}"
+    if v >= 0.995:
+        return f"{v:.1f}"
+    if v >= 0.00995:
+        return f"{v:.2f}".lstrip("0")
+    return f"{v:.0e}".replace("e-0", "e-")
