@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -132,6 +133,17 @@ def _per_point(cells: list[dict]) -> str:
     return " or ".join(str(c) for c in counts) + (" case" if counts == [1] else " cases")
 
 
+def _config_label(row: dict) -> str:
+    """A configuration's row label: a nearly straight rod by its tip deflection [% of L]."""
+    if row["shape"] == "nearly straight":
+        return f"straight, tip {row['deflection_ratio_pct']:.3g} % L"
+    name = str(row["load"])
+    m = re.fullmatch(r"compression-([\d.]+)(-imperfect)?", name)
+    if m is None:
+        return name
+    return f"compressed, {m.group(1)} x Euler load" + (", imperfect" if m.group(2) else "")
+
+
 class SingularConfigurations(Study):
     """The "no estimate" rate of each method on nearly straight and compressed rods."""
 
@@ -159,56 +171,59 @@ class SingularConfigurations(Study):
         return {"singular": no_estimate_table(data.rows)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
-        """The rate against the deflection (straight rods), per compression level; flagged."""
+        """The rates as three grids of configuration by method, on one colour scale (0 to 1).
+
+        The "no estimate" rate on exact and on noisy points, and the flagged rate on noisy
+        points; every cell printed with its value, the configurations (categories) one per
+        row, a dashed line where the tip deflection passes the paper's threshold.
+        """
         table = tables["singular"]
         plt = pyplot()
-        fig, axes = plt.subplots(1, 3, figsize=(17, 4.4), width_ratios=(1, 1, 1.1))
-        for kind, style in (("exact", "o-"), ("noisy", "s--")):
-            for method in METHOD_ORDER:
-                sel = [t for t in table if t["kind"] == kind and t["method"] == method
-                       and t["shape"] == "nearly straight"]
-                if sel:
-                    axes[0].plot([t["deflection_ratio_pct"] for t in sel],
-                                 [t["no_estimate_rate"] for t in sel], style,
-                                 color=COLOURS[method],
-                                 label=f"{method}, {kind} ({_per_point(sel)} a point)")
-                comp = [t for t in table if t["kind"] == kind and t["method"] == method
-                        and t["shape"] != "nearly straight"]
-                if comp:
-                    axes[1].plot(range(len(comp)), [t["no_estimate_rate"] for t in comp], style,
-                                 color=COLOURS[method],
-                                 label=f"{method}, {kind} ({_per_point(comp)} a point)")
-                    axes[1].set_xticks(range(len(comp)), [t["load"] for t in comp],
-                                       rotation=40, fontsize=7)
-        axes[0].axvline(PAPER_THRESHOLD_PCT, color="grey", ls=":",
-                        label="paper's 0.2 % threshold")
-        axes[0].set_xscale("log")
-        axes[0].set_xlabel("true deflection [% of length]")
-        axes[0].set_ylabel('"no estimate" rate')
-        axes[0].set_title("nearly straight rods")
-        axes[0].legend(fontsize=7)
         loads = list(dict.fromkeys(t["load"] for t in table))
-        width = 0.8 / len(METHOD_ORDER)
-        for mi, method in enumerate(METHOD_ORDER):
-            cell = {t["load"]: t for t in table if t["kind"] == "noisy" and t["method"] == method}
-            if not cell:
-                continue
-            x = np.arange(len(loads)) + (mi - (len(METHOD_ORDER) - 1) / 2) * width
-            axes[2].bar(x, [cell[ld]["flagged_rate"] if ld in cell else np.nan for ld in loads],
-                        width, color=COLOURS[method],
-                        label=f"{method} ({_per_point(list(cell.values()))} a configuration)")
-        axes[2].set_xticks(range(len(loads)), loads, rotation=40, fontsize=7)
-        axes[2].set_ylabel("flagged rate (estimates flagged unreliable / cases)")
-        axes[2].set_title("noisy points: estimates made but flagged unreliable")
-        for ax in axes:
-            ax.set_ylim(-0.05, 1.05)
-        axes[2].set_ylim(0.0, 1.4)  # head room for the legend above the bars
-        axes[2].set_yticks(np.linspace(0.0, 1.0, 6))
-        axes[2].legend(fontsize=7, loc="upper center", ncol=2)
-        axes[1].set_ylabel('"no estimate" rate')
-        axes[1].set_title("axial compression (fraction of the Euler load)")
-        axes[1].legend(fontsize=7)
-        fig.tight_layout()
+        methods = [m for m in METHOD_ORDER if any(t["method"] == m for t in table)]
+        panels = [(kind, key, title) for kind, key, title in (
+            ("exact", "no_estimate_rate", '"no estimate" rate, exact points'),
+            ("noisy", "no_estimate_rate", '"no estimate" rate, noisy points'),
+            ("noisy", "flagged_rate", "flagged rate (estimates made but flagged\n"
+             "unreliable, of the cases), noisy points"))
+            if any(t["kind"] == kind for t in table)]
+        if not panels:
+            return []
+        fig, axes = plt.subplots(1, len(panels), figsize=(3.3 * len(panels) + 2.6,
+                                                         0.32 * len(loads) + 2.2),
+                                 squeeze=False, layout="constrained")
+        image = None
+        deflection = {t["load"]: t for t in table}
+        threshold = next((i for i, ld in enumerate(loads)
+                          if deflection[ld]["shape"] == "nearly straight"
+                          and deflection[ld]["deflection_ratio_pct"] >= PAPER_THRESHOLD_PCT
+                          - 1e-6), None)
+        for j, (kind, key, title) in enumerate(panels):
+            ax = axes[0, j]
+            grid = np.full((len(loads), len(methods)), np.nan)
+            cells = [t for t in table if t["kind"] == kind]
+            for t in cells:
+                grid[loads.index(t["load"]), methods.index(t["method"])] = t[key]
+            image = ax.imshow(grid, cmap="Blues", vmin=0.0, vmax=1.0, aspect="auto")
+            for (r, c), v in np.ndenumerate(grid):
+                if np.isfinite(v):
+                    ax.text(c, r, f"{v:.2g}", ha="center", va="center", fontsize=7,
+                            color="white" if v > 0.6 else "black")
+            ax.set_xticks(range(len(methods)), methods, fontsize=8)
+            ax.set_yticks(range(len(loads)), [_config_label(deflection[ld]) for ld in loads]
+                          if j == 0 else [""] * len(loads), fontsize=8)
+            ax.tick_params(axis="x", top=True, labeltop=True, bottom=False, labelbottom=False)
+            if threshold is not None:
+                ax.axhline(threshold - 0.5, color="tab:red", ls="--", lw=1.5)
+            straight = sum(deflection[ld]["shape"] == "nearly straight" for ld in loads)
+            if 0 < straight < len(loads):
+                ax.axhline(straight - 0.5, color="black", lw=1.2)
+            ax.set_title(f"{title}\n({_per_point(cells)} a configuration)", fontsize=9)
+        fig.colorbar(image, ax=axes[0, :], label="rate (of the cases)", shrink=0.8, pad=0.01)
+        fig.suptitle("Singular configurations: how often each method declines or flags"
+                     + (f" (red dashed: the tip deflection reaches the paper's "
+                        f"{PAPER_THRESHOLD_PCT:g} % threshold)" if threshold is not None
+                        else ""), fontsize=10)
         save_figure(fig, out / "singular.png")
         return ["![singular](singular.png) ([table](singular.csv))"]
 
