@@ -709,8 +709,7 @@ def log_scale(ax) -> None:
 
 def per_load_table(rows: list[dict], xkey: str = "load", kinds=("stereo", "exact")
                    ) -> list[dict]:
-    """Mean, standard deviation, range and count of the % errors per kind, `xkey`, method,
-    quantity.
+    """Mean, standard deviation, range and count of the % errors per kind, key and method.
 
     Kinds without rows are left out (empty list when none has rows). ``n`` counts the
     estimates (flagged ones included), ``flagged`` those of them flagged unreliable,

@@ -166,25 +166,33 @@ class InternalMoments(ImageFitStudy):
             return []
         plt = pyplot()
         kinds = list(dict.fromkeys(t["kind"] for t in table))
-        fig, axes = plt.subplots(1, len(kinds), figsize=(6 * len(kinds), 4.5), squeeze=False)
-        for ax, kind in zip(axes[0], kinds, strict=True):
+        fig, axes = plt.subplots(1, len(kinds), figsize=(4.2 * len(kinds) + 1.6, 4.0),
+                                 squeeze=False, sharey=False)
+        for j, (ax, kind) in enumerate(zip(axes[0], kinds, strict=True)):
             seed = min(t["seed"] for t in table if t["kind"] == kind)
             per = {m: [t for t in table if t["kind"] == kind and t["method"] == m
                        and t["seed"] == seed] for m in METHOD_ORDER}
             longest = max(per.values(), key=len)       # the truth at the most points used
             ax.plot([1e3 * t["s"] for t in longest], [1e3 * t["m_true"] for t in longest],
-                    color="black", lw=2, label="truth (simulator)")
+                    color="0.55", lw=4, label="truth (simulator)", zorder=1)
             for method, sel in per.items():
                 if sel:
                     ax.plot([1e3 * t["s"] for t in sel], [1e3 * t["m_est"] for t in sel], "o-",
-                            ms=3, color=COLOURS[method], label=method)
+                            ms=2.5, lw=1.1, color=COLOURS[method], label=method)
             top = 1.6e3 * max(t["m_true"] for t in table if t["kind"] == kind)
             ax.set_ylim(0, top)
+            ax.grid(color="0.92", lw=0.6)
+            ax.set_axisbelow(True)
             ax.set_xlabel("arc length s [mm]")
-            ax.set_ylabel("|m(s)| [mN m] (clipped at 1.6 x the largest true moment)")
-            ax.set_title(f"Fig. 9: internal moment, {kind.replace(' um', ' µm')} points "
-                         f"(one measurement: seed {seed})", fontsize=10)
-            ax.legend(fontsize=8)
+            if j == 0:
+                ax.set_ylabel("|m(s)| [mN m]")
+            ax.set_title(f"{kind.replace(' um', ' µm')} points (seed {seed})", fontsize=10)
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="upper left", bbox_to_anchor=(0.86, 0.88),
+                   fontsize=9, frameon=False)
+        fig.suptitle("Fig. 9: internal bending moment along the rod, one measurement each "
+                     "(y clipped at 1.6 x the largest true moment)", fontsize=10)
+        fig.tight_layout(rect=(0, 0, 0.86, 1))
         save_figure(fig, out / "fig9_moments.png")
         return ["![Fig. 9 moments](fig9_moments.png) ([table](fig9_moments.csv))"]
 

@@ -147,19 +147,28 @@ def mismatch_figure(table: list[dict], path: Path) -> None:
     for t in rows:
         if t["force_pct_mean"] is not None:
             grid[labels.index(_label(t)), methods.index(t["method"])] = t["force_pct_mean"]
+    from matplotlib.colors import LogNorm
+
     fig, ax = plt.subplots(figsize=(7, 0.4 * len(labels) + 1.5))
-    shown = np.log10(np.clip(grid, 1e-3, None))
-    im = ax.imshow(shown, aspect="auto", cmap="viridis")
-    mean_shown = np.nanmean(shown) if np.isfinite(shown).any() else 0.0
+    positive = grid[np.isfinite(grid) & (grid > 0)]
+    lo = 10.0 ** np.floor(np.log10(positive.min())) if positive.size else 1e-3
+    hi = 10.0 ** np.ceil(np.log10(positive.max())) if positive.size else 1e2
+    norm = LogNorm(vmin=lo, vmax=max(hi, 10 * lo))
+    im = ax.imshow(np.clip(grid, lo, None), aspect="auto", cmap="viridis", norm=norm)
     for i in range(len(labels)):
         for j in range(len(methods)):
             if np.isfinite(grid[i, j]):
                 ax.text(j, i, f"{grid[i, j]:.3g}", ha="center", va="center", fontsize=7,
-                        color="w" if shown[i, j] < mean_shown else "k")
+                        color="w" if norm(max(grid[i, j], lo)) < 0.5 else "k")
+            else:
+                ax.text(j, i, "no estimate", ha="center", va="center", fontsize=7)
+    counts = sorted({t["estimates"] for t in rows if t.get("estimates")})
     ax.set_xticks(range(len(methods)), methods)
     ax.set_yticks(range(len(labels)), labels, fontsize=8)
-    fig.colorbar(im, ax=ax, label="log10 mean force error [%]")
-    ax.set_title("Mean tip-force error under one mismatch, exact points")
+    fig.colorbar(im, ax=ax, label="mean force error [% of applied]")
+    ax.set_title("Mean tip-force error under one mismatch, exact points"
+                 + (f"\n(each cell the mean over {' or '.join(map(str, counts))} estimates)"
+                    if counts else ""), fontsize=10)
     fig.tight_layout()
     save_figure(fig, path)
 

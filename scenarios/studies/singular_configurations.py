@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from scenarios.studies._common import (
-    COLOURS,
     EFFICIENCY_NOTE,
     METHOD_ORDER,
     Study,
