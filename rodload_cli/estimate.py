@@ -95,6 +95,11 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true",
                    help="print one JSON object instead of the readable summary (errors too: "
                         "status, exit_status, message)")
+    p.add_argument("--plot", default=None, metavar="FILE.png",
+                   help="draw the estimate: the points and the rod model under the estimated "
+                        "wrench in 3D, for images each view with the rod's samples and the "
+                        "fitted curve projected, and the six components with their 95 %% "
+                        "intervals (default: no figure)")
     from rodload_cli.estimate_images import add_image_options
 
     add_image_options(p)
@@ -172,8 +177,17 @@ def run(args) -> int:
     args.method = args.method or "kirchhoff"
     files = many_points_files(args.points)
     if files is not None:
+        if args.plot is not None:
+            raise CliError(f"--plot: expected one points file, got {args.points} (many files); "
+                           f"plot them one at a time")
         return run_many(args, files)
-    out = estimate_points(args)
+    from rodload_cli._plot import check_plot_path
+
+    plot = check_plot_path(args.plot, [("--points", args.points), ("--rod", args.rod)])
+    kept = {}
+    out = estimate_points(args, kept)
+    if plot is not None:
+        _plot_points(plot, out, kept)
     if args.json:
         print(json.dumps(out))
     elif out["singular"]:
@@ -184,11 +198,36 @@ def run(args) -> int:
     return out["exit_status"]
 
 
-def estimate_points(args) -> dict:
+def _plot_points(plot, out: dict, kept: dict) -> None:
+    """Write --plot for an estimate from points (nothing but a message if it is singular)."""
+    import numpy as np
+
+    from rodload_cli._common import write_output
+    from rodload_cli._plot import EstimatePicture, estimate_png, model_centreline
+
+    if out["singular"]:
+        say("estimate", f"no plot written to {plot}: no estimate (singular)")
+        return
+    fitted = model_centreline(kept["rod"], out["force"], out["moment"], kept["gravity"],
+                              kept["position"], kept["direction"])
+    pic = EstimatePicture(
+        force=np.array(out["force"]), moment=np.array(out["moment"]),
+        force_std=np.array(out["force_std"]), moment_std=np.array(out["moment_std"]),
+        method=out["method"], points=kept["points"], fitted=fitted,
+        title=f"rodload estimate --method {out['method']}: {kept['source']}"
+              + ("" if out["reliable"] else " (flagged unreliable)"))
+    write_output(plot, estimate_png(pic), "--plot")
+    say("estimate", f"wrote {plot}" + ("" if fitted is not None else
+                                        " (without the model's shape: the clamp pose is "
+                                        "unknown or the rod model could not be integrated)"))
+
+
+def estimate_points(args, kept: dict | None = None) -> dict:
     """The JSON object of `rodload estimate --points` for one file (`args.points`).
 
     Its "exit_status" is 0 done, 3 singular or 6 flagged; bad input raises (CliError,
-    ValueError, PartialShapeError).
+    ValueError, PartialShapeError). `kept`, if given, receives what a plot needs: the
+    points, rod, gravity, clamp position and direction, and the file's name.
     """
     import numpy as np
 
@@ -238,6 +277,9 @@ def estimate_points(args) -> dict:
         raise rodload.PartialShapeError(f"{args.points}: {advice}") from None
     except ValueError as exc:
         raise CliError(f"{args.points}: {exc}") from None
+    if kept is not None:
+        kept.update(points=points, rod=rod, gravity=gravity, position=position,
+                    direction=direction, source=args.points)
     about = {"rodload": rodload_version(),
              "inputs": {"points": args.points, "rod": args.rod},
              "rod": rod.as_dict(), "gravity": list(gravity),

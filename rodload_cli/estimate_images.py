@@ -99,6 +99,9 @@ def run_images(args) -> int:
     inputs = [("--calib", args.calib), ("--rod", args.rod), *(("image", p) for p in paths)]
     shape_out = None if args.shape_out is None else check_output_file(
         args.shape_out, "--shape-out", inputs=inputs)
+    from rodload_cli._plot import check_plot_path
+
+    plot = check_plot_path(args.plot, inputs)
     if (args.left is None) != (args.right is None):
         raise CliError("--left/--right: expected both (or --image per camera), got one")
     for option in ("window", "frames", "noise", "min_deflection"):
@@ -156,6 +159,8 @@ def run_images(args) -> int:
                 raise
             raise CliError(str(exc)) from None
         if not result:
+            if plot is not None:
+                say("estimate", f"no plot written to {plot}: no estimate (singular)")
             print(json.dumps({"singular": True, "reason": result.reason}) if args.json
                   else f"no estimate (singular): {result.reason}")
             return int(ExitStatus.SINGULAR)
@@ -191,6 +196,9 @@ def run_images(args) -> int:
             "clamp_force": fit.clamp_force.tolist(), "clamp_moment": fit.clamp_moment.tolist(),
             "view_rms_px": fit.view_rms, "pixel_noise_px": fit.pixel_noise,
             "variance_inflation": fit.inflation}
+    if plot is not None:
+        _plot_images(plot, out, images, cameras, shape, fit.points if method == "image"
+                     else None, rod, g)
     if shape_out is not None:
         write_output(shape_out, points_to_csv(shape), "--shape-out")
         kind = "fitted" if method == "image" else "reconstructed"
@@ -201,6 +209,43 @@ def run_images(args) -> int:
         print(_summary(out, fit if method == "image" else None))
     sys.stdout.flush()
     return int(ExitStatus.DONE if out["reliable"] else ExitStatus.UNRELIABLE)
+
+
+def _plot_images(plot, out: dict, images, cameras, shape, fitted, rod, gravity) -> None:
+    """Write --plot for an estimate from images.
+
+    The views with their centreline samples and the fitted curve projected (the image fit's
+    model curve; for two stages, the rod model under the estimated wrench from the
+    reconstruction's clamp), the shape in 3D and the wrench with its 95 % intervals.
+    """
+    import numpy as np
+
+    from rodload.vision._centreline import centreline_from_image
+    from rodload_cli._plot import EstimatePicture, View, estimate_png, model_centreline
+
+    two_stage = fitted is None
+    points = shape.points
+    if two_stage:
+        fitted = model_centreline(rod, out["force"], out["moment"], gravity,
+                                  shape.clamp_position, shape.clamp_direction)
+    views = []
+    for cam, image in zip(cameras, images, strict=True):
+        try:
+            samples = centreline_from_image(image, view=cam.name).points
+        except ValueError:
+            samples = np.zeros((0, 2))
+        curve = cam.project(fitted) if fitted is not None else np.zeros((0, 2))
+        views.append(View(cam.name, image, samples, curve))
+    pic = EstimatePicture(
+        force=np.array(out["force"]), moment=np.array(out["moment"]),
+        force_std=np.array(out["force_std"]), moment_std=np.array(out["moment_std"]),
+        method=out["method"], points=points if two_stage else None, fitted=fitted,
+        fitted_label=("the rod model under the estimate" if two_stage
+                      else "the fitted rod model"), views=views,
+        title=f"rodload estimate --method {out['method']} from {len(views)} views"
+              + ("" if out["reliable"] else " (flagged unreliable)"))
+    write_output(plot, estimate_png(pic), "--plot")
+    say("estimate", f"wrote {plot}")
 
 
 def _summary(out: dict, fit) -> str:
