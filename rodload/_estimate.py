@@ -44,6 +44,12 @@ MIN_DEFLECTION = 0.002
 """Largest deflection from the base-tip chord, relative to the length, below which a rod is
 straight (singular, paper VI: 0.2 %)."""
 
+MODEL_MIN_DEFLECTION = 1e-9
+"""Deflection ratio below which the `model` method declines: points on a line to within
+1e-9 of the length (exact points of an unbent rod) hold nothing of the force along the rod,
+and whether the fit's condition number then lands below `MAX_CONDITION` turns on rounding.
+Measured shapes (any noise, any bend) lie decades above it."""
+
 
 Z95 = 1.959963984540054
 """Half-width of a two-sided 95 % interval of a normal variable, in standard deviations."""
@@ -869,7 +875,8 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
                     point_std=None, noise=None, s_start=0.0, point_covariance=None):
     """`estimate_tip_wrench(..., method="model")`: the fit as a `TipWrench`.
 
-    A rank-deficient fit (condition above `MAX_CONDITION`) is a `SingularEstimate`; a fit
+    Points on a line (deflection ratio below `MODEL_MIN_DEFLECTION`) and a rank-deficient
+    fit (condition above `MAX_CONDITION`) are a `SingularEstimate`; a fit
     that fails the chi-square test is a `TipWrench` with that reason in its `method_flags`
     (and so in `flags`, beside the uncertainty checks every estimate gets). `s_start` is the
     arc length the points start at, from the plausibility check. The fit starts from this
@@ -882,6 +889,17 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     if window is not None or frames is not None:
         raise ValueError(f"window, frames: the model method has neither, got window={window!r}, "
                          f"frames={frames!r}")
+    P = np.asarray(points, dtype=float)
+    chord = P[-1] - P[0]
+    unit = chord / max(float(np.linalg.norm(chord)), 1e-300)
+    rel = P - P[0]
+    off = np.linalg.norm(rel - np.outer(rel @ unit, unit), axis=1).max() / rod.length
+    if off < MODEL_MIN_DEFLECTION:
+        return SingularEstimate(
+            reason=f"straight rod: largest deflection from the base-tip chord is "
+                   f"{100 * off:.3g} % of the length, below {100 * MODEL_MIN_DEFLECTION:.0e} "
+                   f"%: an unbent shape holds nothing of the force along the rod",
+            deflection_ratio=float(off), method="model", window=None)
     start = None
     try:
         est = estimate_tip_wrench(points, rod, gravity, method="kirchhoff",
@@ -896,11 +914,6 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
                         point_std=point_std, noise=noise, start=start,
                         point_covariance=point_covariance,
                         start_name="kirchhoff")
-    P = np.asarray(points, dtype=float)
-    chord = P[-1] - P[0]
-    unit = chord / max(float(np.linalg.norm(chord)), 1e-300)
-    rel = P - P[0]
-    off = np.linalg.norm(rel - np.outer(rel @ unit, unit), axis=1).max() / rod.length
     if not fit.condition < FIT_MAX_CONDITION:
         return SingularEstimate(reason=f"rank-deficient fit: condition number "
                                        f"{fit.condition:.3g} above {FIT_MAX_CONDITION:.0e}",

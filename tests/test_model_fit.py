@@ -227,3 +227,24 @@ def test_too_few_points_and_a_bad_bound_request():
         fit_rod_model(np.zeros((4, 3)) + np.arange(4)[:, None] * [0.05, 0, 0], ROD)
     with pytest.raises(ValueError, match="either force and moment .* got neither"):
         tip_wrench_bound(ROD, 1e-5)
+
+
+def test_model_declines_points_on_a_line_whatever_the_rounding():
+    """Exact points of an unbent rod (a straight rod under axial compression) hold nothing of
+    the force along it: `model` declines them by their deflection, not by a condition number
+    that rounding puts either side of its threshold; a bend of 1e-6 L is still fitted."""
+    from rodload import estimate_tip_wrench
+    from rodload._estimate import MODEL_MIN_DEFLECTION
+
+    rod = ROD
+    s = np.linspace(0.0, rod.length, 50)
+    line = np.stack([s, 0 * s, 0 * s], 1)
+    for direction in ((1.0, 0.0, 0.0), (1.0, 2.0, -0.5)):
+        d = np.asarray(direction) / np.linalg.norm(direction)
+        r = estimate_tip_wrench(np.outer(s, d) + 1e-17 * np.sin(40 * s)[:, None], rod,
+                                -9.81 * d, method="model", clamp_direction=d)
+        assert not r and "straight rod" in r.reason
+        assert r.deflection_ratio < MODEL_MIN_DEFLECTION
+    bent = line.copy()
+    bent[:, 1] = 1e-6 * rod.length * (s / rod.length) ** 2
+    assert estimate_tip_wrench(bent, rod, (0.0, 0.0, -9.81), method="model")
