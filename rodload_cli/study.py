@@ -21,6 +21,13 @@ run and is not stored.
 REPORT_DESCRIPTION = """Rebuild the report from the result store alone (no computing).
 
 Reads the store (read-only) and writes OUT/study.md, OUT/summary.json and the figures.
+
+With --check REFERENCE.json it writes nothing: it computes the summary from the store and
+compares every figure of REFERENCE.json (a summary.json: the committed reports/summary.json,
+or a smoke report's) with it; exit status 0 when none moved beyond its tolerance, 6 with the
+list of what moved and by how much (counts and words must be equal; a number may move by
+1e-3 of itself, at least 1e-12, and a headline mean by at most a tenth of its seed-to-seed
+spread; docs/study.md, "Regression check").
 """
 
 SWEEP_DESCRIPTION = """Run one scenario file's cases into the result store (no report).
@@ -76,6 +83,12 @@ def register(sub) -> None:
     p.add_argument("--only", action="append", metavar="NAME",
                    help="only this study (repeatable; default: every study)")
     _report_options(p)
+    p.add_argument("--check", type=Path, default=None, metavar="REFERENCE.json",
+                   help="compare the store's figures with this summary.json instead of "
+                        "writing the report: exit 0, or 6 with what moved (default: write "
+                        "the report)")
+    p.add_argument("--rtol", type=float, default=None, metavar="R",
+                   help="--check: the relative tolerance of a number (default 1e-3)")
     p.set_defaults(func=run_report)
 
     p = sub.add_parser("sweep", help="run one scenario file into the result store",
@@ -190,9 +203,49 @@ def run_report(args) -> int:
     only = _check_only(args.only)
     if not args.store.exists():
         raise CliError(f"--store: no result store at {args.store}; run `rodload study` first")
+    if args.check is not None:
+        return _run_check(args, only)
+    if args.rtol is not None:
+        raise CliError("--rtol: only with --check")
     _write_report(args.store, args, only, readonly=True)
     print(f"rodload report: written to {args.out}/study.md")
     return 0
+
+
+def _run_check(args, only) -> int:
+    """`rodload report --check REFERENCE.json`: exit 0, or 6 with the figures that moved."""
+    import json
+    import math
+
+    from scenarios import RTOL, ResultStore, check_summary, summary_from_store
+
+    rtol = RTOL if args.rtol is None else args.rtol
+    if not (math.isfinite(rtol) and rtol >= 0):
+        raise CliError(f"--rtol: expected a relative tolerance >= 0, got {args.rtol}")
+    try:
+        reference = json.loads(args.check.read_text())
+    except OSError as exc:
+        raise CliError(f"--check: cannot read {args.check}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise CliError(f"--check: {args.check}: expected a summary.json, got {exc}") from None
+    if not isinstance(reference, dict) or "coverage" not in reference:
+        raise CliError(f"--check: {args.check}: expected a report's summary.json (with its "
+                       f"'coverage'), got another JSON document")
+    with ResultStore(args.store, readonly=True) as store:
+        current, spreads = summary_from_store(store, smoke=args.smoke, only=only)
+    if only:  # the studies asked for, without the whole report's coverage
+        current.pop("coverage", None)
+        reference = {k: v for k, v in reference.items() if k in current}
+    moved, compared = check_summary(reference, current, spreads, rtol=rtol)
+    spread = sum(1 for k in spreads if k.split(".", 1)[0] in reference)
+    print(f"rodload report: checked {compared} figures of {args.check} against {args.store}"
+          f"{' (smoke)' if args.smoke else ''}: {len(moved)} moved (tolerance: counts and "
+          f"words equal, numbers within {rtol:g} of themselves, at least 1e-12; the "
+          f"{spread} headline means with a measurable seed-to-seed spread also within a "
+          f"tenth of it)")
+    for m in moved:
+        print(f"  moved: {m}")
+    return 6 if moved else 0
 
 
 def run_sweep(args) -> int:

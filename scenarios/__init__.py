@@ -6,9 +6,11 @@
 `prepare_items` and `prepare` the shared work (shapes, calibrations) to do before a sweep;
 `write_report` turns the stored results into reports/, one section per study of
 `scenarios.studies.STUDIES`, and refuses (`PartialReportRefused`) to replace a report with
-one that covers less.
+one that covers less; `summary_from_store` and `check_summary` compare a store's figures
+with a reference summary (`rodload report --check`).
 """
 
+from scenarios._check import RTOL, Moved, check_summary, summary_from_store
 from scenarios._measure import measure_case, prepare, prepare_items
 from scenarios._report import PartialReportRefused, write_report
 from scenarios._runner import (
@@ -32,6 +34,10 @@ from scenarios._scenario import (
 from scenarios._store import ResultStore, StoreError
 
 __all__ = [
+    "RTOL",
+    "Moved",
+    "check_summary",
+    "summary_from_store",
     "CASE_SCHEMA",
     "InfrastructureError",
     "METHODS",

@@ -490,24 +490,43 @@ class Study:
 # ----------------------------------------------------------------------------- tables
 
 
-def fmt(value, digits: int = 4) -> str:
-    """A table cell: floats with `digits` significant digits; None and non-finite empty."""
+ZERO_BELOW = 1e-12
+"""A value below this fraction of the largest in its CSV column is rounding and prints as 0
+(an exact point's out-of-plane force component, 3e-17 N beside 1 N)."""
+
+
+def fmt(value, digits: int = 4, zero_below: float = 0.0) -> str:
+    """A table cell: floats with `digits` significant digits; None and non-finite empty.
+
+    A float of magnitude below `zero_below` (or exactly zero) prints as ``0``.
+    """
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return ""
-    if isinstance(value, float):
+    if isinstance(value, float | np.floating):
+        if abs(value) < zero_below or value == 0:
+            return "0"
         return f"{value:.{digits}g}"
     return str(value)
 
 
 def write_csv(path: Path, rows: list[dict], columns: list[str] | tuple | None = None,
               digits: int = 6) -> None:
-    """Write rows (dicts) as CSV; floats with `digits` significant digits."""
+    """Write rows (dicts) as CSV; floats with `digits` significant digits.
+
+    In a column of floats a value below `ZERO_BELOW` of the column's largest magnitude
+    prints as 0: its digits are the rounding of whatever machine computed it.
+    """
     columns = columns or (list(rows[0]) if rows else [])
+    floors = {}
+    for c in columns:
+        mags = [abs(v) for r in rows if isinstance(v := r.get(c), float | np.floating)
+                and math.isfinite(v)]
+        floors[c] = ZERO_BELOW * max(mags) if mags else 0.0
     with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(columns)
         for row in rows:
-            w.writerow([fmt(row.get(c), digits) for c in columns])
+            w.writerow([fmt(row.get(c), digits, floors[c]) for c in columns])
 
 
 HEADLINE_SUBSET_NOTE = (
