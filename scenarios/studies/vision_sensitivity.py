@@ -146,7 +146,7 @@ class VisionSensitivity(ImageFitStudy):
                     if joined:
                         ax.plot(x, y, "-", color=colour, lw=1.2)
                     whole = np.array([lv in sel and sel[lv]["estimates"] == most
-                                      for lv in levels])
+                                      for lv in levels], dtype=bool)
                     ax.plot(x[whole], y[whole], "o", ms=6, color=colour, label=name)
                     ax.plot(x[~whole], y[~whole], "o", ms=6, color=colour, mfc="white")
                     if method == DEFAULT_METHOD:
@@ -159,7 +159,7 @@ class VisionSensitivity(ImageFitStudy):
             defaults = [bool(t["default"]) or t["level"] == values_at_default()[factor]
                         for t in sel_all[:len(levels)]]
             for ax in (top, bottom):
-                ax.set_xlim(-0.5, len(levels) - 0.5)
+                ax.set_xlim(-0.5, max(len(levels), 1) - 0.5)
                 ax.grid(color="0.92", lw=0.6)
                 ax.set_axisbelow(True)
             top.set_xticks(x, [""] * len(levels))
@@ -169,9 +169,9 @@ class VisionSensitivity(ImageFitStudy):
                     tick.set_fontweight("bold")
             bottom.set_xlabel(label)
             cases = sorted({t["cases"] for t in sel_all})
-            top.set_title(f"{factor.replace('_', ' ')}: {cases[0]}"
-                          + (f" to {cases[-1]}" if len(cases) > 1 else "")
-                          + " cases per level", fontsize=10)
+            top.set_title(f"{factor.replace('_', ' ')}: "
+                          + (f"{cases[0]}" + (f" to {cases[-1]}" if len(cases) > 1 else "")
+                             + " cases per level" if cases else "not run"), fontsize=10)
             if j % cols == 0:
                 top.set_ylabel("mean force\nerror [%]")
                 bottom.set_ylabel("point RMS\nerror [µm]")
