@@ -38,13 +38,14 @@ from rodload.vision._matching import (
     symmetric_centres,
     zncc_scores,
 )
-from rodload.vision._multiview import METHODS, reconstruct, reconstruct_curve
+from rodload.vision._multiview import METHODS, CalibrationMismatch, reconstruct, reconstruct_curve
 from rodload.vision._reconstruct import Reconstruction, reconstruct_rod, rectifier_for
 from rodload.vision._rectify import Rectifier
 from rodload.vision._tracker import FailedFrame, TrackedFrame, Tracker
 from rodload.vision._triangulation import projection_matrix, triangulate_points
 
 __all__ = [
+    "CalibrationMismatch",
     "METHODS",
     "Centreline2D",
     "CurveReconstruction",

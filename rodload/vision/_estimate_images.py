@@ -11,6 +11,8 @@ whose `fit` is the `ImageFit`.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import numpy.typing as npt
 
@@ -36,7 +38,13 @@ from rodload.vision._image_fit import (
     ImageFitState,
     fit_rod_to_centrelines,
 )
-from rodload.vision._multiview import checked_views, curve_from_centrelines
+from rodload.vision._multiview import (
+    CLAMP_MISMATCH_PX,
+    CalibrationMismatch,
+    check_clamp_in_views,
+    checked_views,
+    curve_from_centrelines,
+)
 
 METHOD = "image"
 
@@ -164,6 +172,8 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
             raise ValueError(f"{name}: expected a standard deviation > 0, got {value!r}")
     lines = [centreline_from_image(image, mask, view=cam.name)
              for cam, image, mask in zip(cameras, images, masks, strict=True)]
+    # the rod nowhere near where the calibration puts the clamp: refused before the fit
+    mismatch = check_clamp_in_views(cameras, lines, p0, CLAMP_MISMATCH_PX)
     if isinstance(initial, ImageFit):
         initial = initial.state
     if initial is not None and not isinstance(initial, ImageFitState):
@@ -182,7 +192,7 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     for name, make in starts:
         try:
             fit = fit_rod_to_centrelines(cameras, lines, rod, start=make(), **kwargs)
-        except (PartialShapeError, DidNotConverge) as exc:
+        except (PartialShapeError, DidNotConverge, CalibrationMismatch) as exc:
             errors.append((name, exc))
             continue
         if best is None or (fit.complete, not fit.flags) > (best.complete, not best.flags):
@@ -192,9 +202,15 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     if best is None:
         kind = type(errors[-1][1])
         raise kind("; ".join(f"from the {name}: {exc}" for name, exc in errors))
+    said = "calibration mismatch: " + "; ".join(mismatch) + (
+        f" (more than {CLAMP_MISMATCH_PX:g} px: the calibration does not fit the images)")
     if not best.complete:
-        raise PartialShapeError("the rod is not seen whole in the views: "
-                                + "; ".join(best.missing))
+        raise (CalibrationMismatch(f"{said}; the rod model it gives is incomplete: "
+                                   + "; ".join(best.missing)) if mismatch else
+               PartialShapeError("the rod is not seen whole in the views: "
+                                 + "; ".join(best.missing)))
+    if mismatch:
+        best = dataclasses.replace(best, flags=(said, *best.flags))
     rod_covariance = np.zeros((6, 6))
     if any(getattr(rod, key) for key in REL_STD_KEYS):
         # the rod's stated uncertainty: the same fit with E, G, r scaled, from this optimum

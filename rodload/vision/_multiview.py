@@ -8,6 +8,8 @@ through every view at once (`grow_curve`) or the previous frame's curve, the fit
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
@@ -45,6 +47,16 @@ METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
 FOLD_LENGTH = 0.002  # [m] ... within this arc length is a fold, not the rod
 IMAGE_MARGIN = 1.0  # [px] a curve point nearer the border than this is not seen
+CLAMP_MISMATCH_PX = 10.0
+"""The given clamp, projected into a view, this far [px] from the rod there: the calibration
+does not fit the images (the reconstruction is flagged, docs/conventions.md)."""
+CLAMP_NOWHERE_PX = 100.0
+"""... this far: the rod is nowhere near where the calibration puts it (refused before any
+fit, `CalibrationMismatch`)."""
+
+
+class CalibrationMismatch(ValueError):
+    """The rod in the images is nowhere near where the calibration puts it (bad input)."""
 
 
 def reconstruct(images, cameras: CameraSet, method: str = "curve", *, length=None,
@@ -164,6 +176,41 @@ def checked_views(images, cameras: CameraSet, masks) -> tuple[list, list]:
     return images, masks
 
 
+def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarray
+                  ) -> dict[str, float]:
+    """Per view, how far [px] the clamp projects from the rod in the image.
+
+    The distance to its nearest centreline sample or rod pixel: the clamp is the rod's first
+    point, so this is zero up to the samples' spacing when the calibration fits the images.
+    """
+    out = {}
+    for cam, line in zip(cameras, lines, strict=True):
+        q = cam.project(np.asarray(clamp, float))
+        rod = [a for a in (line.points, line.rod_pixels) if len(a)]
+        out[cam.name] = (float(min(np.min(np.linalg.norm(a - q, axis=1)) for a in rod))
+                         if rod and np.all(np.isfinite(q)) else float("inf"))
+    return out
+
+
+def check_clamp_in_views(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarray,
+                         limit: float = CLAMP_NOWHERE_PX) -> list[str]:
+    """The views in which the clamp projects more than `limit` px from the rod, as sentences.
+
+    Raises `CalibrationMismatch` when any view's offset exceeds `CLAMP_NOWHERE_PX` (the
+    check before a fit); with a smaller `limit`, the sentences flag a result.
+    """
+    offsets = clamp_offsets(cameras, lines, clamp)
+    far = {v: d for v, d in offsets.items() if not d <= limit}
+    said = [f"view {v!r}: the rod lies {d:.0f} px from where the calibration puts its clamp "
+            f"({', '.join(f'{x * 1e3:.1f}' for x in clamp)}) mm" for v, d in far.items()]
+    if any(not d <= CLAMP_NOWHERE_PX for d in far.values()):
+        raise CalibrationMismatch(
+            "calibration mismatch: " + "; ".join(said) + f" (more than {CLAMP_NOWHERE_PX:g} "
+            "px: the calibration does not fit these images, or the clamp position given is "
+            "wrong; docs/conventions.md, \"Calibration mismatch\")")
+    return said
+
+
 def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
                            length: float | None = None, clamp_position=None,
                            clamp_direction=None, n_points: int = 50, initial=None,
@@ -174,12 +221,21 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
     the same samples, so it finds them once.
     """
     p0, d0 = _clamp_pose(clamp_position, clamp_direction)
+    mismatch = [] if p0 is None else check_clamp_in_views(cameras, lines, p0,
+                                                          CLAMP_MISMATCH_PX)
     if isinstance(initial, CurveReconstruction):
         initial = initial.state
     fixed = {"fix_start": clamp_position is not None,
              "fix_direction": clamp_direction is not None}
     args = (cameras, lines, p0, d0, length, fixed, clamp_near)
-    fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
+    said = "calibration mismatch: " + "; ".join(mismatch) + (
+        f" (more than {CLAMP_MISMATCH_PX:g} px: the calibration does not fit the images)")
+    try:
+        fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
+    except PartialShapeError as exc:  # what looks missing is where the calibration is wrong
+        if mismatch:
+            raise CalibrationMismatch(f"{said}; {exc}") from None
+        raise
     rec = _result(cameras, lines, *fit, n_points, clamp_given=clamp_position is not None)
     if initial is None and not (rec.complete and rec.reliable):
         # the growth is greedy: where the rod turns sharply in 3D (a hook that runs along
@@ -194,6 +250,11 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
         if alt_status > status or (alt_status == status and rec.complete
                                    and other[2].cost < fit[2].cost):
             rec = alt
+    if mismatch:
+        if not rec.complete:  # what looks missing is where the calibration puts it wrong
+            raise CalibrationMismatch(f"{said}; the curve it gives is incomplete: "
+                                      + "; ".join(rec.missing))
+        rec = dataclasses.replace(rec, reliable=False, flags=(said, *rec.flags))
     return rec
 
 
