@@ -15,12 +15,14 @@ from rodload.vision._multiview import CLAMP_MISMATCH_PX, CLAMP_NOWHERE_PX, clamp
 from rodload_cli.main import main
 
 
-def shifted(root, tmp_path, dx):
-    """The calibration with its second camera moved `dx` metres along its own x."""
+def shifted(root, tmp_path, dx, cameras=(1,)):
+    """The calibration with these cameras moved `dx` metres along their own x (all of them:
+    the world pose wrong; one: that camera's)."""
     data = json.loads((root / "calib.json").read_text())
-    data["cameras"][1]["t"][0] += dx
+    for i in cameras:
+        data["cameras"][i]["t"][0] += dx
     data.pop("covariance", None)
-    path = tmp_path / f"shifted_{dx}.json"
+    path = tmp_path / f"shifted_{dx}_{len(cameras)}.json"
     path.write_text(json.dumps(data))
     return path
 
@@ -42,24 +44,33 @@ def test_the_clamp_lies_on_the_rod_when_the_calibration_fits(files):  # noqa: F8
 
 def test_the_rod_nowhere_near_is_refused_before_the_fit(files, tmp_path):  # noqa: F811
     root, _, _ = files
-    cameras = load_calibration(shifted(root, tmp_path, 0.05))
-    with pytest.raises(CalibrationMismatch, match=r"calibration mismatch: view 'right': the "
-                       r"rod lies \d+ px from where the calibration puts its clamp"):
+    cameras = load_calibration(shifted(root, tmp_path, 0.05, cameras=(0, 1)))
+    with pytest.raises(CalibrationMismatch, match=r"calibration mismatch: view 'left': the "
+                       r"rod lies \d+ px from where the calibration puts its clamp .* in every "
+                       r"view"):
         reconstruct(images(root), cameras, length=0.26, clamp_position=(0, 0, 0),
                     clamp_direction=(1, 0, 0))
 
 
 def test_a_mismatch_is_said_as_one_not_as_a_hidden_tip(files, tmp_path, capsys):  # noqa: F811
     root, _, _ = files
-    calib = shifted(root, tmp_path, 0.01)
-    status = main(["reconstruct", "--calib", str(calib), "--left", str(root / "left.png"),
-                   "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv")])
-    err = capsys.readouterr().err
-    assert status == 2 and "calibration mismatch: view 'right'" in err, err
+
+    def run(calib):
+        status = main(["reconstruct", "--calib", str(calib), "--left", str(root / "left.png"),
+                       "--right", str(root / "right.png"), "-o", str(tmp_path / "p.csv")])
+        return status, capsys.readouterr().err
+
+    status, err = run(shifted(root, tmp_path, 0.01, cameras=(0, 1)))  # the world pose wrong
+    assert status == 2 and "calibration mismatch: view 'left'" in err, err
     px = float(err.split("the rod lies ")[1].split(" px")[0])
     assert CLAMP_MISMATCH_PX < px  # how far, in pixels
     assert not (tmp_path / "p.csv").exists()
-    assert "tip hidden" not in err.split(";")[0]
+    # one camera wrong: in that view alone it looks like a hidden clamp, and both are said,
+    # the mismatch first
+    status, err = run(shifted(root, tmp_path, 0.01))
+    assert status in (2, 4), err
+    message = err.split("error: ", 1)[-1].split("refused: ", 1)[-1]
+    assert "calibration mismatch: view 'right'" in message.split(";")[0], err
 
 
 def test_a_real_partial_view_stays_a_partial_shape(files):  # noqa: F811

@@ -39,11 +39,11 @@ from rodload.vision._image_fit import (
     fit_rod_to_centrelines,
 )
 from rodload.vision._multiview import (
-    CLAMP_MISMATCH_PX,
     CalibrationMismatch,
     check_clamp_in_views,
     checked_views,
     curve_from_centrelines,
+    not_seen_whole,
 )
 
 METHOD = "image"
@@ -173,7 +173,7 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     lines = [centreline_from_image(image, mask, view=cam.name)
              for cam, image, mask in zip(cameras, images, masks, strict=True)]
     # the rod nowhere near where the calibration puts the clamp: refused before the fit
-    mismatch = check_clamp_in_views(cameras, lines, p0, CLAMP_MISMATCH_PX)
+    said, every = check_clamp_in_views(cameras, lines, p0)
     if isinstance(initial, ImageFit):
         initial = initial.state
     if initial is not None and not isinstance(initial, ImageFitState):
@@ -202,14 +202,10 @@ def estimate_from_images(images, cameras: CameraSet, rod: Rod,
     if best is None:
         kind = type(errors[-1][1])
         raise kind("; ".join(f"from the {name}: {exc}" for name, exc in errors))
-    said = "calibration mismatch: " + "; ".join(mismatch) + (
-        f" (more than {CLAMP_MISMATCH_PX:g} px: the calibration does not fit the images)")
     if not best.complete:
-        raise (CalibrationMismatch(f"{said}; the rod model it gives is incomplete: "
-                                   + "; ".join(best.missing)) if mismatch else
-               PartialShapeError("the rod is not seen whole in the views: "
-                                 + "; ".join(best.missing)))
-    if mismatch:
+        raise not_seen_whole("the rod is not seen whole in the views: "
+                             + "; ".join(best.missing), said, every)
+    if said:
         best = dataclasses.replace(best, flags=(said, *best.flags))
     rod_covariance = np.zeros((6, 6))
     if any(getattr(rod, key) for key in REL_STD_KEYS):

@@ -193,22 +193,54 @@ def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarr
 
 
 def check_clamp_in_views(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarray,
-                         limit: float = CLAMP_NOWHERE_PX) -> list[str]:
-    """The views in which the clamp projects more than `limit` px from the rod, as sentences.
+                         limit: float = CLAMP_MISMATCH_PX) -> tuple[str, bool]:
+    """Whether the rod lies where the calibration puts its clamp, in every view.
 
-    Raises `CalibrationMismatch` when any view's offset exceeds `CLAMP_NOWHERE_PX` (the
-    check before a fit); with a smaller `limit`, the sentences flag a result.
+    Returns
+    -------
+    said : str
+        "calibration mismatch: view ...: the rod lies N px from ..." for the views where
+        the clamp projects more than `limit` px from the rod; empty when none does.
+    every : bool
+        Whether that holds in every view (a clamp hidden in one view looks the same in that
+        view as a camera the calibration puts wrong; in every view it is the calibration).
+
+    Raises
+    ------
+    CalibrationMismatch
+        The rod is more than `CLAMP_NOWHERE_PX` from the clamp in every view: nowhere near
+        where the calibration puts it (the check before a fit).
     """
     offsets = clamp_offsets(cameras, lines, clamp)
     far = {v: d for v, d in offsets.items() if not d <= limit}
-    said = [f"view {v!r}: the rod lies {d:.0f} px from where the calibration puts its clamp "
-            f"({', '.join(f'{x * 1e3:.1f}' for x in clamp)}) mm" for v, d in far.items()]
-    if any(not d <= CLAMP_NOWHERE_PX for d in far.values()):
+    if not far:
+        return "", False
+    where = ", ".join(f"{x * 1e3:.1f}" for x in clamp)
+    said = ("calibration mismatch: " + "; ".join(
+        f"view {v!r}: the rod lies {d:.0f} px from where the calibration puts its clamp "
+        f"({where}) mm" for v, d in far.items()))
+    every = len(far) == len(offsets)
+    if every and all(not d <= CLAMP_NOWHERE_PX for d in far.values()):
         raise CalibrationMismatch(
-            "calibration mismatch: " + "; ".join(said) + f" (more than {CLAMP_NOWHERE_PX:g} "
-            "px: the calibration does not fit these images, or the clamp position given is "
-            "wrong; docs/conventions.md, \"Calibration mismatch\")")
-    return said
+            f"{said} (more than {CLAMP_NOWHERE_PX:g} px in every view: the calibration does "
+            "not fit these images, or the clamp position given is wrong; docs/conventions.md, "
+            "\"Calibration mismatch\")")
+    return said + f" (more than {limit:g} px)", every
+
+
+def not_seen_whole(missing: str, said: str, every: bool) -> ValueError:
+    """The error of a shape not seen whole, from what is missing and `check_clamp_in_views`.
+
+    A calibration mismatch where every view has one, else a partial shape whose message
+    names the mismatch as a possible cause.
+    """
+    if said and every:
+        return CalibrationMismatch(f"{said}: the calibration does not fit the images (what "
+                                   f"it then leaves unexplained: {missing})")
+    if said:
+        return PartialShapeError(f"{said}: the calibration may not fit that view, or the "
+                                 f"clamp is hidden there; {missing}")
+    return PartialShapeError(missing)
 
 
 def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
@@ -221,20 +253,17 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
     the same samples, so it finds them once.
     """
     p0, d0 = _clamp_pose(clamp_position, clamp_direction)
-    mismatch = [] if p0 is None else check_clamp_in_views(cameras, lines, p0,
-                                                          CLAMP_MISMATCH_PX)
+    said, every = ("", False) if p0 is None else check_clamp_in_views(cameras, lines, p0)
     if isinstance(initial, CurveReconstruction):
         initial = initial.state
     fixed = {"fix_start": clamp_position is not None,
              "fix_direction": clamp_direction is not None}
     args = (cameras, lines, p0, d0, length, fixed, clamp_near)
-    said = "calibration mismatch: " + "; ".join(mismatch) + (
-        f" (more than {CLAMP_MISMATCH_PX:g} px: the calibration does not fit the images)")
     try:
         fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
-    except PartialShapeError as exc:  # what looks missing is where the calibration is wrong
-        if mismatch:
-            raise CalibrationMismatch(f"{said}; {exc}") from None
+    except PartialShapeError as exc:  # what looks missing may be the calibration's error
+        if said:
+            raise not_seen_whole(str(exc), said, every) from None
         raise
     rec = _result(cameras, lines, *fit, n_points, clamp_given=clamp_position is not None)
     if initial is None and not (rec.complete and rec.reliable):
@@ -250,10 +279,14 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
         if alt_status > status or (alt_status == status and rec.complete
                                    and other[2].cost < fit[2].cost):
             rec = alt
-    if mismatch:
-        if not rec.complete:  # what looks missing is where the calibration puts it wrong
-            raise CalibrationMismatch(f"{said}; the curve it gives is incomplete: "
-                                      + "; ".join(rec.missing))
+    if said:
+        if not rec.complete and every:
+            raise not_seen_whole("; ".join(rec.missing), said, every)
+        if not rec.complete:
+            missing = (f"{said}: the calibration may not fit that view, or the clamp is "
+                       f"hidden there", *rec.missing)
+            return dataclasses.replace(rec, missing=missing, reliable=False,
+                                       flags=(said, *rec.flags))
         rec = dataclasses.replace(rec, reliable=False, flags=(said, *rec.flags))
     return rec
 
