@@ -107,7 +107,9 @@ def test_a_failed_frame_is_recorded_and_the_next_ones_tracked(sequence):
     assert isinstance(results[1], FailedFrame) and not results[1].reliable
     assert statuses == [0, 2, 0, 4, 0]
     assert results[1].reason.startswith("no images")
-    assert results[3].reason.startswith("the rod is not seen whole")
+    # the half blanked holds the clamp: a hidden clamp, said as such or as a mismatch there
+    assert "the rod is not seen whole" in results[3].reason
+    assert "or the clamp is hidden there" in results[3].reason
     # after a failure the next frame starts cold
     assert [f.warm for f in tracker.frames] == [False, True, False, True, False]
     assert tracker.counts == {"reliable": 3, "flagged": 0, "failed": 2}
