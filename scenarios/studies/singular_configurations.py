@@ -174,7 +174,7 @@ class SingularConfigurations(Study):
 
         The "no estimate" rate on exact and on noisy points, and the flagged rate on noisy
         points; every cell printed with its value, the configurations (categories) one per
-        row, a dashed line where the tip deflection passes the paper's threshold.
+        row, a dashed line where the chord deflection passes the paper's threshold.
         """
         table = tables["singular"]
         plt = pyplot()
@@ -195,8 +195,8 @@ class SingularConfigurations(Study):
         deflection = {t["load"]: t for t in table}
         threshold = next((i for i, ld in enumerate(loads)
                           if deflection[ld]["shape"] == "nearly straight"
-                          and deflection[ld]["deflection_ratio_pct"] >= PAPER_THRESHOLD_PCT
-                          - 1e-6), None)
+                          and (deflection[ld]["chord_deflection_pct"] or 0.0)
+                          >= PAPER_THRESHOLD_PCT), None)
         for j, (kind, key, title) in enumerate(panels):
             ax = axes[0, j]
             grid = np.full((len(loads), len(methods)), np.nan)
@@ -220,9 +220,10 @@ class SingularConfigurations(Study):
             ax.set_title(f"{title}\n({_per_point(cells)} a configuration)", fontsize=9)
         fig.colorbar(image, ax=axes[0, :], label="rate (of the cases)", shrink=0.8, pad=0.01)
         fig.suptitle("Singular configurations: how often each method declines or flags"
-                     + (f" (red dashed: the tip deflection reaches the paper's "
-                        f"{PAPER_THRESHOLD_PCT:g} % threshold)" if threshold is not None
-                        else ""), fontsize=10)
+                     + (f"\n(red dashed: the straight rods below it bend their chord by at "
+                        f"least the paper's {PAPER_THRESHOLD_PCT:g} % of the length, what the "
+                        f"estimators test)"
+                        if threshold is not None else ""), fontsize=10)
         save_figure(fig, out / "singular.png")
         return ["![singular](singular.png) ([table](singular.csv))"]
 
