@@ -54,6 +54,15 @@ def test_report_files_are_written(smoke):
         assert (rep / f"{name}_cases.csv").exists()
 
 
+def test_every_figure_fits_a_laptop_screen(smoke):
+    """At most 1,600 px wide at the saved resolution (docs/study.md, "Figures")."""
+    import struct
+
+    for png in sorted((smoke["root"] / "rep").glob("*.png")):
+        width, height = struct.unpack(">II", png.read_bytes()[16:24])
+        assert 400 <= width <= 1600 and 300 <= height <= 1400, (png.name, width, height)
+
+
 REPORT_TEXT = ("study.md", "summary.json", "*.csv")
 
 
