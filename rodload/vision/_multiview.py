@@ -8,6 +8,8 @@ through every view at once (`grow_curve`) or the previous frame's curve, the fit
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
@@ -47,6 +49,16 @@ METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
 FOLD_LENGTH = 0.002  # [m] ... within this arc length is a fold, not the rod
 IMAGE_MARGIN = 1.0  # [px] a curve point nearer the border than this is not seen
+CLAMP_MISMATCH_PX = 10.0
+"""The given clamp, projected into a view, this far [px] from the rod there: the calibration
+does not fit the images (the reconstruction is flagged, docs/conventions.md)."""
+CLAMP_NOWHERE_PX = 100.0
+"""... this far: the rod is nowhere near where the calibration puts it (refused before any
+fit, `CalibrationMismatch`)."""
+
+
+class CalibrationMismatch(ValueError):
+    """The rod in the images is nowhere near where the calibration puts it (bad input)."""
 
 
 def reconstruct(images, cameras: CameraSet, method: str = "curve", *, length=None,
@@ -166,6 +178,73 @@ def checked_views(images, cameras: CameraSet, masks) -> tuple[list, list]:
     return images, masks
 
 
+def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarray
+                  ) -> dict[str, float]:
+    """Per view, how far [px] the clamp projects from the rod in the image.
+
+    The distance to its nearest centreline sample or rod pixel: the clamp is the rod's first
+    point, so this is zero up to the samples' spacing when the calibration fits the images.
+    """
+    out = {}
+    for cam, line in zip(cameras, lines, strict=True):
+        q = cam.project(np.asarray(clamp, float))
+        rod = [a for a in (line.points, line.rod_pixels) if len(a)]
+        out[cam.name] = (float(min(np.min(np.linalg.norm(a - q, axis=1)) for a in rod))
+                         if rod and np.all(np.isfinite(q)) else float("inf"))
+    return out
+
+
+def check_clamp_in_views(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarray,
+                         limit: float = CLAMP_MISMATCH_PX) -> tuple[str, bool]:
+    """Whether the rod lies where the calibration puts its clamp, in every view.
+
+    Returns
+    -------
+    said : str
+        "calibration mismatch: view ...: the rod lies N px from ..." for the views where
+        the clamp projects more than `limit` px from the rod; empty when none does.
+    every : bool
+        Whether that holds in every view (a clamp hidden in one view looks the same in that
+        view as a camera the calibration puts wrong; in every view it is the calibration).
+
+    Raises
+    ------
+    CalibrationMismatch
+        The rod is more than `CLAMP_NOWHERE_PX` from the clamp in every view: nowhere near
+        where the calibration puts it (the check before a fit).
+    """
+    offsets = clamp_offsets(cameras, lines, clamp)
+    far = {v: d for v, d in offsets.items() if not d <= limit}
+    if not far:
+        return "", False
+    where = ", ".join(f"{x * 1e3:.1f}" for x in clamp)
+    said = ("calibration mismatch: " + "; ".join(
+        f"view {v!r}: the rod lies {d:.0f} px from where the calibration puts its clamp "
+        f"({where}) mm" for v, d in far.items()))
+    every = len(far) == len(offsets)
+    if every and all(not d <= CLAMP_NOWHERE_PX for d in far.values()):
+        raise CalibrationMismatch(
+            f"{said} (more than {CLAMP_NOWHERE_PX:g} px in every view: the calibration does "
+            "not fit these images, or the clamp position given is wrong; docs/conventions.md, "
+            "\"Calibration mismatch\")")
+    return said + f" (more than {limit:g} px)", every
+
+
+def not_seen_whole(missing: str, said: str, every: bool) -> ValueError:
+    """The error of a shape not seen whole, from what is missing and `check_clamp_in_views`.
+
+    A calibration mismatch where every view has one, else a partial shape whose message
+    names the mismatch as a possible cause.
+    """
+    if said and every:
+        return CalibrationMismatch(f"{said}: the calibration does not fit the images (what "
+                                   f"it then leaves unexplained: {missing})")
+    if said:
+        return PartialShapeError(f"{said}: the calibration may not fit that view, or the "
+                                 f"clamp is hidden there; {missing}")
+    return PartialShapeError(missing)
+
+
 def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
                            length: float | None = None, clamp_position=None,
                            clamp_direction=None, n_points: int = 50, initial=None,
@@ -176,12 +255,18 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
     the same samples, so it finds them once.
     """
     p0, d0 = _clamp_pose(clamp_position, clamp_direction)
+    said, every = ("", False) if p0 is None else check_clamp_in_views(cameras, lines, p0)
     if isinstance(initial, CurveReconstruction):
         initial = initial.state
     fixed = {"fix_start": clamp_position is not None,
              "fix_direction": clamp_direction is not None}
     args = (cameras, lines, p0, d0, length, fixed, clamp_near)
-    fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
+    try:
+        fit = _fit_from(*args, initial=initial, turn_deg=GROW_TURN_DEG)
+    except PartialShapeError as exc:  # what looks missing may be the calibration's error
+        if said:
+            raise not_seen_whole(str(exc), said, every) from None
+        raise
     rec = _result(cameras, lines, *fit, n_points, clamp_given=clamp_position is not None)
     if initial is None and not (rec.complete and rec.reliable):
         # the growth is greedy: where the rod turns sharply in 3D (a hook that runs along
@@ -196,6 +281,15 @@ def curve_from_centrelines(lines: list[Centreline2D], cameras: CameraSet, *,
         if alt_status > status or (alt_status == status and rec.complete
                                    and other[2].cost < fit[2].cost):
             rec = alt
+    if said:
+        if not rec.complete and every:
+            raise not_seen_whole("; ".join(rec.missing), said, every)
+        if not rec.complete:
+            missing = (f"{said}: the calibration may not fit that view, or the clamp is "
+                       f"hidden there", *rec.missing)
+            return dataclasses.replace(rec, missing=missing, reliable=False,
+                                       flags=(said, *rec.flags))
+        rec = dataclasses.replace(rec, reliable=False, flags=(said, *rec.flags))
     return rec
 
 
