@@ -19,7 +19,8 @@ no shooting. The tip wrench is its end: f(L) = n(L), m(L). The first-order sensi
 
     dp' = dd,   dd' = m x dd - d x dm,   dm' = n x dd - d x dn
 
-integrated alongside by `scipy.integrate.solve_ivp` (DOP853, dense output for any s). The
+integrated alongside by DOP853 (`rodload._dop853`: SciPy's method and step control, dense
+output for any s, without `solve_ivp`'s per-step overhead). The
 states are made dimensionless with L, EI / L and EI / L^2, so one tolerance fits them all.
 """
 
@@ -29,8 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import integrate
 
+from rodload._dop853 import integrate
 from rodload._inputs import unit_vector3 as _unit
 from rodload._inputs import vector3 as _vector3
 from rodload._rod import Rod
@@ -64,19 +65,20 @@ def perpendicular_axes(direction: np.ndarray) -> np.ndarray:
     return r[:, 1:].T.copy()
 
 
-# Flat indices in A(s) of: m x . (rows 3-5, columns 3-5), -d x . (rows 3-5, columns 6-8),
-# n x . (rows 6-8, columns 3-5), in the order `_Rhs.__call__` writes them.
-_A_INDEX = np.array([3 * 9 + 4, 3 * 9 + 5, 3 * 9 + 7, 3 * 9 + 8,
-                     4 * 9 + 3, 4 * 9 + 5, 4 * 9 + 6, 4 * 9 + 8,
-                     5 * 9 + 3, 5 * 9 + 4, 5 * 9 + 6, 5 * 9 + 7,
-                     6 * 9 + 4, 6 * 9 + 5, 7 * 9 + 3, 7 * 9 + 5, 8 * 9 + 3, 8 * 9 + 4])
+def _flat(rows: range, cols: range, skip_diagonal: bool = False) -> list[int]:
+    """Flat indices in the (9, 12) operator of a 3 x 3 block, row by row."""
+    return [r * 12 + c for i, r in enumerate(rows) for j, c in enumerate(cols)
+            if not (skip_diagonal and i == j)]
 
 
-# The same with the extensible rod's Pd (rows 0-2, columns 3-5) first and all nine entries of
-# e hat(n) + c w n^T (rows 6-8, columns 3-5) last.
-_A_INDEX_EXTENSIBLE = np.concatenate([
-    [r * 9 + col for r in range(3) for col in range(3, 6)], _A_INDEX[:12],
-    [r * 9 + col for r in range(6, 9) for col in range(3, 6)]])
+_P, _D, _M, _N = range(0, 3), range(3, 6), range(6, 9), range(9, 12)
+# The entries of A(s) that change along the rod, in the order `_Rhs` writes them: the
+# inextensible rod's m x . and -d x . (rows of d), n x . and -d x . (rows of m); the
+# extensible rod's Pd, m x ., -d x ., e hat(n) + c w n^T, Pn and c w d^T - e hat(d).
+_A_INDEX = np.array(_flat(_D, _D, True) + _flat(_D, _M, True) + _flat(_M, _D, True)
+                    + _flat(_M, _N, True))
+_A_INDEX_EXTENSIBLE = np.array(_flat(_P, _D) + _flat(_D, _D, True) + _flat(_D, _M, True)
+                               + _flat(_M, _D) + _flat(_P, _N) + _flat(_M, _N))
 
 
 class _Rhs:
@@ -84,87 +86,82 @@ class _Rhs:
 
     y = (Y, [d2]) with Y, shape (9, 1 + k), column 0 the states (p, d, m) and columns 1..k
     their sensitivities to k parameters whose effect on n(0) is the constant columns `dn`.
-    Every column obeys Y' = A(s) Y with one matrix: A (p, d, m) = (d, m x d - d x m, n x d)
-    is the variational operator applied to the states themselves, twice m x d in its middle
-    rows (halved afterwards), so a single 9 x 9 product gives all of them.
+    The sensitivities obey the variational equations Y_k' = A(s) (Y_k, dn_k), one (9, 12)
+    operator A(s) acting on each column stacked with its dn (rows 9-11 of a buffer that
+    holds them once), so that a single matrix product gives them all; the states' own
+    derivatives (column 0) are written after it.
     """
 
     def __init__(self, n0: np.ndarray, q: np.ndarray, dn: np.ndarray | None, frames: bool,
                  twist_factor: float, compliance: tuple[float, float] | None = None) -> None:
-        self.n0, self.q = n0, q
+        self.n0, self.q = n0.tolist(), q.tolist()
         self.compliance = compliance  # (EI / (EA L^2), EI / (GA L^2)) or None: inextensible
         self.k = 0 if dn is None else dn.shape[1]
         self.dn = np.zeros((3, 0)) if dn is None else dn
-        # the force columns (n(0)'s sensitivities) are the first three when present
-        self.force_cols = self.k >= 3 and bool(np.any(self.dn[:, 0:3]))
         self.frames = frames
         self.twist_factor = twist_factor  # EI / GJ - 1
         self.size = 9 * (1 + self.k)
-        self.a = np.zeros((9, 9))  # the operator A(s), its constant entries set once
-        self.a[0:3, 3:6] = np.eye(3)
+        self.a = np.zeros((9, 12))  # the operator A(s), its constant entries set once
+        if compliance is None:
+            self.a[0:3, 3:6] = np.eye(3)
+        self.stacked = np.zeros((12, 1 + self.k))  # (Y, dn) stacked; rows 9-11 constant
+        self.stacked[9:12, 1:] = self.dn
 
     def __call__(self, s: float, y: np.ndarray) -> np.ndarray:
-        if self.compliance is not None:
-            return self._extensible(s, y)
-        Y = y[:self.size].reshape(9, 1 + self.k)
-        dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
-        nx, ny, nz = (self.n0 - self.q * s).tolist()
-        a = self.a
-        a.flat[_A_INDEX] = (-mz, my, dz, -dy, mz, -mx, -dz, dx, -my, mx, dy, -dx,
-                            -nz, ny, nz, -nx, -ny, nx)
-        out = np.empty_like(y)
-        dY = out[:self.size].reshape(9, 1 + self.k)
-        np.matmul(a, Y, out=dY)
-        dY[3:6, 0] *= 0.5
-        if self.force_cols:
-            dY[6:9, 1:4] += a[3:6, 6:9]  # - d x dn with dn = I
-        if self.frames:
-            d, m = Y[3:6, 0], Y[6:9, 0]
-            u = m + self.twist_factor * float(m @ d) * d
-            out[self.size:] = _hat(u) @ y[self.size:]
-        return out
-
-    def _extensible(self, s: float, y: np.ndarray) -> np.ndarray:
-        """The same for the extensible, shearable rod: p' = d + n / GA + c (n . d) d.
-
-        c = 1 / EA - 1 / GA (dimensionless here), e = 1 + c n . d, w = n x d. Then
-        m' = n x p' = e w, and the variations dp' = Pd dd + Pn dn with Pd = e I + c d n^T,
-        Pn = I / GA + c d d^T, dm' = n x dp' - p' x dn = (e hat(n) + c w n^T) dd
-        + (c w d^T - e hat(d)) dn.
-        """
-        ea, ga = self.compliance
-        c = ea - ga
-        Y = y[:self.size].reshape(9, 1 + self.k)
-        dx, dy, dz, mx, my, mz = Y[3:9, 0].tolist()
-        nx, ny, nz = (self.n0 - self.q * s).tolist()
-        e = 1.0 + c * (nx * dx + ny * dy + nz * dz)
+        k1 = 1 + self.k
+        dx, dy, dz, mx, my, mz = y[3 * k1:self.size:k1].tolist()
+        n0x, n0y, n0z = self.n0
+        qx, qy, qz = self.q
+        nx, ny, nz = n0x - qx * s, n0y - qy * s, n0z - qz * s
+        # m x d and n x d (the states' d' and the inextensible m')
+        ux, uy, uz = my * dz - mz * dy, mz * dx - mx * dz, mx * dy - my * dx
         wx, wy, wz = ny * dz - nz * dy, nz * dx - nx * dz, nx * dy - ny * dx
         a = self.a
-        a.flat[_A_INDEX_EXTENSIBLE] = (
-            e + c * dx * nx, c * dx * ny, c * dx * nz,  # Pd
-            c * dy * nx, e + c * dy * ny, c * dy * nz,
-            c * dz * nx, c * dz * ny, e + c * dz * nz,
-            -mz, my, dz, -dy, mz, -mx, -dz, dx, -my, mx, dy, -dx,  # m x ., -d x .
-            c * wx * nx, -e * nz + c * wx * ny, e * ny + c * wx * nz,  # e hat(n) + c w n^T
-            e * nz + c * wy * nx, c * wy * ny, -e * nx + c * wy * nz,
-            -e * ny + c * wz * nx, e * nx + c * wz * ny, c * wz * nz)
+        if self.compliance is None:
+            a.flat[_A_INDEX] = (-mz, my, mz, -mx, -my, mx,  # m x .
+                                dz, -dy, -dz, dx, dy, -dx,  # -d x .
+                                -nz, ny, nz, -nx, -ny, nx,  # n x .
+                                dz, -dy, -dz, dx, dy, -dx)  # -d x dn
+            column0 = (dx, dy, dz, ux, uy, uz, wx, wy, wz)
+        else:
+            # p' = d + n / GA + c (n . d) d, c = 1 / EA - 1 / GA, e = 1 + c n . d, w = n x d;
+            # m' = n x p' = e w; dp' = Pd dd + Pn dn with Pd = e I + c d n^T,
+            # Pn = I / GA + c d d^T; dm' = n x dp' - p' x dn = (e hat(n) + c w n^T) dd
+            # + (c w d^T - e hat(d)) dn
+            ea, ga = self.compliance
+            c = ea - ga
+            e = 1.0 + c * (nx * dx + ny * dy + nz * dz)
+            cdx, cdy, cdz, cwx, cwy, cwz = c * dx, c * dy, c * dz, c * wx, c * wy, c * wz
+            enx, eny, enz, edx, edy, edz = e * nx, e * ny, e * nz, e * dx, e * dy, e * dz
+            a.flat[_A_INDEX_EXTENSIBLE] = (
+                e + cdx * nx, cdx * ny, cdx * nz,  # Pd
+                cdy * nx, e + cdy * ny, cdy * nz,
+                cdz * nx, cdz * ny, e + cdz * nz,
+                -mz, my, mz, -mx, -my, mx,  # m x .
+                dz, -dy, -dz, dx, dy, -dx,  # -d x .
+                cwx * nx, cwx * ny - enz, cwx * nz + eny,  # e hat(n) + c w n^T
+                cwy * nx + enz, cwy * ny, cwy * nz - enx,
+                cwz * nx - eny, cwz * ny + enx, cwz * nz,
+                ga + cdx * dx, cdx * dy, cdx * dz,  # Pn
+                cdy * dx, ga + cdy * dy, cdy * dz,
+                cdz * dx, cdz * dy, ga + cdz * dz,
+                cwx * dx, cwx * dy + edz, cwx * dz - edy,  # c w d^T - e hat(d)
+                cwy * dx - edz, cwy * dy, cwy * dz + edx,
+                cwz * dx + edy, cwz * dy - edx, cwz * dz)
+            column0 = (edx + ga * nx, edy + ga * ny, edz + ga * nz, ux, uy, uz,
+                       e * wx, e * wy, e * wz)
+        stacked = self.stacked
+        stacked[0:9] = y[:self.size].reshape(9, k1)
         out = np.empty_like(y)
-        dY = out[:self.size].reshape(9, 1 + self.k)
-        np.matmul(a, Y, out=dY)
-        dY[0:3, 0] = (e * dx + ga * nx, e * dy + ga * ny, e * dz + ga * nz)
-        dY[3:6, 0] *= 0.5
-        dY[6:9, 0] = (e * wx, e * wy, e * wz)
-        if self.force_cols:
-            dY[0:3, 1:4] += np.array([[ga + c * dx * dx, c * dx * dy, c * dx * dz],
-                                      [c * dy * dx, ga + c * dy * dy, c * dy * dz],
-                                      [c * dz * dx, c * dz * dy, ga + c * dz * dz]])
-            dY[6:9, 1:4] += np.array([[c * wx * dx, c * wx * dy + e * dz, c * wx * dz - e * dy],
-                                      [c * wy * dx - e * dz, c * wy * dy, c * wy * dz + e * dx],
-                                      [c * wz * dx + e * dy, c * wz * dy - e * dx, c * wz * dz]])
+        dY = out[:self.size].reshape(9, k1)
+        np.matmul(a, stacked, out=dY)
+        dY[:, 0] = column0
         if self.frames:
-            d, m = Y[3:6, 0], Y[6:9, 0]
-            u = m + self.twist_factor * float(m @ d) * d
-            out[self.size:] = _hat(u) @ y[self.size:]
+            # d2' = u x d2 with u = m + (EI / GJ - 1) (m . d) d
+            t = self.twist_factor * (mx * dx + my * dy + mz * dz)
+            vx, vy, vz = mx + t * dx, my + t * dy, mz + t * dz
+            ax, ay, az = y[self.size:].tolist()
+            out[self.size:] = (vy * az - vz * ay, vz * ax - vx * az, vx * ay - vy * ax)
         return out
 
 
@@ -409,11 +406,11 @@ def kirchhoff_shape(rod: Rod, clamp_force: npt.ArrayLike, clamp_moment: npt.Arra
     compliance = ((ei / (rod.axial_stiffness * length**2),
                    ei / (rod.shear_stiffness * length**2)) if extensible else None)
     rhs = _Rhs(n0 / force_unit, q, dn, frames, ei / rod.torsional_stiffness - 1.0, compliance)
-    sol = integrate.solve_ivp(rhs, (0.0, 1.0), y0, method="DOP853",
-                              rtol=rtol, atol=rtol, dense_output=True)
-    if not sol.success:
-        raise ValueError(f"kirchhoff_shape: the integration failed at s = "
-                         f"{sol.t[-1] * length:.6g} m of {length:.6g} m ({sol.message})")
+    try:
+        solution = integrate(rhs, (0.0, 1.0), y0, rtol=rtol, atol=rtol)
+    except ValueError as exc:
+        raise ValueError(f"kirchhoff_shape: the integration failed ({exc}; s in units of "
+                         f"the length {length:.6g} m)") from exc
     return KirchhoffShape(rod=rod, gravity=g, clamp_position=p0, clamp_direction=d0,
                           clamp_force=n0, clamp_moment=m0, parameters=names,
-                          _solution=sol.sol, _rhs=rhs, _scales=scales)
+                          _solution=solution, _rhs=rhs, _scales=scales)

@@ -177,3 +177,22 @@ def test_extensible_rod_stretches_and_shears_as_timoshenko():
     want = p * L**3 / (3 * EI) + p * L / ROD.shear_stiffness
     assert -shape.tip_position[2] == pytest.approx(want, rel=1e-8)
     assert want - p * L**3 / (3 * EI) > 1e-6 * want  # the shear term is resolved
+
+
+@pytest.mark.parametrize("extensible", [False, True])
+@pytest.mark.parametrize("frames", [False, True])
+@pytest.mark.parametrize("sensitivities", [None, "wrench+direction", "moment"])
+def test_integrator_is_scipys_dop853(extensible, frames, sensitivities):
+    # rodload._dop853 follows scipy's DOP853 step for step: the same states and
+    # sensitivities at any s to rounding, on a 3D shape with gravity
+    from scipy.integrate import solve_ivp
+
+    shape = kirchhoff_shape(ROD, (0.1, -0.6, -1.1), (0.02, 0.05, 0.01), (0, 0, -9.81),
+                            clamp_direction=(1, 0.1, 0.05), sensitivities=sensitivities,
+                            frames=frames, rtol=1e-7, extensible=extensible)
+    y0 = shape._solution(np.array([0.0]))[:, 0]
+    ref = solve_ivp(shape._rhs, (0.0, 1.0), y0, method="DOP853", rtol=1e-7, atol=1e-7,
+                    dense_output=True)
+    s = np.linspace(0.0, 1.0, 301)
+    np.testing.assert_allclose(shape._solution(s), ref.sol(s), rtol=0, atol=1e-12)
+    assert len(shape._solution.s) == len(ref.t)
