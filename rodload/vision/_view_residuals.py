@@ -223,6 +223,18 @@ class ViewResiduals:
         alpha, seg = g["alpha"][:, None], g["seg"]
         js = ((1 - alpha) * w)[:, None, :] @ du[seg] + (alpha * w)[:, None, :] @ du[seg + 1]
         if self.ends == "taper":
+            # plus the foot's slide along its segment, w . (u1 - u0) d alpha, with
+            # alpha = (q - u0) . e / |e|^2, e = u1 - u0 (nil where alpha is clipped at an end):
+            # d alpha = ((q - u0) . de - e . du0 - 2 alpha e . de) / |e|^2, de = du1 - du0
+            u = g["u"]
+            e = u[seg + 1] - u[seg]
+            ee = np.maximum(np.einsum("ij,ij->i", e, e), 1e-12)
+            inside = (g["alpha"] > 0.0) & (g["alpha"] < 1.0)
+            c = np.where(inside, np.einsum("ij,ij->i", w, e) / ee, 0.0)
+            de = du[seg + 1] - du[seg]
+            rel = self.q - u[seg] - 2 * g["alpha"][:, None] * e
+            dalpha = (rel[:, None, :] @ de - e[:, None, :] @ du[seg])[:, 0]
+            js = js + (c[:, None] * dalpha)[:, None, :]
             # plus (n . (foot - q)) d free: the weight's slope times the move of the nearer
             # end along the end tangent (`_geometry`'s "ramp_slope")
             u = g["u"]
