@@ -39,14 +39,6 @@ from rodload._rod import Rod
 RTOL = 1e-10
 """Relative and absolute tolerance of DOP853 on the dimensionless states."""
 
-_BASE = 9  # p, d, m
-
-
-def _hat(v: np.ndarray) -> np.ndarray:
-    """Skew matrix of a 3-vector: _hat(a) @ b = a x b."""
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
 
 def perpendicular_axes(direction: np.ndarray) -> np.ndarray:
     """Two unit vectors completing the unit `direction` to a right-handed frame, shape (2, 3).
@@ -54,15 +46,14 @@ def perpendicular_axes(direction: np.ndarray) -> np.ndarray:
     The frame is the rotation of the world's (x, y, z) that takes x onto `direction` by the
     shortest turn (the identity for +x), so the default clamp gives the world's y and z.
     """
-    x = np.array([1.0, 0.0, 0.0])
-    c = float(direction @ x)
-    if c < -1 + 1e-12:  # opposite to x: turn about z
-        r = np.diag([-1.0, -1.0, 1.0])
-    else:
-        k = np.cross(x, direction)
-        kh = _hat(k)
-        r = np.eye(3) + kh + kh @ kh / (1 + c)  # Rodrigues, axis k with |k| = sin
-    return r[:, 1:].T.copy()
+    dx, dy, dz = (float(v) for v in direction)
+    if dx < -1 + 1e-12:  # opposite to x: the turn about z, diag(-1, -1, 1)
+        return np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0]])
+    # columns 2 and 3 of Rodrigues' I + K + K^2 / (1 + c), K = hat(x cross direction),
+    # c = x . direction, written out
+    f = 1.0 / (1.0 + dx)
+    return np.array([[-dy, 1.0 - dy * dy * f, -dy * dz * f],
+                     [-dz, -dy * dz * f, 1.0 - dz * dz * f]])
 
 
 def _flat(rows: range, cols: range, skip_diagonal: bool = False) -> list[int]:

@@ -93,7 +93,6 @@ def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
         noise = np.array([float(pixel_noise[c.name]) for c in cameras])
         inflation = np.ones(len(cameras))
     pb.sigma = noise * np.sqrt(inflation)
-    pb._key = None
     r, J, sh, _ = pb.evaluate(x)
     info = J.T @ J  # Gaussian rows: no robust weights at the truth
     cov_x = np.linalg.pinv(info, hermitian=True)

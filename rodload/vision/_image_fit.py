@@ -331,26 +331,34 @@ class _ImageProblem:
         return w * x[6:11], jac
 
     def evaluate(self, x: np.ndarray):
-        """Weighted residuals and Jacobian at x, and the views' geometry; cached on x."""
+        """Weighted residuals and Jacobian at x, and the views' geometry.
+
+        The views' residuals and Jacobian in pixels are kept for the last x and weighted
+        by each view's current sigma on every call: a new sigma costs no evaluation.
+        """
         key = x.tobytes()
-        if key == self._key:
-            return self._value
-        if self.beyond_bound(x):
+        if key != self._key:
+            raw = None
+            if not self.beyond_bound(x):
+                nodes, dnodes, sh = self.nodes(x)
+                res, jac, geometry = [], [], []
+                for view in self.views:
+                    g = view.geometry(nodes)
+                    geometry.append(g)
+                    res.append(g["res"])
+                    jac.append(view.jacobian(g, nodes, dnodes))
+                raw = (res, jac, sh, geometry)
+            self._key, self._value = key, raw
+        if self._value is None:
             n = self.n_rows()
-            value = (np.full(n, 1e8), np.zeros((n, self.k)), None, None)
-        else:
-            nodes, dnodes, sh = self.nodes(x)
-            res, jac, geometry = [], [], []
-            for view, sig in zip(self.views, self.sigma, strict=True):
-                g = view.geometry(nodes)
-                geometry.append(g)
-                scale = self.row_scale(view, sig)
-                res.append(g["res"] * scale)
-                jac.append(view.jacobian(g, nodes, dnodes) * scale[:, None])
-            r_p, j_p = self.prior_rows(x)
-            value = (np.concatenate(res + [r_p]), np.vstack(jac + [j_p]), sh, geometry)
-        self._key, self._value = key, value
-        return value
+            return np.full(n, 1e8), np.zeros((n, self.k)), None, None
+        res, jac, sh, geometry = self._value
+        scales = [self.row_scale(view, sig)
+                  for view, sig in zip(self.views, self.sigma, strict=True)]
+        r_p, j_p = self.prior_rows(x)
+        r = np.concatenate([v * c for v, c in zip(res, scales, strict=True)] + [r_p])
+        J = np.vstack([v * c[:, None] for v, c in zip(jac, scales, strict=True)] + [j_p])
+        return r, J, sh, geometry
 
     def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV, robust: bool = True,
             hold_clamp: bool = False):
@@ -539,7 +547,6 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
         # weights held (a common scale leaves the optimum where it is)
         ratio = sigma / pb.sigma
         pb.sigma = sigma
-        pb._key = None
         if not robust:
             continue
         moved = np.abs(x - x_before) / np.sqrt(np.maximum(np.diagonal(
