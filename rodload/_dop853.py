@@ -23,12 +23,12 @@ from scipy.integrate._ivp import dop853_coefficients as _coef
 _N_STAGES = _coef.N_STAGES
 _A_ROWS = [_coef.A[i, :i].copy() for i in range(_N_STAGES)]  # stage i's weights on K[:i]
 _B = _coef.B
-_C = _coef.C[:_N_STAGES]
+_C = _coef.C[:_N_STAGES].tolist()  # Python floats: the stage's s stays a float
 _E3 = _coef.E3
 _E5 = _coef.E5
 _D = _coef.D
 _A_EXTRA = [_coef.A[i, :i].copy() for i in range(_N_STAGES + 1, _coef.N_STAGES_EXTENDED)]
-_C_EXTRA = _coef.C[_N_STAGES + 1:]
+_C_EXTRA = _coef.C[_N_STAGES + 1:].tolist()
 _ERROR_EXPONENT = -1.0 / 8.0  # the error estimator's order 7, plus one
 _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 _MAX_STEPS = 100_000
