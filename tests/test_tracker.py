@@ -53,12 +53,12 @@ def test_the_warm_force_equals_the_cold_within_its_std(tracked):
     _, warm, cold = tracked
     z = np.array([(w.wrench - c.wrench) / c.std for w, c in zip(warm, cold, strict=True)])
     print("warm - cold in cold std\n", np.round(z, 2))
-    assert np.all(np.abs(z[:, :3]) < 2.0)  # measured at most 1.4
+    assert np.all(np.abs(z[:, :3]) < 2.0)  # measured at most 1.2
 
 
 @pytest.mark.xfail(strict=True, reason="with the clamp free the warm and the cold fit end at "
                    "different points of the clamp's slide along the rod, which moves the "
-                   "moment: measured up to 5.2 std in mx (docs/tracking.md, 'Accuracy')")
+                   "moment: measured up to 2.8 std in mx (docs/tracking.md, 'Accuracy')")
 def test_the_warm_moment_equals_the_cold_within_its_std(tracked):
     _, warm, cold = tracked
     z = np.array([(w.wrench - c.wrench) / c.std for w, c in zip(warm, cold, strict=True)])
@@ -76,7 +76,7 @@ def test_with_the_clamp_held_the_warm_wrench_equals_the_cold_within_its_std(sequ
         cold = estimate_from_images(images, cameras, ROD, fix_clamp=True)
         z.append((warm.wrench - cold.wrench) / cold.std)
     print("clamp held: warm - cold in cold std\n", np.round(z, 2))
-    assert np.all(np.abs(z) < 3.0)  # measured at most 1.46 (mx), most below 0.5
+    assert np.all(np.abs(z) < 3.0)  # measured at most 2.1 (mx), most below 0.5
 
 
 def test_each_frame_is_near_its_truth(tracked):
@@ -85,9 +85,9 @@ def test_each_frame_is_near_its_truth(tracked):
     err = np.array([w.wrench for w in warm]) - truth
     z = err / np.array([w.std for w in warm])
     print("warm - truth in std\n", np.round(z, 2))
-    assert np.all(np.abs(z[:, :3]) < 3.5)  # measured at most 1.7
-    # the moment drifts frame to frame by the warm optimum's offset: measured at most 0.92 %
-    # of it (5.6 std in mx at the last frame; cold fits of the same frames: 0.09 to 0.58 %,
+    assert np.all(np.abs(z[:, :3]) < 3.5)  # measured at most 1.3
+    # the moment drifts frame to frame by the warm optimum's offset: measured at most 0.68 %
+    # of it (1.8 std in mx at the last frame; cold fits of the same frames: 0.09 to 0.58 %,
     # within 2.3 std)
     rel = np.linalg.norm(err[:, 3:], axis=1) / np.linalg.norm(truth[:, 3:], axis=1)
     print("moment error / moment", np.round(rel, 4))
