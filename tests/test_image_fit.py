@@ -208,3 +208,37 @@ def test_the_rods_stated_uncertainty_enters_the_interval(scene, estimate):
     # the tip force scales with EI but for the weight: its rod part near 5 % of |f|
     print("rod std / |f|", rod_std[:3] / np.linalg.norm(FORCE))
     assert 0.04 < np.linalg.norm(rod_std[:3]) / np.linalg.norm(FORCE) < 0.06  # measured 5.0 %
+
+
+def test_the_jacobian_is_the_residuals_derivative(scene):
+    # central differences of the weighted residuals by every unknown, near the truth with
+    # the clamp slid and tilted: the analytic Jacobian (the forward model's variational
+    # equations through the projection, the feet's slide along their segments, the ends'
+    # taper) agrees to 1e-4 of each column, leaving out the ten rows (of 1832) where a
+    # sample's foot or nearest sample switches within the step, near the tip (a kink, not a
+    # slope); without the feet's slide the columns erred by 0.2 to 4 %
+    from rodload._kirchhoff_shooting import kirchhoff_shape_from_tip_wrench
+    from rodload.vision._image_fit import _ImageProblem
+
+    cameras, images, _ = scene
+    g = np.array([0.0, 0.0, -9.81])
+    pb = _ImageProblem(cameras, centrelines(cameras, images), ROD, g, np.zeros(3),
+                       np.array([1.0, 0.0, 0.0]), fix_clamp=False,
+                       prior=(0.5e-3, np.radians(1.0)), extensible=True,
+                       sigma=np.array([0.1, 0.1]))
+    truth = kirchhoff_shape_from_tip_wrench(ROD, FORCE, MOMENT, g, extensible=True)
+    x = pb.pack(truth.clamp_force, truth.clamp_moment, np.zeros(3), (1.0, 0.0, 0.0))
+    x[6:11] += (1e-4, -5e-5, 5e-5, 1e-3, -1e-3)
+    r, J, _, _ = pb.evaluate(x)
+    std = np.sqrt(np.diagonal(np.linalg.pinv(J.T @ J)))
+    err = np.empty_like(J)
+    for j in range(pb.k):
+        h = 1e-3 * std[j]
+        step = np.zeros(pb.k)
+        step[j] = h
+        err[:, j] = (pb.evaluate(x + step)[0] - pb.evaluate(x - step)[0]) / (2 * h) - J[:, j]
+    kinks = np.argsort(-np.abs(err).max(axis=1))[:10]
+    smooth = np.delete(err, kinks, axis=0)
+    rel = np.linalg.norm(smooth, axis=0) / np.linalg.norm(J, axis=0)
+    print("relative column error without the kinks", rel)
+    assert np.all(rel < 1e-4)  # measured below 2e-6
