@@ -37,7 +37,6 @@ Signal Processing I (1993), ch. 3 (the Cramer-Rao bound, `image_wrench_bound`).
 
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 
@@ -55,7 +54,7 @@ from rodload.vision._curve import FIT_STRIDE, NODE_PIXELS, node_count
 from rodload.vision._image_checks import view_flags
 from rodload.vision._multiview import missing_in_view
 from rodload.vision._sample_correlation import variance_inflation
-from rodload.vision._view_residuals import ViewResiduals
+from rodload.vision._view_residuals import ViewResiduals, calibration_jacobian
 
 CLAMP_POSITION_STD = 0.5e-3
 """[m] default standard deviation of the given clamp position per coordinate (the prior)."""
@@ -83,9 +82,6 @@ window."""
 TIP_STD_PX = 0.5
 """[px] standard deviation of the tip's residual (the samples' run past the tip: 0.7 to 1.4
 half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
-CALIBRATION_STEP = 1e-6
-"""Relative step of the central differences in the calibration parameters."""
-
 
 @dataclass(frozen=True)
 class ImageFitState:
@@ -428,31 +424,20 @@ def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray
                              weights: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """d(weighted residuals)/d(calibration vector) at x, and the calibration's covariance.
 
-    None when the cameras carry no covariance. Central differences of each camera's
-    parameters, only its own view's rows changing.
+    None when the cameras carry no covariance. The views' rows by
+    `_view_residuals.calibration_jacobian` (as the curve fit's points' covariance has them),
+    scaled as the fit's.
     """
-    cov = getattr(pb.cameras, "covariance", None)
-    if cov is None:
+    calibration = calibration_jacobian(pb.cameras, pb.views, nodes)
+    if calibration is None:
         return None
-    c0 = pb.cameras.calibration_vector()
-    names = pb.cameras.calibration_names()
-    D = np.zeros((pb.n_rows(), len(c0)))
+    D_views, cov = calibration
+    D = np.zeros((pb.n_rows(), D_views.shape[1]))  # the prior's rows do not move
     offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in pb.views])
-    for j, name in enumerate(names):
-        v = pb.cameras.names.index(name.rsplit(".", 1)[0])
-        h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
-        rows = []
-        for sign in (1.0, -1.0):
-            c = c0.copy()
-            c[j] += sign * h
-            # the view with the moved camera: its samples' trees are the same
-            view = copy.copy(pb.views[v])
-            view.camera = pb.cameras.with_calibration_vector(c)[v]
-            view._last = None
-            rows.append(view.geometry(nodes)["res"])
-        D[offsets[v]:offsets[v + 1], j] = ((rows[0] - rows[1]) / (2 * h)
-                                           * pb.row_scale(pb.views[v], pb.sigma[v]))
-    return D * np.sqrt(weights)[:, None], np.asarray(cov, dtype=float)
+    for v, view in enumerate(pb.views):
+        part = slice(offsets[v], offsets[v + 1])
+        D[part] = D_views[part] * pb.row_scale(view, pb.sigma[v])[:, None]
+    return D * np.sqrt(weights)[:, None], cov
 
 
 def _tip_jacobian(pb: _ImageProblem, sh: KirchhoffShape, x: np.ndarray) -> np.ndarray:
