@@ -13,6 +13,7 @@ from sim._dynamics import (
 from sim._equilibrium import RodEquilibrium, RodSamples
 from sim._exudyn_rod import DEFAULT_ELEMENTS
 from sim._loads import TipLoad
+from sim._random_rig import RigDraw, random_rig
 from sim._render import RenderOptions, render_rod, render_stereo, render_views
 from sim._rig import (
     Rig,
@@ -36,9 +37,11 @@ __all__ = [
     "Damping",
     "DynamicResult",
     "RenderOptions",
+    "RigDraw",
     "Rig",
     "StereoRig",
     "load_rig",
+    "random_rig",
     "render_calibration_views",
     "render_rod",
     "render_sequence",
