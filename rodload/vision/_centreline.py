@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from rodload.vision._matching import rod_polarity_and_threshold
 
@@ -35,6 +36,13 @@ SIGMA_FIRST = 1.5  # [px] smoothing of the first pass; kept when the rod is narr
 SIGMA_PER_HALF_WIDTH = 0.6  # Steger's condition for a bar profile: sigma >= w / sqrt(3)
 PIXEL_REACH = 0.6  # [px] a ridge centre this near a pixel's centre (per axis) is its sample
 LOCAL_PEAK = 3  # [coarse px] reach of the local peak contrast
+LOCAL_BACKGROUND = 15  # [coarse px] window of the background's local level (a median)
+UNEVEN_NOISE = 3.0  # a backdrop whose local level strays more noise levels is uneven
+WIDE_STEP = 1.4  # a rod locally this many times wider than its sigma suits: a finer pass
+WIDE_REACH = 12  # [px] reach of the local half-width (the widest rod's half-width)
+BLOB_HALF_WIDTHS = 5.0  # a region this many median half-widths deep is no rod ...
+BLOB_MIN_PX = 8.0  # [px] ... and at least this deep
+SPECK_FRACTION = 0.02  # on an uneven backdrop, regions below this of the largest are specks
 MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
 
 
@@ -63,6 +71,9 @@ class Centreline2D:
         Full-resolution pixels of the rod (above 0.3 of its local peak contrast and the
         detection threshold) (x, y) [px]: the rod's body, including where it has no ridge
         samples (a self-crossing, a stretch that runs along itself in the view).
+    local_half_width : ndarray, shape (n,) or None
+        The rod's apparent half-width where each sample lies [px] (it varies along the rod
+        with the distance from the camera); None: `half_width` everywhere.
     binary : bool
         The image is a silhouette (two grey levels about the rod): its samples' errors are
         the edge quantisation's, which vary along the rod, not noise.
@@ -80,6 +91,7 @@ class Centreline2D:
     image_size: tuple[int, int]
     rod_pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     binary: bool = False
+    local_half_width: np.ndarray | None = None
 
     @property
     def coarse(self) -> int:
@@ -137,6 +149,18 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     small = cv2.resize(img[COARSE // 2: hc * COARSE: COARSE, : wc * COARSE], (wc, hc),
                        interpolation=cv2.INTER_AREA)
     background, sign, half_contrast, noise = rod_polarity_and_threshold(small, min_pixels=20)
+    # an uneven backdrop (a lighting gradient, a texture): where the background's local
+    # level (a median over LOCAL_BACKGROUND coarse pixels, which the rod covers a small part
+    # of) differs from the median level by more than the rod's detection margin allows,
+    # the rod is told from the background by the local level instead
+    local_bg = _local_background(small, background, noise)
+    if local_bg is not None:
+        flat = np.clip(small.astype(np.int16) - local_bg + 128, 0, 255).astype(np.uint8)
+        _, sign, half_contrast, noise = rod_polarity_and_threshold(flat, min_pixels=20)
+        # the backdrop's texture finer than the median's window counts as noise here
+        rest = flat.astype(np.float32) - 128.0
+        noise = max(noise, 1.4826 * float(np.median(np.abs(rest - np.median(rest)))))
+        small, background = flat, 128.0
     if 2 * half_contrast < max(MIN_CONTRAST_NOISE * noise, 6.0):
         raise ValueError(f"view {view!r}: no rod visible (no contrast): the brightest and "
                          f"darkest parts differ from the background ({background:.0f}) by "
@@ -164,6 +188,10 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     n_lab, labels, stats, _ = cv2.connectedComponentsWithStats(box.astype(np.uint8), 8)
     keep = np.zeros(n_lab, dtype=bool)
     keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= MIN_SPECK
+    if local_bg is not None and n_lab > 2:
+        # on an uneven backdrop its brightest spots pass too: specks far smaller than the rod
+        keep[1:] &= (stats[1:, cv2.CC_STAT_AREA]
+                     >= SPECK_FRACTION * stats[1:, cv2.CC_STAT_AREA].max())
     box = keep[labels]
     coarse_mask = np.zeros((hc, wc), dtype=bool)
     coarse_mask[y0:y1, x0:x1] = box
@@ -180,7 +208,11 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     d = np.arange(COARSE)
     py = ((cy + y0)[:, None, None] * COARSE + d[None, :, None]).repeat(COARSE, 2).ravel()
     px = ((cx + x0)[:, None, None] * COARSE + d[None, None, :]).repeat(COARSE, 1).ravel()
-    values = sign * (img[py, px].astype(np.float32) - np.float32(background))
+    level = np.float32(background)
+    if local_bg is not None:  # the local level, per coarse pixel, on the full image's scale
+        level = (local_bg[np.minimum(py // COARSE, hc - 1), np.minimum(px // COARSE, wc - 1)]
+                 .astype(np.float32))
+    values = sign * (img[py, px].astype(np.float32) - level)
     # the rod's peak level: the brightest pixel of each coarse rod pixel, median over them
     block_max = values.reshape(len(cy), -1).max(axis=1)
     inside = box[cy, cx]
@@ -202,6 +234,14 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     if mask is not None:
         cand &= mask[py, px]
     rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
+    local_half, blob = _local_half_width(py, px, above)
+    if np.any(blob):
+        # far wider than the rod anywhere (the clamp's block, a mount, a blot): not rod
+        cand &= ~blob
+        coarse_mask[(py[blob] // COARSE).clip(0, hc - 1), (px[blob] // COARSE).clip(0, wc - 1)] \
+            = False
+        rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
+    local_half = local_half[cand]
     py, px, rel = py[cand], px[cand], local[cand] / peak
 
     sigma = SIGMA_FIRST
@@ -212,12 +252,89 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     if np.isfinite(want) and want > 1.15 * sigma:
         sigma = float(want)
         pts, nrm, strength = _steger(img, sign, py, px, sigma, rel)
+    # where the rod looks much wider than its median (a stretch near the camera), that
+    # sigma is too small for Steger's condition: the smoothed profile there has a flat top
+    # and two ridges along its edges instead of one at its centre. Those pixels' samples
+    # come from a pass whose sigma follows the local half-width (in steps of WIDE_STEP)
+    level = np.floor(np.log(np.maximum(SIGMA_PER_HALF_WIDTH * local_half / sigma, 1.0))
+                     / np.log(WIDE_STEP)).astype(int)
+    if np.any(level > 0) and len(pts):
+        keep = _samples_of_level(pts, py, px, level, 0)
+        parts = [(pts[keep], nrm[keep], strength[keep])]
+        for k in np.unique(level[level > 0]):
+            sel = level == k
+            q = _steger(img, sign, py[sel], px[sel], sigma * WIDE_STEP**k, rel[sel])
+            parts.append(q)
+        pts, nrm, strength = (np.concatenate([p[i] for p in parts]) for i in range(3))
     if len(pts) < 4:
         raise ValueError(f"view {view!r}: no rod centreline found ({len(pts)} ridge points)")
+    # each sample's local half-width: its nearest rod pixel's
+    near = cKDTree(np.column_stack([px, py])).query(pts)[1]
     return Centreline2D(points=pts, normals=nrm, strength=strength, half_width=half_width,
                         sigma=sigma, coarse_mask=coarse_mask, border=border,
                         image_size=(w, h), rod_pixels=rod_pixels,
-                        binary=bool(len(np.unique(values)) <= 2))
+                        binary=bool(len(np.unique(values)) <= 2),
+                        local_half_width=local_half[near])
+
+
+def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
+    """Each pixel's local half-width of the rod [px], and which pixels are of a blob.
+
+    The half-width: the largest distance to the rod's edge (the distance transform of the
+    pixels above half the local peak) within WIDE_REACH px of the pixel, plus half a pixel.
+    A blob: a region more than BLOB_HALF_WIDTHS times the median half-width deep (and
+    BLOB_MIN_PX) and its surroundings to that depth: no stretch of rod, seen end-on or
+    crossing itself, is that much wider than the rod.
+    """
+    if not np.any(above):
+        return np.zeros(len(py)), np.zeros(len(py), dtype=bool)
+    x0, y0 = int(px.min()), int(py.min())
+    shape = (int(py.max()) - y0 + 3, int(px.max()) - x0 + 3)
+    grid = np.zeros(shape, np.uint8)
+    grid[py[above] - y0 + 1, px[above] - x0 + 1] = 1
+    dist = cv2.distanceTransform(grid, cv2.DIST_L2, 3)
+    at = (py - y0 + 1, px - x0 + 1)
+    size = 2 * WIDE_REACH + 1
+    wide = cv2.dilate(dist, np.ones((size, size), np.uint8))
+    local = wide[at].astype(float) + 0.5
+    # the rod's typical half-width: the median depth along the medial axes (a blob's
+    # medial axis is short beside the rod's)
+    axis = (dist > 0) & (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8)))
+    typical = float(np.median(dist[axis])) + 0.5
+    deep = max(BLOB_HALF_WIDTHS * typical, BLOB_MIN_PX)
+    blob = np.zeros(len(py), dtype=bool)
+    if dist.max() > deep:
+        r = int(np.ceil(deep)) + 1
+        core = (dist > deep).astype(np.uint8)
+        grown = cv2.dilate(core, cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
+                                                           (2 * r + 1, 2 * r + 1)))
+        blob = grown[at].astype(bool)
+    return local, blob
+
+
+def _samples_of_level(pts: np.ndarray, py: np.ndarray, px: np.ndarray, level: np.ndarray,
+                      k: int) -> np.ndarray:
+    """Which samples `pts` lie on a pixel of `level` k (their pixel: the nearest one)."""
+    index = {(int(y), int(x)): i for i, (y, x) in enumerate(zip(py, px, strict=True))}
+    near = np.rint(pts).astype(int)
+    return np.array([level[index[(y, x)]] == k if (y, x) in index else True
+                     for x, y in near], dtype=bool)
+
+
+def _local_background(small: np.ndarray, background: float, noise: float):
+    """The background's local level on the reduced copy (int16), or None where it is even.
+
+    A median over LOCAL_BACKGROUND x LOCAL_BACKGROUND coarse pixels; None when it stays
+    within UNEVEN_NOISE noise levels (and 2 grey levels) of the median level everywhere,
+    so an even backdrop is thresholded on its single level as it always was.
+    """
+    k = min(LOCAL_BACKGROUND, 2 * (min(small.shape) // 2) - 1)
+    if k < 3:
+        return None
+    local = cv2.medianBlur(small, k).astype(np.int16)
+    if np.max(np.abs(local - background)) <= max(UNEVEN_NOISE * noise, 2.0):
+        return None
+    return local
 
 
 def _kernels(sigma: float) -> tuple[int, np.ndarray]:
