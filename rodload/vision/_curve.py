@@ -41,6 +41,8 @@ FIT_FTOL = 1e-6  # coefficients moves the tip by well under a micrometre
 MIN_NODES, MAX_NODES = 64, 600
 SMOOTH_ORDER = 3  # differences of this order of the tangent coefficients are penalised
 SMOOTH_WEIGHT = 20.0  # [px] per unit third difference of the tangent coefficients
+PRIOR_STD = 0.03  # the prior's belief: a third difference's standard deviation (a bend of
+#   radius R has about (KNOT_SPACING / R)^3: 0.027 at R = 40 mm)
 GAUGE_WEIGHT = 10.0  # [px] per unit of |v| - 1
 GROW_STEP_PX = 16.0  # [px] growth step of the starting curve in the view of finest scale
 GROW_GRID = (7, 5)  # directions per axis: over the cone, then around the best one
@@ -282,8 +284,8 @@ def fit_curve(cameras: CameraSet, centrelines: list[Centreline2D], start: CurveS
                    start.p0, start.coefficients[0] / np.linalg.norm(start.coefficients[0]))
     start = resample_state(start, model)
     stride = COARSE_STRIDE if coarse else FIT_STRIDE
-    views = [ViewResiduals(cam, c, fix_length, stride) for cam, c in zip(cameras, centrelines,
-                                                                  strict=True)]
+    views = [ViewResiduals(cam, c, fix_length, stride, fixed_start=fix_start)
+             for cam, c in zip(cameras, centrelines, strict=True)]
     # least_squares asks for the residuals at a trial point, then, if it takes the step,
     # for their Jacobian there: the residuals' geometry is kept for it, and the Jacobian is
     # not computed at trial points it rejects

@@ -29,6 +29,8 @@ from rodload.vision._curve import (
     OFF_CURVE_PX,
     PRIOR_HELD_FRACTION,
     PRIOR_HELD_SHARE,
+    PRIOR_STD,
+    SMOOTH_WEIGHT,
     SYSTEMATIC_MISFIT,
     UNRELIABLE_RMS_PX,
     CurveReconstruction,
@@ -407,7 +409,8 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     # points equally spaced in arc length, and their standard deviations
     s_out = np.linspace(0.0, state.length, n_points)
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
-    covariance = point_covariance(result, dnodes, s_nodes, s_out)
+    covariance = point_covariance(result, dnodes, s_nodes, s_out,
+                                  smooth_rows=_smooth_rows(result, model))
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -520,9 +523,7 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     ndarray, shape (n_nodes + 1,)
     """
     J = result.jac
-    n_reg = model.n_smooth_rows() + model.n_coef  # smoothness, then gauge rows, at the end
-    smooth = np.zeros(len(J), dtype=bool)
-    smooth[len(J) - n_reg:len(J) - n_reg + model.n_smooth_rows()] = True
+    smooth = _smooth_rows(result, model)
     h_prior = J[smooth].T @ J[smooth]
     h_views = J[~smooth].T @ J[~smooth]
     var = []
@@ -534,14 +535,29 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     return np.clip(np.nan_to_num(share, nan=0.0), 0.0, 1.0)
 
 
-def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
+def _smooth_rows(result, model) -> np.ndarray:
+    """Which rows of the fit's residuals are the smoothness prior's (bool, shape (rows,))."""
+    n = len(result.fun)
+    n_reg = model.n_smooth_rows() + model.n_coef  # smoothness, then gauge rows, at the end
+    smooth = np.zeros(n, dtype=bool)
+    smooth[n - n_reg:n - n_reg + model.n_smooth_rows()] = True
+    return smooth
+
+
+def point_covariance(result, dnodes, s_nodes, s_out, smooth_rows=None) -> np.ndarray:
     """Covariance of the output points from the Gauss-Newton covariance of the curve fit.
 
-    The fit's parameter covariance is sigma^2 (J^T J)^+ (J the residuals' Jacobian at the
-    optimum, sigma the samples' noise from the median absolute residual); the points, linear
-    interpolations of the nodes, have the Jacobian D = d points / d parameters, and their
-    covariance is D cov D^T. The errors it describes are smooth along the rod (the curve's
-    few parameters, its smoothness prior), not independent.
+    The fit's parameter covariance is the inverse of the views' information
+    J_v^T J_v / sigma^2 (J_v the Jacobian of the views' residuals at the optimum, sigma the
+    samples' noise from the median absolute residual) plus the smoothness prior's, a belief
+    of stated strength: each third difference of the tangent coefficients (`SMOOTH_WEIGHT`'s
+    rows, divided by it) has the standard deviation `PRIOR_STD`, so where the views leave
+    the shape open (a stretch in an epipolar plane, or running along itself in a view) the
+    points' deviation is the prior's, not the fit's pixel noise times its weight. Without
+    `smooth_rows`, sigma^2 (J^T J)^+ of every row. The points, linear interpolations of
+    the nodes, have the Jacobian D = d points / d parameters, and their covariance is
+    D cov D^T. The errors it describes are smooth along the rod (the curve's few
+    parameters, its smoothness prior), not independent.
 
     Parameters
     ----------
@@ -566,8 +582,12 @@ def point_covariance(result, dnodes, s_nodes, s_out) -> np.ndarray:
     # scale from the residuals of the samples (robust: MAD of the non-zero ones)
     nz = r[np.abs(r) > 0]
     sigma = 1.4826 * np.median(np.abs(nz)) if len(nz) else np.sqrt(2 * result.cost / dof)
-    jtj = J.T @ J
-    cov = sigma**2 * np.linalg.pinv(jtj, rcond=1e-12, hermitian=True)
+    if smooth_rows is None:
+        cov = sigma**2 * np.linalg.pinv(J.T @ J, rcond=1e-12, hermitian=True)
+    else:
+        views, prior = J[~smooth_rows], J[smooth_rows] / (SMOOTH_WEIGHT * PRIOR_STD)
+        info = views.T @ views / sigma**2 + prior.T @ prior
+        cov = np.linalg.pinv(info, rcond=1e-12, hermitian=True)
     idx = np.clip(np.searchsorted(s_nodes, s_out) - 1, 0, len(s_nodes) - 2)
     a = ((s_out - s_nodes[idx]) / (s_nodes[idx + 1] - s_nodes[idx]))[:, None, None]
     d = (1 - a) * dnodes[idx] + a * dnodes[idx + 1]  # (n, 3, n_par)

@@ -50,12 +50,16 @@ class ViewResiduals:
     """One view's centreline samples and the residuals of the curve against them."""
 
     def __init__(self, camera, centreline: Centreline2D, fixed_length: bool, stride: int = 1,
-                 ends: str = "pull"):
+                 ends: str = "pull", fixed_start: bool = True):
         if ends not in ("pull", "taper"):
             raise ValueError(f"ends: expected 'pull' or 'taper', got {ends!r}")
         self.ends = ends
         self.camera = camera
         self.fixed_length = fixed_length
+        # a curve of known length whose start is free (no clamp position) slides along the
+        # rod within the allowance at both ends: its ends then allow for the rounded end
+        # alone (its half-width there), not the pixel more
+        self.fixed_start = fixed_start
         self.c = centreline
         self.stride = stride
         self.q = centreline.points[::stride]
@@ -73,7 +77,13 @@ class ViewResiduals:
         # two stretches of the curve nearer than this in the view make one merged profile
         # whose ridge is the centre of neither: the rod's width and the ridge smoothing
         self.overlap_px = 2.0 * (half + centreline.sigma)
-        self.end_allowance = END_HALF_WIDTHS * half + END_EXTRA_PX
+        # the rounded end's samples run on about a half-width past it: the half-width where
+        # each sample lies (a rod end near the camera looks wider than the rod's median)
+        local = centreline.local_half_width
+        ends_half = (np.maximum(local[::stride], half) if local is not None
+                     and len(local) == len(centreline.points) else half)
+        self.end_allowance = END_HALF_WIDTHS * ends_half + END_EXTRA_PX
+        self.free_end_allowance = END_HALF_WIDTHS * ends_half
         self.taper_px = END_TAPER_HALF_WIDTHS * half
         self.tip_offset = TIP_OFFSET_HALF_WIDTHS * half
         self.tip_reach = TIP_REACH_PX + 4.0 * half
@@ -142,7 +152,8 @@ class ViewResiduals:
         e = u[seg + 1] - u[seg]
         e /= np.maximum(np.linalg.norm(e, axis=1), 1e-12)[:, None]
         along = np.einsum("ij,ij->i", e, diff)
-        allowance = self.end_allowance if self.fixed_length else 0.0
+        allowance = (0.0 if not self.fixed_length else self.end_allowance if self.fixed_start
+                     else self.free_end_allowance)
         pull = at_end & (np.abs(along) > allowance)
         # where the curve's projection runs along or across itself (two stretches within
         # overlap_px), the samples there are of the merged profile: their distance across
