@@ -559,6 +559,10 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     """
     import sim
 
+    if case["measurement"]["kind"] == "rig":
+        from scenarios._measure_rigs import measure_rig_case
+
+        return measure_rig_case(case)
     rod = truth_rod(case)
     try:
         eq = ground_truth(case, cache_dir)
@@ -642,6 +646,8 @@ def prepare_items(cases: list[dict]) -> list[dict]:
     """One representative case per ground-truth shape and per stereo rig and calibration."""
     items, seen = [], set()
     for case in cases:
+        if case["measurement"]["kind"] == "rig":
+            continue  # its shape and rig are drawn from its seed (`_measure_rigs`)
         key = shape_key(case)
         if key not in seen:
             seen.add(key)

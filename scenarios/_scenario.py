@@ -77,7 +77,7 @@ least-squares fit of the rod model, costs far more a case than the curvature met
 (`rodload bench --only estimate` times both); "image", the rod model fitted to the images,
 more again (a stereo case's rendering and reconstruction are the same order)."""
 WINDOWLESS_METHODS = ("bspline", "model", *IMAGE_METHODS)  # run with window None
-KINDS = ("exact", "noisy", "stereo")
+KINDS = ("exact", "noisy", "stereo", "rig")
 # rodload.vision.METHODS; a stereo case without the key is "epipolar", so that an epipolar
 # case's hash does not depend on the key
 RECONSTRUCTIONS = ("curve", "epipolar")
@@ -99,6 +99,9 @@ _MEASUREMENT_KEYS = {
     "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
                "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0,
                "reconstruction": "curve", "calibration_seed": 0},
+    # a random laboratory rig, shape and images drawn from the case's seed
+    # (`scenarios._measure_rigs`); max_size caps the image width [px]
+    "rig": {"n_points": 50, "max_size": 4000},
 }
 
 

@@ -41,7 +41,7 @@ seeds = 1
 
 STUDIES = {"fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_cantilevers",
            "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
-           "singular_configurations", "coverage_noise", "model_mismatch"}
+           "singular_configurations", "coverage_noise", "model_mismatch", "rig_robustness"}
 
 
 def write(tmp_path, text, name="s.toml"):
