@@ -56,12 +56,10 @@ def test_the_warm_force_equals_the_cold_within_its_std(tracked):
     assert np.all(np.abs(z[:, :3]) < 2.0)  # measured at most 1.4
 
 
-@pytest.mark.xfail(strict=True, reason="with the clamp free the warm and the cold fit end at "
-                   "different points of the clamp's slide along the rod, which moves the "
-                   "moment: measured up to 5.2 std in mx (docs/tracking.md, 'Accuracy')")
 def test_the_warm_moment_equals_the_cold_within_its_std(tracked):
     _, warm, cold = tracked
     z = np.array([(w.wrench - c.wrench) / c.std for w, c in zip(warm, cold, strict=True)])
+    print("warm - cold in cold std\n", np.round(z, 2))
     assert np.all(np.abs(z[:, 3:]) < 2.0)
 
 
