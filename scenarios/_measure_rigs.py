@@ -97,12 +97,12 @@ def _unit_perp_x(rng: np.random.Generator) -> np.ndarray:
 
 
 def draw_case(seed: int, *, silhouette: bool | None = None, clamp: str | None = None,
-              aim: str | None = None) -> RigCase:
-    """The case of `seed` (every choice from `numpy.random.default_rng(seed)`).
+              aim: str | None = None, max_size: int = 4000) -> RigCase:
+    """The case of `seed` (every choice from `numpy.random.default_rng([seed, 18])`).
 
     `silhouette`, `clamp` and `aim` fix those choices (None: half silhouettes, a third
     each of the clamp's pose, position, nothing; 20 % of rigs aimed at an epipolar
-    stretch, 15 % at an end-on one).
+    stretch, 15 % at an end-on one); `max_size` bounds the images' width [px].
     """
     import sim
 
@@ -125,7 +125,8 @@ def draw_case(seed: int, *, silhouette: bool | None = None, clamp: str | None = 
     s, points = np.asarray(eq.knot_s), np.asarray(eq.knot_positions)
     u = rng.random()
     aim = aim or ("epipolar" if u < 0.2 else "end-on" if u < 0.35 else "random")
-    rig, draw = sim.random_rig(points, rod.radius, int(rng.integers(2**31)), aim=aim)
+    rig, draw = sim.random_rig(points, rod.radius, int(rng.integers(2**31)), aim=aim,
+                               max_size=max_size)
     silhouette = bool(rng.random() < 0.5) if silhouette is None else silhouette
     show_clamp = bool(rng.random() < 0.25)
     if silhouette:
@@ -305,26 +306,12 @@ def outcome_table(rows: list[dict]) -> list[dict]:
 def measure_rig_case(case: dict) -> dict:
     """A study case of kind "rig" (`scenarios._scenario`): the case of its seed, scored.
 
-    The case's seed draws everything (`draw_case`); its measurement's ``max_size`` caps
-    the cameras' image width [px] (the rig is drawn as is, then every camera scaled down
-    to it with `sim.scaled_rig`'s rule, the rod's width in pixels with it). The result
-    has the study framework's layout: ``truth`` (the drawn wrench), ``measurement`` (the
-    row of `measure_case`) and one ``estimates`` row, method "reconstruction", carrying
-    the outcome.
+    The case's seed draws everything (`draw_case`), the images at most its measurement's
+    ``max_size`` wide [px]. The result has the study framework's layout: ``truth`` (the
+    drawn wrench), ``measurement`` (the row of `measure_case`) and one ``estimates`` row,
+    method "reconstruction", carrying the outcome.
     """
-    import sim
-
-    drawn = draw_case(int(case["seed"]))
-    cap = case["measurement"].get("max_size")
-    if cap and max(c.width for c in drawn.rig.cameras) > cap:
-        cams = [sim.scaled_rig(sim.Rig((c, c), ("a", "b")), min(1.0, cap / c.width)).cameras[0]
-                for c in drawn.rig.cameras]
-        rig = sim.Rig(tuple(cams), drawn.rig.names)
-        widths = tuple(w * min(1.0, cap / c.width)
-                       for w, c in zip(drawn.draw.width_px, drawn.rig.cameras, strict=True))
-        draw = type(drawn.draw)(vergence=drawn.draw.vergence, width_px=widths,
-                                aim=drawn.draw.aim, border=drawn.draw.border)
-        drawn = RigCase(**{**drawn.__dict__, "rig": rig, "draw": draw})
+    drawn = draw_case(int(case["seed"]), max_size=int(case["measurement"]["max_size"]))
     row = measure_case(drawn)
     rod = RODS[drawn.rod_name]
     force, moment = np.asarray(drawn.force), np.asarray(drawn.moment)

@@ -131,7 +131,8 @@ def _camera(points: np.ndarray, direction: np.ndarray, radius: float, width_px: 
 def random_rig(points: npt.ArrayLike, radius: float, seed: int, *,
                n_cameras: int | None = None, vergence_deg: float | None = None,
                width_px: float | None = None, size: int | None = None,
-               aim: str = "random", border: float = 0.2) -> tuple[Rig, RigDraw]:
+               aim: str = "random", border: float = 0.2,
+               max_size: int = 4000) -> tuple[Rig, RigDraw]:
     """A random laboratory rig around a rod's shape.
 
     Parameters
@@ -150,13 +151,15 @@ def random_rig(points: npt.ArrayLike, radius: float, seed: int, *,
         The rod's apparent width at the shape's centre [px]; None: uniform in [2, 15]
         (less where the shape would not fit in the image at that width).
     size : int, optional
-        The first camera's image width [px]; None: uniform in [1000, 4000]; the others'
-        within 30 % of it.
+        The first camera's image width [px]; None: uniform in [1000, max_size]; the
+        others' within 30 % of it (and within [1000, max_size]).
     aim : {"random", "epipolar", "end-on"}
         Where the first camera looks: any direction; so that a stretch of the rod lies in
         an epipolar plane of the first two cameras; along a stretch (end-on).
     border : float
         Chance that a view puts the clamp end near its image's border.
+    max_size : int
+        The widest image [px], 1000 to 4000.
 
     Returns
     -------
@@ -176,7 +179,9 @@ def random_rig(points: npt.ArrayLike, radius: float, seed: int, *,
         raise ValueError(f"n_cameras: expected 2 to 4, got {n}")
     verg = np.radians(vergence_deg if vergence_deg is not None else rng.uniform(20, 120))
     width = width_px if width_px is not None else rng.uniform(2.0, 15.0)
-    size0 = size if size is not None else int(rng.uniform(1000, 4000))
+    if not 1000 <= max_size <= 4000:
+        raise ValueError(f"max_size: expected 1000 to 4000 px, got {max_size!r}")
+    size0 = size if size is not None else int(rng.uniform(1000, max_size))
     tangent = np.diff(pts, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1)[:, None]
     k = int(rng.integers(len(tangent) // 3, len(tangent)))  # a stretch past the first third
@@ -201,7 +206,7 @@ def random_rig(points: npt.ArrayLike, radius: float, seed: int, *,
     cams, widths, borders = [], [], []
     for i, d in enumerate(dirs):
         s = size0 if i == 0 else int(size0 * rng.uniform(0.7, 1.3))
-        s = int(np.clip(s, 1000, 4000))
+        s = int(np.clip(s, 1000, max_size))
         b = bool(rng.random() < border)
         cam = _camera(pts, d, radius, width * rng.uniform(0.85, 1.15), s,
                       float(rng.choice(ASPECTS)), b, rng)

@@ -77,6 +77,7 @@ class RigRobustness(Study):
             lines.append(f"| {t['feature']} | {t['value']} | {t['cases']} | "
                          + " | ".join(str(t[o]) for o in OUTCOMES) + " |")
         n = summary["reconstructions"]
-        return [f"Outcomes of the curve reconstruction on {n} random cases (seeds "
-                f"{', '.join(str(s) for s in data.scenario.seeds[:3])}, ...; a case counts "
-                "once per feature):", "", *lines, ""]
+        seeds = data.scenario.seeds
+        return [f"Outcomes of the curve reconstruction on {n} random case"
+                f"{'' if n == 1 else 's'} (seeds {seeds[0]} to {seeds[-1]}; a case counts "
+                "once in each feature's rows):", "", *lines, ""]
