@@ -35,7 +35,7 @@ The format (every key checked; an error names the file, the key and what was exp
     clamp_offset = 0.0                # for estimators given the clamp pose
 
     [[measurement]]
-    kind = "exact" | "noisy" | "stereo"
+    kind = "exact" | "noisy" | "stereo" | "rig"
     n_points = 50                     # or a list (an axis)
     noise = [0.0, 1e-5]               # noisy: Gaussian sigma per coordinate [m]
     # stereo: rig (a preset: paper, biplane, trinocular; or a rig file's path),
@@ -44,6 +44,8 @@ The format (every key checked; an error names the file, the key and what was exp
     #         reconstruction = "curve" (default) | "epipolar" (the paper's Section II),
     #         calibration_seed = 0 (the seed of the rendered board views the rig is
     #         calibrated from; a list is an axis: the cases rest on several calibrations)
+    # rig: a random laboratory case drawn from the case's seed (`scenarios._measure_rigs`),
+    #      max_size = 4000 (the widest image [px])
     seeds = 2                         # optional: this table's own seeds (not an axis)
 
     [smoke]                           # a small version for the test suite
