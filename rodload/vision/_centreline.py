@@ -240,6 +240,9 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         cand &= ~blob
         coarse_mask[(py[blob] // COARSE).clip(0, hc - 1), (px[blob] // COARSE).clip(0, wc - 1)] \
             = False
+        # a blob at the image's border (the clamp's block) is no rod running off it
+        at = np.rint((border - 0.5 * (COARSE - 1)) / COARSE).astype(int)
+        border = border[coarse_mask[at[:, 1].clip(0, hc - 1), at[:, 0].clip(0, wc - 1)]]
         rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
     local_half = local_half[cand]
     py, px, rel = py[cand], px[cand], local[cand] / peak
