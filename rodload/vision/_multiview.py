@@ -411,6 +411,8 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
     covariance = point_covariance(result, dnodes, s_nodes, s_out,
                                   smooth_rows=_smooth_rows(result, model))
+    if model.fix_length and not model.fix_start:
+        covariance = covariance + _slide_covariance(cameras, lines, pos)
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -542,6 +544,26 @@ def _smooth_rows(result, model) -> np.ndarray:
     smooth = np.zeros(n, dtype=bool)
     smooth[n - n_reg:n - n_reg + model.n_smooth_rows()] = True
     return smooth
+
+
+def _slide_covariance(cameras, lines, points: np.ndarray) -> np.ndarray:
+    """The points' covariance from the curve's slide along the rod, without the clamp.
+
+    A curve of known length whose ends are both found in the images is placed along the rod
+    by where the rod's rounded image ends stop, which the samples fix to about the rod's
+    half-width (the allowance at each end, `ViewResiduals`): a slide uniform within a
+    half-width of the view that sees it finest, every point moving along its tangent
+    together, of variance (half-width [m])^2 / 3.
+
+    Returns
+    -------
+    ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    """
+    half = min(line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0])
+               for i, line in enumerate(lines) if np.isfinite(line.half_width))
+    t = np.gradient(points, axis=0)
+    t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t)
 
 
 def point_covariance(result, dnodes, s_nodes, s_out, smooth_rows=None) -> np.ndarray:
