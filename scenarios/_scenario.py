@@ -38,7 +38,7 @@ The format (every key checked; an error names the file, the key and what was exp
                                       # (`rodload.Rod.uniform_equivalent`)
 
     [[measurement]]
-    kind = "exact" | "noisy" | "stereo"
+    kind = "exact" | "noisy" | "stereo" | "rig"
     n_points = 50                     # or a list (an axis)
     noise = [0.0, 1e-5]               # noisy: Gaussian sigma per coordinate [m]
     # stereo: rig (a preset: paper, biplane, trinocular; or a rig file's path),
@@ -47,6 +47,8 @@ The format (every key checked; an error names the file, the key and what was exp
     #         reconstruction = "curve" (default) | "epipolar" (the paper's Section II),
     #         calibration_seed = 0 (the seed of the rendered board views the rig is
     #         calibrated from; a list is an axis: the cases rest on several calibrations)
+    # rig: a random laboratory case drawn from the case's seed (`scenarios._measure_rigs`),
+    #      max_size = 4000 (the widest image [px])
     seeds = 2                         # optional: this table's own seeds (not an axis)
     methods = ["kirchhoff", "image"]  # optional: this table's methods (of the scenario's)
 
@@ -81,7 +83,7 @@ least-squares fit of the rod model, costs far more a case than the curvature met
 (`rodload bench --only estimate` times both); "image", the rod model fitted to the images,
 more again (a stereo case's rendering and reconstruction are the same order)."""
 WINDOWLESS_METHODS = ("bspline", "model", *IMAGE_METHODS)  # run with window None
-KINDS = ("exact", "noisy", "stereo")
+KINDS = ("exact", "noisy", "stereo", "rig")
 # rodload.vision.METHODS; a stereo case without the key is "epipolar", so that an epipolar
 # case's hash does not depend on the key
 RECONSTRUCTIONS = ("curve", "epipolar")
@@ -103,6 +105,9 @@ _MEASUREMENT_KEYS = {
     "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
                "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0,
                "reconstruction": "curve", "calibration_seed": 0},
+    # a random laboratory rig, shape and images drawn from the case's seed
+    # (`scenarios._measure_rigs`); max_size caps the image width [px]
+    "rig": {"n_points": 50, "max_size": 4000},
 }
 
 

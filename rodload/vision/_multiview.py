@@ -31,6 +31,8 @@ from rodload.vision._curve import (
     OFF_CURVE_PX,
     PRIOR_HELD_FRACTION,
     PRIOR_HELD_SHARE,
+    PRIOR_STD,
+    SMOOTH_WEIGHT,
     SYSTEMATIC_MISFIT,
     UNRELIABLE_RMS_PX,
     CurveReconstruction,
@@ -503,7 +505,10 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     # points equally spaced in arc length, and their standard deviations
     s_out = np.linspace(0.0, state.length, n_points)
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
-    covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras)
+    covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras,
+                                  smooth_rows=_smooth_rows(result, model))
+    if model.fix_length and not model.fix_start:
+        covariance = covariance + _slide_covariance(cameras, lines, pos)
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -616,9 +621,7 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     ndarray, shape (n_nodes + 1,)
     """
     J = result.jac
-    n_reg = model.n_smooth_rows() + model.n_coef  # smoothness, then gauge rows, at the end
-    smooth = np.zeros(len(J), dtype=bool)
-    smooth[len(J) - n_reg:len(J) - n_reg + model.n_smooth_rows()] = True
+    smooth = _smooth_rows(result, model)
     h_prior = J[smooth].T @ J[smooth]
     h_views = J[~smooth].T @ J[~smooth]
     var = []
@@ -630,22 +633,56 @@ def prior_share(result, model, dnodes) -> np.ndarray:
     return np.clip(np.nan_to_num(share, nan=0.0), 0.0, 1.0)
 
 
-def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None,
-                     cameras=None) -> np.ndarray:
+def _smooth_rows(result, model) -> np.ndarray:
+    """Which rows of the fit's residuals are the smoothness prior's (bool, shape (rows,))."""
+    n = len(result.fun)
+    n_reg = model.n_smooth_rows() + model.n_coef  # smoothness, then gauge rows, at the end
+    smooth = np.zeros(n, dtype=bool)
+    smooth[n - n_reg:n - n_reg + model.n_smooth_rows()] = True
+    return smooth
+
+
+def _slide_covariance(cameras, lines, points: np.ndarray) -> np.ndarray:
+    """The points' covariance from the curve's slide along the rod, without the clamp.
+
+    A curve of known length whose ends are both found in the images is placed along the rod
+    by where the rod's rounded image ends stop, which the samples fix to about the rod's
+    half-width (the allowance at each end, `ViewResiduals`): a slide uniform within a
+    half-width of the view that sees it finest, every point moving along its tangent
+    together, of variance (half-width [m])^2 / 3.
+
+    Returns
+    -------
+    ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    """
+    half = min(line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0])
+               for i, line in enumerate(lines) if np.isfinite(line.half_width))
+    t = np.gradient(points, axis=0)
+    t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
+    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t)
+
+
+def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None, cameras=None,
+                     smooth_rows=None) -> np.ndarray:
     """Covariance of the output points: the curve fit's posterior, calibration included.
 
     The fit's parameters have the posterior covariance (J^T Lambda J)^+ (J the residuals'
-    Jacobian at the optimum, with the robust loss's weights): a view's sample rows have the
-    variance sigma_v^2 tau_v, its samples' robust noise times their variance inflation
-    (`variance_inflation`: samples closer than the blur are not independent), the
-    smoothness prior's rows sigma^2 (the median absolute residual of all rows, the scale the
-    prior was set against). Where the cameras carry a calibration covariance C, the fit's
-    sensitivity to the calibration, S = -(J^T J)^+ J^T D (D the rows' derivative by the
-    calibration, `calibration_jacobian`), adds S C S^T. The points, linear interpolations
-    of the nodes, have the Jacobian d = d points / d parameters, and their covariance is
-    d cov d^T. The errors it describes are smooth along the rod (the curve's few parameters,
-    its smoothness prior, the calibration), not independent. Without `views` (and `nodes`,
-    the fitted nodes) every row has the variance sigma^2 and the calibration is left out.
+    Jacobian at the optimum, with the robust loss's weights; Lambda the rows' inverse
+    variances): a view's sample rows have the variance sigma_v^2 tau_v, its samples' robust
+    noise times their variance inflation (`variance_inflation`: samples closer than the
+    blur are not independent); the smoothness prior is a belief of stated strength: each
+    third difference of the tangent coefficients (`SMOOTH_WEIGHT`'s rows, divided by it)
+    has the standard deviation `PRIOR_STD`, so where the views leave the shape open (a
+    stretch in an epipolar plane, or running along itself in a view) the points' deviation
+    is the prior's, not the fit's pixel noise times its weight; the other rows sigma^2 (the
+    median absolute residual of all rows). Where the cameras carry a calibration covariance
+    C, the fit's sensitivity to the calibration, S = -(J^T J)^+ J^T D (D the rows'
+    derivative by the calibration, `calibration_jacobian`), adds S C S^T. The points,
+    linear interpolations of the nodes, have the Jacobian d = d points / d parameters, and
+    their covariance is d cov d^T. The errors it describes are smooth along the rod (the
+    curve's few parameters, its smoothness prior, the calibration), not independent.
+    Without `views` (and `nodes`, the fitted nodes) the views' rows have the variance
+    sigma^2 and the calibration is left out; without `smooth_rows` the prior's rows too.
 
     Parameters
     ----------
@@ -663,6 +700,8 @@ def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None,
         The fitted nodes [m].
     cameras : CameraSet, optional
         The fit's cameras (their covariance, if any).
+    smooth_rows : ndarray of bool, shape (rows,), optional
+        Which of the fit's rows are the smoothness prior's (`_smooth_rows`).
 
     Returns
     -------
@@ -690,6 +729,8 @@ def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None,
             tau = variance_inflation(rn[inlier], where)
             variance[start:start + rows] = sigma_v**2 * tau
         start += rows
+    if smooth_rows is not None:
+        variance[smooth_rows] = (SMOOTH_WEIGHT * PRIOR_STD) ** 2
     info = J.T @ (J / variance[:, None])
     cov = np.linalg.pinv(info, rcond=1e-12, hermitian=True)
     calibration = None if views is None else calibration_jacobian(cameras, views, nodes)

@@ -22,6 +22,7 @@ from scenarios.studies.fig9_internal_moments import InternalMoments
 from scenarios.studies.fig11_cantilevers import Cantilevers
 from scenarios.studies.fig12_c_s_shapes import CSShapes
 from scenarios.studies.model_mismatch import ModelMismatch
+from scenarios.studies.rig_robustness import RigRobustness
 from scenarios.studies.sensitivity_noise_window import NoiseWindow
 from scenarios.studies.singular_configurations import SingularConfigurations
 from scenarios.studies.stepped_rods import SteppedRods
@@ -38,6 +39,7 @@ STUDIES: tuple[Study, ...] = (
     CoverageNoise(),
     ModelMismatch(),
     SteppedRods(),
+    RigRobustness(),
 )
 """The report's studies, in the order of its sections."""
 
