@@ -78,7 +78,13 @@ least-squares fit of the rod model, costs far more a case than the curvature met
 (`rodload bench --only estimate` times both); "image", the rod model fitted to the images,
 more again (a stereo case's rendering and reconstruction are the same order)."""
 WINDOWLESS_METHODS = ("bspline", "model", *IMAGE_METHODS)  # run with window None
-KINDS = ("exact", "noisy", "stereo")
+KINDS = ("exact", "noisy", "stereo", "dynamic", "dynamic_images")
+# kinds whose cases run the image methods (a stereo case's images, a moving rod's frames)
+IMAGE_KINDS = ("stereo", "dynamic_images")
+# the moving-rods study's kinds (scenarios/_measure_dynamic.py): frames of a load's motion
+DYNAMIC_KINDS = ("dynamic", "dynamic_images")
+DYNAMIC_ARCS = 401  # output points of a motion's simulation; a dynamic case's n_points - 1
+#                     divides DYNAMIC_ARCS - 1
 # rodload.vision.METHODS; a stereo case without the key is "epipolar", so that an epipolar
 # case's hash does not depend on the key
 RECONSTRUCTIONS = ("curve", "epipolar")
@@ -89,7 +95,7 @@ CASE_SCHEMA = 1
 _TOP_KEYS = {"title", "reproduces", "description", "rod", "gravity", "methods", "windows",
              "seeds", "record", "load", "measurement", "smoke", "elements", "model"}
 _LOAD_KEYS = {"name", "shape", "force", "moment", "mass", "natural_curvature", "mid_force",
-              "clamp_stiffness"}
+              "clamp_stiffness", "motion"}
 _MODEL_KEYS = {"name": None, "young_modulus_scale": 1.0, "self_weight": True,
                "clamp_angle": 0.0, "clamp_offset": 0.0}
 _SMOKE_KEYS = {"loads", "seeds", "windows", "methods", "measurement", "models"}
@@ -100,6 +106,13 @@ _MEASUREMENT_KEYS = {
     "stereo": {"n_points": 50, "rig": "paper", "pixel_noise": None, "blur": None,
                "resolution": 1.0, "stereo_angle": None, "calibration_error": 0.0,
                "reconstruction": "curve", "calibration_seed": 0},
+    # the moving-rods study (a load with a motion table): the exact points of each frame's
+    # shape at a camera's rate; its exposure [s] (None: half the frame period)
+    "dynamic": {"n_points": 51, "fps": 40.0, "exposure": None},
+    # the same rod rendered at the camera's rate with motion blur, tracked by the image fit
+    "dynamic_images": {"n_points": 50, "fps": 40.0, "exposure": None, "n_frames": 5,
+                       "rig": "paper", "pixel_noise": None, "blur": None, "resolution": 1.0,
+                       "stereo_angle": None, "calibration_error": 0.0, "calibration_seed": 0},
 }
 
 
@@ -255,6 +268,11 @@ def _load(path, i: int, table, gravity) -> dict:
     if "clamp_stiffness" in table:
         out["clamp_stiffness"] = _number(path, f"{where}.clamp_stiffness",
                                          table["clamp_stiffness"], positive=True)
+    if "motion" in table:  # the moving-rods study's load: scenarios/_motion.py
+        from scenarios._motion import motion_table
+
+        out["motion"] = motion_table(path, f"{where}.motion", table["motion"], _fail, _number,
+                                     _vector)
     return out
 
 
@@ -284,6 +302,10 @@ def _measurement_value(path, key, name, value):
         return _integer(path, key, value, minimum=5)
     if name == "calibration_seed":
         return _integer(path, key, value, minimum=0)
+    if name == "n_frames":
+        return _integer(path, key, value, minimum=1)
+    if name in ("fps", "exposure") and value is not None:
+        return _number(path, key, value, positive=True)
     if name == "rig":
         return _rig(path, key, value)
     if name == "reconstruction":
@@ -345,6 +367,10 @@ def _measurements(path, where: str, tables) -> tuple:
                 del setting["reconstruction"]  # the key's absence means epipolar
             if setting.get("calibration_seed") == 0:
                 del setting["calibration_seed"]  # the key's absence means seed 0
+            if kind == "dynamic" and (DYNAMIC_ARCS - 1) % (setting["n_points"] - 1):
+                raise _fail(path, f"{w}.n_points", f"a count n with n - 1 dividing "
+                            f"{DYNAMIC_ARCS - 1} (the motion's output points)",
+                            setting["n_points"])
             out.append((setting, seeds, methods))
     return tuple(out)
 
@@ -430,6 +456,11 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
         if own is not None and not set(own) <= set(methods):
             raise _fail(path, "measurement.methods",
                         f"methods of the scenario's {list(methods)}", list(own))
+    if any(m["kind"] in DYNAMIC_KINDS for m, _, _ in measurements):
+        for i, ld in enumerate(loads):
+            if "motion" not in ld:
+                raise _fail(path, f"load[{i}].motion", "a [load.motion] table (the "
+                            "measurements are of a moving rod)", None)
     models_raw = data.get("model", [])
     if not isinstance(models_raw, list):
         raise _fail(path, "model", "[[model]] tables", models_raw)
@@ -490,7 +521,7 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
 
 def _deterministic(measurement: dict) -> bool:
     """Whether a measurement has no randomness (its seed does not matter)."""
-    if measurement["kind"] == "exact":
+    if measurement["kind"] in ("exact", "dynamic"):
         return True
     return measurement["kind"] == "noisy" and measurement["noise"] == 0.0
 
@@ -515,7 +546,8 @@ def expand_cases(scenario: Scenario) -> list[dict]:
             seeds = scenario.seeds if own_seeds is None else own_seeds
             seeds = seeds[:1] if _deterministic(measurement) else seeds
             case_estimators = [e for e in estimators
-                               if (measurement["kind"] == "stereo" or e[0] not in IMAGE_METHODS)
+                               if (measurement["kind"] in IMAGE_KINDS
+                                   or e[0] not in IMAGE_METHODS)
                                and (own_methods is None or e[0] in own_methods)]
             for seed in seeds:
                 cases.append({

@@ -22,6 +22,7 @@ from scenarios.studies.fig9_internal_moments import InternalMoments
 from scenarios.studies.fig11_cantilevers import Cantilevers
 from scenarios.studies.fig12_c_s_shapes import CSShapes
 from scenarios.studies.model_mismatch import ModelMismatch
+from scenarios.studies.moving_rods import MovingRods
 from scenarios.studies.sensitivity_noise_window import NoiseWindow
 from scenarios.studies.singular_configurations import SingularConfigurations
 from scenarios.studies.vision_sensitivity import VisionSensitivity
@@ -36,6 +37,7 @@ STUDIES: tuple[Study, ...] = (
     SingularConfigurations(),
     CoverageNoise(),
     ModelMismatch(),
+    MovingRods(),
 )
 """The report's studies, in the order of its sections."""
 
