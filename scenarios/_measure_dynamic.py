@@ -194,7 +194,11 @@ def frame_times(fps: float, exposure: float, t0: float, window: float) -> np.nda
 
 
 def best_lag(times, values, truth, bound: float, grid: int = 201) -> float | None:
-    """The time shift tau [s] minimising sum_k (values_k - truth(times_k - tau))^2.
+    """The time shift tau [s] that best aligns a series with the truth.
+
+    tau minimises min_{a, b} sum_k (values_k - a - b truth(times_k - tau))^2: an offset and
+    a scale are fitted with it, so that a method's static bias (an error the same at every
+    frame) and an amplitude it over- or underestimates do not move the shift.
 
     Parameters
     ----------
@@ -224,7 +228,9 @@ def best_lag(times, values, truth, bound: float, grid: int = 201) -> float | Non
         raise ValueError(f"bound: expected a number > 0 [s], got {bound!r}")
 
     def cost(tau):
-        return float(np.sum((y - truth(t - tau)) ** 2))
+        g = np.column_stack([np.ones_like(t), truth(t - tau)])
+        coef = np.linalg.lstsq(g, y, rcond=None)[0]
+        return float(np.sum((y - g @ coef) ** 2))
 
     taus = np.linspace(-bound, bound, grid)
     costs = [cost(tau) for tau in taus]
@@ -359,6 +365,11 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
              "deflection_ratio": _deflection(motion.at(t0), rod.length)}
     info = {"fps": m["fps"], "exposure": e, "simulation": dict(motion.info)}
     bound = _lag_bound(case, motion.info)
+    # a window that sees less than a quarter of a sine's period (its slowest loads, the
+    # window centred on the sine's maximum) does not determine a shift
+    lag_note = None
+    if spec["kind"] == "sine" and spec["window"] < 0.25 / motion.info["frequency"]:
+        lag_note = "the window is shorter than a quarter of the load's period"
     along = _truth_along(case, f1)
     u = _direction(case)
     if m["kind"] == "dynamic_images":
@@ -371,14 +382,15 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
         for name in [n for n in ("mid", "blur", "image") if n in fr]:
             values = [float(np.asarray(f) @ u) if f is not None else np.nan
                       for f in fr[name]["force"]]
-            row[f"lag_{name}"] = best_lag(fr["time"], values, along, bound)
+            row[f"lag_{name}"] = None if lag_note else best_lag(fr["time"], values, along,
+                                                                 bound)
+        row["lag_note"] = lag_note
     return {"status": "ok", "reason": None,
             "result": {"truth": truth, "measurement": info, "estimates": estimates}}
 
 
 def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> list[dict]:
     import sim
-
     from scenarios._measure import _shape_cache
 
     m = case["measurement"]
@@ -411,7 +423,7 @@ def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> l
     for method, window_k in case["estimators"]:
         start = time.process_time()
         frames = []
-        for t, w, pts in per_frame:
+        for _, w, pts in per_frame:
             truth = _frame_truth(w, case, pts["mid"][-1])
             frames.append({name: _score_points(p, rod, gravity, method, window_k, truth)
                            for name, p in pts.items()})
@@ -447,7 +459,6 @@ def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> l
 
 def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
     import sim
-
     from rodload.vision import Tracker
     from scenarios._measure import _render_options, calibration, stereo_rig
 

@@ -258,8 +258,10 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
     if lag:
         fps_top = str(max(fps_all))
         lines += [f"Lag [ms] of each method's force series (mid-exposure shapes at "
-                  f"{float(fps_top):g} fps) behind the true tip force, the shift that best "
-                  "aligns them (least squares):", "",
+                  f"{float(fps_top):g} fps) behind the true tip force along the force's "
+                  "amplitude: the shift that best aligns them (least squares, with an offset "
+                  "and a scale fitted with it); empty where the window sees less than a "
+                  "quarter of the load's period:", "",
                   "| method | " + " | ".join(loads) + " |",
                   "| --- | " + " | ".join("---" for _ in loads) + " |"]
         for m in methods:
