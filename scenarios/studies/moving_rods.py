@@ -20,6 +20,7 @@ from scenarios.studies._common import COLOURS, METHOD_ORDER, Study, StudyData, p
 TABLE = "moving_rods"
 BREAK_EVEN = "moving_rods_break_even"
 TRACKER = "moving_rods_tracker"
+SERIES = "moving_rods_series"
 LEVELS = (1.0, 5.0)
 """The dynamic errors [%] whose crossing ratios f / f1 the report gives."""
 SHAPES = ("mid", "blur")
@@ -125,6 +126,32 @@ def _sine_series(table, method, fps, shape, key="dynamic_force_pct"):
     rows = sorted((t for t in table if t["motion"] == "sine" and t["method"] == method
                    and t["fps"] == fps and t["shape"] == shape), key=lambda t: t["ratio"])
     return [t["ratio"] for t in rows], [t[key] for t in rows]
+
+
+def force_series(rows: list[dict], loads: int = 2) -> list[dict]:
+    """The true and the `kirchhoff` (mid-exposure) tip force of the fastest sines' frames.
+
+    From the ``dynamic`` cases at the highest frame rate, for the `loads` sines of the
+    highest ratio that the tracker ran on too.
+    """
+    dyn = [r for r in rows if r["kind"] == "dynamic" and r["method"] == "kirchhoff"
+           and r["_truth"]["kind"] == "sine"]
+    tracked = {r["load"] for r in rows if r["kind"] == "dynamic_images"}
+    if not dyn:
+        return []
+    top = max(r["_measurement"]["fps"] for r in dyn)
+    dyn = sorted((r for r in dyn if r["_measurement"]["fps"] == top
+                  and (r["load"] in tracked or not tracked)),
+                 key=lambda r: -r["_truth"]["ratio"])[:loads]
+    out = []
+    for r in dyn:
+        fr = r["_est"]["frames"]
+        for k, t in enumerate(fr["time"]):
+            f = fr["mid"]["force"][k]
+            out.append({"load": r["load"], "fps": top, "time": t,
+                        "fz_true": fr["wrench_true"][k][2],
+                        "fz": None if f is None else f[2]})
+    return out
 
 
 def break_even_table(table: list[dict]) -> list[dict]:
@@ -283,43 +310,57 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
     return lines
 
 
-def moving_figure(table: list[dict], tracker: list[dict], path: Path) -> None:
-    """Dynamic force error against f / f1 (per method; per frame rate) and the tracker."""
+def _positive(x, y):
+    keep = [i for i, v in enumerate(y) if v is not None and v > 0]
+    return [x[i] for i in keep], [y[i] for i in keep]
+
+
+def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
+                  path: Path) -> None:
+    """Dynamic force error against f / f1 (per method; per frame rate) and the tracker.
+
+    `series` are the rows of `force_series` (the truth and `kirchhoff` at the highest
+    frame rate) for the loads the third panel shows beside the tracked frames.
+    """
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     fps_all = sorted({t["fps"] for t in table})
     top = max(fps_all) if fps_all else None
     ax = axes[0]
     for m in _methods(table):
-        x, y = _sine_series(table, m, top, "mid")
+        x, y = _positive(*_sine_series(table, m, top, "mid"))
         if x:
             ax.plot(x, y, "o-", color=COLOURS.get(m), label=m)
     ax.set_title(f"mid-exposure shape ({top:g} fps frames)" if top else "")
     ax = axes[1]
     for fps, style in zip(fps_all, ("s--", "^-.", "o-"), strict=False):
         for m in ("kirchhoff", "model"):
-            x, y = _sine_series(table, m, fps, "blur")
+            x, y = _positive(*_sine_series(table, m, fps, "blur"))
             if x:
                 ax.plot(x, y, style, color=COLOURS.get(m), label=f"{m}, {fps:g} fps")
     ax.set_title("exposure-averaged shape (half-period exposure)")
     for ax in axes[:2]:
         ax.set_xscale("log")
-        ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_yscale("log")
         for level in LEVELS:
             ax.axhline(level, color="0.6", lw=0.8, ls=":")
         ax.set_xlabel("f / f1")
         ax.set_ylabel("dynamic force error [%]")
         ax.legend(fontsize=7)
     ax = axes[2]
-    for load in dict.fromkeys(t["load"] for t in tracker):
-        rows = [t for t in tracker if t["load"] == load]
-        tt = [t["time"] for t in rows]
-        line, = ax.plot(tt, [t["fz_true"] for t in rows], "-", label=f"{load}: true fz")
-        ax.plot(tt, [np.nan if t["fz"] is None else t["fz"] for t in rows], "o",
-                color=line.get_color(), label=f"{load}: tracked fz")
+    for load in dict.fromkeys(t["load"] for t in series):
+        rows = [t for t in series if t["load"] == load]
+        line, = ax.plot([t["time"] for t in rows], [t["fz_true"] for t in rows], "-",
+                        label=f"{load}: true")
+        ax.plot([t["time"] for t in rows], [t["fz"] for t in rows], "--",
+                color=line.get_color(), label=f"{load}: kirchhoff, exact points")
+        tracked = [t for t in tracker if t["load"] == load]
+        ax.plot([t["time"] for t in tracked],
+                [np.nan if t["fz"] is None else t["fz"] for t in tracked], "o",
+                color=line.get_color(), label=f"{load}: tracker, images")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("tip force fz [N]")
-    ax.set_title("tracker on rendered frames")
+    ax.set_title("the fastest two sines, mid-exposure")
     if tracker:
         ax.legend(fontsize=7)
     fig.tight_layout()
@@ -341,13 +382,16 @@ class MovingRods(Study):
         """The dynamic errors, the break-even ratios and the tracked frames."""
         table = dynamic_table(data.rows)
         return {TABLE: table, BREAK_EVEN: break_even_table(table),
-                TRACKER: tracker_table(data.rows)}
+                TRACKER: tracker_table(data.rows), SERIES: force_series(data.rows)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
         """The dynamic errors against f / f1 and the tracker's series (`moving_figure`)."""
-        moving_figure(tables[TABLE], tables[TRACKER], out / f"{TABLE}.png")
+        tracker = [t for t in tables[TRACKER] if t["load"] in
+                   {s["load"] for s in tables[SERIES]}]
+        moving_figure(tables[TABLE], tracker, tables[SERIES], out / f"{TABLE}.png")
         return [f"![moving rods]({TABLE}.png) ([table]({TABLE}.csv), "
-                f"[break-even]({BREAK_EVEN}.csv), [tracker]({TRACKER}.csv))"]
+                f"[break-even]({BREAK_EVEN}.csv), [tracker]({TRACKER}.csv), "
+                f"[series]({SERIES}.csv))"]
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
