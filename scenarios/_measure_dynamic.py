@@ -243,6 +243,27 @@ def best_lag(times, values, truth, bound: float, grid: int = 201) -> float | Non
     return float(res.x)
 
 
+def lag_undetermined(motion: dict, times, frequency: float | None) -> str | None:
+    """Why a series' frames do not determine its lag, or None when they do.
+
+    With an offset and a scale fitted beside the shift (`best_lag`), frames that span less
+    than a quarter of a sine's period see nearly a parabola or a line, and frames of a ramp
+    that do not reach past its end by a quarter of its duration see a line: a shift of
+    either is an offset.
+    """
+    t = np.asarray(times, float)
+    if len(t) < 3:
+        return "fewer than 3 frames"
+    if motion["kind"] == "sine":
+        if t[-1] - t[0] < 0.25 / frequency:
+            return "the frames span less than a quarter of the load's period"
+        return None
+    end = motion["start"] + motion["duration"]
+    if t[-1] < end + motion["duration"] / 4 or t[0] > motion["start"]:
+        return "the frames do not cover the ramp's start and end"
+    return None
+
+
 def _direction(case: dict) -> np.ndarray:
     f = np.asarray(case["load"]["motion"]["force"], float)
     n = float(np.linalg.norm(f))
@@ -365,11 +386,6 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
              "deflection_ratio": _deflection(motion.at(t0), rod.length)}
     info = {"fps": m["fps"], "exposure": e, "simulation": dict(motion.info)}
     bound = _lag_bound(case, motion.info)
-    # a window that sees less than a quarter of a sine's period (its slowest loads, the
-    # window centred on the sine's maximum) does not determine a shift
-    lag_note = None
-    if spec["kind"] == "sine" and spec["window"] < 0.25 / motion.info["frequency"]:
-        lag_note = "the window is shorter than a quarter of the load's period"
     along = _truth_along(case, f1)
     u = _direction(case)
     if m["kind"] == "dynamic_images":
@@ -379,6 +395,7 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
                                    cache_dir)
     for row in estimates:
         fr = row["frames"]
+        lag_note = lag_undetermined(spec, fr["time"], motion.info["frequency"])
         for name in [n for n in ("mid", "blur", "image") if n in fr]:
             values = [float(np.asarray(f) @ u) if f is not None else np.nan
                       for f in fr[name]["force"]]

@@ -144,3 +144,28 @@ def test_the_motion_is_simulated_once_and_read_back(small_store):
     assert again.info == first.info
     np.testing.assert_array_equal(again.positions, first.positions)
     assert len(list((cache / "motions").glob("*.npz"))) == 1
+
+
+def test_a_lag_needs_frames_that_determine_it():
+    from scenarios._measure_dynamic import lag_undetermined
+
+    sine = {"kind": "sine"}
+    assert lag_undetermined(sine, [0.0, 0.1, 0.2], 4.0) is None  # 0.2 s of a 0.25 s period
+    assert "quarter" in lag_undetermined(sine, [0.0, 0.02, 0.04], 4.0)
+    assert lag_undetermined(sine, [0.0, 0.1], 4.0) == "fewer than 3 frames"
+    ramp = {"kind": "ramp", "start": 0.05, "duration": 0.1}
+    assert lag_undetermined(ramp, [0.05, 0.1, 0.2], None) is None
+    assert "ramp's start and end" in lag_undetermined(ramp, [0.05, 0.1, 0.15], None)
+
+
+def test_the_section_states_f1_and_the_counts(small_store):
+    scenario, stored, _ = small_store
+    rows, failures = flat_rows(scenario, stored)
+    data = StudyData(scenario, rows, failures)
+    study = MovingRods()
+    summary = study.summarise(data)
+    lines = study.results(data, summary, study.tables(data))
+    text = "\n".join(lines)
+    assert "f1 = 13.17 Hz unloaded" in text
+    assert "Frames per load: 4 at 15 fps" in text
+    assert "| sine-0.3 | 0.3 |" in text

@@ -287,8 +287,9 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
         lines += [f"Lag [ms] of each method's force series (mid-exposure shapes at "
                   f"{float(fps_top):g} fps) behind the true tip force along the force's "
                   "amplitude: the shift that best aligns them (least squares, with an offset "
-                  "and a scale fitted with it); empty where the window sees less than a "
-                  "quarter of the load's period:", "",
+                  "and a scale fitted with it); empty where the frames do not determine it "
+                  "(they span less than a quarter of a sine's period, or do not cover a "
+                  "ramp's start and end):", "",
                   "| method | " + " | ".join(loads) + " |",
                   "| --- | " + " | ".join("---" for _ in loads) + " |"]
         for m in methods:
