@@ -9,7 +9,7 @@
 one that covers less.
 """
 
-from scenarios._measure import measure_case, prepare, prepare_items
+from scenarios._cases import measure_case, prepare, prepare_items
 from scenarios._report import PartialReportRefused, write_report
 from scenarios._runner import (
     InfrastructureError,

@@ -38,10 +38,9 @@ import numpy as np
 import rodload
 from rodload import Rod
 from scenarios._geometry import distance_to_polyline, modified_rig_values, rigidly_aligned
-from scenarios._measure_dynamic import measure_dynamic_case, motion_key, simulate_motion
 from scenarios._measure_images import image_bound, image_row
 from scenarios._runner import InfrastructureError
-from scenarios._scenario import DYNAMIC_KINDS, IMAGE_METHODS
+from scenarios._scenario import IMAGE_METHODS
 from scenarios._scores import _plain, score, uncertainty
 
 DEFAULT_CACHE = Path(os.environ.get("RODLOAD_CACHE", Path.home() / ".cache" / "rodload"))
@@ -572,8 +571,6 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
     """
     import sim
 
-    if case["measurement"]["kind"] in DYNAMIC_KINDS:  # a moving rod's frames
-        return measure_dynamic_case(case, cache_dir)
     rod = truth_rod(case)
     try:
         eq = ground_truth(case, cache_dir)
@@ -657,18 +654,6 @@ def prepare_items(cases: list[dict]) -> list[dict]:
     """One representative case per ground-truth shape and per stereo rig and calibration."""
     items, seen = [], set()
     for case in cases:
-        if case["measurement"]["kind"] in DYNAMIC_KINDS:  # one simulation per load's motion
-            key = "motion" + motion_key(case)
-            if key not in seen:
-                seen.add(key)
-                items.append({"what": "motion", "case": case})
-            if "rig" not in case["measurement"]:  # exact points of the motion
-                continue
-            rkey = "rig" + _calibration_key(case["measurement"])
-            if rkey not in seen:
-                seen.add(rkey)
-                items.append({"what": "calibration", "case": case})
-            continue
         key = shape_key(case)
         if key not in seen:
             seen.add(key)
@@ -685,7 +670,5 @@ def prepare(item: dict, cache_dir=DEFAULT_CACHE) -> None:
     """Solve one shape into the shared cache, or calibrate one rig (see `prepare_items`)."""
     if item["what"] == "shape":
         ground_truth(item["case"], cache_dir)
-    elif item["what"] == "motion":
-        simulate_motion(item["case"], cache_dir)
     else:
         calibration(item["case"]["measurement"], cache_dir)

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from rodload import Rod
+from scenarios._measure import _estimate, _render_options, _shape_cache, calibration, stereo_rig
 from scenarios._motion import first_frequency, tip_load, window_start
 from scenarios._scenario import DYNAMIC_ARCS
 
@@ -284,14 +285,13 @@ def _truth_along(case: dict, f1: float):
 
 
 def _score_points(points, rod, gravity, method, window, truth) -> dict:
-    from scenarios._measure import _estimate
-
     row = _estimate(points, rod, gravity, method, window, None, truth, [],
                     with_uncertainty=False)
     if not row.get("ok"):
         return {"ok": False, "reason": row.get("reason")}
     return {"ok": True, "force": row["force"], "moment": row["moment"],
-            "force_pct": row["force_pct"], "moment_pct": row["moment_pct"]}
+            "force_pct": row["force_pct"], "moment_pct": row["moment_pct"],
+            "force_err": row["force_err"], "moment_err": row["moment_err"]}
 
 
 def _series(frames: list[dict], name: str, key: str) -> list:
@@ -408,8 +408,6 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
 
 def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> list[dict]:
     import sim
-    from scenarios._measure import _shape_cache
-
     m = case["measurement"]
     mids = frame_times(m["fps"], e, t0, window)
     step = (DYNAMIC_ARCS - 1) // (m["n_points"] - 1)
@@ -448,7 +446,8 @@ def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> l
                   "wrench_true": [np.asarray(w).tolist() for _, w, _ in per_frame]}
         for name in ("mid", "blur", "static"):
             series[name] = {k: _series(frames, name, k)
-                            for k in ("force_pct", "moment_pct", "force", "moment")}
+                            for k in ("force_pct", "moment_pct", "force", "moment",
+                                      "force_err", "moment_err")}
         row = {"method": method, "window": window_k, "frames": series,
                "ok": all(f[n]["ok"] for f in frames for n in f),
                "reason": next((f[n]["reason"] for f in frames for n in f if not f[n]["ok"]),
@@ -469,15 +468,35 @@ def _scored_frames(case, motion, load, rod, e, t0, window, info, cache_dir) -> l
             row[f"force_pct_{name}"] = _max(series[name]["force_pct"])
         row["force_pct_static"] = _max(series["static"]["force_pct"])
         row["force_pct"] = row["force_pct_mid"]
+        row["moment_pct"] = _max(series["mid"]["moment_pct"])
+        row["force_err"] = _max(series["mid"]["force_err"])
+        row["moment_err"] = _max(series["mid"]["moment_err"])
+        row.update(_verdict(per_frame, series, rod, gravity, method, window_k, case))
         rows.append(row)
     info["seconds"] = seconds
     return rows
 
 
+def _verdict(per_frame, series, rod, gravity, method, window, case) -> dict:
+    """The estimate's own verdict (reliable, flags) on its worst mid-exposure frame.
+
+    The frame of the largest mid-exposure force error; one estimate with its uncertainty
+    (a covariance costs up to 3 n + 1 estimates, too many for every frame).
+    """
+    errors = [-1.0 if v is None else v for v in series["mid"]["force_pct"]]
+    if not errors or max(errors) < 0:
+        return {"reliable": None, "flags": [], "verdict_frame": None}
+    k = int(np.argmax(errors))
+    t, w, pts = per_frame[k]
+    row = _estimate(pts["mid"], rod, gravity, method, window, None,
+                    _frame_truth(w, case, pts["mid"][-1]), [], with_uncertainty=True)
+    return {"reliable": bool(row.get("reliable")) if row.get("ok") else None,
+            "flags": list(row.get("flags") or []), "verdict_frame": k}
+
+
 def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
     import sim
     from rodload.vision import Tracker
-    from scenarios._measure import _render_options, calibration, stereo_rig
 
     m = case["measurement"]
     rig = stereo_rig(m)
@@ -496,7 +515,8 @@ def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
         series = {"time": [float(t) for t in mids],
                   "wrench_true": [load.wrench(float(t)).tolist() for t in mids],
                   "image": {"force_pct": [], "moment_pct": [], "force": [], "moment": [],
-                            "reliable": [], "warm": [], "reason": []}}
+                            "force_err": [], "moment_err": [], "reliable": [], "warm": [],
+                            "reason": []}}
         img = series["image"]
         for images, t in zip(frames, mids, strict=True):
             est = tracker.update(images)
@@ -511,11 +531,14 @@ def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
                 truth = _frame_truth(w, case, motion.at(float(t))[-1])
                 sc = score(est.force, est.moment, *truth)
                 img["force_pct"].append(sc["force_pct"])
+                img["force_err"].append(sc["force_err"])
+                img["moment_err"].append(sc["moment_err"])
                 img["moment_pct"].append(sc["moment_pct"])
                 img["force"].append(np.asarray(est.force).tolist())
                 img["moment"].append(np.asarray(est.moment).tolist())
             else:
-                for k in ("force_pct", "moment_pct", "force", "moment"):
+                for k in ("force_pct", "moment_pct", "force", "moment", "force_err",
+                          "moment_err"):
                     img[k].append(None)
         rows.append({"method": method, "window": None, "frames": series,
                      "ok": all(r is None for r in img["reason"]),
@@ -523,5 +546,9 @@ def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
                      "no_estimate_frames": sum(r is not None for r in img["reason"]),
                      "force_pct": _max(img["force_pct"]),
                      "moment_pct": _max(img["moment_pct"]),
+                     "force_err": _max(img["force_err"]), "moment_err": _max(img["moment_err"]),
+                     "reliable": all(v is True for v in img["reliable"]),
+                     "flags": sorted({f"frame {k}: not reliable" for k, v in
+                                      enumerate(img["reliable"]) if v is False}),
                      "time": time.process_time() - start})
     return rows

@@ -6,8 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenarios import ResultStore, ScenarioError, case_hash, load_scenario, run_cases
-from scenarios._measure import measure_case, prepare, prepare_items
+from scenarios import (
+    ResultStore,
+    ScenarioError,
+    case_hash,
+    load_scenario,
+    measure_case,
+    prepare,
+    prepare_items,
+    run_cases,
+)
 from scenarios._measure_dynamic import _read, best_lag, frame_times
 from scenarios.studies import StudyData, flat_rows
 from scenarios.studies.moving_rods import MovingRods, break_even

@@ -41,7 +41,7 @@ seeds = 1
 
 STUDIES = {"fig5_fig6_simulated_rods", "fig9_internal_moments", "fig11_cantilevers",
            "fig12_c_s_shapes", "sensitivity_noise_window", "vision_sensitivity",
-           "singular_configurations", "coverage_noise", "model_mismatch"}
+           "singular_configurations", "coverage_noise", "model_mismatch", "moving_rods"}
 
 
 def write(tmp_path, text, name="s.toml"):
@@ -106,7 +106,8 @@ def test_case_hash_is_stable_and_content_addressed(tmp_path):
     (("force = [0.0, 0.1, 0.0]", "force = [0.0, 0.1]"),
      r"load\[0\]\.force: expected a list of 3 numbers, got \[0\.0, 0\.1\]"),
     (('kind = "exact"', 'kind = "lidar"'),
-     r"measurement\[0\]\.kind: expected one of \['exact', 'noisy', 'stereo'\], got 'lidar'"),
+     r"measurement\[0\]\.kind: expected one of \['exact', 'noisy', 'stereo', 'dynamic', "
+     r"'dynamic_images'\], got 'lidar'"),
     (("noise = [0.0, 1e-5]", "noise = [0.0, -1e-5]"),
      r"measurement\[1\]\.noise: expected a number >= 0.0, got -1e-05"),
     (("windows = [2, \"default\"]", "windows = [0]"),
