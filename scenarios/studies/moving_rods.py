@@ -199,6 +199,9 @@ def summary_of(rows: list[dict]) -> dict:
             lags.setdefault(t["method"], {}).setdefault(t["load"], {})[str(t["fps"])] = \
                 t["lag_ms"]
     out["lag_ms"] = lags
+    out["lag_one_mode_ms"] = {
+        load: one_mode_lag(v["frequency"], out["loaded_f1"], out["f1"], out["damping_ratio"])
+        for load, v in loads.items() if v["motion"] == "sine" and out["loaded_f1"]}
     tracker = {}
     for r in rows:
         if r["kind"] != "dynamic_images":
@@ -217,6 +220,18 @@ def summary_of(rows: list[dict]) -> dict:
             "lag_ms": None if est.get("lag_image") is None else 1e3 * est["lag_image"]}
     out["tracker"] = tracker
     return out
+
+
+def one_mode_lag(frequency: float, loaded_f1: float, f1: float, zeta: float) -> float:
+    """The lag [ms] of a damped one-mode oscillator of frequency `loaded_f1` behind a sine.
+
+    phi = atan2(2 zeta_l r, 1 - r^2) / (2 pi f), r = f / loaded_f1, with the damping ratio
+    at the loaded frequency zeta_l = zeta loaded_f1 / f1 (stiffness-proportional damping:
+    the ratio grows with the frequency).
+    """
+    r = frequency / loaded_f1
+    zeta_l = zeta * loaded_f1 / f1
+    return 1e3 * math.atan2(2 * zeta_l * r, 1 - r * r) / (2 * math.pi * frequency)
 
 
 def _cell(v, digits=3) -> str:
@@ -295,6 +310,10 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
         for m in methods:
             lines.append(f"| {m} | " + " | ".join(_cell(lag.get(m, {}).get(ld, {})
                                                         .get(fps_top)) for ld in loads) + " |")
+        one = summary.get("lag_one_mode_ms") or {}
+        if one:
+            lines.append("| one damped mode at the loaded f1 | "
+                         + " | ".join(_cell(one.get(ld)) for ld in loads) + " |")
         lines.append("")
     if summary["tracker"]:
         lines += ["The tracker (the image fit, warm-started) on rendered, motion-blurred "
@@ -314,6 +333,41 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
 def _positive(x, y):
     keep = [i for i, v in enumerate(y) if v is not None and v > 0]
     return [x[i] for i in keep], [y[i] for i in keep]
+
+
+def discussion_paragraphs(summary: dict) -> list[str]:
+    """Paragraphs from the summary: the break-even ratios and the exposure's effect.
+
+    The ratios at the highest frame rate on the mid-exposure shape, beside the loaded
+    frequency; the exposure-averaged shape's at the lowest.
+    """
+    be = [b for b in summary["break_even"] if b["what"] == "force"]
+    if not be:
+        return []
+    fps_all = sorted({b["fps"] for b in be})
+    top, low = fps_all[-1], fps_all[0]
+
+    def ratio(method, fps, shape, level):
+        b = next((b for b in be if (b["method"], b["fps"], b["shape"], b["level_pct"])
+                  == (method, fps, shape, level)), None)
+        return "no value" if b is None else _ratio_cell(b)
+
+    methods = _methods(be)
+    parts = [f"{m} at f / f1 = {ratio(m, top, 'mid', 1.0)} (1 %) and "
+             f"{ratio(m, top, 'mid', 5.0)} (5 %)" for m in methods]
+    text = ("On the mid-exposure shape the dynamic force error passes 1 % and 5 %: "
+            + "; ".join(parts) + ".")
+    if summary.get("loaded_f1") and summary.get("f1"):
+        k = summary["f1"] / summary["loaded_f1"]
+        text += (f" Against the loaded rod's first frequency ({summary['loaded_f1']:.4g} Hz) "
+                 f"these ratios are {k:.3g} times as large.")
+    blur = [f"{m} {ratio(m, low, 'blur', 1.0)} / {ratio(m, low, 'blur', 5.0)}"
+            for m in methods]
+    text2 = (f"At {low:g} fps, exposed half the frame period, the exposure-averaged shape "
+             "moves the 1 % / 5 % ratios to " + "; ".join(blur) + " (the average over the "
+             "exposure smooths the motion's extremes); the largest error over a load's "
+             "frames also rests on fewer frames there.")
+    return [text, text2]
 
 
 def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
@@ -398,3 +452,7 @@ class MovingRods(Study):
                 ) -> list[str]:
         """The tables of `results_markdown`."""
         return results_markdown(summary["moving"], tables[TABLE])
+
+    def discussion(self, data: StudyData, summary: dict) -> list[str]:
+        """Where each method's static estimate stops holding, from the break-even table."""
+        return discussion_paragraphs(summary["moving"])
