@@ -177,3 +177,17 @@ def test_the_section_states_f1_and_the_counts(small_store):
     assert "f1 = 13.17 Hz unloaded" in text
     assert "Frames per load: 4 at 15 fps" in text
     assert "| sine-0.3 | 0.3 |" in text
+
+
+def test_one_mode_lag_and_the_discussion(small_store):
+    from scenarios.studies.moving_rods import one_mode_lag
+
+    # r = 0.5, zeta_l = 0.1: atan(0.1 / 0.75) / (2 pi 5 Hz)
+    assert one_mode_lag(5.0, 10.0, 10.0, 0.1) == pytest.approx(
+        1e3 * math.atan(0.1 / 0.75) / (2 * math.pi * 5.0), rel=1e-12)
+    scenario, stored, _ = small_store
+    rows, failures = flat_rows(scenario, stored)
+    data = StudyData(scenario, rows, failures)
+    study = MovingRods()
+    text = "\n".join(study.discussion(data, study.summarise(data)))
+    assert "kirchhoff at f / f1 = " in text

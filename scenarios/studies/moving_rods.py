@@ -219,6 +219,11 @@ def summary_of(rows: list[dict]) -> dict:
             "force_pct_max": max(f) if f else None, "moment_pct_max": max(m) if m else None,
             "lag_ms": None if est.get("lag_image") is None else 1e3 * est["lag_image"]}
     out["tracker"] = tracker
+    top = max((t["fps"] for t in table), default=None)
+    out["static_force_pct"] = {
+        m: max((t["static_force_pct"] for t in table if t["method"] == m and t["fps"] == top
+                and t["static_force_pct"] is not None), default=None)
+        for m in _methods(table)}
     return out
 
 
@@ -367,7 +372,31 @@ def discussion_paragraphs(summary: dict) -> list[str]:
              "moves the 1 % / 5 % ratios to " + "; ".join(blur) + " (the average over the "
              "exposure smooths the motion's extremes); the largest error over a load's "
              "frames also rests on fewer frames there.")
-    return [text, text2]
+    static = summary.get("static_force_pct") or {}
+    if static:
+        text3 = ("The dynamic error is a difference of two error norms, the moving shape's "
+                 "and the static shape's, not the norm of the difference of the estimates: "
+                 "a method whose static error is large (the largest over the frames here: "
+                 + "; ".join(f"{m} {_cell(v)} %" for m, v in static.items())
+                 + ") can show a smaller dynamic error than one that is exact on static "
+                 "small.")
+        parts = [text, text2, text3]
+    else:
+        parts = [text, text2]
+    tracker = summary.get("tracker") or {}
+    slow = min((t for t in tracker.values() if t["ratio"] is not None and
+                t["force_pct_max"] is not None), key=lambda t: t["ratio"], default=None)
+    if slow:
+        base = slow["force_pct_max"]
+        above = "; ".join(f"{_cell(t['ratio'])}: {_cell(t['force_pct_max'] - base)}"
+                          for t in sorted(tracker.values(), key=lambda t: t["ratio"] or 0)
+                          if t["ratio"] is not None and t["force_pct_max"] is not None)
+        parts.append("The tracker's static error is not measured here (no static frames "
+                     "through the cameras); its largest force error at the slowest sine, "
+                     f"f / f1 = {_cell(slow['ratio'])}, {_cell(slow['force_pct_max'])} %, is "
+                     "close to it, and its largest error above that one, per f / f1, is "
+                     f"{above} percentage points.")
+    return parts
 
 
 def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
