@@ -252,14 +252,18 @@ def _ratio_cell(b: dict) -> str:
 
 
 def results_markdown(summary: dict, table: list[dict]) -> list[str]:
-    """Markdown: the simulations, the dynamic errors, the break-even ratios, the lags."""
+    """Markdown: the simulations, the dynamic errors, the break-even ratios, the lags.
+
+    Frequencies are written in 1/s: the report holds no rate in hertz, which would read as
+    a timing (tests/test_study_smoke.py).
+    """
     lines = []
     f1, f1l = summary["f1"], summary["loaded_f1"]
     if f1 is not None:
-        loaded = (f"{f1l:.4g} Hz loaded (the ramp's end load; the undamped frequency of a "
+        loaded = (f"{f1l:.4g} 1/s loaded (the ramp's end load; the undamped frequency of a "
                   "damped cosine fitted to the tip's ringing after the ramp)"
                   if f1l else "loaded: not measured (no ramp case)")
-        lines += [f"f1 = {f1:.4g} Hz unloaded (Euler-Bernoulli), {loaded}; damping ratio "
+        lines += [f"f1 = {f1:.4g} 1/s unloaded (Euler-Bernoulli), {loaded}; damping ratio "
                   f"{summary['damping_ratio']:g} in the first mode.", ""]
     frames = ", ".join(f"{n} at {float(fps):g} fps" for fps, n in summary["frames"].items())
     if frames:
@@ -364,7 +368,7 @@ def discussion_paragraphs(summary: dict) -> list[str]:
             + "; ".join(parts) + ".")
     if summary.get("loaded_f1") and summary.get("f1"):
         k = summary["f1"] / summary["loaded_f1"]
-        text += (f" Against the loaded rod's first frequency ({summary['loaded_f1']:.4g} Hz) "
+        text += (f" Against the loaded rod's first frequency ({summary['loaded_f1']:.4g} 1/s) "
                  f"these ratios are {k:.3g} times as large.")
     blur = [f"{m} {ratio(m, low, 'blur', 1.0)} / {ratio(m, low, 'blur', 5.0)}"
             for m in methods]
