@@ -10,8 +10,8 @@ one that covers less; `summary_from_store` and `check_summary` compare a store's
 with a reference summary (`rodload report --check`).
 """
 
+from scenarios._cases import measure_case, prepare, prepare_items
 from scenarios._check import RTOL, Moved, check_summary, summary_from_store
-from scenarios._measure import measure_case, prepare, prepare_items
 from scenarios._report import PartialReportRefused, write_report
 from scenarios._runner import (
     InfrastructureError,
