@@ -45,6 +45,8 @@ def test_loads_without_imperfections_keep_their_keys():
     for path in scenario_paths():
         if path.stem in ("model_mismatch", "stepped_rods"):  # both compare rod models
             continue
+        if path.stem == "moving_rods":  # its loads are given their motion
+            continue
         for case in load_scenario(path, smoke=True).cases:
             assert set(case["load"]) == {"name", "shape", "force", "moment", "mass"}
             assert "models" not in case
