@@ -38,7 +38,7 @@ class RigRobustness(Study):
         rows = rig_rows(data)
         keep = ("seed", "outcome", "cameras", "vergence_deg", "width_px", "size_px",
                 "silhouette", "clamp", "clamp_shown", "shape", "rod", "aim", "epipolar_mm",
-                "end_on_mm", "crossing", "depth_factor", "rms_px", "max_px", "z_max", "time")
+                "end_on_mm", "crossing", "depth_factor", "rms_px", "max_px", "z_max")
         cases = [{k: r.get(k) for k in keep}
                  | {"why": "; ".join(r.get("missing", []) + r.get("flags", [])
                                      + ([r["refused"]] if r.get("refused") else []))[:300]}

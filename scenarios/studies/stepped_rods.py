@@ -19,7 +19,6 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
-    case_counts,
     pyplot,
     save_figure,
 )
@@ -161,8 +160,11 @@ class SteppedRods(Study):
     name = "stepped_rods"
 
     def summarise(self, data: StudyData) -> dict:
-        """Case counts, the table (`stepped_table`) and the cost of ignoring the sections."""
-        out = case_counts(data)
+        """The default summary, the table (`stepped_table`), the cost of ignoring sections.
+
+        The default summary pools both rod models' estimates, as the model-mismatch study's.
+        """
+        out = super().summarise(data)
         table = stepped_table(data.rows)
         out["stepped"] = table
         out["cost_of_ignoring"] = cost_of_ignoring(table)
