@@ -69,6 +69,13 @@ def test_the_image_table_counts_coverage_and_efficiency_from_known_rows():
     assert c["force_rms_N"] == pytest.approx(np.sqrt(f0**2 / 2))
     assert c["force_efficiency"] == pytest.approx(np.sqrt(f0**2 / 2) / 1.5)
     assert c["moment_efficiency"] == pytest.approx(np.sqrt(1 / 2) / 1.0)
+    # the bound relative to the load: the mean over the cases that have one
+    for r, rel in zip(rows, (0.01, 0.03, None, 0.02), strict=True):
+        r["_bound"] = None if rel is None else {"relative_force_error": rel,
+                                                "relative_moment_error": rel / 2}
+    c = method_cell([r for r in rows if r["method"] == "image"])
+    assert c["bound_force_mean_pct"] == pytest.approx(2.0)
+    assert c["bound_moment_mean_pct"] == pytest.approx(1.0)
     s = image_summary(rows)
     assert list(s["all"]) == ["kirchhoff", "image"] and list(s["by_shape"]) == ["C"]
     assert image_summary([r for r in rows if r["method"] != "image"]) is None

@@ -69,6 +69,12 @@ def method_cell(rows: list[dict]) -> dict:
     out.update({"bound_cases": e["cases"], **{k: e[k] for k in (
         "force_rms_N", "moment_rms_Nm", "force_bound_N", "moment_bound_Nm",
         "force_efficiency", "moment_efficiency")}})
+    # the bound's RMS error relative to the load, per case, averaged over the cases
+    for key, name in (("relative_force_error", "bound_force_mean_pct"),
+                      ("relative_moment_error", "bound_moment_mean_pct")):
+        v = [100 * r["_bound"][key] for r in rows
+             if r.get("_bound") and r["_bound"].get(key) is not None]
+        out[name] = float(np.mean(v)) if v else None
     return out
 
 
@@ -167,6 +173,13 @@ def image_paragraph(summary: dict) -> list[str]:
         text += (f" Its RMS force error is {img['force_efficiency']:.3g} times the images' "
                  f"bound, its moment error {img['moment_efficiency']:.3g} times, over "
                  f"{img['estimates']} estimates of {img['bound_cases']} cases with a bound.")
+    if img.get("bound_force_mean_pct") is not None:
+        text += (f" The bound itself is on average {img['bound_force_mean_pct']:.3g} % of the "
+                 f"force" + (f" and {img['bound_moment_mean_pct']:.3g} % of the moment"
+                             if img.get("bound_moment_mean_pct") is not None else "")
+                 + " (its RMS error over the applied load, per case): no unbiased estimate "
+                 "from these images has a smaller RMS error, nor a mean error much smaller "
+                 "(a Gaussian error's mean is 0.80 to 0.92 of its RMS).")
     return [text]
 
 
