@@ -41,3 +41,25 @@ def test_an_uncalibrated_method_is_marked_and_empty_counts_have_no_fraction():
     assert a["bspline"]["far_unflagged_fraction"] is None  # no unflagged component
     assert "(not calibrated: every estimate flagged)" in "\n".join(
         interval_audit_markdown(a, ["bspline"]))
+
+
+def test_smoothed_flags_count_only_where_the_rod_model_holds():
+    flagged = {"reliable": False, "flags": "smoothed points: the rod model leaves ..."}
+    rows = [row([0.1] * 6, kind="noisy", **flagged) | {"model_holds": False},
+            row([0.1] * 6, kind="exact", **flagged) | {"model_holds": True},
+            row([0.1] * 6, kind="noisy")]  # no key: an estimate of the truth's own model
+    a = interval_audit(rows)["model"]
+    assert (a["independent"], a["smoothed_flagged"]) == (2, 1)
+
+
+def test_the_model_holds_only_for_the_truths_own_rod_model():
+    from scenarios.studies._common import _model_holds
+
+    case = {"models": [{"name": "nominal", "young_modulus_scale": 1.0, "self_weight": True,
+                        "clamp_angle": 0.0, "clamp_offset": 0.0},
+                       {"name": "E +5 %", "young_modulus_scale": 1.05, "self_weight": True},
+                       {"name": "uniform mean EI", "uniform": True}]}
+    assert _model_holds(case, {}, "nominal")
+    assert not _model_holds(case, {}, "E +5 %") and not _model_holds(case, {}, "uniform mean EI")
+    assert not _model_holds(case, {"imperfections": {"mid_force": [0, 0.1, 0]}}, "nominal")
+    assert _model_holds({}, {}, None)  # a study without models

@@ -172,8 +172,25 @@ def flat_rows(scenario: Scenario, stored: dict) -> tuple[list[dict], list[dict]]
                 "chord_deflection_ratio": truth.get("chord_deflection_ratio"),
                 "rod_length": case["rod"]["length"],
                 "_est": est, "_truth": truth, "_measurement": res["measurement"],
-                "_bound": res.get("bound") or res.get("image_bound")})
+                "_bound": res.get("bound") or res.get("image_bound"),
+                "model_holds": _model_holds(case, truth, est.get("model"))})
     return rows, failures
+
+
+def _model_holds(case: dict, truth: dict, model_name: str | None) -> bool:
+    """Whether the estimator's rod model is the truth's own.
+
+    No imperfection of the truth (natural curvature, mid-length force, compliant clamp) and
+    a `[[model]]` table, if any, that changes nothing (E, self-weight, clamp pose, a rod of
+    sections kept).
+    """
+    if truth.get("imperfections"):
+        return False
+    model = next((m for m in case.get("models", ()) if m.get("name") == model_name), None)
+    return model is None or (model.get("young_modulus_scale", 1.0) == 1.0
+                             and model.get("self_weight", True)
+                             and not model.get("clamp_angle") and not model.get("clamp_offset")
+                             and not model.get("uniform"))
 
 
 def values(rows: list[dict], key: str) -> np.ndarray:

@@ -7,7 +7,10 @@ Three counts over every scored estimate that carries a standard deviation, per m
 - *flagged, yet within 2 std*: estimates whose six components all lie within 2 standard
   deviations of the truth but that are flagged unreliable (a flag a user heeds for nothing);
 - *smoothed-points flags on independent noise*: estimates of exact or independently noisy
-  points flagged as smoothed (`rodload._smoothed_points`), which those points are not.
+  points flagged as smoothed (`rodload._smoothed_points`), which those points are not, where
+  the estimator's rod model is the truth's (``model_holds``: elsewhere, the model-mismatch
+  study's imperfect truths and wrong models, a rod model that does not hold leaves the same
+  smooth residual, and the flag says so).
 """
 
 from __future__ import annotations
@@ -45,9 +48,9 @@ def interval_audit(rows: list[dict]) -> dict:
         (6 a estimate), ``far_unflagged`` (count) and ``far_unflagged_fraction`` (of the
         unflagged components), ``near`` (estimates within `NEAR` std in every component),
         ``near_flagged`` and its fraction of ``near``, ``independent`` (estimates of exact
-        or noisy points), ``smoothed_flagged`` and its fraction of ``independent``,
-        ``calibrated`` (the method's covariance is calibrated; "bspline"'s is not, and every
-        one of its estimates is flagged for it). Fractions are None over nothing.
+        or noisy points whose rod model holds), ``smoothed_flagged`` and its fraction of
+        ``independent``, ``calibrated`` (the method's covariance is calibrated; "bspline"'s
+        is not, and every one of its estimates is flagged for it). Fractions are None over nothing.
     """
     out: dict = {}
     for row in rows:
@@ -68,7 +71,7 @@ def interval_audit(rows: list[dict]) -> dict:
         if np.all(z <= NEAR):
             cell["near"] += 1
             cell["near_flagged"] += int(flagged)
-        if row["kind"] in ("exact", "noisy"):
+        if row["kind"] in ("exact", "noisy") and row.get("model_holds", True):
             cell["independent"] += 1
             cell["smoothed_flagged"] += int(SMOOTHED_FLAG in (row.get("flags") or ""))
     for cell in out.values():
@@ -101,6 +104,9 @@ def interval_audit_markdown(audit: dict, order) -> list[str]:
         f"beyond {FAR:g} std when its error exceeds {FAR:g} of its standard deviation (a "
         f"Gaussian puts 6.3e-5 of them there); an estimate is within {NEAR:g} std when all "
         "six components are; the smoothed-points flag says the points' errors are smooth "
-        "along the rod, which exact and independently noisy points are not. Flagged means "
+        "along the rod, which exact and independently noisy points are not (counted where the "
+        "estimator's rod model is the truth's: with an imperfect truth or a wrong model, the "
+        "model-mismatch and stepped-rods studies', the flag is right to say the rod model "
+        "does not hold). Flagged means "
         "the estimate's own `reliable` is false (a two-stage estimate also when the "
         "reconstruction flagged its points).", ""]
