@@ -68,6 +68,8 @@ def _section(study: Study, data: StudyData, summary: dict, out: Path) -> str:
     write_csv(out / f"{name}_cases.csv", data.rows, study.case_columns, study.case_digits)
     if failures:
         write_csv(out / f"{name}_failed.csv", failures)
+    else:  # an earlier report's list of failures is not this one's
+        (out / f"{name}_failed.csv").unlink(missing_ok=True)
     tables = study.tables(data)
     for stem, table in tables.items():
         write_csv(out / f"{stem}.csv", table)

@@ -146,6 +146,7 @@ def test_the_motion_is_simulated_once_and_read_back(small_store):
     from scenarios import _measure_dynamic as md
 
     case = scenario.cases[0]
+    md._MOTIONS.clear()  # an earlier test of this process may hold it in memory
     first = md.simulate_motion(case, cache)
     md._MOTIONS.clear()
     again = md.simulate_motion(case, cache)  # from the disk cache

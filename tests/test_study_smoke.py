@@ -236,6 +236,12 @@ def test_study_with_failed_cases_says_so_in_its_verdicts(smoke, tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["fig11_cantilevers"]["cases_by_label"]["stereo"] == {"cases": 2, "failed": 1}
     assert "1 of 2 cases failed" in text
+    assert (out / "fig11_cantilevers_failed.csv").exists()
+    # the failed case run again: the next report in the same folder lists no failures
+    with ResultStore(store_path) as store:
+        store.put(stereo[0], row["case"], "ok", row["result"], None, row["seconds"], row["code"])
+    assert main(["report", "--smoke", "--store", str(store_path), "--out", str(out)]) == 0
+    assert not (out / "fig11_cantilevers_failed.csv").exists()
 
 
 def test_a_vision_level_on_fewer_cases_says_so():

@@ -25,9 +25,8 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     StudyData,
     efficiency_sections,
-    pyplot,
-    save_figure,
 )
+from scenarios.studies._figures import pyplot, save_figure
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 COMPONENTS = ("fx", "fy", "fz", "mx", "my", "mz")

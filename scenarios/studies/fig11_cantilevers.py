@@ -9,9 +9,8 @@ from scenarios.studies._common import (
     headline_comparison_rows,
     headline_sections,
     label_cases,
-    per_load_figure,
-    per_load_table_with_failures,
 )
+from scenarios.studies._figures import per_load_figure, per_load_table_with_failures
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"force_mean_pct": 2.2, "force_max_pct": 4.4, "moment_mean_pct": 2.7,

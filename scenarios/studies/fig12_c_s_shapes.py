@@ -10,10 +10,9 @@ from scenarios.studies._common import (
     exact_frames_paragraph,
     headline_sections,
     noise_against_stereo,
-    per_load_figure,
-    per_load_table_with_failures,
     stereo_tip_paragraph,
 )
+from scenarios.studies._figures import per_load_figure, per_load_table_with_failures
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 KINDS = ("exact", "noisy", "stereo")

@@ -15,12 +15,11 @@ from scenarios.studies._common import (
     headline_table_md,
     label_cases,
     label_heading,
-    pyplot,
-    save_figure,
     short_reason,
     stereo_tip_paragraph,
     values,
 )
+from scenarios.studies._figures import pyplot, save_figure
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"force_mean_N": 0.062, "force_max_N": 0.26, "moment_mean_Nm": 0.0044,

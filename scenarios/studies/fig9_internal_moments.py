@@ -19,9 +19,8 @@ from scenarios.studies._common import (
     label_cases,
     label_heading,
     noise_against_stereo,
-    pyplot,
-    save_figure,
 )
+from scenarios.studies._figures import pyplot, save_figure
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 PAPER = {"paper": {"mean_mNm": 0.54, "max_mNm": 0.99},

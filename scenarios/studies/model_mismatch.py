@@ -17,7 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from rodload._estimate import Z95
-from scenarios.studies._common import METHOD_ORDER, Study, StudyData, pyplot, save_figure
+from scenarios.studies._common import (
+    METHOD_ORDER,
+    Study,
+    StudyData,
+)
+from scenarios.studies._figures import pyplot, save_figure
 
 NOMINAL_MODEL = "nominal"
 NO_MISMATCH = "none"

@@ -15,7 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios.studies._common import COLOURS, METHOD_ORDER, Study, StudyData, pyplot, save_figure
+from scenarios.studies._common import (
+    COLOURS,
+    METHOD_ORDER,
+    Study,
+    StudyData,
+)
+from scenarios.studies._figures import pyplot, save_figure
 
 TABLE = "moving_rods"
 BREAK_EVEN = "moving_rods_break_even"

@@ -5,7 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from scenarios._measure_rigs import OUTCOMES, outcome_table
-from scenarios.studies._common import Study, StudyData, case_counts, pyplot, save_figure
+from scenarios.studies._common import (
+    Study,
+    StudyData,
+    case_counts,
+)
+from scenarios.studies._figures import pyplot, save_figure
 
 OUTCOME_COLOURS = {"ok": "tab:green", "true alarm": "tab:blue", "false alarm": "tab:orange",
                    "false incomplete": "gold", "silent wrong": "tab:red"}

@@ -21,10 +21,9 @@ from scenarios.studies._common import (
     flagged,
     fmt,
     headline,
-    pyplot,
-    save_figure,
     values,
 )
+from scenarios.studies._figures import pyplot, save_figure
 
 CASE_COLUMNS = ("load", "n_points", "noise", "seed", "method", "window", "ok", "reliable",
                 "force_err", "force_pct", "force_angle", "moment_err", "moment_pct",

@@ -16,10 +16,9 @@ from scenarios.studies._common import (
     efficiency_table_md,
     flagged,
     fmt,
-    pyplot,
-    save_figure,
     values,
 )
+from scenarios.studies._figures import pyplot, save_figure
 
 PAPER_THRESHOLD_PCT = 0.2
 """The paper's deflection threshold below which it gives no estimate (Section VI) [% of L]."""

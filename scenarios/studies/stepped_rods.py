@@ -19,9 +19,8 @@ from scenarios.studies._common import (
     METHOD_ORDER,
     Study,
     StudyData,
-    pyplot,
-    save_figure,
 )
+from scenarios.studies._figures import pyplot, save_figure
 
 TABLE = "stepped_rods"
 """Stem of the study's table and figure."""

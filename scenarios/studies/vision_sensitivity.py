@@ -12,13 +12,11 @@ from scenarios.studies._common import (
     DEFAULT_METHOD,
     METHOD_ORDER,
     StudyData,
-    decade_log_axis,
     fmt,
     headline_table_md,
-    pyplot,
-    save_figure,
     values,
 )
+from scenarios.studies._figures import decade_log_axis, pyplot, save_figure
 from scenarios.studies._images import ImageFitStudy, image_sections
 
 FACTORS = (("pixel_noise", "image noise sigma [grey levels]", None),
