@@ -20,6 +20,7 @@ constant step) then runs to every output time in turn.
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -65,8 +66,10 @@ def clamped_free_roots(modes: int) -> np.ndarray:
 def bending_frequencies(rod: Rod, modes: int = 2) -> np.ndarray:
     """Natural bending frequencies of the clamped-free Euler-Bernoulli rod, shape (modes,).
 
-    f_n = (beta_n L)^2 / (2 pi L^2) sqrt(EI / (rho A)) [Hz], unloaded, without gravity (each
-    a double frequency: the round section bends alike about both axes).
+    Uniform rod: f_n = (beta_n L)^2 / (2 pi L^2) sqrt(EI / (rho A)) [Hz]. A rod of sections
+    or a taper: the roots of the frequency equation of (EI w'')'' = rho A omega^2 w,
+    `_stepped_frequencies`. Unloaded, without gravity (each a double frequency: the round
+    section bends alike about both axes).
 
     References
     ----------
@@ -74,9 +77,66 @@ def bending_frequencies(rod: Rod, modes: int = 2) -> np.ndarray:
     """
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
+    if isinstance(modes, bool) or not isinstance(modes, int | np.integer) or modes < 1:
+        raise ValueError(f"modes: expected a whole number >= 1, got {modes!r}")
+    if not rod.uniform:
+        return _stepped_frequencies(rod, int(modes)).copy()
     bl = clamped_free_roots(modes)
     return bl**2 / (2 * np.pi * rod.length**2) * np.sqrt(rod.bending_stiffness
                                                         / rod.mass_per_length)
+
+
+_TAPER_PIECES = 64
+"""Constant pieces of a tapered section in `_stepped_frequencies` (midpoint values: a relative
+frequency error of order (1 / 64)^2 times the taper's relative change, below 1e-4)."""
+
+
+@functools.lru_cache(maxsize=64)
+def _stepped_frequencies(rod: Rod, modes: int) -> np.ndarray:
+    """Bending frequencies [Hz] of a clamped-free rod of piecewise-constant EI and rho A.
+
+    The state y = (w, w', EI w'', (EI w'')') obeys y' = A(s) y, A constant on each piece
+    (a section, or a tapered section's `_TAPER_PIECES` pieces at their midpoints), so the
+    transfer matrix of a piece is expm(A l). From the clamp's two free states (bending
+    moment, shear) the free end's moment and shear form a 2 x 2 matrix whose determinant
+    vanishes at a natural frequency; its sign changes are found on a grid of
+    x = (omega^2 rho A_m / EI_m)^(1/4) L (the length-weighted means: a uniform rod's beta L)
+    with steps of 0.05 and refined by brentq.
+    """
+    from scipy.linalg import expm
+    from scipy.optimize import brentq
+
+    pieces = []  # (length, EI, rho A)
+    for a, b, sec in zip(rod.section_bounds[:-1], rod.section_bounds[1:], rod.sections,
+                         strict=True):
+        k = _TAPER_PIECES if sec.tapered else 1
+        mids = a + (np.arange(k) + 0.5) * (b - a) / k
+        pieces += [((b - a) / k, float(rod.bending_stiffness_at(x)),
+                    float(rod.mass_per_length_at(x))) for x in mids]
+    length = rod.length
+    ei_m = sum(le * ei for le, ei, _ in pieces) / length
+    mu_m = sum(le * mu for le, _, mu in pieces) / length
+
+    def det(x: float) -> float:
+        w2 = (x / length) ** 4 * ei_m / mu_m  # omega^2
+        t = np.eye(4)
+        for le, ei, mu in pieces:
+            a = np.zeros((4, 4))
+            a[0, 1], a[1, 2], a[2, 3], a[3, 0] = 1.0, 1.0 / ei, 1.0, mu * w2
+            t = expm(a * le) @ t
+        end = t[2:, 2:]  # moment and shear at the free end from those at the clamp
+        return float(np.linalg.det(end) / max(np.abs(end).max() ** 2, 1e-300))
+
+    roots, x, step = [], 0.3, 0.05
+    d = det(x)
+    while len(roots) < modes:
+        x_next = x + step
+        d_next = det(x_next)
+        if d * d_next < 0:
+            roots.append(brentq(det, x, x_next, xtol=1e-13))
+        x, d = x_next, d_next
+    x = np.array(roots)
+    return x**2 / (2 * np.pi * length**2) * np.sqrt(ei_m / mu_m)
 
 
 @dataclass(frozen=True)
@@ -239,21 +299,31 @@ def modal_frequencies(rod: Rod, count: int = 4, *, elements: int | None = None) 
     ndarray, shape (count,)
         Frequencies [Hz], ascending.
     """
-    from sim._exudyn_rod import DEFAULT_ELEMENTS, Imperfections, _Model
+    from sim._exudyn_rod import DEFAULT_ELEMENTS, _Model
 
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
     n = _elements(elements, DEFAULT_ELEMENTS)
     if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
         raise ValueError(f"count: expected a whole number >= 1, got {count!r}")
-    model = _Model(rod, n, np.zeros(3), np.eye(3), False,
-                   Imperfections(natural_curvature=rod.natural_curvature))
+    model = _Model(rod, n, np.zeros(3), np.eye(3), False, _imperfections(rod))
     freqs, _ = model.mbs.ComputeODE2Eigenvalues(convert2Frequencies=True)
     freqs = np.sort(np.asarray(freqs))
     if count > len(freqs):
         raise ValueError(f"count: expected at most {len(freqs)} frequencies for {n} elements, "
                          f"got {count}")
     return freqs[:count]
+
+
+def _imperfections(rod: Rod):
+    """The Exudyn model's `Imperfections` of `rod`: a uniform rod's natural curvature.
+
+    A rod of sections carries its sections' own (`sim._exudyn_rod._reference_strains`).
+    """
+    from sim._exudyn_rod import Imperfections
+
+    return Imperfections(natural_curvature=rod.natural_curvature if rod.uniform
+                         else (0.0, 0.0))
 
 
 def _elements(elements, default: int) -> int:
@@ -264,21 +334,22 @@ def _elements(elements, default: int) -> int:
     return int(elements)
 
 
-def _add_curvature_dampers(mbs, rod: Rod, elements: int, beta: float) -> None:
+def _add_curvature_dampers(mbs, rod: Rod, knot_s: np.ndarray, beta: float) -> None:
     """Kelvin-Voigt damping of every element's curvature: beta diag(GJ, EI, EI) d kappa / dt.
 
     A rotational damper beta diag(GJ, EI, EI) / l_e on the relative angular velocity of the
-    element's nodes (in the first node's material frame), no stiffness; the nodes are
-    numbered 0 ... `elements` along the rod (as `_Model` adds them).
+    element's nodes (in the first node's material frame), no stiffness, GJ and EI those of
+    the element (its section's at its midpoint, as `sim._exudyn_rod._section`); the nodes
+    at the arc lengths `knot_s` (k,) [m] are numbered 0 ... k - 1 along the rod (as `_Model`
+    adds them).
     """
     import exudyn.itemInterface as eii
 
-    le = rod.length / elements
-    c = beta / le * np.array([rod.torsional_stiffness, rod.bending_stiffness,
-                              rod.bending_stiffness])
-    damping = np.diag([0.0, 0.0, 0.0, *c]).tolist()
-    markers = [mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=i)) for i in range(elements + 1)]
-    for a, b in zip(markers[:-1], markers[1:], strict=True):
+    markers = [mbs.AddMarker(eii.MarkerNodeRigid(nodeNumber=i)) for i in range(len(knot_s))]
+    for i, (a, b) in enumerate(zip(markers[:-1], markers[1:], strict=True)):
+        le, mid = knot_s[i + 1] - knot_s[i], 0.5 * (knot_s[i] + knot_s[i + 1])
+        gj, ei = float(rod.torsional_stiffness_at(mid)), float(rod.bending_stiffness_at(mid))
+        damping = np.diag([0.0, 0.0, 0.0, *(beta / le * np.array([gj, ei, ei]))]).tolist()
         mbs.AddObject(eii.ObjectConnectorRigidBodySpringDamper(
             markerNumbers=[a, b], stiffness=np.zeros((6, 6)).tolist(), damping=damping))
 
@@ -340,7 +411,7 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
     """
     import exudyn as exu
 
-    from sim._exudyn_rod import DEFAULT_ELEMENTS, Imperfections, _Model, solve_exudyn
+    from sim._exudyn_rod import _COARSEST, DEFAULT_ELEMENTS, _Model, element_knots, solve_exudyn
 
     if not isinstance(rod, Rod):
         raise ValueError(f"rod: expected a rodload.Rod, got {type(rod).__name__}")
@@ -363,7 +434,8 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
             spectral_radius, int | float | np.floating) or not 0.0 <= spectral_radius < 1.0:
         raise ValueError(f"spectral_radius: expected a number in [0, 1), got "
                          f"{spectral_radius!r}")
-    knot_s = np.linspace(0.0, rod.length, n + 1)
+    # uniform, or with a node on every section boundary (as `_Model` builds it)
+    knot_s = element_knots(rod, n, _COARSEST)
     s_out = knot_s.copy() if s is None else np.atleast_1d(np.asarray(s, dtype=float))
     if s_out.ndim != 1 or not np.all(np.isfinite(s_out)) or np.any(s_out < 0) \
             or np.any(s_out > rod.length * (1 + 1e-12)):
@@ -371,21 +443,24 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
                          f"{np.asarray(s)!r}")
     s_out = np.clip(s_out, 0.0, rod.length)
     beta = damping.coefficient(rod)
-    imperfections = Imperfections(natural_curvature=rod.natural_curvature)
+    imperfections = _imperfections(rod)
 
     t_begin = time.perf_counter()
     model = _Model(rod, n, clamp_position, clamp_rotation, True, imperfections)
+    assert np.array_equal(model.s, knot_s)
     mbs = model.mbs
     if beta > 0:
-        _add_curvature_dampers(mbs, rod, n, beta)
+        _add_curvature_dampers(mbs, rod, knot_s, beta)
         mbs.Assemble()
     force0, moment0 = (np.asarray(v) for v in load.wrench_at(start_time))
-    if force0.any() or moment0.any() or gravity.any() or any(rod.natural_curvature):
+    if force0.any() or moment0.any() or gravity.any() or rod.naturally_curved:
         eq = solve_exudyn(rod, force0, moment0, gravity, n, clamp_position, clamp_rotation,
                           False, imperfections)
-        start = eq.knot_positions, eq.knot_frames
+        same_mesh = len(eq.knot_s) == len(knot_s) and np.allclose(eq.knot_s, knot_s,
+                                                                   rtol=0, atol=1e-12)
+        start = (eq.knot_positions, eq.knot_frames) if same_mesh else eq.poses(knot_s)
     else:
-        start = model.ref_pos, np.tile(clamp_rotation, (n + 1, 1, 1))
+        start = model.ref_pos, np.tile(clamp_rotation, (len(knot_s), 1, 1))
     if not model.solve(force0, moment0, gravity, *start):  # the same equilibrium, this model
         raise SolverDidNotConverge("Exudyn static solve of the initial state did not converge",
                                    0.0)
@@ -426,7 +501,7 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
     ti.newton.relativeTolerance = _NEWTON_TOLERANCE
     ti.newton.absoluteTolerance = _NEWTON_TOLERANCE
 
-    k = n + 1
+    k = len(knot_s)
     n_t = len(times)
     knot_p = np.empty((n_t, k, 3))
     knot_r = np.empty((n_t, k, 3, 3))
@@ -469,7 +544,7 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
         rod=rod, times=times, s=s_out, positions=positions, frames=frames,
         tip_wrench=load.wrench(times), knot_s=knot_s, knot_positions=knot_p,
         knot_frames=knot_r, knot_velocities=knot_v, gravity=gravity,
-        settings={"elements": n, "element": "ObjectBeamGeometricallyExact",
+        settings={"elements": k - 1, "element": "ObjectBeamGeometricallyExact",
                   "damping": {"model": "stiffness-proportional, curvature rates",
                               "ratio": float(damping.ratio), "reference_frequency": ref_f,
                               "beta": beta},
