@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rodload import Rod
+from rodload import rod_from_dict
 from scenarios._measure import _estimate, _render_options, _shape_cache, calibration, stereo_rig
 from scenarios._motion import first_frequency, tip_load, window_start
 from scenarios._scenario import DYNAMIC_ARCS
@@ -165,7 +165,7 @@ def simulate_motion(case: dict, cache_dir=None) -> Motion:
     if cached is not None:
         _MOTIONS[key] = cached
         return cached
-    rod = Rod(**case["rod"])
+    rod = rod_from_dict(case["rod"])
     f1 = first_frequency(case["rod"])
     motion = case["load"]["motion"]
     load = tip_load(case["load"], f1)
@@ -357,7 +357,8 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
         ``{"status", "reason", "result"}`` as `scenarios.measure_case`; the result's
         ``estimates`` have one row per method with the per-frame series (``frames``), the
         largest errors and dynamic errors over the frames and the lag; ``truth`` the offset
-        wrench, f1, the load's frequency and ratio, the loaded f1 (ramp).
+        wrench, f1, the load's frequency and ratio, the loaded f1 (ramp), the rod's section
+        count.
     """
     import sim
 
@@ -375,14 +376,14 @@ def measure_dynamic_case(case: dict, cache_dir=None) -> dict:
                          f"got {e:g} s")
     t0 = window_start(spec)
     load = tip_load(case["load"], f1)
-    rod = Rod(**case["rod"])
+    rod = rod_from_dict(case["rod"])
     offset_f = np.asarray(case["load"]["force"], float)
     offset_m = np.asarray(case["load"]["moment"], float)
     truth = {"force": offset_f.tolist(), "moment": offset_m.tolist(),
              "moment_ref": float(np.linalg.norm(offset_m)), "moment_ref_kind": "tip moment",
              "f1": f1, "frequency": motion.info["frequency"],
              "ratio": spec.get("frequency_ratio"), "kind": spec["kind"],
-             "loaded_f1": loaded_frequency(motion, case),
+             "loaded_f1": loaded_frequency(motion, case), "rod_sections": len(rod.sections),
              "deflection_ratio": _deflection(motion.at(t0), rod.length)}
     info = {"fps": m["fps"], "exposure": e, "simulation": dict(motion.info)}
     bound = _lag_bound(case, motion.info)
@@ -502,7 +503,8 @@ def _tracked(case, motion, load, rod, e, t0, info, cache_dir) -> list[dict]:
     rig = stereo_rig(m)
     cameras = calibration(m, cache_dir)
     start = time.process_time()
-    frames, mids = sim.render_sequence(rig, motion, case["rod"]["radius"], m["fps"], e,
+    radius = rod.radius if rod.uniform else rod.radius_at(motion.s)  # one a centreline point
+    frames, mids = sim.render_sequence(rig, motion, radius, m["fps"], e,
                                        start=t0 - e / 2, n_frames=m["n_frames"],
                                        options=_render_options(m), seed=case["seed"])
     info["seconds"] = {"render": time.process_time() - start}

@@ -6,7 +6,8 @@ A load of the moving-rods study carries, beside its static part (the load's ``fo
     [load.motion]
     kind = "sine"                  # or "ramp"
     frequency_ratio = 0.3          # sine: f / f1, f1 the unloaded rod's first bending
-                                   #   frequency (Euler-Bernoulli, `sim.bending_frequencies`)
+                                   #   frequency (Euler-Bernoulli, `sim.bending_frequencies`;
+                                   #   a rod of sections: its own, stepped)
     force = [0.0, 0.0, 0.01]       # amplitude of the tip force [N], world frame
     moment = [0.0, 0.0, 0.0]       # amplitude of the tip moment [N m]
     damping_ratio = 0.1            # zeta of the first mode (`sim.Damping`)
@@ -76,11 +77,15 @@ def motion_table(path, where: str, table, fail, number, vector) -> dict:
 
 
 def first_frequency(rod_values: dict) -> float:
-    """f1 [Hz]: the unloaded rod's first bending frequency (Euler-Bernoulli, clamped-free)."""
-    import sim
-    from rodload import Rod
+    """f1 [Hz]: the unloaded rod's first bending frequency (Euler-Bernoulli, clamped-free).
 
-    return float(sim.bending_frequencies(Rod(**rod_values), 1)[0])
+    `rod_values` are a rod file's keys (uniform, or ``section`` tables: the stepped rod's
+    frequency equation, `sim.bending_frequencies`).
+    """
+    import sim
+    from rodload import rod_from_dict
+
+    return float(sim.bending_frequencies(rod_from_dict(rod_values), 1)[0])
 
 
 def window_start(motion: dict) -> float:

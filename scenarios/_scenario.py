@@ -51,6 +51,7 @@ The format (every key checked; an error names the file, the key and what was exp
     #      max_size = 4000 (the widest image [px])
     seeds = 2                         # optional: this table's own seeds (not an axis)
     methods = ["kirchhoff", "image"]  # optional: this table's methods (of the scenario's)
+    loads = ["planar-1"]              # optional: the loads it measures (default all)
 
     [smoke]                           # a small version for the test suite
     loads = ["planar-1"]; seeds = 2; windows = [3]
@@ -383,8 +384,12 @@ def _measurements(path, where: str, tables) -> tuple:
         if kind not in KINDS:
             raise _fail(path, f"{w}.kind", f"one of {list(KINDS)}", kind)
         defaults = _MEASUREMENT_KEYS[kind]
-        _unknown(path, w, table, {"kind", "seeds", "methods", *defaults})
+        _unknown(path, w, table, {"kind", "seeds", "methods", "loads", *defaults})
         seeds = _seeds(path, f"{w}.seeds", table["seeds"]) if "seeds" in table else None
+        own_loads = table.get("loads")
+        if own_loads is not None and (not isinstance(own_loads, list) or not own_loads
+                                      or not all(isinstance(n, str) for n in own_loads)):
+            raise _fail(path, f"{w}.loads", "a non-empty list of load names", own_loads)
         methods = _methods(path, f"{w}.methods", table["methods"]) if "methods" in table \
             else None
         axes = {}
@@ -404,7 +409,8 @@ def _measurements(path, where: str, tables) -> tuple:
                 raise _fail(path, f"{w}.n_points", f"a count n with n - 1 dividing "
                             f"{DYNAMIC_ARCS - 1} (the motion's output points)",
                             setting["n_points"])
-            out.append((setting, seeds, methods))
+            out.append((setting, seeds, methods,
+                        None if own_loads is None else tuple(own_loads)))
     return tuple(out)
 
 
@@ -469,11 +475,14 @@ def load_scenario(path: str | Path, smoke: bool = False) -> Scenario:
         if names.index(n) != i:
             raise _fail(path, f"load[{i}].name", "a name not used by another load", n)
     measurements = _measurements(path, "measurement", data.get("measurement"))
-    for _, _, own in measurements:
+    for _, _, own, own_loads in measurements:
         if own is not None and not set(own) <= set(methods):
             raise _fail(path, "measurement.methods",
                         f"methods of the scenario's {list(methods)}", list(own))
-    if any(m["kind"] in DYNAMIC_KINDS for m, _, _ in measurements):
+        if own_loads is not None and not set(own_loads) <= set(names):
+            raise _fail(path, "measurement.loads", f"names of the scenario's loads {names}",
+                        list(own_loads))
+    if any(m["kind"] in DYNAMIC_KINDS for m, _, _, _ in measurements):
         for i, ld in enumerate(loads):
             if "motion" not in ld:
                 raise _fail(path, f"load[{i}].motion", "a [load.motion] table (the "
@@ -561,7 +570,9 @@ def expand_cases(scenario: Scenario) -> list[dict]:
     for load in scenario.loads:
         load = dict(load)
         rod = load.pop("rod", scenario.rod)  # a load's own rod, or the scenario's
-        for measurement, own_seeds, own_methods in scenario.measurements:
+        for measurement, own_seeds, own_methods, own_loads in scenario.measurements:
+            if own_loads is not None and load["name"] not in own_loads:
+                continue
             seeds = scenario.seeds if own_seeds is None else own_seeds
             seeds = seeds[:1] if _deterministic(measurement) else seeds
             case_estimators = [e for e in estimators

@@ -56,7 +56,7 @@ def exposure_times(fps: float, n_frames: int, exposure: float | None = None, *,
     return (starts[:, None] + np.linspace(0.0, e, int(samples))[None, :]).ravel()
 
 
-def render_sequence(rig, result, radius: float, fps: float, exposure: float | None = None, *,
+def render_sequence(rig, result, radius, fps: float, exposure: float | None = None, *,
                     start: float | None = None, n_frames: int | None = None,
                     options: RenderOptions | None = None, seed: int = 0,
                     max_step_px: float = 1.0, samples: int | None = None):
@@ -68,8 +68,10 @@ def render_sequence(rig, result, radius: float, fps: float, exposure: float | No
     result : DynamicResult
         The motion (`simulate_dynamic`): its `times` (n_t,) [s] and `positions`
         (n_t, m, 3) [m], world frame, clamp to tip.
-    radius : float
-        Rod radius [m].
+    radius : float or array_like, shape (m,)
+        Rod radius [m], or one for each centreline point of ``result.positions`` (a rod of
+        sections or a taper: ``rod.radius_at(result.s)``; the points are material points,
+        so the radii hold at every time).
     fps : float
         Frame rate [Hz].
     exposure : float or None
@@ -178,7 +180,7 @@ def _sub_renders(rig, times, positions, a: float, e: float, max_step_px: float) 
     return K
 
 
-def _blurred(camera, shapes: list, radius: float, options: RenderOptions,
+def _blurred(camera, shapes: list, radius, options: RenderOptions,
              rng: np.random.Generator) -> np.ndarray:
     """One camera's frame: the mean radiance of the sub-renders, then the sensor."""
     total, box = None, None

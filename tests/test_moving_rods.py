@@ -75,7 +75,7 @@ def test_frame_times_lie_on_a_common_grid():
 def test_scenario_expands_and_checks_the_motion(tmp_path):
     sc = load_scenario(SCENARIO)
     kinds = [c["measurement"]["kind"] for c in sc.cases]
-    assert kinds.count("dynamic") == 18 and kinds.count("dynamic_images") == 6
+    assert kinds.count("dynamic") == 21 and kinds.count("dynamic_images") == 6
     assert all(c["estimators"] == [["image", None]] for c in sc.cases
                if c["measurement"]["kind"] == "dynamic_images")
     text = Path(SCENARIO).read_text()

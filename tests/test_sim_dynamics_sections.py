@@ -118,3 +118,21 @@ def test_damped_response_settles_on_the_kirchhoff_equilibrium_with_sections():
     assert error < 3.3e-4 * L
     lag = np.linalg.norm(res.knot_positions[0] - kirchhoff, axis=1).max()
     assert lag > 5e-3 * L  # at the end of the ramp it lags: the hold is what settles it
+
+
+def test_a_stepped_rod_at_rest_renders_as_the_static_render_with_its_radii():
+    # the sequence's frame of a still rod is the static render with r(s) at each point
+    from types import SimpleNamespace
+
+    rig = sim.scaled_rig(sim.load_rig("paper"), 0.25)
+    eq = sim.solve_rod(ROD, force=(0, -0.1, -0.1), solver="kirchhoff")
+    s = np.linspace(0.0, L, 401)
+    shape = eq.at(s).positions
+    still = SimpleNamespace(times=np.array([0.0, 0.1]), positions=np.stack([shape, shape]))
+    radii = ROD.radius_at(s)
+    frames, _ = sim.render_sequence(rig, still, radii, 50.0, samples=3, seed=3, n_frames=1)
+    static = sim.render_views(rig, shape, radii, seed=3)
+    uniform = sim.render_views(rig, shape, float(radii.max()), seed=3)
+    for blurred, image, wide in zip(frames[0], static, uniform, strict=True):
+        assert np.array_equal(blurred, image)
+        assert not np.array_equal(blurred, wide)  # the radii reach the image

@@ -5,7 +5,9 @@ per-frame series ``frames``, the truth as ``_truth`` with f1 and the load's rati
 the measurement as ``_measurement`` with fps, exposure and the simulation's settings). A
 frame's dynamic error is the method's relative error on the frame's shape (``mid``: at
 mid-exposure; ``blur``: averaged over the exposure) minus its error on the static shape of
-the frame's instantaneous wrench; a load's is the largest over its frames.
+the frame's instantaneous wrench; a load's is the largest over its frames. The loads on a
+rod of sections (the truth's ``rod_sections`` > 1, the stepped group) are summarised apart
+from those on the uniform rod (`rod_groups`): their f / f1 refers to their own f1.
 """
 
 from __future__ import annotations
@@ -76,6 +78,13 @@ def break_even(ratios, errors, level: float) -> dict:
     return {"ratio": None, "status": "not reached"}
 
 
+def rod_groups(rows: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The rows of the uniform rod's loads and those of the rod of sections' (stepped)."""
+    def sections(r):
+        return r["_truth"].get("rod_sections", 1)
+    return [r for r in rows if sections(r) == 1], [r for r in rows if sections(r) > 1]
+
+
 def _methods(rows) -> list[str]:
     present = {r["method"] for r in rows}
     return [m for m in METHOD_ORDER if m in present] + sorted(present - set(METHOD_ORDER))
@@ -91,7 +100,8 @@ def dynamic_table(rows: list[dict]) -> list[dict]:
         frames = (est.get("frames") or {}).get("time") or []
         for shape in SHAPES:
             out.append({
-                "load": r["load"], "motion": truth["kind"], "ratio": truth.get("ratio"),
+                "load": r["load"], "rod_sections": truth.get("rod_sections", 1),
+                "motion": truth["kind"], "ratio": truth.get("ratio"),
                 "frequency": truth.get("frequency"), "fps": meas["fps"],
                 "exposure": meas["exposure"], "method": r["method"], "shape": shape,
                 "frames": len(frames), "no_estimate_frames": est.get("no_estimate_frames"),
@@ -161,8 +171,12 @@ def force_series(rows: list[dict], loads: int = 2) -> list[dict]:
 
 
 def break_even_table(table: list[dict]) -> list[dict]:
-    """Per (method, fps, shape, what, level) the crossing ratio (`break_even`)."""
+    """Per (method, fps, shape, what, level) the crossing ratio (`break_even`).
+
+    Of one rod's loads (`rod_groups`); each row names the rod's section count.
+    """
     out = []
+    sections = table[0]["rod_sections"] if table else 1
     for method in _methods(table):
         for fps in sorted({t["fps"] for t in table}):
             for shape in SHAPES:
@@ -173,7 +187,8 @@ def break_even_table(table: list[dict]) -> list[dict]:
                         continue
                     for level in LEVELS:
                         b = break_even(ratios, errors, level)
-                        out.append({"method": method, "fps": fps, "shape": shape,
+                        out.append({"rod_sections": sections, "method": method,
+                                    "fps": fps, "shape": shape,
                                     "what": what, "level_pct": level, "ratio": b["ratio"],
                                     "status": b["status"], "ratios": len(ratios)})
     return out
@@ -409,12 +424,40 @@ def discussion_paragraphs(summary: dict) -> list[str]:
     return parts
 
 
+def stepped_paragraph(stepped: dict, uniform: dict) -> str | None:
+    """Where the static estimate holds on the rod of sections: f / f1 at 1 % and 5 %.
+
+    The ratios of its own f1 (the stepped rod's Euler-Bernoulli frequency) at its highest
+    frame rate, on the mid-exposure shape; None without stepped loads.
+    """
+    be = [b for b in stepped.get("break_even", []) if b["what"] == "force"
+          and b["shape"] == "mid"]
+    if not be or stepped.get("f1") is None:
+        return None
+    top = max(b["fps"] for b in be)
+    parts = []
+    for m in _methods(be):
+        got = {b["level_pct"]: b for b in be if b["method"] == m and b["fps"] == top}
+        parts.append(f"{m} at f / f1 = " + " and ".join(
+            f"{_ratio_cell(got[lv]) if lv in got else 'no value'} ({lv:g} %)"
+            for lv in LEVELS))
+    ratios = sorted({v["ratio"] for v in stepped["loads"].values() if v["ratio"]})
+    text = (f"On the three-section rod (f1 = {stepped['f1']:.4g} 1/s, the stepped "
+            "Euler-Bernoulli cantilever's"
+            + (f"; the uniform rod's {uniform['f1']:.4g} 1/s" if uniform.get("f1") else "")
+            + f"), sines at f / f1 = {', '.join(f'{r:g}' for r in ratios)}, {top:g} fps, "
+            "every method given the rod's sections, the dynamic force error on the "
+            "mid-exposure shape passes 1 % and 5 %: " + "; ".join(parts) + ".")
+    return text
+
+
 def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
-                  path: Path) -> None:
+                  path: Path, stepped: list[dict] | None = None) -> None:
     """Dynamic force error against f / f1 (per method; per frame rate) and the tracker.
 
     `series` are the rows of `force_series` (the truth and `kirchhoff` at the highest
-    frame rate) for the loads the third panel shows beside the tracked frames.
+    frame rate) for the loads the third panel shows beside the tracked frames; `stepped`
+    the `dynamic_table` rows of the rod of sections, dashed in the first panel.
     """
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
@@ -425,6 +468,13 @@ def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
         x, y = _positive(*_sine_series(table, m, top, "mid"))
         if x:
             ax.plot(x, y, "o-", color=COLOURS.get(m), label=m)
+    if stepped:
+        top_s = max(t["fps"] for t in stepped)
+        for m in _methods(stepped):
+            x, y = _positive(*_sine_series(stepped, m, top_s, "mid"))
+            if x:
+                ax.plot(x, y, "x--", color=COLOURS.get(m),
+                        label=f"{m}, 3 sections ({top_s:g} fps)")
     ax.set_title(f"mid-exposure shape ({top:g} fps frames)" if top else "")
     ax = axes[1]
     for fps, style in zip(fps_all, ("s--", "^-.", "o-"), strict=False):
@@ -467,31 +517,47 @@ class MovingRods(Study):
     name = "moving_rods"
 
     def summarise(self, data: StudyData) -> dict:
-        """The default counts and ``moving`` (`summary_of`)."""
+        """The default counts, ``moving`` and ``moving_stepped`` (`summary_of` of each rod)."""
         out = super().summarise(data)
-        out["moving"] = summary_of(data.rows)
+        uniform, stepped = rod_groups(data.rows)
+        out["moving"] = summary_of(uniform)
+        out["moving_stepped"] = summary_of(stepped) if stepped else None
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
-        """The dynamic errors, the break-even ratios and the tracked frames."""
-        table = dynamic_table(data.rows)
-        return {TABLE: table, BREAK_EVEN: break_even_table(table),
-                TRACKER: tracker_table(data.rows), SERIES: force_series(data.rows)}
+        """The dynamic errors, the break-even ratios and the tracked frames (both rods)."""
+        uniform, stepped = rod_groups(data.rows)
+        table_u, table_s = dynamic_table(uniform), dynamic_table(stepped)
+        return {TABLE: table_u + table_s,
+                BREAK_EVEN: break_even_table(table_u) + break_even_table(table_s),
+                TRACKER: tracker_table(data.rows), SERIES: force_series(uniform)}
 
     def figures(self, data: StudyData, tables: dict[str, list[dict]], out: Path) -> list[str]:
         """The dynamic errors against f / f1 and the tracker's series (`moving_figure`)."""
         tracker = [t for t in tables[TRACKER] if t["load"] in
                    {s["load"] for s in tables[SERIES]}]
-        moving_figure(tables[TABLE], tracker, tables[SERIES], out / f"{TABLE}.png")
+        uniform = [t for t in tables[TABLE] if t["rod_sections"] == 1]
+        stepped = [t for t in tables[TABLE] if t["rod_sections"] > 1]
+        moving_figure(uniform, tracker, tables[SERIES], out / f"{TABLE}.png", stepped)
         return [f"![moving rods]({TABLE}.png) ([table]({TABLE}.csv), "
                 f"[break-even]({BREAK_EVEN}.csv), [tracker]({TRACKER}.csv), "
                 f"[series]({SERIES}.csv))"]
 
     def results(self, data: StudyData, summary: dict, tables: dict[str, list[dict]]
                 ) -> list[str]:
-        """The tables of `results_markdown`."""
-        return results_markdown(summary["moving"], tables[TABLE])
+        """The tables of `results_markdown`, the uniform rod's and then the stepped rod's."""
+        uniform = [t for t in tables[TABLE] if t["rod_sections"] == 1]
+        stepped = [t for t in tables[TABLE] if t["rod_sections"] > 1]
+        lines = results_markdown(summary["moving"], uniform)
+        if summary.get("moving_stepped") and stepped:
+            lines += ["The stepped group, the three-section rod (its own f1; every method "
+                      "given the sections):", ""]
+            lines += results_markdown(summary["moving_stepped"], stepped)
+        return lines
 
     def discussion(self, data: StudyData, summary: dict) -> list[str]:
         """Where each method's static estimate stops holding, from the break-even table."""
-        return discussion_paragraphs(summary["moving"])
+        parts = discussion_paragraphs(summary["moving"])
+        stepped = summary.get("moving_stepped")
+        text = stepped_paragraph(stepped, summary["moving"]) if stepped else None
+        return parts + ([text] if text else [])
