@@ -13,6 +13,8 @@ beta diag(GJ, EI, EI) / l_e on the nodes' relative angular velocity in the first
 frame): the element's curvature is the relative rotation over l_e, so the damper's moment
 is beta times the element's own moment rate. Axial and shear strains are not damped (their
 modes, above 6 kHz, are damped by the integrator).
+On a rod of sections the mesh has a node on every section boundary and each element's mass,
+rotary inertia and damper are its section's (at its midpoint, as its stiffness).
 The rod starts at rest in the static equilibrium of the load at the start time (and
 self-weight) on the same mesh; Exudyn's generalized-alpha integrator (index-3 constraints,
 constant step) then runs to every output time in turn.
@@ -384,7 +386,9 @@ def simulate_dynamic(rod: Rod, load: TipLoad, times: npt.ArrayLike, *,
     s : array_like, shape (m,), optional
         Material arc lengths of the output centreline [m] in [0, L]; default the nodes.
     elements : int, optional
-        Element count (default `DEFAULT_ELEMENTS`, as the static solver).
+        Element count (default `DEFAULT_ELEMENTS`, as the static solver); on a rod of
+        sections the mesh of `sim._exudyn_rod.element_knots` (a node on every section
+        boundary; `elements` when it is a multiple of 4 and the sections at most 4).
     time_step : float, optional
         Largest time step [s]; default `default_time_step` (400 steps per first-mode period,
         at least 40 per period of a sine load).
