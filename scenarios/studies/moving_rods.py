@@ -442,7 +442,8 @@ def stepped_paragraph(stepped: dict, uniform: dict) -> str | None:
             f"{_ratio_cell(got[lv]) if lv in got else 'no value'} ({lv:g} %)"
             for lv in LEVELS))
     ratios = sorted({v["ratio"] for v in stepped["loads"].values() if v["ratio"]})
-    text = (f"On the three-section rod (f1 = {stepped['f1']:.4g} 1/s, the stepped "
+    text = (f"On the rod of {stepped['rod_sections']} sections (f1 = {stepped['f1']:.4g} 1/s, "
+            "the stepped "
             "Euler-Bernoulli cantilever's"
             + (f"; the uniform rod's {uniform['f1']:.4g} 1/s" if uniform.get("f1") else "")
             + f"), sines at f / f1 = {', '.join(f'{r:g}' for r in ratios)}, {top:g} fps, "
@@ -474,7 +475,7 @@ def moving_figure(table: list[dict], tracker: list[dict], series: list[dict],
             x, y = _positive(*_sine_series(stepped, m, top_s, "mid"))
             if x:
                 ax.plot(x, y, "x--", color=COLOURS.get(m),
-                        label=f"{m}, 3 sections ({top_s:g} fps)")
+                        label=f"{m}, {stepped[0]['rod_sections']} sections ({top_s:g} fps)")
     ax.set_title(f"mid-exposure shape ({top:g} fps frames)" if top else "")
     ax = axes[1]
     for fps, style in zip(fps_all, ("s--", "^-.", "o-"), strict=False):
@@ -521,7 +522,10 @@ class MovingRods(Study):
         out = super().summarise(data)
         uniform, stepped = rod_groups(data.rows)
         out["moving"] = summary_of(uniform)
-        out["moving_stepped"] = summary_of(stepped) if stepped else None
+        out["moving_stepped"] = None
+        if stepped:
+            out["moving_stepped"] = {**summary_of(stepped),
+                                     "rod_sections": stepped[0]["_truth"]["rod_sections"]}
         return out
 
     def tables(self, data: StudyData) -> dict[str, list[dict]]:
@@ -550,8 +554,9 @@ class MovingRods(Study):
         stepped = [t for t in tables[TABLE] if t["rod_sections"] > 1]
         lines = results_markdown(summary["moving"], uniform)
         if summary.get("moving_stepped") and stepped:
-            lines += ["The stepped group, the three-section rod (its own f1; every method "
-                      "given the sections):", ""]
+            lines += [f"The stepped group, the rod of "
+                      f"{summary['moving_stepped']['rod_sections']} sections (its own f1; "
+                      "every method given the sections):", ""]
             lines += results_markdown(summary["moving_stepped"], stepped)
         return lines
 
