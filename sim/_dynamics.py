@@ -88,44 +88,54 @@ def bending_frequencies(rod: Rod, modes: int = 2) -> np.ndarray:
                                                         / rod.mass_per_length)
 
 
-_TAPER_PIECES = 64
-"""Constant pieces of a tapered section in `_stepped_frequencies` (midpoint values: a relative
-frequency error of order (1 / 64)^2 times the taper's relative change, below 1e-4)."""
+_TAPER_PIECES = 32
+"""Pieces of a tapered section in `_stepped_frequencies` (fourth-order Magnus steps)."""
 
 
 @functools.lru_cache(maxsize=64)
 def _stepped_frequencies(rod: Rod, modes: int) -> np.ndarray:
-    """Bending frequencies [Hz] of a clamped-free rod of piecewise-constant EI and rho A.
+    """Bending frequencies [Hz] of a clamped-free Euler-Bernoulli rod of sections.
 
-    The state y = (w, w', EI w'', (EI w'')') obeys y' = A(s) y, A constant on each piece
-    (a section, or a tapered section's `_TAPER_PIECES` pieces at their midpoints), so the
-    transfer matrix of a piece is expm(A l). From the clamp's two free states (bending
-    moment, shear) the free end's moment and shear form a 2 x 2 matrix whose determinant
-    vanishes at a natural frequency; its sign changes are found on a grid of
+    The state y = (w, w', EI w'', (EI w'')') obeys y' = A(s) y with
+    A = [[0, 1, 0, 0], [0, 0, 1 / EI, 0], [0, 0, 0, 1], [rho A omega^2, 0, 0, 0]]. The
+    transfer matrix of a section of constant A is expm(A l); a tapered section is cut into
+    `_TAPER_PIECES` pieces, each the fourth-order Magnus step
+    expm(h (A_1 + A_2) / 2 + sqrt(3) h^2 (A_2 A_1 - A_1 A_2) / 12) with A at the piece's two
+    Gauss points (on the rod of scenarios/rods/tapered.toml, EI 9.4 : 1, the first two
+    frequencies within 5e-7 of those with 4 times the pieces). From the clamp's two free
+    states (bending moment, shear) the free end's moment and shear form a 2 x 2 matrix whose
+    determinant vanishes at a natural frequency; its sign changes are found on a grid of
     x = (omega^2 rho A_m / EI_m)^(1/4) L (the length-weighted means: a uniform rod's beta L)
     with steps of 0.05 and refined by brentq.
     """
     from scipy.linalg import expm
     from scipy.optimize import brentq
 
-    pieces = []  # (length, EI, rho A)
+    gauss = np.array([0.5 - np.sqrt(3) / 6, 0.5 + np.sqrt(3) / 6])
+    pieces = []  # (length, (EI, rho A) at the two Gauss points)
     for a, b, sec in zip(rod.section_bounds[:-1], rod.section_bounds[1:], rod.sections,
                          strict=True):
         k = _TAPER_PIECES if sec.tapered else 1
-        mids = a + (np.arange(k) + 0.5) * (b - a) / k
-        pieces += [((b - a) / k, float(rod.bending_stiffness_at(x)),
-                    float(rod.mass_per_length_at(x))) for x in mids]
+        h = (b - a) / k
+        for x in a + h * (np.arange(k)[:, None] + gauss[None, :]):
+            pieces.append((h, [(float(rod.bending_stiffness_at(xi)),
+                                float(rod.mass_per_length_at(xi))) for xi in x]))
     length = rod.length
-    ei_m = sum(le * ei for le, ei, _ in pieces) / length
-    mu_m = sum(le * mu for le, _, mu in pieces) / length
+    ei_m = sum(h * (p[0][0] + p[1][0]) / 2 for h, p in pieces) / length
+    mu_m = sum(h * (p[0][1] + p[1][1]) / 2 for h, p in pieces) / length
+
+    def system(ei: float, mu: float, w2: float) -> np.ndarray:
+        a = np.zeros((4, 4))
+        a[0, 1], a[1, 2], a[2, 3], a[3, 0] = 1.0, 1.0 / ei, 1.0, mu * w2
+        return a
 
     def det(x: float) -> float:
         w2 = (x / length) ** 4 * ei_m / mu_m  # omega^2
         t = np.eye(4)
-        for le, ei, mu in pieces:
-            a = np.zeros((4, 4))
-            a[0, 1], a[1, 2], a[2, 3], a[3, 0] = 1.0, 1.0 / ei, 1.0, mu * w2
-            t = expm(a * le) @ t
+        for h, ((ei1, mu1), (ei2, mu2)) in pieces:
+            a1, a2 = system(ei1, mu1, w2), system(ei2, mu2, w2)
+            omega = h * (a1 + a2) / 2 + np.sqrt(3) * h**2 / 12 * (a2 @ a1 - a1 @ a2)
+            t = expm(omega) @ t
         end = t[2:, 2:]  # moment and shear at the free end from those at the clamp
         return float(np.linalg.det(end) / max(np.abs(end).max() ** 2, 1e-300))
 

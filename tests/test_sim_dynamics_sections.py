@@ -12,6 +12,8 @@ elements with a node on each step (`sim._exudyn_rod.element_knots`).
   of it, the element's discretisation error (Exudyn's eigenvalues of the same mesh: 1.1e-4
   and 2.8e-3) less the generalized-alpha's period error at 200 steps per first-mode period
   ((omega_2 h)^2 / 12 ~ 1.3e-3); tolerances about twice the measured errors, 5e-5 and 3e-3.
+* A taper (scenarios/rods/tapered.toml): `sim.bending_frequencies` (Magnus steps) against
+  Exudyn's eigenvalues of 32 and 64 piecewise-constant elements, which approach it as h^2.
 * Static limit: a 3D wrench with self-weight ramped over 0.1 s, then held to 0.25 s with 70 %
   damping at f_1 (the lag of 1.2e-2 L at the ramp's end decays as exp(-zeta omega_1 t), to
   1e-10 L), is the Kirchhoff solver's equilibrium with the same sections within 3.3e-4 L:
@@ -87,6 +89,19 @@ def test_bending_frequencies_of_sections_against_the_transfer_matrices():
     f = sim.bending_frequencies(ROD, 3)
     assert f == pytest.approx(stepped_cantilever_frequencies(ROD, 3), rel=1e-9)
     assert f[0] == pytest.approx(28.04, abs=0.01)
+
+
+def test_bending_frequencies_of_a_taper_against_exudyn_eigenvalues():
+    # scenarios/rods/tapered.toml (r 0.7 to 0.4 mm): Exudyn's eigenvalues of 32 and 64
+    # piecewise-constant elements approach sim's frequencies as h^2 (measured 4.1e-4 and
+    # 1.6e-3 off at 32 elements, 1.1e-4 and 3.5e-4 at 64; twice that allowed)
+    taper = load_rod(Path(__file__).resolve().parents[1] / "scenarios" / "rods"
+                     / "tapered.toml")
+    f = sim.bending_frequencies(taper, 2)
+    off = {n: np.abs(sim.modal_frequencies(taper, 4, elements=n)[[0, 2]] / f - 1)
+           for n in (32, 64)}
+    assert np.all(off[64] < [2.2e-4, 7e-4])
+    assert np.all(off[64] < 0.35 * off[32])  # second order: a quarter for half the elements
 
 
 def test_the_mesh_has_a_node_on_every_step():
