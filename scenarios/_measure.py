@@ -7,7 +7,8 @@ measurements solves each shape once. A measurement is one of
 - ``exact``: n equally spaced points of the simulated centreline;
 - ``noisy``: the same points plus seeded Gaussian noise, sigma per coordinate [m];
 - ``stereo``: the full pipeline: the rig (two or more cameras) renders the rod
-  (`sim.render_views`), its cameras are calibrated once from rendered board views
+  (`sim.render_views`; each worker keeps the noise-free views of the shapes it rendered
+  last, `sim.rod_radiances`, and draws every case's sensor noise on them), its cameras are calibrated once from rendered board views
   (`rodload.vision.calibrate_cameras`, a `CameraSet` kept on disk and in memory), and the
   points come from `rodload.vision.reconstruct_curve` on every camera (the measurement's
   ``reconstruction = "curve"``, the default) or the paper's `rodload.vision.reconstruct_rod`
@@ -50,6 +51,9 @@ _SHAPES: dict[str, object] = {}
 _BOUNDS: dict[str, dict] = {}
 _CALIBRATIONS: dict[str, object] = {}
 _RIGS: dict[str, object] = {}
+_RADIANCES: dict[str, list] = {}  # the rig's noise-free views of a shape, latest last
+RADIANCE_BYTES = 400 * 2**20
+"""The most memory [bytes] the radiances kept in a worker may take (the oldest dropped)."""
 
 
 def _key(value) -> str:
@@ -399,8 +403,17 @@ def stereo_views(case: dict, equilibrium, cache_dir=DEFAULT_CACHE) -> StereoView
     cameras = _perturbed(calibration(m, cache_dir), m["calibration_error"], case["seed"])
     dense = equilibrium.sample(DENSE_POINTS).positions
     start = time.perf_counter()
-    images = sim.render_views(rig, dense, sim.radius_along(truth_rod(case), dense),
-                              _render_options(m), seed=image_seed(case))
+    radius = sim.radius_along(truth_rod(case), dense)
+    options = _render_options(m)
+    key = _key([shape_key(case), _rig_key(m), repr(options)])
+    radiances = _RADIANCES.pop(key, None)
+    if radiances is None:
+        radiances = sim.rod_radiances(rig, dense, radius, options)
+    _RADIANCES[key] = radiances  # the latest last
+    while sum(img.nbytes for r in _RADIANCES.values() for img, _ in r) > RADIANCE_BYTES:
+        _RADIANCES.pop(next(iter(_RADIANCES)))
+    images = sim.render_views(rig, dense, radius, options, seed=image_seed(case),
+                              radiances=radiances)
     return StereoViews(rig, cameras, images, [_in_view(cam, dense) for cam in rig.cameras],
                        time.perf_counter() - start)
 

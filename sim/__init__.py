@@ -14,7 +14,8 @@ from sim._equilibrium import RodEquilibrium, RodSamples
 from sim._exudyn_rod import DEFAULT_ELEMENTS
 from sim._loads import TipLoad
 from sim._random_rig import RigDraw, random_rig
-from sim._render import RenderOptions, radius_along, render_rod, render_stereo, render_views
+from sim._render import (RenderOptions, radius_along, render_rod, render_stereo, render_views,
+                         rod_radiances)
 from sim._rig import (
     Rig,
     StereoRig,
@@ -48,6 +49,7 @@ __all__ = [
     "exposure_times",
     "render_stereo",
     "render_views",
+    "rod_radiances",
     "radius_along",
     "rig_from_dict",
     "rig_names",

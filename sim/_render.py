@@ -492,8 +492,16 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float | npt.Ar
     np.ndarray, shape (height, width), uint8
     """
     options = options or RenderOptions()
-    rng = np.random.default_rng(rng)
-    img, roi = _radiance(camera, centerline, radius, options)
+    return finish_rod_image(*_radiance(camera, centerline, radius, options), options,
+                            np.random.default_rng(rng))
+
+
+def finish_rod_image(img: np.ndarray, roi, options: RenderOptions,
+                     rng: np.random.Generator) -> np.ndarray:
+    """The 8-bit image from a rod's radiance and drawn box (`rod_radiances`), as `render_rod`.
+
+    `img` is not changed (a cached radiance can be finished with many noise draws).
+    """
     if options.silhouette:
         return np.where(img >= 0.5, np.uint8(255), np.uint8(0))
     if options.background_gradient != (0.0, 0.0) or options.background_texture:
@@ -504,7 +512,8 @@ def render_rod(camera: Camera, centerline: npt.ArrayLike, radius: float | npt.Ar
 
 
 def render_views(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
-                 options: RenderOptions | None = None, seed: int = 0) -> list[np.ndarray]:
+                 options: RenderOptions | None = None, seed: int = 0,
+                 radiances: list | None = None) -> list[np.ndarray]:
     """One image of the rod per camera of the rig.
 
     Parameters
@@ -519,14 +528,37 @@ def render_views(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
         Seed of the sensor noise: one `numpy.random.default_rng(seed)` drawn from camera
         after camera, in the rig's order (so a rig's first two images equal
         `render_stereo`'s pair of a rig with those two cameras).
+    radiances : list, optional
+        `rod_radiances` of the same rig, centreline, radius and options (None: computed
+        here); the noise is drawn on them.
 
     Returns
     -------
     list of np.ndarray, shape (height, width), uint8
         In the order of ``rig.cameras`` (names ``rig.names``).
     """
+    options = options or RenderOptions()
+    if radiances is None:
+        radiances = rod_radiances(rig, centerline, radius, options)
     rng = np.random.default_rng(seed)
-    return [render_rod(cam, centerline, radius, options, rng) for cam in rig.cameras]
+    return [finish_rod_image(img, roi, options, rng) for img, roi in radiances]
+
+
+def rod_radiances(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
+                  options: RenderOptions | None = None) -> list:
+    """Every camera's noise-free radiance of the rod and the box of the pixels drawn.
+
+    What `render_views` draws its noise on: ``render_views(..., radiances=...)`` with the
+    same rig, centreline, radius and options gives the same images, so that the images of
+    one shape under many noise seeds are rendered once. Returns a list, in the rig's camera
+    order, of (radiance (height, width) float32, read-only; (x0, y0, x1, y1) or None).
+    """
+    out = []
+    for cam in rig.cameras:
+        img, roi = _radiance(cam, centerline, radius, options or RenderOptions())
+        img.flags.writeable = False
+        out.append((img, roi))
+    return out
 
 
 def render_stereo(rig, centerline: npt.ArrayLike, radius: float | npt.ArrayLike,
