@@ -120,13 +120,22 @@ class ViewResiduals:
         self._last = (key, g)
         return g
 
-    def _geometry(self, nodes: np.ndarray) -> dict:
-        """`geometry`, computed."""
+    def _geometry(self, nodes: np.ndarray, like: dict | None = None) -> dict:
+        """`geometry`, computed.
+
+        `like`: the geometry of nodes that project within a tiny fraction of a pixel of
+        these (a central difference's step), whose nearest neighbours are kept: each
+        sample's nearest node, the overlapped nodes and each node's nearest cover point
+        (the tree searches are skipped; the residuals are otherwise those computed afresh).
+        """
         u = self.camera.project(nodes)  # (N, 2)
         m = len(u) - 1
         # foot of each sample on the projected polyline: nearest node, then its segments
-        node_tree = cKDTree(u)
-        _, j = node_tree.query(self.q)
+        if like is None:
+            node_tree = cKDTree(u)
+            _, j = node_tree.query(self.q)
+        else:
+            j = like["node"]
         # the two segments at the nearest node (j in [0, m]): starts j - 1 and j, within
         # [0, m - 1]; the foot on each, and the nearer of the two (the first on a tie)
         s0 = np.stack([np.maximum(j - 1, 0), np.minimum(j, m - 1)], 1)  # (n, 2)
@@ -158,7 +167,7 @@ class ViewResiduals:
         # where the curve's projection runs along or across itself (two stretches within
         # overlap_px), the samples there are of the merged profile: their distance across
         # the rod is left out (the curve is held by the cover term and the other views)
-        overlap = self.overlapped(u, node_tree)
+        overlap = self.overlapped(u, node_tree) if like is None else like["overlap"]
         if self.ends == "taper":
             # no switch at the ends: a sample's weight falls smoothly to 0 as its foot nears
             # an end of the curve (the rounded end's samples have turning normals), and the
@@ -182,16 +191,21 @@ class ViewResiduals:
         r_n = np.einsum("ij,ij->i", self.n, diff) * free
         r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
         # curve to data: nodes farther than `cover` from every sample
-        dist, k = self.tree.query(u)
-        target = self.tree.data[k]
-        if np.any(overlap) and self.body_tree is not None:
-            dist[overlap], kb = self.body_tree.query(u[overlap])
-            target[overlap] = self.body_tree.data[kb]
+        if like is None:
+            dist, k = self.tree.query(u)
+            target = self.tree.data[k]
+            if np.any(overlap) and self.body_tree is not None:
+                dist[overlap], kb = self.body_tree.query(u[overlap])
+                target[overlap] = self.body_tree.data[kb]
+        else:
+            target = like["target"]
+            dist = np.sqrt(np.sum((u - target) ** 2, axis=1))
         over = np.maximum(dist - self.cover, 0.0)
         # r_n is zero at the ends and r_t elsewhere: one residual per sample
         parts = [r_n + r_t, over]
         out = {"u": u, "m": m, "seg": seg, "alpha": alpha, "e": e, "free": free, "pull": pull,
-               "r_n": r_n, "dist": dist, "target": target, "over": over}
+               "r_n": r_n, "dist": dist, "target": target, "over": over, "node": j,
+               "overlap": overlap}
         if self.ends == "taper":
             out["tip"] = self._tip_row(u)
             out["ramp_slope"] = out_ramp * np.einsum("ij,ij->i", self.n, diff)
@@ -342,6 +356,9 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray):
     names = cameras.calibration_names()
     offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in views])
     D = np.zeros((offsets[-1], len(c0)))
+    # the steps move the projections by ~1e-6 px: each view's nearest neighbours at the
+    # unmoved cameras are kept (`ViewResiduals._geometry`'s `like`)
+    base = [view.geometry(nodes) for view in views]
     for j, name in enumerate(names):
         v = cameras.names.index(name.rsplit(".", 1)[0])
         h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
@@ -351,7 +368,6 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray):
             c[j] += sign * h
             view = copy.copy(views[v])  # the moved camera's view: its samples' trees the same
             view.camera = cameras.with_calibration_vector(c)[v]
-            view._last = None
-            rows.append(view.geometry(nodes)["res"])
+            rows.append(view._geometry(nodes, like=base[v])["res"])
         D[offsets[v]:offsets[v + 1], j] = (rows[0] - rows[1]) / (2 * h)
     return D, np.asarray(cov, dtype=float)
