@@ -13,6 +13,7 @@ from __future__ import annotations
 from scenarios import _measure
 from scenarios._measure import DEFAULT_CACHE
 from scenarios._measure_dynamic import measure_dynamic_case, motion_key, simulate_motion
+from scenarios._runner import InfrastructureError
 from scenarios._scenario import DYNAMIC_KINDS
 
 
@@ -26,8 +27,8 @@ def measure_case(case: dict, cache_dir=DEFAULT_CACHE) -> dict:
 def prepare_items(cases: list[dict]) -> list[dict]:
     """The work to do before the cases: one item per shape, motion, rig and calibration.
 
-    The static cases' items (`scenarios._measure.prepare_items`), then one per motion and
-    per rig and calibration of the moving rods' cases.
+    The static cases' items (`scenarios._measure.prepare_items`) and one per motion and per
+    rig and calibration of the moving rods' cases, the longest first (`_longest_first`).
     """
     items = _measure.prepare_items([c for c in cases
                                     if c["measurement"]["kind"] not in DYNAMIC_KINDS])
@@ -45,7 +46,19 @@ def prepare_items(cases: list[dict]) -> list[dict]:
             if rkey not in seen:
                 seen.add(rkey)
                 items.append({"what": "calibration", "case": case})
-    return items
+    return sorted(items, key=_longest_first)
+
+
+def _longest_first(item: dict) -> tuple:
+    """The order of the items: the calibrations by their pixels (the board renders), the
+    motions, then the shapes, so that the workers finish the preparation together."""
+    if item["what"] == "calibration":
+        try:
+            rig = _measure.stereo_rig(item["case"]["measurement"])
+        except InfrastructureError:  # met again, and reported, by its preparation
+            return (0, 0)
+        return (0, -sum(w * h for w, h in (cam.image_size for cam in rig.cameras)))
+    return (1 if item["what"] == "motion" else 2, 0)
 
 
 def prepare(item: dict, cache_dir=DEFAULT_CACHE) -> None:
