@@ -15,13 +15,14 @@ Hairer, Norsett and Wanner, Solving Ordinary Differential Equations I (1993), se
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _coef
 
 _N_STAGES = _coef.N_STAGES
-_A_ROWS = [_coef.A[i, :i].copy() for i in range(_N_STAGES)]  # stage i's weights on K[:i]
+_A_MAIN = _coef.A[:_N_STAGES, :_N_STAGES].copy()  # row i: stage i's weights on K[:i]
 _B = _coef.B
 _C = _coef.C[:_N_STAGES].tolist()  # Python floats: the stage's s stays a float
 _E3 = _coef.E3
@@ -123,7 +124,7 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], interval: tuple[fl
     for _ in range(_MAX_STEPS):
         if s >= s1:
             break
-        min_step = 10 * np.abs(np.nextafter(s, np.inf) - s)
+        min_step = 10 * abs(math.nextafter(s, math.inf) - s)
         h_abs = max(h_abs, min_step)
         rejected = False
         while True:
@@ -133,17 +134,18 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], interval: tuple[fl
             h = s_new - s
             h_abs = abs(h)
             K[0] = f
+            hA = h * _A_MAIN
             for i in range(1, _N_STAGES):
-                K[i] = fun(s + _C[i] * h, y + np.dot(h * _A_ROWS[i], K[:i]))
+                K[i] = fun(s + _C[i] * h, y + np.dot(hA[i, :i], K[:i]))
             y_new = y + np.dot(h * _B, K[:_N_STAGES])
-            f_new = fun(s_new, y_new)
+            K[_N_STAGES] = fun(s_new, y_new)
+            f_new = K[_N_STAGES]  # a row of K: the extra stages below leave it
             n_eval += _N_STAGES
-            K[_N_STAGES] = f_new
             scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
             err5 = (_E5 @ K[:_N_STAGES + 1]) / scale
             err3 = (_E3 @ K[:_N_STAGES + 1]) / scale
             e5, e3 = float(err5 @ err5), float(err3 @ err3)
-            error = 0.0 if e5 == 0 and e3 == 0 else h_abs * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+            error = 0.0 if e5 == 0 and e3 == 0 else h_abs * e5 / math.sqrt((e5 + 0.01 * e3) * n)
             if error < 1:
                 factor = (_MAX_FACTOR if error == 0
                           else min(_MAX_FACTOR, _SAFETY * error ** _ERROR_EXPONENT))
@@ -166,7 +168,7 @@ def integrate(fun: Callable[[float, np.ndarray], np.ndarray], interval: tuple[fl
         knots.append(s_new)
         y_olds.append(y)
         Fs.append(F)
-        s, y, f = s_new, y_new, np.array(f_new, dtype=float)
+        s, y, f = s_new, y_new, f_new.copy()
     else:
         raise ValueError(f"{_MAX_STEPS} steps did not reach s = {s1:.6g} (stopped at "
                          f"s = {s:.6g})")

@@ -110,6 +110,7 @@ class _Rhs:
             self.a[0:3, 3:6] = np.eye(3)
         self.stacked = np.zeros((12, 1 + self.k))  # (Y, dn) stacked; rows 9-11 constant
         self.stacked[9:12, 1:] = self.dn
+        self._states_in = self.stacked.reshape(-1)[:self.size]  # rows 0-8, flat (a view)
 
     def __call__(self, s: float, y: np.ndarray) -> np.ndarray:
         k1 = 1 + self.k
@@ -158,11 +159,10 @@ class _Rhs:
                 cwz * dx + edy, cwz * dy - edx, cwz * dz)
             column0 = (edx + ga * nx, edy + ga * ny, edz + ga * nz, ux, uy, uz,
                        e * wx, e * wy, e * wz)
-        stacked = self.stacked
-        stacked[0:9] = y[:self.size].reshape(9, k1)
+        self._states_in[:] = y[:self.size]
         out = np.empty_like(y)
         dY = out[:self.size].reshape(9, k1)
-        np.matmul(a, stacked, out=dY)
+        np.matmul(a, self.stacked, out=dY)
         dY[:, 0] = column0
         bend = self.bend if self.bend_of is None else self.bend_of(s)
         if bend != 1.0:  # a section's d' = (EI_ref / EI(s)) m x d, and its variations
