@@ -182,6 +182,11 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     options : RenderOptions or None
         Background, supersampling and `ambient` (white squares have albedo `rod_albedo`).
     """
+    return _board_radiance(camera, board, pose, options)[0]
+
+
+def _board_radiance(camera: Camera, board: BoardSpec, pose, options=None):
+    """`render_board_radiance` and the box (x0, y0, x1, y1) it drew in (None: none)."""
     from sim._render import RenderOptions, _background
 
     options = options or RenderOptions()
@@ -198,7 +203,7 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     x0, y0 = np.clip(np.floor(uv.min(axis=0)).astype(int) - 2, 0, [w - 1, h - 1])
     x1, y1 = np.clip(np.ceil(uv.max(axis=0)).astype(int) + 2, 0, [w - 1, h - 1])
     if x1 <= x0 or y1 <= y0:
-        return img
+        return img, None
     norm = _normalized_map(camera)[y0:y1 + 1, x0:x1 + 1]
     x, y = norm[..., 0], norm[..., 1]
     # the ray (x, y, 1) of the camera frame in board coordinates: d_b = (Rc Rb)^T (x, y, 1)
@@ -219,7 +224,11 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
     half_v = 0.5 * (np.abs(dv_dx) + np.abs(dv_dy)) * 1.05
     fu = np.abs(u / sq - np.rint(u / sq)) * sq
     fv = np.abs(v / sq - np.rint(v / sq)) * sq
-    on_edge = front & ((fu <= half_u) | (fv <= half_v))
+    # a pixel whose footprint lies wholly off the board's printed area (beyond `value`'s
+    # `inside`) is background in every subsample: not supersampled
+    reach = ((u + half_u >= -2 * sq) & (u - half_u <= (board.columns + 1) * sq)
+             & (v + half_v >= -2 * sq) & (v - half_v <= (board.rows + 1) * sq))
+    on_edge = front & reach & ((fu <= half_u) | (fv <= half_v))
     bg = img[y0:y1 + 1, x0:x1 + 1]
     white = options.rod_albedo
     black = 0.06 * options.rod_albedo
@@ -244,19 +253,22 @@ def render_board_radiance(camera: Camera, board: BoardSpec, pose, options=None) 
         vv = v[e][:, None] + dv_dx[e][:, None] * ox + dv_dy[e][:, None] * oy
         out[e] = value(uu, vv, cos[e][:, None], bg[e][:, None]).mean(axis=1)
     img[y0:y1 + 1, x0:x1 + 1] = out
-    return img
+    return img, (int(x0), int(y0), int(x1), int(y1))
 
 
 def _board_image(camera: Camera, board: BoardSpec, pose, options, rng) -> np.ndarray:
     """The 8-bit view: radiance, then blur (around the board only), noise, quantisation."""
     from sim._render import finish_image
 
-    img = render_board_radiance(camera, board, pose, options)
+    img, box = _board_radiance(camera, board, pose, options)
     roi = None
-    if options.background_gradient == (0.0, 0.0) and not options.background_texture:
-        rows, cols = np.nonzero(img != np.float32(options.background))
+    if box is not None and options.background_gradient == (0.0, 0.0) \
+            and not options.background_texture:
+        x0, y0, x1, y1 = box  # nothing drawn outside it
+        rows, cols = np.nonzero(img[y0:y1 + 1, x0:x1 + 1] != np.float32(options.background))
         if len(rows):
-            roi = (int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max()))
+            roi = (x0 + int(cols.min()), y0 + int(rows.min()), x0 + int(cols.max()),
+                   y0 + int(rows.max()))
     return finish_image(img, options, rng, roi=roi)
 
 
