@@ -3,7 +3,7 @@
 Each study is a `Study` (see `scenarios.studies._common`): the scenario file it reads, its
 summary, its tables, figures and text. A new study is a module here and a line in
 `STUDIES`; a new estimator is a name in `scenarios._scenario.METHODS` and its colour and
-label in `_common.COLOURS` and `_common.LABELS`.
+label in `_rows.COLOURS` and `_rows.LABELS`.
 """
 
 from scenarios.studies._common import (
