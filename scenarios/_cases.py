@@ -50,8 +50,11 @@ def prepare_items(cases: list[dict]) -> list[dict]:
 
 
 def _longest_first(item: dict) -> tuple:
-    """The order of the items: the calibrations by their pixels (the board renders), the
-    motions, then the shapes, so that the workers finish the preparation together."""
+    """The sort key of a preparation item: the longest first.
+
+    The calibrations by their pixels (the board renders), the motions, then the shapes, so
+    that the workers finish the preparation together.
+    """
     if item["what"] == "calibration":
         try:
             rig = _measure.stereo_rig(item["case"]["measurement"])

@@ -8,8 +8,9 @@ measurements solves each shape once. A measurement is one of
 - ``noisy``: the same points plus seeded Gaussian noise, sigma per coordinate [m];
 - ``stereo``: the full pipeline: the rig (two or more cameras) renders the rod
   (`sim.render_views`; each worker keeps the noise-free views of the shapes it rendered
-  last, `sim.rod_radiances`, and draws every case's sensor noise on them), its cameras are calibrated once from rendered board views
-  (`rodload.vision.calibrate_cameras`, a `CameraSet` kept on disk and in memory), and the
+  last, `sim.rod_radiances`, and draws every case's sensor noise on them), its cameras are
+  calibrated once from rendered board views (`rodload.vision.calibrate_cameras`, a
+  `CameraSet` kept on disk and in memory), and the
   points come from `rodload.vision.reconstruct_curve` on every camera (the measurement's
   ``reconstruction = "curve"``, the default) or the paper's `rodload.vision.reconstruct_rod`
   on the first two (``"epipolar"``).

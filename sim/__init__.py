@@ -14,8 +14,14 @@ from sim._equilibrium import RodEquilibrium, RodSamples
 from sim._exudyn_rod import DEFAULT_ELEMENTS
 from sim._loads import TipLoad
 from sim._random_rig import RigDraw, random_rig
-from sim._render import (RenderOptions, radius_along, render_rod, render_stereo, render_views,
-                         rod_radiances)
+from sim._render import (
+    RenderOptions,
+    radius_along,
+    render_rod,
+    render_stereo,
+    render_views,
+    rod_radiances,
+)
 from sim._rig import (
     Rig,
     StereoRig,

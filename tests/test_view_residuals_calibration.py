@@ -8,8 +8,7 @@ import pytest
 
 import sim
 from rodload.vision import CameraSet, centreline_from_image
-from rodload.vision._view_residuals import (CALIBRATION_STEP, ViewResiduals,
-                                            calibration_jacobian)
+from rodload.vision._view_residuals import CALIBRATION_STEP, ViewResiduals, calibration_jacobian
 
 
 def _fresh(cameras, views, nodes):
