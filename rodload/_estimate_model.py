@@ -38,8 +38,8 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
     that fails the chi-square test is a `TipWrench` with that reason in its `method_flags`
     (and so in `flags`, beside the uncertainty checks every estimate gets). `s_start` is the
     arc length the points start at, from the plausibility check. The fit starts from
-    `estimate_tip_wrench`'s `kirchhoff` estimate when it gives one (`rodload._model_fit` itself knows only
-    the continuation from no load).
+    `estimate_tip_wrench`'s `kirchhoff` estimate when it gives one (`rodload._model_fit`
+    itself knows only the continuation from no load).
     """
     from rodload._estimate import estimate_tip_wrench
     from rodload._model_fit import MAX_CONDITION as FIT_MAX_CONDITION
