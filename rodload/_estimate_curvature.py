@@ -145,7 +145,8 @@ def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
     points (by their material arc length s_start + s, that of the batch's first shape) are
     taken as a curve of their own: its windows and corrections never cross a boundary, and its
     first and last k points get no frame, like a whole rod's ends. A section of fewer than
-    2 k + 1 points contributes none.
+    2 k + 2 points contributes none (the torsion is a rate between neighbouring frames: one
+    frame has none).
 
     Returns a `_RawFrames` with `s` the chords' sum over all points and `used` the points
     with a frame (indices into all points).
@@ -156,14 +157,14 @@ def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
     parts = []
     for j in range(len(rod.sections)):
         idx = np.flatnonzero(index == j)
-        if len(idx) < 2 * k + 1:
+        if len(idx) < 2 * k + 2:
             continue
         raw = _robust_frames(P[..., idx[0]:idx[-1] + 1], k, bias_correction=bias_correction,
                              ds=ds[..., idx[0]:idx[-1]])
         parts.append((idx[0] + raw.used, raw))
     if not parts:
-        raise ValueError(f"points: no section of the rod holds the {2 * k + 1} points of a "
-                         f"window (window {k}); give more points or a smaller window")
+        raise ValueError(f"points: no section of the rod holds the {2 * k + 2} points of two "
+                         f"windows (window {k}); give more points or a smaller window")
     used = np.concatenate([u for u, _ in parts])
     join = {name: np.concatenate([getattr(r, name) for _, r in parts], axis=-1)
             for name in ("tangent", "normal", "binormal", "curvature", "torsion")}
