@@ -12,7 +12,7 @@ import dataclasses
 import numpy as np
 import numpy.typing as npt
 
-from rodload._bspline import frames_from_bspline
+from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline
 from rodload._estimate_checks import _check_inputs, _Checked, _checked, _literal
 from rodload._frames import _RawFrames, _robust_frames
 from rodload._rod import Rod
@@ -100,7 +100,11 @@ def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None, s_star
     P = c.P
     ratio = _deflection_ratio(c, rod.length)
     if method == "bspline":
-        frames = _bspline_frames(P.transpose(1, 2, 0), spline_noise)
+        if rod.uniform or len(rod.sections) == 1:
+            frames = _bspline_frames(P.transpose(1, 2, 0), spline_noise)
+        else:
+            frames = _sectioned_bspline_frames(P.transpose(1, 2, 0), c.ds, spline_noise, rod,
+                                               s_start)
         s, used = frames.s, frames.used
         t, nrm, b = (a.transpose(2, 0, 1) for a in (frames.tangent, frames.normal,
                                                     frames.binormal))
@@ -151,12 +155,9 @@ def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
     Returns a `_RawFrames` with `s` the chords' sum over all points and `used` the points
     with a frame (indices into all points).
     """
-    s = np.zeros(P.shape[1:])
-    np.cumsum(ds, axis=-1, out=s[..., 1:])
-    index = rod.section_index(_material_s(rod, s, s_start)[(0,) * (s.ndim - 1)])
+    s, sections = _section_points(rod, ds, s_start)
     parts = []
-    for j in range(len(rod.sections)):
-        idx = np.flatnonzero(index == j)
+    for idx in sections:
         if len(idx) < 2 * k + 2:
             continue
         raw = _robust_frames(P[..., idx[0]:idx[-1] + 1], k, bias_correction=bias_correction,
@@ -169,6 +170,61 @@ def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
     join = {name: np.concatenate([getattr(r, name) for _, r in parts], axis=-1)
             for name in ("tangent", "normal", "binormal", "curvature", "torsion")}
     return _RawFrames(s=s, used=used, **join)
+
+
+def _section_points(rod, ds, s_start):
+    """The points' chords' sum s (B, n) [m] and each section's point indices (a list).
+
+    A point belongs to the section that holds its material arc length s_start + s (that of
+    the batch's first shape).
+    """
+    s = np.zeros(ds.shape[:-1] + (ds.shape[-1] + 1,))
+    np.cumsum(ds, axis=-1, out=s[..., 1:])
+    index = rod.section_index(_material_s(rod, s, s_start)[(0,) * (s.ndim - 1)])
+    return s, [np.flatnonzero(index == j) for j in range(len(rod.sections))]
+
+
+def _sectioned_bspline_frames(points, ds, noise, rod, s_start):
+    """`frames_from_bspline` section by section on a rod of sections (points (B, n, 3)).
+
+    A smoothing spline through a step would smooth the jump of the curvature (EI kappa is
+    continuous, kappa is not) over the neighbouring points, where no single EI turns it into
+    the moment; so each section's points are fitted as a curve of their own (each its own
+    smoothing weight), as `_sectioned_frames` does for the robust frames. A section of fewer
+    than `SPLINE_DEGREE` + 2 points contributes none.
+
+    Returns a `Frames` with `s` the chords' sum over all points (B, n) and `used` the points
+    with a frame (indices into all points).
+    """
+    s, sections = _section_points(rod, ds, s_start)
+    parts = [(idx, _bspline_frames(points[:, idx[0]:idx[-1] + 1], noise))
+             for idx in sections if len(idx) >= SPLINE_DEGREE + 2]
+    if not parts:
+        raise ValueError(f"points: no section of the rod holds the {SPLINE_DEGREE + 2} points "
+                         f"of a B-spline fit; give more points")
+    join = {name: np.concatenate([getattr(f, name) for _, f in parts], axis=-2)
+            for name in ("tangent", "normal", "binormal")}
+    join |= {name: np.concatenate([getattr(f, name) for _, f in parts], axis=-1)
+             for name in ("curvature", "torsion")}
+    return dataclasses.replace(parts[0][1], s=s, used=np.concatenate([i for i, _ in parts]),
+                               **join)
+
+
+def spline_fit(points, noise, rod, s_start):
+    """The smoothing spline at the points (n, 3) [m], as the "bspline" method fits it.
+
+    `_smoothing_fit` of the whole shape; on a rod of sections, of each section's points
+    (`_sectioned_bspline_frames`), a section too short to fit keeping its points.
+    """
+    if rod.uniform or len(rod.sections) == 1:
+        return _smoothing_fit(points, noise)[0][0]
+    seg = np.diff(points, axis=0)
+    _, sections = _section_points(rod, np.sqrt(np.sum(seg * seg, axis=1)), s_start)
+    fit = np.array(points, dtype=float)
+    for idx in sections:
+        if len(idx) >= SPLINE_DEGREE + 2:
+            fit[idx[0]:idx[-1] + 1] = _smoothing_fit(points[idx[0]:idx[-1] + 1], noise)[0][0]
+    return fit
 
 
 def _section_terms(rod, g, P, s, used, s_start):

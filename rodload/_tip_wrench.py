@@ -7,10 +7,10 @@ from functools import cached_property
 
 import numpy as np
 
-from rodload._bspline import _smoothing_fit, noise_level
+from rodload._bspline import noise_level
 from rodload._correlated import correlated_noise, propagate
 from rodload._estimate_checks import _checked, _spline_noise
-from rodload._estimate_curvature import CHUNK, _solve_chunk, wrench_jacobian
+from rodload._estimate_curvature import CHUNK, _solve_chunk, spline_fit, wrench_jacobian
 from rodload._rod import REL_STD_KEYS, Rod
 from rodload._rod_uncertainty import rod_wrench_covariance
 from rodload._smoothed_points import looks_smoothed, smoothing_statistic_cached
@@ -220,8 +220,8 @@ class TipWrench:
     def _bootstrap_covariance(self) -> np.ndarray:
         pb = self._need_problem()
         sigma = self.point_noise
-        fit = _smoothing_fit(pb.points, None if self.noise is None else float(
-            np.sqrt(np.mean(sigma**2))))[0][0]
+        fit = spline_fit(pb.points, None if self.noise is None else float(
+            np.sqrt(np.mean(sigma**2))), pb.rod, self.s_start)
         rng = np.random.default_rng(BOOTSTRAP_SEED)
         n = bootstrap_replicates(len(fit))
         if self.point_covariance is None:
