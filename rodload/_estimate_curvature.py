@@ -111,7 +111,8 @@ def _solve_chunk(c, rod, g, method, k, literal_frames, spline_noise=None, s_star
         kappa, tau = frames.curvature, frames.torsion
     else:
         if rod.uniform or len(rod.sections) == 1:
-            raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds)
+            raw = _robust_frames(P, k, bias_correction=not literal_frames, ds=c.ds,
+                                 bending_vector=_bending_vector(rod, P.shape[-1], k))
         else:
             raw = _sectioned_frames(P, c.ds, k, not literal_frames, rod, s_start)
         s, used, t, nrm, b = raw.s, raw.used, raw.tangent, raw.normal, raw.binormal
@@ -140,6 +141,19 @@ def _material_s(rod, s, s_start):
     return np.clip(start[..., None] + s, 0.0, rod.length)
 
 
+def _bending_vector(rod, n_points, k):
+    """Whether the bias correction on a curve of `n_points` takes the bending vector's rates.
+
+    On a rod whose EI changes (sections, taper) the rates come from the bending vector kappa b
+    (`_bending_vector_rates` in rodload/_frames.py) on a curve of at least 4 k + 2 points
+    (its second divided differences over +-k frames fit at two frames or more), else from
+    kappa and tau (exact on a helix). Over random stepped rods (docs/estimator.md) the
+    bending vector takes a third to a half off the mean force error; on curves of fewer points
+    its differences, repeated beyond one frame, raise the largest errors.
+    """
+    return not rod.uniform and n_points >= 4 * k + 2
+
+
 def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
     """`_robust_frames` section by section on a rod of sections.
 
@@ -161,7 +175,8 @@ def _sectioned_frames(P, ds, k, bias_correction, rod, s_start):
         if len(idx) < 2 * k + 2:
             continue
         raw = _robust_frames(P[..., idx[0]:idx[-1] + 1], k, bias_correction=bias_correction,
-                             ds=ds[..., idx[0]:idx[-1]])
+                             ds=ds[..., idx[0]:idx[-1]],
+                             bending_vector=_bending_vector(rod, len(idx), k))
         parts.append((idx[0] + raw.used, raw))
     if not parts:
         raise ValueError(f"points: no section of the rod holds the {2 * k + 2} points of two "

@@ -402,10 +402,12 @@ class _RawFrames:
 
 
 def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
-                   ds: np.ndarray | None = None) -> _RawFrames:
+                   ds: np.ndarray | None = None, bending_vector: bool = False) -> _RawFrames:
     """The computation of `frames_from_centerline` on component-first points P (3, B, n).
 
-    ``ds`` (B, n - 1), the chord lengths, if already computed.
+    ``ds`` (B, n - 1), the chord lengths, if already computed. ``bending_vector``: the bias
+    correction's rates of the curvature and torsion from the bending vector kappa b
+    (`_bending_vector_rates`) instead of from kappa and tau (`_scalar_rates`).
 
     With ``bias_correction=False`` these are the paper's robust frames as written: Eq. (13)
     axes, Taubin's curvature and the torsion of Eq. (14).
@@ -468,10 +470,15 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     if not bias_correction:
         return _RawFrames(s=s, tangent=F[0], normal=F[1], binormal=F[2], curvature=kappa,
                           torsion=_torsion_eq14_cf(F, su), used=used)
-    tau = _torsion_cf(F, su)
     mom = _window_moments(x, k)  # abscissae along t from the middle point
-    kappa = kappa - _window_bias(kappa, tau, mom, su, k)
-    F = _untilt(F, kappa, tau, mom, su, k)
+    if bending_vector:
+        excess, rates = _bending_vector_rates(F, kappa, su, k)
+        kappa = kappa - _window_bias(excess, mom)
+    else:
+        tau = _torsion_cf(F, su)
+        kappa = kappa - _window_bias(_derivative(kappa, su, k, 2) - kappa * tau**2, mom)
+        rates = _scalar_rates(kappa, tau, su, k)  # of the corrected curvature
+    F = _untilt(F, kappa, rates, mom)
     tau = _torsion_cf(F, su)  # the untilted frames' rotation (1 % closer on a helix)
     return _RawFrames(s=s, tangent=F[0], normal=F[1], binormal=F[2], curvature=kappa,
                       torsion=tau, used=used)
@@ -493,7 +500,36 @@ def _window_moments(x: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
 
-def _untilt(F, kappa, tau, mom, s, k):
+def _scalar_rates(kappa, tau, s, k):
+    """The tilt's rates kappa', tau, 2 kappa' tau + kappa tau' (each (B, m)) from kappa and tau.
+
+    kappa' and tau' are divided differences over +-k points (`_derivative`).
+    """
+    dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
+    return dkappa, tau, 2 * dkappa * tau + kappa * dtau
+
+
+def _bending_vector_rates(F, kappa, s, k):
+    """kappa'' - kappa tau^2 and the tilt's rates of `_scalar_rates`, from B = kappa b.
+
+    With the Frenet equations B' = kappa' b - kappa tau n and
+    B'' = (kappa'' - kappa tau^2) b - (2 kappa' tau + kappa tau') n + kappa^2 tau t, these are
+    b . B'' and (b . B', -n . B' / kappa (0 where kappa is), -n . B''), each (B, m), with B'
+    and B'' divided differences over +-k frames of the fitted bending vectors (3, B, m). B is
+    the bending moment over EI: smooth where EI changes and where kappa dips while the normal
+    turns fast (a soft tip in 3D), where kappa'' and kappa tau^2 are both large and nearly
+    cancel. The scalar form (`_scalar_rates`) is exact on a helix, this one is not (the
+    differences of a turning vector).
+    """
+    t, nrm, b = F
+    B = kappa * b
+    dB, ddB = _derivative(B, s, k, 1), _derivative(B, s, k, 2)
+    nz = kappa != 0
+    tau = np.where(nz, -_dot_cf(nrm, dB), 0.0) / np.where(nz, kappa, 1.0)
+    return _dot_cf(b, ddB), (_dot_cf(b, dB), tau, -_dot_cf(nrm, ddB))
+
+
+def _untilt(F, kappa, rates, mom):
     """Remove the leading tilt of the window's principal axis from the frames F (3, 3, B, m).
 
     On a window around the middle point, the curve is
@@ -501,16 +537,16 @@ def _untilt(F, kappa, tau, mom, s, k):
     the odd cubic terms tilt the principal axis (Eq. (13)) away from the tangent, by
     kappa' <sigma^4> / (6 <sigma^2>) towards n and kappa tau <sigma^4> / (6 <sigma^2>) towards
     b (0.2 degrees on a loaded 3D rod at k = 3, which leaks 0.4 % of a strong twisting moment
-    into the projected balance). The tilt is taken off with the estimated kappa, kappa', tau.
+    into the projected balance). The tilt is taken off with the estimated kappa and `rates`:
+    kappa', tau and 2 kappa' tau + kappa tau' (each (B, m)).
     """
     t, nrm, b = F
+    dkappa, tau, twist = rates
     m2, m4, cov24, var2, v3 = mom
     c = m4 / (6 * m2)
-    dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
     nz = np.abs(kappa) > 0
-    theta = ((2 * dkappa * tau + kappa * dtau) * cov24 / 12 + dkappa * tau * v3 / 9)
-    theta = theta / (np.where(nz, kappa, 1.0) * var2)
+    theta = (twist * cov24 / 12 + dkappa * tau * v3 / 9) / (np.where(nz, kappa, 1.0) * var2)
     theta = np.clip(np.where(nz, theta, 0.0), -MAX_TURN, MAX_TURN)
     out = np.empty(F.shape)  # the new frames (t, n, b)
     t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b, out=out[0])
@@ -520,8 +556,7 @@ def _untilt(F, kappa, tau, mom, s, k):
     return out
 
 
-def _window_bias(kappa: np.ndarray, tau: np.ndarray, mom: tuple[np.ndarray, ...], s: np.ndarray,
-                 k: int) -> np.ndarray:
+def _window_bias(excess: np.ndarray, mom: tuple[np.ndarray, ...]) -> np.ndarray:
     """Leading-order bias of the windowed circle fit's curvature, shape (..., m).
 
     In the osculating plane a curve with curvature kappa(sigma) and torsion tau projects to
@@ -531,11 +566,12 @@ def _window_bias(kappa: np.ndarray, tau: np.ndarray, mom: tuple[np.ndarray, ...]
     (kappa'' - kappa tau^2) c with c = cov(sigma^2, sigma^4) / (12 var(sigma^2)) over the
     window: c = 0.80 h^2 for 7 equally spaced points (a helix at 50 points: -0.07 %; the
     curvature's variation on a loaded rod: up to 0.2 % at k = 3, 0.4 % at k = 4).
-    kappa'' is taken from the fitted curvatures by a second divided difference over +-k
-    points (constant beyond the first and last points where that fits), tau from the frames.
+    `excess` is kappa'' - kappa tau^2 (..., m): a second divided difference over +-k points of
+    the fitted curvatures (constant beyond the first and last points where that fits) less
+    kappa tau^2, or b . B'' (`_bending_vector_rates`).
     """
     cov24, var2 = mom[2], mom[3]
-    return cov24 / (12 * var2) * (_derivative(kappa, s, k, 2) - kappa * tau**2)
+    return cov24 / (12 * var2) * excess
 
 
 def _pad(a: np.ndarray, k: int, vector: bool) -> np.ndarray:
