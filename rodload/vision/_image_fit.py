@@ -7,7 +7,8 @@ centreline). The model centreline p(s) is the forward model of `rodload._kirchho
 pixels apart; its residuals against each view's sub-pixel centreline samples are those of
 the curve reconstruction (`rodload.vision._view_residuals`: distances along the samples'
 normals to the projected model curve, the rod's ends, the nodes that leave the rod), in
-pixels, divided by each view's noise. The given clamp pose enters as a prior of a stated
+pixels, divided by each view's noise; where a sample's weight ramps at an end of the curve
+its distance is bounded at the robust loss's scale (`bounded_ends`). The given clamp pose enters as a prior of a stated
 tolerance (a laboratory knows its clamp to about 0.5 mm and 1 degree), or is held fixed.
 The Jacobian is analytic: the forward model's variational equations
 (`KirchhoffShape.position_jacobian`) through `CameraModel.project_jacobian`.
@@ -329,20 +330,22 @@ class _ImageProblem:
     def evaluate(self, x: np.ndarray):
         """Weighted residuals and Jacobian at x, and the views' geometry.
 
-        The views' residuals and Jacobian in pixels are kept for the last x and weighted
-        by each view's current sigma on every call: a new sigma costs no evaluation.
+        The samples where the weight ramps at the curve's ends by `bounded_ends`; the
+        views' geometry as `ViewResiduals.geometry` has it (the checks' and the noise's).
+        The forward model is kept for the last x: a new sigma costs no integration.
         """
-        key = x.tobytes()
+        key = x.tobytes() + self.sigma.tobytes()  # the ends' samples are bounded in sigmas
         if key != self._key:
             raw = None
             if not self.beyond_bound(x):
                 nodes, dnodes, sh = self.nodes(x)
                 res, jac, geometry = [], [], []
-                for view in self.views:
+                for view, sigma in zip(self.views, self.sigma, strict=True):
                     g = view.geometry(nodes)
                     geometry.append(g)
-                    res.append(g["res"])
-                    jac.append(view.jacobian(g, nodes, dnodes))
+                    bounded = bounded_ends(g, LOSS_SIGMAS * sigma)
+                    res.append(bounded["res"])
+                    jac.append(view.jacobian(bounded, nodes, dnodes))
                 raw = (res, jac, sh, geometry)
             self._key, self._value = key, raw
         if self._value is None:
@@ -398,6 +401,39 @@ class _ImageProblem:
         return x
 
 
+def bounded_ends(g: dict, scale: float) -> dict:
+    """A view's geometry with the distances of the samples where the weight ramps bounded.
+
+    At the curve's ends a sample's residual is w d, its weight w falling from 1 to 0 over
+    the taper (`_view_residuals`, ends "taper") and d its distance across the rod [px]. The
+    robust loss sees w d, not d: a stray sample a pixel off (the rounded end's samples,
+    whose normals turn), entering the taper, has a small residual but the slope d dw of a
+    sample at full weight 70 noise standard deviations off, and held where the tip ends
+    (on Fig. 6's 3d-2 one such sample carried half the information on the tip moment). Here
+    d becomes scale tanh(d / scale) (scale: the loss's, in px): the inliers' as they are,
+    a stray one's bounded; the Jacobian's terms alike (w tanh' on the distance's, the
+    bounded d on the weight's slope). The samples at full weight are the loss's.
+    """
+    free = g["free"]
+    ramp = (free > 0) & (free < 1)
+    if not np.any(ramp):
+        return g
+    d = g["r_n"][ramp] / free[ramp]
+    t = np.tanh(d / scale)
+    bounded = scale * t
+    out = dict(g)
+    out["r_n"] = g["r_n"].copy()
+    out["r_n"][ramp] = free[ramp] * bounded
+    out["free"] = free.copy()
+    out["free"][ramp] = free[ramp] * (1.0 - t**2)
+    out["ramp_slope"] = g["ramp_slope"].copy()
+    ratio = np.divide(bounded, d, out=np.ones_like(d), where=np.abs(d) > 1e-12)
+    out["ramp_slope"][ramp] = g["ramp_slope"][ramp] * ratio
+    out["res"] = g["res"].copy()
+    out["res"][:len(free)] = out["r_n"]
+    return out
+
+
 def _soft_l1_weights(r: np.ndarray) -> np.ndarray:
     """The soft-L1 loss's Gauss-Newton weights rho'(z) of residuals r (in sigmas)."""
     return 1.0 / np.sqrt(1.0 + (r / LOSS_SIGMAS) ** 2)
@@ -428,7 +464,8 @@ def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray
     `_view_residuals.calibration_jacobian` (as the curve fit's points' covariance has them),
     scaled as the fit's.
     """
-    calibration = calibration_jacobian(pb.cameras, pb.views, nodes)
+    calibration = calibration_jacobian(pb.cameras, pb.views, nodes, rows=lambda v, g:
+                                       bounded_ends(g, LOSS_SIGMAS * pb.sigma[v])["res"])
     if calibration is None:
         return None
     D_views, cov = calibration

@@ -325,13 +325,15 @@ CALIBRATION_STEP = 1e-6
 """Relative step of the central differences in the calibration parameters."""
 
 
-def calibration_jacobian(cameras, views: list, nodes: np.ndarray):
+def calibration_jacobian(cameras, views: list, nodes: np.ndarray, rows=None):
     """d(every view's residual rows)/d(calibration vector) at the nodes, and its covariance.
 
     The views' rows stacked in order (each `ViewResiduals.n_rows` plus one a node), shape
     (rows, n_calibration) [px per parameter unit], by central differences of each camera's
     parameters (`CameraSet.calibration_vector`), only its own view's rows changing; and the
     calibration's covariance (`CameraSet.covariance`). None when the cameras carry none.
+    `rows(v, geometry)`, if given, makes view v's rows from its `geometry` (default its
+    ``"res"``).
     """
     import copy
 
@@ -345,13 +347,14 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray):
     for j, name in enumerate(names):
         v = cameras.names.index(name.rsplit(".", 1)[0])
         h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
-        rows = []
+        moved = []
         for sign in (1.0, -1.0):
             c = c0.copy()
             c[j] += sign * h
             view = copy.copy(views[v])  # the moved camera's view: its samples' trees the same
             view.camera = cameras.with_calibration_vector(c)[v]
             view._last = None
-            rows.append(view.geometry(nodes)["res"])
-        D[offsets[v]:offsets[v + 1], j] = (rows[0] - rows[1]) / (2 * h)
+            g = view.geometry(nodes)
+            moved.append(g["res"] if rows is None else rows(v, g))
+        D[offsets[v]:offsets[v + 1], j] = (moved[0] - moved[1]) / (2 * h)
     return D, np.asarray(cov, dtype=float)
