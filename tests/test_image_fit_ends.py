@@ -37,3 +37,38 @@ def test_a_stray_sample_entering_the_taper_is_bounded_and_the_inliers_are_not():
     # the view's own geometry is left as it was (the checks and the noise read it)
     assert g["r_n"][2] == pytest.approx(0.012)
 
+
+
+def test_the_tip_offset_from_the_local_half_width_holds_where_the_tip_comes_nearer():
+    """At the truth, through the paper rig's true cameras: each view's tip residual with
+    the offset from the rod's local half-width at its tip. Fig. 6's 3d-2 (its tip nearer
+    the cameras, its image 2.2 px wide against the view's 1.7), the Kirchhoff solver's
+    shape: measured 0.56 and 0.38 px (with the view's one half-width 1.34 and 1.27 px, as
+    the Exudyn shape's 1.07 px that moved its tip moment 5 to 7 standard deviations);
+    bound 0.8 px, about twice the 0.37 px RMS of 28 views."""
+    force, moment = (0.3, -1.0, 0.6), (-0.05, 0.06, 0.02)
+    sim = pytest.importorskip("sim")
+    from rodload import load_rod
+    from rodload._kirchhoff_shooting import kirchhoff_shape_from_tip_wrench
+    from rodload.vision import centreline_from_image
+    from rodload.vision._image_fit import _ImageProblem
+
+    rod = load_rod("scenarios/rods/paper_sim.toml")
+    g = np.array([0.0, 0.0, -9.81])
+    eq = sim.solve_rod(rod, force=force, moment=moment, gravity=g, solver="kirchhoff")
+    rig = sim.load_rig("paper")
+    images = sim.render_views(rig, eq.sample(4001).positions, rod.radius, seed=0)
+    cameras = rig.camera_set()
+    lines = [centreline_from_image(im, None, view=c.name)
+             for c, im in zip(cameras, images, strict=True)]
+    pb = _ImageProblem(cameras, lines, rod, g, np.zeros(3), np.array([1.0, 0.0, 0.0]),
+                       fix_clamp=False, prior=(5e-4, 0.017), extensible=False,
+                       sigma=np.ones(2))
+    truth = kirchhoff_shape_from_tip_wrench(rod, force, moment, g, extensible=False)
+    x = pb.pack(truth.clamp_force, truth.clamp_moment, np.zeros(3), (1.0, 0.0, 0.0))
+    pb.set_tip_offsets(x)
+    tips = [geometry["tip"][0] for geometry in pb.evaluate(x)[3]]
+    print("tip residuals at the truth [px]", np.round(tips, 2), "with the view's half-width",
+          np.round([t + v.tip_offset - v.c.half_width
+                    for t, v in zip(tips, pb.views, strict=True)], 2))
+    assert np.all(np.abs(tips) < 0.8)

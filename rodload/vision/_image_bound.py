@@ -100,6 +100,7 @@ def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
                        prior=tuple(clamp_std), extensible=extensible,
                        sigma=np.ones(len(cameras)))
     x = pb.pack(truth.clamp_force, truth.clamp_moment, p0, d0)
+    pb.set_tip_offsets(x)
     if pixel_noise is None:
         _, _, _, geometry = pb.evaluate(x)
         noise, inflation, _ = _view_noise(pb, geometry)

@@ -8,8 +8,9 @@ pixels apart; its residuals against each view's sub-pixel centreline samples are
 the curve reconstruction (`rodload.vision._view_residuals`: distances along the samples'
 normals to the projected model curve, the rod's ends, the nodes that leave the rod), in
 pixels, divided by each view's noise; where a sample's weight ramps at an end of the curve
-its distance is bounded at the robust loss's scale (`bounded_ends`). The given clamp pose enters as a prior of a stated
-tolerance (a laboratory knows its clamp to about 0.5 mm and 1 degree), or is held fixed.
+its distance is bounded at the robust loss's scale (`bounded_ends`). The given clamp pose
+enters as a prior of a stated tolerance (a laboratory knows its clamp to about 0.5 mm and
+1 degree), or is held fixed.
 The Jacobian is analytic: the forward model's variational equations
 (`KirchhoffShape.position_jacobian`) through `CameraModel.project_jacobian`.
 `scipy.optimize.least_squares` minimises the sum: a plain Levenberg-Marquardt pass, then
@@ -81,8 +82,18 @@ BLOCK_SAMPLES = 41
 (`_with_block_sandwich`): 82 px of rod at FIT_STRIDE 2, as the systematic-misfit test's
 window."""
 TIP_STD_PX = 0.5
-"""[px] standard deviation of the tip's residual (the samples' run past the tip: 0.7 to 1.4
-half-widths of a 1.7 px half-width on the paper rig, about +/- 0.5 px)."""
+"""[px] standard deviation of the tip's residual (the samples' run past the tip less
+`TIP_OFFSET_LOCAL_HALF_WIDTHS` local half-widths: 0.37 px RMS where measured)."""
+TIP_OFFSET_LOCAL_HALF_WIDTHS = 0.71
+TIP_WIDTH_REACH_PX = 12.0
+"""The samples run past the rod's projected tip by this many of the rod's local half-widths
+there (the median of the samples' `local_half_width` within TIP_WIDTH_REACH_PX of the
+projected tip): the rounded end's image is as wide as the rod is where it ends, which a tip
+nearer the camera than the rest of the rod makes wider than the view's one half-width.
+Measured at the truth through the true cameras on 28 views (the Fig. 5/6 and Fig. 12
+shapes, paper rig): the run over the local half-width 0.71 +/- 0.12 (RMS of the tip's
+residual 0.37 px), over the view's half-width 1.16 +/- 0.25 (0.49 px; Fig. 6's 3d-2 tip
+1.07 px off in both views, which moved its tip moment 5 to 7 standard deviations)."""
 
 @dataclass(frozen=True)
 class ImageFitState:
@@ -258,6 +269,26 @@ class _ImageProblem:
         self._key = None
         self._value = None
         self._nodes = None  # (x's bytes, the last `nodes`)
+
+    def set_tip_offsets(self, x: np.ndarray) -> None:
+        """Each view's tip offset from the rod's local half-width near x's projected tip.
+
+        `TIP_OFFSET_LOCAL_HALF_WIDTHS` times the median `local_half_width` of the samples
+        within TIP_WIDTH_REACH_PX of the tip's projection (at the start, held through the
+        fit: the residual stays continuous); the view's own where no width is near.
+        """
+        tip = self.nodes(x)[0][-1]
+        for view in self.views:
+            line = view.c
+            if line.local_half_width is None or len(line.local_half_width) != len(line.points):
+                continue
+            u = view.camera.project(tip[None, :])[0]
+            near = np.linalg.norm(line.points - u, axis=1) < TIP_WIDTH_REACH_PX
+            if np.any(near):
+                view.tip_offset = TIP_OFFSET_LOCAL_HALF_WIDTHS * float(
+                    np.median(line.local_half_width[near]))
+                view._last = None
+        self._key = None
 
     def pose(self, x: np.ndarray):
         """(p(0), d(0), d d(0)/d(a, b) in the shape's tilt axes, shape (2, 2))."""
@@ -540,6 +571,7 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
                        prior=tuple(clamp_std), extensible=extensible, sigma=sigma0)
     x = pb.pack(start.clamp_force, start.clamp_moment, start.clamp_position,
                 start.clamp_direction)
+    pb.set_tip_offsets(x)
     # plain least squares converge in a few steps where the robust loss's re-weighting
     # takes many: a first pass of them over the wrench alone, the clamp held at the
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
