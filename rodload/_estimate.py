@@ -98,7 +98,9 @@ def estimate_tip_wrenches(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLik
         return [_model_estimate(p[i], rod, g, window=window, frames=frames,
                                clamp_position=clamp_position, clamp_direction=clamp_direction,
                                fit_clamp=fit_clamp, point_std=None if std is None else std[i],
-                               noise=noise, s_start=float(cover.s_start[i]))
+                               noise=noise, s_start=float(cover.s_start[i]),
+                               start=lambda q=p[i]: _kirchhoff_start(q, rod, g, clamp_position,
+                                                                     clamp_direction))
                 for i in range(len(p))]
     literal = _literal(method, frames)
     sigmas = _noise_per_shape(noise, point_std, p.shape[:2])
@@ -213,7 +215,9 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
         return _model_estimate(p, rod, g, window=window, frames=frames,
                                clamp_position=clamp_position, clamp_direction=clamp_direction,
                                fit_clamp=fit_clamp, point_std=point_std, noise=noise,
-                               s_start=float(cover.s_start[0]), point_covariance=cov)
+                               s_start=float(cover.s_start[0]), point_covariance=cov,
+                               start=lambda: _kirchhoff_start(p, rod, g, clamp_position,
+                                                              clamp_direction))
     out = _estimate_chunk(checked, rod, g, method, k, min_deflection,
                           _literal(method, frames), cover.s_start, cover.at_tip,
                           _noise_per_shape(noise, point_std if cov is None else
@@ -221,6 +225,17 @@ def estimate_tip_wrench(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike 
     if out and cov is not None:
         out.__dict__["point_covariance"] = cov  # a frozen result, built by `_frozen`
     return out
+
+
+def _kirchhoff_start(points, rod, g, clamp_position, clamp_direction):
+    """The `kirchhoff` estimate's wrench (6,) as the model fit's start, or None without one."""
+    try:
+        est = estimate_tip_wrench(points, rod, g, method="kirchhoff",
+                                  clamp_position=clamp_position,
+                                  clamp_direction=clamp_direction, allow_partial=True)
+    except ValueError:  # too few points for its window, a shape it rejects: no start
+        return None
+    return est.wrench if est else None
 
 
 def _estimate_chunk(c, rod, g, method, k, min_deflection, literal_frames, s_start, at_tip,

@@ -28,20 +28,22 @@ def _model_needs_tip(cover, clamp_position, clamp_direction) -> None:
                              f"fit_clamp=True to refine it), got {value!r}")
 
 
-def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, window=None,
-                    frames=None, clamp_position=None, clamp_direction=None, fit_clamp=False,
-                    point_std=None, noise=None, s_start=0.0, point_covariance=None):
+def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, start,
+                    window=None, frames=None, clamp_position=None, clamp_direction=None,
+                    fit_clamp=False, point_std=None, noise=None, s_start=0.0,
+                    point_covariance=None):
     """`estimate_tip_wrench(..., method="model")`: the fit as a `TipWrench`.
 
     Points on a line (deflection ratio below `MODEL_MIN_DEFLECTION`) and a rank-deficient
     fit (condition above `MAX_CONDITION`) are a `SingularEstimate`; a fit
     that fails the chi-square test is a `TipWrench` with that reason in its `method_flags`
     (and so in `flags`, beside the uncertainty checks every estimate gets). `s_start` is the
-    arc length the points start at, from the plausibility check. The fit starts from
-    `estimate_tip_wrench`'s `kirchhoff` estimate when it gives one (`rodload._model_fit`
-    itself knows only the continuation from no load).
+    arc length the points start at, from the plausibility check. `start` is called with no
+    arguments for the fit's start, a wrench (6,) or None (`_kirchhoff_start` in
+    rodload/_estimate.py): `estimate_tip_wrench`'s `kirchhoff`
+    estimate when it gives one (`rodload._model_fit` itself knows only the continuation from
+    no load).
     """
-    from rodload._estimate import estimate_tip_wrench
     from rodload._model_fit import MAX_CONDITION as FIT_MAX_CONDITION
     from rodload._model_fit import fit_rod_model
 
@@ -59,18 +61,9 @@ def _model_estimate(points: np.ndarray, rod: Rod, gravity: npt.ArrayLike, *, win
                    f"{100 * off:.3g} % of the length, below {100 * MODEL_MIN_DEFLECTION:.0e} "
                    f"%: an unbent shape holds nothing of the force along the rod",
             deflection_ratio=float(off), method="model", window=None)
-    start = None
-    try:
-        est = estimate_tip_wrench(points, rod, gravity, method="kirchhoff",
-                                  clamp_position=clamp_position,
-                                  clamp_direction=clamp_direction, allow_partial=True)
-        if est:
-            start = est.wrench
-    except ValueError:  # too few points for its window, a shape it rejects: no start
-        pass
     fit = fit_rod_model(points, rod, gravity, clamp_position=clamp_position,
                         clamp_direction=clamp_direction, fit_clamp=fit_clamp,
-                        point_std=point_std, noise=noise, start=start,
+                        point_std=point_std, noise=noise, start=start(),
                         point_covariance=point_covariance,
                         start_name="kirchhoff")
     if not fit.condition < FIT_MAX_CONDITION:
