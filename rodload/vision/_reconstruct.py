@@ -7,10 +7,10 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import make_lsq_spline
 from scipy.spatial import cKDTree
 
 from rodload.vision._calibration import StereoCalibration
+from rodload.vision._dense_curve import smooth_curve, trimmed_ends
 from rodload.vision._matching import (
     Crossings,
     find_crossings,
@@ -20,6 +20,14 @@ from rodload.vision._matching import (
     symmetric_centres,
 )
 from rodload.vision._rectify import Rectifier
+from rodload.vision._track_pairs import (
+    align_chains,
+    chain_in_space,
+    chain_tracks,
+    extend_pairs,
+    pair_by_row_order,
+    shared_rows,
+)
 from rodload.vision._triangulation import triangulate_points
 
 COARSE = 4  # down-sampling of the coarse search for the rod
@@ -33,7 +41,6 @@ END_TRIM = 2.0  # apparent radii trimmed at each end: the rounded end and its bl
 LENGTH_TOLERANCE = 0.003  # [m] shorter than the rod's length by more: incomplete
 WIDE = 4.0  # runs wider than this many typical widths (+2 px) are dropped, at 20 degrees
 DEFAULT_MIN_ANGLE = np.radians(20.0)
-TANGENT_LENGTH = 0.012  # [m] of a stretch's end used for its tangent at a bridged gap
 DROP_REASONS = (
     "wide", "parallel", "short_track", "unmatched", "no_peak", "low_score", "inconsistent",
 )
@@ -198,15 +205,82 @@ def reconstruct_rod(
         For images of the wrong size, no rod visible (no contrast) or too few matched rows.
     """
     rect = rectifier_for(calibration)
+    _check_arguments(length, n_points)
+    images = _images(left, right, rect)
+    dropped = dict.fromkeys(DROP_REASONS, 0)
+    views, missing = _regions_of_interest(images, rect, dropped)
+    match = _Matching(min_track_rows, min_score, method)
+    dense, weight, radius = _dense_points(views, match, min_angle, dropped)
+    curve = _fitted_curve(views, dense, weight, radius, n_points, knot_spacing, max_gap)
+    if curve.off and tip_min_angle < min_angle:
+        curve = _with_tip_rows(views, match, dense, weight, curve, tip_min_angle, radius,
+                               n_points, knot_spacing, max_gap)
+    missing += curve.off
+    offset = float(np.linalg.norm(curve.points[0]))
+    missing += _length_missing(curve, offset, length)
+    return Reconstruction(points=curve.points, s=curve.s + offset, dense_points=curve.dense,
+                          dropped=dropped, complete=not missing,
+                          gaps=[(a + offset, b + offset) for a, b in curve.gaps],
+                          radius=radius, residual=curve.residual, missing=tuple(missing))
+
+
+@dataclass(frozen=True)
+class _Views:
+    """Both images with their coarse rod, rectified bands (rows y_lo on) and crossings."""
+
+    rect: Rectifier
+    images: dict
+    coarse: dict
+    bands: dict
+    runs: dict
+    y_lo: int
+
+
+@dataclass(frozen=True)
+class _Matching:
+    """The matching's settings (`reconstruct_rod`'s parameters of the same names)."""
+
+    min_track_rows: int
+    min_score: float
+    method: str
+
+
+@dataclass(frozen=True)
+class _Curve:
+    """A fitted curve and what it leaves off.
+
+    The dense points kept (m, 3) [m], the resampled points (n, 3) [m], their arc length
+    from the first [m], the gaps bridged, the RMS residual [m] and the sentences on rod
+    pixels off the curve.
+    """
+
+    dense: np.ndarray
+    points: np.ndarray
+    s: np.ndarray
+    gaps: list
+    residual: float
+    off: list
+
+
+def _check_arguments(length, n_points) -> None:
+    """Raise ValueError for a `length` or `n_points` that is not of its kind."""
     if length is not None and not (np.isscalar(length) and np.isfinite(length) and length > 0):
         raise ValueError(f"expected length a positive number of metres, got {length!r}")
     if not isinstance(n_points, int | np.integer) or n_points < 4:
         raise ValueError(f"expected n_points a whole number >= 4, got {n_points!r}")
-    size = rect.calibration.image_size
-    images = {"left": _gray(left, size, "left"), "right": _gray(right, size, "right")}
-    dropped = dict.fromkeys(DROP_REASONS, 0)
 
-    # 1. coarse search, then rectified regions of interest around the rod
+
+def _images(left, right, rect: Rectifier) -> dict:
+    """The two images as 8-bit grey arrays of the calibration's size, by camera."""
+    size = rect.calibration.image_size
+    return {"left": _gray(left, size, "left"), "right": _gray(right, size, "right")}
+
+
+def _regions_of_interest(images: dict, rect: Rectifier, dropped: dict) -> tuple[_Views, list]:
+    """Step 1: the coarse search, then the rectified regions of interest around the rod.
+
+    Returns the views and the sentences on images whose rod touches the border.
+    """
     coarse = {cam: _coarse_rod(images[cam], cam, rect) for cam in images}
     missing = [f"the rod touches the border of the {cam} image" for cam in coarse
                if coarse[cam]["touches"]]
@@ -220,139 +294,181 @@ def reconstruct_rod(
             images[cam], cam, rect, coarse[cam], y_lo, y_hi
         )
         dropped["wide"] += n_wide
+    return _Views(rect, images, coarse, bands, runs, y_lo), missing
 
-    def measure(min_angle: float, dropped: dict):
-        """Dense points (clamp to tip), their weights and the apparent radius."""
-        # 2. tracks, without the rows where the rod is nearly along them; runs wider than
-        # WIDE times the typical width at min_angle (a run's width is 1 / sin of the angle)
-        factor = WIDE * np.sin(DEFAULT_MIN_ANGLE) / np.sin(min(min_angle, DEFAULT_MIN_ANGLE))
-        tracks = {}
-        for cam in images:
-            crossings, n_wide = _narrow(runs[cam], factor)
-            dropped["wide"] += n_wide
-            tracks[cam] = _tracks(crossings, min_angle, min_track_rows, dropped)
 
-        # 3. chains from the clamp, aligned between the images
-        clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in images}
-        chains = {cam: _chain(tracks[cam], clamp[cam]) for cam in images}
-        pairs = _align(chains["left"], chains["right"])
-        by_order = _pair_by_row_order(chains["left"], chains["right"])
-        if _shared_rows(chains, by_order) > _shared_rows(chains, pairs):
-            pairs = by_order
-        pairs = _extend_pairs(chains["left"], chains["right"], pairs, min_track_rows)
-        matched_l = matched_r = 0
-        rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
-        for i, j in pairs:
-            a, b = chains["left"][i], chains["right"][j]
-            common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
-            order = np.argsort(ia)  # along the left track's direction
-            ia, ib = ia[order], ib[order]
-            rows.append(a["row"][ia])
-            xl.append(a["x"][ia])
-            xr.append(b["x"][ib])
-            wl.append(a["width"][ia])
-            wr.append(b["width"][ib])
-            sl.append(a["slope"][ia])
-            pid.append(np.full(len(ia), len(pid)))
-            matched_l += len(common)
-            matched_r += len(common)
-        n_left = sum(len(t["row"]) for t in tracks["left"])
-        n_right = sum(len(t["row"]) for t in tracks["right"])
-        dropped["unmatched"] += (n_left - matched_l) + (n_right - matched_r)
-        if not rows:
-            raise ValueError(
-                "no rod matched between the images: found "
-                f"{len(tracks['left'])} stretches in the left and {len(tracks['right'])} in the "
-                "right rectified image, none on common rows"
-            )
-        rows, xl, xr = np.concatenate(rows), np.concatenate(xl), np.concatenate(xr)
-        width = np.maximum(np.concatenate(wl), np.concatenate(wr))
-        slope = np.concatenate(sl)
-        pair = np.concatenate(pid)
+def _dense_points(views: _Views, match: _Matching, min_angle: float, dropped: dict):
+    """Steps 2 to 5: dense points (clamp to tip) [m], their weights and the apparent radius."""
+    tracks = _view_tracks(views, min_angle, match.min_track_rows, dropped)
+    rows = _paired_rows(views, tracks, match.min_track_rows, dropped)
+    good, disparity = _disparities(views, rows, match, dropped)
+    return _triangulated(views, rows, good, disparity)
 
-        # 4. ZNCC sub-pixel disparity (paper Eq. (3)), window sized by the run's width
-        disparity = np.full(len(rows), np.nan)
-        score = np.zeros(len(rows))
-        half = np.ceil(0.5 * width).astype(int) + 4
-        band_l, band_r = bands["left"], bands["right"]
-        for h in np.unique(half):
-            k = half == h
-            # the left centre by symmetry (no pixel locking), then the disparity by ZNCC
-            centre, _ = symmetric_centres(band_l, rows[k] - y_lo, xl[k], int(h), method=method)
-            xl[k] = np.where(np.abs(centre - xl[k]) < 1.0, centre, xl[k])
-            disparity[k], score[k] = match_rows(
-                band_l, band_r, rows[k] - y_lo, xl[k], xr[k], int(h), search=3, method=method
-            )
-        no_peak = np.isnan(disparity)
-        low = ~no_peak & (score < min_score)
-        inconsistent = ~no_peak & ~low & (np.abs(disparity - (xl - xr)) > 1.5)
-        dropped["no_peak"] += int(no_peak.sum())
-        dropped["low_score"] += int(low.sum())
-        dropped["inconsistent"] += int(inconsistent.sum())
-        good = ~(no_peak | low | inconsistent)
-        if np.count_nonzero(good) < 8:
-            raise ValueError(
-                f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
-                f"(dropped: {dropped})"
-            )
-        rows, xl, disparity, pair = rows[good], xl[good], disparity[good], pair[good]
 
-        # paper Section II-B: triangulation in the left rectified frame, then into the world
-        y = rows.astype(float)
-        rect_points = triangulate_points(
-            rect.P_left, rect.P_right, np.column_stack([xl, y]),
-            np.column_stack([xl - disparity, y])
+def _view_tracks(views: _Views, min_angle: float, min_rows: int, dropped: dict) -> dict:
+    """Step 2: each image's tracks, without the rows where the rod is nearly along them.
+
+    Runs wider than WIDE times the typical width at `min_angle` are dropped (a run's width
+    is 1 / sin of the angle).
+    """
+    factor = WIDE * np.sin(DEFAULT_MIN_ANGLE) / np.sin(min(min_angle, DEFAULT_MIN_ANGLE))
+    tracks = {}
+    for cam in views.images:
+        crossings, n_wide = _narrow(views.runs[cam], factor)
+        dropped["wide"] += n_wide
+        tracks[cam] = _tracks(crossings, min_angle, min_rows, dropped)
+    return tracks
+
+
+def _paired_rows(views: _Views, tracks: dict, min_rows: int, dropped: dict) -> dict:
+    """Step 3: the tracks chained from the clamp, paired between the images, their rows.
+
+    Returns arrays over the matched rows: ``row``, ``xl``, ``xr`` [px], ``width`` (the wider
+    run's), ``slope`` (the left track's dx/dy) and ``pair`` (the pair's index).
+    """
+    rect, cams = views.rect, views.images
+    clamp = {cam: rect.project_world(np.zeros((1, 3)), cam)[0] for cam in cams}
+    chains = {cam: chain_tracks(tracks[cam], clamp[cam]) for cam in cams}
+    pairs = align_chains(chains["left"], chains["right"])
+    by_order = pair_by_row_order(chains["left"], chains["right"])
+    if shared_rows(chains, by_order) > shared_rows(chains, pairs):
+        pairs = by_order
+    pairs = extend_pairs(chains["left"], chains["right"], pairs, min_rows)
+    matched = 0
+    rows, xl, xr, wl, wr, sl, pid = [], [], [], [], [], [], []
+    for i, j in pairs:
+        a, b = chains["left"][i], chains["right"][j]
+        common, ia, ib = np.intersect1d(a["row"], b["row"], return_indices=True)
+        order = np.argsort(ia)  # along the left track's direction
+        ia, ib = ia[order], ib[order]
+        rows.append(a["row"][ia])
+        xl.append(a["x"][ia])
+        xr.append(b["x"][ib])
+        wl.append(a["width"][ia])
+        wr.append(b["width"][ib])
+        sl.append(a["slope"][ia])
+        pid.append(np.full(len(ia), len(pid)))
+        matched += len(common)
+    n_left = sum(len(t["row"]) for t in tracks["left"])
+    n_right = sum(len(t["row"]) for t in tracks["right"])
+    dropped["unmatched"] += (n_left - matched) + (n_right - matched)
+    if not rows:
+        raise ValueError(
+            "no rod matched between the images: found "
+            f"{len(tracks['left'])} stretches in the left and {len(tracks['right'])} in the "
+            "right rectified image, none on common rows"
         )
-        dense = rect.rectified_to_world(rect_points)
+    return {"row": np.concatenate(rows), "xl": np.concatenate(xl), "xr": np.concatenate(xr),
+            "width": np.maximum(np.concatenate(wl), np.concatenate(wr)),
+            "slope": np.concatenate(sl), "pair": np.concatenate(pid)}
 
-        # 5. clamp to tip; without the rounded ends (a radius); smooth, resample by arc length
-        # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
-        # times less precise (depth likewise), so weigh each point by sin^2(theta)
-        weight = 1.0 / (1.0 + slope[good] ** 2)
-        # the stretches chained again in 3D from the clamp (the rod does not cross itself in
-        # space, while its images may), which corrects the images' chains at self-crossings
-        order = _chain_3d(dense, pair)
-        dense, weight = dense[order], weight[order]
-        radius = _apparent_radius(rect, rect_points, width[good], slope[good])
-        return dense, weight, radius
 
-    def fit(dense, weight, radius):
-        """The curve (points, s, gaps, residual, offset) and what it leaves off."""
-        keep = _trim_ends(dense, END_TRIM * radius)
-        dense, weight = dense[keep], weight[keep]
-        points, s, gaps, residual = _curve(dense, weight, int(n_points), knot_spacing,
-                                           max_gap)
-        # every rod pixel of the coarse search must lie near the curve, in both images
-        fine_s = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / 2e-4), 2) + 1)
-        fine = np.column_stack([np.interp(fine_s, s, points[:, c]) for c in range(3)])
-        off = [m for cam in images
-               for m in _off_curve(coarse[cam]["rect"], rect.project_world(fine, cam), cam)]
-        return dense, (points, s, gaps, residual), off
+def _disparities(views: _Views, rows: dict, match: _Matching, dropped: dict):
+    """Step 4: ZNCC sub-pixel disparity (paper Eq. (3)), the window sized by the run's width.
 
-    dense, weight, radius = measure(min_angle, dropped)
-    kept, (points, s, gaps, residual), off = fit(dense, weight, radius)
-    if off and tip_min_angle < min_angle:
-        # rod seen but not measured: a tip stretch along the epipolar lines cannot be
-        # bridged (nothing beyond it), so beyond the curve's end the rows down to
-        # tip_min_angle are used (less precise there, but measured)
-        more, more_weight, _ = measure(tip_min_angle, dict.fromkeys(DROP_REASONS, 0))
-        if len(more):
-            after = int(np.argmin(np.linalg.norm(more - dense[-1], axis=1))) + 1
-            if after < len(more):
-                dense2 = np.concatenate([dense, more[after:]])
-                weight2 = np.concatenate([weight, more_weight[after:]])
-                kept2, curve2, off2 = fit(dense2, weight2, radius)
-                if curve2[1][-1] > s[-1] + max_gap:
-                    kept, (points, s, gaps, residual), off = kept2, curve2, off2
-    dense = kept
-    missing += off
-    offset = float(np.linalg.norm(points[0]))
-    if length is not None and points.size and s[-1] + offset < length - LENGTH_TOLERANCE:
-        missing.append(f"the curve reaches {1e3 * (s[-1] + offset):.1f} mm of the rod's "
-                       f"{1e3 * length:.1f} mm")
-    return Reconstruction(points=points, s=s + offset, dense_points=dense, dropped=dropped,
-                          complete=not missing, gaps=[(a + offset, b + offset) for a, b in gaps],
-                          radius=radius, residual=residual, missing=tuple(missing))
+    The left centres (``rows["xl"]``) are refined in place by symmetry (no pixel locking).
+    Returns which rows are kept and the disparity of every row [px].
+    """
+    row, xl, xr, width = rows["row"], rows["xl"], rows["xr"], rows["width"]
+    disparity = np.full(len(row), np.nan)
+    score = np.zeros(len(row))
+    half = np.ceil(0.5 * width).astype(int) + 4
+    band_l, band_r = views.bands["left"], views.bands["right"]
+    for h in np.unique(half):
+        k = half == h
+        centre, _ = symmetric_centres(band_l, row[k] - views.y_lo, xl[k], int(h),
+                                      method=match.method)
+        xl[k] = np.where(np.abs(centre - xl[k]) < 1.0, centre, xl[k])
+        disparity[k], score[k] = match_rows(
+            band_l, band_r, row[k] - views.y_lo, xl[k], xr[k], int(h), search=3,
+            method=match.method
+        )
+    no_peak = np.isnan(disparity)
+    low = ~no_peak & (score < match.min_score)
+    inconsistent = ~no_peak & ~low & (np.abs(disparity - (xl - xr)) > 1.5)
+    dropped["no_peak"] += int(no_peak.sum())
+    dropped["low_score"] += int(low.sum())
+    dropped["inconsistent"] += int(inconsistent.sum())
+    good = ~(no_peak | low | inconsistent)
+    if np.count_nonzero(good) < 8:
+        raise ValueError(
+            f"too few matched rows: expected at least 8, got {np.count_nonzero(good)} "
+            f"(dropped: {dropped})"
+        )
+    return good, disparity
+
+
+def _triangulated(views: _Views, rows: dict, good: np.ndarray, disparity: np.ndarray):
+    """Steps 4 and 5: the kept rows triangulated (paper Section II-B), clamp to tip.
+
+    Returns the dense points (m, 3) [m] in the world frame, their weights (m,) and the
+    rod's apparent radius [m].
+    """
+    rect = views.rect
+    y = rows["row"][good].astype(float)
+    xl = rows["xl"][good]
+    rect_points = triangulate_points(
+        rect.P_left, rect.P_right, np.column_stack([xl, y]),
+        np.column_stack([xl - disparity[good], y])
+    )
+    dense = rect.rectified_to_world(rect_points)
+    slope, width = rows["slope"][good], rows["width"][good]
+    # weights: the row position of a crossing at angle theta to the rows is 1 / sin(theta)
+    # times less precise (depth likewise), so weigh each point by sin^2(theta)
+    weight = 1.0 / (1.0 + slope**2)
+    # the stretches chained again in 3D from the clamp (the rod does not cross itself in
+    # space, while its images may), which corrects the images' chains at self-crossings
+    order = chain_in_space(dense, rows["pair"][good])
+    return dense[order], weight[order], _apparent_radius(rect, rect_points, width, slope)
+
+
+def _fitted_curve(views: _Views, dense, weight, radius, n_points, knot_spacing,
+                  max_gap) -> _Curve:
+    """Steps 5 and 6: the curve of the dense points, and the rod pixels off it.
+
+    Without the rounded ends (END_TRIM radii), smoothed and resampled by arc length; every
+    rod pixel of the coarse search must lie near the curve, in both images.
+    """
+    keep = trimmed_ends(dense, END_TRIM * radius)
+    dense, weight = dense[keep], weight[keep]
+    points, s, gaps, residual = smooth_curve(dense, weight, int(n_points), knot_spacing, max_gap)
+    fine_s = np.linspace(s[0], s[-1], max(int((s[-1] - s[0]) / 2e-4), 2) + 1)
+    fine = np.column_stack([np.interp(fine_s, s, points[:, c]) for c in range(3)])
+    off = [m for cam in views.images
+           for m in _off_curve(views.coarse[cam]["rect"],
+                               views.rect.project_world(fine, cam), cam)]
+    return _Curve(dense, points, s, gaps, residual, off)
+
+
+def _with_tip_rows(views: _Views, match: _Matching, dense, weight, curve: _Curve,
+                   tip_min_angle: float, radius: float, n_points, knot_spacing,
+                   max_gap) -> _Curve:
+    """The curve of `dense` (weights `weight`) extended beyond its end, rows to `tip_min_angle`.
+
+    Rod seen but not measured: a tip stretch along the epipolar lines cannot be bridged
+    (nothing beyond it), so beyond the curve's end the rows down to tip_min_angle are used
+    (less precise there, but measured). The extended curve is kept if it reaches farther.
+    """
+    more, more_weight, _ = _dense_points(views, match, tip_min_angle,
+                                         dict.fromkeys(DROP_REASONS, 0))
+    if not len(more):
+        return curve
+    after = int(np.argmin(np.linalg.norm(more - dense[-1], axis=1))) + 1
+    if after >= len(more):
+        return curve
+    dense = np.concatenate([dense, more[after:]])
+    weight = np.concatenate([weight, more_weight[after:]])
+    longer = _fitted_curve(views, dense, weight, radius, n_points, knot_spacing, max_gap)
+    return longer if longer.s[-1] > curve.s[-1] + max_gap else curve
+
+
+def _length_missing(curve: _Curve, offset: float, length: float | None) -> list[str]:
+    """The sentence on a curve more than LENGTH_TOLERANCE shorter than `length` (or none)."""
+    reach = curve.s[-1] + offset
+    if length is not None and curve.points.size and reach < length - LENGTH_TOLERANCE:
+        return [f"the curve reaches {1e3 * (curve.s[-1] + offset):.1f} mm of the rod's "
+                f"{1e3 * length:.1f} mm"]
+    return []
 
 
 def _off_curve(rod_pixels: np.ndarray, curve: np.ndarray, camera: str) -> list[str]:
@@ -523,252 +639,3 @@ def _tracks(crossings: Crossings, min_angle: float, min_rows: int, dropped: dict
         out.append({"row": row[steep], "x": x[steep], "width": width[steep],
                     "slope": slope[steep]})
     return out
-
-
-def _chain(tracks: list, clamp: np.ndarray) -> list:
-    """Tracks in their order along the curve, starting from the one nearest the clamp.
-
-    Each track is oriented from the clamp's side and carries its direction along the rows.
-    """
-    ends = [np.array([[t["x"][0], t["row"][0]], [t["x"][-1], t["row"][-1]]]) for t in tracks]
-    remaining = list(range(len(tracks)))
-    chain = []
-    point = np.asarray(clamp, dtype=float)
-    while remaining:
-        dist = [np.linalg.norm(ends[i] - point, axis=1) for i in remaining]
-        k = int(np.argmin([d.min() for d in dist]))
-        i = remaining.pop(k)
-        flip = bool(np.argmin(dist[k]) == 1)
-        t = tracks[i]
-        if flip:
-            t = {key: value[::-1] for key, value in t.items()}
-        t["direction"] = 1 if t["row"][-1] >= t["row"][0] else -1
-        chain.append(t)
-        point = ends[i][0 if flip else 1]
-    return chain
-
-
-def _chain_3d(points: np.ndarray, label: np.ndarray) -> np.ndarray:
-    """Order (indices) of the stretches of points (one label each) chained from the clamp.
-
-    Starting from the end nearest the world origin, the next stretch is the one with an end
-    nearest the current free end; each is oriented accordingly.
-    """
-    groups = [np.nonzero(label == k)[0] for k in np.unique(label)]
-    ends = [np.array([points[g[0]], points[g[-1]]]) for g in groups]
-    remaining = list(range(len(groups)))
-    current = np.zeros(3)
-    order = []
-    while remaining:
-        dist = [np.linalg.norm(ends[i] - current, axis=1) for i in remaining]
-        k = int(np.argmin([d.min() for d in dist]))
-        i = remaining.pop(k)
-        flip = bool(np.argmin(dist[k]) == 1)
-        g = groups[i][::-1] if flip else groups[i]
-        order.append(g)
-        current = points[g[-1]]
-    return np.concatenate(order)
-
-
-def _pair_by_row_order(a: list, b: list) -> list[tuple[int, int]]:
-    """Pairs of tracks voted by the rows met the same number of times in both images.
-
-    In such a row the crossings are paired by their order along the row; each left track
-    is paired with the right track it is paired with most often, if that right track also
-    votes for it most often.
-    """
-    def table(chain):
-        rows = np.concatenate([t["row"] for t in chain]) if chain else np.zeros(0, int)
-        x = np.concatenate([t["x"] for t in chain]) if chain else np.zeros(0)
-        label = np.concatenate([np.full(len(t["row"]), k) for k, t in enumerate(chain)]) \
-            if chain else np.zeros(0, int)
-        order = np.lexsort((x, rows))
-        rows, label = rows[order], label[order]
-        first = np.searchsorted(rows, rows, side="left")
-        rank = np.arange(len(rows)) - first
-        count = np.searchsorted(rows, rows, side="right") - first
-        return rows, rank, count, label
-
-    if not a or not b:
-        return []
-    ra, ka, ca, la = table(a)
-    rb, kb, cb, lb = table(b)
-    key_a = ra * 64 + np.minimum(ka, 63)
-    key_b = rb * 64 + np.minimum(kb, 63)
-    _, ia, ib = np.intersect1d(key_a, key_b, return_indices=True)
-    same = ca[ia] == cb[ib]
-    votes = np.zeros((len(a), len(b)), dtype=int)
-    np.add.at(votes, (la[ia[same]], lb[ib[same]]), 1)
-    pairs = []
-    # tracks running opposite ways along the rows are not the same stretch
-    votes *= np.equal.outer([t["direction"] for t in a], [t["direction"] for t in b])
-    for i in range(len(a)):
-        j = int(np.argmax(votes[i]))
-        if votes[i, j] > 0 and int(np.argmax(votes[:, j])) == i:
-            pairs.append((i, j))
-    return pairs
-
-
-def _shared_rows(chains: dict, pairs: list) -> int:
-    """Rows shared by the paired tracks."""
-    return sum(len(np.intersect1d(chains["left"][i]["row"], chains["right"][j]["row"]))
-               for i, j in pairs)
-
-
-def _align(a: list, b: list) -> list[tuple[int, int]]:
-    """Pairs of tracks of two chains in order, maximising the rows they share (DP)."""
-    n, m = len(a), len(b)
-    gain = np.zeros((n, m))
-    for i, ta in enumerate(a):
-        for j, tb in enumerate(b):
-            if ta["direction"] == tb["direction"]:
-                gain[i, j] = len(np.intersect1d(ta["row"], tb["row"]))
-    best = np.zeros((n + 1, m + 1))
-    for i in range(n):
-        for j in range(m):
-            best[i + 1, j + 1] = max(best[i, j + 1], best[i + 1, j], best[i, j] + gain[i, j])
-    pairs, i, j = [], n, m
-    while i > 0 and j > 0:
-        if gain[i - 1, j - 1] > 0 and best[i, j] == best[i - 1, j - 1] + gain[i - 1, j - 1]:
-            pairs.append((i - 1, j - 1))
-            i, j = i - 1, j - 1
-        elif best[i, j] == best[i - 1, j]:
-            i -= 1
-        else:
-            j -= 1
-    return pairs[::-1]
-
-
-def _extend_pairs(a: list, b: list, pairs: list, min_rows: int) -> list[tuple[int, int]]:
-    """The pairs, plus unpaired tracks paired with the partner of a neighbour in their chain.
-
-    Where the rod's image crosses itself in one view, its track is split there, while the
-    other view may see the same stretch as one track; the one-to-one alignment pairs that
-    track with one piece only. An unpaired track next (along its chain) to a paired one is
-    paired with the same partner if they run the same way and share at least `min_rows`
-    rows that the neighbour does not already use.
-    """
-    pairs = list(pairs)
-    for first, second, swap in ((a, b, False), (b, a, True)):
-        changed = True
-        while changed:
-            changed = False
-            paired = {(q if swap else p): (p if swap else q) for p, q in pairs}
-            for i, track in enumerate(first):
-                if i in paired:
-                    continue
-                for n in (i - 1, i + 1):
-                    if n not in paired:
-                        continue
-                    j = paired[n]
-                    if track["direction"] != second[j]["direction"]:
-                        continue
-                    used = np.intersect1d(first[n]["row"], second[j]["row"])
-                    new = np.setdiff1d(np.intersect1d(track["row"], second[j]["row"]), used)
-                    if len(new) >= min_rows and len(np.intersect1d(track["row"], used)) == 0:
-                        pairs.append((j, i) if swap else (i, j))
-                        changed = True
-                        break
-                if changed:
-                    break
-    return pairs
-
-
-def _curve(
-    dense: np.ndarray, weight: np.ndarray, n_points: int, knot_spacing: float, max_gap: float
-) -> tuple[np.ndarray, np.ndarray, list]:
-    """Smooth curve through the dense points, resampled equally in arc length.
-
-    The points are split where consecutive ones lie more than `max_gap` apart (rows dropped
-    where the rod runs along the epipolar lines). Each stretch is fitted by a least-squares
-    cubic spline of its chord length, with knots at quantiles of the parameter about
-    `knot_spacing` apart: the noise is averaged over the points of each knot interval, while
-    the bias of a cubic piece, of order spacing^4 times the fourth derivative of the curve,
-    stays far below the noise for the rod's curvatures. Gaps are bridged by cubic Hermite
-    curves with the stretches' end tangents, their lengths those of a circular arc (which a
-    cubic follows to far below a micrometre over the gaps met here).
-
-    Returns
-    -------
-    points : ndarray, shape (n_points, 3)
-    s : ndarray, shape (n_points,)
-        Arc length from the first point [m].
-    gaps : list of (float, float)
-        Arc-length intervals bridged without data [m].
-    residual : float
-        RMS distance of the dense points from the fitted splines [m].
-    """
-    steps = np.linalg.norm(np.diff(dense, axis=0), axis=1)
-    cuts = np.nonzero(steps > max_gap)[0] + 1
-    stretches = [(p, w) for p, w in zip(np.split(dense, cuts), np.split(weight, cuts),
-                                        strict=True) if len(p) >= 4]
-    pieces = []  # densely sampled polylines, alternating stretch, bridge, stretch...
-    squares = []  # squared distances of the points from their fitted spline
-    ends = []  # (start point, start tangent, end point, end tangent) of each stretch
-    for stretch, w in stretches:
-        u = np.concatenate([[0.0], np.cumsum(np.maximum(
-            np.linalg.norm(np.diff(stretch, axis=0), axis=1), 1e-9))])
-        spline = _lsq_spline(u, stretch, w, knot_spacing)
-        squares.append(np.sum((spline(u) - stretch) ** 2, axis=1))
-        fine_u = np.linspace(0.0, u[-1], max(int(u[-1] / 1e-4), 2) + 1)
-        pieces.append(spline(fine_u))
-        # end tangents from weighted cubic fits over the last TANGENT_LENGTH: steadier
-        # than the derivative of the spline at its ends
-        t0 = _end_tangent(u, stretch, w, at_start=True)
-        t1 = _end_tangent(u, stretch, w, at_start=False)
-        ends.append((pieces[-1][0], t0, pieces[-1][-1], t1))
-    curve = [pieces[0]]
-    gap_marks = []
-    for k in range(1, len(pieces)):
-        p0, t0 = ends[k - 1][2], ends[k - 1][3]
-        p1, t1 = ends[k][0], ends[k][1]
-        chord = float(np.linalg.norm(p1 - p0))
-        phi = float(np.arccos(np.clip(t0 @ t1, -1.0, 1.0)))
-        # Bezier handle of a circular arc of this chord and turn: (4/3) tan(phi/4) R
-        handle = chord / 3.0 if phi < 1e-6 else (
-            4.0 / 3.0 * np.tan(phi / 4.0) * chord / (2.0 * np.sin(phi / 2.0)))
-        h = np.linspace(0.0, 1.0, max(int(chord / 1e-4), 2) + 1)[:, None]
-        bridge = ((1 - h) ** 3 * p0 + 3 * (1 - h) ** 2 * h * (p0 + handle * t0)
-                  + 3 * (1 - h) * h**2 * (p1 - handle * t1) + h**3 * p1)
-        gap_marks.append(sum(len(c) for c in curve))
-        curve.append(bridge)
-        gap_marks.append(sum(len(c) for c in curve) - 1)
-        curve.append(pieces[k])
-    fine = np.concatenate(curve)
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(fine, axis=0), axis=1))])
-    target = np.linspace(0.0, arc[-1], n_points)
-    points = np.column_stack([np.interp(target, arc, fine[:, c]) for c in range(3)])
-    gaps = [(float(arc[a]), float(arc[b])) for a, b in zip(gap_marks[::2], gap_marks[1::2],
-                                                            strict=True)]
-    residual = float(np.sqrt(np.mean(np.concatenate(squares))))
-    return points, target, gaps, residual
-
-
-def _end_tangent(u, points, weight, at_start: bool) -> np.ndarray:
-    """Unit tangent (towards increasing u) at one end, by a weighted cubic fit."""
-    end = u[0] if at_start else u[-1]
-    near = np.abs(u - end) <= TANGENT_LENGTH
-    if np.count_nonzero(near) < 4:
-        near = np.ones(len(u), dtype=bool)
-    x = u[near] - end
-    basis = np.column_stack([np.ones_like(x), x, x**2, x**3]) * np.sqrt(weight[near])[:, None]
-    coef, *_ = np.linalg.lstsq(basis, points[near] * np.sqrt(weight[near])[:, None],
-                               rcond=None)
-    return coef[1] / np.linalg.norm(coef[1])
-
-
-def _lsq_spline(u: np.ndarray, points: np.ndarray, weight: np.ndarray, knot_spacing: float):
-    """Weighted least-squares cubic spline p(u), knots at quantiles of u `knot_spacing` apart."""
-    n_intervals = int(np.clip(round(u[-1] / knot_spacing), 1, max(len(u) // 8, 1)))
-    inner = np.unique(np.quantile(u, np.linspace(0.0, 1.0, n_intervals + 1)[1:-1],
-                                  method="lower"))
-    inner = inner[(inner > u[0]) & (inner < u[-1])]
-    knots = np.concatenate([[u[0]] * 4, inner, [u[-1]] * 4])
-    return make_lsq_spline(u, points, knots, k=3, w=weight)
-
-
-def _trim_ends(dense: np.ndarray, length: float) -> np.ndarray:
-    """Mask of the dense points farther than `length` (arc length) from either end."""
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
-    keep = (arc >= length) & (arc <= arc[-1] - length)
-    return keep if np.count_nonzero(keep) >= 8 else np.ones(len(dense), dtype=bool)
