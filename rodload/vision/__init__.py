@@ -24,7 +24,7 @@ from rodload.vision._calibration_file import (
 )
 from rodload.vision._camera_calibration import calibrate_cameras, calibrate_cameras_from_corners
 from rodload.vision._cameras import CameraModel, CameraSet, cameras_from_stereo
-from rodload.vision._centreline import Centreline2D, centreline_from_image
+from rodload.vision._centreline import Centreline2D, RodTooThin, centreline_from_image
 from rodload.vision._curve import CurveReconstruction, CurveState
 from rodload.vision._estimate_images import estimate_from_images
 from rodload.vision._image_fit import ImageFit, ImageFitState, fit_rod_to_centrelines
@@ -48,6 +48,7 @@ __all__ = [
     "CalibrationMismatch",
     "METHODS",
     "Centreline2D",
+    "RodTooThin",
     "CurveReconstruction",
     "CurveState",
     "ImageFit",

@@ -44,6 +44,9 @@ BLOB_HALF_WIDTHS = 5.0  # a region this many median half-widths deep is no rod .
 BLOB_MIN_PX = 8.0  # [px] ... and at least this deep
 SPECK_FRACTION = 0.02  # on an uneven backdrop, regions below this of the largest are specks
 MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
+MIN_WIDTH_PX = 1.5  # [px] narrowest rod in a silhouette whose centre the ridge finds: its
+#   width at half contrast measures 1.8 to 3.5 px on silhouettes 2 to 3.7 px wide
+#   (tests/test_curve_reconstruction.py's biplane), 1.0 px on one 1.14 px wide
 
 
 @dataclass(frozen=True)
@@ -74,6 +77,9 @@ class Centreline2D:
     local_half_width : ndarray, shape (n,) or None
         The rod's apparent half-width where each sample lies [px] (it varies along the rod
         with the distance from the camera); None: `half_width` everywhere.
+    blob_pixels : ndarray, shape (j, 2)
+        Full-resolution pixels (x, y) [px] of regions far wider than the rod, left out of
+        it (the clamp's block, a mount): what hides the rod there.
     binary : bool
         The image is a silhouette (two grey levels about the rod): its samples' errors are
         the edge quantisation's, which vary along the rod, not noise.
@@ -92,11 +98,16 @@ class Centreline2D:
     rod_pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     binary: bool = False
     local_half_width: np.ndarray | None = None
+    blob_pixels: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def coarse(self) -> int:
         """Reduction of `coarse_mask` against the image."""
         return COARSE
+
+
+class RodTooThin(ValueError):
+    """The rod in a silhouette is narrower than MIN_WIDTH_PX: no centre to find (bad input)."""
 
 
 def gray_image(image: npt.ArrayLike, view: str) -> np.ndarray:
@@ -133,6 +144,8 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
 
     Raises
     ------
+    RodTooThin
+        The rod in a silhouette is narrower than MIN_WIDTH_PX.
     ValueError
         No rod visible (its contrast is not above the noise), or a mask of the wrong shape.
     """
@@ -153,7 +166,10 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     # level (a median over LOCAL_BACKGROUND coarse pixels, which the rod covers a small part
     # of) differs from the median level by more than the rod's detection margin allows,
     # the rod is told from the background by the local level instead
-    local_bg = _local_background(small, background, noise)
+    # (a binary silhouette's backdrop is one level: what stands out there is no backdrop
+    # but a blob, such as the clamp's block, which the blob test below removes)
+    binary = _is_binary(img)
+    local_bg = None if binary else _local_background(small, background, noise)
     if local_bg is not None:
         flat = np.clip(small.astype(np.int16) - local_bg + 128, 0, 255).astype(np.uint8)
         _, sign, half_contrast, noise = rod_polarity_and_threshold(flat, min_pixels=20)
@@ -235,6 +251,7 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
         cand &= mask[py, px]
     rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
     local_half, blob = _local_half_width(py, px, above)
+    blob_pixels = np.column_stack([px[blob & cand], py[blob & cand]]).astype(float)
     if np.any(blob):
         # far wider than the rod anywhere (the clamp's block, a mount, a blot): not rod
         cand &= ~blob
@@ -269,6 +286,16 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
             q = _steger(img, sign, py[sel], px[sel], sigma * WIDE_STEP**k, rel[sel])
             parts.append(q)
         pts, nrm, strength = (np.concatenate([p[i] for p in parts]) for i in range(3))
+    # a silhouette's rod width: its apparent width (above, at half contrast: the
+    # silhouette's). (A grey image's blur spreads even a rod of 1.1 px over enough pixels
+    # for the ridge to find its centre, and its shading makes the width at half contrast
+    # narrower than the rod: no limit there.)
+    width = 2.0 * half_width
+    if _is_binary(img) and width < MIN_WIDTH_PX:
+        raise RodTooThin(f"view {view!r}: the rod is {width:.2f} px wide in the "
+                         f"silhouette, narrower than the {MIN_WIDTH_PX:g} px the "
+                         f"centreline needs: a camera nearer the rod, a longer lens or a "
+                         f"finer sensor is needed")
     if len(pts) < 4:
         raise ValueError(f"view {view!r}: no rod centreline found ({len(pts)} ridge points)")
     # each sample's local half-width: its nearest rod pixel's
@@ -277,7 +304,7 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
                         sigma=sigma, coarse_mask=coarse_mask, border=border,
                         image_size=(w, h), rod_pixels=rod_pixels,
                         binary=bool(len(np.unique(values)) <= 2),
-                        local_half_width=local_half[near])
+                        local_half_width=local_half[near], blob_pixels=blob_pixels)
 
 
 def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
@@ -286,8 +313,9 @@ def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
     The half-width: the largest distance to the rod's edge (the distance transform of the
     pixels above half the local peak) within WIDE_REACH px of the pixel, plus half a pixel.
     A blob: a region more than BLOB_HALF_WIDTHS times the median half-width deep (and
-    BLOB_MIN_PX) and its surroundings to that depth: no stretch of rod, seen end-on or
-    crossing itself, is that much wider than the rod.
+    BLOB_MIN_PX) and its surroundings to sqrt(2) times that depth (a rectangular block's
+    corners): no stretch of rod, seen end-on or crossing itself, is that much wider than the
+    rod.
     """
     if not np.any(above):
         return np.zeros(len(py)), np.zeros(len(py), dtype=bool)
@@ -307,7 +335,9 @@ def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
     deep = max(BLOB_HALF_WIDTHS * typical, BLOB_MIN_PX)
     blob = np.zeros(len(py), dtype=bool)
     if dist.max() > deep:
-        r = int(np.ceil(deep)) + 1
+        # grown by sqrt(2) times the depth: a rectangular block's corners, which lie that
+        # far from its core, are no rod either
+        r = int(np.ceil(np.sqrt(2.0) * deep)) + 1
         core = (dist > deep).astype(np.uint8)
         grown = cv2.dilate(core, cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
                                                            (2 * r + 1, 2 * r + 1)))
@@ -322,6 +352,11 @@ def _samples_of_level(pts: np.ndarray, py: np.ndarray, px: np.ndarray, level: np
     near = np.rint(pts).astype(int)
     return np.array([level[index[(y, x)]] == k if (y, x) in index else True
                      for x, y in near], dtype=bool)
+
+
+def _is_binary(img: np.ndarray) -> bool:
+    """Whether an 8-bit image has two grey levels or fewer (a silhouette)."""
+    return int(np.count_nonzero(np.bincount(img.ravel(), minlength=256))) <= 2
 
 
 def _local_background(small: np.ndarray, background: float, noise: float):

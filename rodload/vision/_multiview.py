@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
 from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
@@ -46,6 +47,7 @@ from rodload.vision._curve import (
 )
 from rodload.vision._sample_correlation import variance_inflation
 from rodload.vision._view_residuals import LOSS_SCALE, calibration_jacobian
+from rodload.vision._weak_stretches import epipolar_stretches, slide_flag
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
@@ -186,11 +188,12 @@ def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarr
 
     The distance to its nearest centreline sample or rod pixel: the clamp is the rod's first
     point, so this is zero up to the samples' spacing when the calibration fits the images.
+    A clamp hidden by a blob (the clamp's block, `Centreline2D.blob_pixels`) lies on it.
     """
     out = {}
     for cam, line in zip(cameras, lines, strict=True):
         q = cam.project(np.asarray(clamp, float))
-        rod = [a for a in (line.points, line.rod_pixels) if len(a)]
+        rod = [a for a in (line.points, line.rod_pixels, line.blob_pixels) if len(a)]
         out[cam.name] = (float(min(np.min(np.linalg.norm(a - q, axis=1)) for a in rod))
                          if rod and np.all(np.isfinite(q)) else float("inf"))
     return out
@@ -465,7 +468,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
                          f"rod: the calibration does not fit the images, or the views leave "
                          f"the shape ambiguous)")
-        astray = float(np.mean(inside & (dist > view.cover)))
+        astray = float(np.mean(inside & (dist > view.cover) & ~_hidden(line, u)))
         if astray > ASTRAY_FRACTION:
             flags.append(f"view {name!r}: {100 * astray:.1f} % of the curve's nodes lie more "
                          f"than {view.cover} px from the rod's centreline (it does not follow "
@@ -507,8 +510,12 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
     covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras,
                                   smooth_rows=_smooth_rows(result, model))
+    flags += epipolar_stretches(cameras, nodes, s_nodes)
     if model.fix_length and not model.fix_start:
-        covariance = covariance + _slide_covariance(cameras, lines, pos)
+        slide, slide_std, view = _slide_covariance(cameras, lines, pos)
+        across = float(np.sqrt(np.max(np.einsum("iaia->i", covariance)) / 3.0))
+        flags += slide_flag(slide_std, across, view)
+        covariance = covariance + slide
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -566,6 +573,16 @@ def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndar
         missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
                        f"off {what}, around pixel ({x:.0f}, {y:.0f})")
     return missing, inside, off
+
+
+def _hidden(line: Centreline2D, u: np.ndarray) -> np.ndarray:
+    """Whether pixels (n, 2) lie on a blob of the view (the clamp's block): no rod seen there."""
+    if not len(line.blob_pixels):
+        return np.zeros(len(u), dtype=bool)
+    reach = (line.half_width if np.isfinite(line.half_width) else 0.0) + 2.0
+    with np.errstate(invalid="ignore"):
+        d, _ = cKDTree(line.blob_pixels).query(np.nan_to_num(u, nan=-1e9), k=1)
+    return d <= reach
 
 
 def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
@@ -653,13 +670,18 @@ def _slide_covariance(cameras, lines, points: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    covariance : ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    std : float
+        The slide's standard deviation [m].
+    view : str
+        The view that sees the rod's ends finest.
     """
-    half = min(line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0])
-               for i, line in enumerate(lines) if np.isfinite(line.half_width))
+    half, view = min((line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0]),
+                      cameras.cameras[i].name)
+                     for i, line in enumerate(lines) if np.isfinite(line.half_width))
     t = np.gradient(points, axis=0)
     t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
-    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t)
+    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t), half / np.sqrt(3.0), view
 
 
 def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None, cameras=None,
