@@ -44,6 +44,7 @@ BLOB_HALF_WIDTHS = 5.0  # a region this many median half-widths deep is no rod .
 BLOB_MIN_PX = 8.0  # [px] ... and at least this deep
 SPECK_FRACTION = 0.02  # on an uneven backdrop, regions below this of the largest are specks
 MIN_SPECK = 3  # connected coarse rod regions smaller than this [coarse px] are noise
+BORDER_REACH = 64  # [px] rod pixels at the image's border continue this far beyond it
 MIN_WIDTH_PX = 1.5  # [px] narrowest rod in a silhouette whose centre the ridge finds: its
 #   width at half contrast measures 1.8 to 3.5 px on silhouettes 2 to 3.7 px wide
 #   (tests/test_curve_reconstruction.py's biplane), 1.0 px on one 1.14 px wide
@@ -250,7 +251,7 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     if mask is not None:
         cand &= mask[py, px]
     rod_pixels = np.column_stack([px[cand], py[cand]]).astype(float)
-    local_half, blob = _local_half_width(py, px, above)
+    local_half, blob = _local_half_width(py, px, above, (h, w))
     blob_pixels = np.column_stack([px[blob & cand], py[blob & cand]]).astype(float)
     if np.any(blob):
         # far wider than the rod anywhere (the clamp's block, a mount, a blot): not rod
@@ -307,7 +308,8 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
                         local_half_width=local_half[near], blob_pixels=blob_pixels)
 
 
-def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
+def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray,
+                      size: tuple[int, int] | None = None):
     """Each pixel's local half-width of the rod [px], and which pixels are of a blob.
 
     The half-width: the largest distance to the rod's edge (the distance transform of the
@@ -315,16 +317,23 @@ def _local_half_width(py: np.ndarray, px: np.ndarray, above: np.ndarray):
     A blob: a region more than BLOB_HALF_WIDTHS times the median half-width deep (and
     BLOB_MIN_PX) and its surroundings to sqrt(2) times that depth (a rectangular block's
     corners): no stretch of rod, seen end-on or crossing itself, is that much wider than the
-    rod.
+    rod. Where the pixels reach the image's border (of `size`, (height, width)), they are
+    continued beyond it by BORDER_REACH px: a block cut by the border is as deep as it is,
+    not as its part in view.
     """
     if not np.any(above):
         return np.zeros(len(py)), np.zeros(len(py), dtype=bool)
     x0, y0 = int(px.min()), int(py.min())
-    shape = (int(py.max()) - y0 + 3, int(px.max()) - x0 + 3)
-    grid = np.zeros(shape, np.uint8)
-    grid[py[above] - y0 + 1, px[above] - x0 + 1] = 1
+    x1, y1 = int(px.max()), int(py.max())
+    core = np.zeros((y1 - y0 + 1, x1 - x0 + 1), np.uint8)
+    core[py[above] - y0, px[above] - x0] = 1
+    h, w = size if size is not None else (y1 + 2, x1 + 2)
+    top, left = BORDER_REACH * (y0 == 0), BORDER_REACH * (x0 == 0)
+    bottom, right = BORDER_REACH * (y1 == h - 1), BORDER_REACH * (x1 == w - 1)
+    grid = cv2.copyMakeBorder(core, top, bottom, left, right, cv2.BORDER_REPLICATE)
+    grid = cv2.copyMakeBorder(grid, 1, 1, 1, 1, cv2.BORDER_CONSTANT, value=0)
     dist = cv2.distanceTransform(grid, cv2.DIST_L2, 3)
-    at = (py - y0 + 1, px - x0 + 1)
+    at = (py - y0 + top + 1, px - x0 + left + 1)
     size = 2 * WIDE_REACH + 1
     wide = cv2.dilate(dist, np.ones((size, size), np.uint8))
     local = wide[at].astype(float) + 0.5

@@ -553,8 +553,9 @@ def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndar
         missing.append(f"view {name!r}: the rod runs off the image near pixel "
                        f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
     # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
-    # rod pixels without centreline samples (a self-crossing) still count as rod
-    bare = inside & ~_on_rod(line, u)
+    # rod pixels without centreline samples (a self-crossing) still count as rod, and a
+    # blob (the clamp's block) hides the rod behind it
+    bare = inside & ~_on_rod(line, u) & ~_hidden(line, u)
     length = s_nodes[-1] - s_nodes[0]
     for a, b in _runs(bare):
         if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * length:
