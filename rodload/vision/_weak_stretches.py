@@ -3,10 +3,12 @@
 Two views see a stretch of rod that lies in one of their epipolar planes as a line in each
 image: its bend within that plane is invisible, fixed only by its ends, its length and the
 smoothness prior. With more views it is so only where the stretch lies in an epipolar plane
-of every pair. Measured on random rigs (docs/rig_robustness/, seeds of the sweep): stretches
-within EPIPOLAR_DEG of such a plane whose bend in it (sagitta from their chord) is below
-EPIPOLAR_SAG_PX came out within 0.1 px RMS; those above it up to 6 px off with a standard
-deviation 10 to 50 times too small (the linearised posterior does not see the ambiguity).
+of every pair. Measured on random rigs (`scenarios/_measure_rigs.py`, 1000 px images): of
+such stretches (within EPIPOLAR_DEG of the plane), the three bent 20 to 91 px in it (sagitta
+from their chord) came out 0.6 to 6 px off with a standard deviation 10 to 50 times too small
+(the linearised posterior does not see the ambiguity), the two bent 9 and 15 px within 0.1
+px RMS: hence EPIPOLAR_SAG_PX. The threshold does not separate all: on the study's 40 cases
+(1000 to 1600 px) two stretches bent 38 and 88 px came out within 0.1 px (false alarms).
 
 Without the clamp's pose, a curve of known length is placed along the rod by where the rod's
 rounded image ends stop, which the centreline samples fix to about the rod's half-width
