@@ -510,7 +510,7 @@ def _scalar_rates(kappa, tau, s, k):
 
 
 def _bending_vector_rates(F, kappa, s, k):
-    """kappa'' - kappa tau^2 and the tilt's rates of `_scalar_rates`, from B = kappa b.
+    """The rates kappa'' - kappa tau^2 and the tilt's of `_scalar_rates`, from B = kappa b.
 
     With the Frenet equations B' = kappa' b - kappa tau n and
     B'' = (kappa'' - kappa tau^2) b - (2 kappa' tau + kappa tau') n + kappa^2 tau t, these are

@@ -31,7 +31,8 @@ def random_rod(rng):
     lengths = rng.uniform(0.4, 1.0, count)
     lengths *= rng.uniform(0.2, 0.35) / lengths.sum()
     radii = rng.uniform(0.5e-3, 0.9e-3) * np.cumprod(np.r_[1, rng.uniform(0.6, 0.95, count - 1)])
-    return Rod(sections=[RodSection(float(a), float(r), **CFRP) for a, r in zip(lengths, radii)])
+    return Rod(sections=[RodSection(float(a), float(r), **CFRP)
+                         for a, r in zip(lengths, radii, strict=True)])
 
 
 def main():

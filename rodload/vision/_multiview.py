@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
+from scipy.spatial import cKDTree
 
 from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
@@ -43,6 +44,7 @@ from rodload.vision._curve import (
     truncated_state,
 )
 from rodload.vision._point_covariance import point_covariance, slide_covariance, smooth_rows
+from rodload.vision._weak_stretches import epipolar_stretches, slide_flag
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
@@ -183,11 +185,12 @@ def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarr
 
     The distance to its nearest centreline sample or rod pixel: the clamp is the rod's first
     point, so this is zero up to the samples' spacing when the calibration fits the images.
+    A clamp hidden by a blob (the clamp's block, `Centreline2D.blob_pixels`) lies on it.
     """
     out = {}
     for cam, line in zip(cameras, lines, strict=True):
         q = cam.project(np.asarray(clamp, float))
-        rod = [a for a in (line.points, line.rod_pixels) if len(a)]
+        rod = [a for a in (line.points, line.rod_pixels, line.blob_pixels) if len(a)]
         out[cam.name] = (float(min(np.min(np.linalg.norm(a - q, axis=1)) for a in rod))
                          if rod and np.all(np.isfinite(q)) else float("inf"))
     return out
@@ -462,7 +465,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
                          f"rod: the calibration does not fit the images, or the views leave "
                          f"the shape ambiguous)")
-        astray = float(np.mean(inside & (dist > view.cover)))
+        astray = float(np.mean(inside & (dist > view.cover) & ~_hidden(line, u)))
         if astray > ASTRAY_FRACTION:
             flags.append(f"view {name!r}: {100 * astray:.1f} % of the curve's nodes lie more "
                          f"than {view.cover} px from the rod's centreline (it does not follow "
@@ -504,8 +507,12 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
     covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras,
                                   smooth_rows=smooth_rows(result, model))
+    flags += epipolar_stretches(cameras, nodes, s_nodes)
     if model.fix_length and not model.fix_start:
-        covariance = covariance + slide_covariance(cameras, lines, pos)
+        slide, slide_std, view = slide_covariance(cameras, lines, pos)
+        across = float(np.sqrt(np.max(np.einsum("iaia->i", covariance)) / 3.0))
+        flags += slide_flag(slide_std, across, view)
+        covariance = covariance + slide
     std = np.sqrt(np.maximum(np.einsum("iaia->i", covariance) / 3.0, 0.0))
     t0 = state.coefficients[0] / np.linalg.norm(state.coefficients[0])
     return CurveReconstruction(points=pos, s=s_out, std=std, view_rms=view_rms,
@@ -543,8 +550,9 @@ def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndar
         missing.append(f"view {name!r}: the rod runs off the image near pixel "
                        f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
     # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
-    # rod pixels without centreline samples (a self-crossing) still count as rod
-    bare = inside & ~_on_rod(line, u)
+    # rod pixels without centreline samples (a self-crossing) still count as rod, and a
+    # blob (the clamp's block) hides the rod behind it
+    bare = inside & ~_on_rod(line, u) & ~_hidden(line, u)
     length = s_nodes[-1] - s_nodes[0]
     for a, b in _runs(bare):
         if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * length:
@@ -563,6 +571,16 @@ def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndar
         missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
                        f"off {what}, around pixel ({x:.0f}, {y:.0f})")
     return missing, inside, off
+
+
+def _hidden(line: Centreline2D, u: np.ndarray) -> np.ndarray:
+    """Whether pixels (n, 2) lie on a blob of the view (the clamp's block): no rod seen there."""
+    if not len(line.blob_pixels):
+        return np.zeros(len(u), dtype=bool)
+    reach = (line.half_width if np.isfinite(line.half_width) else 0.0) + 2.0
+    with np.errstate(invalid="ignore"):
+        d, _ = cKDTree(line.blob_pixels).query(np.nan_to_num(u, nan=-1e9), k=1)
+    return d <= reach
 
 
 def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:

@@ -27,7 +27,7 @@ def smooth_rows(result, model) -> np.ndarray:
     return smooth
 
 
-def slide_covariance(cameras, lines, points: np.ndarray) -> np.ndarray:
+def slide_covariance(cameras, lines, points: np.ndarray):
     """The points' covariance from the curve's slide along the rod, without the clamp.
 
     A curve of known length whose ends are both found in the images is placed along the rod
@@ -38,13 +38,18 @@ def slide_covariance(cameras, lines, points: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    covariance : ndarray, shape (n_points, 3, n_points, 3) [m^2]
+    std : float
+        The slide's standard deviation [m].
+    view : str
+        The view that sees the rod's ends finest.
     """
-    half = min(line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0])
-               for i, line in enumerate(lines) if np.isfinite(line.half_width))
+    half, view = min((line.half_width * metres_per_pixel(cameras.cameras[i:i + 1], points[0]),
+                      cameras.cameras[i].name)
+                     for i, line in enumerate(lines) if np.isfinite(line.half_width))
     t = np.gradient(points, axis=0)
     t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
-    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t)
+    return half**2 / 3.0 * np.einsum("ia,jb->iajb", t, t), half / np.sqrt(3.0), view
 
 
 def point_covariance(result, dnodes, s_nodes, s_out, views=None, nodes=None, cameras=None,
