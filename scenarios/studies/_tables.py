@@ -113,7 +113,16 @@ ZERO_BELOW = 1e-12
 (an exact point's out-of-plane force component, 3e-17 N beside 1 N)."""
 
 
-def fmt(value, digits: int = 4, zero_below: float = 0.0) -> str:
+PRINTED_DIGITS = 3
+"""Significant digits of a number in study.md: the digits that are stable across machines.
+Measured between two whole studies that rounded differently (another BLAS thread count for
+the calibrations and some cases, another number of workers): of the 5,778 non-zero figures
+of summary.json, 251 differ, by at most 2e-5 of their value (the two-stage `model` fits,
+which stop at their tolerance); at 3 digits that moves about 0.4 printed figures of 5,778
+(the sum of each figure's move over its printed quantum), at 4 digits about 4."""
+
+
+def fmt(value, digits: int = PRINTED_DIGITS, zero_below: float = 0.0) -> str:
     """A table cell: floats with `digits` significant digits; None and non-finite empty.
 
     A float of magnitude below `zero_below` (or exactly zero) prints as ``0``.

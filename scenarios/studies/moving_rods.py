@@ -281,10 +281,10 @@ def results_markdown(summary: dict, table: list[dict]) -> list[str]:
     lines = []
     f1, f1l = summary["f1"], summary["loaded_f1"]
     if f1 is not None:
-        loaded = (f"{f1l:.4g} 1/s loaded (the ramp's end load; the undamped frequency of a "
+        loaded = (f"{f1l:.3g} 1/s loaded (the ramp's end load; the undamped frequency of a "
                   "damped cosine fitted to the tip's ringing after the ramp)"
                   if f1l else "loaded: not measured (no ramp case)")
-        lines += [f"f1 = {f1:.4g} 1/s unloaded (Euler-Bernoulli), {loaded}; damping ratio "
+        lines += [f"f1 = {f1:.3g} 1/s unloaded (Euler-Bernoulli), {loaded}; damping ratio "
                   f"{summary['damping_ratio']:g} in the first mode.", ""]
     frames = ", ".join(f"{n} at {float(fps):g} fps" for fps, n in summary["frames"].items())
     if frames:
@@ -389,7 +389,7 @@ def discussion_paragraphs(summary: dict) -> list[str]:
             + "; ".join(parts) + ".")
     if summary.get("loaded_f1") and summary.get("f1"):
         k = summary["f1"] / summary["loaded_f1"]
-        text += (f" Against the loaded rod's first frequency ({summary['loaded_f1']:.4g} 1/s) "
+        text += (f" Against the loaded rod's first frequency ({summary['loaded_f1']:.3g} 1/s) "
                  f"these ratios are {k:.3g} times as large.")
     blur = [f"{m} {ratio(m, low, 'blur', 1.0)} / {ratio(m, low, 'blur', 5.0)}"
             for m in methods]
@@ -442,10 +442,10 @@ def stepped_paragraph(stepped: dict, uniform: dict) -> str | None:
             f"{_ratio_cell(got[lv]) if lv in got else 'no value'} ({lv:g} %)"
             for lv in LEVELS))
     ratios = sorted({v["ratio"] for v in stepped["loads"].values() if v["ratio"]})
-    text = (f"On the rod of {stepped['rod_sections']} sections (f1 = {stepped['f1']:.4g} 1/s, "
+    text = (f"On the rod of {stepped['rod_sections']} sections (f1 = {stepped['f1']:.3g} 1/s, "
             "the stepped "
             "Euler-Bernoulli cantilever's"
-            + (f"; the uniform rod's {uniform['f1']:.4g} 1/s" if uniform.get("f1") else "")
+            + (f"; the uniform rod's {uniform['f1']:.3g} 1/s" if uniform.get("f1") else "")
             + f"), sines at f / f1 = {', '.join(f'{r:g}' for r in ratios)}, {top:g} fps, "
             "every method given the rod's sections, the dynamic force error on the "
             "mid-exposure shape passes 1 % and 5 %: " + "; ".join(parts) + ".")
