@@ -227,7 +227,8 @@ def measure_case(case: RigCase) -> dict:
 
     Returns a row: the features, the outcome, the point RMS and largest error [px at the
     rod, coarsest view], the largest error over the reported std, complete, reliable, the
-    messages (missing, flags, or the refusal), the time [s].
+    messages (missing, flags, or the refusal), the time [s]; where the clamp pose is given,
+    ``image_fit``, the image fit's row (`image_fit_row`).
     """
     import rodload
     from rodload.vision import reconstruct
@@ -265,10 +266,57 @@ def measure_case(case: RigCase) -> dict:
     row["time"] = time.perf_counter() - start
     row["render_time"] = render_time
     row["outcome"] = outcome(row, feats)
+    if case.clamp == "pose":
+        row["image_fit"] = image_fit_row(case, images)
     return row
 
 
 OUTCOMES = ("ok", "true alarm", "false alarm", "false incomplete", "silent wrong")
+IMAGE_OUTCOMES = ("ok", "true alarm", "false alarm", "no estimate", "silent wrong")
+IMAGE_OFF_SIGMAS = 4.0
+"""An image-fit wrench component more than this many of its std from the truth is off (a
+Gaussian component lands there once in 16,000)."""
+
+
+def image_fit_row(case: RigCase, images: list) -> dict:
+    """The image fit (`rodload.vision.estimate_from_images`) of a case, scored.
+
+    The fit is given the rig's true cameras and the clamp's true pose as its prior (the
+    defaults' 0.5 mm and 1 degree), so it runs on cases whose clamp pose is known. Outcome
+    (`IMAGE_OUTCOMES`): *ok* = an unflagged estimate whose every component lies within
+    `IMAGE_OFF_SIGMAS` of its std from the truth; *true alarm* / *false alarm* = flagged
+    and off / within; *silent wrong* = unflagged and off; *no estimate* = refused, partial or
+    not converged (with the reason).
+
+    Returns
+    -------
+    dict
+        outcome, reason (None with an estimate), force_pct and moment_pct [%] (the moment
+        against the larger of |M| and |F| L, the clamp moment's scale), z_max (the largest
+        component error over its std), reliable, flags, time [s].
+    """
+    from types import SimpleNamespace
+
+    from scenarios._measure_images import image_row
+
+    rod = RODS[case.rod_name]
+    force, moment = np.asarray(case.force), np.asarray(case.moment)
+    moment_ref = max(float(np.linalg.norm(moment)), float(np.linalg.norm(force)) * rod.length)
+    views = SimpleNamespace(images=images, cameras=case.rig.camera_set())
+    row = image_row(views, rod, (0.0, 0.0, -9.81), (force, moment, moment_ref), None)
+    out = {"reason": row.get("reason"), "time": row["time"], "force_pct": None,
+           "moment_pct": None, "z_max": None, "reliable": False, "flags": []}
+    if not row.get("ok"):
+        return {**out, "outcome": "no estimate"}
+    err = np.concatenate([row["force"], row["moment"]]) - np.concatenate([force, moment])
+    z_max = float(np.max(np.abs(err) / np.maximum(row["std"], 1e-300)))
+    off = z_max > IMAGE_OFF_SIGMAS
+    reliable = bool(row["reliable"])
+    outcome = (("silent wrong" if off else "ok") if reliable
+               else ("true alarm" if off else "false alarm"))
+    return {**out, "outcome": outcome, "force_pct": row["force_pct"],
+            "moment_pct": row["moment_pct"], "z_max": z_max, "reliable": reliable,
+            "flags": list(row["flags"])}
 
 
 def feature_groups(row: dict) -> list[tuple[str, str]]:
@@ -287,15 +335,21 @@ def feature_groups(row: dict) -> list[tuple[str, str]]:
             ("shape", row["shape"]), ("aim", row["aim"])]
 
 
-def outcome_table(rows: list[dict]) -> list[dict]:
-    """Counts of each outcome per feature group, in the order groups first appear."""
+def outcome_table(rows: list[dict], outcomes: tuple = OUTCOMES,
+                  outcome_of=lambda row: row["outcome"]) -> list[dict]:
+    """Counts of each outcome per feature group, in the features' order.
+
+    `outcome_of(row)` is the row's outcome, one of `outcomes` (the reconstruction's by
+    default; the image fit's: ``outcome_of=lambda r: r["image_fit"]["outcome"]``,
+    `IMAGE_OUTCOMES`).
+    """
     table: dict = {}
     for row in rows:
         for key in feature_groups(row):
             entry = table.setdefault(key, {"feature": key[0], "value": key[1], "cases": 0,
-                                           **dict.fromkeys(OUTCOMES, 0)})
+                                           **dict.fromkeys(outcomes, 0)})
             entry["cases"] += 1
-            entry[row["outcome"]] += 1
+            entry[outcome_of(row)] += 1
     order = {k: i for i, k in enumerate(["all", "images", "clamp", "images x clamp",
                                          "rod width", "cameras", "epipolar stretch",
                                          "end-on stretch", "crossing in a view", "shape",
