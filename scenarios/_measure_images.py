@@ -135,7 +135,7 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
         when it cannot be computed; None when the model does not describe the truth.
     """
     from rodload.vision import centreline_from_image
-    from rodload.vision._image_bound import image_wrench_bound
+    from rodload.vision._image_bound import image_pixel_noise, image_wrench_bound
 
     load = case["load"]
     if case.get("models") or any(k in load for k in ("natural_curvature", "mid_force",
@@ -147,8 +147,7 @@ def image_bound(case: dict, views, rod: Rod) -> dict | None:
     try:
         lines = [centreline_from_image(image, None, view=cam.name)
                  for cam, image in zip(views.cameras, views.images, strict=True)]
-        noise = image_wrench_bound(lines, views.rig.camera_set(), *args, **clamp,
-                                   calibration=False)
+        noise = image_pixel_noise(lines, views.rig.camera_set(), *args, **clamp)
         sigma = {k: v * math.sqrt(noise["inflation"][k])
                  for k, v in noise["pixel_noise"].items()}
         b = image_wrench_bound(lines, views.cameras, *args, **clamp, pixel_noise=sigma)

@@ -86,24 +86,11 @@ def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
         (6, 6), "pixel_noise" and "inflation" (per view), "force_error" and
         "moment_error" (square roots of the blocks' traces [N, N m]).
     """
-    items = list(images_or_centrelines)
-    lines = [item if isinstance(item, Centreline2D) else centreline_from_image(item, None,
-                                                                               view=cam.name)
-             for cam, item in zip(cameras, items, strict=True)]
-    g = np.asarray(gravity, dtype=float)
-    p0 = np.asarray(clamp_position, dtype=float)
-    d0 = np.asarray(clamp_direction, dtype=float)
-    d0 = d0 / np.linalg.norm(d0)
-    truth = _true_shape(rod, *(tuple(np.asarray(v, dtype=float).tolist())
-                               for v in (force, moment, g, p0, d0)), extensible)
-    pb = _ImageProblem(cameras, lines, rod, g, p0, d0, fix_clamp=fix_clamp,
-                       prior=tuple(clamp_std), extensible=extensible,
-                       sigma=np.ones(len(cameras)))
-    x = pb.pack(truth.clamp_force, truth.clamp_moment, p0, d0)
-    pb.set_tip_offsets(x)
+    pb, x = _problem_at_truth(images_or_centrelines, cameras, rod, force, moment, gravity,
+                              clamp_position, clamp_direction, fix_clamp, clamp_std,
+                              extensible)
     if pixel_noise is None:
-        _, _, _, geometry = pb.evaluate(x)
-        noise, inflation, _ = _view_noise(pb, geometry)
+        noise, inflation = _noise_at_truth(pb, x)
     else:
         noise = np.array([float(pixel_noise[c.name]) for c in cameras])
         inflation = np.ones(len(cameras))
@@ -128,3 +115,57 @@ def image_wrench_bound(images_or_centrelines, cameras: CameraSet, rod: Rod,
             "inflation": dict(zip(names, inflation.tolist(), strict=True)),
             "force_error": float(np.sqrt(np.trace(cov[:3, :3]))),
             "moment_error": float(np.sqrt(np.trace(cov[3:, 3:])))}
+
+
+def image_pixel_noise(images_or_centrelines, cameras: CameraSet, rod: Rod,
+                      force: npt.ArrayLike, moment: npt.ArrayLike,
+                      gravity: npt.ArrayLike = (0, 0, -9.81), *,
+                      clamp_position: npt.ArrayLike = (0, 0, 0),
+                      clamp_direction: npt.ArrayLike = (1, 0, 0),
+                      extensible: bool = True) -> dict:
+    """Each view's sample noise at the true rod, as `image_wrench_bound` measures it.
+
+    The same parameters as `image_wrench_bound` (the clamp's prior does not enter the
+    residuals at the truth). Returns "pixel_noise" [px] and "inflation" [-] per view (the
+    robust standard deviation of the samples' residuals across the rod and their variance
+    inflation, `rodload.vision._image_fit._view_noise`), without the bound itself.
+    """
+    pb, x = _problem_at_truth(images_or_centrelines, cameras, rod, force, moment, gravity,
+                              clamp_position, clamp_direction, False,
+                              (CLAMP_POSITION_STD, CLAMP_ANGLE_STD), extensible)
+    noise, inflation = _noise_at_truth(pb, x)
+    names = cameras.names
+    return {"pixel_noise": dict(zip(names, noise.tolist(), strict=True)),
+            "inflation": dict(zip(names, inflation.tolist(), strict=True))}
+
+
+def _problem_at_truth(images_or_centrelines, cameras, rod, force, moment, gravity,
+                      clamp_position, clamp_direction, fix_clamp, clamp_std, extensible):
+    """The image fit's problem on these views and its unknowns x at the true rod."""
+    items = list(images_or_centrelines)
+    lines = [item if isinstance(item, Centreline2D) else centreline_from_image(item, None,
+                                                                               view=cam.name)
+             for cam, item in zip(cameras, items, strict=True)]
+    g = np.asarray(gravity, dtype=float)
+    p0 = np.asarray(clamp_position, dtype=float)
+    d0 = np.asarray(clamp_direction, dtype=float)
+    d0 = d0 / np.linalg.norm(d0)
+    truth = _true_shape(rod, *(tuple(np.asarray(v, dtype=float).tolist())
+                               for v in (force, moment, g, p0, d0)), extensible)
+    pb = _ImageProblem(cameras, lines, rod, g, p0, d0, fix_clamp=fix_clamp,
+                       prior=tuple(clamp_std), extensible=extensible,
+                       sigma=np.ones(len(cameras)))
+    x = pb.pack(truth.clamp_force, truth.clamp_moment, p0, d0)
+    pb.set_tip_offsets(x)
+    return pb, x
+
+
+def _noise_at_truth(pb, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each view's noise [px] and variance inflation from its residuals at x (the truth).
+
+    The views' geometry at the model's nodes, as `_ImageProblem.evaluate` computes it,
+    without the Jacobian.
+    """
+    nodes = pb.nodes(x)[0]
+    noise, inflation, _ = _view_noise(pb, [view.geometry(nodes) for view in pb.views])
+    return noise, inflation

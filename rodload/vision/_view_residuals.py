@@ -358,19 +358,41 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray, rows=None):
     names = cameras.calibration_names()
     offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in views])
     D = np.zeros((offsets[-1], len(c0)))
+    # each camera's slice of the calibration vector: a step in it moves that camera alone
+    owner = [cameras.names.index(name.rsplit(".", 1)[0]) for name in names]
+    first = {v: owner.index(v) for v in set(owner)}
     # the steps move the projections by ~1e-6 px: each view's nearest neighbours at the
     # unmoved cameras are kept (`ViewResiduals._geometry`'s `like`)
     base = [view.geometry(nodes) for view in views]
-    for j, name in enumerate(names):
-        v = cameras.names.index(name.rsplit(".", 1)[0])
+    for j in range(len(names)):
+        v = owner[j]
         h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
         moved = []
         for sign in (1.0, -1.0):
             c = c0.copy()
             c[j] += sign * h
             view = copy.copy(views[v])  # the moved camera's view: its samples' trees the same
-            view.camera = cameras.with_calibration_vector(c)[v]
+            view.camera = _camera_with_parameters(cameras[v], c[first[v]:])
             g = view._geometry(nodes, like=base[v])
             moved.append(g["res"] if rows is None else rows(v, g))
         D[offsets[v]:offsets[v + 1], j] = (moved[0] - moved[1]) / (2 * h)
     return D, np.asarray(cov, dtype=float)
+
+
+def _camera_with_parameters(camera, x: np.ndarray):
+    """The camera with its calibration parameters from the start of `x`.
+
+    `x` begins with the camera's own slice of `CameraSet.calibration_vector` (fx, fy, cx,
+    cy, its distortion coefficients, the Rodrigues vector, t); the same camera as
+    ``CameraSet.with_calibration_vector(...)[v]`` makes, without building the whole set.
+    """
+    import dataclasses
+
+    import cv2
+
+    n_dist = camera.dist.size
+    fx, fy, cx, cy = x[:4]
+    K = np.array([[fx, camera.K[0, 1], cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+    rvec, t = x[4 + n_dist:7 + n_dist], x[7 + n_dist:10 + n_dist]
+    return dataclasses.replace(camera, K=K, dist=x[4:4 + n_dist], R=cv2.Rodrigues(rvec)[0],
+                               t=t)
