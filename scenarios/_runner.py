@@ -30,7 +30,8 @@ from scenarios._store import ResultStore, StoreError
 
 _ROOT = Path(__file__).resolve().parent.parent
 # The code whose change makes stored results stale: estimator, simulator, measurement.
-_FINGERPRINTED = ("rodload", "sim", "scenarios/_measure.py", "scenarios/_measure_images.py",
+_FINGERPRINTED = ("rodload", "sim", "scenarios/_measure.py", "scenarios/_measure_truth.py",
+                  "scenarios/_measure_stereo.py", "scenarios/_measure_images.py",
                   "scenarios/_measure_dynamic.py", "scenarios/_motion.py", "scenarios/_cases.py",
                   "scenarios/_geometry.py", "scenarios/_scores.py", "scenarios/_measure_rigs.py")
 

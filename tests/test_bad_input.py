@@ -351,7 +351,7 @@ def fake_calibration():
 def test_a_corrupt_calibration_cache_entry_is_recalibrated(tmp_path, monkeypatch, damage):
     import sim
     from rodload import vision
-    from scenarios import _measure
+    from scenarios import _measure, _measure_stereo
 
     calls = []
     calib = fake_calibration()
@@ -359,15 +359,15 @@ def test_a_corrupt_calibration_cache_entry_is_recalibrated(tmp_path, monkeypatch
                         type("V", (), {"board": sim.load_rig("paper").board, "views": {},
                                        "world": {}, "world_pose": None})())
     monkeypatch.setattr(vision, "calibrate_cameras", lambda *a, **k: calib)
-    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    monkeypatch.setattr(_measure_stereo, "_CALIBRATIONS", {})
     m = {"rig": "paper", "resolution": 1.0, "stereo_angle": None}
     first = _measure.calibration(m, tmp_path)
     (entry,) = (tmp_path / "calibrations").glob("*.json")
     assert len(calls) == 1
-    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    monkeypatch.setattr(_measure_stereo, "_CALIBRATIONS", {})
     assert _measure.calibration(m, tmp_path).to_dict() == first.to_dict() and len(calls) == 1
     entry.write_text(damage(entry.read_text()))
-    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    monkeypatch.setattr(_measure_stereo, "_CALIBRATIONS", {})
     again = _measure.calibration(m, tmp_path)
     assert len(calls) == 2 and again.to_dict() == calib.to_dict()
     assert _measure._read_cached_calibration(entry) is not None  # overwritten whole

@@ -5,7 +5,7 @@ import pytest
 
 import rodload
 from rodload import vision
-from scenarios import _measure
+from scenarios import _measure, _measure_stereo
 from scenarios._measure_images import image_row
 from scenarios.studies._images import components_within, image_summary, method_cell
 
@@ -94,7 +94,7 @@ def test_the_calibration_seed_seeds_the_boards_and_keys_the_cache(tmp_path, monk
     calib = sim.load_rig("paper").camera_set()
     monkeypatch.setattr(sim, "render_calibration_views", views)
     monkeypatch.setattr(vision, "calibrate_cameras", lambda *a, **k: calib)
-    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    monkeypatch.setattr(_measure_stereo, "_CALIBRATIONS", {})
     m = {"rig": "paper", "resolution": 1.0, "stereo_angle": None}
     _measure.calibration(m, tmp_path)
     _measure.calibration({**m, "calibration_seed": 3}, tmp_path)

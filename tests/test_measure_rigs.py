@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from scenarios import _measure
+from scenarios import _measure, _measure_stereo
 
 sim = pytest.importorskip("sim")
 
@@ -29,7 +29,7 @@ def test_the_study_calibrates_every_camera_from_boards_and_caches_it(cache, monk
     # a version-2 file on disk, read back in a new process (the memo cleared) the same
     files = list((cache / "calibrations").glob("*.json"))
     assert len(files) == 1
-    monkeypatch.setattr(_measure, "_CALIBRATIONS", {})
+    monkeypatch.setattr(_measure_stereo, "_CALIBRATIONS", {})
     again = _measure.calibration(TRINOCULAR, cache)
     for a, b in zip(cameras, again, strict=True):
         np.testing.assert_array_equal(a.R, b.R)
