@@ -214,6 +214,75 @@ class ViewResiduals:
         out["res"] = np.concatenate(parts)
         return out
 
+    def moved_geometries(self, u: np.ndarray, like: dict) -> list[dict]:
+        """`_geometry` of B projections of the nodes, each near `like`'s, in one pass.
+
+        `u` (B, N, 2) [px]: the nodes projected by B slightly moved cameras (a central
+        difference's steps); `like` the geometry at the unmoved camera, whose nearest
+        neighbours are kept (as `_geometry`'s `like`). The same arithmetic as `_geometry`,
+        element by element, with the B projections along a leading axis. Returns one
+        geometry dict per projection.
+        """
+        B, n_nodes = u.shape[0], u.shape[1]
+        m = n_nodes - 1
+        j = like["node"]
+        s0 = np.stack([np.maximum(j - 1, 0), np.minimum(j, m - 1)], 1)  # (n, 2)
+        p, e = u[:, s0], u[:, s0 + 1] - u[:, s0]  # (B, n, 2, 2)
+        q = self.q[None, :, None, :]
+        al = np.einsum("bncj,bncj->bnc", q - p, e) / np.maximum(
+            np.einsum("bncj,bncj->bnc", e, e), 1e-12)
+        al = np.clip(al, 0.0, 1.0)
+        d = np.linalg.norm(p + al[..., None] * e - q, axis=3)
+        second = d[..., 1] < np.where(d[..., 0] < np.inf, d[..., 0], np.inf)
+        first_ok = d[..., 0] < np.inf
+        seg = np.where(second, s0[:, 1], np.where(first_ok, s0[:, 0], 0))  # (B, n)
+        alpha = np.where(second, al[..., 1], np.where(first_ok, al[..., 0], 0.0))
+        rows = np.arange(B)[:, None]
+        u0, u1 = u[rows, seg], u[rows, seg + 1]  # (B, n, 2)
+        foot = (1 - alpha)[..., None] * u0 + alpha[..., None] * u1
+        diff = foot - self.q
+        at_end = ((seg == 0) & (alpha <= 0.0)) | ((seg == m - 1) & (alpha >= 1.0))
+        e = u1 - u0
+        e /= np.maximum(np.linalg.norm(e, axis=2), 1e-12)[..., None]
+        along = np.einsum("bij,bij->bi", e, diff)
+        allowance = (0.0 if not self.fixed_length else self.end_allowance if self.fixed_start
+                     else self.free_end_allowance)
+        pull = at_end & (np.abs(along) > allowance)
+        overlap = like["overlap"]
+        if self.ends == "taper":
+            seg_len = np.linalg.norm(np.diff(u, axis=1), axis=2)  # (B, N - 1)
+            path = np.concatenate([np.zeros((B, 1)), np.cumsum(seg_len, axis=1)], axis=1)
+            pos = path[rows, seg] + alpha * seg_len[rows, seg]
+            to_tip = path[:, -1:] - pos
+            ramp = np.minimum(pos, to_tip) / self.taper_px
+            free = np.clip(ramp, 0.0, 1.0) * ~overlap[seg]
+            out_ramp = np.where((ramp > 0) & (ramp < 1) & ~overlap[seg],
+                                np.where(pos <= to_tip, -1.0, 1.0) / self.taper_px, 0.0)
+            near_base = pos <= to_tip
+            pull = np.zeros(seg.shape, dtype=bool)
+        else:
+            free = (~at_end & ~overlap[seg]).astype(float)
+        normal_diff = np.einsum("ij,bij->bi", self.n, diff)
+        r_n = normal_diff * free
+        r_t = np.where(pull, along - np.sign(along) * allowance, 0.0)
+        target = like["target"]
+        dist = np.sqrt(np.sum((u - target) ** 2, axis=2))
+        over = np.maximum(dist - self.cover, 0.0)
+        out = []
+        for b in range(B):
+            g = {"u": u[b], "m": m, "seg": seg[b], "alpha": alpha[b], "e": e[b],
+                 "free": free[b], "pull": pull[b], "r_n": r_n[b], "dist": dist[b],
+                 "target": target, "over": over[b], "node": j, "overlap": overlap}
+            parts = [r_n[b] + r_t[b], over[b]]
+            if self.ends == "taper":
+                g["tip"] = self._tip_row(u[b])
+                g["ramp_slope"] = out_ramp[b] * normal_diff[b]
+                g["near_base"] = near_base[b]
+                parts.append([g["tip"][0]])
+            g["res"] = np.concatenate(parts)
+            out.append(g)
+        return out
+
     def _tip_row(self, u: np.ndarray):
         """The tip's residual [px]: how far the samples run past the curve's projected tip.
 
@@ -349,8 +418,6 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray, rows=None):
     `rows(v, geometry)`, if given, makes view v's rows from its `geometry` (default its
     ``"res"``).
     """
-    import copy
-
     cov = getattr(cameras, "covariance", None)
     if cov is None:
         return None
@@ -364,18 +431,21 @@ def calibration_jacobian(cameras, views: list, nodes: np.ndarray, rows=None):
     # the steps move the projections by ~1e-6 px: each view's nearest neighbours at the
     # unmoved cameras are kept (`ViewResiduals._geometry`'s `like`)
     base = [view.geometry(nodes) for view in views]
-    for j in range(len(names)):
-        v = owner[j]
-        h = CALIBRATION_STEP * max(abs(c0[j]), 1.0)
-        moved = []
-        for sign in (1.0, -1.0):
-            c = c0.copy()
-            c[j] += sign * h
-            view = copy.copy(views[v])  # the moved camera's view: its samples' trees the same
-            view.camera = _camera_with_parameters(cameras[v], c[first[v]:])
-            g = view._geometry(nodes, like=base[v])
-            moved.append(g["res"] if rows is None else rows(v, g))
-        D[offsets[v]:offsets[v + 1], j] = (moved[0] - moved[1]) / (2 * h)
+    steps = np.array([CALIBRATION_STEP * max(abs(c), 1.0) for c in c0])
+    for v, view in enumerate(views):
+        mine = [j for j in range(len(names)) if owner[j] == v]
+        # every step of this camera's parameters, + then -, projected at once
+        u = []
+        for j in mine:
+            for sign in (1.0, -1.0):
+                c = c0.copy()
+                c[j] += sign * steps[j]
+                u.append(_camera_with_parameters(cameras[v], c[first[v]:]).project(nodes))
+        moved = view.moved_geometries(np.array(u), base[v])
+        for i, j in enumerate(mine):
+            plus, minus = (g["res"] if rows is None else rows(v, g)
+                           for g in moved[2 * i:2 * i + 2])
+            D[offsets[v]:offsets[v + 1], j] = (plus - minus) / (2 * steps[j])
     return D, np.asarray(cov, dtype=float)
 
 
@@ -384,15 +454,19 @@ def _camera_with_parameters(camera, x: np.ndarray):
 
     `x` begins with the camera's own slice of `CameraSet.calibration_vector` (fx, fy, cx,
     cy, its distortion coefficients, the Rodrigues vector, t); the same camera as
-    ``CameraSet.with_calibration_vector(...)[v]`` makes, without building the whole set.
+    ``CameraSet.with_calibration_vector(...)[v]`` makes, without building the whole set and
+    without `CameraModel`'s checks of its input (the values are a valid camera's, a step
+    apart: finite, R a rotation by construction).
     """
-    import dataclasses
-
     import cv2
 
     n_dist = camera.dist.size
     fx, fy, cx, cy = x[:4]
-    K = np.array([[fx, camera.K[0, 1], cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     rvec, t = x[4 + n_dist:7 + n_dist], x[7 + n_dist:10 + n_dist]
-    return dataclasses.replace(camera, K=K, dist=x[4:4 + n_dist], R=cv2.Rodrigues(rvec)[0],
-                               t=t)
+    moved = object.__new__(type(camera))
+    moved.__dict__.update(camera.__dict__)
+    moved.__dict__.update(
+        K=np.array([[fx, camera.K[0, 1], cx], [0.0, fy, cy], [0.0, 0.0, 1.0]]),
+        dist=np.array(x[4:4 + n_dist], dtype=float), R=cv2.Rodrigues(rvec)[0],
+        t=np.array(t, dtype=float))
+    return moved
