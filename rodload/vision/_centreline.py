@@ -19,6 +19,7 @@ Mach. Intell. 20(2), 113-125, 1998.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import cv2
@@ -126,9 +127,36 @@ def gray_image(image: npt.ArrayLike, view: str) -> np.ndarray:
     return image
 
 
+MEMO_SIZE = 8
+"""Centrelines kept by `centreline_from_image`, the latest last: the reconstruction, the image
+fit and the image bound of one stereo case each extract every view's centreline from the
+same images."""
+_MEMO: dict[tuple, Centreline2D] = {}
+
+
+def _digest(array: np.ndarray) -> tuple:
+    """An array's shape, dtype and a BLAKE2b digest of its bytes (the memo's key)."""
+    import hashlib
+
+    array = np.ascontiguousarray(array)
+    return (array.shape, array.dtype.str,
+            hashlib.blake2b(memoryview(array).cast("B"), digest_size=16).digest())
+
+
+def _copy(line: Centreline2D) -> Centreline2D:
+    """The centreline with copies of its arrays (a caller may change the ones it is given)."""
+    return dataclasses.replace(line, **{f.name: getattr(line, f.name).copy()
+                                        for f in dataclasses.fields(line)
+                                        if isinstance(getattr(line, f.name), np.ndarray)})
+
+
 def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = None,
                           view: str = "image") -> Centreline2D:
     """The rod's sub-pixel centreline samples in one grey or binary image.
+
+    A pure function of the image and the mask: the last `MEMO_SIZE` results are kept, keyed
+    by a digest of the image's and the mask's bytes, and a copy is returned for the same
+    input (failures are not kept: they raise again).
 
     Parameters
     ----------
@@ -150,6 +178,22 @@ def centreline_from_image(image: npt.ArrayLike, mask: npt.ArrayLike | None = Non
     ValueError
         No rod visible (its contrast is not above the noise), or a mask of the wrong shape.
     """
+    image = np.asarray(image)
+    if image.dtype.kind not in "biuf" or (mask is not None
+                                          and np.asarray(mask).dtype.kind not in "biuf"):
+        return _centreline(image, mask, view)  # no bytes to key it by: the checks' message
+    key = (view, _digest(image), None if mask is None else _digest(np.asarray(mask)))
+    line = _MEMO.pop(key, None)
+    if line is None:
+        line = _centreline(image, mask, view)
+    _MEMO[key] = line  # the latest last
+    while len(_MEMO) > MEMO_SIZE:
+        _MEMO.pop(next(iter(_MEMO)))
+    return _copy(line)
+
+
+def _centreline(image: np.ndarray, mask, view: str) -> Centreline2D:
+    """`centreline_from_image` computed (no memo)."""
     img = gray_image(image, view)
     h, w = img.shape
     if mask is not None:
