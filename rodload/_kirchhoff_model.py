@@ -106,6 +106,7 @@ class _Rhs:
         self.compliance_of = None  # a taper: s -> (EI_ref / (EA L^2), EI_ref / (GA L^2))
         self.size = 9 * (1 + self.k)
         self.a = np.zeros((9, 12))  # the operator A(s), its constant entries set once
+        self._a_flat = self.a.reshape(-1)  # a view: its entries set by index, without a.flat
         if compliance is None:
             self.a[0:3, 3:6] = np.eye(3)
         self.stacked = np.zeros((12, 1 + self.k))  # (Y, dn) stacked; rows 9-11 constant
@@ -127,7 +128,7 @@ class _Rhs:
         wx, wy, wz = ny * dz - nz * dy, nz * dx - nx * dz, nx * dy - ny * dx
         a = self.a
         if self.compliance is None:
-            a.flat[_A_INDEX] = (-mz, my, mz, -mx, -my, mx,  # m x .
+            self._a_flat[_A_INDEX] = (-mz, my, mz, -mx, -my, mx,  # m x .
                                 dz, -dy, -dz, dx, dy, -dx,  # -d x .
                                 -nz, ny, nz, -nx, -ny, nx,  # n x .
                                 dz, -dy, -dz, dx, dy, -dx)  # -d x dn
@@ -142,7 +143,7 @@ class _Rhs:
             e = 1.0 + c * (nx * dx + ny * dy + nz * dz)
             cdx, cdy, cdz, cwx, cwy, cwz = c * dx, c * dy, c * dz, c * wx, c * wy, c * wz
             enx, eny, enz, edx, edy, edz = e * nx, e * ny, e * nz, e * dx, e * dy, e * dz
-            a.flat[_A_INDEX_EXTENSIBLE] = (
+            self._a_flat[_A_INDEX_EXTENSIBLE] = (
                 e + cdx * nx, cdx * ny, cdx * nz,  # Pd
                 cdy * nx, e + cdy * ny, cdy * nz,
                 cdz * nx, cdz * ny, e + cdz * nz,
