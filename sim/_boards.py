@@ -249,11 +249,56 @@ def _board_radiance(camera: Camera, board: BoardSpec, pose, options=None):
         off = (np.arange(s) + 0.5) / s - 0.5
         ox, oy = (a.ravel() for a in np.meshgrid(off, off))
         e = on_edge
-        uu = u[e][:, None] + du_dx[e][:, None] * ox + du_dy[e][:, None] * oy
-        vv = v[e][:, None] + dv_dx[e][:, None] * ox + dv_dy[e][:, None] * oy
-        out[e] = value(uu, vv, cos[e][:, None], bg[e][:, None]).mean(axis=1)
+        uu = _subsamples(u[e], du_dx[e], du_dy[e], ox, oy)
+        vv = _subsamples(v[e], dv_dx[e], dv_dy[e], ox, oy)
+        shade = options.ambient + (1 - options.ambient) * cos[e][:, None]
+        out[e] = _edge_values(uu, vv, board, shade, black, white, bg[e][:, None]).mean(axis=1)
     img[y0:y1 + 1, x0:x1 + 1] = out
     return img, (int(x0), int(y0), int(x1), int(y1))
+
+
+def _subsamples(c: np.ndarray, d_dx: np.ndarray, d_dy: np.ndarray, ox: np.ndarray,
+                oy: np.ndarray) -> np.ndarray:
+    """c + d_dx ox + d_dy oy, shape (n, s * s): a board coordinate at each pixel's subsamples.
+
+    `c`, `d_dx`, `d_dy` (n,) per pixel, `ox`, `oy` (s * s,) the subsample offsets [px]; the
+    sums in that order, in two buffers (the arrays are millions of numbers at full
+    resolution).
+    """
+    out = np.multiply(d_dx[:, None], ox)
+    out += c[:, None]
+    tmp = np.multiply(d_dy[:, None], oy)
+    out += tmp
+    return out
+
+
+def _edge_values(uu: np.ndarray, vv: np.ndarray, board: BoardSpec, shade: np.ndarray,
+                 black: float, white: float, background: np.ndarray) -> np.ndarray:
+    """The board's radiance at the subsamples (board coordinates uu, vv [m], shape (n, k)).
+
+    The same numbers as `_board_radiance`'s `value` (the printed squares, their albedo times
+    the pixel's `shade` (n, 1), `background` (n, 1) off the printed area), computed in
+    place in a few buffers.
+    """
+    sq = board.square
+    iu = np.divide(uu, sq)
+    np.floor(iu, out=iu)
+    iv = np.divide(vv, sq)
+    np.floor(iv, out=iv)
+    inside = uu >= -2 * sq
+    inside &= uu <= (board.columns + 1) * sq
+    inside &= vv >= -2 * sq
+    inside &= vv <= (board.rows + 1) * sq
+    dark = iu >= -1
+    dark &= iu <= board.columns - 1
+    dark &= iv >= -1
+    dark &= iv <= board.rows - 1
+    iu += iv
+    np.remainder(iu, 2, out=iu)
+    dark &= iu == 0
+    albedo = np.where(dark, black, white)
+    albedo *= shade
+    return np.where(inside, albedo, background)
 
 
 def _board_image(camera: Camera, board: BoardSpec, pose, options, rng) -> np.ndarray:
