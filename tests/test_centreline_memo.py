@@ -70,3 +70,24 @@ def test_a_failure_is_not_kept():
         with pytest.raises(ValueError, match="no rod visible"):
             centreline_from_image(blank, None, view="left")
     assert not _centreline._MEMO
+
+
+def _levels_by_histogram(img):
+    return int(np.count_nonzero(np.bincount(img.ravel(), minlength=256))) <= 2
+
+
+def test_binary_images_are_told_as_by_their_histogram():
+    rng = np.random.default_rng(8)
+    image, _ = _images(5)
+    cases = [image, np.where(image > 128, 255, 0).astype(np.uint8), np.zeros((0, 4), np.uint8),
+             np.full((30, 40), 7, np.uint8)]
+    for levels in ([3, 9], [0, 255], [0, 1], [4, 5, 6], [0, 128, 255], [200]):
+        cases.append(rng.choice(np.array(levels, np.uint8), size=(50, 60)))
+    two = np.full((50, 60), 10, np.uint8)
+    two[3, 4] = 200
+    three = two.copy()
+    three[7, 7] = 11  # one pixel of a third level, next to the minimum
+    cases += [two, three]
+    got = [_centreline._is_binary(c) for c in cases]
+    assert got == [_levels_by_histogram(c) for c in cases]
+    assert got[-2:] == [True, False] and not got[0] and got[1]

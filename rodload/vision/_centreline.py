@@ -336,7 +336,7 @@ def _centreline(image: np.ndarray, mask, view: str) -> Centreline2D:
     # for the ridge to find its centre, and its shading makes the width at half contrast
     # narrower than the rod: no limit there.)
     width = 2.0 * half_width
-    if _is_binary(img) and width < MIN_WIDTH_PX:
+    if binary and width < MIN_WIDTH_PX:
         raise RodTooThin(f"view {view!r}: the rod is {width:.2f} px wide in the "
                          f"silhouette, narrower than the {MIN_WIDTH_PX:g} px the "
                          f"centreline needs: a camera nearer the rod, a longer lens or a "
@@ -408,8 +408,17 @@ def _samples_of_level(pts: np.ndarray, py: np.ndarray, px: np.ndarray, level: np
 
 
 def _is_binary(img: np.ndarray) -> bool:
-    """Whether an 8-bit image has two grey levels or fewer (a silhouette)."""
-    return int(np.count_nonzero(np.bincount(img.ravel(), minlength=256))) <= 2
+    """Whether an 8-bit image has two grey levels or fewer (a silhouette).
+
+    Every pixel is its minimum or its maximum: a few passes over the bytes (a histogram
+    of a 5-megapixel image widens every byte to an integer first).
+    """
+    if img.size == 0:
+        return True
+    lo, hi = int(img.min()), int(img.max())
+    if hi - lo <= 1:
+        return True
+    return not bool(np.any((img != lo) & (img != hi)))
 
 
 def _local_background(small: np.ndarray, background: float, noise: float):
