@@ -27,7 +27,9 @@ without it, sigma^2 is estimated as chi^2 / dof and no test is possible.
 
 The start is the `kirchhoff` estimate turned into the clamp wrench by the balance (paper
 Eq. (4) at s = 0). When that method declines, or the fit from it fails or does not pass the
-chi-square test, the fit is run again by continuation from no load: from the straight rod it
+chi-square test (with the noise given per point; a `point_covariance`'s scale is only a
+lower bound, so its chi-square tests nothing and the converged fit is kept), the fit is run
+again by continuation from no load: from the straight rod it
 fits a quarter, a half, three quarters and all of the measured deflection, each from the last;
 the better of the two fits is kept, and flagged if it still does not pass. A trial point
 whose dimensionless clamp wrench |n(0)| L^2 / EI + |m(0)| L / EI exceeds the
@@ -479,8 +481,8 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
         attempts.append((name, res))
         chi2 = 2 * res.cost
         dof = pb.dof
-        if not known or stats.chi2.sf(chi2, dof) >= CHI2_P_MIN:
-            break
+        if not known or pb.W is not None or stats.chi2.sf(chi2, dof) >= CHI2_P_MIN:
+            break  # a point covariance's scale is a lower bound: its chi-square no test
     if not attempts:
         raise DidNotConverge("model fit did not converge from any start (" +
                              "; ".join(messages) + ")")
