@@ -199,6 +199,12 @@ MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kap
 
 _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
 
+FEW_WINDOWS = 1024
+"""Below this many windows (shapes times points) the scatter matrices' six sums over the window
+axis run as one einsum over the stacked components rather than one call a sum: the call
+overhead dominates (42 windows, one shape of 50 points: 5 us instead of 23 us; 10,752 windows,
+a chunk of 256 shapes: 309 us instead of 232 us)."""
+
 
 def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Cross product of component-first vectors (3, ...), into `out` if given."""
@@ -223,6 +229,8 @@ def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
     """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
+    if U[0, 0].size < FEW_WINDOWS:
+        return np.einsum("iw...,jw...->ij...", U, U)
     S = np.empty((3, 3) + U.shape[2:])
     for i, j in zip(*_PAIRS, strict=True):
         np.einsum("w...,w...->...", U[i], U[j], out=S[i, j])
@@ -255,7 +263,7 @@ def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     safe = np.where(p > 0, p, 1.0)
     det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
            + a02 * (a01 * a12 - b11 * a02))
-    phi = np.arccos(np.clip(det / (2 * safe * safe * safe), -1.0, 1.0)) / 3
+    phi = np.arccos(np.minimum(np.maximum(det / (2 * safe * safe * safe), -1.0), 1.0)) / 3
     return q + 2 * p * np.cos(phi + 2 * np.pi / 3)
 
 
@@ -422,7 +430,9 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     np.cumsum(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
-    W = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
+    st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
+    W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
+                                        (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
     W -= (np.add.reduce(W, axis=1) / w)[:, None]  # centred on the window's centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of

@@ -22,6 +22,7 @@ these apart (docs/conventions.md, "Plausibility of points"):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,12 +156,13 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
     chords2 = np.einsum("bij,bij->bi", seg, seg)
     s2 = 6 * sigma * sigma
     spacing2 = chords2.sum(axis=1) / (n - 1)  # mean squared chord
-    stride = np.ones(B, dtype=int)
     coarse = 625 * s2 / 6 > spacing2  # chords shorter than 25 sigma
-    if coarse.any():
-        stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
-                                 max(1, (n - 1) // 8))
     out = _arcs(seg, chords2, s2)
+    if not coarse.any():
+        return out
+    stride = np.ones(B, dtype=int)
+    stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
+                             max(1, (n - 1) // 8))
     for k in np.unique(stride[stride > 1]):  # one pass per stride (none for sparse points)
         rows = stride == k
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
@@ -177,7 +179,7 @@ def _arcs(seg: np.ndarray, chords2: np.ndarray, s2: np.ndarray) -> np.ndarray:
     norm = np.sqrt(chords2)
     cos = np.einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
         norm[:, 1:] * norm[:, :-1], 1e-300)
-    turn = np.arccos(np.clip(cos, -1.0, 1.0))  # at the inner points, (B, m - 1)
+    turn = np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))  # at the inner points, (B, m - 1)
     phi = np.concatenate([turn[:, :1], 0.5 * (turn[:, 1:] + turn[:, :-1]), turn[:, -1:]], 1)
     half = 0.5 * np.minimum(phi, np.pi / 2)
     factor = np.where(half > 1e-6, half / np.sin(np.maximum(half, 1e-6)), 1.0)
@@ -228,7 +230,10 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
     B, n = p.shape[:2]
     sigma = noise_level(p) if n >= 7 else np.zeros(B)
     measured = arc_length_of_noisy_points(p, sigma)
-    tol = LENGTH_TOLERANCE * length + 3 * np.sqrt(2) * sigma
+    if B == 1 and (one := _coverage_of_one(p[0], measured, float(sigma[0]), length, clamp,
+                                           allow_partial)):
+        return one
+    tol = LENGTH_TOLERANCE * length + 3 * math.sqrt(2) * sigma
     ratio = measured / length
     pct = f"{100 * LENGTH_TOLERANCE:g} %"
 
@@ -258,9 +263,9 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
                 f"last point, not the tip's): give the clamp's position, or allow a partial "
                 f"shape")
         return Coverage(s_start=np.where(short, np.nan, 0.0), at_tip=~short, length=measured)
-    first, last = p[:, 0] - clamp.position, p[:, -1] - clamp.position
-    d_first = np.sqrt(np.einsum("bi,bi->b", first, first))
-    d_last = np.sqrt(np.einsum("bi,bi->b", last, last))
+    ends = p[:, [0, -1]] - clamp.position  # the first and last points, (B, 2, 3)
+    first = ends[:, 0]
+    d_first, d_last = np.sqrt(np.einsum("bei,bei->eb", ends, ends))
     reversed_ = (d_first > tol) & (d_last <= tol)
     if clamp.direction is not None:
         # Both ends near the clamp (a rod curled back on itself): the end that leaves the clamp
@@ -300,6 +305,50 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
             f"(tolerance {pct}); the wrench there is the internal wrench at the last point, "
             f"not the tip's; allow a partial shape to get it")
     return Coverage(s_start=gap, at_tip=~missing_tip, length=measured)
+
+
+def _coverage_of_one(p: np.ndarray, measured: np.ndarray, sigma: float, length: float,
+                     clamp: Clamp, allow_partial: bool) -> Coverage | None:
+    """`coverage_of_points` of one shape's points p (n, 3) that pass its checks, else None.
+
+    The same decisions in Python floats (on arrays of one element numpy's call overhead is most
+    of the time); None where a check fails, for the vectorised code to raise its message.
+    `measured` is the points' arc length (1,) [m], `sigma` their noise [m].
+    """
+    arc = float(measured[0])
+    tol = LENGTH_TOLERANCE * length + 3 * math.sqrt(2) * sigma
+    ratio = arc / length
+    if arc > length + tol or (ratio < 0.2 and _unit_hint(ratio)):
+        return None
+    short = arc < length - tol
+    if clamp.position is None:
+        if short and not allow_partial:
+            return None
+        return Coverage(s_start=np.array([math.nan if short else 0.0]),
+                        at_tip=np.array([not short]), length=measured)
+    first = (p[0] - clamp.position).tolist()
+    last = (p[-1] - clamp.position).tolist()
+    d_first = math.sqrt(first[0] * first[0] + first[1] * first[1] + first[2] * first[2])
+    d_last = math.sqrt(last[0] * last[0] + last[1] * last[1] + last[2] * last[2])
+    if d_first > tol and d_last <= tol:
+        return None  # reversed
+    direction = clamp.direction
+    if direction is not None and d_first <= tol and d_last <= tol:
+        t_first, t_last = p[1] - p[0], p[-1] - p[-2]
+        leaves = t_first @ direction / np.linalg.norm(t_first)
+        arrives = -(t_last @ direction) / np.linalg.norm(t_last)
+        if arrives > leaves:
+            return None  # reversed, curled back to the clamp
+    gap = d_first if d_first > tol else 0.0
+    if direction is not None and gap:  # the missing base as an arc (`coverage_of_points`)
+        cos_a = float(np.dot(first, direction)) / max(d_first, 1e-300)
+        a = min(math.acos(min(max(cos_a, -1.0), 1.0)), math.pi / 2)
+        gap = gap * (a / math.sin(max(a, 1e-8)) if a > 1e-8 else 1.0)
+    end = gap + arc
+    if end > length + tol or (end < length - tol and not allow_partial):
+        return None
+    return Coverage(s_start=np.array([gap]), at_tip=np.array([not end < length - tol]),
+                    length=measured)
 
 
 def _first(mask: np.ndarray) -> list[int]:
