@@ -199,6 +199,17 @@ MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kap
 
 _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
 
+# 0-d constants for the operands of small-array arithmetic: numpy converts a Python number
+# operand anew on every call (about 1 us, as much as the arithmetic on one shape's 42 windows),
+# a 0-d array it takes as it is. The values, and so the results, are the same.
+_ZERO, _HALF, _ONE, _TWO, _THREE, _SIX, _MINUS_ONE = (
+    np.array(v) for v in (0.0, 0.5, 1.0, 2.0, 3.0, 6.0, -1.0))
+_TWO_THIRDS_PI = np.array(2 * np.pi / 3)
+_NINE_TENTHS, _FOUR = np.array(0.9), np.array(4.0)
+# e1 = t x (1, 0, 0) = (0, t2, -t1) or t x (0, 1, 0) = (-t2, 0, t0): components of t, signs
+_E1_X, _E1_X_SIGN = np.array([2, 2, 1]), np.array([0.0, 1.0, -1.0])[:, None, None]
+_E1_Y, _E1_Y_SIGN = np.array([2, 2, 0]), np.array([-1.0, 0.0, 1.0])[:, None, None]
+
 FEW_WINDOWS = 1024
 """Below this many windows (shapes times points) the scatter matrices' six sums over the window
 axis run as one einsum over the stacked components rather than one call a sum: the call
@@ -256,15 +267,17 @@ def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     """
     a00, a11, a22 = S[0, 0], S[1, 1], S[2, 2]
     a01, a02, a12 = S[0, 1], S[0, 2], S[1, 2]
-    q = (a00 + a11 + a22) / 3
+    q = (a00 + a11 + a22) / _THREE
     b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p2 = (b00**2 + b11**2 + b22**2 + 2 * (a01**2 + a02**2 + a12**2)) / 6
+    p2 = (b00**2 + b11**2 + b22**2 + _TWO * (a01**2 + a02**2 + a12**2)) / _SIX
     p = np.sqrt(p2)
-    safe = np.where(p > 0, p, 1.0)
+    safe = np.where(p > _ZERO, p, _ONE)
     det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
            + a02 * (a01 * a12 - b11 * a02))
-    phi = np.arccos(np.minimum(np.maximum(det / (2 * safe * safe * safe), -1.0), 1.0)) / 3
-    return q + 2 * p * np.cos(phi + 2 * np.pi / 3)
+    phi = np.arccos(np.minimum(np.maximum(det / (_TWO * safe * safe * safe), _MINUS_ONE), _ONE))
+    phi /= _THREE
+    phi += _TWO_THIRDS_PI
+    return q + _TWO * p * np.cos(phi)
 
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -293,17 +306,19 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     cand[2, 2] = be_cd
     n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
-    second = ~first & (n1 >= n2)
-    return np.where(first, cand[0], np.where(second, cand[1], cand[2]))
+    out = np.where(n1 >= n2, cand[1], cand[2])
+    np.copyto(out, cand[0], where=first)
+    return out
 
 
-def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
+def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
     """Signed curvature of Taubin's circle through centred planar points.
 
     Parameters
     ----------
-    x, y : ndarray, shape (2k+1, ...)
-        Centred coordinates (zero mean over the first axis) along the tangent and the normal [m].
+    Z : ndarray, shape (3, 2k+1, ...)
+        Z[1], Z[2]: centred coordinates x, y (zero mean over the window axis) along the tangent
+        and the normal [m]; Z[0] is overwritten (with x^2 + y^2 less its mean).
     k : int
         Index of the point at which the sign is read (the window's middle point).
 
@@ -312,29 +327,33 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     ndarray, shape (...)
         Curvature [1/m], positive when the circle's centre lies towards +y.
     """
-    w = x.shape[0]
-    xx, yy, xy = (np.einsum("w...,w...->...", u, v) for u, v in ((x, x), (y, y), (x, y)))
+    w = np.array(float(Z.shape[1]))
+    xy = Z[1:]
+    x2 = np.einsum("fw...,gw...->fg...", xy, xy)  # sums of x x, x y; y x, y y
+    xx, yy = x2[0, 0], x2[1, 1]
     zbar = (xx + yy) / w  # the mean of z = x^2 + y^2
-    scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
+    scale = _TWO * np.sqrt(np.where(zbar > _ZERO, zbar, _ONE))
     # The 3x3 scatter of u = ((z - zbar) / scale, x, y) over the window, scaled entry by entry.
-    zc = x * x
-    zc += y * y
+    zc = np.multiply(xy[0], xy[0], out=Z[0])
+    zc += xy[1] * xy[1]
     zc -= zbar
-    zz, zx, zy = (np.einsum("w...,w...->...", zc, v) for v in (zc, x, y))
+    zs = np.einsum("w...,fw...->f...", zc, Z)  # sums of zc zc, zc x, zc y
     M = np.empty((3, 3) + zbar.shape)
-    M[0, 0] = zz / (scale * scale * w)
-    M[0, 1] = M[1, 0] = zx / (scale * w)
-    M[0, 2] = M[2, 0] = zy / (scale * w)
-    M[1, 2] = M[2, 1] = xy / w
-    np.divide(xx, w, out=M[1, 1])
-    np.divide(yy, w, out=M[2, 2])
+    np.divide(zs[0], scale * scale * w, out=M[0, 0])
+    np.divide(zs[1:], scale * w, out=M[0, 1:])
+    M[1:, 0] = M[0, 1:]
+    np.divide(x2, w, out=M[1:, 1:])
     v = _eigvec_cf(M, _smallest_eigval_cf(M))  # any length: the curvature below is homogeneous
     A = v[0] / scale
     B, C = v[1], v[2]
     D = -A * zbar
-    gx, gy = 2 * A * x[k] + B, 2 * A * y[k] + C  # grad F at the middle point
-    root = np.sqrt(B * B + C * C - 4 * A * D)
-    return -2 * A * gy / (root * np.sqrt(gx * gx + gy * gy))
+    A2 = _TWO * A
+    g = A2 * xy[:, k]
+    g += v[1:]  # grad F at the middle point, (gx, gy)
+    num = A2 * g[1]
+    root = np.sqrt(B * B + C * C - _FOUR * A * D)
+    g *= g
+    return -num / (root * np.sqrt(np.add.reduce(g, axis=0)))
 
 
 def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -427,7 +446,7 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
         seg = P[..., 1:] - P[..., :-1]
         ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
     s = np.zeros(P.shape[1:])
-    np.cumsum(ds, axis=-1, out=s[..., 1:])
+    np.add.accumulate(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
     st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
@@ -446,32 +465,38 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])), out=F[0])
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form);
     # e1 = t x (1, 0, 0) or t x (0, 1, 0), whichever is better conditioned.
-    use_x = np.abs(t[0]) < 0.9
-    zero = np.zeros(t.shape[1:])
-    e1 = np.stack([np.where(use_x, zero, -t[2]), np.where(use_x, t[2], zero),
-                   np.where(use_x, -t[1], t[0])])
-    e1 = _unit_cf(e1)
+    use_x = np.abs(t[0]) < _NINE_TENTHS
+    e1 = np.where(use_x, t.take(_E1_X, axis=0) * _E1_X_SIGN, t.take(_E1_Y, axis=0) * _E1_Y_SIGN)
+    e1 += _ZERO  # the zero component +0, whatever the sign of the t it was multiplied from
+    e1 = _unit_cf(e1, out=e1)
     e2 = _cross_cf(t, e1)
     Se1, Se2 = _matvec_cf(S, e1), _matvec_cf(S, e2)
     s11, s22, s12 = _dot_cf(e1, Se1), _dot_cf(e2, Se2), _dot_cf(e1, Se2)
     # The eigenvector (c1, c2) of [[s11, s12], [s12, s22]] for its larger eigenvalue, written
     # without cancellation: (h + r, s12) if h >= 0, else (s12, r - h), with h = (s11 - s22) / 2,
     # r = |(h, s12)|; (1, 0) where the window is isotropic in the plane (r = 0).
-    h = 0.5 * (s11 - s22)
+    h = _HALF * (s11 - s22)
     r = np.sqrt(h * h + s12 * s12)
-    right = h >= 0
-    c1 = np.where(right, np.where(r > 0, h + r, 1.0), s12)
+    right = h >= _ZERO
+    c1 = np.where(right, np.where(r > _ZERO, h + r, _ONE), s12)
     c2 = np.where(right, s12, r - h)
-    nrm = _unit_cf(c1 * e1 + c2 * e2)
+    nrm = c1 * e1
+    nrm += c2 * e2
+    nrm = _unit_cf(nrm, out=nrm)
     # Continuity: no flips between neighbours (paper III-D).
-    sign = np.ones(t.shape[1:])
-    flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < 0
-    sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
+    sign = np.empty(t.shape[1:])
+    sign[..., 0] = 1.0
+    flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < _ZERO
+    np.multiply.accumulate(np.where(flips, _MINUS_ONE, _ONE), axis=-1, out=sign[..., 1:])
     # Taubin's circle in the osculating plane (t, n).
     np.multiply(nrm, sign, out=F[1])
-    x, y = np.einsum("cw...,fc...->fw...", W, F[:2])  # (2k+1, B, m) each, one pass over W
-    kappa = _taubin_cf(x, y, k)
-    overall = np.where(np.add.reduce(kappa, axis=-1) < 0, -1.0, 1.0)[..., None]
+    # Z[1:] = (x, y), the window's points along t and n, (2, 2k+1, B, m), one pass over W;
+    # Z[0] is the room `_taubin_cf` fills
+    Z = np.empty((3,) + W.shape[1:])
+    np.einsum("cw...,fc...->fw...", W, F[:2], out=Z[1:])
+    x = Z[1]
+    kappa = _taubin_cf(Z, k)
+    overall = np.where(np.add.reduce(kappa, axis=-1) < _ZERO, _MINUS_ONE, _ONE)[..., None]
     kappa = kappa * overall
     F[1] *= overall
     _cross_cf(F[0], F[1], out=F[2])
