@@ -177,8 +177,8 @@ def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
     if order == 1:
         inner = (fr - fl) / (sr - sl)
     else:
-        inner = 2 * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
-    return inner[..., _edge_index(m, k)]
+        inner = _TWO * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
+    return inner.take(_edge_index(m, k), axis=-1)
 
 
 @lru_cache(maxsize=64)
@@ -205,7 +205,8 @@ _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
 _ZERO, _HALF, _ONE, _TWO, _THREE, _SIX, _MINUS_ONE = (
     np.array(v) for v in (0.0, 0.5, 1.0, 2.0, 3.0, 6.0, -1.0))
 _TWO_THIRDS_PI = np.array(2 * np.pi / 3)
-_NINE_TENTHS, _FOUR = np.array(0.9), np.array(4.0)
+_NINE_TENTHS, _FOUR, _NINE, _TWELVE = (np.array(v) for v in (0.9, 4.0, 9.0, 12.0))
+_MAX_TURN, _MINUS_MAX_TURN, _TINY_SIN = np.array(MAX_TURN), np.array(-MAX_TURN), np.array(1e-12)
 # e1 = t x (1, 0, 0) = (0, t2, -t1) or t x (0, 1, 0) = (-t2, 0, t0): components of t, signs
 _E1_X, _E1_X_SIGN = np.array([2, 2, 1]), np.array([0.0, 1.0, -1.0])[:, None, None]
 _E1_Y, _E1_Y_SIGN = np.array([2, 2, 0]), np.array([-1.0, 0.0, 1.0])[:, None, None]
@@ -382,18 +383,19 @@ def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     skew = np.empty((3, B * m - 1))
     for i, (j, h) in enumerate(((2, 1), (0, 2), (1, 0))):  # skew_i = (R[j, h] - R[h, j]) / 2
         np.subtract(R[j, h], R[h, j], out=skew[i])
-    skew *= 0.5
+    skew *= _HALF
     sin_angle = np.sqrt(_dot_cf(skew, skew))
-    angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
-    factor = np.ones(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
-    np.divide(angle, sin_angle, out=factor, where=sin_angle >= 1e-12)
+    angle = np.arctan2(sin_angle, _HALF * (trace - _ONE))
+    factor = np.empty(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
+    factor.fill(1.0)
+    np.divide(angle, sin_angle, out=factor, where=sin_angle >= _TINY_SIN)
     flat = np.empty(B * m)
     np.multiply(factor, skew[0], out=flat[:-1])
     rate = flat.reshape(B, m)[:, :-1] / (s[:, 1:] - s[:, :-1])
     tau = np.empty(s.shape)
     tau[:, 0], tau[:, -1] = rate[:, 0], rate[:, -1]
     np.add(rate[:, 1:], rate[:, :-1], out=tau[:, 1:-1])
-    tau[:, 1:-1] *= 0.5
+    tau[:, 1:-1] *= _HALF
     return tau
 
 
@@ -525,12 +527,15 @@ def _window_moments(x: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
     Returns <sigma^2>, <sigma^4>, cov(sigma^2, sigma^4), var(sigma^2) and the mean square of
     the cubic sigma (sigma^2 - <sigma^4> / <sigma^2>), each of shape (...).
     """
-    w = x.shape[0]
-    sig = x - x[k]
-    sq = sig * sig
-    m2 = np.einsum("w...,w...->...", sig, sig) / w
-    m4 = np.einsum("w...,w...->...", sq, sq) / w
-    m6 = np.einsum("w...,w...->...", sq, np.multiply(sq, sq, out=sig)) / w  # sig's memory reused
+    # T = (sigma, sigma^2, sigma^2, sigma^2, sigma^4): the moments are the sums over the window
+    # of T[0:3] T[0:5:2] = (sigma sigma, sigma^2 sigma^2, sigma^2 sigma^4), one einsum
+    T = np.empty((5,) + x.shape)
+    sig, sq = T[0], T[1]
+    np.subtract(x, x[k], out=sig)
+    np.multiply(sig, sig, out=sq)
+    T[2:4] = sq
+    np.multiply(sq, sq, out=T[4])
+    m2, m4, m6 = np.einsum("fw...,fw...->f...", T[0:3], T[0:5:2]) / np.array(float(x.shape[0]))
     # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
@@ -540,8 +545,8 @@ def _scalar_rates(kappa, tau, s, k):
 
     kappa' and tau' are divided differences over +-k points (`_derivative`).
     """
-    dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
-    return dkappa, tau, 2 * dkappa * tau + kappa * dtau
+    dkappa, dtau = _derivative(np.array([kappa, tau]), s, k, 1)
+    return dkappa, tau, _TWO * dkappa * tau + kappa * dtau
 
 
 def _bending_vector_rates(F, kappa, s, k):
@@ -578,11 +583,12 @@ def _untilt(F, kappa, rates, mom):
     t, nrm, b = F
     dkappa, tau, twist = rates
     m2, m4, cov24, var2, v3 = mom
-    c = m4 / (6 * m2)
+    c = m4 / (_SIX * m2)
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
-    nz = np.abs(kappa) > 0
-    theta = (twist * cov24 / 12 + dkappa * tau * v3 / 9) / (np.where(nz, kappa, 1.0) * var2)
-    theta = np.clip(np.where(nz, theta, 0.0), -MAX_TURN, MAX_TURN)
+    nz = np.abs(kappa) > _ZERO
+    theta = (twist * cov24 / _TWELVE + dkappa * tau * v3 / _NINE) / (np.where(nz, kappa, _ONE)
+                                                                    * var2)
+    theta = np.minimum(np.maximum(np.where(nz, theta, _ZERO), _MINUS_MAX_TURN), _MAX_TURN)
     out = np.empty(F.shape)  # the new frames (t, n, b)
     t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b, out=out[0])
     nrm = nrm - theta * b
@@ -606,7 +612,7 @@ def _window_bias(excess: np.ndarray, mom: tuple[np.ndarray, ...]) -> np.ndarray:
     kappa tau^2, or b . B'' (`_bending_vector_rates`).
     """
     cov24, var2 = mom[2], mom[3]
-    return cov24 / (12 * var2) * excess
+    return cov24 / (_TWELVE * var2) * excess
 
 
 def _pad(a: np.ndarray, k: int, vector: bool) -> np.ndarray:
