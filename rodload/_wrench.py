@@ -12,6 +12,7 @@ Two forms are built here:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,6 +155,8 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
     number) divides R's columns alike, so the QR is of the unscaled A.
     """
     B, rows = Ay.shape[:2]
+    if B == 1 and rows >= 7:
+        return _solve_one(Ay[0], length)
     if B == 1:  # one system: LAPACK directly (numpy.linalg's wrappers cost 10-25 us a call)
         qr = _lapack.dgeqrf(Ay[0])[0]
         Raug = qr[None, :7] * _UPPER[:len(qr)]
@@ -184,6 +187,29 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
 
 
 _UPPER = np.triu(np.ones((7, 7)))
+
+
+def _solve_one(Ay: np.ndarray, length: float) -> WrenchSolution:
+    """`_solve_augmented` of one system [A | y] (rows, 7), rows >= 7, as a batch of one.
+
+    The same LAPACK calls and arithmetic on one matrix, its scalars in Python: numpy.linalg's
+    wrappers and the batch's masks cost more than the solve (10-25 us a call).
+    """
+    rows = Ay.shape[0]
+    Raug = _lapack.dgeqrf(Ay)[0][:7] * _UPPER
+    R, qty = Raug[:6, :6], Raug[:6, 6]
+    corner = float(Raug[6, 6])
+    sse = corner * corner
+    sv = _lapack.dgesdd(R / np.array([length] * 3 + [1.0] * 3), compute_uv=0)[1]
+    first, last = float(sv[0]), float(sv[-1])
+    condition = first / last if last > 0 else math.inf  # inf where the smallest is 0
+    bad = not condition < MAX_CONDITION  # rank-deficient: NaN, as in `_solve_augmented`
+    Rinv = _lapack.dtrtri(np.eye(6) if bad else R)[0] * _UPPER[:6, :6]
+    xs = np.add.reduce(Rinv * qty, axis=-1)
+    cov = (Rinv @ Rinv.T) * (sse / (rows - 6))
+    nan = math.nan if bad else 1.0
+    return WrenchSolution(wrench=(xs * nan)[None], residual=np.array([math.sqrt(sse / rows) * nan]),
+                          condition=np.array([condition]), covariance=(cov * nan)[None])
 
 
 def _triangular_inverse(R: np.ndarray) -> np.ndarray:
