@@ -16,6 +16,7 @@ from rodload._rod import Rod
 
 METHODS = ("kirchhoff", "paper", "bspline", "model")
 FRAMES = ("literal", "corrected")
+_ZERO = np.array(0.0)  # a 0-d operand: numpy converts a Python number anew on every call
 
 
 @dataclass(frozen=True)
@@ -83,16 +84,15 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
     if not check_points:
         return None, g, k
     # Component-first (3, B, n) from here, as the kernels take them.
-    c = _checked(p.reshape(-1, n, 3).transpose(2, 0, 1).copy())
-    P, ds, rel2 = c.P, c.ds, c.rel2
-    seg = P[..., 1:] - P[..., :-1]
+    c, seg = _checked_segments(p.reshape(-1, n, 3).transpose(2, 0, 1).copy())
+    ds, rel2 = c.ds, c.rel2
     tiny = 1e-9 * max(float(np.sqrt(rel2.max())), 1e-300)
     if (ds <= tiny).any():
         i = np.argwhere(ds <= tiny)[0][-1]
         raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
                          f"indices {i} and {i + 1}")
     turn = np.add.reduce(seg[..., 1:] * seg[..., :-1], axis=0)
-    if (turn <= 0).any():
+    if (turn <= _ZERO).any():
         i = np.argwhere(turn <= 0)[0][-1]
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
                          f"points out of order: the path turns back by more than 90 degrees at "
@@ -102,10 +102,15 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
 
 def _checked(P: np.ndarray) -> _Checked:
     """The `_Checked` of component-first points (3, B, n), without the checks."""
+    return _checked_segments(P)[0]
+
+
+def _checked_segments(P: np.ndarray) -> tuple[_Checked, np.ndarray]:
+    """`_checked` and the segments between consecutive points (3, B, n - 1) [m]."""
     seg = P[..., 1:] - P[..., :-1]
     ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
     rel = P - P[..., :1]
-    return _Checked(P, ds, rel, np.add.reduce(rel * rel, axis=0))
+    return _Checked(P, ds, rel, np.add.reduce(rel * rel, axis=0)), seg
 
 
 def _spline_noise(method: str, noise: list) -> np.ndarray | None:

@@ -418,7 +418,8 @@ def _torsion_eq14_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     flat = np.empty(B * m)
     np.einsum("cn,cn->n", Ff[2, :, :-1], Ff[1, :, 1:], out=flat[1:])
     tau = flat.reshape(B, m)
-    np.clip(tau, -1.0, 1.0, out=tau)
+    np.maximum(tau, _MINUS_ONE, out=tau)
+    np.minimum(tau, _ONE, out=tau)
     np.arcsin(tau, out=tau)
     tau[:, 1:] /= s[:, 1:] - s[:, :-1]
     tau[:, 0] = tau[:, 1]

@@ -45,6 +45,11 @@ of the first point from the clamp for the base to count as present, relative to 
 studies come out up to 1.3 % short (vision sensitivity study, 53 reconstructions of the
 260 mm rod: 3.4 mm); 3 % is a bit over twice that."""
 
+# 0-d operands: numpy converts a Python number anew on every call (as `rodload._frames`)
+_ZERO, _HALF, _ONE, _MINUS_ONE, _SIX, _25_SQUARED = (
+    np.array(v) for v in (0.0, 0.5, 1.0, -1.0, 6.0, 625.0))
+_TINY, _SMALL_ANGLE, _HALF_PI = np.array(1e-300), np.array(1e-6), np.array(np.pi / 2)
+
 _UNITS = ((1e3, "millimetres"), (1e2, "centimetres"), (1 / 0.0254, "inches"),
           (1e6, "micrometres"))
 
@@ -108,6 +113,8 @@ def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
     ValueError
         If a value is not three finite numbers (or zero, for the direction) nor "unknown".
     """
+    if clamp_position is None and clamp_direction is None:
+        return _DEFAULT_CLAMP
     position_unknown = isinstance(clamp_position, str)
     if position_unknown and clamp_position != UNKNOWN:
         raise ValueError(f"clamp_position: expected 3 numbers, None or {UNKNOWN!r}, got "
@@ -128,6 +135,19 @@ def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
             raise ValueError("clamp_direction: expected a non-zero vector, got 0 0 0")
         direction = direction / norm
     return Clamp(position, direction)
+
+
+def _default_clamp() -> Clamp:
+    """`clamp_pose()`'s default clamp, computed once, its arrays read-only."""
+    position = vector3(DEFAULT_CLAMP_POSITION, "clamp_position", " [m]")
+    direction = vector3(DEFAULT_CLAMP_DIRECTION, "clamp_direction", " [m]")
+    direction = direction / float(np.linalg.norm(direction))
+    for a in (position, direction):
+        a.setflags(write=False)
+    return Clamp(position, direction)
+
+
+_DEFAULT_CLAMP = _default_clamp()
 
 
 def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -154,9 +174,9 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
     B, n, _ = points.shape
     seg = points[:, 1:] - points[:, :-1]
     chords2 = np.einsum("bij,bij->bi", seg, seg)
-    s2 = 6 * sigma * sigma
-    spacing2 = chords2.sum(axis=1) / (n - 1)  # mean squared chord
-    coarse = 625 * s2 / 6 > spacing2  # chords shorter than 25 sigma
+    s2 = _SIX * sigma * sigma
+    spacing2 = chords2.sum(axis=1) / np.array(float(n - 1))  # mean squared chord
+    coarse = _25_SQUARED * s2 / _SIX > spacing2  # chords shorter than 25 sigma
     out = _arcs(seg, chords2, s2)
     if not coarse.any():
         return out
@@ -173,16 +193,19 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
 
 def _arcs(seg: np.ndarray, chords2: np.ndarray, s2: np.ndarray) -> np.ndarray:
     """Summed arcs over chords `seg` (B, m, 3) of squared lengths `chords2`, noise s2 off."""
-    chords = np.sqrt(np.maximum(chords2 - s2[:, None], 0.0))
+    chords = np.sqrt(np.maximum(chords2 - s2[:, None], _ZERO))
     if seg.shape[1] < 2:
         return chords.sum(axis=1)
     norm = np.sqrt(chords2)
     cos = np.einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
-        norm[:, 1:] * norm[:, :-1], 1e-300)
-    turn = np.arccos(np.minimum(np.maximum(cos, -1.0), 1.0))  # at the inner points, (B, m - 1)
-    phi = np.concatenate([turn[:, :1], 0.5 * (turn[:, 1:] + turn[:, :-1]), turn[:, -1:]], 1)
-    half = 0.5 * np.minimum(phi, np.pi / 2)
-    factor = np.where(half > 1e-6, half / np.sin(np.maximum(half, 1e-6)), 1.0)
+        norm[:, 1:] * norm[:, :-1], _TINY)
+    turn = np.arccos(np.minimum(np.maximum(cos, _MINUS_ONE), _ONE))  # at inner points (B, m - 1)
+    phi = np.empty(chords.shape)  # the turn at each chord: its ends' mean, the end's at the ends
+    phi[:, 0], phi[:, -1] = turn[:, 0], turn[:, -1]
+    np.add(turn[:, 1:], turn[:, :-1], out=phi[:, 1:-1])
+    phi[:, 1:-1] *= _HALF
+    half = _HALF * np.minimum(phi, _HALF_PI)
+    factor = np.where(half > _SMALL_ANGLE, half / np.sin(np.maximum(half, _SMALL_ANGLE)), _ONE)
     return (chords * factor).sum(axis=1)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from rodload._frames import _cross_cf
+from rodload._frames import _HALF, _cross_cf
 
 
 def selfweight_moments(points: npt.ArrayLike, s: npt.ArrayLike,
@@ -45,9 +45,9 @@ def _selfweight_cf(P: np.ndarray, s: np.ndarray, q: np.ndarray) -> np.ndarray:
     Returns w(s_i), shape (3, ..., n) [N m].
     """
     ds = s[..., 1:] - s[..., :-1]
-    segment = 0.5 * (P[..., 1:] + P[..., :-1]) * ds  # trapezoid of p over each step
+    segment = _HALF * (P[..., 1:] + P[..., :-1]) * ds  # trapezoid of p over each step
     P1 = np.zeros(P.shape)
-    P1[..., :-1] = np.cumsum(segment[..., ::-1], axis=-1)[..., ::-1]
+    P1[..., :-1] = np.add.accumulate(segment[..., ::-1], axis=-1)[..., ::-1]
     Q0 = s[..., -1:] - s
     return _cross_cf(P1 - P * Q0, q)
 
