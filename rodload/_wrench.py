@@ -208,7 +208,8 @@ def _solve_one(Ay: np.ndarray, length: float) -> WrenchSolution:
     xs = np.add.reduce(Rinv * qty, axis=-1)
     cov = (Rinv @ Rinv.T) * (sse / (rows - 6))
     nan = math.nan if bad else 1.0
-    return WrenchSolution(wrench=(xs * nan)[None], residual=np.array([math.sqrt(sse / rows) * nan]),
+    return WrenchSolution(wrench=(xs * nan)[None],
+                          residual=np.array([math.sqrt(sse / rows) * nan]),
                           condition=np.array([condition]), covariance=(cov * nan)[None])
 
 
