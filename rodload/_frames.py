@@ -238,7 +238,10 @@ def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np
 
 def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product of component-first vectors (3, ...) -> (...)."""
-    # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch
+    # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch,
+    # slower on few vectors (the same sums in the same order)
+    if a[0].size < FEW_WINDOWS and b[0].size < FEW_WINDOWS:
+        return np.add.reduce(a * b, axis=0)
     return np.einsum("i...,i...->...", a, b)
 
 
@@ -272,17 +275,28 @@ def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     """Smallest eigenvalue of symmetric (3, 3, ...) matrices, shape (...).
 
-    Smith's trigonometric formula (closed form).
+    Smith's trigonometric formula (closed form). The entries' products are taken a few at a
+    time from stacked copies (`_SMITH`): fewer calls, each product and sum as written out in
+    the formula's comments.
     """
-    a00, a11, a22 = S[0, 0], S[1, 1], S[2, 2]
-    a01, a02, a12 = S[0, 1], S[0, 2], S[1, 2]
-    q = (a00 + a11 + a22) / _THREE
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p2 = (b00**2 + b11**2 + b22**2 + _TWO * (a01**2 + a02**2 + a12**2)) / _SIX
+    Sf = S.reshape((9,) + S.shape[2:])
+    diag = Sf.take(_DIAG, axis=0)  # a00, a11, a22
+    q = np.add.reduce(diag, axis=0) / _THREE  # (a00 + a11 + a22) / 3
+    V = np.empty((6,) + q.shape)  # b00, b11, b22 (the diagonal less q), a01, a02, a12
+    np.subtract(diag, q, out=V[:3])
+    V[3:] = Sf.take(_OFF, axis=0)
+    sq = V * V
+    # p2 = (b00^2 + b11^2 + b22^2 + 2 (a01^2 + a02^2 + a12^2)) / 6
+    p2 = np.add.reduce(sq[:3], axis=0)
+    p2 += _TWO * np.add.reduce(sq[3:], axis=0)
+    p2 /= _SIX
     p = np.sqrt(p2)
     safe = np.where(p > _ZERO, p, _ONE)
-    det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
-           + a02 * (a01 * a12 - b11 * a02))
+    # det = b00 (b11 b22 - a12^2) - a01 (a01 b22 - a12 a02) + a02 (a01 a12 - b11 a02)
+    prods = V.take(_SMITH[0], axis=0) * V.take(_SMITH[1], axis=0)
+    terms = V.take(_SMITH[2], axis=0) * (prods[0::2] - prods[1::2])
+    det = terms[0] - terms[1]
+    det += terms[2]
     phi = np.arccos(np.minimum(np.maximum(det / (_TWO * safe * safe * safe), _MINUS_ONE), _ONE))
     phi /= _THREE
     phi += _TWO_THIRDS_PI
@@ -298,26 +312,33 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
     # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products:
     # r0 x r1 = (be_cd, cb_ae, ad_bb), r0 x r2 = (bf_ce, cc_af, -cb_ae),
-    # r1 x r2 = (df_ee, -bf_ce, be_cd).
-    a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
-    b, c, e = S[0, 1], S[0, 2], S[1, 2]
-    cand = np.empty((3, 3) + lam.shape)  # (candidate, component, ...)
-    be_cd, cb_ae, ad_bb = cand[0]
-    np.subtract(b * e, c * d, out=be_cd)
-    np.subtract(c * b, a * e, out=cb_ae)
-    np.subtract(a * d, b * b, out=ad_bb)
-    bf_ce, cc_af, _ = cand[1]
-    np.subtract(b * f, c * e, out=bf_ce)
-    np.subtract(c * c, a * f, out=cc_af)
-    np.negative(cb_ae, out=cand[1, 2])
-    np.subtract(d * f, e * e, out=cand[2, 0])
-    np.negative(bf_ce, out=cand[2, 1])
-    cand[2, 2] = be_cd
+    # r1 x r2 = (df_ee, -bf_ce, be_cd); the products from stacked copies (`_ROWS_CROSS`).
+    Sf = S.reshape((9,) + S.shape[2:])
+    G = np.empty((6,) + lam.shape)  # a, d, f, b, c, e
+    np.subtract(Sf.take(_DIAG, axis=0), lam, out=G[:3])
+    G[3:] = Sf.take(_OFF, axis=0)
+    prods = G.take(_ROWS_CROSS[0], axis=0) * G.take(_ROWS_CROSS[1], axis=0)
+    diffs = prods[0::2] - prods[1::2]  # be_cd, cb_ae, ad_bb, bf_ce, cc_af, df_ee
+    signs = _CANDIDATE_SIGNS.reshape((9,) + (1,) * lam.ndim)
+    cand = (diffs.take(_CANDIDATES, axis=0) * signs).reshape((3, 3) + lam.shape)
     n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     out = np.where(n1 >= n2, cand[1], cand[2])
     np.copyto(out, cand[0], where=first)
     return out
+
+
+# Index arrays of the closed-form 3x3 eigenproblem on flattened (9, ...) symmetric matrices.
+_DIAG, _OFF = np.array([0, 4, 8]), np.array([1, 2, 5])  # (a00, a11, a22), (a01, a02, a12)
+# Smith's determinant on V = (b00, b11, b22, a01, a02, a12): the products (b11 b22, a12 a12,
+# a01 b22, a12 a02, a01 a12, b11 a02) and the factors (b00, a01, a02) of their differences
+_SMITH = (np.array([1, 5, 3, 5, 3, 1]), np.array([2, 5, 2, 4, 5, 4]), np.array([0, 3, 4]))
+# `_eigvec_cf` on G = (a, d, f, b, c, e): the products be, cd, cb, ae, ad, bb, bf, ce, cc, af,
+# df, ee; the candidates' entries from the six differences, and their signs
+_ROWS_CROSS = (np.array([3, 4, 4, 0, 0, 3, 3, 4, 4, 0, 1, 5]),
+               np.array([5, 1, 3, 5, 1, 3, 2, 5, 4, 2, 2, 5]))
+_CANDIDATES = np.array([0, 1, 2, 3, 4, 1, 5, 3, 0])
+_CANDIDATE_SIGNS = np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
 
 
 def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
