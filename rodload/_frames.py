@@ -484,7 +484,7 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
     W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
                                         (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
-    W -= (np.add.reduce(W, axis=1) / w)[:, None]  # centred on the window's centroid
+    W -= (np.add.reduce(W, axis=1) / np.array(float(w)))[:, None]  # centred on the centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
     # the two largest eigenvalues is below 0.1 on any window that is not folded, so 8 steps
