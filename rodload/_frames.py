@@ -337,6 +337,7 @@ _SMITH = (np.array([1, 5, 3, 5, 3, 1]), np.array([2, 5, 2, 4, 5, 4]), np.array([
 # df, ee; the candidates' entries from the six differences, and their signs
 _ROWS_CROSS = (np.array([3, 4, 4, 0, 0, 3, 3, 4, 4, 0, 1, 5]),
                np.array([5, 1, 3, 5, 1, 3, 2, 5, 4, 2, 2, 5]))
+_SKEW = (np.array([7, 2, 3]), np.array([5, 6, 1]))  # R[2, 1], R[0, 2], R[1, 0]; transposed
 _CANDIDATES = np.array([0, 1, 2, 3, 4, 1, 5, 3, 0])
 _CANDIDATE_SIGNS = np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
 
@@ -408,10 +409,10 @@ def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     Ff = F.reshape(3, 3, B * m)
     R = np.einsum("jcn,lcn->jln", Ff[..., :-1], Ff[..., 1:])  # R[j, l] = e_j(i) . e_l(i+1)
     # R = F_i^T F_{i+1}; its rotation vector: angle from the trace, axis from the skew part.
-    trace = R[0, 0] + R[1, 1] + R[2, 2]
-    skew = np.empty((3, B * m - 1))
-    for i, (j, h) in enumerate(((2, 1), (0, 2), (1, 0))):  # skew_i = (R[j, h] - R[h, j]) / 2
-        np.subtract(R[j, h], R[h, j], out=skew[i])
+    Rf = R.reshape(9, B * m - 1)
+    trace = np.add.reduce(Rf.take(_DIAG, axis=0), axis=0)  # R[0, 0] + R[1, 1] + R[2, 2]
+    # skew_i = (R[j, h] - R[h, j]) / 2 for (j, h) = (2, 1), (0, 2), (1, 0)
+    skew = Rf.take(_SKEW[0], axis=0) - Rf.take(_SKEW[1], axis=0)
     skew *= _HALF
     sin_angle = np.sqrt(_dot_cf(skew, skew))
     angle = np.arctan2(sin_angle, _HALF * (trace - _ONE))
