@@ -177,8 +177,8 @@ def _derivative(f: np.ndarray, s: np.ndarray, k: int, order: int) -> np.ndarray:
     if order == 1:
         inner = (fr - fl) / (sr - sl)
     else:
-        inner = 2 * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
-    return inner[..., _edge_index(m, k)]
+        inner = _TWO * ((fr - fm) / (sr - sm) - (fm - fl) / (sm - sl)) / (sr - sl)
+    return inner.take(_edge_index(m, k), axis=-1)
 
 
 @lru_cache(maxsize=64)
@@ -199,9 +199,35 @@ MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kap
 
 _PAIRS = ((0, 0, 0, 1, 1, 2), (0, 1, 2, 1, 2, 2))  # upper triangle of 3x3
 
+# 0-d constants for the operands of small-array arithmetic: numpy converts a Python number
+# operand anew on every call (about 1 us, as much as the arithmetic on one shape's 42 windows),
+# a 0-d array it takes as it is. The values, and so the results, are the same.
+_ZERO, _HALF, _ONE, _TWO, _THREE, _SIX, _MINUS_ONE = (
+    np.array(v) for v in (0.0, 0.5, 1.0, 2.0, 3.0, 6.0, -1.0))
+_TWO_THIRDS_PI = np.array(2 * np.pi / 3)
+_NINE_TENTHS, _FOUR, _NINE, _TWELVE = (np.array(v) for v in (0.9, 4.0, 9.0, 12.0))
+_NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])  # out_i = a_next b_last - a_last b_next
+_MAX_TURN, _MINUS_MAX_TURN, _TINY_SIN = np.array(MAX_TURN), np.array(-MAX_TURN), np.array(1e-12)
+# e1 = t x (1, 0, 0) = (0, t2, -t1) or t x (0, 1, 0) = (-t2, 0, t0): components of t, signs
+_E1_X, _E1_X_SIGN = np.array([2, 2, 1]), np.array([0.0, 1.0, -1.0])[:, None, None]
+_E1_Y, _E1_Y_SIGN = np.array([2, 2, 0]), np.array([-1.0, 0.0, 1.0])[:, None, None]
+
+FEW_WINDOWS = 1024
+"""Below this many windows (shapes times points) the scatter matrices' six sums over the window
+axis run as one einsum over the stacked components rather than one call a sum, and a cross
+product as five calls on permuted copies rather than nine on components: the call overhead
+dominates (42 windows, one shape of 50 points: scatter 5 us instead of 23 us, cross 9 us
+instead of 32 us on a loaded machine; 10,752 windows, a chunk of 256 shapes: scatter 309 us
+instead of 232 us)."""
+
 
 def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Cross product of component-first vectors (3, ...), into `out` if given."""
+    if max(a[0].size, b[0].size) < FEW_WINDOWS:  # few vectors: 5 calls on permuted copies
+        aj, ak, bj, bk = a.take(_NEXT, 0), a.take(_LAST, 0), b.take(_NEXT, 0), b.take(_LAST, 0)
+        out = np.multiply(aj, bk, out=out)
+        out -= ak * bj
+        return out
     if out is None:
         out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # out_i = a_j b_k - a_k b_j
@@ -212,7 +238,10 @@ def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np
 
 def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product of component-first vectors (3, ...) -> (...)."""
-    # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch
+    # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch,
+    # slower on few vectors (the same sums in the same order)
+    if a[0].size < FEW_WINDOWS and b[0].size < FEW_WINDOWS:
+        return np.add.reduce(a * b, axis=0)
     return np.einsum("i...,i...->...", a, b)
 
 
@@ -223,6 +252,8 @@ def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
     """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
+    if U[0, 0].size < FEW_WINDOWS:
+        return np.einsum("iw...,jw...->ij...", U, U)
     S = np.empty((3, 3) + U.shape[2:])
     for i, j in zip(*_PAIRS, strict=True):
         np.einsum("w...,w...->...", U[i], U[j], out=S[i, j])
@@ -244,19 +275,32 @@ def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
 def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     """Smallest eigenvalue of symmetric (3, 3, ...) matrices, shape (...).
 
-    Smith's trigonometric formula (closed form).
+    Smith's trigonometric formula (closed form). The entries' products are taken a few at a
+    time from stacked copies (`_SMITH`): fewer calls, each product and sum as written out in
+    the formula's comments.
     """
-    a00, a11, a22 = S[0, 0], S[1, 1], S[2, 2]
-    a01, a02, a12 = S[0, 1], S[0, 2], S[1, 2]
-    q = (a00 + a11 + a22) / 3
-    b00, b11, b22 = a00 - q, a11 - q, a22 - q
-    p2 = (b00**2 + b11**2 + b22**2 + 2 * (a01**2 + a02**2 + a12**2)) / 6
+    Sf = S.reshape((9,) + S.shape[2:])
+    diag = Sf.take(_DIAG, axis=0)  # a00, a11, a22
+    q = np.add.reduce(diag, axis=0) / _THREE  # (a00 + a11 + a22) / 3
+    V = np.empty((6,) + q.shape)  # b00, b11, b22 (the diagonal less q), a01, a02, a12
+    np.subtract(diag, q, out=V[:3])
+    V[3:] = Sf.take(_OFF, axis=0)
+    sq = V * V
+    # p2 = (b00^2 + b11^2 + b22^2 + 2 (a01^2 + a02^2 + a12^2)) / 6
+    p2 = np.add.reduce(sq[:3], axis=0)
+    p2 += _TWO * np.add.reduce(sq[3:], axis=0)
+    p2 /= _SIX
     p = np.sqrt(p2)
-    safe = np.where(p > 0, p, 1.0)
-    det = (b00 * (b11 * b22 - a12**2) - a01 * (a01 * b22 - a12 * a02)
-           + a02 * (a01 * a12 - b11 * a02))
-    phi = np.arccos(np.clip(det / (2 * safe * safe * safe), -1.0, 1.0)) / 3
-    return q + 2 * p * np.cos(phi + 2 * np.pi / 3)
+    safe = np.where(p > _ZERO, p, _ONE)
+    # det = b00 (b11 b22 - a12^2) - a01 (a01 b22 - a12 a02) + a02 (a01 a12 - b11 a02)
+    prods = V.take(_SMITH[0], axis=0) * V.take(_SMITH[1], axis=0)
+    terms = V.take(_SMITH[2], axis=0) * (prods[0::2] - prods[1::2])
+    det = terms[0] - terms[1]
+    det += terms[2]
+    phi = np.arccos(np.minimum(np.maximum(det / (_TWO * safe * safe * safe), _MINUS_ONE), _ONE))
+    phi /= _THREE
+    phi += _TWO_THIRDS_PI
+    return q + _TWO * p * np.cos(phi)
 
 
 def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
@@ -268,34 +312,44 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     # The rows of M = S - lam I are r0 = (a, b, c), r1 = (b, d, e), r2 = (c, e, f); their cross
     # products r0 x r1, r0 x r2, r1 x r2 written out share six differences of products:
     # r0 x r1 = (be_cd, cb_ae, ad_bb), r0 x r2 = (bf_ce, cc_af, -cb_ae),
-    # r1 x r2 = (df_ee, -bf_ce, be_cd).
-    a, d, f = S[0, 0] - lam, S[1, 1] - lam, S[2, 2] - lam
-    b, c, e = S[0, 1], S[0, 2], S[1, 2]
-    cand = np.empty((3, 3) + lam.shape)  # (candidate, component, ...)
-    be_cd, cb_ae, ad_bb = cand[0]
-    np.subtract(b * e, c * d, out=be_cd)
-    np.subtract(c * b, a * e, out=cb_ae)
-    np.subtract(a * d, b * b, out=ad_bb)
-    bf_ce, cc_af, _ = cand[1]
-    np.subtract(b * f, c * e, out=bf_ce)
-    np.subtract(c * c, a * f, out=cc_af)
-    np.negative(cb_ae, out=cand[1, 2])
-    np.subtract(d * f, e * e, out=cand[2, 0])
-    np.negative(bf_ce, out=cand[2, 1])
-    cand[2, 2] = be_cd
+    # r1 x r2 = (df_ee, -bf_ce, be_cd); the products from stacked copies (`_ROWS_CROSS`).
+    Sf = S.reshape((9,) + S.shape[2:])
+    G = np.empty((6,) + lam.shape)  # a, d, f, b, c, e
+    np.subtract(Sf.take(_DIAG, axis=0), lam, out=G[:3])
+    G[3:] = Sf.take(_OFF, axis=0)
+    prods = G.take(_ROWS_CROSS[0], axis=0) * G.take(_ROWS_CROSS[1], axis=0)
+    diffs = prods[0::2] - prods[1::2]  # be_cd, cb_ae, ad_bb, bf_ce, cc_af, df_ee
+    signs = _CANDIDATE_SIGNS.reshape((9,) + (1,) * lam.ndim)
+    cand = (diffs.take(_CANDIDATES, axis=0) * signs).reshape((3, 3) + lam.shape)
     n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
-    second = ~first & (n1 >= n2)
-    return np.where(first, cand[0], np.where(second, cand[1], cand[2]))
+    out = np.where(n1 >= n2, cand[1], cand[2])
+    np.copyto(out, cand[0], where=first)
+    return out
 
 
-def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
+# Index arrays of the closed-form 3x3 eigenproblem on flattened (9, ...) symmetric matrices.
+_DIAG, _OFF = np.array([0, 4, 8]), np.array([1, 2, 5])  # (a00, a11, a22), (a01, a02, a12)
+# Smith's determinant on V = (b00, b11, b22, a01, a02, a12): the products (b11 b22, a12 a12,
+# a01 b22, a12 a02, a01 a12, b11 a02) and the factors (b00, a01, a02) of their differences
+_SMITH = (np.array([1, 5, 3, 5, 3, 1]), np.array([2, 5, 2, 4, 5, 4]), np.array([0, 3, 4]))
+# `_eigvec_cf` on G = (a, d, f, b, c, e): the products be, cd, cb, ae, ad, bb, bf, ce, cc, af,
+# df, ee; the candidates' entries from the six differences, and their signs
+_ROWS_CROSS = (np.array([3, 4, 4, 0, 0, 3, 3, 4, 4, 0, 1, 5]),
+               np.array([5, 1, 3, 5, 1, 3, 2, 5, 4, 2, 2, 5]))
+_SKEW = (np.array([7, 2, 3]), np.array([5, 6, 1]))  # R[2, 1], R[0, 2], R[1, 0]; transposed
+_CANDIDATES = np.array([0, 1, 2, 3, 4, 1, 5, 3, 0])
+_CANDIDATE_SIGNS = np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
+
+
+def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
     """Signed curvature of Taubin's circle through centred planar points.
 
     Parameters
     ----------
-    x, y : ndarray, shape (2k+1, ...)
-        Centred coordinates (zero mean over the first axis) along the tangent and the normal [m].
+    Z : ndarray, shape (3, 2k+1, ...)
+        Z[1], Z[2]: centred coordinates x, y (zero mean over the window axis) along the tangent
+        and the normal [m]; Z[0] is overwritten (with x^2 + y^2 less its mean).
     k : int
         Index of the point at which the sign is read (the window's middle point).
 
@@ -304,29 +358,33 @@ def _taubin_cf(x: np.ndarray, y: np.ndarray, k: int) -> np.ndarray:
     ndarray, shape (...)
         Curvature [1/m], positive when the circle's centre lies towards +y.
     """
-    w = x.shape[0]
-    xx, yy, xy = (np.einsum("w...,w...->...", u, v) for u, v in ((x, x), (y, y), (x, y)))
+    w = np.array(float(Z.shape[1]))
+    xy = Z[1:]
+    x2 = np.einsum("fw...,gw...->fg...", xy, xy)  # sums of x x, x y; y x, y y
+    xx, yy = x2[0, 0], x2[1, 1]
     zbar = (xx + yy) / w  # the mean of z = x^2 + y^2
-    scale = 2 * np.sqrt(np.where(zbar > 0, zbar, 1.0))
+    scale = _TWO * np.sqrt(np.where(zbar > _ZERO, zbar, _ONE))
     # The 3x3 scatter of u = ((z - zbar) / scale, x, y) over the window, scaled entry by entry.
-    zc = x * x
-    zc += y * y
+    zc = np.multiply(xy[0], xy[0], out=Z[0])
+    zc += xy[1] * xy[1]
     zc -= zbar
-    zz, zx, zy = (np.einsum("w...,w...->...", zc, v) for v in (zc, x, y))
+    zs = np.einsum("w...,fw...->f...", zc, Z)  # sums of zc zc, zc x, zc y
     M = np.empty((3, 3) + zbar.shape)
-    M[0, 0] = zz / (scale * scale * w)
-    M[0, 1] = M[1, 0] = zx / (scale * w)
-    M[0, 2] = M[2, 0] = zy / (scale * w)
-    M[1, 2] = M[2, 1] = xy / w
-    np.divide(xx, w, out=M[1, 1])
-    np.divide(yy, w, out=M[2, 2])
+    np.divide(zs[0], scale * scale * w, out=M[0, 0])
+    np.divide(zs[1:], scale * w, out=M[0, 1:])
+    M[1:, 0] = M[0, 1:]
+    np.divide(x2, w, out=M[1:, 1:])
     v = _eigvec_cf(M, _smallest_eigval_cf(M))  # any length: the curvature below is homogeneous
     A = v[0] / scale
     B, C = v[1], v[2]
     D = -A * zbar
-    gx, gy = 2 * A * x[k] + B, 2 * A * y[k] + C  # grad F at the middle point
-    root = np.sqrt(B * B + C * C - 4 * A * D)
-    return -2 * A * gy / (root * np.sqrt(gx * gx + gy * gy))
+    A2 = _TWO * A
+    g = A2 * xy[:, k]
+    g += v[1:]  # grad F at the middle point, (gx, gy)
+    num = A2 * g[1]
+    root = np.sqrt(B * B + C * C - _FOUR * A * D)
+    g *= g
+    return -num / (root * np.sqrt(np.add.reduce(g, axis=0)))
 
 
 def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -351,22 +409,23 @@ def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     Ff = F.reshape(3, 3, B * m)
     R = np.einsum("jcn,lcn->jln", Ff[..., :-1], Ff[..., 1:])  # R[j, l] = e_j(i) . e_l(i+1)
     # R = F_i^T F_{i+1}; its rotation vector: angle from the trace, axis from the skew part.
-    trace = R[0, 0] + R[1, 1] + R[2, 2]
-    skew = np.empty((3, B * m - 1))
-    for i, (j, h) in enumerate(((2, 1), (0, 2), (1, 0))):  # skew_i = (R[j, h] - R[h, j]) / 2
-        np.subtract(R[j, h], R[h, j], out=skew[i])
-    skew *= 0.5
+    Rf = R.reshape(9, B * m - 1)
+    trace = np.add.reduce(Rf.take(_DIAG, axis=0), axis=0)  # R[0, 0] + R[1, 1] + R[2, 2]
+    # skew_i = (R[j, h] - R[h, j]) / 2 for (j, h) = (2, 1), (0, 2), (1, 0)
+    skew = Rf.take(_SKEW[0], axis=0) - Rf.take(_SKEW[1], axis=0)
+    skew *= _HALF
     sin_angle = np.sqrt(_dot_cf(skew, skew))
-    angle = np.arctan2(sin_angle, 0.5 * (trace - 1))
-    factor = np.ones(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
-    np.divide(angle, sin_angle, out=factor, where=sin_angle >= 1e-12)
+    angle = np.arctan2(sin_angle, _HALF * (trace - _ONE))
+    factor = np.empty(angle.shape)  # angle / sin(angle), 1 for a vanishing rotation
+    factor.fill(1.0)
+    np.divide(angle, sin_angle, out=factor, where=sin_angle >= _TINY_SIN)
     flat = np.empty(B * m)
     np.multiply(factor, skew[0], out=flat[:-1])
     rate = flat.reshape(B, m)[:, :-1] / (s[:, 1:] - s[:, :-1])
     tau = np.empty(s.shape)
     tau[:, 0], tau[:, -1] = rate[:, 0], rate[:, -1]
     np.add(rate[:, 1:], rate[:, :-1], out=tau[:, 1:-1])
-    tau[:, 1:-1] *= 0.5
+    tau[:, 1:-1] *= _HALF
     return tau
 
 
@@ -381,7 +440,8 @@ def _torsion_eq14_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     flat = np.empty(B * m)
     np.einsum("cn,cn->n", Ff[2, :, :-1], Ff[1, :, 1:], out=flat[1:])
     tau = flat.reshape(B, m)
-    np.clip(tau, -1.0, 1.0, out=tau)
+    np.maximum(tau, _MINUS_ONE, out=tau)
+    np.minimum(tau, _ONE, out=tau)
     np.arcsin(tau, out=tau)
     tau[:, 1:] /= s[:, 1:] - s[:, :-1]
     tau[:, 0] = tau[:, 1]
@@ -419,11 +479,13 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
         seg = P[..., 1:] - P[..., :-1]
         ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
     s = np.zeros(P.shape[1:])
-    np.cumsum(ds, axis=-1, out=s[..., 1:])
+    np.add.accumulate(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
-    W = np.stack([P[..., j:j + m] for j in range(w)], axis=1)
-    W -= (np.add.reduce(W, axis=1) / w)[:, None]  # centred on the window's centroid
+    st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
+    W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
+                                        (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
+    W -= (np.add.reduce(W, axis=1) / np.array(float(w)))[:, None]  # centred on the centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
     # the two largest eigenvalues is below 0.1 on any window that is not folded, so 8 steps
@@ -436,32 +498,38 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     t = _unit_cf(_matvec_cf(S4, _matvec_cf(S4, P[..., 2 * k:] - P[..., :m])), out=F[0])
     # In the plane normal to t the major axis of the scatter is the normal (2x2, closed form);
     # e1 = t x (1, 0, 0) or t x (0, 1, 0), whichever is better conditioned.
-    use_x = np.abs(t[0]) < 0.9
-    zero = np.zeros(t.shape[1:])
-    e1 = np.stack([np.where(use_x, zero, -t[2]), np.where(use_x, t[2], zero),
-                   np.where(use_x, -t[1], t[0])])
-    e1 = _unit_cf(e1)
+    use_x = np.abs(t[0]) < _NINE_TENTHS
+    e1 = np.where(use_x, t.take(_E1_X, axis=0) * _E1_X_SIGN, t.take(_E1_Y, axis=0) * _E1_Y_SIGN)
+    e1 += _ZERO  # the zero component +0, whatever the sign of the t it was multiplied from
+    e1 = _unit_cf(e1, out=e1)
     e2 = _cross_cf(t, e1)
     Se1, Se2 = _matvec_cf(S, e1), _matvec_cf(S, e2)
     s11, s22, s12 = _dot_cf(e1, Se1), _dot_cf(e2, Se2), _dot_cf(e1, Se2)
     # The eigenvector (c1, c2) of [[s11, s12], [s12, s22]] for its larger eigenvalue, written
     # without cancellation: (h + r, s12) if h >= 0, else (s12, r - h), with h = (s11 - s22) / 2,
     # r = |(h, s12)|; (1, 0) where the window is isotropic in the plane (r = 0).
-    h = 0.5 * (s11 - s22)
+    h = _HALF * (s11 - s22)
     r = np.sqrt(h * h + s12 * s12)
-    right = h >= 0
-    c1 = np.where(right, np.where(r > 0, h + r, 1.0), s12)
+    right = h >= _ZERO
+    c1 = np.where(right, np.where(r > _ZERO, h + r, _ONE), s12)
     c2 = np.where(right, s12, r - h)
-    nrm = _unit_cf(c1 * e1 + c2 * e2)
+    nrm = c1 * e1
+    nrm += c2 * e2
+    nrm = _unit_cf(nrm, out=nrm)
     # Continuity: no flips between neighbours (paper III-D).
-    sign = np.ones(t.shape[1:])
-    flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < 0
-    sign[..., 1:] = np.cumprod(np.where(flips, -1.0, 1.0), axis=-1)
+    sign = np.empty(t.shape[1:])
+    sign[..., 0] = 1.0
+    flips = _dot_cf(nrm[..., 1:], nrm[..., :-1]) < _ZERO
+    np.multiply.accumulate(np.where(flips, _MINUS_ONE, _ONE), axis=-1, out=sign[..., 1:])
     # Taubin's circle in the osculating plane (t, n).
     np.multiply(nrm, sign, out=F[1])
-    x, y = np.einsum("cw...,fc...->fw...", W, F[:2])  # (2k+1, B, m) each, one pass over W
-    kappa = _taubin_cf(x, y, k)
-    overall = np.where(np.add.reduce(kappa, axis=-1) < 0, -1.0, 1.0)[..., None]
+    # Z[1:] = (x, y), the window's points along t and n, (2, 2k+1, B, m), one pass over W;
+    # Z[0] is the room `_taubin_cf` fills
+    Z = np.empty((3,) + W.shape[1:])
+    np.einsum("cw...,fc...->fw...", W, F[:2], out=Z[1:])
+    x = Z[1]
+    kappa = _taubin_cf(Z, k)
+    overall = np.where(np.add.reduce(kappa, axis=-1) < _ZERO, _MINUS_ONE, _ONE)[..., None]
     kappa = kappa * overall
     F[1] *= overall
     _cross_cf(F[0], F[1], out=F[2])
@@ -490,12 +558,15 @@ def _window_moments(x: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
     Returns <sigma^2>, <sigma^4>, cov(sigma^2, sigma^4), var(sigma^2) and the mean square of
     the cubic sigma (sigma^2 - <sigma^4> / <sigma^2>), each of shape (...).
     """
-    w = x.shape[0]
-    sig = x - x[k]
-    sq = sig * sig
-    m2 = np.einsum("w...,w...->...", sig, sig) / w
-    m4 = np.einsum("w...,w...->...", sq, sq) / w
-    m6 = np.einsum("w...,w...->...", sq, np.multiply(sq, sq, out=sig)) / w  # sig's memory reused
+    # T = (sigma, sigma^2, sigma^2, sigma^2, sigma^4): the moments are the sums over the window
+    # of T[0:3] T[0:5:2] = (sigma sigma, sigma^2 sigma^2, sigma^2 sigma^4), one einsum
+    T = np.empty((5,) + x.shape)
+    sig, sq = T[0], T[1]
+    np.subtract(x, x[k], out=sig)
+    np.multiply(sig, sig, out=sq)
+    T[2:4] = sq
+    np.multiply(sq, sq, out=T[4])
+    m2, m4, m6 = np.einsum("fw...,fw...->f...", T[0:3], T[0:5:2]) / np.array(float(x.shape[0]))
     # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 
@@ -505,8 +576,8 @@ def _scalar_rates(kappa, tau, s, k):
 
     kappa' and tau' are divided differences over +-k points (`_derivative`).
     """
-    dkappa, dtau = _derivative(np.stack([kappa, tau]), s, k, 1)
-    return dkappa, tau, 2 * dkappa * tau + kappa * dtau
+    dkappa, dtau = _derivative(np.array([kappa, tau]), s, k, 1)
+    return dkappa, tau, _TWO * dkappa * tau + kappa * dtau
 
 
 def _bending_vector_rates(F, kappa, s, k):
@@ -543,11 +614,12 @@ def _untilt(F, kappa, rates, mom):
     t, nrm, b = F
     dkappa, tau, twist = rates
     m2, m4, cov24, var2, v3 = mom
-    c = m4 / (6 * m2)
+    c = m4 / (_SIX * m2)
     # The normal turns about t by theta towards b (cov(y, z) / var(y) in the plane normal to t).
-    nz = np.abs(kappa) > 0
-    theta = (twist * cov24 / 12 + dkappa * tau * v3 / 9) / (np.where(nz, kappa, 1.0) * var2)
-    theta = np.clip(np.where(nz, theta, 0.0), -MAX_TURN, MAX_TURN)
+    nz = np.abs(kappa) > _ZERO
+    theta = (twist * cov24 / _TWELVE + dkappa * tau * v3 / _NINE) / (np.where(nz, kappa, _ONE)
+                                                                    * var2)
+    theta = np.minimum(np.maximum(np.where(nz, theta, _ZERO), _MINUS_MAX_TURN), _MAX_TURN)
     out = np.empty(F.shape)  # the new frames (t, n, b)
     t_new = _unit_cf(t - (c * dkappa) * nrm - (c * kappa * tau) * b, out=out[0])
     nrm = nrm - theta * b
@@ -571,7 +643,7 @@ def _window_bias(excess: np.ndarray, mom: tuple[np.ndarray, ...]) -> np.ndarray:
     kappa tau^2, or b . B'' (`_bending_vector_rates`).
     """
     cov24, var2 = mom[2], mom[3]
-    return cov24 / (12 * var2) * excess
+    return cov24 / (_TWELVE * var2) * excess
 
 
 def _pad(a: np.ndarray, k: int, vector: bool) -> np.ndarray:

@@ -22,6 +22,7 @@ these apart (docs/conventions.md, "Plausibility of points"):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,6 +44,11 @@ of the first point from the clamp for the base to count as present, relative to 
 (plus three standard deviations of the length's noise). The stereo reconstructions of the
 studies come out up to 1.3 % short (vision sensitivity study, 53 reconstructions of the
 260 mm rod: 3.4 mm); 3 % is a bit over twice that."""
+
+# 0-d operands: numpy converts a Python number anew on every call (as `rodload._frames`)
+_ZERO, _HALF, _ONE, _MINUS_ONE, _SIX, _25_SQUARED = (
+    np.array(v) for v in (0.0, 0.5, 1.0, -1.0, 6.0, 625.0))
+_TINY, _SMALL_ANGLE, _HALF_PI = np.array(1e-300), np.array(1e-6), np.array(np.pi / 2)
 
 _UNITS = ((1e3, "millimetres"), (1e2, "centimetres"), (1 / 0.0254, "inches"),
           (1e6, "micrometres"))
@@ -107,6 +113,8 @@ def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
     ValueError
         If a value is not three finite numbers (or zero, for the direction) nor "unknown".
     """
+    if clamp_position is None and clamp_direction is None:
+        return _DEFAULT_CLAMP
     position_unknown = isinstance(clamp_position, str)
     if position_unknown and clamp_position != UNKNOWN:
         raise ValueError(f"clamp_position: expected 3 numbers, None or {UNKNOWN!r}, got "
@@ -127,6 +135,19 @@ def clamp_pose(clamp_position: npt.ArrayLike | str | None = None,
             raise ValueError("clamp_direction: expected a non-zero vector, got 0 0 0")
         direction = direction / norm
     return Clamp(position, direction)
+
+
+def _default_clamp() -> Clamp:
+    """`clamp_pose()`'s default clamp, computed once, its arrays read-only."""
+    position = vector3(DEFAULT_CLAMP_POSITION, "clamp_position", " [m]")
+    direction = vector3(DEFAULT_CLAMP_DIRECTION, "clamp_direction", " [m]")
+    direction = direction / float(np.linalg.norm(direction))
+    for a in (position, direction):
+        a.setflags(write=False)
+    return Clamp(position, direction)
+
+
+_DEFAULT_CLAMP = _default_clamp()
 
 
 def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -153,14 +174,15 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
     B, n, _ = points.shape
     seg = points[:, 1:] - points[:, :-1]
     chords2 = np.einsum("bij,bij->bi", seg, seg)
-    s2 = 6 * sigma * sigma
-    spacing2 = chords2.sum(axis=1) / (n - 1)  # mean squared chord
-    stride = np.ones(B, dtype=int)
-    coarse = 625 * s2 / 6 > spacing2  # chords shorter than 25 sigma
-    if coarse.any():
-        stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
-                                 max(1, (n - 1) // 8))
+    s2 = _SIX * sigma * sigma
+    spacing2 = chords2.sum(axis=1) / np.array(float(n - 1))  # mean squared chord
+    coarse = _25_SQUARED * s2 / _SIX > spacing2  # chords shorter than 25 sigma
     out = _arcs(seg, chords2, s2)
+    if not coarse.any():
+        return out
+    stride = np.ones(B, dtype=int)
+    stride[coarse] = np.clip(np.ceil(25 * sigma[coarse] / np.sqrt(spacing2[coarse])), 1,
+                             max(1, (n - 1) // 8))
     for k in np.unique(stride[stride > 1]):  # one pass per stride (none for sparse points)
         rows = stride == k
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
@@ -171,16 +193,19 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
 
 def _arcs(seg: np.ndarray, chords2: np.ndarray, s2: np.ndarray) -> np.ndarray:
     """Summed arcs over chords `seg` (B, m, 3) of squared lengths `chords2`, noise s2 off."""
-    chords = np.sqrt(np.maximum(chords2 - s2[:, None], 0.0))
+    chords = np.sqrt(np.maximum(chords2 - s2[:, None], _ZERO))
     if seg.shape[1] < 2:
         return chords.sum(axis=1)
     norm = np.sqrt(chords2)
     cos = np.einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
-        norm[:, 1:] * norm[:, :-1], 1e-300)
-    turn = np.arccos(np.clip(cos, -1.0, 1.0))  # at the inner points, (B, m - 1)
-    phi = np.concatenate([turn[:, :1], 0.5 * (turn[:, 1:] + turn[:, :-1]), turn[:, -1:]], 1)
-    half = 0.5 * np.minimum(phi, np.pi / 2)
-    factor = np.where(half > 1e-6, half / np.sin(np.maximum(half, 1e-6)), 1.0)
+        norm[:, 1:] * norm[:, :-1], _TINY)
+    turn = np.arccos(np.minimum(np.maximum(cos, _MINUS_ONE), _ONE))  # at inner points (B, m - 1)
+    phi = np.empty(chords.shape)  # the turn at each chord: its ends' mean, the end's at the ends
+    phi[:, 0], phi[:, -1] = turn[:, 0], turn[:, -1]
+    np.add(turn[:, 1:], turn[:, :-1], out=phi[:, 1:-1])
+    phi[:, 1:-1] *= _HALF
+    half = _HALF * np.minimum(phi, _HALF_PI)
+    factor = np.where(half > _SMALL_ANGLE, half / np.sin(np.maximum(half, _SMALL_ANGLE)), _ONE)
     return (chords * factor).sum(axis=1)
 
 
@@ -228,7 +253,10 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
     B, n = p.shape[:2]
     sigma = noise_level(p) if n >= 7 else np.zeros(B)
     measured = arc_length_of_noisy_points(p, sigma)
-    tol = LENGTH_TOLERANCE * length + 3 * np.sqrt(2) * sigma
+    if B == 1 and (one := _coverage_of_one(p[0], measured, float(sigma[0]), length, clamp,
+                                           allow_partial)):
+        return one
+    tol = LENGTH_TOLERANCE * length + 3 * math.sqrt(2) * sigma
     ratio = measured / length
     pct = f"{100 * LENGTH_TOLERANCE:g} %"
 
@@ -258,9 +286,9 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
                 f"last point, not the tip's): give the clamp's position, or allow a partial "
                 f"shape")
         return Coverage(s_start=np.where(short, np.nan, 0.0), at_tip=~short, length=measured)
-    first, last = p[:, 0] - clamp.position, p[:, -1] - clamp.position
-    d_first = np.sqrt(np.einsum("bi,bi->b", first, first))
-    d_last = np.sqrt(np.einsum("bi,bi->b", last, last))
+    ends = p[:, [0, -1]] - clamp.position  # the first and last points, (B, 2, 3)
+    first = ends[:, 0]
+    d_first, d_last = np.sqrt(np.einsum("bei,bei->eb", ends, ends))
     reversed_ = (d_first > tol) & (d_last <= tol)
     if clamp.direction is not None:
         # Both ends near the clamp (a rod curled back on itself): the end that leaves the clamp
@@ -300,6 +328,50 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
             f"(tolerance {pct}); the wrench there is the internal wrench at the last point, "
             f"not the tip's; allow a partial shape to get it")
     return Coverage(s_start=gap, at_tip=~missing_tip, length=measured)
+
+
+def _coverage_of_one(p: np.ndarray, measured: np.ndarray, sigma: float, length: float,
+                     clamp: Clamp, allow_partial: bool) -> Coverage | None:
+    """`coverage_of_points` of one shape's points p (n, 3) that pass its checks, else None.
+
+    The same decisions in Python floats (on arrays of one element numpy's call overhead is most
+    of the time); None where a check fails, for the vectorised code to raise its message.
+    `measured` is the points' arc length (1,) [m], `sigma` their noise [m].
+    """
+    arc = float(measured[0])
+    tol = LENGTH_TOLERANCE * length + 3 * math.sqrt(2) * sigma
+    ratio = arc / length
+    if arc > length + tol or (ratio < 0.2 and _unit_hint(ratio)):
+        return None
+    short = arc < length - tol
+    if clamp.position is None:
+        if short and not allow_partial:
+            return None
+        return Coverage(s_start=np.array([math.nan if short else 0.0]),
+                        at_tip=np.array([not short]), length=measured)
+    first = (p[0] - clamp.position).tolist()
+    last = (p[-1] - clamp.position).tolist()
+    d_first = math.sqrt(first[0] * first[0] + first[1] * first[1] + first[2] * first[2])
+    d_last = math.sqrt(last[0] * last[0] + last[1] * last[1] + last[2] * last[2])
+    if d_first > tol and d_last <= tol:
+        return None  # reversed
+    direction = clamp.direction
+    if direction is not None and d_first <= tol and d_last <= tol:
+        t_first, t_last = p[1] - p[0], p[-1] - p[-2]
+        leaves = t_first @ direction / np.linalg.norm(t_first)
+        arrives = -(t_last @ direction) / np.linalg.norm(t_last)
+        if arrives > leaves:
+            return None  # reversed, curled back to the clamp
+    gap = d_first if d_first > tol else 0.0
+    if direction is not None and gap:  # the missing base as an arc (`coverage_of_points`)
+        cos_a = float(np.dot(first, direction)) / max(d_first, 1e-300)
+        a = min(math.acos(min(max(cos_a, -1.0), 1.0)), math.pi / 2)
+        gap = gap * (a / math.sin(max(a, 1e-8)) if a > 1e-8 else 1.0)
+    end = gap + arc
+    if end > length + tol or (end < length - tol and not allow_partial):
+        return None
+    return Coverage(s_start=np.array([gap]), at_tip=np.array([not end < length - tol]),
+                    length=measured)
 
 
 def _first(mask: np.ndarray) -> list[int]:
