@@ -44,7 +44,7 @@ from rodload.vision._curve import (
     truncated_state,
 )
 from rodload.vision._point_covariance import point_covariance, slide_covariance, smooth_rows
-from rodload.vision._weak_stretches import epipolar_stretches, slide_flag
+from rodload.vision._weak_stretches import slide_flag, unseen_bends
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
@@ -507,7 +507,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
     covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras,
                                   smooth_rows=smooth_rows(result, model))
-    flags += epipolar_stretches(cameras, nodes, s_nodes)
+    flags += unseen_bends(cameras, views, nodes, s_nodes)
     if model.fix_length and not model.fix_start:
         slide, slide_std, view = slide_covariance(cameras, lines, pos)
         across = float(np.sqrt(np.max(np.einsum("iaia->i", covariance)) / 3.0))
