@@ -18,6 +18,7 @@ from scipy.spatial import cKDTree
 
 from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
+from rodload.vision._clamp_gap import clamp_gap
 from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_image
 from rodload.vision._curve import (
     ASTRAY_FRACTION,
@@ -185,7 +186,10 @@ def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarr
 
     The distance to its nearest centreline sample or rod pixel: the clamp is the rod's first
     point, so this is zero up to the samples' spacing when the calibration fits the images.
-    A clamp hidden by a blob (the clamp's block, `Centreline2D.blob_pixels`) lies on it.
+    A clamp hidden by a blob (the clamp's block, `Centreline2D.blob_pixels`) lies on it. A
+    view that shows no rod over the first pixels from the clamp (a mount of the backdrop's
+    brightness, a faint thin rod) has the clamp behind the rod's first seen samples on
+    their line: there the distance across that line counts (`clamp_gap`).
     """
     out = {}
     for cam, line in zip(cameras, lines, strict=True):
@@ -193,6 +197,9 @@ def clamp_offsets(cameras: CameraSet, lines: list[Centreline2D], clamp: np.ndarr
         rod = [a for a in (line.points, line.rod_pixels, line.blob_pixels) if len(a)]
         out[cam.name] = (float(min(np.min(np.linalg.norm(a - q, axis=1)) for a in rod))
                          if rod and np.all(np.isfinite(q)) else float("inf"))
+        gap = clamp_gap(line.points, q)
+        if gap is not None and gap.behind:
+            out[cam.name] = min(out[cam.name], gap.across)
     return out
 
 
@@ -457,7 +464,11 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         _, _, (u, r_n, dist, where) = view.residuals(nodes, None)
         name = cam.name
         n_samples[name] = len(line.points)
-        view_missing, inside, off = missing_in_view(cam, line, view, nodes, u, r_n, s_nodes)
+        gap = clamp_nodes(line, u, view.cover) if clamp_given else None
+        view_missing, inside, off = missing_in_view(cam, line, view, nodes, u, r_n, s_nodes,
+                                                    gap=gap)
+        if gap is None:
+            gap = np.zeros(len(u), dtype=bool)
         missing += view_missing
         misfit = float(np.mean(np.abs(r_n) > MISFIT_PX))
         if misfit > MISFIT_FRACTION:
@@ -465,7 +476,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
                          f"rod: the calibration does not fit the images, or the views leave "
                          f"the shape ambiguous)")
-        astray = float(np.mean(inside & (dist > view.cover) & ~_hidden(line, u)))
+        astray = float(np.mean(inside & (dist > view.cover) & ~_hidden(line, u) & ~gap))
         if astray > ASTRAY_FRACTION:
             flags.append(f"view {name!r}: {100 * astray:.1f} % of the curve's nodes lie more "
                          f"than {view.cover} px from the rod's centreline (it does not follow "
@@ -523,15 +534,27 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                                n_samples=n_samples, covariance=covariance)
 
 
+def clamp_nodes(line: Centreline2D, u: np.ndarray, cover: float) -> np.ndarray | None:
+    """Which nodes (projections `u`, (n, 2) [px], the first at the given clamp) lie where
+    the view shows no rod next to the clamp, the clamp on the line of the rod's first seen
+    samples (within CLAMP_MISMATCH_PX across it, `clamp_gap`); None when none does."""
+    gap = clamp_gap(line.points, u[0])
+    if gap is None or not gap.behind or not gap.across <= CLAMP_MISMATCH_PX:
+        return None
+    return gap.in_gap(u, cover)
+
+
 def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndarray,
-                    r_n: np.ndarray, s_nodes: np.ndarray, what: str = "the curve"):
+                    r_n: np.ndarray, s_nodes: np.ndarray, what: str = "the curve",
+                    gap: np.ndarray | None = None):
     """What of the rod one view does not show on the curve, one sentence each.
 
     Nodes (N, 3) [m] at arc lengths `s_nodes` [m] projected to `u` (N, 2) [px]: stretches
     outside the image, the rod running off the image, stretches with no rod pixel near them
     (the coarse mask grown by GAP_PX), and centreline samples far off the curve (their
-    residuals `r_n` [px]). Returns (sentences, which nodes are inside the image, which
-    samples are off the curve).
+    residuals `r_n` [px]). `gap` (N,) marks the nodes next to a given clamp that the view
+    does not show (`clamp_nodes`): hidden, not missing. Returns (sentences, which nodes are
+    inside the image, which samples are off the curve).
     """
     mm = 1e3
     name = cam.name
@@ -545,14 +568,23 @@ def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndar
         missing.append(f"view {name!r}: s = {s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} "
                        f"mm of {what} lie outside the image")
     if len(line.border) and inside.all():
+        # the coarse rod pixels touch the border: the rod runs off the image unless the
+        # curve's node nearest them stops farther from the border than the rod's end can
+        # be told from it (GAP_PX plus the half-width: a rounded end near the border,
+        # blurred into the coarse copy's last pixels)
         k = np.argmin(np.linalg.norm(u[:, None] - line.border[None], axis=2).min(axis=1))
-        x, y = line.border.mean(axis=0)
-        missing.append(f"view {name!r}: the rod runs off the image near pixel "
-                       f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
+        edge = min(u[k, 0], u[k, 1], w - 1 - u[k, 0], h - 1 - u[k, 1])
+        half = line.half_width if np.isfinite(line.half_width) else 0.0
+        if edge <= GAP_PX + half:
+            x, y = line.border.mean(axis=0)
+            missing.append(f"view {name!r}: the rod runs off the image near pixel "
+                           f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
     # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
     # rod pixels without centreline samples (a self-crossing) still count as rod, and a
     # blob (the clamp's block) hides the rod behind it
     bare = inside & ~_on_rod(line, u) & ~_hidden(line, u)
+    if gap is not None:
+        bare &= ~gap
     length = s_nodes[-1] - s_nodes[0]
     for a, b in _runs(bare):
         if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * length:
