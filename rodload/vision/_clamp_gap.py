@@ -48,9 +48,11 @@ class ClampGap:
     behind: bool
 
     def in_gap(self, u: np.ndarray, cover: float) -> np.ndarray:
-        """Which of a curve's nodes (their projections `u`, (n, 2) [px], from the clamp on)
-        lie in the gap: the first run of nodes behind the first seen sample by more than
-        `cover` [px]. All False when there is no gap."""
+        """Which of a curve's nodes (projections `u`, (n, 2) [px], from the clamp on) lie in it.
+
+        The first run of nodes behind the first seen sample by more than `cover` [px]; all
+        False when there is no gap.
+        """
         out = np.zeros(len(u), dtype=bool)
         if not self.behind:
             return out

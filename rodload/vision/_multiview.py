@@ -18,8 +18,8 @@ from scipy.spatial import cKDTree
 
 from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
-from rodload.vision._clamp_gap import clamp_gap
 from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_image
+from rodload.vision._clamp_gap import clamp_gap
 from rodload.vision._curve import (
     ASTRAY_FRACTION,
     GAP_PX,
@@ -535,9 +535,12 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
 
 
 def clamp_nodes(line: Centreline2D, u: np.ndarray, cover: float) -> np.ndarray | None:
-    """Which nodes (projections `u`, (n, 2) [px], the first at the given clamp) lie where
-    the view shows no rod next to the clamp, the clamp on the line of the rod's first seen
-    samples (within CLAMP_MISMATCH_PX across it, `clamp_gap`); None when none does."""
+    """Which nodes (projections `u`, (n, 2) [px], the first at the given clamp) lie in a gap.
+
+    The gap: where the view shows no rod next to the clamp, the clamp on the line of the
+    rod's first seen samples (within CLAMP_MISMATCH_PX across it, `clamp_gap`). None when
+    there is none.
+    """
     gap = clamp_gap(line.points, u[0])
     if gap is None or not gap.behind or not gap.across <= CLAMP_MISMATCH_PX:
         return None
