@@ -14,7 +14,6 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
-from scipy.spatial import cKDTree
 
 from rodload._errors import PartialShapeError
 from rodload.vision._cameras import CameraSet
@@ -22,15 +21,12 @@ from rodload.vision._centreline import COARSE, Centreline2D, centreline_from_ima
 from rodload.vision._clamp_gap import clamp_gap
 from rodload.vision._curve import (
     ASTRAY_FRACTION,
-    GAP_PX,
     GROW_TURN_COMPLIANT_DEG,
     GROW_TURN_DEG,
     MIN_GAP_FRACTION,
-    MIN_OFF_CURVE_PX,
     MISFIT_FRACTION,
     MISFIT_PX,
     MISFIT_WINDOW,
-    OFF_CURVE_PX,
     PRIOR_HELD_FRACTION,
     PRIOR_HELD_SHARE,
     SYSTEMATIC_MISFIT,
@@ -45,15 +41,18 @@ from rodload.vision._curve import (
     truncated_state,
 )
 from rodload.vision._point_covariance import point_covariance, slide_covariance, smooth_rows
+from rodload.vision._view_coverage import (
+    CLAMP_MISMATCH_PX,
+    _hidden,
+    _joined_to_curve,
+    clamp_nodes,
+    missing_in_view,
+)
 from rodload.vision._weak_stretches import slide_flag, unseen_bends
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
 FOLD_LENGTH = 0.002  # [m] ... within this arc length is a fold, not the rod
-IMAGE_MARGIN = 1.0  # [px] a curve point nearer the border than this is not seen
-CLAMP_MISMATCH_PX = 10.0
-"""The given clamp, projected into a view, this far [px] from the rod there: the calibration
-does not fit the images (the reconstruction is flagged, docs/conventions.md)."""
 CLAMP_NOWHERE_PX = 100.0
 """... this far: the rod is nowhere near where the calibration puts it (refused before any
 fit, `CalibrationMismatch`)."""
@@ -465,12 +464,17 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
         name = cam.name
         n_samples[name] = len(line.points)
         gap = clamp_nodes(line, u, view.cover) if clamp_given else None
+        # a curve of the rod's length covers the whole rod: samples on rod pixels joined
+        # to none the curve passes (a patch of a textured backdrop the ridge detector
+        # answers) are no rod, neither missed by it nor misfitted
+        joined = (_joined_to_curve(line, u, view.q) if view.fixed_length
+                  else np.ones(len(r_n), dtype=bool))
         view_missing, inside, off = missing_in_view(cam, line, view, nodes, u, r_n, s_nodes,
-                                                    gap=gap)
+                                                    gap=gap, joined=joined)
         if gap is None:
             gap = np.zeros(len(u), dtype=bool)
         missing += view_missing
-        misfit = float(np.mean(np.abs(r_n) > MISFIT_PX))
+        misfit = float(np.mean(np.abs(r_n[joined]) > MISFIT_PX)) if joined.any() else 0.0
         if misfit > MISFIT_FRACTION:
             flags.append(f"view {name!r}: {100 * misfit:.1f} % of the rod's centreline samples "
                          f"lie {MISFIT_PX} px or more from the curve (it does not follow the "
@@ -532,105 +536,6 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
                                clamp_position=nodes[0].copy(), clamp_direction=t0,
                                clamp_given=clamp_given, method="curve", state=state,
                                n_samples=n_samples, covariance=covariance)
-
-
-def clamp_nodes(line: Centreline2D, u: np.ndarray, cover: float) -> np.ndarray | None:
-    """Which nodes (projections `u`, (n, 2) [px], the first at the given clamp) lie in a gap.
-
-    The gap: where the view shows no rod next to the clamp, the clamp on the line of the
-    rod's first seen samples (within CLAMP_MISMATCH_PX across it, `clamp_gap`). None when
-    there is none.
-    """
-    gap = clamp_gap(line.points, u[0])
-    if gap is None or not gap.behind or not gap.across <= CLAMP_MISMATCH_PX:
-        return None
-    return gap.in_gap(u, cover)
-
-
-def missing_in_view(cam, line: Centreline2D, view, nodes: np.ndarray, u: np.ndarray,
-                    r_n: np.ndarray, s_nodes: np.ndarray, what: str = "the curve",
-                    gap: np.ndarray | None = None):
-    """What of the rod one view does not show on the curve, one sentence each.
-
-    Nodes (N, 3) [m] at arc lengths `s_nodes` [m] projected to `u` (N, 2) [px]: stretches
-    outside the image, the rod running off the image, stretches with no rod pixel near them
-    (the coarse mask grown by GAP_PX), and centreline samples far off the curve (their
-    residuals `r_n` [px]). `gap` (N,) marks the nodes next to a given clamp that the view
-    does not show (`clamp_nodes`): hidden, not missing. Returns (sentences, which nodes are
-    inside the image, which samples are off the curve).
-    """
-    mm = 1e3
-    name = cam.name
-    missing = []
-    w, h = cam.image_size
-    with np.errstate(invalid="ignore"):
-        inside = ((u[:, 0] >= IMAGE_MARGIN) & (u[:, 1] >= IMAGE_MARGIN)
-                  & (u[:, 0] <= w - 1 - IMAGE_MARGIN) & (u[:, 1] <= h - 1 - IMAGE_MARGIN)
-                  & (cam.to_camera(nodes)[:, 2] > 0))
-    for a, b in _runs(~inside):
-        missing.append(f"view {name!r}: s = {s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} "
-                       f"mm of {what} lie outside the image")
-    if len(line.border) and inside.all():
-        # the coarse rod pixels touch the border: the rod runs off the image unless the
-        # curve's node nearest them stops farther from the border than the rod's end can
-        # be told from it (GAP_PX plus the half-width: a rounded end near the border,
-        # blurred into the coarse copy's last pixels)
-        k = np.argmin(np.linalg.norm(u[:, None] - line.border[None], axis=2).min(axis=1))
-        edge = min(u[k, 0], u[k, 1], w - 1 - u[k, 0], h - 1 - u[k, 1])
-        half = line.half_width if np.isfinite(line.half_width) else 0.0
-        if edge <= GAP_PX + half:
-            x, y = line.border.mean(axis=0)
-            missing.append(f"view {name!r}: the rod runs off the image near pixel "
-                           f"({x:.0f}, {y:.0f}), at s = {s_nodes[k] * mm:.1f} mm")
-    # nodes whose projection meets no rod pixel (the coarse mask, grown by GAP_PX):
-    # rod pixels without centreline samples (a self-crossing) still count as rod, and a
-    # blob (the clamp's block) hides the rod behind it
-    bare = inside & ~_on_rod(line, u) & ~_hidden(line, u)
-    if gap is not None:
-        bare &= ~gap
-    length = s_nodes[-1] - s_nodes[0]
-    for a, b in _runs(bare):
-        if s_nodes[b] - s_nodes[a] >= MIN_GAP_FRACTION * length:
-            missing.append(f"view {name!r}: no rod in the image along s = "
-                           f"{s_nodes[a] * mm:.1f} to {s_nodes[b] * mm:.1f} mm of {what}")
-    # samples off the curve: the foot distance
-    foot = np.abs(r_n)
-    # off the curve: beyond OFF_CURVE_PX, or three times the view's typical distance
-    # where the whole view is off (a calibration that does not fit: unreliable, below,
-    # rather than a stretch of rod missing from the curve)
-    typical = 1.4826 * float(np.median(foot)) if len(foot) else 0.0
-    off = foot > max(OFF_CURVE_PX, 3.0 * typical)
-    n_off = int(off.sum()) * view.stride  # samples are about one per pixel of rod
-    if n_off >= MIN_OFF_CURVE_PX:
-        x, y = np.median(view.q[off], axis=0)
-        missing.append(f"view {name!r}: {n_off} px of the rod's centreline lie "
-                       f"off {what}, around pixel ({x:.0f}, {y:.0f})")
-    return missing, inside, off
-
-
-def _hidden(line: Centreline2D, u: np.ndarray) -> np.ndarray:
-    """Whether pixels (n, 2) lie on a blob of the view (the clamp's block): no rod seen there."""
-    if not len(line.blob_pixels):
-        return np.zeros(len(u), dtype=bool)
-    reach = (line.half_width if np.isfinite(line.half_width) else 0.0) + 2.0
-    with np.errstate(invalid="ignore"):
-        d, _ = cKDTree(line.blob_pixels).query(np.nan_to_num(u, nan=-1e9), k=1)
-    return d <= reach
-
-
-def _on_rod(line: Centreline2D, u: np.ndarray) -> np.ndarray:
-    """Whether pixels (n, 2) lie within GAP_PX of the view's rod pixels."""
-    import cv2
-
-    grow = int(np.ceil(GAP_PX / COARSE))
-    mask = cv2.dilate(line.coarse_mask.astype(np.uint8),
-                      np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).astype(bool)
-    with np.errstate(invalid="ignore"):
-        c = np.floor(u / COARSE).astype(int)
-    ok = (c[:, 0] >= 0) & (c[:, 1] >= 0) & (c[:, 0] < mask.shape[1]) & (c[:, 1] < mask.shape[0])
-    out = np.zeros(len(u), dtype=bool)
-    out[ok] = mask[c[ok, 1], c[ok, 0]]
-    return out
 
 
 def systematic_misfit(residuals: np.ndarray, where: np.ndarray) -> float:
