@@ -3,8 +3,8 @@
 - A rod narrower than 1.5 px (at half contrast) in a silhouette is refused (`RodTooThin`,
   exit 2 in the CLI) with its measured width and the width needed, not reconstructed
   incomplete; a grey image's blur lets the ridge find a thinner rod.
-- A stretch whose bend within an epipolar plane the views do not see is named
-  (`unseen_bends`); the same stretch bent across the plane is not.
+- A stretch bent within an epipolar plane of the views is named (`epipolar_stretches`);
+  one bent across it, or straight in it, is not.
 - Without the clamp's pose, the curve's slide along the rod is flagged.
 """
 
@@ -15,9 +15,7 @@ import numpy as np
 import pytest
 
 from rodload.vision import RodTooThin, reconstruct, save_calibration
-from rodload.vision._centreline import Centreline2D
-from rodload.vision._view_residuals import ViewResiduals
-from rodload.vision._weak_stretches import BEND_CHI2, unseen_bends
+from rodload.vision._weak_stretches import epipolar_stretches
 from rodload_cli.main import main
 
 sim = pytest.importorskip("sim")
@@ -83,30 +81,10 @@ def _arc(start, tangent, side, radius, turn, n=201):
     return start + radius * (np.sin(a) * tangent + (1.0 - np.cos(a)) * side)
 
 
-def _samples(cam, curve, noise, rng):
-    """A view's centreline samples of `curve` (n, 3) [m]: its projection every pixel or so,
-    normals across it, seeded normal noise of `noise` px along them."""
-    u = cam.project(curve)
-    step = np.linalg.norm(np.diff(u, axis=0), axis=1)
-    where = np.concatenate([[0.0], np.cumsum(step)])
-    at = np.arange(0.0, where[-1], 1.0)
-    q = np.column_stack([np.interp(at, where, u[:, k]) for k in range(2)])
-    t = np.gradient(q, axis=0)
-    n = np.column_stack([-t[:, 1], t[:, 0]]) / np.linalg.norm(t, axis=1)[:, None]
-    q = q + n * noise * rng.standard_normal(len(q))[:, None]
-    w, h = cam.image_size
-    return Centreline2D(points=q, normals=n, strength=np.ones(len(q)), half_width=2.0,
-                        sigma=1.5, coarse_mask=np.zeros((h // 4, w // 4), dtype=bool),
-                        border=np.zeros((0, 2)), image_size=(w, h))
-
-
-def test_a_bend_the_views_do_not_see_is_named():
+def test_a_stretch_bent_in_an_epipolar_plane_is_named():
     """An arc lying in the epipolar plane through both cameras' centres and a point of the
-    working volume, seen by its exact samples (0.05 px of noise): bent half a pixel more
-    within the plane, its images move along themselves, so its bend is named unseen, the
-    stretch lying within the arc. A straight 100 mm 15 degrees off the plane (probed, as
-    within 20 degrees of it) is not: bent within the plane its images move across
-    themselves by sin(15 deg) of the bend (0.13 px, over some 450 samples per view)."""
+    working volume is flagged with its whole length; the same arc turned a quarter about
+    its chord (bent across the plane) and a straight segment in the plane are not."""
     cams = sim.load_rig("paper").camera_set()
     a, b = cams[0].center, cams[1].center
     p = np.array([0.1, 0.0, -0.03])
@@ -114,25 +92,22 @@ def test_a_bend_the_views_do_not_see_is_named():
     normal = np.cross(p - a, b - a)
     normal /= np.linalg.norm(normal)
     e2 = np.cross(normal, e1)  # in the plane, across the baseline
-    rng = np.random.default_rng(0)
-    said = {}
-    s = np.linspace(0.0, 0.1, 401)
-    tilted = np.cos(np.radians(15.0)) * e1 + np.sin(np.radians(15.0)) * normal
-    shapes = {"in": _arc(p, e1, e2, 0.1, 1.0, n=len(s)),  # 100 mm of arc turning 1 rad
-              "tilted": p + np.outer(s, tilted)}
-    for name, arc in shapes.items():
-        views = [ViewResiduals(cam, _samples(cam, arc, 0.05, rng), fixed_length=True)
-                 for cam in cams]
-        said[name] = unseen_bends(cams, views, arc, s)
-    assert len(said["in"]) == 1, said["in"]
-    m = re.match(r"views 'left', 'right': s = (\d+\.\d) to (\d+\.\d) mm lie within 20 "
-                 r"degrees of an epipolar plane of the views, and a bend of 0.5 px within "
-                 r"it there changes their fit's chi-square by (-?\d+\.\d) \(less than 4\)",
-                 said["in"][0])
-    assert m, said["in"][0]
-    assert 0.0 <= float(m.group(1)) < float(m.group(2)) <= 100.0
-    assert float(m.group(3)) < BEND_CHI2
-    assert said["tilted"] == [], said["tilted"]
+    # 100 mm of arc turning 1 rad: sagitta 100 mm (1 - cos 0.5) = 12.2 mm, about 55 px at
+    # 0.22 mm per px, far above EPIPOLAR_SAG_PX
+    arc = _arc(p, e1, e2, 0.1, 1.0)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(arc, axis=0), axis=1))])
+    flags = epipolar_stretches(cams, arc, s)
+    assert len(flags) == 1, flags
+    m = re.match(r"s = (\d+\.\d) to (\d+\.\d) mm lie within 10 degrees of an epipolar plane "
+                 r"of views 'left', 'right', bent in it by (\d+\.\d) mm", flags[0])
+    assert m, flags[0]
+    assert float(m.group(1)) == 0.0 and abs(float(m.group(2)) - 1e3 * s[-1]) < 0.6
+    sagitta = 1e3 * 0.1 * (1 - np.cos(0.5))
+    assert abs(float(m.group(3)) - sagitta) < 0.1
+    across = _arc(p, e1, normal, 0.1, 1.0)  # the same arc bent across the plane
+    assert epipolar_stretches(cams, across, s) == []
+    straight = p + np.outer(s, e1)
+    assert epipolar_stretches(cams, straight, s) == []
 
 
 def test_without_the_clamp_pose_the_slide_along_the_rod_is_flagged():

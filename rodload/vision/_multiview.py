@@ -48,7 +48,7 @@ from rodload.vision._view_coverage import (
     clamp_nodes,
     missing_in_view,
 )
-from rodload.vision._weak_stretches import slide_flag, unseen_bends
+from rodload.vision._weak_stretches import epipolar_stretches, slide_flag
 
 METHODS = ("curve", "epipolar")
 FOLD_ANGLE = np.radians(90.0)  # a turn of more than this ...
@@ -522,7 +522,7 @@ def _result(cameras, lines, state, model, result, views, n_points, clamp_given):
     pos = np.column_stack([np.interp(s_out, s_nodes, nodes[:, a]) for a in range(3)])
     covariance = point_covariance(result, dnodes, s_nodes, s_out, views, nodes, cameras,
                                   smooth_rows=smooth_rows(result, model))
-    flags += unseen_bends(cameras, views, nodes, s_nodes)
+    flags += epipolar_stretches(cameras, nodes, s_nodes)
     if model.fix_length and not model.fix_start:
         slide, slide_std, view = slide_covariance(cameras, lines, pos)
         across = float(np.sqrt(np.max(np.einsum("iaia->i", covariance)) / 3.0))
