@@ -1,0 +1,345 @@
+"""The image fit's result and its covariance, from the problem at the optimum.
+
+Each view's pixel noise is estimated from its residuals (robust scale), and the samples are
+not independent: the ridge filter smooths over the rod's width, so neighbouring samples'
+errors are correlated. The variance of a smooth function of the samples (what the wrench is)
+grows by the factor 1 + 2 sum_k rho_k of the residuals' autocorrelation along the rod
+(`variance_inflation`), which enters each view's weight. The parameters' covariance is the
+inverse of the weighted Gauss-Newton information J^T W J, W the soft-L1 loss's weights at the
+optimum, or, where larger, the cluster-robust (jackknife) sandwich over blocks of samples
+along the rod (`_with_block_sandwich`: the detector's errors vary smoothly along the rod, and
+the fit absorbs part of them, which the residuals alone do not show); a calibration with a
+covariance adds its propagation, S Sigma_c S^T with S = -(J^T W J)^-1 J^T W dr/dc (dr/dc by
+central differences of each camera's parameters), and a calibration without one is taken as
+exact (said in `notes`). The tip wrench's covariance follows by the delta method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rodload._kirchhoff_model import KirchhoffShape
+from rodload.vision._image_checks import view_flags
+from rodload.vision._image_fit_problem import (
+    LOSS_SIGMAS,
+    _ImageProblem,
+    _soft_l1_weights,
+    bounded_ends,
+)
+from rodload.vision._multiview import missing_in_view
+from rodload.vision._sample_correlation import variance_inflation
+from rodload.vision._view_residuals import calibration_jacobian
+
+BLOCK_SAMPLES = 41
+"""Consecutive samples along the rod in one block of the cluster-robust covariance
+(`_with_block_sandwich`): 82 px of rod at FIT_STRIDE 2, as the systematic-misfit test's
+window."""
+
+@dataclass(frozen=True)
+class ImageFitState:
+    """What warm-starts the next frame's fit: the clamp wrench and pose, the views' noise.
+
+    Attributes
+    ----------
+    clamp_force, clamp_moment : ndarray, shape (3,)
+        n(0) [N], m(0) about p(0) [N m], world frame.
+    clamp_position, clamp_direction : ndarray, shape (3,)
+        p(0) [m] and the unit tangent d(0).
+    sigma : dict of str to float
+        Each view's effective pixel noise [px] (noise times the square root of its variance
+        inflation).
+    """
+
+    clamp_force: np.ndarray
+    clamp_moment: np.ndarray
+    clamp_position: np.ndarray
+    clamp_direction: np.ndarray
+    sigma: dict
+
+
+@dataclass(frozen=True)
+class ImageFit:
+    """The rod model fitted to the images, with everything needed to trust it.
+
+    Attributes
+    ----------
+    tip_force, tip_moment : ndarray, shape (3,)
+        f(L) [N], m(L) about p(L) [N m], world frame.
+    covariance : ndarray, shape (6, 6)
+        Of (tip_force, tip_moment): pixel noise and, where the calibration has one, its
+        covariance [SI units squared].
+    covariance_pixels, covariance_calibration : ndarray, shape (6, 6)
+        The two parts of `covariance` (the second zero without a calibration covariance).
+        The first is the cluster-robust one (`_with_block_sandwich`).
+    covariance_independent : ndarray, shape (6, 6)
+        The pixel part as if the samples' errors were independent with each view's noise
+        and variance inflation (the Gauss-Newton covariance; `image_wrench_bound` is this at
+        the truth).
+    clamp_force, clamp_moment, clamp_position, clamp_direction : ndarray, shape (3,)
+        The fitted clamp wrench [N, N m] and pose [m, unit].
+    parameters : tuple of str
+        The fitted parameters' names.
+    parameter_covariance : ndarray, shape (k, k)
+        Their covariance [SI units squared; the tilts in rad^2].
+    points : ndarray, shape (n_points, 3)
+        The fitted centreline at `s`, world frame [m].
+    s : ndarray, shape (n_points,)
+        Arc lengths of `points` [m], 0 to L.
+    view_residuals : dict of str to ndarray
+        Each view's sample residuals at the optimum [px] (distance to the projected model
+        curve along the sample's normal; 0 at the ends and where the curve overlaps itself).
+    view_rms : dict of str to float
+        RMS of each view's nonzero sample residuals [px].
+    pixel_noise : dict of str to float
+        Each view's noise estimated from its residuals (robust scale) [px].
+    inflation : dict of str to float
+        Each view's variance inflation from the residuals' correlation along the rod.
+    chi2 : float
+        Sum of the squared weighted residuals (samples, nodes, priors).
+    dof : int
+        Residual rows minus fitted parameters.
+    nfev : int
+        Model evaluations.
+    status, message : int, str
+        `scipy.optimize.least_squares`'s.
+    flags : tuple of str
+        Why the fit is doubtful (empty: reliable as a fit).
+    notes : tuple of str
+        What the estimate assumed (a calibration taken as exact).
+    complete : bool
+        Whether every view shows the rod along the whole model curve (the curve
+        reconstruction's checks: `missing_in_view`).
+    missing : tuple of str
+        What is missing and where, one sentence each.
+    shape : KirchhoffShape
+        The fitted model.
+    state : ImageFitState
+        To warm-start the next frame.
+    """
+
+    tip_force: np.ndarray
+    tip_moment: np.ndarray
+    covariance: np.ndarray
+    covariance_pixels: np.ndarray
+    covariance_calibration: np.ndarray
+    covariance_independent: np.ndarray
+    clamp_force: np.ndarray
+    clamp_moment: np.ndarray
+    clamp_position: np.ndarray
+    clamp_direction: np.ndarray
+    parameters: tuple
+    parameter_covariance: np.ndarray
+    points: np.ndarray
+    s: np.ndarray
+    view_residuals: dict
+    view_rms: dict
+    pixel_noise: dict
+    inflation: dict
+    chi2: float
+    dof: int
+    nfev: int
+    status: int
+    message: str
+    flags: tuple
+    notes: tuple
+    complete: bool
+    missing: tuple
+    shape: KirchhoffShape
+    state: ImageFitState
+
+    @property
+    def wrench(self) -> np.ndarray:
+        """(fx, fy, fz, mx, my, mz) at the tip, shape (6,)."""
+        return np.concatenate([self.tip_force, self.tip_moment])
+
+    def report(self) -> str:
+        """The fit in a few readable lines."""
+        std = np.sqrt(np.diagonal(self.covariance))
+        lines = [f"image fit: {len(self.view_rms)} views, {self.nfev} evaluations, "
+                 f"{self.message}",
+                 "tip force  [N]  : " + "  ".join(f"{v:+.5f} +/- {e:.5f}" for v, e in
+                                                  zip(self.tip_force, std[:3], strict=True)),
+                 "tip moment [N m]: " + "  ".join(f"{v:+.6f} +/- {e:.6f}" for v, e in
+                                                  zip(self.tip_moment, std[3:], strict=True)),
+                 "clamp at (" + ", ".join(f"{1e3 * v:.3f}" for v in self.clamp_position)
+                 + ") mm, direction (" + ", ".join(f"{v:.5f}" for v in self.clamp_direction)
+                 + ")"]
+        for name in self.view_rms:
+            lines.append(f"view {name!r}: RMS {self.view_rms[name]:.3f} px, noise "
+                         f"{self.pixel_noise[name]:.3f} px, variance inflation "
+                         f"{self.inflation[name]:.2f}")
+        lines += [f"flag: {f}" for f in self.flags] + [f"note: {n}" for n in self.notes]
+        return "\n".join(lines)
+
+
+def _view_noise(pb: _ImageProblem, geometry: list[dict]):
+    """Each view's robust noise [px], variance inflation, nonzero residuals and their feet."""
+    noise, inflation, resid = [], [], []
+    for g in geometry:
+        r = g["r_n"]
+        nz = r != 0
+        rr = r[nz]
+        where = ((g["seg"] + g["alpha"]) / g["m"])[nz]
+        sigma = 1.4826 * float(np.median(np.abs(rr))) if len(rr) else float("nan")
+        noise.append(sigma)
+        # the correlation is that of the inliers (the robust loss leaves the rest out)
+        keep = np.abs(rr) < LOSS_SIGMAS * sigma
+        inflation.append(variance_inflation(rr[keep], where[keep]))
+        resid.append(r)
+    return np.array(noise), np.array(inflation), resid
+
+
+def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray,
+                             weights: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """d(weighted residuals)/d(calibration vector) at x, and the calibration's covariance.
+
+    None when the cameras carry no covariance. The views' rows by
+    `_view_residuals.calibration_jacobian` (as the curve fit's points' covariance has them),
+    scaled as the fit's.
+    """
+    calibration = calibration_jacobian(pb.cameras, pb.views, nodes, rows=lambda v, g:
+                                       bounded_ends(g, LOSS_SIGMAS * pb.sigma[v])["res"])
+    if calibration is None:
+        return None
+    D_views, cov = calibration
+    D = np.zeros((pb.n_rows(), D_views.shape[1]))  # the prior's rows do not move
+    offsets = np.cumsum([0] + [v.n_rows + len(nodes) for v in pb.views])
+    for v, view in enumerate(pb.views):
+        part = slice(offsets[v], offsets[v + 1])
+        D[part] = D_views[part] * pb.row_scale(view, pb.sigma[v])[:, None]
+    return D * np.sqrt(weights)[:, None], cov
+
+
+def _tip_jacobian(pb: _ImageProblem, sh: KirchhoffShape, x: np.ndarray) -> np.ndarray:
+    """d(f(L), m(L))/d x, shape (6, k) [SI per dimensionless unit]."""
+    tj = sh.tip_wrench_jacobian()
+    G = np.zeros((6, pb.k))
+    G[:, 0:6] = tj[:, 0:6] * pb.units[0:6]
+    if not pb.fix_clamp:
+        _, _, tilt = pb.pose(x)
+        G[:, 9:11] = tj[:, 6:8] @ tilt.T
+    return G
+
+
+def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray,
+                         Jw: np.ndarray, cov_x: np.ndarray) -> np.ndarray:
+    """The parameters' covariance that also holds for errors correlated along the rod.
+
+    The model-based covariance (J^T W J)^-1 takes the samples' errors as independent with
+    each view's noise. The centreline's errors are not quite that: a sub-pixel detector's
+    bias varies smoothly along the rod, and some stretches (near crossings, the ends) err
+    more than others. The cluster-robust sandwich A (sum_b g_b g_b^T) A, A = (J^T W J)^-1,
+    g_b = J_b^T W r_b the score of block b of BLOCK_SAMPLES consecutive samples along the
+    rod in one view (the tip's and the nodes' rows blocks of their own; the prior's rows
+    enter by their stated variance), holds for both; each block's residuals are taken as
+    if the block had been left out of the fit, (I - H_bb)^-1 r_b with H_bb its block of the
+    hat matrix, and the sum scaled by (G - 1) / G for G blocks (the jackknife's form, CR3,
+    which gives back what the fit absorbed of a block's error). The result is the larger
+    of the two covariances
+    in every direction (the sandwich's eigenvalues relative to the model's, clipped at 1),
+    so that a few blocks that happen to fit well do not narrow the interval.
+
+    References
+    ----------
+    Liang and Zeger, Biometrika 73 (1986) 13-22; Bell and McCaffrey, Survey Methodology 28
+    (2002) 169-181 and Cameron and Miller, J. Human Resources 50 (2015) 317-372 (the
+    leverage-corrected forms).
+    """
+    blocks, start = [], 0
+    for view, g in zip(pb.views, geometry, strict=True):
+        n_samples = len(view.q)
+        order = np.argsort((g["seg"] + g["alpha"]) / g["m"], kind="stable")
+        blocks += [start + order[b:b + BLOCK_SAMPLES]
+                   for b in range(0, n_samples, BLOCK_SAMPLES)]
+        blocks.append(np.arange(start + n_samples, start + view.n_rows + len(pb.s_nodes)))
+        start += view.n_rows + len(pb.s_nodes)
+    prior = np.arange(start, len(rw))
+    n_blocks, k = len(blocks), Jw.shape[1]
+    if n_blocks <= k + 1:
+        return cov_x
+    scores = []
+    for rows in blocks:
+        # each block's residuals as if it had been left out of the fit (the jackknife's
+        # (I - H_bb)^-1 r_b, H_bb its block of the hat matrix): what the fit absorbed of
+        # the block's error is given back
+        jb = Jw[rows]
+        h = jb @ cov_x @ jb.T
+        rb = np.linalg.solve(np.eye(len(rows)) - h, rw[rows])
+        scores.append(jb.T @ rb)
+    scores = np.array(scores)
+    meat = scores.T @ scores * ((n_blocks - 1) / n_blocks)
+    meat += Jw[prior].T @ Jw[prior]
+    sandwich = cov_x @ meat @ cov_x
+    # the larger of the two in every direction: the sandwich whitened by the model's
+    # covariance, its eigenvalues clipped at 1, coloured back
+    vals, vecs = np.linalg.eigh(cov_x)
+    keep = vals > vals.max() * 1e-14
+    half = vecs[:, keep] * np.sqrt(vals[keep])
+    inv_half = vecs[:, keep] / np.sqrt(vals[keep])
+    ratio_vals, ratio_vecs = np.linalg.eigh(inv_half.T @ sandwich @ inv_half)
+    ratio = (ratio_vecs * np.maximum(ratio_vals, 1.0)) @ ratio_vecs.T
+    return half @ ratio @ half.T
+
+
+def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
+               solve_flags: tuple = ()) -> ImageFit:
+    """The `ImageFit` at the optimum x; `solve_flags` are the solve's own doubts."""
+    r, J, sh, geometry = pb.evaluate(x)
+    noise, inflation, resid = _view_noise(pb, geometry)
+    w = _soft_l1_weights(r)
+    Jw = J * np.sqrt(w)[:, None]
+    info = Jw.T @ Jw
+    cov_x_independent = np.linalg.pinv(info, hermitian=True)
+    cov_x = _with_block_sandwich(pb, geometry, r * np.sqrt(w), Jw, cov_x_independent)
+    G = _tip_jacobian(pb, sh, x)
+    cov_pix = G @ cov_x @ G.T
+    notes, flags = [], []
+    nodes = pb.nodes(x)[0]
+    cal = _calibration_sensitivity(pb, x, nodes, w)
+    cov_cal = np.zeros((6, 6))
+    cov_x_total = cov_x
+    if cal is None:
+        notes.append("the calibration carries no covariance: taken as exact (the interval "
+                     "covers the pixel noise only)")
+    else:
+        D, sigma_c = cal
+        S = -cov_x_independent @ (Jw.T @ D)  # d x / d c = -(J^T W J)^-1 J^T W dr/dc
+        cov_xc = S @ sigma_c @ S.T
+        cov_cal = G @ cov_xc @ G.T
+        cov_x_total = cov_x + cov_xc
+    binary = [v.camera.name for v in pb.views if v.c.binary]
+    if binary:
+        notes.append(f"silhouette views ({', '.join(binary)}): the interval takes their edge "
+                     f"quantisation as noise (docs/image_fit.md, 'Uncertainty', has how "
+                     f"often it holds)")
+    flags += list(solve_flags)
+    names = pb.cameras.names
+    view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
+                else float("nan") for n, rv in zip(names, resid, strict=True)}
+    flags += view_flags(pb.views, geometry, names, view_rms)
+    missing = []
+    for cam, line, view, g in zip(pb.cameras, [v.c for v in pb.views], pb.views, geometry,
+                                  strict=True):
+        missing += missing_in_view(cam, line, view, nodes, g["u"], g["r_n"], pb.s_nodes,
+                                   what="the rod model")[0]
+    s_out = np.linspace(0.0, pb.L, n_points)
+    p0, d0, _ = pb.pose(x)
+    units = pb.units
+    state = ImageFitState(sh.clamp_force.copy(), sh.clamp_moment.copy(), p0.copy(), d0.copy(),
+                          dict(zip(names, pb.sigma.tolist(), strict=True)))
+    return ImageFit(
+        tip_force=sh.tip_force, tip_moment=sh.tip_moment, covariance=cov_pix + cov_cal,
+        covariance_pixels=cov_pix, covariance_calibration=cov_cal,
+        covariance_independent=G @ cov_x_independent @ G.T,
+        clamp_force=sh.clamp_force, clamp_moment=sh.clamp_moment, clamp_position=p0,
+        clamp_direction=d0, parameters=pb.names,
+        parameter_covariance=cov_x_total * np.outer(units, units),
+        points=sh.positions(s_out), s=s_out,
+        view_residuals=dict(zip(names, resid, strict=True)), view_rms=view_rms,
+        pixel_noise=dict(zip(names, noise.tolist(), strict=True)),
+        inflation=dict(zip(names, inflation.tolist(), strict=True)),
+        chi2=float(r @ r), dof=int(len(r) - pb.k), nfev=pb.nfev, status=int(result.status),
+        message=str(result.message), flags=tuple(flags), notes=tuple(notes),
+        complete=not missing, missing=tuple(missing), shape=sh, state=state)
