@@ -109,12 +109,13 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
     # with the wrench); then the robust passes over every unknown, each with the views'
     # noise and correlation measured at the last optimum
-    passes = [(False, True)] + [(True, False)] * MAX_ROBUST_PASSES
+    passes = [("lm", True)] + [("trf", False)] * MAX_ROBUST_PASSES
     result = None
-    for robust, hold in passes:
+    for method, hold in passes:
+        robust = method == "trf"
         x_before = x
         try:
-            result = pb.fit(x, robust=robust, hold_clamp=hold)
+            result = pb.fit(x, hold_clamp=hold, method=method)
         except ValueError as exc:  # the forward model failed at a trial point
             raise DidNotConverge(f"image fit: {exc}") from exc
         if result.status <= 0 or pb.beyond_bound(result.x):

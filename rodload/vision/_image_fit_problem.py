@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
 
 from rodload._kirchhoff_model import KirchhoffShape, kirchhoff_shape, perpendicular_axes
 from rodload._kirchhoff_shooting import MAX_LOAD
@@ -29,7 +30,8 @@ from rodload.vision._view_residuals import ViewResiduals
 
 LOSS_SIGMAS = 3.0
 """Soft-L1 scale in units of a view's noise: residuals beyond are down-weighted (crossings,
-the rod's ends, a stray sample)."""
+the rod's ends, a stray sample). The loss is the samples' and the nodes' only
+(`_ImageProblem.robust_rows`): the tip's rows and the clamp prior's stay quadratic."""
 MAX_NFEV = 60
 """Model evaluations of one fit before it counts as not converged."""
 FIT_TOL = 1e-6
@@ -40,6 +42,9 @@ FIT_RTOL = 1e-7
 TIP_STD_PX = 0.5
 """[px] standard deviation of the tip's residual (the samples' run past the tip less
 `TIP_OFFSET_LOCAL_HALF_WIDTHS` local half-widths: 0.37 px RMS where measured)."""
+HIDDEN_REACH_PX = 2.0
+"""[px] a node within the rod's half-width and this of a blob may be hidden by it (as
+`_multiview._hidden`)."""
 TIP_OFFSET_LOCAL_HALF_WIDTHS = 0.71
 TIP_WIDTH_REACH_PX = 12.0
 """The samples run past the rod's projected tip by this many of the rod's local half-widths
@@ -84,6 +89,10 @@ class _ImageProblem:
         self.s_nodes = np.linspace(0.0, self.L, n_nodes + 1)
         self.views = [ViewResiduals(cam, line, True, FIT_STRIDE, ends="taper")
                       for cam, line in zip(cameras, lines, strict=True)]
+        # what may hide the rod in each view (the clamp's block, a mount: `blob_pixels`)
+        self.blobs = [(cKDTree(line.blob_pixels), (line.half_width if np.isfinite(
+            line.half_width) else 0.0) + HIDDEN_REACH_PX) if len(line.blob_pixels) else None
+            for line in lines]
         self.sigma = np.asarray(sigma, dtype=float)  # (n_views,) [px]
         self.nfev = 0
         self._key = None
@@ -168,6 +177,24 @@ class _ImageProblem:
         return sum(v.n_rows + len(self.s_nodes) for v in self.views) + (
             0 if self.fix_clamp else 5)
 
+    def robust_rows(self) -> np.ndarray:
+        """Which rows the robust loss applies to (n_rows,): the samples' and the nodes'.
+
+        Not the tip's row of each view nor the clamp prior's: each is one residual that
+        holds a direction the samples fix weakly (the rod's slide along itself, the clamp
+        pose), a Gaussian term by its stated standard deviation. Under the robust loss a
+        tip residual many standard deviations off costs little more than one of a few,
+        and the fit slides the rod along itself past its tip (seen: 13 px past it in both
+        views of a random rig, from a start 0.6 px off).
+        """
+        mask = np.ones(self.n_rows(), dtype=bool)
+        end = 0
+        for view in self.views:
+            end += view.n_rows + len(self.s_nodes)
+            mask[end - 1] = False  # the view's tip row, its last
+        mask[end:] = False  # the prior's rows
+        return mask
+
     def prior_rows(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The clamp prior's residuals (5,) and Jacobian (5, k); empty with ``fix_clamp``."""
         if self.fix_clamp:
@@ -191,10 +218,10 @@ class _ImageProblem:
             if not self.beyond_bound(x):
                 nodes, dnodes, sh = self.nodes(x)
                 res, jac, geometry = [], [], []
-                for view, sigma in zip(self.views, self.sigma, strict=True):
-                    g = view.geometry(nodes)
+                for v, view in enumerate(self.views):
+                    g = hidden_nodes(view.geometry(nodes), self.blobs[v])
                     geometry.append(g)
-                    bounded = bounded_ends(g, LOSS_SIGMAS * sigma)
+                    bounded = bounded_ends(g, LOSS_SIGMAS * self.sigma[v])
                     res.append(bounded["res"])
                     jac.append(view.jacobian(bounded, nodes, dnodes))
                 raw = (res, jac, sh, geometry)
@@ -210,31 +237,38 @@ class _ImageProblem:
         J = np.vstack([v * c[:, None] for v, c in zip(jac, scales, strict=True)] + [j_p])
         return r, J, sh, geometry
 
+    def view_rows(self, v: int, g: dict) -> np.ndarray:
+        """View v's residual rows from its raw geometry `g` [px] (hidden nodes, bounded ends)."""
+        return bounded_ends(hidden_nodes(g, self.blobs[v]), LOSS_SIGMAS * self.sigma[v])["res"]
+
     def fit(self, x0: np.ndarray, max_nfev: int = MAX_NFEV, robust: bool = True,
-            hold_clamp: bool = False):
-        """Least squares from x0, robust or plain.
+            hold_clamp: bool = False, method: str = "trf"):
+        """Least squares from x0, the samples' and nodes' rows under the soft-L1 loss.
 
-        Trust-region reflective with the soft-L1 loss over every unknown (`robust`), or
-        Levenberg-Marquardt on the plain squares (fewer steps from a distant start), over
-        every unknown or, with `hold_clamp`, the clamp wrench alone, the pose held at x0's
-        (no pose wandering off with the wrench while the start is far).
+        `robust` False: plain squares for every row. `method` "trf" (trust-region
+        reflective, `x_scale="jac"`) or "lm" (Levenberg-Marquardt: fewer steps from a
+        distant start); over every unknown or, with `hold_clamp`, the clamp wrench alone,
+        the pose held at x0's (no pose wandering off with the wrench while the start is
+        far). The loss enters as a plain sum of squares of transformed rows
+        (`_soft_l1_rows`), which either method minimises.
         """
-        if robust:
-            return least_squares(lambda x: self.evaluate(x)[0], x0,
-                                 jac=lambda x: self.evaluate(x)[1], max_nfev=max_nfev,
-                                 xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
-                                 method="trf", loss="soft_l1", f_scale=LOSS_SIGMAS,
-                                 x_scale="jac")
-
+        mask = self.robust_rows() if robust else np.zeros(self.n_rows(), dtype=bool)
         free = slice(0, self.k) if not hold_clamp else slice(0, 6)
 
         def full(w):
             return np.concatenate([w, x0[free.stop:]])
 
-        result = least_squares(lambda w: self.evaluate(full(w))[0], x0[free],
-                               jac=lambda w: self.evaluate(full(w))[1][:, free],
-                               max_nfev=max_nfev, xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL,
-                               method="lm")
+        def residuals(w):
+            return _soft_l1_rows(self.evaluate(full(w))[0], mask)[0]
+
+        def jacobian(w):
+            r, J = self.evaluate(full(w))[:2]
+            return J[:, free] * _soft_l1_rows(r, mask)[1][:, None]
+
+        options = {"x_scale": "jac"} if method == "trf" else {}
+        result = least_squares(residuals, x0[free], jac=jacobian, max_nfev=max_nfev,
+                               xtol=FIT_TOL, ftol=FIT_TOL, gtol=FIT_TOL, method=method,
+                               **options)
         result.x = full(result.x)
         return result
 
@@ -250,6 +284,34 @@ class _ImageProblem:
             c = float(d @ self.d_ref)
             x[9:11] = (self.axes @ d) / max(c, 1e-6)  # d ~ d_ref + a e_a + b e_b
         return x
+
+
+def hidden_nodes(g: dict, blob) -> dict:
+    """A view's geometry with the nodes that a blob may hide kept off the off-rod term.
+
+    `blob` is (a tree of the view's blob pixels, the reach [px]) or None. A node that
+    projects within the reach (the rod's half-width and HIDDEN_REACH_PX) of a blob, the
+    clamp's block or a mount, may lie behind it: its distance beyond the cover of the rod's
+    samples is no evidence against the curve (as the completeness check,
+    `_multiview.missing_in_view`, counts it hidden). Left in, the nodes of a rod end hidden
+    by the clamp's mount pull the model along itself out of the block (seen: 1.6 mm on a
+    random rig, 9 px past the tip in both views). Adds ``"hidden"`` (N,) bool.
+    """
+    hidden = np.zeros(len(g["over"]), dtype=bool)
+    if blob is not None:
+        tree, reach = blob
+        with np.errstate(invalid="ignore"):
+            d, _ = tree.query(np.nan_to_num(g["u"], nan=-1e9), k=1)
+        hidden = d <= reach
+    out = dict(g)
+    out["hidden"] = hidden
+    if not np.any(hidden & (g["over"] > 0)):
+        return out
+    n_samples = len(g["r_n"])
+    out["over"] = np.where(hidden, 0.0, g["over"])
+    out["res"] = g["res"].copy()
+    out["res"][n_samples:n_samples + len(hidden)] = out["over"]
+    return out
 
 
 def bounded_ends(g: dict, scale: float) -> dict:
@@ -285,7 +347,26 @@ def bounded_ends(g: dict, scale: float) -> dict:
     return out
 
 
-def _soft_l1_weights(r: np.ndarray) -> np.ndarray:
-    """The soft-L1 loss's Gauss-Newton weights rho'(z) of residuals r (in sigmas)."""
-    return 1.0 / np.sqrt(1.0 + (r / LOSS_SIGMAS) ** 2)
+def _soft_l1_weights(r: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """The soft-L1 loss's Gauss-Newton weights rho'(z) of residuals r (in sigmas).
+
+    1 for the rows outside `mask` (those the loss does not apply to), when given.
+    """
+    w = 1.0 / np.sqrt(1.0 + (r / LOSS_SIGMAS) ** 2)
+    return w if mask is None else np.where(mask, w, 1.0)
+
+
+def _soft_l1_rows(r: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows in `mask` under the soft-L1 loss as residuals of a plain sum of squares.
+
+    With z = (r / c)^2, c = LOSS_SIGMAS, the loss c^2 rho(z), rho(z) = 2 (sqrt(1 + z) - 1),
+    is the square of r~ = r sqrt(2 / (sqrt(1 + z) + 1)), whose slope dr~/dr =
+    sqrt((sqrt(1 + z) + 1) / 2) / sqrt(1 + z) scales the rows of the Jacobian (Gauss-Newton
+    on r~: the cost is scipy's ``loss="soft_l1"``, with its curvature always positive). Rows
+    outside `mask` are returned as they are (slope 1). Returns (r~, the slopes).
+    """
+    root = np.sqrt(1.0 + (r / LOSS_SIGMAS) ** 2)
+    out = np.where(mask, r * np.sqrt(2.0 / (root + 1.0)), r)
+    slope = np.where(mask, np.sqrt((root + 1.0) / 2.0) / root, 1.0)
+    return out, slope
 

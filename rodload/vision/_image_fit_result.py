@@ -21,12 +21,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from rodload._kirchhoff_model import KirchhoffShape
-from rodload.vision._image_checks import view_flags
+from rodload.vision._image_checks import (
+    CLUTTER_STRENGTH,
+    clutter,
+    view_flags,
+    within_rod_image,
+)
 from rodload.vision._image_fit_problem import (
     LOSS_SIGMAS,
     _ImageProblem,
     _soft_l1_weights,
-    bounded_ends,
 )
 from rodload.vision._multiview import missing_in_view
 from rodload.vision._sample_correlation import variance_inflation
@@ -199,8 +203,7 @@ def _calibration_sensitivity(pb: _ImageProblem, x: np.ndarray, nodes: np.ndarray
     `_view_residuals.calibration_jacobian` (as the curve fit's points' covariance has them),
     scaled as the fit's.
     """
-    calibration = calibration_jacobian(pb.cameras, pb.views, nodes, rows=lambda v, g:
-                                       bounded_ends(g, LOSS_SIGMAS * pb.sigma[v])["res"])
+    calibration = calibration_jacobian(pb.cameras, pb.views, nodes, rows=pb.view_rows)
     if calibration is None:
         return None
     D_views, cov = calibration
@@ -288,7 +291,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
     """The `ImageFit` at the optimum x; `solve_flags` are the solve's own doubts."""
     r, J, sh, geometry = pb.evaluate(x)
     noise, inflation, resid = _view_noise(pb, geometry)
-    w = _soft_l1_weights(r)
+    w = _soft_l1_weights(r, pb.robust_rows())
     Jw = J * np.sqrt(w)[:, None]
     info = Jw.T @ Jw
     cov_x_independent = np.linalg.pinv(info, hermitian=True)
@@ -316,13 +319,23 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
                      f"often it holds)")
     flags += list(solve_flags)
     names = pb.cameras.names
+    clutters = [clutter(view, g) for view, g in zip(pb.views, geometry, strict=True)]
+    kept = [rv[:len(junk)][~junk] for rv, junk in zip(resid, clutters, strict=True)]
     view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
-                else float("nan") for n, rv in zip(names, resid, strict=True)}
-    flags += view_flags(pb.views, geometry, names, view_rms)
+                else float("nan") for n, rv in zip(names, kept, strict=True)}
+    flags += view_flags(pb.views, geometry, names, view_rms, clutters)
+    for name, junk in zip(names, clutters, strict=True):
+        if np.any(junk):
+            notes.append(f"view {name!r}: {int(junk.sum())} weak centreline samples far off the "
+                         f"rod model taken as the background's (ridge strength below "
+                         f"{CLUTTER_STRENGTH} of the view's median)")
     missing = []
-    for cam, line, view, g in zip(pb.cameras, [v.c for v in pb.views], pb.views, geometry,
-                                  strict=True):
-        missing += missing_in_view(cam, line, view, nodes, g["u"], g["r_n"], pb.s_nodes,
+    for cam, view, g, junk in zip(pb.cameras, pb.views, geometry, clutters, strict=True):
+        # the samples off the model that are not a stretch of rod it misses: the
+        # background's clutter, and those within the model rod's image (a hairpin's blob)
+        seen = junk | within_rod_image(view, g)
+        missing += missing_in_view(cam, view.c, view, nodes, g["u"],
+                                   np.where(seen, 0.0, g["r_n"]), pb.s_nodes,
                                    what="the rod model")[0]
     s_out = np.linspace(0.0, pb.L, n_points)
     p0, d0, _ = pb.pose(x)
