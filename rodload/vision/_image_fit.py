@@ -44,8 +44,9 @@ CLAMP_POSITION_STD = 0.5e-3
 """[m] default standard deviation of the given clamp position per coordinate (the prior)."""
 CLAMP_ANGLE_STD = math.radians(1.0)
 """[rad] default standard deviation of the given clamp direction per tilt axis (the prior)."""
-MAX_ROBUST_PASSES = 5
-"""Robust passes of the fit at most (each from the last's optimum, the noise re-measured)."""
+MAX_ROBUST_PASSES = 8
+"""Robust passes of the fit at most (each from the last's optimum, the noise re-measured):
+on random rigs a fit whose views' weights creep settles in 6 or 7."""
 PASS_MOVE = 0.1
 """A robust pass that moves every unknown by less than this many standard deviations ends
 the fit."""
