@@ -175,7 +175,7 @@ def test_the_section_states_f1_and_the_counts(small_store):
     summary = study.summarise(data)
     lines = study.results(data, summary, study.tables(data))
     text = "\n".join(lines)
-    assert "f1 = 13.17 1/s unloaded" in text
+    assert "f1 = 13.2 1/s unloaded" in text  # 13.17 printed to 3 digits (PRINTED_DIGITS)
     assert "Frames per load: 4 at 15 fps" in text
     assert "| sine-0.3 | 0.3 |" in text
 

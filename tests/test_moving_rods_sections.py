@@ -89,7 +89,7 @@ def test_the_stepped_group_is_summarised_with_its_own_f1(stepped_store):
     tables = study.tables(data)
     assert {t["rod_sections"] for t in tables["moving_rods"]} == {3}
     text = "\n".join(study.discussion(data, summary))
-    assert f"On the rod of 3 sections (f1 = {f1:.4g} 1/s" in text
+    assert f"On the rod of 3 sections (f1 = {f1:.3g} 1/s" in text  # printed to 3 digits
     assert "kirchhoff at f / f1 = " in text
     lines = "\n".join(study.results(data, summary, tables))
     assert "The stepped group, the rod of 3 sections" in lines
