@@ -217,6 +217,37 @@ def _capsule_hits(o: np.ndarray, u: tuple, a: tuple, axis: tuple, length: np.nda
     return np.where(lam > 0, lam, np.inf)
 
 
+RAY_CHUNK = 2048
+"""Pixels whose subsample rays are made at a time (each pixel's rays do not depend on the
+others: the chunk only keeps the temporaries in cache)."""
+
+PAIR_CHUNK = 32768
+"""(subsample, segment) pairs intersected at a time: the capsule test's dozens of temporary
+arrays then stay in the processor's cache (each pair's result does not depend on the chunk)."""
+
+
+def _pair_hits(o: np.ndarray, rays: np.ndarray, sub: np.ndarray, segq: np.ndarray,
+               dense: np.ndarray, seg_axis: np.ndarray, seg_len: np.ndarray,
+               radius) -> np.ndarray:
+    """`_capsule_hits` of each pair (ray rays[sub[i]], segment segq[i]), shape (q,) [m].
+
+    rays (n, 3) unit directions; dense (m + 1, 3) the segments' starts [m]; seg_axis (m, 3)
+    unit directions; seg_len (m,) [m]; radius one [m] or one a dense point (m + 1,), each
+    capsule taking the mean of its ends'.
+    """
+    rays_t, dense_t, axis_t = (np.ascontiguousarray(a.T) for a in (rays, dense, seg_axis))
+    seg_radius = None if isinstance(radius, float) else 0.5 * (radius[:-1] + radius[1:])
+    lam = np.empty(len(sub))
+    for start in range(0, len(sub), PAIR_CHUNK):
+        part = slice(start, start + PAIR_CHUNK)
+        sq = segq[part]
+        lam[part] = _capsule_hits(o, tuple(np.take(rays_t, sub[part], axis=1)),
+                                  tuple(np.take(dense_t, sq, axis=1)),
+                                  tuple(np.take(axis_t, sq, axis=1)), seg_len[sq],
+                                  radius if seg_radius is None else seg_radius[sq])
+    return lam
+
+
 def _box_hits(o: np.ndarray, u: np.ndarray, lo: np.ndarray, hi: np.ndarray):
     """Slab intersection of rays o + lam u with an axis-aligned box: (lam (m,), normal (m, 3))."""
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -351,7 +382,8 @@ def _radiance(camera: Camera, centerline, radius, options: RenderOptions | None)
     s = options.supersampling
     ns = s * s
     pixels = np.stack([pixel_ids % w, pixel_ids // w], axis=1).astype(float)
-    rays = _subsample_rays(camera, pixels, s)  # (p, ns, 3)
+    rays = np.concatenate([_subsample_rays(camera, pixels[i:i + RAY_CHUNK], s)  # (p, ns, 3)
+                           for i in range(0, len(pixels), RAY_CHUNK)])
     o = camera.center
     # every (pair, subsample): the ray of that subsample of the pair's pixel, and the segment
     sub = (pair_pixel[:, None] * ns + np.arange(ns)[None, :]).ravel()
@@ -360,10 +392,7 @@ def _radiance(camera: Camera, centerline, radius, options: RenderOptions | None)
     seg_axis = dense[1:] - dense[:-1]
     seg_len = np.sqrt(np.einsum("ij,ij->i", seg_axis, seg_axis))
     seg_axis /= seg_len[:, None]
-    u = tuple(flat[sub, k] for k in range(3))
-    seg_radius = radius if isinstance(radius, float) else 0.5 * (radius[:-1] + radius[1:])[segq]
-    lam = _capsule_hits(o, u, tuple(dense[segq, k] for k in range(3)),
-                        tuple(seg_axis[segq, k] for k in range(3)), seg_len[segq], seg_radius)
+    lam = _pair_hits(o, flat, sub, segq, dense, seg_axis, seg_len, radius)
     best = np.full(len(flat), np.inf)
     np.minimum.at(best, sub, lam)
     # the segment giving the nearest hit of each subsample (self-occlusion)
