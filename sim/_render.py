@@ -413,7 +413,10 @@ def _radiance(camera: Camera, centerline, radius, options: RenderOptions | None)
         lo = np.array([-options.clamp_size[0], -options.clamp_size[1] / 2,
                        -options.clamp_size[2] / 2])
         hi = np.array([0.0, options.clamp_size[1] / 2, options.clamp_size[2] / 2])
-        lam_c, n_c = _box_hits(o, flat, lo, hi)
+        boxes = [_box_hits(o, flat[i:i + PAIR_CHUNK], lo, hi)
+                 for i in range(0, len(flat), PAIR_CHUNK)]  # chunked as the capsules
+        lam_c = np.concatenate([lam for lam, _ in boxes])
+        n_c = np.concatenate([normal for _, normal in boxes])
         front = lam_c < best
         cos_c = -np.einsum("ij,ij->i", n_c[front], flat[front])
         value[front] = 1.0 if options.silhouette else _shade(cos_c, options.clamp_albedo,

@@ -1,7 +1,8 @@
 """The rod's radiance does not depend on how its rays and (ray, segment) pairs are chunked.
 
 `sim._render` makes the subsample rays `RAY_CHUNK` pixels at a time and intersects the
-capsules `PAIR_CHUNK` pairs at a time only to keep its temporaries in cache: every chunking
+capsules (and the clamp's box) `PAIR_CHUNK` pairs (rays) at a time only to keep its
+temporaries in cache: every chunking
 must give the same image, bit for bit (uniform and tapered radius, the clamp's box, the
 silhouette), including chunks that split one pixel's pairs.
 """
