@@ -123,7 +123,7 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
             raise DidNotConverge(f"image fit did not converge after {pb.nfev} evaluations "
                                  f"({result.message})")
         x = result.x
-        _, _, _, geometry = pb.evaluate(x)
+        _, _, _, geometry = pb.evaluate(x, jacobian=False)
         noise, inflation, _ = _view_noise(pb, geometry)
         sigma = noise * np.sqrt(inflation)
         if not np.all(np.isfinite(sigma) & (sigma > 0)):

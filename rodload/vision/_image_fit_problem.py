@@ -205,37 +205,48 @@ class _ImageProblem:
         jac[np.arange(5), 6 + np.arange(5)] = w
         return w * x[6:11], jac
 
-    def evaluate(self, x: np.ndarray):
+    def evaluate(self, x: np.ndarray, jacobian: bool = True):
         """Weighted residuals and Jacobian at x, and the views' geometry.
 
         The samples where the weight ramps at the curve's ends by `bounded_ends`; the
         views' geometry as `ViewResiduals.geometry` has it (the checks' and the noise's).
-        The forward model is kept for the last x: a new sigma costs no integration.
+        The forward model and the views' rows are kept for the last x: a new sigma costs no
+        integration. With `jacobian` False the Jacobian is neither formed nor returned
+        (None): a trial step the solver rejects needs only the residuals; it is formed
+        when next asked at the same x.
         """
         key = x.tobytes() + self.sigma.tobytes()  # the ends' samples are bounded in sigmas
         if key != self._key:
             raw = None
             if not self.beyond_bound(x):
                 nodes, dnodes, sh = self.nodes(x)
-                res, jac, geometry = [], [], []
+                res, bounded_views, geometry = [], [], []
                 for v, view in enumerate(self.views):
                     g = hidden_nodes(view.geometry(nodes), self.blobs[v])
                     geometry.append(g)
                     bounded = bounded_ends(g, LOSS_SIGMAS * self.sigma[v])
+                    bounded_views.append(bounded)
                     res.append(bounded["res"])
-                    jac.append(view.jacobian(bounded, nodes, dnodes))
-                raw = (res, jac, sh, geometry)
+                raw = {"res": res, "bounded": bounded_views, "nodes": nodes,
+                       "dnodes": dnodes, "shape": sh, "geometry": geometry, "jac": None}
             self._key, self._value = key, raw
         if self._value is None:
             n = self.n_rows()
-            return np.full(n, 1e8), np.zeros((n, self.k)), None, None
-        res, jac, sh, geometry = self._value
+            return (np.full(n, 1e8), np.zeros((n, self.k)) if jacobian else None, None,
+                    None)
+        raw = self._value
         scales = [self.row_scale(view, sig)
                   for view, sig in zip(self.views, self.sigma, strict=True)]
         r_p, j_p = self.prior_rows(x)
-        r = np.concatenate([v * c for v, c in zip(res, scales, strict=True)] + [r_p])
-        J = np.vstack([v * c[:, None] for v, c in zip(jac, scales, strict=True)] + [j_p])
-        return r, J, sh, geometry
+        r = np.concatenate([v * c for v, c in zip(raw["res"], scales, strict=True)] + [r_p])
+        if not jacobian:
+            return r, None, raw["shape"], raw["geometry"]
+        if raw["jac"] is None:
+            raw["jac"] = [view.jacobian(bounded, raw["nodes"], raw["dnodes"])
+                          for view, bounded in zip(self.views, raw["bounded"], strict=True)]
+        J = np.vstack([v * c[:, None] for v, c in zip(raw["jac"], scales, strict=True)]
+                      + [j_p])
+        return r, J, raw["shape"], raw["geometry"]
 
     def view_rows(self, v: int, g: dict) -> np.ndarray:
         """View v's residual rows from its raw geometry `g` [px] (hidden nodes, bounded ends)."""
@@ -259,7 +270,7 @@ class _ImageProblem:
             return np.concatenate([w, x0[free.stop:]])
 
         def residuals(w):
-            return _soft_l1_rows(self.evaluate(full(w))[0], mask)[0]
+            return _soft_l1_rows(self.evaluate(full(w), jacobian=False)[0], mask)[0]
 
         def jacobian(w):
             r, J = self.evaluate(full(w))[:2]
