@@ -134,9 +134,10 @@ class _ImageProblem:
         """Whether x's clamp wrench is beyond the shooting's `MAX_LOAD` (not integrated)."""
         return float(np.linalg.norm(x[0:3]) + np.linalg.norm(x[3:6])) > MAX_LOAD
 
-    def shape(self, x: np.ndarray, sensitivities: bool = True) -> KirchhoffShape:
-        """The forward model at x."""
-        p0, d0, _ = self.pose(x)
+    def shape(self, x: np.ndarray, sensitivities: bool = True,
+              pose: tuple | None = None) -> KirchhoffShape:
+        """The forward model at x; `pose` is x's `pose`, when already at hand."""
+        p0, d0, _ = self.pose(x) if pose is None else pose
         self.nfev += 1
         return kirchhoff_shape(self.rod, x[0:3] * self.force_unit, x[3:6] * self.moment_unit,
                                self.g, clamp_position=p0, clamp_direction=d0,
@@ -156,12 +157,13 @@ class _ImageProblem:
 
     def _integrated_nodes(self, x: np.ndarray):
         """`nodes`, computed: the forward model and its sensitivities at x."""
-        sh = self.shape(x)
+        pose = self.pose(x)
+        sh = self.shape(x, pose=pose)
         nodes, dp = sh.positions_and_jacobian(self.s_nodes)  # (N, 3), (N, 3, 8) [m, m/SI]
         jac = np.empty((len(nodes), 3, self.k))
         jac[:, :, 0:6] = dp[:, :, 0:6] * self.units[0:6]
         if not self.fix_clamp:
-            _, _, tilt = self.pose(x)
+            tilt = pose[2]
             jac[:, :, 6:9] = self.L * np.eye(3)
             jac[:, :, 9:11] = dp[:, :, 6:8] @ tilt.T
         return nodes, jac, sh

@@ -262,16 +262,20 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
     n_blocks, k = len(blocks), Jw.shape[1]
     if n_blocks <= k + 1:
         return cov_x
-    scores = []
-    for rows in blocks:
-        # each block's residuals as if it had been left out of the fit (the jackknife's
-        # (I - H_bb)^-1 r_b, H_bb its block of the hat matrix): what the fit absorbed of
-        # the block's error is given back
-        jb = Jw[rows]
-        h = jb @ cov_x @ jb.T
-        rb = np.linalg.solve(np.eye(len(rows)) - h, rw[rows])
-        scores.append(jb.T @ rb)
-    scores = np.array(scores)
+    # each block's residuals as if it had been left out of the fit (the jackknife's
+    # (I - H_bb)^-1 r_b, H_bb its block of the hat matrix): what the fit absorbed of the
+    # block's error is given back; the blocks of one size at once, (B, n, k) stacked
+    scores = np.empty((n_blocks, k))
+    by_size: dict[int, list[int]] = {}
+    for b, rows in enumerate(blocks):
+        by_size.setdefault(len(rows), []).append(b)
+    for n, members in by_size.items():
+        rows = np.array([blocks[b] for b in members])  # (B, n)
+        jb = Jw[rows]  # (B, n, k)
+        h = jb @ cov_x @ jb.transpose(0, 2, 1)
+        rb = np.linalg.solve(np.eye(n) - h, rw[rows][:, :, None])[:, :, 0]
+        for i, b in enumerate(members):
+            scores[b] = jb[i].T @ rb[i]
     meat = scores.T @ scores * ((n_blocks - 1) / n_blocks)
     meat += Jw[prior].T @ Jw[prior]
     sandwich = cov_x @ meat @ cov_x
