@@ -3,7 +3,8 @@
 Known answer: the residuals and Jacobian of a problem asked first for the residuals alone,
 then for both, then again after a change of the views' sigma, are exactly (bit for bit)
 those of a fresh problem asked for both at once with that sigma; a residual-only call
-returns no Jacobian. The paper rig's shape, seeded sensor noise, the true cameras.
+returns no Jacobian; the clamp wrench's columns alone are the whole Jacobian's first six.
+The paper rig's shape, seeded sensor noise, the true cameras.
 """
 
 import numpy as np
@@ -76,3 +77,16 @@ def test_a_residual_only_call_then_the_jacobian_equal_the_eager_evaluation(views
     print("rows of view 0 moved by the new sigma's bound:", ramp.sum(), "of", n0)
     assert 0 < ramp.sum() <= 6  # measured 3: the samples in the taper at the ends
     assert lazy.nfev == 1  # one integration for every call at this x
+
+
+def test_the_wrenchs_columns_alone_are_those_of_the_whole_jacobian(views):
+    # the held-pose pass asks for the clamp wrench's 6 columns: exactly the first 6 of the
+    # whole Jacobian, and the whole one asked next at the same x is formed anew
+    lazy = _problem(views, [0.1, 0.12])
+    x = _start(lazy)
+    _, J6, _, _ = lazy.evaluate(x, columns=6)
+    _, J, _, _ = _problem(views, [0.1, 0.12]).evaluate(x)
+    assert J6.shape == (lazy.n_rows(), 6)
+    assert np.array_equal(J6, J[:, :6])
+    assert np.array_equal(lazy.evaluate(x)[1], J)
+    assert np.array_equal(lazy.evaluate(x, columns=6)[1], J[:, :6])  # sliced from the whole

@@ -207,7 +207,7 @@ class _ImageProblem:
         jac[np.arange(5), 6 + np.arange(5)] = w
         return w * x[6:11], jac
 
-    def evaluate(self, x: np.ndarray, jacobian: bool = True):
+    def evaluate(self, x: np.ndarray, jacobian: bool = True, columns: int | None = None):
         """Weighted residuals and Jacobian at x, and the views' geometry.
 
         The samples where the weight ramps at the curve's ends by `bounded_ends`; the
@@ -215,7 +215,8 @@ class _ImageProblem:
         The forward model and the views' rows are kept for the last x: a new sigma costs no
         integration. With `jacobian` False the Jacobian is neither formed nor returned
         (None): a trial step the solver rejects needs only the residuals; it is formed
-        when next asked at the same x.
+        when next asked at the same x. `columns`: the Jacobian's first columns only (the
+        clamp wrench's 6 while the pose is held), shape (n_rows, columns); default all k.
         """
         key = x.tobytes() + self.sigma.tobytes()  # the ends' samples are bounded in sigmas
         if key != self._key:
@@ -243,11 +244,16 @@ class _ImageProblem:
         r = np.concatenate([v * c for v, c in zip(raw["res"], scales, strict=True)] + [r_p])
         if not jacobian:
             return r, None, raw["shape"], raw["geometry"]
-        if raw["jac"] is None:
-            raw["jac"] = [view.jacobian(bounded, raw["nodes"], raw["dnodes"])
-                          for view, bounded in zip(self.views, raw["bounded"], strict=True)]
-        J = np.vstack([v * c[:, None] for v, c in zip(raw["jac"], scales, strict=True)]
-                      + [j_p])
+        cols = self.k if columns is None else columns
+        if raw["jac"] is None or raw["jac"][0] < cols:
+            # each column is that of the whole Jacobian: the views' rows are linear in the
+            # nodes' derivatives column by column
+            dnodes = raw["dnodes"][:, :, :cols]
+            raw["jac"] = (cols, [view.jacobian(bounded, raw["nodes"], dnodes)
+                                 for view, bounded in zip(self.views, raw["bounded"],
+                                                          strict=True)])
+        J = np.vstack([v[:, :cols] * c[:, None]
+                       for v, c in zip(raw["jac"][1], scales, strict=True)] + [j_p[:, :cols]])
         return r, J, raw["shape"], raw["geometry"]
 
     def view_rows(self, v: int, g: dict) -> np.ndarray:
@@ -275,7 +281,7 @@ class _ImageProblem:
             return _soft_l1_rows(self.evaluate(full(w), jacobian=False)[0], mask)[0]
 
         def jacobian(w):
-            r, J = self.evaluate(full(w))[:2]
+            r, J = self.evaluate(full(w), columns=free.stop)[:2]
             return J[:, free] * _soft_l1_rows(r, mask)[1][:, None]
 
         options = {"x_scale": "jac"} if method == "trf" else {}
