@@ -134,9 +134,10 @@ class _ImageProblem:
         """Whether x's clamp wrench is beyond the shooting's `MAX_LOAD` (not integrated)."""
         return float(np.linalg.norm(x[0:3]) + np.linalg.norm(x[3:6])) > MAX_LOAD
 
-    def shape(self, x: np.ndarray, sensitivities: bool = True) -> KirchhoffShape:
-        """The forward model at x."""
-        p0, d0, _ = self.pose(x)
+    def shape(self, x: np.ndarray, sensitivities: bool = True,
+              pose: tuple | None = None) -> KirchhoffShape:
+        """The forward model at x; `pose` is x's `pose`, when already at hand."""
+        p0, d0, _ = self.pose(x) if pose is None else pose
         self.nfev += 1
         return kirchhoff_shape(self.rod, x[0:3] * self.force_unit, x[3:6] * self.moment_unit,
                                self.g, clamp_position=p0, clamp_direction=d0,
@@ -156,12 +157,13 @@ class _ImageProblem:
 
     def _integrated_nodes(self, x: np.ndarray):
         """`nodes`, computed: the forward model and its sensitivities at x."""
-        sh = self.shape(x)
+        pose = self.pose(x)
+        sh = self.shape(x, pose=pose)
         nodes, dp = sh.positions_and_jacobian(self.s_nodes)  # (N, 3), (N, 3, 8) [m, m/SI]
         jac = np.empty((len(nodes), 3, self.k))
         jac[:, :, 0:6] = dp[:, :, 0:6] * self.units[0:6]
         if not self.fix_clamp:
-            _, _, tilt = self.pose(x)
+            tilt = pose[2]
             jac[:, :, 6:9] = self.L * np.eye(3)
             jac[:, :, 9:11] = dp[:, :, 6:8] @ tilt.T
         return nodes, jac, sh
@@ -205,37 +207,54 @@ class _ImageProblem:
         jac[np.arange(5), 6 + np.arange(5)] = w
         return w * x[6:11], jac
 
-    def evaluate(self, x: np.ndarray):
+    def evaluate(self, x: np.ndarray, jacobian: bool = True, columns: int | None = None):
         """Weighted residuals and Jacobian at x, and the views' geometry.
 
         The samples where the weight ramps at the curve's ends by `bounded_ends`; the
         views' geometry as `ViewResiduals.geometry` has it (the checks' and the noise's).
-        The forward model is kept for the last x: a new sigma costs no integration.
+        The forward model and the views' rows are kept for the last x: a new sigma costs no
+        integration. With `jacobian` False the Jacobian is neither formed nor returned
+        (None): a trial step the solver rejects needs only the residuals; it is formed
+        when next asked at the same x. `columns`: the Jacobian's first columns only (the
+        clamp wrench's 6 while the pose is held), shape (n_rows, columns); default all k.
         """
         key = x.tobytes() + self.sigma.tobytes()  # the ends' samples are bounded in sigmas
         if key != self._key:
             raw = None
             if not self.beyond_bound(x):
                 nodes, dnodes, sh = self.nodes(x)
-                res, jac, geometry = [], [], []
+                res, bounded_views, geometry = [], [], []
                 for v, view in enumerate(self.views):
                     g = hidden_nodes(view.geometry(nodes), self.blobs[v])
                     geometry.append(g)
                     bounded = bounded_ends(g, LOSS_SIGMAS * self.sigma[v])
+                    bounded_views.append(bounded)
                     res.append(bounded["res"])
-                    jac.append(view.jacobian(bounded, nodes, dnodes))
-                raw = (res, jac, sh, geometry)
+                raw = {"res": res, "bounded": bounded_views, "nodes": nodes,
+                       "dnodes": dnodes, "shape": sh, "geometry": geometry, "jac": None}
             self._key, self._value = key, raw
         if self._value is None:
             n = self.n_rows()
-            return np.full(n, 1e8), np.zeros((n, self.k)), None, None
-        res, jac, sh, geometry = self._value
+            return (np.full(n, 1e8), np.zeros((n, self.k)) if jacobian else None, None,
+                    None)
+        raw = self._value
         scales = [self.row_scale(view, sig)
                   for view, sig in zip(self.views, self.sigma, strict=True)]
         r_p, j_p = self.prior_rows(x)
-        r = np.concatenate([v * c for v, c in zip(res, scales, strict=True)] + [r_p])
-        J = np.vstack([v * c[:, None] for v, c in zip(jac, scales, strict=True)] + [j_p])
-        return r, J, sh, geometry
+        r = np.concatenate([v * c for v, c in zip(raw["res"], scales, strict=True)] + [r_p])
+        if not jacobian:
+            return r, None, raw["shape"], raw["geometry"]
+        cols = self.k if columns is None else columns
+        if raw["jac"] is None or raw["jac"][0] < cols:
+            # each column is that of the whole Jacobian: the views' rows are linear in the
+            # nodes' derivatives column by column
+            dnodes = raw["dnodes"][:, :, :cols]
+            raw["jac"] = (cols, [view.jacobian(bounded, raw["nodes"], dnodes)
+                                 for view, bounded in zip(self.views, raw["bounded"],
+                                                          strict=True)])
+        J = np.vstack([v[:, :cols] * c[:, None]
+                       for v, c in zip(raw["jac"][1], scales, strict=True)] + [j_p[:, :cols]])
+        return r, J, raw["shape"], raw["geometry"]
 
     def view_rows(self, v: int, g: dict) -> np.ndarray:
         """View v's residual rows from its raw geometry `g` [px] (hidden nodes, bounded ends)."""
@@ -259,10 +278,10 @@ class _ImageProblem:
             return np.concatenate([w, x0[free.stop:]])
 
         def residuals(w):
-            return _soft_l1_rows(self.evaluate(full(w))[0], mask)[0]
+            return _soft_l1_rows(self.evaluate(full(w), jacobian=False)[0], mask)[0]
 
         def jacobian(w):
-            r, J = self.evaluate(full(w))[:2]
+            r, J = self.evaluate(full(w), columns=free.stop)[:2]
             return J[:, free] * _soft_l1_rows(r, mask)[1][:, None]
 
         options = {"x_scale": "jac"} if method == "trf" else {}
