@@ -259,7 +259,7 @@ def _board_radiance(camera: Camera, board: BoardSpec, pose, options=None):
 
 def _subsamples(c: np.ndarray, d_dx: np.ndarray, d_dy: np.ndarray, ox: np.ndarray,
                 oy: np.ndarray) -> np.ndarray:
-    """c + d_dx ox + d_dy oy, shape (n, s * s): a board coordinate at each pixel's subsamples.
+    """The board coordinate c + d_dx ox + d_dy oy at each pixel's subsamples, shape (n, s * s).
 
     `c`, `d_dx`, `d_dy` (n,) per pixel, `ox`, `oy` (s * s,) the subsample offsets [px]; the
     sums in that order, in two buffers (the arrays are millions of numbers at full

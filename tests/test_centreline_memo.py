@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from rodload import load_rod
-from rodload.vision import _centreline
-from rodload.vision import centreline_from_image
+from rodload.vision import _centreline, centreline_from_image
 
 sim = pytest.importorskip("sim")
 
