@@ -5,7 +5,8 @@
     python3 dev.py test     # the test suite
     python3 dev.py rodload ARGS...   # any other command of the command line
 
-The environment lives in .venv/ and is rebuilt when pyproject.toml changes.
+The environment lives in .venv/ and is rebuilt when pyproject.toml or constraints.txt changes;
+constraints.txt pins the numerical libraries to the versions the committed report was made with.
 """
 
 import hashlib
@@ -22,7 +23,8 @@ STAMP = VENV / ".installed"
 
 
 def ensure_environment() -> None:
-    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
+    want = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()
+                          + (ROOT / "constraints.txt").read_bytes()).hexdigest()
     if STAMP.exists() and STAMP.read_text() == want:
         return
     if not (BIN / "python").exists():
@@ -33,7 +35,8 @@ def ensure_environment() -> None:
            "--progress-bar", "on"]
     print("dev.py: installing rodload with its test and simulation extras (a few minutes the "
           "first time; pip's progress follows)", flush=True)
-    subprocess.run([*pip, "-e", f"{ROOT}[test]"], check=True)
+    subprocess.run([*pip, "-c", str(ROOT / "constraints.txt"), "-e", f"{ROOT}[test]"],
+                   check=True)
     STAMP.write_text(want)
 
 
