@@ -7,9 +7,10 @@ views' weighted residuals and their analytic Jacobian, the clamp prior:
 `rodload.vision._image_fit_result`). The given clamp pose enters as a prior of a stated
 tolerance (a laboratory knows its clamp to about 0.5 mm and 1 degree), or is held fixed.
 `scipy.optimize.least_squares` minimises the sum: a plain Levenberg-Marquardt pass over the
-wrench alone, then trust-region-reflective passes with the soft-L1 loss over every unknown,
-each view's noise and correlation re-measured after each. The problem's and the result's
-names are importable from here too.
+wrench alone, then trust-region-reflective passes with the soft-L1 loss over every unknown:
+the first with the views weighed alike, the others with each view's noise and correlation
+measured at its optimum and held (two-step weighted least squares, `_held_weights`). The
+problem's and the result's names are importable from here too.
 
 References
 ----------
@@ -45,8 +46,8 @@ CLAMP_POSITION_STD = 0.5e-3
 CLAMP_ANGLE_STD = math.radians(1.0)
 """[rad] default standard deviation of the given clamp direction per tilt axis (the prior)."""
 MAX_ROBUST_PASSES = 8
-"""Robust passes of the fit at most (each from the last's optimum, the noise re-measured):
-on random rigs a fit whose views' weights creep settles in 6 or 7."""
+"""Robust passes of the fit at most, each from the last's optimum: the first with the views
+weighed alike, the others at the weights measured after it (`_held_weights`)."""
 PASS_MOVE = 0.1
 """A robust pass that moves every unknown by less than this many standard deviations ends
 the fit."""
@@ -100,18 +101,22 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     d_ref = np.asarray(clamp_direction, dtype=float)
     d_ref = d_ref / np.linalg.norm(d_ref)
     sigma0 = np.array([start.sigma.get(c.name, 0.1) for c in cameras], dtype=float)
+    # the first stage weighs every view alike (the start's median noise): its optimum
+    # measures each view's noise and correlation, which are then held (`_held_weights`)
     pb = _ImageProblem(cameras, lines, rod, g, p_ref, d_ref, fix_clamp=fix_clamp,
-                       prior=tuple(clamp_std), extensible=extensible, sigma=sigma0)
+                       prior=tuple(clamp_std), extensible=extensible,
+                       sigma=np.full(len(sigma0), float(np.median(sigma0))))
     x = pb.pack(start.clamp_force, start.clamp_moment, start.clamp_position,
                 start.clamp_direction)
     pb.set_tip_offsets(x)
     # plain least squares converge in a few steps where the robust loss's re-weighting
     # takes many: a first pass of them over the wrench alone, the clamp held at the
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
-    # with the wrench); then the robust passes over every unknown, each with the views'
-    # noise and correlation measured at the last optimum
+    # with the wrench); then the robust passes over every unknown, the first with the
+    # views weighed alike, the others with each view's weight measured after it
     passes = [("lm", True)] + [("trf", False)] * MAX_ROBUST_PASSES
     result = None
+    held = False
     for method, hold in passes:
         robust = method == "trf"
         x_before = x
@@ -123,30 +128,47 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
             raise DidNotConverge(f"image fit did not converge after {pb.nfev} evaluations "
                                  f"({result.message})")
         x = result.x
-        _, _, _, geometry = pb.evaluate(x, jacobian=False)
-        noise, inflation, _ = _view_noise(pb, geometry)
-        sigma = noise * np.sqrt(inflation)
-        if not np.all(np.isfinite(sigma) & (sigma > 0)):
-            raise DidNotConverge("image fit: a view has no residuals to estimate its noise "
-                                 "from (the model curve lies off the rod in it)")
-        # done when a robust pass moved no unknown by more than PASS_MOVE of its standard
-        # deviation (a trust-region pass can stop early in the valley of the rod's slide
-        # along itself; the next starts from where it stopped) and the views' relative
-        # weights held (a common scale leaves the optimum where it is)
-        ratio = sigma / pb.sigma
-        pb.sigma = sigma
         if not robust:
             continue
+        if not held:
+            _, _, _, geometry = pb.evaluate(x, jacobian=False)
+            pb.sigma = _held_weights(pb, geometry)
+            held = True
+            continue
+        # done when a pass at the held weights moved no unknown by more than PASS_MOVE of
+        # its standard deviation (a trust-region pass can stop early in the valley of the
+        # rod's slide along itself; the next starts from where it stopped)
         moved = np.abs(x - x_before) / np.sqrt(np.maximum(np.diagonal(
             np.linalg.pinv(result.jac.T @ result.jac, hermitian=True)), 1e-300))
-        if np.ptp(ratio) <= 0.1 * np.mean(ratio) and moved.max() < PASS_MOVE:
+        if moved.max() < PASS_MOVE:
             settled = True
             break
     else:
         settled = False
     solve_flags = () if settled else (
         f"the image fit did not settle: its last robust pass (of {MAX_ROBUST_PASSES}) still "
-        f"moved an unknown by {PASS_MOVE} of its standard deviation or more, or the views' "
-        f"weights by a tenth",)
+        f"moved an unknown by {PASS_MOVE} of its standard deviation or more",)
     return _summarise(pb, x, result, n_points, solve_flags)
 
+
+def _held_weights(pb: _ImageProblem, geometry: list[dict]) -> np.ndarray:
+    """Each view's effective noise [px] (n_views,) at the first stage's optimum, to be held.
+
+    The noise (robust scale of the residuals) times the square root of the variance
+    inflation (their correlation along the rod), measured once, at the optimum of the
+    views weighed alike, and held through the later passes: two-step feasible weighted
+    least squares. Re-measured after every pass (iterated to a joint fixed point of the
+    wrench and the weights) a view's misfit of the model, smooth along the rod, enters its
+    measured correlation as if it were noise; its weight falls, the fit lets it misfit
+    further, and the fixed point runs off (on random rigs a view's inflation grew from 1.4
+    to 39 and from 19 to 37 over the passes, one view abandoned at 10 px of sigma). Any
+    held weights leave the fit consistent; these are near the inverse noise variances
+    where the model fits, and the covariance takes the noise measured at the final optimum
+    against them (`_image_fit_result._summarise`).
+    """
+    noise, inflation, _ = _view_noise(pb, geometry)
+    sigma = noise * np.sqrt(inflation)
+    if not np.all(np.isfinite(sigma) & (sigma > 0)):
+        raise DidNotConverge("image fit: a view has no residuals to estimate its noise "
+                             "from (the model curve lies off the rod in it)")
+    return sigma

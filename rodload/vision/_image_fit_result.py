@@ -227,7 +227,8 @@ def _tip_jacobian(pb: _ImageProblem, sh: KirchhoffShape, x: np.ndarray) -> np.nd
 
 
 def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray,
-                         Jw: np.ndarray, cov_x: np.ndarray) -> np.ndarray:
+                         Jw: np.ndarray, cov_x: np.ndarray,
+                         bread: np.ndarray | None = None) -> np.ndarray:
     """The parameters' covariance that also holds for errors correlated along the rod.
 
     The model-based covariance (J^T W J)^-1 takes the samples' errors as independent with
@@ -242,7 +243,10 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
     which gives back what the fit absorbed of a block's error). The result is the larger
     of the two covariances
     in every direction (the sandwich's eigenvalues relative to the model's, clipped at 1),
-    so that a few blocks that happen to fit well do not narrow the interval.
+    so that a few blocks that happen to fit well do not narrow the interval. `bread` is
+    A, (J^T W J)^-1 of the fit's own weights, where `cov_x` is not it (the model-based
+    covariance with each view's noise measured apart from the weights it was fitted with,
+    `_summarise`); default `cov_x`.
 
     References
     ----------
@@ -259,6 +263,7 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
         blocks.append(np.arange(start + n_samples, start + view.n_rows + len(pb.s_nodes)))
         start += view.n_rows + len(pb.s_nodes)
     prior = np.arange(start, len(rw))
+    bread = cov_x if bread is None else bread
     n_blocks, k = len(blocks), Jw.shape[1]
     if n_blocks <= k + 1:
         return cov_x
@@ -272,13 +277,13 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
     for n, members in by_size.items():
         rows = np.array([blocks[b] for b in members])  # (B, n)
         jb = Jw[rows]  # (B, n, k)
-        h = jb @ cov_x @ jb.transpose(0, 2, 1)
+        h = jb @ bread @ jb.transpose(0, 2, 1)
         rb = np.linalg.solve(np.eye(n) - h, rw[rows][:, :, None])[:, :, 0]
         for i, b in enumerate(members):
             scores[b] = jb[i].T @ rb[i]
     meat = scores.T @ scores * ((n_blocks - 1) / n_blocks)
     meat += Jw[prior].T @ Jw[prior]
-    sandwich = cov_x @ meat @ cov_x
+    sandwich = bread @ meat @ bread
     # the larger of the two in every direction: the sandwich whitened by the model's
     # covariance, its eigenvalues clipped at 1, coloured back
     vals, vecs = np.linalg.eigh(cov_x)
@@ -290,6 +295,27 @@ def _with_block_sandwich(pb: _ImageProblem, geometry: list[dict], rw: np.ndarray
     return half @ ratio @ half.T
 
 
+def _measured_noise_covariance(pb: _ImageProblem, Jw: np.ndarray, bread: np.ndarray,
+                               sigma: np.ndarray) -> np.ndarray:
+    """The parameters' model-based covariance with each view's noise as measured at the optimum.
+
+    The fit weighs view v's sample and node rows by 1 / pb.sigma[v] (held from the first
+    stage, `_image_fit._held_weights`); their errors have the effective noise `sigma[v]`
+    (n_views,) [px] measured at the optimum. The covariance of the weighted fit is then the
+    sandwich A (sum_v lambda_v J_v^T W J_v + the tip's and the prior's rows) A, A = `bread`
+    = (J^T W J)^-1, lambda_v = (sigma[v] / pb.sigma[v])^2: (J^T W J)^-1 itself where the
+    held weights are the measured noise. `Jw` (n_rows, k) the weighted Jacobian.
+    """
+    scale = np.ones(len(Jw))
+    start = 0
+    for v, view in enumerate(pb.views):
+        rows = view.n_rows + len(pb.s_nodes)
+        scale[start:start + rows - 1] = sigma[v] / pb.sigma[v]  # not the tip's, its last
+        start += rows
+    Js = Jw * scale[:, None]
+    return bread @ (Js.T @ Js) @ bread
+
+
 def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
                solve_flags: tuple = ()) -> ImageFit:
     """The `ImageFit` at the optimum x; `solve_flags` are the solve's own doubts."""
@@ -297,9 +323,9 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
     noise, inflation, resid = _view_noise(pb, geometry)
     w = _soft_l1_weights(r, pb.robust_rows())
     Jw = J * np.sqrt(w)[:, None]
-    info = Jw.T @ Jw
-    cov_x_independent = np.linalg.pinv(info, hermitian=True)
-    cov_x = _with_block_sandwich(pb, geometry, r * np.sqrt(w), Jw, cov_x_independent)
+    bread = np.linalg.pinv(Jw.T @ Jw, hermitian=True)
+    cov_x_independent = _measured_noise_covariance(pb, Jw, bread, noise * np.sqrt(inflation))
+    cov_x = _with_block_sandwich(pb, geometry, r * np.sqrt(w), Jw, cov_x_independent, bread)
     G = _tip_jacobian(pb, sh, x)
     cov_pix = G @ cov_x @ G.T
     notes, flags = [], []
@@ -312,7 +338,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
                      "covers the pixel noise only)")
     else:
         D, sigma_c = cal
-        S = -cov_x_independent @ (Jw.T @ D)  # d x / d c = -(J^T W J)^-1 J^T W dr/dc
+        S = -bread @ (Jw.T @ D)  # d x / d c = -(J^T W J)^-1 J^T W dr/dc
         cov_xc = S @ sigma_c @ S.T
         cov_cal = G @ cov_xc @ G.T
         cov_x_total = cov_x + cov_xc
