@@ -30,7 +30,12 @@ from rodload._errors import DidNotConverge
 from rodload._rod import Rod
 from rodload.vision._cameras import CameraSet
 from rodload.vision._centreline import Centreline2D
-from rodload.vision._image_fit_problem import _ImageProblem, bounded_ends  # noqa: F401
+from rodload.vision._image_fit_problem import (  # noqa: F401
+    LOSS_SIGMAS,
+    _ImageProblem,
+    _soft_l1_rows,
+    bounded_ends,
+)
 from rodload.vision._image_fit_result import (  # noqa: F401
     ImageFit,
     ImageFitState,
@@ -102,26 +107,28 @@ def fit_rod_to_centrelines(cameras: CameraSet, lines: list[Centreline2D], rod: R
     d_ref = d_ref / np.linalg.norm(d_ref)
     sigma0 = np.array([start.sigma.get(c.name, 0.1) for c in cameras], dtype=float)
     # the first stage weighs every view alike (the start's median noise): its optimum
-    # measures each view's noise and correlation, which are then held (`_held_weights`)
+    # measures each view's noise and correlation, which are then held (`_held_weights`);
+    # a fit's own state brings the weights it held
+    held = bool(start.measured)
     pb = _ImageProblem(cameras, lines, rod, g, p_ref, d_ref, fix_clamp=fix_clamp,
                        prior=tuple(clamp_std), extensible=extensible,
-                       sigma=np.full(len(sigma0), float(np.median(sigma0))))
+                       sigma=sigma0 if held else np.full(len(sigma0), float(np.median(sigma0))))
     x = pb.pack(start.clamp_force, start.clamp_moment, start.clamp_position,
                 start.clamp_direction)
     pb.set_tip_offsets(x)
-    # plain least squares converge in a few steps where the robust loss's re-weighting
-    # takes many: a first pass of them over the wrench alone, the clamp held at the
+    # the start pass: Levenberg-Marquardt over the wrench alone, the clamp held at the
     # start's pose (the rod's slide along itself is weakly fixed and the pose would wander
-    # with the wrench); then the robust passes over every unknown, the first with the
-    # views weighed alike, the others with each view's weight measured after it
+    # with the wrench), robust or, where that leaves the rod, plain (`_start_pass`); then
+    # the robust passes over every unknown, the first with the views weighed alike, the
+    # others with each view's weight measured after it and held
     passes = [("lm", True)] + [("trf", False)] * MAX_ROBUST_PASSES
     result = None
-    held = False
     for method, hold in passes:
         robust = method == "trf"
         x_before = x
         try:
-            result = pb.fit(x, hold_clamp=hold, method=method)
+            result = (pb.fit(x, hold_clamp=hold, method=method) if robust
+                      else _start_pass(pb, x))
         except ValueError as exc:  # the forward model failed at a trial point
             raise DidNotConverge(f"image fit: {exc}") from exc
         if result.status <= 0 or pb.beyond_bound(result.x):
@@ -172,3 +179,45 @@ def _held_weights(pb: _ImageProblem, geometry: list[dict]) -> np.ndarray:
         raise DidNotConverge("image fit: a view has no residuals to estimate its noise "
                              "from (the model curve lies off the rod in it)")
     return sigma
+
+
+def _start_pass(pb: _ImageProblem, x: np.ndarray):
+    """The start pass from x: Levenberg-Marquardt over the wrench, the pose held.
+
+    Under the robust loss (a textured backdrop's few dozen weak ridges, tens of pixels off
+    a start a pixel or two off, pull plain squares 20 to 40 px off the rod). From a start
+    far off along much of the rod that loss is an L1 fit in which the stretches far off
+    count as outliers, and it settles on a curve that fits part of the rod and leaves the
+    rest (Fig. 6's 3d-4 through one calibration: a start 45 px off, the robust pass's curve
+    off the rod in both views, 2 to 3 px median misfit at 0.05 px of noise). So where the
+    robust pass leaves the bulk of the samples beyond the loss's scale (`_start_scale`
+    above LOSS_SIGMAS noise standard deviations), plain squares run from the same start
+    too, and the robust loss (the fit's own objective) picks the better of the two.
+    `scipy.optimize.least_squares`'s result.
+    """
+    result = pb.fit(x, hold_clamp=True, method="lm")
+    if result.status > 0 and not pb.beyond_bound(result.x) and (
+            _start_scale(pb, result.x) <= LOSS_SIGMAS * float(np.max(pb.sigma))):
+        return result
+    plain = pb.fit(x, hold_clamp=True, method="lm", robust=False)
+    if plain.status <= 0 or pb.beyond_bound(plain.x):
+        return result
+    if result.status <= 0 or pb.beyond_bound(result.x) or (
+            _robust_cost(pb, plain.x) < _robust_cost(pb, result.x)):
+        return plain
+    return result
+
+
+def _robust_cost(pb: _ImageProblem, x: np.ndarray) -> float:
+    """The fit's objective at x (the robust loss's sum over every row, at pb.sigma)."""
+    r = pb.evaluate(x, jacobian=False)[0]
+    return float(np.sum(_soft_l1_rows(r, pb.robust_rows())[0] ** 2))
+
+
+def _start_scale(pb: _ImageProblem, x: np.ndarray) -> float:
+    """The pooled robust scale of every view's sample residuals at x [px] (1.4826 MAD)."""
+    _, _, _, geometry = pb.evaluate(x, jacobian=False)
+    if geometry is None:
+        return float("inf")
+    r = np.concatenate([g["r_n"][g["r_n"] != 0] for g in geometry])
+    return 1.4826 * float(np.median(np.abs(r))) if len(r) else float("inf")

@@ -54,6 +54,11 @@ class ImageFitState:
     sigma : dict of str to float
         Each view's effective pixel noise [px] (noise times the square root of its variance
         inflation).
+    measured : bool
+        Whether `sigma` are the weights an image fit measured and held (a fit's own state):
+        a fit started from it holds them from its first pass (the same views, the same
+        weights: refits on moved cameras or a scaled rod differ by their cause alone);
+        False (a two-stage start): measured anew (`_image_fit._held_weights`).
     """
 
     clamp_force: np.ndarray
@@ -61,6 +66,7 @@ class ImageFitState:
     clamp_position: np.ndarray
     clamp_direction: np.ndarray
     sigma: dict
+    measured: bool = False
 
 
 @dataclass(frozen=True)
@@ -371,7 +377,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
     p0, d0, _ = pb.pose(x)
     units = pb.units
     state = ImageFitState(sh.clamp_force.copy(), sh.clamp_moment.copy(), p0.copy(), d0.copy(),
-                          dict(zip(names, pb.sigma.tolist(), strict=True)))
+                          dict(zip(names, pb.sigma.tolist(), strict=True)), measured=True)
     return ImageFit(
         tip_force=sh.tip_force, tip_moment=sh.tip_moment, covariance=cov_pix + cov_cal,
         covariance_pixels=cov_pix, covariance_calibration=cov_cal,
