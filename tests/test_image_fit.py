@@ -168,8 +168,9 @@ def test_the_calibration_covariance_propagates_as_its_draws_do(scene, estimate):
 
     A diagonal covariance (0.3 px in the intrinsics, 1e-5 of the distortion, 20 urad and
     20 um in the poses) on the true cameras; the wrench's calibration part against the
-    spread of 16 refits on drawn cameras: measured 1.1 to 1.6 per component (16 draws
-    spread a standard deviation by about 18 %).
+    spread of 16 refits on drawn cameras, each holding the fit's weights (started from its
+    state): measured 0.74 to 1.53 per component (16 draws spread a standard deviation by
+    about 18 %).
     """
     cameras, images, _ = scene
     names = cameras.calibration_names()
