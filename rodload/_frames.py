@@ -219,11 +219,12 @@ product as five calls on permuted copies rather than nine on components: the cal
 dominates (42 windows, one shape of 50 points: scatter 5 us instead of 23 us, cross 9 us
 instead of 32 us on a loaded machine; 10,752 windows, a chunk of 256 shapes: scatter 309 us
 instead of 232 us)."""
+_FEW_VALUES = 3 * FEW_WINDOWS  # the same test on a component-first array's size (no view)
 
 
 def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Cross product of component-first vectors (3, ...), into `out` if given."""
-    if max(a[0].size, b[0].size) < FEW_WINDOWS:  # few vectors: 5 calls on permuted copies
+    if max(a.size, b.size) < _FEW_VALUES:  # few vectors: 5 calls on permuted copies
         aj, ak, bj, bk = a.take(_NEXT, 0), a.take(_LAST, 0), b.take(_NEXT, 0), b.take(_LAST, 0)
         out = np.multiply(aj, bk, out=out)
         out -= ak * bj
@@ -240,7 +241,7 @@ def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dot product of component-first vectors (3, ...) -> (...)."""
     # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch,
     # slower on few vectors (the same sums in the same order)
-    if a[0].size < FEW_WINDOWS and b[0].size < FEW_WINDOWS:
+    if a.size < _FEW_VALUES and b.size < _FEW_VALUES:
         return np.add.reduce(a * b, axis=0)
     return np.einsum("i...,i...->...", a, b)
 
@@ -252,7 +253,7 @@ def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
     """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
-    if U[0, 0].size < FEW_WINDOWS:
+    if U.size < U.shape[1] * _FEW_VALUES:
         return np.einsum("iw...,jw...->ij...", U, U)
     S = np.empty((3, 3) + U.shape[2:])
     for i, j in zip(*_PAIRS, strict=True):
