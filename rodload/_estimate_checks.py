@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rodload._bspline import SPLINE_DEGREE
-from rodload._frames import DEFAULT_WINDOW
+from rodload._frames import DEFAULT_WINDOW, add_reduce
 from rodload._rod import Rod
 
 METHODS = ("kirchhoff", "paper", "bspline", "model")
@@ -91,7 +91,7 @@ def _check_inputs(points, rod, gravity, method, window, min_deflection, check_po
         i = np.argwhere(ds <= tiny)[0][-1]
         raise ValueError(f"points: expected distinct consecutive points, got repeated points at "
                          f"indices {i} and {i + 1}")
-    turn = np.add.reduce(seg[..., 1:] * seg[..., :-1], axis=0)
+    turn = add_reduce(seg[..., 1:] * seg[..., :-1], axis=0)
     if (turn <= _ZERO).any():
         i = np.argwhere(turn <= 0)[0][-1]
         raise ValueError(f"points: expected points ordered along the rod (clamp to tip), got "
@@ -108,9 +108,9 @@ def _checked(P: np.ndarray) -> _Checked:
 def _checked_segments(P: np.ndarray) -> tuple[_Checked, np.ndarray]:
     """`_checked` and the segments between consecutive points (3, B, n - 1) [m]."""
     seg = P[..., 1:] - P[..., :-1]
-    ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
+    ds = np.sqrt(add_reduce(seg * seg, axis=0))
     rel = P - P[..., :1]
-    return _Checked(P, ds, rel, np.add.reduce(rel * rel, axis=0)), seg
+    return _Checked(P, ds, rel, add_reduce(rel * rel, axis=0)), seg
 
 
 def _spline_noise(method: str, noise: list) -> np.ndarray | None:

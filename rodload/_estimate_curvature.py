@@ -14,7 +14,7 @@ import numpy.typing as npt
 
 from rodload._bspline import SPLINE_DEGREE, _smoothing_fit, frames_from_bspline
 from rodload._estimate_checks import _check_inputs, _Checked, _checked, _literal
-from rodload._frames import _ONE, _ZERO, _RawFrames, _robust_frames
+from rodload._frames import _ONE, _ZERO, _RawFrames, _robust_frames, add_reduce
 from rodload._rod import Rod
 from rodload._selfweight import _selfweight_cf, _selfweight_mass_cf
 from rodload._wrench import _kirchhoff_system_cf, _paper_system_cf, _solve_augmented
@@ -78,9 +78,9 @@ def wrench_jacobian(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0
 def _deflection_ratio(c: _Checked, length: float) -> np.ndarray:
     """Largest distance from the base-tip chord over the length, shape (B,)."""
     chord = c.rel[..., -1]  # (3, B)
-    norm2 = np.add.reduce(chord * chord, axis=0)
+    norm2 = add_reduce(chord * chord, axis=0)
     unit = chord / np.sqrt(np.where(norm2 > _ZERO, norm2, _ONE))  # a tip on the base: |rel|
-    along = np.add.reduce(c.rel * unit[..., None], axis=0)
+    along = add_reduce(c.rel * unit[..., None], axis=0)
     off2 = (c.rel2 - along * along).max(axis=-1)  # Pythagoras: |rel|^2 - (rel . unit)^2
     return np.sqrt(np.maximum(off2, _ZERO)) / length
 

@@ -52,6 +52,13 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
+try:  # numpy's einsum without its Python wrapper, the same function (np.einsum with optimize
+    # False calls it): the wrapper costs about 4 us a call, as much as a sum over one shape
+    from numpy._core.multiarray import c_einsum as einsum
+except ImportError:  # pragma: no cover - another numpy's layout
+    einsum = np.einsum
+add_reduce = np.add.reduce  # bound once: the attribute look-ups cost 0.6 us a call
+
 DEFAULT_WINDOW = 4
 """Default half-width k of the sliding window (2k+1 = 9 points): the sensitivity study's
 choice, least worst-case error over 5-20 um point noise at 50 points (docs/estimator.md)."""
@@ -206,7 +213,8 @@ _ZERO, _HALF, _ONE, _TWO, _THREE, _SIX, _MINUS_ONE = (
     np.array(v) for v in (0.0, 0.5, 1.0, 2.0, 3.0, 6.0, -1.0))
 _TWO_THIRDS_PI = np.array(2 * np.pi / 3)
 _NINE_TENTHS, _FOUR, _NINE, _TWELVE = (np.array(v) for v in (0.9, 4.0, 9.0, 12.0))
-_NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])  # out_i = a_next b_last - a_last b_next
+# out_i = a_next b_last - a_last b_next: the factors (a_next, a_last) and (b_last, b_next)
+_CROSS_A, _CROSS_B = np.array([1, 2, 0, 2, 0, 1]), np.array([2, 0, 1, 1, 2, 0])
 _MAX_TURN, _MINUS_MAX_TURN, _TINY_SIN = np.array(MAX_TURN), np.array(-MAX_TURN), np.array(1e-12)
 # e1 = t x (1, 0, 0) = (0, t2, -t1) or t x (0, 1, 0) = (-t2, 0, t0): components of t, signs
 _E1_X, _E1_X_SIGN = np.array([2, 2, 1]), np.array([0.0, 1.0, -1.0])[:, None, None]
@@ -215,7 +223,7 @@ _E1_Y, _E1_Y_SIGN = np.array([2, 2, 0]), np.array([-1.0, 0.0, 1.0])[:, None, Non
 FEW_WINDOWS = 1024
 """Below this many windows (shapes times points) the scatter matrices' six sums over the window
 axis run as one einsum over the stacked components rather than one call a sum, and a cross
-product as five calls on permuted copies rather than nine on components: the call overhead
+product as four calls on permuted copies rather than nine on components: the call overhead
 dominates (42 windows, one shape of 50 points: scatter 5 us instead of 23 us, cross 9 us
 instead of 32 us on a loaded machine; 10,752 windows, a chunk of 256 shapes: scatter 309 us
 instead of 232 us)."""
@@ -224,11 +232,10 @@ _FEW_VALUES = 3 * FEW_WINDOWS  # the same test on a component-first array's size
 
 def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Cross product of component-first vectors (3, ...), into `out` if given."""
-    if max(a.size, b.size) < _FEW_VALUES:  # few vectors: 5 calls on permuted copies
-        aj, ak, bj, bk = a.take(_NEXT, 0), a.take(_LAST, 0), b.take(_NEXT, 0), b.take(_LAST, 0)
-        out = np.multiply(aj, bk, out=out)
-        out -= ak * bj
-        return out
+    if max(a.size, b.size) < _FEW_VALUES:  # few vectors: 4 calls on permuted copies
+        # the products (a_j b_k, a_k b_j) of all three components from one take of each
+        prods = a.take(_CROSS_A, 0) * b.take(_CROSS_B, 0)
+        return np.subtract(prods[:3], prods[3:], out=out)
     if out is None:
         out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # out_i = a_j b_k - a_k b_j
@@ -242,8 +249,8 @@ def _dot_cf(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # einsum sums products without a temporary: 1.5-2x faster than add.reduce(a * b) on a batch,
     # slower on few vectors (the same sums in the same order)
     if a.size < _FEW_VALUES and b.size < _FEW_VALUES:
-        return np.add.reduce(a * b, axis=0)
-    return np.einsum("i...,i...->...", a, b)
+        return add_reduce(a * b, axis=0)
+    return einsum("i...,i...->...", a, b)
 
 
 def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
@@ -254,10 +261,10 @@ def _unit_cf(a: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
 def _scatter_cf(U: np.ndarray) -> np.ndarray:
     """Sums over the window axis of U_i U_j, shape (3, 3, ...), for U of shape (3, 2k+1, ...)."""
     if U.size < U.shape[1] * _FEW_VALUES:
-        return np.einsum("iw...,jw...->ij...", U, U)
+        return einsum("iw...,jw...->ij...", U, U)
     S = np.empty((3, 3) + U.shape[2:])
     for i, j in zip(*_PAIRS, strict=True):
-        np.einsum("w...,w...->...", U[i], U[j], out=S[i, j])
+        einsum("w...,w...->...", U[i], U[j], out=S[i, j])
         if i != j:
             S[j, i] = S[i, j]
     return S
@@ -265,12 +272,12 @@ def _scatter_cf(U: np.ndarray) -> np.ndarray:
 
 def _matmul_cf(S: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Product of component-first 3x3 matrices (3, 3, ...)."""
-    return np.einsum("ij...,jk...->ik...", S, T)
+    return einsum("ij...,jk...->ik...", S, T)
 
 
 def _matvec_cf(S: np.ndarray, v: np.ndarray) -> np.ndarray:
     """S v for component-first S (3, 3, ...) and v (3, ...)."""
-    return np.einsum("ij...,j...->i...", S, v)
+    return einsum("ij...,j...->i...", S, v)
 
 
 def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
@@ -282,14 +289,14 @@ def _smallest_eigval_cf(S: np.ndarray) -> np.ndarray:
     """
     Sf = S.reshape((9,) + S.shape[2:])
     diag = Sf.take(_DIAG, axis=0)  # a00, a11, a22
-    q = np.add.reduce(diag, axis=0) / _THREE  # (a00 + a11 + a22) / 3
+    q = add_reduce(diag, axis=0) / _THREE  # (a00 + a11 + a22) / 3
     V = np.empty((6,) + q.shape)  # b00, b11, b22 (the diagonal less q), a01, a02, a12
     np.subtract(diag, q, out=V[:3])
     V[3:] = Sf.take(_OFF, axis=0)
     sq = V * V
     # p2 = (b00^2 + b11^2 + b22^2 + 2 (a01^2 + a02^2 + a12^2)) / 6
-    p2 = np.add.reduce(sq[:3], axis=0)
-    p2 += _TWO * np.add.reduce(sq[3:], axis=0)
+    p2 = add_reduce(sq[:3], axis=0)
+    p2 += _TWO * add_reduce(sq[3:], axis=0)
     p2 /= _SIX
     p = np.sqrt(p2)
     safe = np.where(p > _ZERO, p, _ONE)
@@ -322,7 +329,7 @@ def _eigvec_cf(S: np.ndarray, lam: np.ndarray) -> np.ndarray:
     diffs = prods[0::2] - prods[1::2]  # be_cd, cb_ae, ad_bb, bf_ce, cc_af, df_ee
     signs = _CANDIDATE_SIGNS.reshape((9,) + (1,) * lam.ndim)
     cand = (diffs.take(_CANDIDATES, axis=0) * signs).reshape((3, 3) + lam.shape)
-    n0, n1, n2 = np.einsum("ij...,ij...->i...", cand, cand)  # squared norms
+    n0, n1, n2 = einsum("ij...,ij...->i...", cand, cand)  # squared norms
     first = (n0 >= n1) & (n0 >= n2)  # the first largest norm, as np.argmax picks it
     out = np.where(n1 >= n2, cand[1], cand[2])
     np.copyto(out, cand[0], where=first)
@@ -361,7 +368,7 @@ def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
     """
     w = np.array(float(Z.shape[1]))
     xy = Z[1:]
-    x2 = np.einsum("fw...,gw...->fg...", xy, xy)  # sums of x x, x y; y x, y y
+    x2 = einsum("fw...,gw...->fg...", xy, xy)  # sums of x x, x y; y x, y y
     xx, yy = x2[0, 0], x2[1, 1]
     zbar = (xx + yy) / w  # the mean of z = x^2 + y^2
     scale = _TWO * np.sqrt(np.where(zbar > _ZERO, zbar, _ONE))
@@ -369,7 +376,7 @@ def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
     zc = np.multiply(xy[0], xy[0], out=Z[0])
     zc += xy[1] * xy[1]
     zc -= zbar
-    zs = np.einsum("w...,fw...->f...", zc, Z)  # sums of zc zc, zc x, zc y
+    zs = einsum("w...,fw...->f...", zc, Z)  # sums of zc zc, zc x, zc y
     M = np.empty((3, 3) + zbar.shape)
     np.divide(zs[0], scale * scale * w, out=M[0, 0])
     np.divide(zs[1:], scale * w, out=M[0, 1:])
@@ -385,7 +392,7 @@ def _taubin_cf(Z: np.ndarray, k: int) -> np.ndarray:
     num = A2 * g[1]
     root = np.sqrt(B * B + C * C - _FOUR * A * D)
     g *= g
-    return -num / (root * np.sqrt(np.add.reduce(g, axis=0)))
+    return -num / (root * np.sqrt(add_reduce(g, axis=0)))
 
 
 def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -408,10 +415,10 @@ def _torsion_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     # whole blocks (shifted views of (B, m) would run row by row); the B - 1 pairs that straddle
     # two shapes are computed and dropped.
     Ff = F.reshape(3, 3, B * m)
-    R = np.einsum("jcn,lcn->jln", Ff[..., :-1], Ff[..., 1:])  # R[j, l] = e_j(i) . e_l(i+1)
+    R = einsum("jcn,lcn->jln", Ff[..., :-1], Ff[..., 1:])  # R[j, l] = e_j(i) . e_l(i+1)
     # R = F_i^T F_{i+1}; its rotation vector: angle from the trace, axis from the skew part.
     Rf = R.reshape(9, B * m - 1)
-    trace = np.add.reduce(Rf.take(_DIAG, axis=0), axis=0)  # R[0, 0] + R[1, 1] + R[2, 2]
+    trace = add_reduce(Rf.take(_DIAG, axis=0), axis=0)  # R[0, 0] + R[1, 1] + R[2, 2]
     # skew_i = (R[j, h] - R[h, j]) / 2 for (j, h) = (2, 1), (0, 2), (1, 0)
     skew = Rf.take(_SKEW[0], axis=0) - Rf.take(_SKEW[1], axis=0)
     skew *= _HALF
@@ -439,7 +446,7 @@ def _torsion_eq14_cf(F: np.ndarray, s: np.ndarray) -> np.ndarray:
     B, m = s.shape
     Ff = F.reshape(3, 3, B * m)  # flattened as in `_torsion_cf`
     flat = np.empty(B * m)
-    np.einsum("cn,cn->n", Ff[2, :, :-1], Ff[1, :, 1:], out=flat[1:])
+    einsum("cn,cn->n", Ff[2, :, :-1], Ff[1, :, 1:], out=flat[1:])
     tau = flat.reshape(B, m)
     np.maximum(tau, _MINUS_ONE, out=tau)
     np.minimum(tau, _ONE, out=tau)
@@ -478,7 +485,7 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     w = 2 * k + 1
     if ds is None:
         seg = P[..., 1:] - P[..., :-1]
-        ds = np.sqrt(np.add.reduce(seg * seg, axis=0))
+        ds = np.sqrt(add_reduce(seg * seg, axis=0))
     s = np.zeros(P.shape[1:])
     np.add.accumulate(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
@@ -486,7 +493,7 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
     W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
                                         (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
-    W -= (np.add.reduce(W, axis=1) / np.array(float(w)))[:, None]  # centred on the centroid
+    W -= (add_reduce(W, axis=1) / np.array(float(w)))[:, None]  # centred on the centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
     # the two largest eigenvalues is below 0.1 on any window that is not folded, so 8 steps
@@ -527,10 +534,10 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     # Z[1:] = (x, y), the window's points along t and n, (2, 2k+1, B, m), one pass over W;
     # Z[0] is the room `_taubin_cf` fills
     Z = np.empty((3,) + W.shape[1:])
-    np.einsum("cw...,fc...->fw...", W, F[:2], out=Z[1:])
+    einsum("cw...,fc...->fw...", W, F[:2], out=Z[1:])
     x = Z[1]
     kappa = _taubin_cf(Z, k)
-    overall = np.where(np.add.reduce(kappa, axis=-1) < _ZERO, _MINUS_ONE, _ONE)[..., None]
+    overall = np.where(add_reduce(kappa, axis=-1) < _ZERO, _MINUS_ONE, _ONE)[..., None]
     kappa = kappa * overall
     F[1] *= overall
     _cross_cf(F[0], F[1], out=F[2])
@@ -567,7 +574,7 @@ def _window_moments(x: np.ndarray, k: int) -> tuple[np.ndarray, ...]:
     np.multiply(sig, sig, out=sq)
     T[2:4] = sq
     np.multiply(sq, sq, out=T[4])
-    m2, m4, m6 = np.einsum("fw...,fw...->f...", T[0:3], T[0:5:2]) / np.array(float(x.shape[0]))
+    m2, m4, m6 = einsum("fw...,fw...->f...", T[0:3], T[0:5:2]) / np.array(float(x.shape[0]))
     # <(sigma (sigma^2 - r))^2> = m6 - 2 r m4 + r^2 m2 = m6 - m4^2 / m2 for r = m4 / m2
     return m2, m4, m6 - m2 * m4, m4 - m2 * m2, m6 - m4 * m4 / m2
 

@@ -30,6 +30,7 @@ import numpy.typing as npt
 
 from rodload._bspline import noise_level
 from rodload._errors import PartialShapeError
+from rodload._frames import einsum
 from rodload._inputs import vector3
 
 UNKNOWN = "unknown"
@@ -173,7 +174,7 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
     """
     B, n, _ = points.shape
     seg = points[:, 1:] - points[:, :-1]
-    chords2 = np.einsum("bij,bij->bi", seg, seg)
+    chords2 = einsum("bij,bij->bi", seg, seg)
     s2 = _SIX * sigma * sigma
     spacing2 = chords2.sum(axis=1) / np.array(float(n - 1))  # mean squared chord
     coarse = _25_SQUARED * s2 / _SIX > spacing2  # chords shorter than 25 sigma
@@ -187,7 +188,7 @@ def arc_length_of_noisy_points(points: np.ndarray, sigma: np.ndarray) -> np.ndar
         rows = stride == k
         idx = np.unique(np.r_[np.arange(0, n, k), n - 1])
         sub = np.diff(points[rows][:, idx], axis=1)
-        out[rows] = _arcs(sub, np.einsum("bij,bij->bi", sub, sub), s2[rows])
+        out[rows] = _arcs(sub, einsum("bij,bij->bi", sub, sub), s2[rows])
     return out
 
 
@@ -197,7 +198,7 @@ def _arcs(seg: np.ndarray, chords2: np.ndarray, s2: np.ndarray) -> np.ndarray:
     if seg.shape[1] < 2:
         return chords.sum(axis=1)
     norm = np.sqrt(chords2)
-    cos = np.einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
+    cos = einsum("bij,bij->bi", seg[:, 1:], seg[:, :-1]) / np.maximum(
         norm[:, 1:] * norm[:, :-1], _TINY)
     turn = np.arccos(np.minimum(np.maximum(cos, _MINUS_ONE), _ONE))  # at inner points (B, m - 1)
     phi = np.empty(chords.shape)  # the turn at each chord: its ends' mean, the end's at the ends
@@ -288,7 +289,7 @@ def coverage_of_points(points: npt.ArrayLike, length: float, clamp: Clamp,
         return Coverage(s_start=np.where(short, np.nan, 0.0), at_tip=~short, length=measured)
     ends = p[:, [0, -1]] - clamp.position  # the first and last points, (B, 2, 3)
     first = ends[:, 0]
-    d_first, d_last = np.sqrt(np.einsum("bei,bei->eb", ends, ends))
+    d_first, d_last = np.sqrt(einsum("bei,bei->eb", ends, ends))
     reversed_ = (d_first > tol) & (d_last <= tol)
     if clamp.direction is not None:
         # Both ends near the clamp (a rod curled back on itself): the end that leaves the clamp

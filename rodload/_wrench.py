@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg import lapack as _lapack
 
-from rodload._frames import _cross_cf, _dot_cf
+from rodload._frames import _cross_cf, _dot_cf, add_reduce
 
 MAX_CONDITION = 1e8
 """Above this condition number of the (scaled) system the estimate is rank-deficient."""
@@ -179,7 +179,7 @@ def _solve_augmented(Ay: np.ndarray, length: float) -> WrenchSolution:
         Rinv = _lapack.dtrtri(R[0])[0][None] * _UPPER[:6, :6]
     else:
         Rinv = _triangular_inverse(R)
-    xs = np.add.reduce(Rinv * qty[:, None, :], axis=-1)
+    xs = add_reduce(Rinv * qty[:, None, :], axis=-1)
     cov = (Rinv @ Rinv.transpose(0, 2, 1)) * (sse / max(rows - 6, 1))[:, None, None]
     nan = np.where(bad, np.nan, 1.0)
     return WrenchSolution(wrench=xs * nan[:, None], residual=np.sqrt(sse / rows) * nan,
@@ -205,7 +205,7 @@ def _solve_one(Ay: np.ndarray, length: float) -> WrenchSolution:
     condition = first / last if last > 0 else math.inf  # inf where the smallest is 0
     bad = not condition < MAX_CONDITION  # rank-deficient: NaN, as in `_solve_augmented`
     Rinv = _lapack.dtrtri(np.eye(6) if bad else R)[0] * _UPPER[:6, :6]
-    xs = np.add.reduce(Rinv * qty, axis=-1)
+    xs = add_reduce(Rinv * qty, axis=-1)
     cov = (Rinv @ Rinv.T) * (sse / (rows - 6))
     nan = math.nan if bad else 1.0
     return WrenchSolution(wrench=(xs * nan)[None],
