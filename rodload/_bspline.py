@@ -67,6 +67,7 @@ Eq. (11), does not depend on that.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -319,6 +320,8 @@ def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray,
     comparing values only to sqrt(eps) of x, which would let a shape's lambda depend on its
     batch at 1e-8.
     """
+    if a.size == 1:  # one shape: the same arithmetic in Python floats
+        return np.array([_root_one(slope, *(float(v[0]) for v in (a, b, fa, fb, da, db)))])
     h = b - a
     t = fa / (fa - fb)  # the secant's root, then Newton on the Hermite cubic in t
     for _ in range(_HERMITE_STEPS):
@@ -338,6 +341,41 @@ def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray,
         with np.errstate(invalid="ignore", divide="ignore"):
             step = x - f / df
         x = np.where((step >= a) & (step <= b), step, 0.5 * (a + b))
+    return x
+
+
+def _divide(x: float, y: float) -> float:
+    """x / y as numpy divides floats: +-inf, or NaN for 0 / 0, where y is 0."""
+    if y != 0.0:  # NaN included
+        return x / y
+    if x != x or x == 0.0:
+        return math.nan
+    return math.copysign(math.inf, x) * math.copysign(1.0, y)
+
+
+def _root_one(slope, a: float, b: float, fa: float, fb: float, da: float, db: float) -> float:
+    """`_root` of one shape in Python floats: the same operations in the same order, so the
+    same value bit for bit (numpy's call overhead on arrays of one element is most of the
+    time)."""
+    h = b - a
+    t = _divide(fa, fa - fb)
+    for _ in range(_HERMITE_STEPS):
+        t2, t3 = t * t, t * t * t
+        value = ((2 * t3 - 3 * t2 + 1) * fa + (t3 - 2 * t2 + t) * h * da
+                 + (-2 * t3 + 3 * t2) * fb + (t3 - t2) * h * db)
+        deriv = ((6 * t2 - 6 * t) * (fa - fb) + (3 * t2 - 4 * t + 1) * h * da
+                 + (3 * t2 - 2 * t) * h * db)
+        t = min(max(t - _divide(value, deriv), 0.0), 1.0)  # np.clip, NaN kept
+        t = t if math.isfinite(t) else 0.5
+    x = a + t * h
+    for _ in range(_ROOT_STEPS):
+        f, df = (float(v[0]) for v in slope(np.array([x])))
+        if f > 0:
+            b = x
+        else:
+            a = x
+        step = x - _divide(f, df)
+        x = step if a <= step <= b else 0.5 * (a + b)
     return x
 
 
