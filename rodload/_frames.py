@@ -196,6 +196,14 @@ def _edge_index(m: int, k: int) -> np.ndarray:
     return idx
 
 
+@lru_cache(maxsize=64)
+def _window_index(n: int, k: int) -> np.ndarray:
+    """Index (2k+1, n - 2k) of the points of every window of a curve of n points: j + i."""
+    idx = np.arange(2 * k + 1)[:, None] + np.arange(n - 2 * k)
+    idx.setflags(write=False)
+    return idx
+
+
 MAX_TURN = 0.1  # [rad], largest correction of the normal's direction (where kappa -> 0)
 
 
@@ -490,9 +498,12 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     np.add.accumulate(ds, axis=-1, out=s[..., 1:])
     # Windows (paper Eq. (12)) as (3, 2k+1, B, m): the window axis ahead of the points, so that
     # every sum over a window adds whole contiguous blocks.
-    st = P.strides  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
-    W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
-                                        (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
+    if P.ndim == 3 and P.shape[1] == 1:  # one shape: W[c, j, 0, i] = P[c, 0, j + i], one take
+        W = P.take(_window_index(n, k), axis=-1).reshape(3, w, 1, m)
+    else:  # W[c, j, b, i] = P[c, b, j + i]: a strided view, copied (faster than a stack)
+        st = P.strides
+        W = np.lib.stride_tricks.as_strided(P, (3, w) + P.shape[1:-1] + (m,),
+                                            (st[0], st[-1]) + st[1:-1] + (st[-1],)).copy()
     W -= (add_reduce(W, axis=1) / np.array(float(w)))[:, None]  # centred on the centroid
     S = _scatter_cf(W)  # scatter matrix, Eq. (13) as P^T P
     # Major axis by power iteration from the window's chord (pointing to the tip): the ratio of
@@ -509,10 +520,15 @@ def _robust_frames(P: np.ndarray, k: int, bias_correction: bool = True,
     use_x = np.abs(t[0]) < _NINE_TENTHS
     e1 = np.where(use_x, t.take(_E1_X, axis=0) * _E1_X_SIGN, t.take(_E1_Y, axis=0) * _E1_Y_SIGN)
     e1 += _ZERO  # the zero component +0, whatever the sign of the t it was multiplied from
-    e1 = _unit_cf(e1, out=e1)
-    e2 = _cross_cf(t, e1)
-    Se1, Se2 = _matvec_cf(S, e1), _matvec_cf(S, e2)
-    s11, s22, s12 = _dot_cf(e1, Se1), _dot_cf(e2, Se2), _dot_cf(e1, Se2)
+    E = np.empty((2,) + t.shape)  # (e1, e2), so that S e1 and S e2 are one product
+    e1 = _unit_cf(e1, out=E[0])
+    e2 = _cross_cf(t, e1, out=E[1])
+    SE = einsum("ij...,fj...->fi...", S, E)
+    if t[0].size < FEW_WINDOWS:  # e1 . S e1 and e2 . S e2 as one sum
+        s11, s22 = add_reduce(E * SE, axis=1)
+    else:
+        s11, s22 = _dot_cf(e1, SE[0]), _dot_cf(e2, SE[1])
+    s12 = _dot_cf(e1, SE[1])
     # The eigenvector (c1, c2) of [[s11, s12], [s12, s22]] for its larger eigenvalue, written
     # without cancellation: (h + r, s12) if h >= 0, else (s12, r - h), with h = (s11 - s22) / 2,
     # r = |(h, s12)|; (1, 0) where the window is isotropic in the plane (r = 0).

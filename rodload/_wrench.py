@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -200,17 +201,29 @@ def _solve_one(Ay: np.ndarray, length: float) -> WrenchSolution:
     R, qty = Raug[:6, :6], Raug[:6, 6]
     corner = float(Raug[6, 6])
     sse = corner * corner
-    sv = _lapack.dgesdd(R / np.array([length] * 3 + [1.0] * 3), compute_uv=0)[1]
+    sv = _lapack.dgesdd(R / _column_scale(length), compute_uv=0)[1]
     first, last = float(sv[0]), float(sv[-1])
     condition = first / last if last > 0 else math.inf  # inf where the smallest is 0
     bad = not condition < MAX_CONDITION  # rank-deficient: NaN, as in `_solve_augmented`
-    Rinv = _lapack.dtrtri(np.eye(6) if bad else R)[0] * _UPPER[:6, :6]
+    Rinv = _lapack.dtrtri(np.eye(6) if bad else R)[0] * _UPPER6
     xs = add_reduce(Rinv * qty, axis=-1)
     cov = (Rinv @ Rinv.T) * (sse / (rows - 6))
-    nan = math.nan if bad else 1.0
-    return WrenchSolution(wrench=(xs * nan)[None],
-                          residual=np.array([math.sqrt(sse / rows) * nan]),
-                          condition=np.array([condition]), covariance=(cov * nan)[None])
+    if bad:  # times NaN; times 1 (the batch's) leaves the values as they are
+        xs, cov = xs * math.nan, cov * math.nan
+    return WrenchSolution(wrench=xs[None],
+                          residual=np.array([math.sqrt(sse / rows) * (math.nan if bad else 1.0)]),
+                          condition=np.array([condition]), covariance=cov[None])
+
+
+_UPPER6 = _UPPER[:6, :6]
+
+
+@lru_cache(maxsize=16)
+def _column_scale(length: float) -> np.ndarray:
+    """The columns' divisors (L, L, L, 1, 1, 1) of the condition number, read-only."""
+    scale = np.array([length] * 3 + [1.0] * 3)
+    scale.setflags(write=False)
+    return scale
 
 
 def _triangular_inverse(R: np.ndarray) -> np.ndarray:
