@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import optimize, stats
+from scipy import optimize, special, stats
 
 from rodload._correlated import checked_covariance, exact_points, std_from_covariance, whitening
 from rodload._errors import DidNotConverge
@@ -481,7 +481,7 @@ def fit_rod_model(points: npt.ArrayLike, rod: Rod, gravity: npt.ArrayLike = (0, 
         attempts.append((name, res))
         chi2 = 2 * res.cost
         dof = pb.dof
-        if not known or pb.W is not None or stats.chi2.sf(chi2, dof) >= CHI2_P_MIN:
+        if not known or pb.W is not None or _chi2_sf(chi2, dof) >= CHI2_P_MIN:
             break  # a point covariance's scale is a lower bound: its chi-square no test
     if not attempts:
         raise DidNotConverge("model fit did not converge from any start (" +
@@ -552,7 +552,7 @@ def _summarise(pb: _Problem, res, start: str, known: bool) -> ModelFit:
     flags = []
     p_value = None
     if known and pb.W is None:
-        p_value = float(stats.chi2.sf(chi2, dof))
+        p_value = _chi2_sf(chi2, dof)
         if p_value < CHI2_P_MIN:
             flags.append(f"residual inconsistent with the noise: chi-square {chi2:.4g} for "
                          f"{dof} degrees of freedom (p = {p_value:.2g} < {CHI2_P_MIN:g}); the "
@@ -572,3 +572,15 @@ def _summarise(pb: _Problem, res, start: str, known: bool) -> ModelFit:
         chi2=chi2 * (1.0 if known else 1.0 / scale), dof=dof, p_value=p_value,
         condition=condition, start=start, nfev=pb.nfev, flags=tuple(flags), shape=sh,
         used=getattr(pb, "used", np.arange(n)), covariance_scale=scale)
+
+
+def _chi2_sf(x: float, dof: int) -> float:
+    """P(chi-square with `dof` degrees of freedom > x): scipy.stats.chi2.sf's own function.
+
+    `scipy.special.chdtrc` is what chi2.sf evaluates (the same value); without the
+    distribution's argument handling it costs 8 us instead of 0.5 ms, 2 % of a model fit.
+    Other arguments (dof <= 0, x < 0 or NaN) go through chi2.sf as they are.
+    """
+    if dof > 0 and x >= 0:
+        return float(special.chdtrc(dof, x))
+    return float(stats.chi2.sf(x, dof))
