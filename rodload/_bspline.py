@@ -110,10 +110,7 @@ def noise_level(points: npt.ArrayLike) -> np.ndarray:
     # The sixth differences as one correlation (np.diff(n=6) makes six passes), and the median
     # from a sort (numpy's vectorised sort beats its partition on rows this short): together
     # 2.7 times faster than np.median(np.diff(...)) on a batch of 4000 shapes of 50 points.
-    if p.size <= _FEW_VALUES:
-        d6 = _sixth_difference(p)
-    else:
-        d6 = correlate1d(p, _SIXTH_DIFFERENCE, axis=-2, mode="constant")[..., 3:n - 3, :]
+    d6 = correlate1d(p, _SIXTH_DIFFERENCE, axis=-2, mode="constant")[..., 3:n - 3, :]
     flat = np.sort(np.abs(d6).reshape(*d6.shape[:-2], -1), axis=-1)
     m = flat.shape[-1]
     median = 0.5 * (flat[..., (m - 1) // 2] + flat[..., m // 2])
@@ -121,26 +118,6 @@ def noise_level(points: npt.ArrayLike) -> np.ndarray:
 
 
 _SIXTH_DIFFERENCE = np.array([1.0, -6.0, 15.0, -20.0, 15.0, -6.0, 1.0])  # sum of squares 924
-_FEW_VALUES = 3072
-"""Up to this many coordinates (a shape of 1,024 points) `noise_level` takes the sixth
-differences from slices (`_sixth_difference`, 7 calls of about 2 us) rather than
-scipy.ndimage's correlation (about 50 us a call on one shape of 50 points)."""
-_D6_CENTRE, _D6_ONE, _D6_SIX, _D6_FIFTEEN = (np.array(v) for v in (-20.0, 1.0, -6.0, 15.0))
-
-
-def _sixth_difference(p: np.ndarray) -> np.ndarray:
-    """The sixth differences of p (..., n, 3) along its points, shape (..., n - 6, 3).
-
-    The sums of `correlate1d` with the symmetric `_SIXTH_DIFFERENCE` in its order (the centre
-    weight's product, then the pairs x[i - j] + x[i + j] for j = 3, 2, 1, each times its
-    weight): the same values bit for bit (tests/test_single_speed.py).
-    """
-    n = p.shape[-2]
-    d = p[..., 3:n - 3, :] * _D6_CENTRE
-    d += (p[..., 0:n - 6, :] + p[..., 6:n, :]) * _D6_ONE
-    d += (p[..., 1:n - 5, :] + p[..., 5:n - 1, :]) * _D6_SIX
-    d += (p[..., 2:n - 4, :] + p[..., 4:n - 2, :]) * _D6_FIFTEEN
-    return d
 
 
 def _knots(n: int) -> np.ndarray:

@@ -221,8 +221,7 @@ _ZERO, _HALF, _ONE, _TWO, _THREE, _SIX, _MINUS_ONE = (
     np.array(v) for v in (0.0, 0.5, 1.0, 2.0, 3.0, 6.0, -1.0))
 _TWO_THIRDS_PI = np.array(2 * np.pi / 3)
 _NINE_TENTHS, _FOUR, _NINE, _TWELVE = (np.array(v) for v in (0.9, 4.0, 9.0, 12.0))
-# out_i = a_next b_last - a_last b_next: the factors (a_next, a_last) and (b_last, b_next)
-_CROSS_A, _CROSS_B = np.array([1, 2, 0, 2, 0, 1]), np.array([2, 0, 1, 1, 2, 0])
+_NEXT, _LAST = np.array([1, 2, 0]), np.array([2, 0, 1])  # out_i = a_next b_last - a_last b_next
 _MAX_TURN, _MINUS_MAX_TURN, _TINY_SIN = np.array(MAX_TURN), np.array(-MAX_TURN), np.array(1e-12)
 # e1 = t x (1, 0, 0) = (0, t2, -t1) or t x (0, 1, 0) = (-t2, 0, t0): components of t, signs
 _E1_X, _E1_X_SIGN = np.array([2, 2, 1]), np.array([0.0, 1.0, -1.0])[:, None, None]
@@ -231,7 +230,7 @@ _E1_Y, _E1_Y_SIGN = np.array([2, 2, 0]), np.array([-1.0, 0.0, 1.0])[:, None, Non
 FEW_WINDOWS = 1024
 """Below this many windows (shapes times points) the scatter matrices' six sums over the window
 axis run as one einsum over the stacked components rather than one call a sum, and a cross
-product as four calls on permuted copies rather than nine on components: the call overhead
+product as five calls on permuted copies rather than nine on components: the call overhead
 dominates (42 windows, one shape of 50 points: scatter 5 us instead of 23 us, cross 9 us
 instead of 32 us on a loaded machine; 10,752 windows, a chunk of 256 shapes: scatter 309 us
 instead of 232 us)."""
@@ -240,10 +239,11 @@ _FEW_VALUES = 3 * FEW_WINDOWS  # the same test on a component-first array's size
 
 def _cross_cf(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Cross product of component-first vectors (3, ...), into `out` if given."""
-    if max(a.size, b.size) < _FEW_VALUES:  # few vectors: 4 calls on permuted copies
-        # the products (a_j b_k, a_k b_j) of all three components from one take of each
-        prods = a.take(_CROSS_A, 0) * b.take(_CROSS_B, 0)
-        return np.subtract(prods[:3], prods[3:], out=out)
+    if max(a.size, b.size) < _FEW_VALUES:  # few vectors: 5 calls on permuted copies
+        aj, ak, bj, bk = a.take(_NEXT, 0), a.take(_LAST, 0), b.take(_NEXT, 0), b.take(_LAST, 0)
+        out = np.multiply(aj, bk, out=out)
+        out -= ak * bj
+        return out
     if out is None:
         out = np.empty(np.broadcast_shapes(a.shape, b.shape))
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # out_i = a_j b_k - a_k b_j

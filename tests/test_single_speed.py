@@ -1,40 +1,17 @@
 """The single-shape fast paths compute the same values, bit for bit, as the general code.
 
 One shape of 50 points spends most of its time in numpy's per-call overhead, so a few steps
-take another route for it: the sixth differences of `noise_level` from slices instead of
-scipy's correlation, the root of the B-spline criterion's slope in Python floats, the windows
-of the robust frames from one cached take instead of a strided copy. Each must give exactly
-the general route's numbers (the estimates do not move); these tests compare them on seeded
-data, including the special values the float path has to treat as numpy does.
+take another route for it: the root of the B-spline criterion's slope in Python floats, the
+windows of the robust frames from one cached take instead of a strided copy. Each must give
+exactly the general route's numbers (the estimates do not move); these tests compare them on
+seeded data, including the special values the float path has to treat as numpy does.
 """
 
 import numpy as np
 import pytest
-from scipy.ndimage import correlate1d
 
-from rodload._bspline import (_SIXTH_DIFFERENCE, _divide, _root, _root_one, _sixth_difference,
-                              noise_level)
+from rodload._bspline import _divide, _root, _root_one
 from rodload._frames import _robust_frames
-
-
-def test_sixth_differences_equal_the_correlation_bit_for_bit():
-    rng = np.random.default_rng(1)
-    for n in (7, 8, 13, 50, 200):
-        for scale in (1e-6, 1e-3, 0.3, 40.0):
-            p = rng.normal(size=(n, 3)) * scale
-            ref = correlate1d(p, _SIXTH_DIFFERENCE, axis=-2, mode="constant")[3:n - 3]
-            np.testing.assert_array_equal(_sixth_difference(p), ref)
-
-
-def test_noise_level_of_one_shape_equals_the_batch():
-    # 30 shapes of 50 points (4500 values) take the correlation; one shape the slices
-    rng = np.random.default_rng(2)
-    s = np.linspace(0, 0.26, 50)
-    curve = np.stack([np.sin(6 * s) / 6, (1 - np.cos(6 * s)) / 6, 0.3 * s ** 2], -1)
-    shapes = curve + rng.normal(0, 20e-6, (30, 50, 3))
-    batch = noise_level(shapes)
-    np.testing.assert_array_equal([noise_level(p) for p in shapes], batch)
-    assert 10e-6 < np.median(batch) < 40e-6  # the 20 um put in, roughly (a robust estimate)
 
 
 def test_float_division_as_numpy_divides():
