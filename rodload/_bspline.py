@@ -322,7 +322,7 @@ def _root(slope, a: np.ndarray, b: np.ndarray, fa: np.ndarray, fb: np.ndarray,
 
 
 def _divide(x: float, y: float) -> float:
-    """x / y as numpy divides floats: +-inf, or NaN for 0 / 0, where y is 0."""
+    """The quotient x / y as numpy divides floats: +-inf, or NaN for 0 / 0, where y is 0."""
     if y != 0.0:  # NaN included
         return x / y
     if x != x or x == 0.0:
@@ -331,9 +331,11 @@ def _divide(x: float, y: float) -> float:
 
 
 def _root_one(slope, a: float, b: float, fa: float, fb: float, da: float, db: float) -> float:
-    """`_root` of one shape in Python floats: the same operations in the same order, so the
-    same value bit for bit (numpy's call overhead on arrays of one element is most of the
-    time)."""
+    """`_root` of one shape in Python floats, bit for bit its value.
+
+    The same operations in the same order (numpy's call overhead on arrays of one element is
+    most of the time); `_divide` where numpy divides with its warnings off.
+    """
     h = b - a
     t = _divide(fa, fa - fb)
     for _ in range(_HERMITE_STEPS):
