@@ -9,7 +9,10 @@ raises is stored as status "error" (recomputed on the next run) and the sweep go
 An infrastructure error (an `InfrastructureError`, an `OSError` such as a full disk or an
 unreadable file, a `MemoryError`, the store failing) is not a property of the case: it is
 never stored; the sweep stops with `InfrastructureError` saying which case met it and why,
-and the cases stored before it are kept. Dask's worker processes ignore SIGINT, so Ctrl-C
+and the cases stored before it are kept. Cases that Dask cancels (a client that lost its
+scheduler connection, as on a machine so loaded that an event loop stalls) are not stored
+either: the sweep sends every case still out again, up to `_RESUBMITS` times, then stops
+with `InfrastructureError`. Dask's worker processes ignore SIGINT, so Ctrl-C
 stops the sweep in the client alone, with one line and no worker tracebacks.
 """
 
@@ -22,6 +25,7 @@ import os
 import signal
 import time
 from collections.abc import Callable, Iterable
+from concurrent.futures import CancelledError
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,6 +87,8 @@ class InfrastructureError(Exception):
 
 
 _INFRASTRUCTURE = (InfrastructureError, OSError, MemoryError, StoreError)
+# Times a sweep sends its outstanding cases again after Dask cancelled them.
+_RESUBMITS = 3
 
 
 def run_one(measure: Callable[[dict], dict], case: dict) -> tuple[dict, float]:
@@ -264,16 +270,25 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
                 with _progress(len(items), f"{label}: prepare", progress) as bar:
                     for future in as_completed(client.map(run_one, [prepare] * len(items),
                                                           items, pure=False)):
-                        outcome, _ = future.result()
+                        try:
+                            outcome, _ = future.result()
+                        except CancelledError:  # left to the cases, which prepare it again
+                            outcome = None
                         if _infrastructure(outcome):
                             raise _stop("a preparation", outcome, 0)
                         bar.update(1)
             futures = {}
-            for key, case in todo.items():
-                futures[client.submit(run_one, measure, case, key=f"case-{key}",
-                                      pure=False)] = key
+            rounds = 0
+
+            def submit(keys) -> as_completed:
+                # A new key per round: the scheduler may still hold a cancelled round's task
+                for key in keys:
+                    futures[client.submit(run_one, measure, todo[key],
+                                          key=f"case-{key}-{rounds}", pure=False)] = key
+                return as_completed(list(futures))
+
+            results = submit(list(todo))
             with _progress(len(todo), label, progress) as bar, _interrupt_at_safe_points() as stop:
-                results = as_completed(futures)
                 while futures:
                     # Ctrl-C is taken here, between results: raised inside the client's
                     # machinery (a lock, its event loop) it could leave the close below hung
@@ -283,14 +298,34 @@ def run_cases(cases: list[dict], store: ResultStore, measure: Callable[[dict], d
                     if not batch:
                         time.sleep(0.05)
                         continue
+                    cancelled = False
                     for future in batch:
+                        if future not in futures:  # of a round already resubmitted
+                            continue
                         try:
                             outcome, seconds = future.result()
-                        except Exception as exc:  # noqa: BLE001 - e.g. a worker process died
+                        except CancelledError:
+                            cancelled = True
+                            continue
+                        except Exception as exc:  # noqa: BLE001 - a worker process died
                             outcome = {"status": "error",
                                        "reason": f"{type(exc).__name__}: {exc}"}
                             seconds = None
                         record(futures.pop(future), outcome, seconds, bar)
+                    if cancelled:
+                        # Dask cancels every future of a client that lost its scheduler
+                        # connection (and some it never reports again): not the cases'
+                        # doing, so nothing is stored and every case still out is sent again.
+                        rounds += 1
+                        if rounds > _RESUBMITS:
+                            raise _stop(f"the Dask cluster (cases cancelled {rounds} times)",
+                                        {"reason": "its futures were cancelled, e.g. the "
+                                         "client lost its scheduler connection"},
+                                        sum(counts.values()))
+                        keys = list(futures.values())
+                        client.cancel(list(futures))
+                        futures.clear()
+                        results = submit(keys)
         finally:
             # Closing while cases run (Ctrl-C, a stop) logs every cancelled task: not news.
             log = logging.getLogger("distributed")

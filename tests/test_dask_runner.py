@@ -58,3 +58,43 @@ def test_sweep_on_an_existing_scheduler_by_address(tmp_path):
     assert summary.ok == 6
     for case in cases:
         assert abs(rows[case_hash(case)]["result"]["slope"] - case["a"]) < 5e-3
+
+
+def measure_cancelling_itself_once(case):
+    # The first run of the case marked "cancel" cancels its own task on the scheduler, as Dask
+    # does to every future of a client that lost its scheduler connection.
+    from pathlib import Path
+
+    from distributed import Future, get_client, get_worker
+
+    marker = Path(case["marker"])
+    if case.get("cancel") and not marker.exists():
+        marker.write_text("cancelled once")
+        key = get_worker().get_current_task()
+        get_client().cancel([Future(key)], force=True)
+        import time
+
+        time.sleep(0.5)
+    return measure(case)
+
+
+def test_cases_cancelled_by_dask_are_sent_again_not_stored_as_errors(tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
+    marker = str(tmp_path / "marker")
+    cases = [{"study": "toy", "a": float(a), "seed": 0, "marker": marker, "cancel": a == 2}
+             for a in range(6)]
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=None, silence_logs=logging.CRITICAL,
+                      scheduler_kwargs={"dashboard_address": ":0"}) as cluster, \
+            ResultStore(tmp_path / "s.sqlite") as store:
+        summary = run_cases(cases, store, measure_cancelling_itself_once,
+                            scheduler=cluster.scheduler_address, progress=False, code="t")
+        rows = store.get(store.keys())
+    assert os.path.exists(marker)  # the cancellation happened
+    assert (summary.ok, summary.errors) == (6, 0)
+    assert {row["status"] for row in rows.values()} == {"ok"}
+    for case in cases:
+        assert abs(rows[case_hash(case)]["result"]["slope"] - case["a"]) < 5e-3
