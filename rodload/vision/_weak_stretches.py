@@ -9,6 +9,13 @@ from their chord) came out 0.6 to 6 px off with a standard deviation 10 to 50 ti
 (the linearised posterior does not see the ambiguity), the two bent 9 and 15 px within 0.1
 px RMS: hence EPIPOLAR_SAG_PX. The threshold does not separate all: on the study's 40 cases
 (1000 to 1600 px) two stretches bent 38 and 88 px came out within 0.1 px (false alarms).
+A stretch held tighter in the plane is a line in the images over more of its length: the
+views see a bend across the line by the sine of its angle to the plane (5 % at 3 degrees),
+so a long one bent a few pixels is the prior's guess too. On 62 random rigs (seeds 3000 to
+3059 and the named silent failures 33 and 1083, 1600 px) the well-reconstructed cases (error
+in the stretch within 0.27 px) had at most 72 px of rod within EPIPOLAR_TIGHT_DEG of the
+plane; seed 33, an S bent 5.2 px in the plane and 0.78 px off there, 261 px: hence
+EPIPOLAR_TIGHT_PX and EPIPOLAR_TIGHT_SAG_PX.
 
 Without the clamp's pose, a curve of known length is placed along the rod by where the rod's
 rounded image ends stop, which the centreline samples fix to about the rod's half-width
@@ -24,6 +31,9 @@ import numpy as np
 
 EPIPOLAR_DEG = 10.0  # [deg] a tangent this near an epipolar plane of every pair: in it
 EPIPOLAR_SAG_PX = 16.0  # [px, coarsest view] a bend in such a plane beyond this: flagged
+EPIPOLAR_TIGHT_DEG = 3.0  # [deg] a tangent this near the plane: the views barely see a bend
+EPIPOLAR_TIGHT_PX = 100.0  # [px, coarsest view] more rod than this that near the plane ...
+EPIPOLAR_TIGHT_SAG_PX = 2.0  # [px] ... in a stretch bent more than this: flagged too
 
 
 def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
@@ -56,18 +66,22 @@ def epipolar_stretches(cameras, nodes: np.ndarray, s_nodes: np.ndarray) -> list[
     list of str
         One sentence per stretch whose tangent lies within EPIPOLAR_DEG of an epipolar plane
         of every pair of views and whose sagitta from its chord exceeds EPIPOLAR_SAG_PX in
-        the coarsest view: its s range, the views, the sagitta.
+        the coarsest view, or exceeds EPIPOLAR_TIGHT_SAG_PX where more than
+        EPIPOLAR_TIGHT_PX of it lie within EPIPOLAR_TIGHT_DEG of the plane: its s range, the
+        views, the sagitta (and that length).
     """
     cams = list(cameras)
     t = np.diff(nodes, axis=0)
     t /= np.maximum(np.linalg.norm(t, axis=1), 1e-300)[:, None]
     mid = 0.5 * (nodes[1:] + nodes[:-1])
-    inside = np.ones(len(t), dtype=bool)
+    sine = np.zeros(len(t))  # the sine of the largest angle to a pair's epipolar plane
     for a, b in itertools.combinations(cams, 2):
         normal = np.cross(mid - a.center, b.center - a.center)
         normal /= np.maximum(np.linalg.norm(normal, axis=1), 1e-300)[:, None]
-        sine = np.abs(np.einsum("ij,ij->i", t, normal))
-        inside &= sine < np.sin(np.radians(EPIPOLAR_DEG))
+        sine = np.maximum(sine, np.abs(np.einsum("ij,ij->i", t, normal)))
+    inside = sine < np.sin(np.radians(EPIPOLAR_DEG))
+    tight = sine < np.sin(np.radians(EPIPOLAR_TIGHT_DEG))
+    ds = np.diff(s_nodes)
     out = []
     names = ", ".join(repr(c.name) for c in cams)
     for a, b in _runs(inside):
@@ -77,13 +91,20 @@ def epipolar_stretches(cameras, nodes: np.ndarray, s_nodes: np.ndarray) -> list[
         off = stretch - stretch[0]
         off -= np.outer(off @ chord, chord)
         sag = float(np.max(np.linalg.norm(off, axis=1)))
-        px = sag / _coarsest_pixel(cams, stretch[len(stretch) // 2])
+        pixel = _coarsest_pixel(cams, stretch[len(stretch) // 2])
+        px = sag / pixel
+        tight_px = float(ds[a:b][tight[a:b]].sum()) / pixel
+        head = (f"s = {s_nodes[a] * 1e3:.1f} to {s_nodes[b] * 1e3:.1f} mm lie within "
+                f"{EPIPOLAR_DEG:g} degrees of an epipolar plane of views {names}, bent in it "
+                f"by {sag * 1e3:.1f} mm ({px:.0f} px")
+        tail = ("the views see that stretch as a line, its bend there is the smoothness "
+                "prior's guess and its standard deviation a lower bound")
         if px > EPIPOLAR_SAG_PX:
-            out.append(f"s = {s_nodes[a] * 1e3:.1f} to {s_nodes[b] * 1e3:.1f} mm lie within "
-                       f"{EPIPOLAR_DEG:g} degrees of an epipolar plane of views {names}, bent "
-                       f"in it by {sag * 1e3:.1f} mm ({px:.0f} px, above {EPIPOLAR_SAG_PX:g}): "
-                       f"the views see that stretch as a line, its bend there is the "
-                       f"smoothness prior's guess and its standard deviation a lower bound")
+            out.append(f"{head}, above {EPIPOLAR_SAG_PX:g}): {tail}")
+        elif tight_px > EPIPOLAR_TIGHT_PX and px > EPIPOLAR_TIGHT_SAG_PX:
+            out.append(f"{head}, above {EPIPOLAR_TIGHT_SAG_PX:g}, with {tight_px:.0f} px of "
+                       f"it within {EPIPOLAR_TIGHT_DEG:g} degrees of the plane, above "
+                       f"{EPIPOLAR_TIGHT_PX:g}): {tail}")
     return out
 
 
