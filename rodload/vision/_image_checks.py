@@ -2,7 +2,8 @@
 
 The fitted rod model is checked as a reconstructed curve is (`rodload.vision._multiview`):
 per view, the share of samples a pixel or more off it, of its nodes off the rod, a
-systematic misfit on grey images (`systematic_misfit`) and the residual RMS. Samples of the
+systematic misfit on grey images (`systematic_misfit`) and the residual RMS; and the tip's
+residual (`TIP_MISFIT_SIGMAS`), which no curve reconstruction has. Samples of the
 background's clutter (`clutter`: weak ridges far off the model curve) are left out of them.
 """
 
@@ -68,14 +69,29 @@ def within_rod_image(view, g: dict) -> np.ndarray:
     return distance <= half + WITHIN_ROD_PX
 
 
+TIP_MISFIT_SIGMAS = 4.0
+"""A view's tip residual (how far its samples run past the model's projected tip, less the
+rounded end, `_ImageProblem.set_tip_offsets`) beyond this many of its standard deviations
+is flagged: that view's image ends elsewhere than the other views and the rod model put the
+tip (its end faint or lost to the detector, or hidden). The row's standard deviation is
+`_ImageProblem`'s TIP_STD_PX (0.5 px); measured at the optimum, seeds 0 and 1: on 26 cases
+of the vision-sensitivity study (baseline, blur 0.5 to 3 px, half resolution, the quarter
+resolution's 3d-2, stereo angle 20 degrees) at most 1.64 px (3.3 standard deviations, half
+resolution), on 7 Fig. 6 / Fig. 12 cases at most 0.62 px; the quarter-resolution planar-1
+fits, 17 and 21 % off in force and passing every other check, -2.57 and -2.63 px in the
+right view, whose last 3 px of rod the detector does not find."""
+
+
 def view_flags(views, geometry: list[dict], names: list[str], view_rms: dict,
-               clutters: list[np.ndarray] | None = None) -> list[str]:
+               clutters: list[np.ndarray] | None = None,
+               tip_std: float | None = None) -> list[str]:
     """The curve reconstruction's reliability checks of each view, on the model curve.
 
     `views` are the fit's `ViewResiduals`, `geometry` their geometry at the optimum: too many
     samples a pixel or more off, nodes off the rod's pixels, a systematic misfit (grey views),
-    a residual RMS above a pixel. `clutters` (per view, `clutter`'s mask) are the samples
-    left out. Returns the flags, one sentence each.
+    a residual RMS above a pixel; with `tip_std` [px] (the tip row's standard deviation), a
+    tip residual beyond TIP_MISFIT_SIGMAS of it. `clutters` (per view, `clutter`'s mask)
+    are the samples left out. Returns the flags, one sentence each.
     """
     flags = []
     if clutters is None:
@@ -106,6 +122,14 @@ def view_flags(views, geometry: list[dict], names: list[str], view_rms: dict,
                              f"residuals averaged along the rod are {systematic:.1f} times "
                              f"what the samples' noise gives, above {SYSTEMATIC_MISFIT:g}): "
                              f"the rod model or the calibration does not fit the images")
+        tip = g.get("tip")
+        if tip_std is not None and tip is not None and tip[1] >= 0 and not (
+                abs(tip[0]) <= TIP_MISFIT_SIGMAS * tip_std):
+            flags.append(f"view {name!r}: the rod's samples end {tip[0]:+.2f} px from the "
+                         f"model's tip ({abs(tip[0]) / tip_std:.1f} standard deviations of "
+                         f"{tip_std:g} px, above {TIP_MISFIT_SIGMAS:g}): the views disagree on "
+                         f"where the rod ends (an end faint, lost to the detector or hidden "
+                         f"in this view)")
         if not view_rms[name] <= UNRELIABLE_RMS_PX:
             flags.append(f"view {name!r}: residual RMS {view_rms[name]:.2f} px (above "
                          f"{UNRELIABLE_RMS_PX} px: the calibration does not fit the images)")

@@ -29,6 +29,7 @@ from rodload.vision._image_checks import (
 )
 from rodload.vision._image_fit_problem import (
     LOSS_SIGMAS,
+    TIP_STD_PX,
     _ImageProblem,
     _soft_l1_weights,
 )
@@ -359,7 +360,7 @@ def _summarise(pb: _ImageProblem, x: np.ndarray, result, n_points: int,
     kept = [rv[:len(junk)][~junk] for rv, junk in zip(resid, clutters, strict=True)]
     view_rms = {n: float(np.sqrt(np.mean(rv[rv != 0] ** 2))) if np.any(rv != 0)
                 else float("nan") for n, rv in zip(names, kept, strict=True)}
-    flags += view_flags(pb.views, geometry, names, view_rms, clutters)
+    flags += view_flags(pb.views, geometry, names, view_rms, clutters, tip_std=TIP_STD_PX)
     for name, junk in zip(names, clutters, strict=True):
         if np.any(junk):
             notes.append(f"view {name!r}: {int(junk.sum())} weak centreline samples far off the "
