@@ -12,6 +12,9 @@ cloudpickle.register_pickle_by_value(sys.modules[__name__])
 
 def measure(case):
     # A known answer: the least-squares slope of seeded points on a line of slope `a`.
+    import time
+
+    time.sleep(case.get("sleep", 0.0))
     rng = np.random.default_rng(case["seed"])
     x = np.linspace(0, 1, 50)
     y = case["a"] * x + rng.normal(0, 1e-3, x.size)
@@ -22,7 +25,9 @@ def measure(case):
 
 
 def test_sweep_on_a_local_dask_cluster_with_two_worker_processes(tmp_path):
-    cases = [{"study": "toy", "a": float(a), "seed": s} for a in range(-2, 20) for s in range(4)]
+    # 20 ms a case: the sweep outlasts a worker's first import, so both workers take cases
+    cases = [{"study": "toy", "a": float(a), "seed": s, "sleep": 0.02}
+             for a in range(-2, 20) for s in range(4)]
     with ResultStore(tmp_path / "s.sqlite") as store:
         summary = run_cases(cases, store, measure, workers=2, progress=False, code="t")
         rows = store.get(store.keys())
